@@ -1,0 +1,1 @@
+"""symsphere's built-in filters: one module per filter, named like the filter id."""

@@ -1,0 +1,1 @@
+"""Octahedral geometry images: sampling, EXR I/O and reconstruction."""

@@ -1,0 +1,1 @@
+"""Icosahedral remeshing of spherically parameterized meshes."""
