@@ -69,10 +69,9 @@ def _strip(message: str, path: str, name: str) -> str:
 
 @command("repair")
 def cmd_repair(args: argparse.Namespace) -> int:
+    from filters.mesh_repair import FILTER
     from toolkit.io import read_mesh, write_mesh
     from toolkit.io.atomic import check_output_path
-
-    from filters.mesh_repair import FILTER
 
     check_output_path(args.output, args.force)
     mesh = read_mesh(args.mesh)
@@ -192,12 +191,20 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--folder", default="docs/filters")
     p.add_argument("--check", action="store_true", help="fail if the pages are stale instead of writing")
 
-    for extra in _EXTRA_PARSERS:
-        extra(sub)
+    for mod in _command_modules():
+        mod.add_parser(sub)
+        COMMANDS[mod.NAME] = mod.run
     return ap
 
 
-_EXTRA_PARSERS: list[Callable[[Any], None]] = []
+def _command_modules() -> list[Any]:
+    import importlib
+    import pkgutil
+
+    from toolkit import commands
+
+    return [importlib.import_module(f"toolkit.commands.{m.name}")
+            for m in sorted(pkgutil.iter_modules(commands.__path__), key=lambda m: m.name)]
 
 
 def main(argv: list[str] | None = None) -> int:

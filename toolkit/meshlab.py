@@ -18,7 +18,7 @@ import re
 import sys
 import tempfile
 from dataclasses import dataclass
-from functools import lru_cache
+from functools import cache, lru_cache
 from typing import Any
 
 import numpy as np
@@ -69,7 +69,7 @@ def filter_names() -> tuple[str, ...]:
     return tuple(_pymeshlab().filter_list())
 
 
-@lru_cache(maxsize=None)
+@cache
 def parameter_list(name: str) -> tuple[tuple[str, str, str], ...]:
     """``(param, type, default as printed)`` for a pymeshlab filter (captured from its printout)."""
     from toolkit.io.meshlab import _pymeshlab

@@ -114,6 +114,6 @@ def test_read_errors(tmp_path):
 
 def test_native_reader_crash_becomes_an_error():
     path = shared_mesh("libigl__inspired_mesh_quads_Conjugate")
-    with pytest.raises(MeshIOError, match="crashed"):
+    with pytest.raises(MeshIOError, match=r"malformed OFF: 1633 of 1633 face records.*reader crashed"):
         read_mesh(path)
     assert os.getpid()  # still alive

@@ -88,14 +88,45 @@ def read_meshlab(path: str) -> Mesh:
     if payload is None:
         code = proc.exitcode
         how = f"signal {signal.Signals(-code).name}" if code is not None and code < 0 else f"exit code {code}"
-        raise MeshIOError(f"{path}: the MeshLab reader crashed on this file ({how}); the file is malformed "
-                          "or uses features MeshLab cannot read")
+        detail = _diagnose(path) or "the file is malformed or uses features MeshLab cannot read"
+        raise MeshIOError(f"{path}: {detail} (the MeshLab reader crashed on it: {how})")
     status, result = pickle.loads(payload)
     if status != "ok":
         msg = str(result).replace("PyMeshLabException: ", "")
         raise MeshIOError(f"{path}: cannot read: {msg}")
     vertex_attrs = {"color": result["color"]} if "color" in result else {}
     return Mesh(result["vertices"], result["faces"], vertex_attrs=vertex_attrs)
+
+
+def _diagnose(path: str) -> str | None:
+    """Name what is wrong with a file that crashed the native reader (OFF only, for now)."""
+    if not path.lower().endswith(".off"):
+        return None
+    try:
+        with open(path, encoding="ascii", errors="replace") as fh:
+            lines = [ln.split("#")[0].split() for ln in fh]
+        lines = [ln for ln in lines if ln]
+        header = lines[0]
+        if header[0].upper().endswith("OFF"):
+            header = header[1:] or lines[1]
+            start = 1 if lines[0][1:] else 2
+        else:
+            start = 1
+        n_v, n_f = int(header[0]), int(header[1])
+        face_lines = lines[start + n_v:start + n_v + n_f]
+        def ok(ln: list[str]) -> bool:  # "n i1 .. in [colour]" with indices in range
+            n = int(ln[0])
+            return n >= 3 and len(ln) >= n + 1 and all(0 <= int(x) < n_v for x in ln[1:n + 1])
+
+        bad = [i for i, ln in enumerate(face_lines) if not ok(ln)]
+        if len(face_lines) < n_f:
+            return f"malformed OFF: header declares {n_f} faces, file has {len(face_lines)} face lines"
+        if bad:
+            return (f"malformed OFF: {len(bad)} of {n_f} face records are not 'n i1 .. in' with indices in "
+                    f"[0, {n_v}) (first: face {bad[0]})")
+    except (ValueError, IndexError):
+        return "malformed OFF header or records"
+    return None
 
 
 def write_meshlab(mesh: Mesh, path: str) -> None:

@@ -120,7 +120,7 @@ def _read_ascii(tokens: list[bytes], pos: int, element: dict, path: str):
         return {name: arr[:, i].astype(t) for i, (name, _, t, _) in enumerate(props)}, pos + k * count
     columns: dict[str, list] = {name: [] for name, _, _, _ in props}
     for _ in range(count):
-        for name, kind, t, _ in props:
+        for name, kind, _t, _ in props:
             if kind == "scalar":
                 columns[name].append(float(tokens[pos]))
                 pos += 1

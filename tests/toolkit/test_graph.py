@@ -1,0 +1,148 @@
+import json
+
+import numpy as np
+import pytest
+
+from toolkit import shapes
+from toolkit.errors import GraphError, MeshValidationError, ParamError
+from toolkit.graph import Graph
+from toolkit.io import read_mesh, write_mesh
+
+
+@pytest.fixture
+def sphere_file(tmp_path):
+    path = tmp_path / "ball.ply"
+    write_mesh(shapes.icosphere(2), path)
+    return path
+
+
+def _graph_text(out="out.ply", extra=""):
+    return f"""
+schema = 1
+
+[[node]]
+id = "scan"
+type = "read"
+params = {{ path = "ball.ply" }}
+
+[[node]]
+id = "fixed"
+type = "mesh_repair"
+inputs = ["scan"]
+params = {{ max_hole_edges = 10{extra} }}
+
+[[node]]
+id = "save"
+type = "write"
+inputs = ["fixed"]
+params = {{ path = "{out}" }}
+"""
+
+
+def test_runs_and_writes_provenance(tmp_path, sphere_file):
+    gpath = tmp_path / "g.toml"
+    gpath.write_text(_graph_text())
+    result = Graph.load(str(gpath)).run()
+    assert result.order == ["scan", "fixed", "save"]
+    out = read_mesh(tmp_path / "out.ply")
+    np.testing.assert_allclose(out.vertices, shapes.icosphere(2).vertices)
+    prov = json.loads((tmp_path / "out.ply.provenance.json").read_text())
+    assert prov["node"] == "save" and prov["type"] == "write@1"
+    assert prov["params"]["path"] == "out.ply"  # as written
+    assert prov["resolved"]["path"] == str(tmp_path / "out.ply")
+    assert prov["input_fingerprints"] == [out.fingerprint]
+    assert Graph.loads(prov["graph"]).to_toml() == Graph.load(str(gpath)).to_toml()
+    assert all(r["seconds"] >= 0 for r in result.reports.values())
+
+
+def test_misspelt_parameter_rejected_before_anything_runs(tmp_path, sphere_file):
+    gpath = tmp_path / "g.toml"
+    gpath.write_text(_graph_text().replace("max_hole_edges", "max_hole_edgse"))
+    with pytest.raises(GraphError) as err:
+        Graph.load(str(gpath)).run()
+    msg = str(err.value)
+    assert msg.startswith("g.toml: node 'fixed' (mesh_repair): unknown parameter 'max_hole_edgse'")
+    assert "did you mean 'max_hole_edges'" in msg
+    assert not (tmp_path / "out.ply").exists()
+
+
+def test_unknown_type_and_key(tmp_path):
+    g = Graph("g.toml").add("scan", "raed", path="x.ply")
+    with pytest.raises(GraphError, match="node 'scan' \\(raed\\): unknown type 'raed'; did you mean 'read'"):
+        g.validate()
+    with pytest.raises(GraphError, match="unknown key 'input'; did you mean 'inputs'"):
+        Graph.loads('[[node]]\nid = "a"\ntype = "read"\ninput = []\n', "g.toml")
+    with pytest.raises(GraphError, match="unknown top-level key 'nodes'"):
+        Graph.loads('[[nodes]]\nid = "a"\n', "g.toml")
+    with pytest.raises(GraphError, match="invalid TOML"):
+        Graph.loads('[[node]\n', "g.toml")
+
+
+def test_type_and_range_errors(sphere_file):
+    g = Graph().add("scan", "read", path=str(sphere_file)).add("fixed", "mesh_repair", ["scan"], max_hole_edges=-3)
+    with pytest.raises(ParamError, match="node 'fixed' \\(mesh_repair\\): max_hole_edges = -3: must be >= 0"):
+        g.validate()
+    g.set("fixed", "max_hole_edges", "many")
+    with pytest.raises(ParamError, match="must be an integer"):
+        g.validate()
+
+
+def test_ports_arity_cycles():
+    g = Graph().add("a", "mesh_check", ["b"]).add("b", "mesh_check", ["a"])
+    with pytest.raises(GraphError, match="cycle"):
+        g.validate()
+    g2 = Graph().add("a", "read", path="x.ply").add("b", "mesh_check", ["a", "a"])
+    with pytest.raises(GraphError, match="takes 1 input"):
+        g2.validate()
+    g3 = Graph().add("a", "read", path="x.ply").add("b", "mesh_check", ["a.nope"])
+    with pytest.raises(GraphError, match="has no output 'nope'"):
+        g3.validate()
+    g4 = Graph().add("a", "read", path="x.ply").add("b", "mesh_check", ["c"])
+    with pytest.raises(GraphError, match="unknown node 'c'"):
+        g4.validate()
+
+
+def test_required_attribute_checked_statically():
+    from toolkit import registry
+
+    needing = [s for s in registry.all_specs() if s.requires]
+    if not needing:
+        pytest.skip("no filter requires attributes yet")
+    spec = needing[0]
+    g = Graph().add("a", "read", path="x.ply").add("r", "mesh_repair", ["a"]).add("n", spec.id, ["r"])
+    with pytest.raises(GraphError, match="requires attribute"):
+        g.validate()
+
+
+def test_python_builder_round_trips_through_toml(tmp_path, sphere_file):
+    g = Graph().add("scan", "read", path=str(sphere_file)).add("fixed", "mesh_repair", ["scan"], max_hole_edges=5)
+    g.add("save", "write", ["fixed"], path=str(tmp_path / "o.ply"), force=True)
+    text = g.to_toml()
+    g2 = Graph.loads(text)
+    assert g2.to_toml() == text
+    assert [n.params for n in g2.nodes.values()] == [n.params for n in g.nodes.values()]
+
+
+def test_target_runs_only_ancestors(tmp_path, sphere_file):
+    gpath = tmp_path / "g.toml"
+    gpath.write_text(_graph_text())
+    result = Graph.load(str(gpath)).run(["fixed"])
+    assert result.order == ["scan", "fixed"]
+    assert not (tmp_path / "out.ply").exists()
+
+
+def test_node_failure_names_node(tmp_path):
+    write_mesh(shapes.torus(), tmp_path / "t.ply")
+    g = Graph(str(tmp_path / "g.toml")).add("scan", "read", path="t.ply").add("chk", "mesh_check", ["scan"])
+    with pytest.raises(MeshValidationError, match="not genus 0"):
+        g.run()
+
+
+def test_percent_param_in_meshlab_node_resolves_per_mesh(sphere_file):
+    g = Graph().add("scan", "read", path=str(sphere_file))
+    g.add("remeshed", "meshlab.meshing_isotropic_explicit_remeshing", ["scan"], iterations=1, targetlen="10%")
+    result = g.run()
+    rep = result.reports["remeshed"]
+    assert rep["params"]["targetlen"] == "10%"
+    assert rep["resolved"]["targetlen"] == pytest.approx(0.1 * shapes.icosphere(2).bbox_diagonal)
+    assert result.mesh("remeshed").n_faces > 0
