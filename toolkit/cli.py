@@ -117,7 +117,12 @@ def cmd_run(args: argparse.Namespace) -> int:
         if not eq or not dot:
             raise SymsphereError(f"--set {item!r}: expected NODE.PARAM=VALUE")
         graph.set(node, param, parse_cli_value(value))
-    result = graph.run(args.target or None, progress=not args.quiet, force=args.force)
+    cache = None
+    if args.cache:
+        from toolkit.cache import Cache
+
+        cache = Cache(args.cache)
+    result = graph.run(args.target or None, progress=not args.quiet, force=args.force, cache=cache)
     total = sum(r["seconds"] for r in result.reports.values())
     print(f"{os.path.basename(args.graph)}: ran {len(result.order)} nodes in {total:.2f} s")
     if args.report:
@@ -184,6 +189,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--target", action="append", metavar="NODE", help="run only what NODE needs")
     p.add_argument("--force", action="store_true", help="let writers replace existing files")
     p.add_argument("--report", metavar="REPORT.json", help="write every node's report")
+    p.add_argument("--cache", metavar="DIR", help="reuse unchanged node results stored in DIR")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress lines")
 
     p = sub.add_parser("docs", help="generate the filter reference from the declarations")

@@ -49,6 +49,7 @@ def run_filter(
     base_dir: str | None = None,
     progress: Progress | None = None,
     checked: bool = False,
+    cache: Any = None,
 ) -> tuple[Any, dict[str, Any]]:
     """Run ``spec`` on ``inputs`` with ``params`` as written; return ``(outputs, report)``.
 
@@ -70,6 +71,16 @@ def run_filter(
                 f"{where}: input '{port.name}' lacks attribute(s) {', '.join(missing)}; "
                 "run a filter that produces them first"
             )
+    key = None
+    if cache is not None:
+        from toolkit.cache import cache_key, cacheable
+
+        if cacheable(spec):
+            key = cache_key(spec, p.values, inputs)
+            hit = cache.get(key)
+            if hit is not None:
+                out, report = hit
+                return out, {**report, "cached": True, "seconds": 0.0}
     if "closed_genus0" in spec.preconditions:
         from toolkit.validate import require_closed_genus0
 
@@ -106,6 +117,8 @@ def run_filter(
     report["params"] = dict(p.written)
     report["resolved"] = dict(p.values)
     out: Any = outs[spec.outputs[0].name] if len(spec.outputs) == 1 else outs
+    if key is not None:
+        cache.put(key, (out, report))
     return out, report
 
 
@@ -264,10 +277,11 @@ class Graph:
 
     # ------------------------------------------------------------------- running
     def run(self, targets: list[str] | None = None, *, progress: bool | Progress = False,
-            force: bool = False) -> GraphResult:
+            force: bool = False, cache: Any = None) -> GraphResult:
         """Validate, then run the targets' ancestors in order; write provenance beside written files.
 
-        ``force`` lets writer nodes replace existing files.
+        ``force`` lets writer nodes replace existing files; ``cache`` (a :class:`toolkit.cache.Cache`)
+        reuses results of nodes whose filter, version, params and inputs are unchanged.
         """
         checked = self.validate()
         order = self.order(targets)
@@ -285,9 +299,9 @@ class Graph:
                 print(f"[{k + 1}/{len(order)}] {nid} ({node.type}) ...", file=sys.stderr, end="", flush=True)
             callback = progress if callable(progress) else None
             out, report = run_filter(spec, inputs, params, where=self.where(node), base_dir=base_dir,
-                                     progress=callback, checked=True)
+                                     progress=callback, checked=True, cache=cache)
             if progress is True:
-                print(f" {report['seconds']:.2f} s", file=sys.stderr, flush=True)
+                print(" cached" if report.get("cached") else f" {report['seconds']:.2f} s", file=sys.stderr, flush=True)
             outputs[nid] = out if isinstance(out, dict) else {spec.outputs[0].name: out}
             report["type"] = f"{spec.id}@{spec.version}"
             report["input_fingerprints"] = [m.fingerprint for m in inputs]

@@ -146,3 +146,18 @@ def test_percent_param_in_meshlab_node_resolves_per_mesh(sphere_file):
     assert rep["params"]["targetlen"] == "10%"
     assert rep["resolved"]["targetlen"] == pytest.approx(0.1 * shapes.icosphere(2).bbox_diagonal)
     assert result.mesh("remeshed").n_faces > 0
+
+
+def test_cache_reuses_unchanged_nodes_and_misses_on_change(tmp_path, sphere_file):
+    from toolkit.cache import Cache
+
+    cache = Cache(str(tmp_path / "cache"))
+    g = Graph().add("scan", "read", path=str(sphere_file)).add("fixed", "mesh_repair", ["scan"], max_hole_edges=5)
+    first = g.run(cache=cache)
+    assert cache.misses == 1 and cache.hits == 0  # read is never cached
+    second = g.run(cache=Cache(str(tmp_path / "cache")))  # a new process would see the disk copy
+    assert second.reports["fixed"].get("cached") is True
+    assert second.mesh("fixed").fingerprint == first.mesh("fixed").fingerprint
+    g.set("fixed", "max_hole_edges", 6)
+    third = g.run(cache=cache)
+    assert not third.reports["fixed"].get("cached")
