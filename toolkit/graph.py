@@ -113,7 +113,9 @@ def run_filter(
         absent = [name for name in spec.produces if not mesh.has(name)]
         if absent:
             raise FilterRuntimeError(f"{where}: declares it produces {', '.join(absent)} but did not")
-    report.setdefault("seconds", seconds)
+    if "seconds" in report and not isinstance(report["seconds"], (int, float)):
+        report["stage_seconds"] = report.pop("seconds")  # a filter's own per-stage timing
+    report["seconds"] = seconds
     report["params"] = dict(p.written)
     report["resolved"] = dict(p.values)
     out: Any = outs[spec.outputs[0].name] if len(spec.outputs) == 1 else outs

@@ -243,9 +243,11 @@ class Mesh:
     @cached_property
     def _edge_table(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         he = self.half_edges
-        und = np.sort(he, axis=1)
-        uniq, inverse, counts = np.unique(und, axis=0, return_inverse=True, return_counts=True)
-        return uniq.astype(np.int64), counts.astype(np.int64), inverse.reshape(-1).astype(np.int64)
+        n = max(self.n_vertices, 1)
+        key = np.minimum(he[:, 0], he[:, 1]) * n + np.maximum(he[:, 0], he[:, 1])  # 1-D keys: fast unique
+        uniq, inverse, counts = np.unique(key, return_inverse=True, return_counts=True)
+        edges = np.stack([uniq // n, uniq % n], axis=1)
+        return edges.astype(np.int64), counts.astype(np.int64), inverse.reshape(-1).astype(np.int64)
 
     @cached_property
     def half_edges(self) -> np.ndarray:

@@ -1,12 +1,17 @@
-"""Lazy, guarded import of Open3D (importing it costs about 2 s).
+"""Lazy, guarded import of Open3D.
 
 ``EGL_PLATFORM=surfaceless`` is set before the import so that the offscreen renderer of
-``open3d-cpu`` 0.19 works headless.
+``open3d-cpu`` 0.19 works headless. Open3D's own ``__init__`` imports its machine-learning
+package ``open3d.ml``, which imports scikit-learn and scipy.stats: 3.4 of the 5.1 s the
+import took here. symsphere uses none of it, so an empty ``open3d.ml`` module is put in
+place first (set ``SYMSPHERE_OPEN3D_ML=1`` to import the real one).
 """
 
 from __future__ import annotations
 
 import os
+import sys
+import types
 from functools import lru_cache
 from typing import Any
 
@@ -18,6 +23,8 @@ __all__ = ["o3d"]
 @lru_cache(maxsize=1)
 def o3d() -> Any:
     os.environ.setdefault("EGL_PLATFORM", "surfaceless")
+    if "open3d" not in sys.modules and not os.environ.get("SYMSPHERE_OPEN3D_ML"):
+        sys.modules.setdefault("open3d.ml", types.ModuleType("open3d.ml"))
     try:
         import open3d
     except Exception as exc:  # ImportError, or OSError for a missing shared library

@@ -111,7 +111,12 @@ def duplicate_face_mask(faces: NDArray[np.int64]) -> NDArray[np.bool_]:
     if len(faces) == 0:
         return np.zeros(0, bool)
     key = np.sort(faces, axis=1)
-    _, first = np.unique(key, axis=0, return_index=True)
+    n = int(key.max()) + 1
+    if n < 2 ** 21:  # three indices fit one int64: 1-D unique is much faster than axis=0
+        key = (key[:, 0] * n + key[:, 1]) * n + key[:, 2]
+        _, first = np.unique(key, return_index=True)
+    else:
+        _, first = np.unique(key, axis=0, return_index=True)
     mask = np.ones(len(faces), bool)
     mask[first] = False
     return mask
@@ -175,8 +180,8 @@ def topology(mesh: Mesh) -> Topology:
         b = np.concatenate([corner_at(h0, lo), corner_at(h0, hi)])
         _, labels = _components(3 * m, a, b)
         corner_vertex = F.ravel()
-        pairs = np.unique(np.stack([corner_vertex, labels], axis=1), axis=0)
-        fans = np.bincount(pairs[:, 0], minlength=n)
+        pairs = np.unique(corner_vertex * (3 * m) + labels)  # distinct (vertex, fan) pairs
+        fans = np.bincount(pairs // (3 * m), minlength=n)
         n_nonmanifold_vertices = int((fans > 1).sum())
 
     n_components = 0

@@ -1,0 +1,59 @@
+"""``symsphere gim MESH -o OUT.exr (--size N | --error EPS) [--sphere S.ply] [--preview P.png]``."""
+
+from __future__ import annotations
+
+import argparse
+import os
+
+NAME = "gim"
+
+
+def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
+    p = sub.add_parser(NAME, help="octahedral geometry image (EXR), size fixed or picked by an error bound")
+    p.add_argument("mesh", metavar="MESH")
+    p.add_argument("-o", "--output", required=True, metavar="OUT.exr")
+    how = p.add_mutually_exclusive_group()
+    how.add_argument("--size", type=int, metavar="N", help="image size, 2^k + 1 (e.g. 257)")
+    how.add_argument("--error", metavar="EPS", help="error bound (mesh units or %% of bbox diagonal; default 0.5%%)")
+    p.add_argument("--sphere", metavar="SPHERE.ply", help="reuse a parameterization written by symsphere param")
+    p.add_argument("--map", choices=("equal_area", "radial"), default="equal_area", help="octahedron <-> sphere map")
+    p.add_argument("--half", action="store_true", help="store half floats instead of float32")
+    p.add_argument("--preview", metavar="P.png", help="also write a PNG of the normals")
+    p.add_argument("--report", metavar="R.json")
+    p.add_argument("--force", action="store_true")
+    return p
+
+
+def run(args: argparse.Namespace) -> int:
+    from toolkit import registry
+    from toolkit.cli import _write_json
+    from toolkit.commands.param import mesh_with_sphere
+    from toolkit.graph import run_filter
+    from toolkit.io.atomic import check_output_path
+    from toolkit.params import parse_cli_value
+
+    for path in (args.output, args.preview, args.report):
+        if path:
+            check_output_path(path, args.force)
+    if args.force and os.path.exists(args.output):
+        os.unlink(args.output)  # the filter writes atomically and refuses to replace
+    mesh, param_report = mesh_with_sphere(args.mesh, args.sphere)
+    params = {"path": os.path.abspath(args.output), "octahedral_map": args.map,
+              "pixel_type": "half" if args.half else "float"}
+    if args.size:
+        params["size"] = args.size
+    elif args.error:
+        params["error"] = parse_cli_value(args.error)
+    out, report = run_filter(registry.get("geometry_image"), [mesh], params, where=f"{os.path.basename(args.mesh)}: gim")
+    if args.preview:
+        from geometryimage.preview import write_normal_preview
+
+        write_normal_preview(out.meta["geometry_image"], args.preview)
+    if args.report:
+        _write_json(args.report, {"input": os.path.abspath(args.mesh), "output": os.path.abspath(args.output),
+                                  "geometry_image": report, "parameterization": param_report}, force=args.force)
+    n = report.get("size")
+    print(f"{os.path.basename(args.mesh)}: {n}x{n} geometry image, error {report.get('error', float('nan')):.4g} "
+          f"({report.get('error_pct', float('nan')):.3f}% of diagonal), PSNR {report.get('psnr', float('nan')):.1f} dB "
+          f"-> {args.output}")
+    return 0
