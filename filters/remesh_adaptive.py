@@ -1,0 +1,182 @@
+"""Adaptive icosahedral remesh with a measured error bound (method.md §7).
+
+Starting from the icosahedron on the unit sphere, a triangle is split 1 → 4 while its
+*deviation* — the largest distance between its flat interpolant and the surface at the
+same sphere points, evaluated at the input's parameter vertices inside it plus a grid of
+samples — exceeds ``error`` and its level is below ``max_level``. Red–green refinement
+with a 2:1 balance rule keeps the mesh conforming: no edge gets more than one hanging
+vertex, triangles with two or more are split red, and those with one are split in two
+(green). The output is closed, manifold, genus 0, outward and has no T-junctions
+(:func:`remesh.icosahedral.adaptive_icosahedral`).
+
+The deviation is an estimate; the two-sided sampled Hausdorff distance between the
+remesh and the input (:func:`toolkit.distance.hausdorff`: all vertices, all edge midpoints
+and 100k area-uniform samples per side, seeded) is *measured* and reported as
+``hausdorff`` (mesh units) and ``hausdorff_pct`` (percent of the input's bbox
+diagonal), with ``error_met`` telling whether it is <= ``error``. While the measurement
+exceeds ``error`` (and ``verify_rounds`` remain), the leaves holding the offending
+samples are split once more and the result is measured again. Where ``max_level`` stops
+refinement the bound may not be met: the report says so, it never claims a bound it did
+not measure.
+
+Vertex attributes ``normal`` / ``color`` of the input are interpolated onto the remesh;
+the remesh carries its own sphere positions as ``sphere`` and the face attribute
+``level`` (int8, the refinement level of each face). With ``uv_atlas`` it also gets an
+xatlas atlas as the face attribute ``wedge_uv`` (n_faces, 3, 2), as in ``remesh_uniform``.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from filters.remesh_uniform import check_parameterization
+from remesh.icosahedral import (
+    MAX_LEVEL,
+    adaptive_icosahedral,
+    remesh_validation,
+    transfer_vertex_attrs,
+    wedge_uv_atlas,
+)
+from remesh.locate import SphereLocator
+from toolkit.errors import ParamError
+from toolkit.params import Bool, Int, Length, Pct
+from toolkit.registry import FilterSpec
+from toolkit.validate import as_faces, as_vertices
+
+__all__ = ["remesh_adaptive", "FILTER"]
+
+
+def remesh_adaptive(
+    vertices: NDArray[np.float64],
+    faces: NDArray[np.int64],
+    *,
+    sphere: NDArray[np.float64],
+    error: float,
+    max_level: int = 10,
+    verify_rounds: int = 3,
+    samples: int = 4,
+    hausdorff_samples: int = 100_000,
+    seed: int = 0,
+    locator: SphereLocator | None = None,
+) -> dict[str, Any]:
+    """Adaptive crack-free icosahedral remesh within a deviation ``error``, with its measured Hausdorff.
+
+    Parameters
+    ----------
+    vertices : (n_vertices, 3) float64
+        Input surface positions.
+    faces : (n_faces, 3) int64
+        Input triangles, counter-clockwise outward.
+    sphere : (n_vertices, 3) float64
+        Flip-free spherical parameterization of the input (unit vectors).
+    error : float
+        Bound ε in mesh units, > 0.
+    max_level : int, optional
+        Deepest refinement level (0..10). Default 10.
+    verify_rounds : int, optional
+        Measure-and-refine rounds after the deviation-driven refinement. Default 3.
+    samples : int, optional
+        Intervals per edge of the per-triangle sample grid. Default 4.
+    hausdorff_samples : int, optional
+        Area-uniform samples per side of each Hausdorff measurement. Default 100 000.
+    seed : int, optional
+        Seed of the measurement's sampling. Default 0.
+    locator : SphereLocator, optional
+        Prebuilt locator of ``(sphere, faces)``.
+
+    Returns
+    -------
+    dict
+        ``vertices`` (n_out, 3) float64, ``faces`` (m_out, 3) int64, ``sphere`` (n_out, 3),
+        ``face_level`` (m_out,) int64, ``source_face`` (n_out,) int64, ``source_bary``
+        (n_out, 3) float64, ``deviation`` (estimated, mesh units), ``hausdorff`` (dict from
+        :func:`toolkit.distance.hausdorff`), ``verify_rounds`` (rounds that refined), ``rounds``.
+
+    Raises
+    ------
+    ValueError
+        If ``error`` is not a positive finite number, ``max_level`` is outside 0..10, or the
+        arrays are malformed.
+    """
+    V = as_vertices(vertices)
+    F = as_faces(faces, len(V))
+    r = adaptive_icosahedral(V, F, sphere, error=error, max_level=max_level, samples=samples,
+                             verify_rounds=verify_rounds, hausdorff_samples=hausdorff_samples, seed=seed,
+                             locator=locator)
+    return {
+        "vertices": r.positions, "faces": r.faces, "sphere": r.sphere, "face_level": r.face_level,
+        "source_face": r.source_face, "source_bary": r.source_bary, "deviation": r.deviation,
+        "hausdorff": r.hausdorff, "verify_rounds": r.verify_rounds, "rounds": r.rounds,
+    }
+
+
+FILTER = FilterSpec(
+    id="remesh_adaptive",
+    version=1,
+    category="remeshing",
+    summary="Adaptive crack-free icosahedral remesh within an error bound, with the measured Hausdorff distance.",
+    params=(
+        Length("error", default=Pct(0.5), min=0, max=Pct(50), relative_to="bbox_diagonal",
+               doc="Error bound ε (> 0): mesh units, or percent of the input bounding-box diagonal."),
+        Int("max_level", default=10, min=0, max=MAX_LEVEL,
+            doc="Deepest refinement level (a level-k face is one of the 20·4^k icosphere faces)."),
+        Int("verify_rounds", default=3, min=0, max=10,
+            doc="Measure-and-refine rounds: while the measured Hausdorff exceeds ε, split the leaves at fault."),
+        Bool("uv_atlas", default=False,
+             doc="Also compute an xatlas UV atlas of the remesh (face attribute wedge_uv, (n_faces, 3, 2))."),
+    ),
+    requires=("sphere",),
+    produces=("sphere",),
+    report=("faces", "vertices", "levels", "error", "error_pct", "hausdorff", "hausdorff_pct", "error_met",
+            "hausdorff_detail", "deviation", "verify_rounds", "validation", "uv_atlas"),
+    references=(
+        "E. Praun, H. Hoppe: Spherical parametrization and remeshing. SIGGRAPH 2003. doi:10.1145/882262.882276",
+        "R. E. Bank, A. H. Sherman, A. Weiser: Refinement algorithms and data structures for regular local "
+        "mesh refinement. Scientific Computing, IMACS 1983 (red-green refinement).",
+        "Symmetry-based spherical parameterization (the project paper, /work/shared/seed/paper.txt), remeshing.",
+    ),
+    preconditions=("closed_genus0",),
+    carries_attributes=False,
+    description=__doc__,
+    example='[[node]]\nid = "adaptive"\ntype = "remesh_adaptive"\ninputs = ["param"]\n'
+            'params = { error = "0.5%", max_level = 10 }\n',
+)
+
+
+@FILTER.apply
+def _apply(mesh, p, progress):
+    if not p.error > 0:
+        raise ParamError(f"remesh_adaptive: error = {p.written.get('error')!r}: must be > 0")
+    check_parameterization(mesh, "remesh_adaptive")
+    sphere = np.asarray(mesh.vertex_attrs["sphere"], np.float64)
+    sphere = sphere / np.linalg.norm(sphere, axis=1, keepdims=True)
+    r = remesh_adaptive(mesh.vertices, mesh.faces, sphere=sphere, error=p.error, max_level=p.max_level,
+                        verify_rounds=p.verify_rounds)
+    progress(0.8, "remeshed and measured")
+    attrs = {"sphere": r["sphere"]}
+    attrs.update(transfer_vertex_attrs(mesh.vertex_attrs, mesh.faces, r["source_face"], r["source_bary"]))
+    face_attrs: dict[str, Any] = {"level": r["face_level"].astype(np.int8)}
+    diag = mesh.bbox_diagonal
+    h = r["hausdorff"]
+    counts = np.bincount(r["face_level"], minlength=1)
+    report: dict[str, Any] = {
+        "faces": int(len(r["faces"])), "vertices": int(len(r["vertices"])),
+        "levels": {str(k): int(c) for k, c in enumerate(counts) if c},
+        "error": float(p.error), "error_pct": 100.0 * p.error / diag,
+        "hausdorff": h["hausdorff"], "hausdorff_pct": 100.0 * h["hausdorff"] / diag,
+        "error_met": bool(h["hausdorff"] <= p.error), "hausdorff_detail": h,
+        "deviation": r["deviation"], "verify_rounds": r["verify_rounds"],
+    }
+    if p.uv_atlas:
+        wedge, info = wedge_uv_atlas(r["vertices"], r["faces"])
+        face_attrs["wedge_uv"] = wedge
+        report["uv_atlas"] = info
+    report["validation"] = remesh_validation(r["vertices"], r["faces"])
+    from toolkit.mesh import Mesh
+
+    out = Mesh(r["vertices"], r["faces"], vertex_attrs=attrs, face_attrs=face_attrs,
+               meta={k: v for k, v in mesh.meta.items() if k in ("source", "name", "path")})
+    return out, report

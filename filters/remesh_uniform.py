@@ -1,0 +1,161 @@
+"""Uniform icosahedral remesh of a spherically parameterized mesh (method.md §7).
+
+The icosahedron subdivided ``level`` times (``20·4^level`` faces, ``10·4^level + 2``
+vertices, :func:`remesh.icosahedral.uniform_sphere`) is mapped onto the surface: every
+icosphere vertex ``s`` is located in the input's parameterization (the ray from the
+origin through ``s`` hits one chord triangle of ``sphere``,
+:class:`remesh.locate.SphereLocator`) and its position is the barycentric interpolation
+of that triangle's corners. Vertex attributes ``normal`` (renormalised) and ``color``
+(clipped to [0, 1]) present on the input are interpolated the same way; the output
+carries the icosphere positions as its own ``sphere`` attribute (a valid
+parameterization of the remesh). No other input attribute survives.
+
+With ``uv_atlas`` the remesh also gets an xatlas UV atlas as the face attribute
+``wedge_uv`` (n_faces, 3, 2): the UV of each face corner (xatlas splits vertices along
+chart seams; storing per-corner UVs keeps the remesh's vertices unsplit). The report
+holds ``uv_atlas = {atlas_vertices, charts}``.
+
+The report validates the output with :func:`toolkit.validate.topology` (closed, genus 0,
+outward) and Open3D's checks (:func:`toolkit.validate.open3d_topology`), and with
+``measure`` also holds the two-sided sampled Hausdorff distance to the input.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from remesh.icosahedral import (
+    flipped_faces,
+    remesh_validation,
+    transfer_vertex_attrs,
+    uniform_sphere,
+    wedge_uv_atlas,
+)
+from remesh.locate import SphereLocator, transfer
+from toolkit.errors import PreconditionError
+from toolkit.params import Bool, Int
+from toolkit.registry import FilterSpec
+from toolkit.validate import as_faces, as_vertices
+
+__all__ = ["remesh_uniform", "FILTER"]
+
+
+def remesh_uniform(
+    vertices: NDArray[np.float64],
+    faces: NDArray[np.int64],
+    *,
+    sphere: NDArray[np.float64],
+    level: int,
+    locator: SphereLocator | None = None,
+) -> dict[str, Any]:
+    """Map the level-``level`` icosphere onto a parameterized surface.
+
+    Parameters
+    ----------
+    vertices : (n_vertices, 3) float64
+        Input surface positions.
+    faces : (n_faces, 3) int64
+        Input triangles, counter-clockwise outward.
+    sphere : (n_vertices, 3) float64
+        Flip-free spherical parameterization of the input (unit vectors).
+    level : int
+        Subdivisions of the icosahedron, ``0..8``.
+    locator : SphereLocator, optional
+        Prebuilt locator of ``(sphere, faces)``.
+
+    Returns
+    -------
+    dict
+        ``vertices`` (10·4^level + 2, 3) float64 surface positions, ``faces``
+        (20·4^level, 3) int64, ``sphere`` (10·4^level + 2, 3) icosphere positions,
+        ``source_face`` (n_out,) int64 and ``source_bary`` (n_out, 3) float64: where
+        each output vertex lies in the input (for attribute transfer).
+
+    Raises
+    ------
+    ValueError
+        If ``level`` is outside 0..8 or the arrays are malformed.
+    """
+    V = as_vertices(vertices)
+    F = as_faces(faces, len(V))
+    level = int(level)
+    if not 0 <= level <= 8:
+        raise ValueError(f"`level` must be in [0, 8], got {level}")
+    loc = locator if locator is not None else SphereLocator(sphere, F)
+    S, G = uniform_sphere(level)
+    fi, b = loc.locate(S)
+    return {"vertices": transfer(V, F, fi, b), "faces": G, "sphere": S, "source_face": fi, "source_bary": b}
+
+
+FILTER = FilterSpec(
+    id="remesh_uniform",
+    version=1,
+    category="remeshing",
+    summary="Uniform icosahedral remesh (20·4^level faces) through the spherical parameterization.",
+    params=(
+        Int("level", default=5, min=0, max=8,
+            doc="Subdivisions of the icosahedron: 20·4^level faces, 10·4^level + 2 vertices."),
+        Bool("uv_atlas", default=False,
+             doc="Also compute an xatlas UV atlas of the remesh (face attribute wedge_uv, (n_faces, 3, 2))."),
+        Bool("measure", default=False,
+             doc="Measure the two-sided sampled Hausdorff distance to the input (costs ~0.5 s per 100k faces)."),
+    ),
+    requires=("sphere",),
+    produces=("sphere",),
+    report=("faces", "vertices", "level", "validation", "hausdorff", "hausdorff_pct", "hausdorff_detail", "uv_atlas"),
+    references=(
+        "E. Praun, H. Hoppe: Spherical parametrization and remeshing. SIGGRAPH 2003. doi:10.1145/882262.882276",
+        "Symmetry-based spherical parameterization (the project paper, /work/shared/seed/paper.txt), remeshing.",
+    ),
+    preconditions=("closed_genus0",),
+    carries_attributes=False,
+    description=__doc__,
+    example='[[node]]\nid = "ico"\ntype = "remesh_uniform"\ninputs = ["param"]\nparams = { level = 6 }\n',
+)
+
+
+def check_parameterization(mesh: Any, where: str) -> None:
+    """PreconditionError unless ``mesh`` carries a flip-free unit ``sphere`` attribute."""
+    if "sphere" not in mesh.vertex_attrs:
+        raise PreconditionError(f"{where}: input lacks vertex attribute 'sphere'; run a spherical "
+                                "parameterization first")
+    s = np.asarray(mesh.vertex_attrs["sphere"], np.float64)
+    if s.ndim != 2 or s.shape[1] != 3 or not np.isfinite(s).all():
+        raise PreconditionError(f"{where}: vertex attribute 'sphere' must be finite (n, 3), got {s.shape}")
+    flips = flipped_faces(s, mesh.faces)
+    if flips:
+        raise PreconditionError(f"{where}: the 'sphere' parameterization has {flips} flipped or degenerate "
+                                f"faces of {mesh.n_faces}; point location needs a flip-free map")
+
+
+@FILTER.apply
+def _apply(mesh, p, progress):
+    check_parameterization(mesh, "remesh_uniform")
+    sphere = np.asarray(mesh.vertex_attrs["sphere"], np.float64)
+    sphere = sphere / np.linalg.norm(sphere, axis=1, keepdims=True)
+    r = remesh_uniform(mesh.vertices, mesh.faces, sphere=sphere, level=p.level)
+    progress(0.5, "remeshed")
+    attrs = {"sphere": r["sphere"]}
+    attrs.update(transfer_vertex_attrs(mesh.vertex_attrs, mesh.faces, r["source_face"], r["source_bary"]))
+    face_attrs = {}
+    report: dict[str, Any] = {"faces": int(len(r["faces"])), "vertices": int(len(r["vertices"])), "level": p.level}
+    if p.uv_atlas:
+        wedge, info = wedge_uv_atlas(r["vertices"], r["faces"])
+        face_attrs["wedge_uv"] = wedge
+        report["uv_atlas"] = info
+    report["validation"] = remesh_validation(r["vertices"], r["faces"])
+    if p.measure:
+        from toolkit.distance import hausdorff
+
+        h = hausdorff(mesh.vertices, mesh.faces, r["vertices"], r["faces"])
+        report["hausdorff"] = h["hausdorff"]
+        report["hausdorff_pct"] = 100.0 * h["hausdorff"] / mesh.bbox_diagonal
+        report["hausdorff_detail"] = h
+    from toolkit.mesh import Mesh
+
+    out = Mesh(r["vertices"], r["faces"], vertex_attrs=attrs, face_attrs=face_attrs,
+               meta={k: v for k, v in mesh.meta.items() if k in ("source", "name", "path")})
+    return out, report

@@ -1,0 +1,577 @@
+"""Icosahedral remeshing of a spherically parameterized mesh (method.md §7).
+
+Two constructions over the icosahedron on the unit sphere:
+
+* :func:`uniform_sphere` — the icosahedron subdivided ``level`` times (1 → 4, midpoints
+  projected to the sphere; reuses :func:`toolkit.shapes.subdivide_sphere`):
+  ``20·4^k`` faces, ``10·4^k + 2`` vertices.
+* :func:`adaptive_icosahedral` — red–green refinement with a 2:1 balance rule on the
+  20 base triangles. A leaf triangle is split 1 → 4 (red) while its *deviation*
+  exceeds ``error`` and its level is below ``max_level``; then leaves are split until
+  no edge carries more than one hanging vertex and no leaf has two or more hanging
+  edge midpoints (2:1 balance, red closure); finally every leaf with exactly one
+  hanging midpoint is split in two (green closure). The result is closed, manifold,
+  genus 0, outward and free of T-junctions.
+
+The *deviation* of a remesh triangle with sphere corners ``s_a, s_b, s_c`` and
+surface corners ``X(s_a), X(s_b), X(s_c)`` is the largest distance between its flat
+interpolant and the surface at the same sphere points: a sphere point ``s`` inside the
+spherical triangle has projective barycentric coordinates ``λ(s)`` on the chord
+triangle (:func:`remesh.locate.projective_bary`), the remesh surface there is
+``Σ λ_i X(s_i)`` and the input surface is ``X(s)`` (ray location in the input's
+parameterization, :class:`remesh.locate.SphereLocator`). It is evaluated at the
+*overlay vertices* (the input's parameter vertices inside the triangle, where the
+piecewise-linear input surface has its kinks, so ``X(s)`` is the input vertex itself)
+plus a fixed grid of samples on the triangle (edge points included, which approximate
+the crossings of input edges with the triangle's edges). All of it is vectorised per
+refinement round (all pending leaves at once), never per triangle.
+
+The deviation is an estimate; the filters (``filters/remesh_adaptive.py``) measure the
+two-sided Hausdorff distance of the result and, with ``verify``, refine the leaves that
+hold samples farther than ``error`` and measure again.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from functools import lru_cache
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from remesh.locate import SphereLocator, projective_bary, transfer
+from toolkit.shapes import icosahedron, subdivide_sphere
+
+__all__ = ["uniform_sphere", "uniform_counts", "adaptive_icosahedral", "AdaptiveResult", "sample_pattern",
+           "flipped_faces", "transfer_vertex_attrs", "remesh_validation", "wedge_uv_atlas"]
+
+MAX_LEVEL = 10
+
+
+def uniform_counts(level: int) -> tuple[int, int]:
+    """``(n_vertices, n_faces)`` of the level-``level`` icosphere: ``(10·4^k + 2, 20·4^k)``."""
+    return 10 * 4 ** int(level) + 2, 20 * 4 ** int(level)
+
+
+def uniform_sphere(level: int) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
+    """The icosahedron subdivided ``level`` times, on the unit sphere.
+
+    Parameters
+    ----------
+    level : int
+        Number of 1 → 4 subdivisions, ``0 <= level <= MAX_LEVEL``.
+
+    Returns
+    -------
+    sphere : (10·4^level + 2, 3) float64
+        Unit vectors; the 12 icosahedron vertices first, then one vertex per edge of each level.
+    faces : (20·4^level, 3) int64
+        Counter-clockwise seen from outside.
+    """
+    level = int(level)
+    if not 0 <= level <= MAX_LEVEL:
+        raise ValueError(f"`level` must be in [0, {MAX_LEVEL}], got {level}")
+    v, f = _uniform_cached(level)
+    return v.copy(), f.copy()
+
+
+@lru_cache(maxsize=4)
+def _uniform_cached(level: int) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
+    if level == 0:
+        v, f = icosahedron()
+    else:
+        v, f = subdivide_sphere(*_uniform_cached(level - 1))
+    v.setflags(write=False)
+    f.setflags(write=False)
+    return v, f
+
+
+def sample_pattern(n: int) -> NDArray[np.float64]:
+    """Barycentric grid ``(i, j, k) / n`` with ``i + j + k = n``, corners excluded.
+
+    Returns
+    -------
+    bary : ((n + 1)(n + 2)/2 - 3, 3) float64
+        Includes points on the edges (``n - 1`` per edge).
+    """
+    n = max(int(n), 1)
+    i, j = np.meshgrid(np.arange(n + 1), np.arange(n + 1), indexing="ij")
+    keep = i + j <= n
+    i, j = i[keep], j[keep]
+    b = np.stack([i, j, n - i - j], axis=1) / n
+    return b[b.max(axis=1) < 1.0]
+
+
+def _normalize(v: NDArray[np.float64]) -> NDArray[np.float64]:
+    return v / np.linalg.norm(v, axis=-1, keepdims=True)
+
+
+class _EdgeMap:
+    """Sorted map ``undirected edge (lo, hi) -> midpoint vertex id``; vectorised lookups."""
+
+    def __init__(self) -> None:
+        self.keys = np.zeros(0, np.int64)
+        self.vals = np.zeros(0, np.int64)
+
+    @staticmethod
+    def key(a: NDArray[np.int64], b: NDArray[np.int64]) -> NDArray[np.int64]:
+        lo, hi = np.minimum(a, b), np.maximum(a, b)
+        return (lo << 32) | hi
+
+    def lookup(self, keys: NDArray[np.int64]) -> NDArray[np.int64]:
+        if len(self.keys) == 0:
+            return np.full(len(keys), -1, np.int64)
+        pos = np.searchsorted(self.keys, keys)
+        pos = np.minimum(pos, len(self.keys) - 1)
+        return np.where(self.keys[pos] == keys, self.vals[pos], -1)
+
+    def insert(self, keys: NDArray[np.int64], vals: NDArray[np.int64]) -> None:
+        k = np.concatenate([self.keys, keys])
+        v = np.concatenate([self.vals, vals])
+        order = np.argsort(k, kind="stable")
+        self.keys, self.vals = k[order], v[order]
+
+
+@dataclass
+class AdaptiveResult:
+    """Output of :func:`adaptive_icosahedral`.
+
+    Attributes
+    ----------
+    sphere : (n, 3) float64
+        Unit-sphere positions of the remesh vertices (a valid parameterization of the remesh).
+    faces : (m, 3) int64
+        Conforming triangles (red leaves plus green halves), counter-clockwise outward.
+    positions : (n, 3) float64
+        Surface positions ``X(sphere)`` evaluated on the input.
+    source_face, source_bary : (n,) int64, (n, 3) float64
+        Location of every remesh vertex in the input (for attribute transfer).
+    face_level : (m,) int64
+        Refinement level of the red leaf each face comes from.
+    face_leaf : (m,) int64
+        Index of that leaf in ``leaf_faces``.
+    leaf_faces : (k, 3) int64
+        The red leaves before green closure.
+    deviation : float
+        Largest estimated deviation over the final leaves (mesh units).
+    rounds : int
+        Refinement rounds run.
+    hausdorff : dict
+        Measured two-sided sampled Hausdorff distance to the input
+        (:func:`toolkit.distance.hausdorff`; empty until measured).
+    verify_rounds : int
+        Verification rounds that refined something.
+    """
+
+    sphere: NDArray[np.float64]
+    faces: NDArray[np.int64]
+    positions: NDArray[np.float64]
+    source_face: NDArray[np.int64]
+    source_bary: NDArray[np.float64]
+    face_level: NDArray[np.int64]
+    face_leaf: NDArray[np.int64]
+    leaf_faces: NDArray[np.int64]
+    deviation: float
+    rounds: int
+    stats: dict[str, Any] = field(default_factory=dict)
+    hausdorff: dict[str, Any] = field(default_factory=dict)
+    verify_rounds: int = 0
+
+
+class _Refiner:
+    """State of one adaptive refinement: vertices, leaves, edge map, overlay owners."""
+
+    def __init__(self, locator: SphereLocator, vertices: NDArray[np.float64], pattern: int) -> None:
+        self.loc = locator
+        self.V = vertices  # input positions
+        self.F0 = locator.faces
+        self.U = locator.sphere  # input sphere positions (overlay vertices)
+        s, f = icosahedron()
+        self.cap = 1024
+        self.n = 0
+        self.S = np.zeros((self.cap, 3))
+        self.X = np.zeros((self.cap, 3))
+        self.src_f = np.zeros(self.cap, np.int64)
+        self.src_b = np.zeros((self.cap, 3))
+        self._add_vertices(s)
+        self.F = f.copy()
+        self.lev = np.zeros(len(f), np.int64)
+        self.err = np.full(len(f), np.nan)
+        self.edges = _EdgeMap()
+        self.pattern = sample_pattern(pattern)
+        # Overlay owners: the leaf each input vertex lies in (argmax of min barycentric).
+        best = np.full(len(self.U), -np.inf)
+        owner = np.zeros(len(self.U), np.int64)
+        for t in range(len(f)):
+            a, b, c = (np.broadcast_to(s[f[t, k]], self.U.shape) for k in range(3))
+            score = np.nan_to_num(projective_bary(self.U, a, b, c), nan=-np.inf).min(axis=1)
+            better = score > best
+            owner[better] = t
+            best[better] = score[better]
+        self.owner = owner
+        self.rounds = 0
+
+    # ---------------------------------------------------------------- vertices
+    def _add_vertices(self, s: NDArray[np.float64]) -> NDArray[np.int64]:
+        k = len(s)
+        while self.n + k > self.cap:
+            self.cap *= 2
+            for name in ("S", "X", "src_f", "src_b"):
+                old = getattr(self, name)
+                new = np.zeros((self.cap,) + old.shape[1:], old.dtype)
+                new[: self.n] = old[: self.n]
+                setattr(self, name, new)
+        fi, b = self.loc.locate(s)
+        ids = np.arange(self.n, self.n + k)
+        self.S[ids] = s
+        self.X[ids] = transfer(self.V, self.F0, fi, b)
+        self.src_f[ids] = fi
+        self.src_b[ids] = b
+        self.n += k
+        return ids
+
+    def midpoints(self, a: NDArray[np.int64], b: NDArray[np.int64]) -> NDArray[np.int64]:
+        """Ids of the midpoints of edges (a, b), created where missing."""
+        keys = _EdgeMap.key(a, b)
+        ids = self.edges.lookup(keys)
+        missing = ids < 0
+        if missing.any():
+            new_keys, inverse = np.unique(keys[missing], return_inverse=True)
+            lo = (new_keys >> 32).astype(np.int64)
+            hi = (new_keys & 0xFFFFFFFF).astype(np.int64)
+            new_ids = self._add_vertices(_normalize(self.S[lo] + self.S[hi]))
+            self.edges.insert(new_keys, new_ids)
+            ids[missing] = new_ids[inverse.reshape(-1)]
+        return ids
+
+    # ------------------------------------------------------------------ leaves
+    def split(self, parents: NDArray[np.int64]) -> NDArray[np.int64]:
+        """Red-split leaves ``parents`` 1 → 4; return the indices of all children."""
+        parents = np.unique(parents)
+        p = len(parents)
+        if p == 0:
+            return parents
+        tri = self.F[parents]
+        a, b, c = tri[:, 0], tri[:, 1], tri[:, 2]
+        mids = self.midpoints(np.concatenate([a, b, c]), np.concatenate([b, c, a]))
+        ab, bc, ca = mids[:p], mids[p:2 * p], mids[2 * p:]
+        corner = np.concatenate([np.stack([a, ab, ca], 1), np.stack([b, bc, ab], 1), np.stack([c, ca, bc], 1)])
+        centre = np.stack([ab, bc, ca], 1)
+        first_new = len(self.F)
+        self.F[parents] = centre
+        self.F = np.concatenate([self.F, corner])
+        child_lev = self.lev[parents] + 1
+        self.lev[parents] = child_lev
+        self.lev = np.concatenate([self.lev, np.tile(child_lev, 3)])
+        self.err[parents] = np.nan
+        self.err = np.concatenate([self.err, np.full(3 * p, np.nan)])
+        # Hand the overlay vertices of each parent to the child containing them.
+        slot = np.full(len(self.F), -1, np.int64)
+        slot[parents] = np.arange(p)
+        mine = np.flatnonzero(slot[self.owner] >= 0)
+        if len(mine):
+            q = slot[self.owner[mine]]
+            u = self.U[mine]
+            sab, sbc, sca = self.S[ab[q]], self.S[bc[q]], self.S[ca[q]]
+            in_a = np.einsum("ij,ij->i", u, np.cross(sab, sca)) > 0
+            in_b = np.einsum("ij,ij->i", u, np.cross(sbc, sab)) > 0
+            in_c = np.einsum("ij,ij->i", u, np.cross(sca, sbc)) > 0
+            new_owner = self.owner[mine].copy()
+            new_owner = np.where(in_a, first_new + q, new_owner)
+            new_owner = np.where(in_b & ~in_a, first_new + p + q, new_owner)
+            new_owner = np.where(in_c & ~in_a & ~in_b, first_new + 2 * p + q, new_owner)
+            self.owner[mine] = new_owner
+        return np.concatenate([parents, first_new + np.arange(3 * p)])
+
+    def deviation(self, leaves: NDArray[np.int64]) -> NDArray[np.float64]:
+        """Estimated deviation of each leaf (overlay vertices + sample grid), mesh units."""
+        k = len(leaves)
+        out = np.zeros(k)
+        if k == 0:
+            return out
+        tri = self.F[leaves]
+        sc = self.S[tri]  # (k, 3, 3)
+        xc = self.X[tri]
+        B = self.pattern
+        if len(B):
+            pts = _normalize(np.einsum("pc,kcd->kpd", B, sc)).reshape(-1, 3)
+            fi, b = self.loc.locate(pts)
+            truth = transfer(self.V, self.F0, fi, b).reshape(k, len(B), 3)
+            interp = np.einsum("pc,kcd->kpd", B, xc)
+            out = np.linalg.norm(interp - truth, axis=2).max(axis=1)
+        pos = np.full(len(self.F), -1, np.int64)
+        pos[leaves] = np.arange(k)
+        mine = np.flatnonzero(pos[self.owner] >= 0)
+        if len(mine):
+            q = pos[self.owner[mine]]
+            lam = projective_bary(self.U[mine], sc[q, 0], sc[q, 1], sc[q, 2])
+            lam = np.nan_to_num(lam, nan=1.0 / 3.0)
+            interp = np.einsum("kc,kcd->kd", lam, xc[q])
+            np.maximum.at(out, q, np.linalg.norm(interp - self.V[mine], axis=1))
+        return out
+
+    def hanging(self) -> tuple[NDArray[np.int64], NDArray[np.bool_]]:
+        """Midpoint id of every leaf edge (-1 if none) and whether a quarter point exists."""
+        f = self.F
+        a = np.concatenate([f[:, 0], f[:, 1], f[:, 2]])
+        b = np.concatenate([f[:, 1], f[:, 2], f[:, 0]])
+        mid = self.edges.lookup(_EdgeMap.key(a, b))
+        deep = np.zeros(len(a), bool)
+        has = mid >= 0
+        if has.any():
+            q1 = self.edges.lookup(_EdgeMap.key(a[has], mid[has]))
+            q2 = self.edges.lookup(_EdgeMap.key(mid[has], b[has]))
+            deep[has] = (q1 >= 0) | (q2 >= 0)
+        m = len(f)
+        return mid.reshape(3, m).T, deep.reshape(3, m).T
+
+    def balance(self) -> NDArray[np.int64]:
+        """Split until 2:1 balanced with at most one hanging midpoint per leaf; return new leaves."""
+        touched = []
+        while True:
+            mid, deep = self.hanging()
+            forced = np.flatnonzero(deep.any(axis=1) | ((mid >= 0).sum(axis=1) >= 2))
+            if len(forced) == 0:
+                break
+            touched.append(self.split(forced))
+        return np.unique(np.concatenate(touched)) if touched else np.zeros(0, np.int64)
+
+    def close(self) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+        """Green closure: faces and their leaf index."""
+        mid, _ = self.hanging()
+        count = (mid >= 0).sum(axis=1)
+        if (count > 1).any():  # balance() guarantees this never happens
+            raise RuntimeError(f"adaptive refinement left {int((count > 1).sum())} leaves with >1 hanging vertex")
+        plain = np.flatnonzero(count == 0)
+        green = np.flatnonzero(count == 1)
+        faces = [self.F[plain]]
+        leaf = [plain]
+        if len(green):
+            e = np.argmax(mid[green] >= 0, axis=1)  # edge k runs corner k -> corner k+1
+            m = mid[green, e]
+            t = self.F[green]
+            r = np.arange(len(green))
+            ca, cb, cc = t[r, e], t[r, (e + 1) % 3], t[r, (e + 2) % 3]
+            faces += [np.stack([ca, m, cc], 1), np.stack([m, cb, cc], 1)]
+            leaf += [green, green]
+        return np.concatenate(faces), np.concatenate(leaf)
+
+
+def adaptive_icosahedral(
+    vertices: Any,
+    faces: Any,
+    sphere: Any,
+    *,
+    error: float,
+    max_level: int = 10,
+    min_level: int = 0,
+    samples: int = 4,
+    verify_rounds: int = 3,
+    hausdorff_samples: int = 100_000,
+    seed: int = 0,
+    locator: SphereLocator | None = None,
+) -> AdaptiveResult:
+    """Adaptive crack-free icosahedral remesh of a parameterized surface, with a measured error.
+
+    Parameters
+    ----------
+    vertices : (n_vertices, 3) float64
+        Input surface positions.
+    faces : (n_faces, 3) int64
+        Input triangles, counter-clockwise outward.
+    sphere : (n_vertices, 3) float64
+        Flip-free spherical parameterization of the input (unit vectors).
+    error : float
+        Bound ε in mesh units (> 0): leaves whose deviation exceeds it are split.
+    max_level : int, optional
+        Deepest refinement level, ``0..MAX_LEVEL``. Default 10 (local refinement only: a level-10 face is one of 20·4^10 ≈ 21M).
+    min_level : int, optional
+        Every leaf is refined at least this deep. Default 0.
+    samples : int, optional
+        The per-triangle sample grid has ``samples`` intervals per edge
+        (``(samples+1)(samples+2)/2 - 3`` points) on top of the overlay vertices. Default 4.
+    verify_rounds : int, optional
+        After refinement the two-sided sampled Hausdorff distance to the input is
+        measured (:func:`toolkit.distance.hausdorff`); while it exceeds ``error`` and
+        rounds remain, the leaves holding the offending samples (located through the
+        sphere) are split once more, refined by deviation again and measured again.
+        0 measures once and refines nothing. Default 3.
+    hausdorff_samples : int, optional
+        Area-uniform samples per side of each measurement (plus vertices and edge midpoints).
+    seed : int, optional
+        Seed of the measurement's sampling. Default 0.
+    locator : SphereLocator, optional
+        A prebuilt locator of ``(sphere, faces)`` (reused across calls).
+
+    Returns
+    -------
+    AdaptiveResult
+        Conforming remesh (sphere positions, faces, surface positions, source
+        locations, per-face level), the largest estimated deviation and the measured
+        Hausdorff distance (``hausdorff``, see :func:`toolkit.distance.hausdorff`).
+    """
+    from toolkit.distance import hausdorff
+
+    v = np.ascontiguousarray(vertices, np.float64)
+    f0 = np.ascontiguousarray(faces, np.int64)
+    if not np.isfinite(error) or error <= 0:
+        raise ValueError(f"`error` must be a finite number > 0, got {error!r}")
+    max_level = int(max_level)
+    if not 0 <= max_level <= MAX_LEVEL:
+        raise ValueError(f"`max_level` must be in [0, {MAX_LEVEL}], got {max_level}")
+    loc = locator if locator is not None else SphereLocator(sphere, f0)
+    U = loc.sphere
+    R = _Refiner(loc, v, samples)
+    _refine_by_deviation(R, np.arange(len(R.F)), error, max_level, min_level)
+    res = _result(R)
+    rounds = 0
+    while True:
+        h, det = hausdorff(v, f0, res.positions, res.faces, samples=hausdorff_samples, seed=seed,
+                           return_samples=True)
+        if h["hausdorff"] <= error or rounds >= verify_rounds:
+            break
+        fa, ba, da = det["a"]
+        fb, bb, db = det["b"]
+        far_a = da > error
+        pts = _normalize(np.einsum("kc,kcd->kd", ba[far_a], U[f0[fa[far_a]]]))
+        leaves = [res.face_leaf[SphereLocator(res.sphere, res.faces).locate(pts)[0]]] if len(pts) else []
+        leaves.append(res.face_leaf[fb[db > error]])
+        leaves = np.unique(np.concatenate(leaves))
+        leaves = leaves[R.lev[leaves] < max_level]
+        if len(leaves) == 0:
+            break
+        rounds += 1
+        children = R.split(leaves)
+        forced = R.balance()
+        _refine_by_deviation(R, np.unique(np.concatenate([children, forced])), error, max_level, min_level)
+        res = _result(R)
+    res.hausdorff = h
+    res.verify_rounds = rounds
+    return res
+
+
+def _refine_by_deviation(R: _Refiner, pending: NDArray[np.int64], error: float, max_level: int,
+                         min_level: int) -> None:
+    """Evaluate pending leaves, split those deviating more than ``error``, rebalance; repeat."""
+    while len(pending):
+        R.rounds += 1
+        cand = pending[R.lev[pending] < max_level]
+        dev = R.deviation(cand)
+        R.err[cand] = dev
+        split = cand[(dev > error) | (R.lev[cand] < min_level)]
+        children = R.split(split)
+        forced = R.balance()
+        pending = np.unique(np.concatenate([children, forced]))
+
+
+def _result(R: _Refiner) -> AdaptiveResult:
+    # Leaves at max_level were never evaluated: measure them so `deviation` covers every leaf.
+    unknown = np.flatnonzero(np.isnan(R.err))
+    if len(unknown):
+        R.err[unknown] = R.deviation(unknown)
+    out_faces, face_leaf = R.close()
+    n = R.n
+    return AdaptiveResult(
+        sphere=R.S[:n].copy(), faces=out_faces, positions=R.X[:n].copy(),
+        source_face=R.src_f[:n].copy(), source_bary=R.src_b[:n].copy(),
+        face_level=R.lev[face_leaf], face_leaf=face_leaf, leaf_faces=R.F.copy(),
+        deviation=float(R.err.max()) if len(R.err) else 0.0, rounds=R.rounds,
+        stats={"n_leaves": int(len(R.F)), "n_green": int(len(out_faces) - len(R.F))},
+    )
+
+
+# ------------------------------------------------------------ filter helpers
+def flipped_faces(sphere: Any, faces: Any) -> int:
+    """Number of faces whose chord triangle is not positively oriented around the origin.
+
+    ``det(s_a, s_b, s_c) <= 0``: zero for a valid (flip-free, outward) parameterization.
+    """
+    s = np.asarray(sphere, np.float64)
+    f = np.asarray(faces, np.int64)
+    det = np.einsum("ij,ij->i", s[f[:, 0]], np.cross(s[f[:, 1]], s[f[:, 2]]))
+    return int((~(det > 0)).sum())
+
+
+def transfer_vertex_attrs(attrs: Any, faces: Any, face_index: NDArray[np.int64],
+                          bary: NDArray[np.float64], names: tuple[str, ...] = ("normal", "color")
+                          ) -> dict[str, NDArray[np.float64]]:
+    """Interpolate the named per-vertex attributes present in ``attrs`` at located points.
+
+    ``normal`` is renormalised, ``color`` clipped to [0, 1]; absent names are skipped.
+    """
+    out: dict[str, NDArray[np.float64]] = {}
+    for name in names:
+        if name not in attrs:
+            continue
+        val = transfer(attrs[name], faces, face_index, bary)
+        if name == "normal":
+            length = np.linalg.norm(val, axis=1, keepdims=True)
+            val = np.divide(val, length, out=np.zeros_like(val), where=length > 0)
+        elif name == "color":
+            val = np.clip(val, 0.0, 1.0)
+        out[name] = val
+    return out
+
+
+def remesh_validation(vertices: Any, faces: Any) -> dict[str, Any]:
+    """Structural checks of a remesh: :func:`toolkit.validate.topology` plus Open3D's.
+
+    Returns
+    -------
+    dict
+        ``closed``, ``manifold``, ``oriented``, ``outward``, ``genus``, ``euler_characteristic``,
+        ``closed_genus0`` (no problem reported), ``problems`` (list of str), ``open3d``
+        (:func:`toolkit.validate.open3d_topology`), ``ok`` (everything passes and Open3D
+        agrees: edge- and vertex-manifold, orientable, Euler characteristic 2).
+    """
+    from toolkit.mesh import Mesh
+    from toolkit.validate import open3d_topology, problems, topology
+
+    m = Mesh(vertices, faces)
+    t = topology(m)
+    found = problems(t, allow_unreferenced=False)
+    o = open3d_topology(m)
+    o3d_ok = o["edge_manifold"] and o["vertex_manifold"] and o["orientable"] and o["euler_characteristic"] == 2
+    return {
+        "closed": t.closed, "manifold": t.manifold, "oriented": t.oriented, "outward": t.outward,
+        "genus": t.genus, "euler_characteristic": t.euler_characteristic,
+        "closed_genus0": not found, "problems": found, "open3d": o, "ok": (not found) and o3d_ok,
+    }
+
+
+def wedge_uv_atlas(vertices: Any, faces: Any) -> tuple[NDArray[np.float64], dict[str, Any]]:
+    """A UV atlas of a mesh with xatlas, as per-face-corner ("wedge") coordinates.
+
+    xatlas splits vertices along chart seams (``vmapping, indices, uvs =
+    xatlas.parametrize(v, f)``); the face order is kept, so the atlas is returned per
+    face corner without touching the mesh's vertices.
+
+    Returns
+    -------
+    wedge_uv : (n_faces, 3, 2) float64
+        UV of corner k of face f in ``[0, 1]²``.
+    info : dict
+        ``atlas_vertices`` (after seam splitting), ``charts`` (connected UV pieces).
+    """
+    from toolkit.errors import MissingDependencyError
+
+    try:
+        import xatlas
+    except ImportError as exc:  # pragma: no cover - xatlas is a dependency
+        raise MissingDependencyError(f"xatlas is not usable ({exc}); pip install xatlas") from None
+    v = np.ascontiguousarray(vertices, np.float32)
+    f = np.ascontiguousarray(faces, np.uint32)
+    vmapping, indices, uvs = xatlas.parametrize(v, f)
+    indices = np.asarray(indices, np.int64)
+    if indices.shape != f.shape or not np.array_equal(np.asarray(vmapping)[indices], f):
+        raise RuntimeError("xatlas reordered the faces; cannot express the atlas per face corner")
+    wedge = np.asarray(uvs, np.float64)[indices]
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    nv = len(uvs)
+    e = np.concatenate([indices[:, [0, 1]], indices[:, [1, 2]]])
+    charts, _ = connected_components(coo_matrix((np.ones(len(e)), (e[:, 0], e[:, 1])), shape=(nv, nv)),
+                                     directed=False)
+    return wedge, {"atlas_vertices": int(nv), "charts": int(charts)}

@@ -1,0 +1,135 @@
+"""remesh.icosahedral: uniform icospheres and adaptive red-green refinement."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.spatial import cKDTree
+
+from remesh.icosahedral import (
+    adaptive_icosahedral,
+    flipped_faces,
+    remesh_validation,
+    sample_pattern,
+    uniform_counts,
+    uniform_sphere,
+)
+from toolkit import shapes
+from toolkit.distance import hausdorff
+from toolkit.mesh import Mesh
+from toolkit.validate import topology
+
+HS = 20_000  # area samples per side of the built-in Hausdorff measurement (plus vertices, midpoints)
+
+
+def spike_mesh(level=4, height=3.0, cap=0.15):
+    """Icosphere with the vertices near the north pole pushed out radially into a long spike.
+
+    ``sphere`` = the icosphere positions: still a valid parameterization.
+    """
+    s = shapes.icosphere(level)
+    w = np.clip((s.vertices[:, 2] - (1 - cap)) / cap, 0, 1)
+    return Mesh(s.vertices * (1 + height * w ** 2)[:, None], s.faces, vertex_attrs={"sphere": s.vertices})
+
+
+def _no_t_junctions(sphere, faces):
+    """No vertex sits at the (projected) midpoint of an edge: the only way refinement can leave one."""
+    m = Mesh(sphere, faces)
+    e = m.edges
+    mid = sphere[e[:, 0]] + sphere[e[:, 1]]
+    mid /= np.linalg.norm(mid, axis=1, keepdims=True)
+    d, _ = cKDTree(sphere).query(mid)
+    return bool((d > 1e-9).all())
+
+
+@pytest.mark.parametrize("k", range(5))
+def test_uniform_counts_and_topology(k):
+    s, f = uniform_sphere(k)
+    assert (len(s), len(f)) == uniform_counts(k) == (10 * 4 ** k + 2, 20 * 4 ** k)
+    np.testing.assert_allclose(np.linalg.norm(s, axis=1), 1.0)
+    t = topology(Mesh(s, f))
+    assert t.is_closed_genus0 and t.outward and t.genus == 0
+    assert flipped_faces(s, f) == 0
+
+
+def test_uniform_rejects_bad_level():
+    with pytest.raises(ValueError, match="level"):
+        uniform_sphere(-1)
+
+
+def test_sample_pattern():
+    for n in (1, 2, 4, 6):
+        b = sample_pattern(n)
+        assert len(b) == (n + 1) * (n + 2) // 2 - 3
+        np.testing.assert_allclose(b.sum(axis=1), 1.0)
+        assert (b.max(axis=1) < 1).all()
+
+
+def test_adaptive_stays_coarse_on_a_sphere():
+    m = shapes.ellipsoid((1.0, 1.0, 1.0), 4)
+    eps = 0.005 * m.bbox_diagonal
+    r = adaptive_icosahedral(m.vertices, m.faces, m.vertex_attrs["sphere"], error=eps, max_level=8, hausdorff_samples=HS)
+    # Isotropic surface: one uniform level, the first whose chord error is below eps.
+    assert len(np.unique(r.face_level)) == 1
+    k = int(r.face_level[0])
+    assert len(r.faces) == 20 * 4 ** k <= 1280
+    s, f = uniform_sphere(k - 1)
+    coarser = hausdorff(m.vertices, m.faces, s, f, samples=20_000)["hausdorff"]
+    assert coarser > eps  # one level less would not do
+    assert r.hausdorff["hausdorff"] <= eps
+
+
+def test_adaptive_refines_deeply_on_a_thin_protrusion():
+    m = spike_mesh()
+    eps = 0.005 * m.bbox_diagonal
+    r = adaptive_icosahedral(m.vertices, m.faces, m.vertex_attrs["sphere"], error=eps, max_level=7, hausdorff_samples=HS)
+    north = r.sphere[r.faces].mean(axis=1)[:, 2]
+    assert r.face_level[north > 0.95].min() >= 4  # the spike is resolved finely
+    assert r.face_level[north < 0.0].max() <= 3  # the plain unit half stays coarse
+    assert len(r.faces) < 0.25 * 20 * 4 ** int(r.face_level.max())
+    h = r.hausdorff
+    assert h["hausdorff"] <= eps
+    # Independent re-measurement (other seed, denser) agrees within sampling noise.
+    h2 = hausdorff(m.vertices, m.faces, r.positions, r.faces, samples=100_000, seed=7)
+    assert h2["hausdorff"] <= 1.1 * eps
+
+
+@pytest.mark.parametrize("axes,pct", [((2.0, 1.0, 0.5), 0.5), ((2.0, 1.0, 0.5), 2.0), ((1.0, 1.0, 3.0), 0.25)])
+def test_adaptive_hausdorff_within_bound_and_closed(axes, pct):
+    m = shapes.ellipsoid(axes, 4)
+    eps = pct / 100 * m.bbox_diagonal
+    r = adaptive_icosahedral(m.vertices, m.faces, m.vertex_attrs["sphere"], error=eps, max_level=8, hausdorff_samples=HS)
+    assert r.hausdorff["hausdorff"] <= eps
+    val = remesh_validation(r.positions, r.faces)
+    assert val["ok"], val
+    assert flipped_faces(r.sphere, r.faces) == 0
+    assert _no_t_junctions(r.sphere, r.faces)
+    assert r.stats["n_green"] > 0 or len(np.unique(r.face_level)) == 1
+    # Output vertices lie on the input's chord triangles: inside the analytic ellipsoid.
+    q = np.sqrt(((r.positions / np.asarray(axes)) ** 2).sum(axis=1))
+    assert (q <= 1 + 1e-9).all() and (q > 0.95).all()
+
+
+def test_adaptive_is_deterministic():
+    m = spike_mesh(level=3)
+    a = adaptive_icosahedral(m.vertices, m.faces, m.vertex_attrs["sphere"], error=0.02, max_level=6, hausdorff_samples=HS)
+    b = adaptive_icosahedral(m.vertices, m.faces, m.vertex_attrs["sphere"], error=0.02, max_level=6, hausdorff_samples=HS)
+    assert np.array_equal(a.faces, b.faces) and np.array_equal(a.positions, b.positions)
+    assert a.hausdorff == b.hausdorff
+
+
+def test_adaptive_max_level_caps_refinement_and_reports_the_miss():
+    m = spike_mesh()
+    eps = 0.0005 * m.bbox_diagonal
+    r = adaptive_icosahedral(m.vertices, m.faces, m.vertex_attrs["sphere"], error=eps, max_level=2, hausdorff_samples=HS)
+    assert r.face_level.max() <= 2
+    assert r.hausdorff["hausdorff"] > eps  # measured, not claimed
+    assert remesh_validation(r.positions, r.faces)["ok"]
+
+
+def test_adaptive_bad_arguments():
+    m = shapes.ellipsoid((1, 1, 1), 2)
+    with pytest.raises(ValueError, match="error"):
+        adaptive_icosahedral(m.vertices, m.faces, m.vertex_attrs["sphere"], error=0.0)
+    with pytest.raises(ValueError, match="max_level"):
+        adaptive_icosahedral(m.vertices, m.faces, m.vertex_attrs["sphere"], error=0.1, max_level=11)
