@@ -1,0 +1,412 @@
+"""A one-page HTML report of a parameterization run: measures, seconds per stage, pictures, params.
+
+:func:`build_html` is a pure function (data in, HTML text out). :func:`make_report` runs the
+pipeline on a mesh (spherical parameterization, distortion measures, and, where those filters
+exist, ``remesh_uniform`` and ``geometry_image``), writes every output into a temporary folder
+beside the target and renames it into place at the end, so a failed run leaves nothing behind.
+Pictures are PNG files in the same folder, referenced by relative ``<img src>`` (or embedded
+as base64 data URIs with ``embed=True``), so the folder is self-contained.
+"""
+
+from __future__ import annotations
+
+import base64
+import datetime
+import html
+import importlib
+import json
+import math
+import os
+import shutil
+import tempfile
+import time
+from collections.abc import Callable, Mapping, Sequence
+from typing import Any
+
+import numpy as np
+
+from toolkit.errors import MeshIOError, MeshValidationError, MissingDependencyError
+
+__all__ = ["build_html", "make_report", "parameterize", "attach_sphere", "MEASURE_ROWS"]
+
+#: (key in toolkit.measures.distortion, label, format, ideal)
+MEASURE_ROWS = (
+    ("angle_deg", "angle distortion, mean |θ − θ*| (degrees)", "{:.3f}", "0"),
+    ("area", "area distortion Σ|A/ΣA − A*/ΣA*|", "{:.4f}", "0"),
+    ("stretch_l2", "L2 stretch (normalised)", "{:.4f}", "1"),
+    ("stretch_linf", "L∞ stretch (normalised)", "{:.3f}", "1"),
+    ("dilatation_mean", "conformal dilatation σ1/σ2, mean", "{:.4f}", "1"),
+    ("flips", "flipped faces", "{:d}", "0"),
+    ("solid_angle_ratio", "signed solid angle / 4π", "{:.6f}", "1"),
+    ("log_area_std", "std of log area ratio", "{:.4f}", "0"),
+)
+
+_CSS = """
+body{font-family:system-ui,-apple-system,Segoe UI,Helvetica,Arial,sans-serif;margin:2em auto;max-width:1100px;
+color:#222;padding:0 1em}
+h1{font-size:1.6em;margin-bottom:.2em}h2{font-size:1.2em;margin-top:1.6em;border-bottom:1px solid #ddd}
+table{border-collapse:collapse;margin:.5em 0}td,th{border:1px solid #ddd;padding:.25em .6em;text-align:left}
+th{background:#f4f4f4}td.num{text-align:right;font-variant-numeric:tabular-nums}
+.grid{display:flex;flex-wrap:wrap;gap:1em}figure{margin:0;flex:0 1 auto}
+figure img{max-width:100%;border:1px solid #ddd}figcaption{font-size:.9em;color:#555}
+.note{color:#8a5a00}code{background:#f4f4f4;padding:0 .2em}
+"""
+
+
+def _fmt(value: Any, fmt: str = "{}") -> str:
+    if value is None:
+        return "—"
+    if isinstance(value, float) and not math.isfinite(value):
+        return str(value)
+    try:
+        return fmt.format(value)
+    except (ValueError, TypeError):
+        return str(value)
+
+
+def _src(image: Any, folder: str | None, embed: bool) -> str:
+    """The ``src`` of an image given as a file name (relative to ``folder``) or PNG bytes."""
+    if isinstance(image, bytes):
+        return "data:image/png;base64," + base64.b64encode(image).decode("ascii")
+    if embed and folder is not None:
+        with open(os.path.join(folder, image), "rb") as fh:
+            return "data:image/png;base64," + base64.b64encode(fh.read()).decode("ascii")
+    return html.escape(str(image), quote=True)
+
+
+def build_html(
+    *,
+    title: str,
+    summary: Mapping[str, Any],
+    measures: Mapping[str, Any] | None,
+    stages: Sequence[tuple[str, float]],
+    images: Sequence[tuple[str, Any]],
+    params: Mapping[str, Any],
+    notes: Sequence[str] = (),
+    files: Sequence[tuple[str, str]] = (),
+    folder: str | None = None,
+    embed: bool = False,
+) -> str:
+    """The report page as one HTML string (inline CSS, no scripts, no external resources).
+
+    Parameters
+    ----------
+    title : str
+    summary : mapping
+        Key/value rows shown first (input file, vertex and face counts, renderer...).
+    measures : mapping or None
+        :func:`toolkit.measures.distortion` output (plus ``angle_deg``); rows from :data:`MEASURE_ROWS`.
+    stages : sequence of (name, seconds)
+    images : sequence of (caption, image)
+        ``image`` is a file name relative to the report folder, or PNG bytes (embedded).
+    params : mapping
+        Parameters used, by stage; values are shown as JSON.
+    notes : sequence of str
+        Skipped stages and other remarks.
+    files : sequence of (description, file name)
+        Output files, linked relatively.
+    folder : str, optional
+        The report folder (needed with ``embed=True`` to read image files).
+    embed : bool
+        Inline image files as base64 data URIs.
+    """
+    e = html.escape
+    out = ["<!DOCTYPE html>", '<html lang="en"><head><meta charset="utf-8">',
+           f"<title>{e(title)}</title>", f"<style>{_CSS}</style></head><body>", f"<h1>{e(title)}</h1>"]
+    out.append("<table>" + "".join(f"<tr><th>{e(str(k))}</th><td>{e(_fmt(v))}</td></tr>"
+                                   for k, v in summary.items()) + "</table>")
+    for n in notes:
+        out.append(f'<p class="note">{e(n)}</p>')
+    out.append("<h2>Measures</h2>")
+    if measures:
+        out.append("<table><tr><th>measure</th><th>value</th><th>ideal</th></tr>")
+        for key, label, fmt, ideal in MEASURE_ROWS:
+            if key in measures:
+                out.append(f'<tr><td>{e(label)}</td><td class="num">{e(_fmt(measures[key], fmt))}</td>'
+                           f"<td>{e(ideal)}</td></tr>")
+        out.append("</table>")
+    else:
+        out.append("<p>No parameterization, so no distortion measures.</p>")
+    out.append("<h2>Seconds per stage</h2><table><tr><th>stage</th><th>seconds</th></tr>")
+    for name, sec in stages:
+        out.append(f'<tr><td>{e(name)}</td><td class="num">{sec:.3f}</td></tr>')
+    total = sum(s for _, s in stages)
+    out.append(f'<tr><th>total</th><th class="num">{total:.3f}</th></tr></table>')
+    out.append('<h2>Pictures</h2><div class="grid">')
+    for caption, image in images:
+        out.append(f'<figure><img src="{_src(image, folder, embed)}" alt="{e(caption, quote=True)}">'
+                   f"<figcaption>{e(caption)}</figcaption></figure>")
+    out.append("</div>")
+    if files:
+        out.append("<h2>Files</h2><ul>")
+        for desc, name in files:
+            out.append(f'<li>{e(desc)}: <a href="{e(name, quote=True)}">{e(name)}</a></li>')
+        out.append("</ul>")
+    out.append("<h2>Parameters</h2><table><tr><th>stage</th><th>parameters</th></tr>")
+    for stage, value in params.items():
+        text = json.dumps(value, default=str, sort_keys=True, ensure_ascii=False)
+        out.append(f"<tr><td>{e(stage)}</td><td><code>{e(text)}</code></td></tr>")
+    out.append("</table>")
+    stamp = datetime.datetime.now().isoformat(timespec="seconds")
+    out.append(f'<p style="color:#888;font-size:.8em">symsphere report, {e(stamp)}</p></body></html>')
+    return "\n".join(out)
+
+
+# ------------------------------------------------------------------ pipeline helpers
+def _optional_filter(module: str):
+    """``filters.<module>.FILTER`` or None when the module does not exist (yet)."""
+    try:
+        mod = importlib.import_module(f"filters.{module}")
+    except ModuleNotFoundError as exc:
+        if exc.name in (f"filters.{module}", "filters"):
+            return None
+        raise
+    return getattr(mod, "FILTER", None)
+
+
+def parameterize(mesh: Any, **options: Any) -> tuple[Any, dict[str, Any]]:
+    """Run the spherical parameterization; return the mesh carrying ``sphere`` and its report.
+
+    Uses the ``spherical_parameterize`` filter when it is declared (so ``seam``/``half`` come
+    along), else the core ``spherical_parameterize(vertices, faces, **options) -> (sphere, report)``.
+
+    Raises
+    ------
+    MissingDependencyError
+        If ``filters/spherical_parameterize.py`` does not exist.
+    """
+    try:
+        mod = importlib.import_module("filters.spherical_parameterize")
+    except ModuleNotFoundError as exc:
+        if exc.name not in ("filters.spherical_parameterize", "filters"):
+            raise
+        raise MissingDependencyError(
+            "the spherical parameterization (filters/spherical_parameterize.py) is not available; "
+            "pass a parameterized PLY with --sphere") from None
+    spec = getattr(mod, "FILTER", None)
+    if spec is not None and spec.fn is not None:
+        out, report = spec.run(mesh, **options)
+        return out, dict(report)
+    t0 = time.perf_counter()
+    sphere, report = mod.spherical_parameterize(np.array(mesh.vertices), np.array(mesh.faces), **options)
+    report = dict(report or {})
+    report.setdefault("seconds", time.perf_counter() - t0)
+    return mesh.with_attrs(vertex={"sphere": np.asarray(sphere, np.float64)}), report
+
+
+def attach_sphere(mesh: Any, other: Any, where: str = "--sphere") -> Any:
+    """``mesh`` with the parameterization of ``other`` (a mesh read from a sphere PLY).
+
+    ``other`` gives its ``sphere`` vertex attribute if it has one, else its vertex positions;
+    its ``seam``/``half`` attributes come along. Vertex and face counts must match.
+    """
+    if other.n_vertices != mesh.n_vertices or other.n_faces != mesh.n_faces:
+        raise MeshValidationError(
+            f"{where}: {other.n_vertices} vertices and {other.n_faces} faces, but the mesh has "
+            f"{mesh.n_vertices} and {mesh.n_faces}; the sphere must come from this mesh")
+    if "sphere" in other.vertex_attrs:
+        sphere = np.asarray(other.vertex_attrs["sphere"], np.float64)
+    else:
+        sphere = np.asarray(other.vertices, np.float64)
+    r = np.linalg.norm(sphere, axis=1, keepdims=True)
+    if not np.isfinite(sphere).all() or (r <= 0).any():
+        raise MeshValidationError(f"{where}: sphere positions must be finite and non-zero")
+    vertex = {"sphere": sphere / r}
+    vertex.update({k: other.vertex_attrs[k] for k in ("seam", "half") if k in other.vertex_attrs})
+    face = {k: other.face_attrs[k] for k in ("half",) if k in other.face_attrs}
+    return mesh.with_attrs(vertex=vertex, face=face)
+
+
+def _measures(mesh: Any) -> dict[str, Any]:
+    from toolkit.measures import distortion
+
+    m = distortion(np.array(mesh.vertices), np.array(mesh.faces), np.array(mesh.vertex_attrs["sphere"]))
+    m["angle_deg"] = math.degrees(m["angle"])
+    return m
+
+
+def _replace_folder(tmp: str, target: str, force: bool) -> None:
+    if os.path.exists(target):
+        if not force:
+            raise MeshIOError(f"{target}: output exists; pass --force to replace it")
+        old = tempfile.mkdtemp(prefix=f".{os.path.basename(target)}.old.", dir=os.path.dirname(target))
+        os.rmdir(old)
+        os.replace(target, old)
+        os.replace(tmp, target)
+        shutil.rmtree(old, ignore_errors=True)
+    else:
+        os.replace(tmp, target)
+
+
+def make_report(
+    mesh_path: str,
+    out_dir: str,
+    *,
+    force: bool = False,
+    sphere_path: str | None = None,
+    width: int = 640,
+    height: int = 480,
+    remesh_level: int = 4,
+    geometry_image: bool = True,
+    embed: bool = False,
+    backend: str = "auto",
+    log: Callable[[str], None] | None = None,
+) -> dict[str, Any]:
+    """Run the pipeline on ``mesh_path`` and write ``out_dir`` (``report.html``, PLYs, EXR, PNGs).
+
+    Stages: read; parameterize (skipped when ``sphere_path`` is given or the mesh already
+    carries ``sphere``); distortion measures; ``remesh_uniform`` at ``remesh_level`` and
+    ``geometry_image`` when those filters exist (skipped with a note otherwise); pictures.
+    Everything goes into a temporary folder beside ``out_dir`` that is renamed into place
+    last; an existing ``out_dir`` is replaced only with ``force``.
+
+    Returns
+    -------
+    dict
+        ``folder``, ``html`` (path), ``files`` (names), ``stages`` [(name, seconds)],
+        ``measures``, ``notes``, ``renderer``, ``frames``, ``seconds_per_frame``.
+    """
+    from toolkit import render as R
+    from toolkit.io import read_mesh, write_mesh
+
+    say = log or (lambda _msg: None)
+    out_dir = os.path.abspath(out_dir)
+    if os.path.exists(out_dir) and not force:
+        raise MeshIOError(f"{out_dir}: output exists; pass --force to replace it")
+    parent = os.path.dirname(out_dir)
+    os.makedirs(parent, exist_ok=True)
+    name = os.path.splitext(os.path.basename(mesh_path))[0]
+    stages: list[tuple[str, float]] = []
+    notes: list[str] = []
+    params: dict[str, Any] = {}
+    files: list[tuple[str, str]] = []
+    images: list[tuple[str, str]] = []
+
+    def timed(stage: str, fn: Callable[[], Any]) -> Any:
+        t0 = time.perf_counter()
+        value = fn()
+        stages.append((stage, time.perf_counter() - t0))
+        say(f"{stage}: {stages[-1][1]:.2f} s")
+        return value
+
+    tmp = tempfile.mkdtemp(prefix=f".{os.path.basename(out_dir)}.tmp.", dir=parent)
+    try:
+        mesh = timed("read", lambda: read_mesh(mesh_path))
+        if sphere_path:
+            mesh = timed("read sphere", lambda: attach_sphere(mesh, read_mesh(sphere_path)))
+            notes.append(f"Parameterization read from {os.path.basename(sphere_path)}.")
+        elif "sphere" in mesh.vertex_attrs:
+            notes.append("The input already carries a 'sphere' attribute; it is used as the parameterization.")
+        else:
+            t0 = time.perf_counter()
+            mesh, prep = parameterize(mesh)
+            stages.append(("spherical_parameterize", time.perf_counter() - t0))
+            say(f"spherical_parameterize: {stages[-1][1]:.2f} s")
+            params["spherical_parameterize"] = prep.get("params", {})
+            for key, sec in _substages(prep):
+                stages.append((f"  spherical_parameterize / {key}", sec))
+        measures = timed("measures", lambda: _measures(mesh))
+        sphere_file = f"{name}_sphere.ply"
+        timed("write sphere PLY", lambda: write_mesh(mesh, os.path.join(tmp, sphere_file), force=True))
+        files.append(("model with the 'sphere' vertex attribute (PLY)", sphere_file))
+
+        remesh = None
+        spec = _optional_filter("remesh_uniform")
+        if spec is None:
+            notes.append("remesh_uniform is not available: remesh skipped.")
+        else:
+            remesh, rrep = timed(f"remesh_uniform (level {remesh_level})",
+                                 lambda: spec.run(mesh, level=remesh_level))
+            params["remesh_uniform"] = rrep.get("params", {"level": remesh_level})
+            rfile = f"{name}_remesh{remesh_level}.ply"
+            write_mesh(remesh, os.path.join(tmp, rfile), force=True)
+            files.append((f"uniform icosahedral remesh, level {remesh_level} ({remesh.n_faces} faces)", rfile))
+
+        gim_out = None
+        gspec = _optional_filter("geometry_image") if geometry_image else None
+        if gspec is None:
+            notes.append("geometry_image is not available: geometry image skipped." if geometry_image
+                         else "Geometry image not requested.")
+        else:
+            efile = f"{name}_gim.exr"
+            gim_out, grep = timed("geometry_image", lambda: gspec.run(mesh, path=os.path.join(tmp, efile)))
+            params["geometry_image"] = {k: v for k, v in grep.get("params", {}).items() if k != "path"}
+            files.append((f"geometry image {grep.get('size', '')}² (EXR)", efile))
+            measures = {**measures, "gim_size": grep.get("size"), "gim_error_pct": grep.get("error_pct")}
+
+        renderer = R.get_renderer(backend)
+        frames0, secs0 = renderer.frames, renderer.seconds
+        va, fa = mesh.vertex_attrs, mesh.face_attrs
+        shots: list[tuple[str, str, dict[str, Any], str]] = [
+            ("chessboard_all.png", "chessboard", {"view": "all", "on_sphere": False},
+             "chessboard in (θ, φ) of the sphere on the model: front, right, back, top"),
+            ("chessboard_sphere.png", "chessboard", {"view": "iso", "on_sphere": True}, "the same checker on the sphere"),
+            ("normals_sphere.png", "normals", {"view": "front", "on_sphere": True},
+             "model normals as colours, drawn on the sphere"),
+            ("area.png", "area", {"view": "front", "on_sphere": False}, "per-face log2 area ratio sphere/model"),
+            ("angle.png", "angle", {"view": "front", "on_sphere": False}, "per-face angle distortion (degrees)"),
+        ]
+        if "seam" in va or "half" in va or "half" in fa:
+            shots.append(("seam.png", "seam", {"view": "front", "on_sphere": False},
+                          "the cut: faces by half, seam in red"))
+        t0 = time.perf_counter()
+        for fname, kind, kw, caption in shots:
+            img = R.render_scene(R.scene_for(kind, mesh.vertices, mesh.faces, vertex_attrs=va, face_attrs=fa,
+                                             on_sphere=kw["on_sphere"]),
+                                 view=kw["view"], width=width, height=height, renderer=renderer,
+                                 shading=kind != "normals")
+            R.write_png(os.path.join(tmp, fname), img)
+            images.append((caption, fname))
+        if remesh is not None:
+            img = R.render_scene(R.scene_for("wireframe", remesh.vertices, remesh.faces),
+                                 view="front", width=width, height=height, renderer=renderer)
+            R.write_png(os.path.join(tmp, "remesh_wireframe.png"), img)
+            images.append((f"uniform remesh, level {remesh_level} ({remesh.n_faces} faces)", "remesh_wireframe.png"))
+        if gim_out is not None and "geometry_image" in gim_out.meta:
+            try:
+                from geometryimage.preview import normal_preview
+
+                R.write_png(os.path.join(tmp, "gim_normals.png"), normal_preview(gim_out.meta["geometry_image"]))
+                images.append(("geometry image normals, (N + 1) / 2", "gim_normals.png"))
+            except (ImportError, ValueError) as exc:
+                notes.append(f"geometry image preview skipped: {exc}")
+        stages.append(("pictures", time.perf_counter() - t0))
+        frames = renderer.frames - frames0
+        per_frame = (renderer.seconds - secs0) / frames if frames else 0.0
+        params["render"] = {"width": width, "height": height, "backend": renderer.name, "supersample": 2}
+        summary = {
+            "input": os.path.basename(mesh_path), "vertices": mesh.n_vertices, "faces": mesh.n_faces,
+            "renderer": f"{renderer.name} ({frames} frames, {per_frame:.3f} s per frame)",
+        }
+        if "gim_size" in measures:
+            summary["geometry image"] = (f"{measures['gim_size']}² pixels, Hausdorff "
+                                         f"{_fmt(measures.get('gim_error_pct'), '{:.3f}')}% of the bbox diagonal")
+        page = build_html(title=f"symsphere report: {name}", summary=summary, measures=measures, stages=stages,
+                          images=images, params=params, notes=notes, files=files, folder=tmp, embed=embed)
+        with open(os.path.join(tmp, "report.html"), "w", encoding="utf-8") as fh:
+            fh.write(page)
+        os.chmod(tmp, 0o755)
+        _replace_folder(tmp, out_dir, force)
+    finally:
+        if os.path.exists(tmp):
+            shutil.rmtree(tmp, ignore_errors=True)
+    return {"folder": out_dir, "html": os.path.join(out_dir, "report.html"),
+            "files": [f for _, f in files] + [f for _, f in images], "stages": stages, "measures": measures,
+            "notes": notes, "renderer": renderer.name, "frames": frames, "seconds_per_frame": per_frame}
+
+
+def _substages(report: Mapping[str, Any]) -> list[tuple[str, float]]:
+    """(name, seconds) pairs found in a parameterization report (``stages``/``timings``/``seconds_*``)."""
+    found: list[tuple[str, float]] = []
+    for key in ("stages", "timings", "seconds_per_stage"):
+        value = report.get(key)
+        if isinstance(value, Mapping):
+            for k, v in value.items():
+                if isinstance(v, (int, float)):
+                    found.append((str(k), float(v)))
+                elif isinstance(v, Mapping) and isinstance(v.get("seconds"), (int, float)):
+                    found.append((str(k), float(v["seconds"])))
+    for k, v in report.items():
+        if k.startswith("seconds_") and isinstance(v, (int, float)):
+            found.append((k[len("seconds_"):], float(v)))
+    return found
