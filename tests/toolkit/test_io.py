@@ -117,3 +117,13 @@ def test_native_reader_crash_becomes_an_error():
     with pytest.raises(MeshIOError, match=r"malformed OFF: 1633 of 1633 face records.*reader crashed"):
         read_mesh(path)
     assert os.getpid()  # still alive
+
+
+def test_written_files_get_the_usual_mode(tmp_path):
+    import stat
+
+    write_mesh(shapes.icosphere(1), tmp_path / "m.ply")
+    mode = stat.S_IMODE(os.stat(tmp_path / "m.ply").st_mode)
+    mask = os.umask(0)
+    os.umask(mask)
+    assert mode == 0o666 & ~mask

@@ -21,6 +21,12 @@ def check_output_path(path: str, force: bool) -> None:
         os.makedirs(folder, exist_ok=True)
 
 
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
 @contextlib.contextmanager
 def atomic_path(path: str, force: bool = False) -> Iterator[str]:
     """Yield a temporary path beside ``path`` (same extension); rename it to ``path`` on success.
@@ -36,6 +42,7 @@ def atomic_path(path: str, force: bool = False) -> Iterator[str]:
         yield tmp
         if not os.path.exists(tmp) or os.path.getsize(tmp) == 0:
             raise MeshIOError(f"{path}: the writer produced no data")
+        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp creates 0600; give the file the usual mode
         os.replace(tmp, path)
     finally:
         if os.path.exists(tmp):
