@@ -23,7 +23,10 @@ import time
 
 import numpy as np
 
-sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+_HERE = os.path.dirname(os.path.abspath(__file__))
+# Run as a script, this file's folder comes first on sys.path and `remesh` would name this file:
+# put the repository (with the `remesh` package) there instead.
+sys.path[:] = [os.path.dirname(_HERE)] + [p for p in sys.path if os.path.abspath(p or ".") != _HERE]
 
 from filters.remesh_adaptive import FILTER as ADAPTIVE  # noqa: E402
 from filters.remesh_uniform import FILTER as UNIFORM  # noqa: E402

@@ -180,19 +180,27 @@ class Choice(Param):
 
 @dataclass(frozen=True)
 class Path(Param):
-    """A file path; relative paths are resolved against the graph file's folder."""
+    """A file path; relative paths are resolved against the graph file's folder.
+
+    With ``allow_empty``, ``""`` means "no file" and resolves to ``""``.
+    """
 
     kind = "path"
     must_exist: bool = False
+    allow_empty: bool = False
 
     def _check(self, value: Any, where: str) -> str:
         if isinstance(value, os.PathLike):
             value = os.fspath(value)
+        if value == "" and self.allow_empty:
+            return ""
         if not isinstance(value, str) or not value:
             raise self.fail(where, value, "must be a non-empty path string")
         return value
 
     def resolve(self, written: Any, context: dict[str, Any]) -> str:
+        if written == "" and self.allow_empty:
+            return ""
         base = context.get("base_dir") or os.getcwd()
         path = written if os.path.isabs(written) else os.path.join(base, written)
         path = os.path.normpath(path)

@@ -25,9 +25,10 @@ from typing import Any
 
 import numpy as np
 
-from toolkit.errors import MeshIOError, MeshValidationError, MissingDependencyError
+from toolkit.errors import MeshIOError, MissingDependencyError
+from toolkit.sphere import attach_sphere
 
-__all__ = ["build_html", "make_report", "parameterize", "attach_sphere", "MEASURE_ROWS"]
+__all__ = ["build_html", "make_report", "parameterize", "MEASURE_ROWS"]
 
 #: (key in toolkit.measures.distortion, label, format, ideal)
 MEASURE_ROWS = (
@@ -192,29 +193,6 @@ def parameterize(mesh: Any, **options: Any) -> tuple[Any, dict[str, Any]]:
     report = dict(report or {})
     report.setdefault("seconds", time.perf_counter() - t0)
     return mesh.with_attrs(vertex={"sphere": np.asarray(sphere, np.float64)}), report
-
-
-def attach_sphere(mesh: Any, other: Any, where: str = "--sphere") -> Any:
-    """``mesh`` with the parameterization of ``other`` (a mesh read from a sphere PLY).
-
-    ``other`` gives its ``sphere`` vertex attribute if it has one, else its vertex positions;
-    its ``seam``/``half`` attributes come along. Vertex and face counts must match.
-    """
-    if other.n_vertices != mesh.n_vertices or other.n_faces != mesh.n_faces:
-        raise MeshValidationError(
-            f"{where}: {other.n_vertices} vertices and {other.n_faces} faces, but the mesh has "
-            f"{mesh.n_vertices} and {mesh.n_faces}; the sphere must come from this mesh")
-    if "sphere" in other.vertex_attrs:
-        sphere = np.asarray(other.vertex_attrs["sphere"], np.float64)
-    else:
-        sphere = np.asarray(other.vertices, np.float64)
-    r = np.linalg.norm(sphere, axis=1, keepdims=True)
-    if not np.isfinite(sphere).all() or (r <= 0).any():
-        raise MeshValidationError(f"{where}: sphere positions must be finite and non-zero")
-    vertex = {"sphere": sphere / r}
-    vertex.update({k: other.vertex_attrs[k] for k in ("seam", "half") if k in other.vertex_attrs})
-    face = {k: other.face_attrs[k] for k in ("half",) if k in other.face_attrs}
-    return mesh.with_attrs(vertex=vertex, face=face)
 
 
 def _measures(mesh: Any) -> dict[str, Any]:

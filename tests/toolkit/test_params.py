@@ -68,3 +68,10 @@ def test_cli_values_parse_as_toml_scalars():
     assert parse_cli_value('"0.5%"') == "0.5%"
     assert parse_cli_value("0.5%") == "0.5%"
     assert parse_cli_value("voronoi") == "voronoi"
+
+
+def test_optional_path():
+    p = Path("path", default="", allow_empty=True, doc="d")
+    assert p.check("") == "" and p.resolve("", {"base_dir": "/x"}) == ""
+    with pytest.raises(ParamError, match="non-empty"):
+        Path("path", default="a", doc="d").check("")

@@ -12,7 +12,7 @@ from toolkit.cli import main
 from toolkit.errors import MeshIOError, MeshValidationError
 from toolkit.io import read_mesh, write_mesh
 from toolkit.render import read_png
-from toolkit.report import attach_sphere, build_html, make_report
+from toolkit.report import build_html, make_report
 from toolkit.shapes import ellipsoid, icosphere
 
 
@@ -107,13 +107,6 @@ def test_failed_run_leaves_nothing(meshes, tmp_path):
     with pytest.raises(MeshValidationError, match="vertices"):
         make_report(str(meshes / "ell.ply"), str(tmp_path / "rep"), sphere_path=str(bad))
     assert sorted(os.listdir(tmp_path)) == ["other.ply"]
-
-
-def test_attach_sphere_uses_positions_when_no_attribute():
-    m = icosphere(2)
-    s = m.replace(vertices=np.asarray(m.vertices) * 2.0)
-    out = attach_sphere(m.replace(vertices=np.asarray(m.vertices) + [0, 0, 1]), s)
-    assert np.allclose(out.vertex_attrs["sphere"], m.vertices)
 
 
 def test_build_html_escapes_and_embeds():

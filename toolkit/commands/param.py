@@ -47,8 +47,8 @@ def mesh_with_sphere(mesh_path: str, sphere_path: str | None, **params) -> tuple
 
     Returns ``(mesh, param_report or None)``.
     """
-    from toolkit.errors import MeshValidationError
     from toolkit.io import read_mesh
+    from toolkit.sphere import attach_sphere
     from toolkit.validate import require_closed_genus0
 
     if not sphere_path:
@@ -56,25 +56,7 @@ def mesh_with_sphere(mesh_path: str, sphere_path: str | None, **params) -> tuple
         return out, report
     mesh = read_mesh(mesh_path)
     require_closed_genus0(mesh, os.path.basename(mesh_path))
-    s = read_mesh(sphere_path)
-    name = os.path.basename(sphere_path)
-    if s.n_vertices != mesh.n_vertices or s.n_faces != mesh.n_faces:
-        raise MeshValidationError(f"{name}: has {s.n_vertices} vertices / {s.n_faces} faces, the mesh "
-                                  f"{mesh.n_vertices} / {mesh.n_faces}: not a parameterization of this mesh")
-    import numpy as np
-
-    if not np.array_equal(s.faces, mesh.faces):
-        raise MeshValidationError(f"{name}: faces differ from the mesh's: not a parameterization of this mesh")
-    sphere = s.vertex_attrs["sphere"] if "sphere" in s.vertex_attrs else s.vertices
-    radius = np.linalg.norm(sphere, axis=1)
-    if not np.allclose(radius, 1.0, atol=1e-6):
-        raise MeshValidationError(f"{name}: {int((abs(radius - 1) > 1e-6).sum())} vertices are not on the unit sphere")
-    from toolkit.measures import flipped_faces
-
-    flips = int(flipped_faces(sphere, mesh.faces).sum())
-    if flips:
-        raise MeshValidationError(f"{name}: {flips} flipped faces: not a bijective parameterization")
-    return mesh.with_attrs(vertex={"sphere": sphere / radius[:, None]}), None
+    return attach_sphere(mesh, read_mesh(sphere_path), os.path.basename(sphere_path)), None
 
 
 def sphere_mesh(mesh):

@@ -41,7 +41,8 @@ def run(args: argparse.Namespace) -> int:
     from toolkit.io import read_mesh
     from toolkit.io.atomic import check_output_path
     from toolkit.render import NEEDS_SPHERE, write_png
-    from toolkit.report import attach_sphere, parameterize
+    from toolkit.report import parameterize
+    from toolkit.sphere import attach_sphere
 
     if not args.output.lower().endswith(".png"):
         raise ParamError(f"-o {args.output}: the output must be a .png file")
