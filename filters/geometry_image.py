@@ -1,0 +1,319 @@
+"""Octahedral geometry image of a spherically parameterized mesh, with error-bound size control.
+
+The mesh's ``sphere`` attribute (a flip-free spherical parameterization) is resampled on the
+``n × n`` node grid of the octahedral layout (Praun & Hoppe 2003; method.md §8): node ``(u, v)``
+of the square goes to the sphere by the equal-area octahedral map (Clarberg 2008) or by radial
+projection, is located in the parameterization and gets the interpolated position, normal and
+(optionally) colour. The border fold symmetry holds bit for bit.
+
+Size: ``size = 2^k + 1`` fixed, or ``size = 0``: the smallest ``k`` (``n = 3, 5, 9, ...`` up to
+``max_size``) whose rebuilt mesh is within ``error`` of the input, measured as the two-sided
+sampled Hausdorff distance (:func:`toolkit.distance.hausdorff`) between the input and the mesh
+rebuilt from the image *as stored* (float32 or half). A size is rejected early when the input's
+own vertices are already farther than ``error`` from its rebuilt mesh (a lower bound of the
+Hausdorff distance). The measured error is always reported; when no size up to ``max_size``
+meets the bound the largest is returned with ``error_met = false``.
+
+The output mesh is the rebuilt one (``(n - 1)² + 2`` vertices, closed genus 0, outward) with
+``sphere`` (its node's sphere point), ``normal`` and ``color``; the image itself is in
+``meta["geometry_image"]`` = ``{"array": (n, n, C) float32, "channels": [...], ...}``. With
+``path`` set the image is also written as an EXR file (atomically), with the layout, map, bbox,
+source fingerprint, params and measured error in its header.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from geometryimage.octahedral import MAPS, is_valid_size
+from geometryimage.reconstruct import reconstruct
+from geometryimage.sample import sample
+from toolkit.errors import ParamError, PreconditionError
+from toolkit.params import Bool, Choice, Int, Length, Path, Pct
+from toolkit.registry import FilterSpec
+from toolkit.validate import as_faces, as_vertices
+
+__all__ = ["geometry_image", "GeometryImage", "FILTER"]
+
+PIXEL_DTYPES = {"float": np.float32, "half": np.float16}
+
+
+@dataclass
+class GeometryImage:
+    """Result of :func:`geometry_image`.
+
+    Attributes
+    ----------
+    image : (n, n, C) float32
+        The image as stored (half-rounded values when ``pixel_type='half'``).
+    channels : list of C str
+    size : int
+    vertices, faces, vertex_node : arrays
+        The rebuilt mesh (see :func:`geometryimage.reconstruct.reconstruct`).
+    measured : dict
+        :func:`toolkit.distance.hausdorff` of input vs rebuilt mesh (mesh units).
+    psnr : float
+        ``20 log10(diagonal / rms)`` in dB (``inf`` for a zero rms).
+    error_met : bool or None
+        Whether ``measured['hausdorff'] <= error`` (None when no bound was given).
+    tried : list of dict
+        Every size tried: ``size``, ``vertex_bound`` (lower bound), ``hausdorff`` (None if skipped).
+    """
+
+    image: NDArray[np.float32]
+    channels: list[str]
+    size: int
+    vertices: NDArray[np.float64]
+    faces: NDArray[np.int64]
+    vertex_node: NDArray[np.int64]
+    measured: dict[str, float]
+    psnr: float
+    error_met: bool | None
+    tried: list[dict[str, Any]] = field(default_factory=list)
+
+
+def _valid_size_or_raise(name: str, n: int) -> None:
+    if not is_valid_size(n):
+        raise ValueError(f"`{name}` must be 2^k + 1 (3, 5, 9, ..., 1025), got {n}")
+
+
+def geometry_image(
+    vertices: NDArray[np.float64],
+    faces: NDArray[np.int64],
+    sphere: NDArray[np.float64],
+    *,
+    size: int = 0,
+    error: float | None = None,
+    mapping: str = "equal_area",
+    max_size: int = 1025,
+    normals: NDArray[np.float64] | None = None,
+    attributes: dict[str, NDArray] | None = None,
+    pixel_type: str = "float",
+    samples: int = 100_000,
+    seed: int = 0,
+) -> GeometryImage:
+    """Sample an octahedral geometry image, choosing its size by a measured error bound.
+
+    Parameters
+    ----------
+    vertices : (n_vertices, 3) float64
+        Surface positions.
+    faces : (n_faces, 3) int64
+        Triangles, counter-clockwise seen from outside (closed, genus 0).
+    sphere : (n_vertices, 3) float64
+        Flip-free spherical parameterization (unit vectors).
+    size : int, optional
+        ``2^k + 1``: that size; 0 (default): the smallest size meeting ``error``.
+    error : float, optional
+        Bound on the two-sided Hausdorff distance in mesh units (absolute; the wrapper resolves
+        percentages). Required when ``size == 0``; with a fixed size it only sets ``error_met``.
+    mapping : {'equal_area', 'radial'}, optional
+        Octahedron → sphere map. Default 'equal_area'.
+    max_size : int, optional
+        Largest size tried when ``size == 0`` (``2^k + 1``). Default 1025.
+    normals : (n_vertices, 3) float64, optional
+        Vertex normals; default area-weighted normals of the mesh.
+    attributes : dict of str to (n_vertices, c) float, optional
+        More per-vertex attributes to sample (``color``).
+    pixel_type : {'float', 'half'}, optional
+        Precision the image is stored (and measured) at. Default 'float'.
+    samples : int, optional
+        Area-uniform samples per mesh for the Hausdorff measurement. Default 100 000.
+    seed : int, optional
+        Seed of the measurement sampling. Default 0.
+
+    Returns
+    -------
+    GeometryImage
+
+    Raises
+    ------
+    ValueError
+        Bad shapes, a size that is not ``2^k + 1``, ``size == 0`` without a positive ``error``,
+        an unknown mapping or pixel type.
+    """
+    from remesh.locate import SphereLocator
+    from toolkit.distance import hausdorff, point_mesh_distance
+    from toolkit.mesh import Mesh
+
+    V = as_vertices(vertices)
+    F = as_faces(faces, n_vertices=len(V))
+    S = as_vertices(sphere)
+    if len(S) != len(V):
+        raise ValueError(f"`sphere` has {len(S)} rows, `vertices` has {len(V)}")
+    if mapping not in MAPS:
+        raise ValueError(f"`mapping` must be one of {', '.join(MAPS)}, got {mapping!r}")
+    if pixel_type not in PIXEL_DTYPES:
+        raise ValueError(f"`pixel_type` must be 'float' or 'half', got {pixel_type!r}")
+    if error is not None and (not math.isfinite(error) or error <= 0):
+        raise ValueError(f"`error` must be a finite number > 0, got {error!r}")
+    if size == 0:
+        if error is None:
+            raise ValueError("`error` is required when `size` is 0 (choose the size by error)")
+        _valid_size_or_raise("max_size", max_size)
+        sizes = [n for n in (2**k + 1 for k in range(1, 31)) if n <= max_size]
+    else:
+        _valid_size_or_raise("size", size)
+        sizes = [size]
+    if normals is None:
+        normals = Mesh(V, F).vertex_normals
+    diagonal = float(np.linalg.norm(V.max(axis=0) - V.min(axis=0)))
+    locator = SphereLocator(S, F)
+    dtype = PIXEL_DTYPES[pixel_type]
+
+    tried: list[dict[str, Any]] = []
+    best = None
+    for n in sizes:
+        raw, channels = sample(V, F, S, size=n, mapping=mapping, normals=normals, attributes=attributes,
+                               locator=locator)
+        image = raw.astype(dtype).astype(np.float32)      # what is stored
+        v_rec, f_rec, vertex_node = reconstruct(image[:, :, :3])
+        entry: dict[str, Any] = {"size": n, "vertex_bound": None, "hausdorff": None}
+        last = n == sizes[-1]
+        if error is not None and not last:
+            # Lower bound: the input's vertices' distance to the rebuilt surface.
+            bound = float(point_mesh_distance(V, v_rec, f_rec)[0].max())
+            entry["vertex_bound"] = bound
+            if bound > error:
+                tried.append(entry)
+                continue
+        measured = hausdorff(V, F, v_rec, f_rec, samples=samples, seed=seed)
+        entry["hausdorff"] = measured["hausdorff"]
+        tried.append(entry)
+        best = (n, image, channels, v_rec, f_rec, vertex_node, measured)
+        if error is None or measured["hausdorff"] <= error:
+            break
+    n, image, channels, v_rec, f_rec, vertex_node, measured = best
+    rms = measured["rms"]
+    psnr = float(20.0 * math.log10(diagonal / rms)) if rms > 0 else float("inf")
+    met = None if error is None else bool(measured["hausdorff"] <= error)
+    return GeometryImage(image=image, channels=channels, size=n, vertices=v_rec, faces=f_rec,
+                         vertex_node=vertex_node, measured=measured, psnr=psnr, error_met=met, tried=tried)
+
+
+# ------------------------------------------------------------------------------- filter
+FILTER = FilterSpec(
+    id="geometry_image", version=1, category="geometry_image",
+    summary="Octahedral geometry image (positions, normals, colours) with error-bound size control and EXR export.",
+    params=(
+        Int("size", default=0, min=0, max=8193,
+            doc="Image size 2^k + 1 (3, 5, 9, ..., 1025); 0 = the smallest size whose rebuilt mesh is within `error`."),
+        Length("error", default=Pct(0.5), relative_to="bbox_diagonal", min=0, max=Pct(100),
+               doc="Bound on the measured two-sided Hausdorff distance between input and rebuilt mesh: "
+                   "mesh units, or percent of the input bounding-box diagonal."),
+        Choice("octahedral_map", default="equal_area", choices=MAPS,
+               doc="Octahedron to sphere map: equal_area (Clarberg; every pixel covers the same sphere area) "
+                   "or radial (central projection)."),
+        Int("max_size", default=1025, min=3, max=8193, doc="Largest size tried when size = 0 (2^k + 1)."),
+        Path("path", default="", allow_empty=True, doc="EXR file to write (atomically); \"\" = do not write a file."),
+        Choice("pixel_type", default="float", choices=("float", "half"),
+               doc="EXR pixel type; the error is measured on the values as stored."),
+        Choice("compression", default="zips", choices=("zips", "zip", "piz", "none"),
+               doc="Lossless EXR compression: zips (zlib per scanline, fastest), zip (per 16 scanlines), "
+                   "piz (wavelet, smallest float files, slowest) or none."),
+        Bool("include_color", default=True, doc="Also sample the vertex attribute `color` when the input has it."),
+        Int("samples", default=100_000, min=0, max=10_000_000,
+            doc="Area-uniform samples per mesh for the Hausdorff measurement (plus all vertices and edge midpoints)."),
+    ),
+    requires=("sphere",),
+    produces=("sphere", "normal", "geometry_image"),
+    report=("size", "n_vertices", "n_faces", "error", "error_pct", "error_bound", "error_met", "rms", "psnr",
+            "tried_sizes", "path"),
+    references=(
+        "E. Praun, H. Hoppe, Spherical parametrization and remeshing, ACM SIGGRAPH 2003, doi:10.1145/1201775.882276",
+        "X. Gu, S. J. Gortler, H. Hoppe, Geometry images, ACM SIGGRAPH 2002, doi:10.1145/566654.566589",
+        "P. Clarberg, Fast equal-area mapping of the (hemi)sphere using SIMD, Journal of Graphics Tools 13(3), 2008, "
+        "doi:10.1080/2151237X.2008.10129266",
+    ),
+    preconditions=("closed_genus0",),
+    carries_attributes=False,
+    writes=("path",),
+    description="The output is the mesh rebuilt from the image; the image is in meta['geometry_image'] "
+                "(array (n, n, C) float32, channels P.X P.Y P.Z N.X N.Y N.Z [color.R color.G color.B]).",
+    example='[[node]]\nid = "gim"\ntype = "geometry_image"\ninputs = ["param"]\n'
+            'params = { error = "0.5%", path = "out/bunny.exr" }',
+)
+
+
+def _check_sphere(mesh, where: str) -> None:
+    S = np.asarray(mesh.vertex_attrs["sphere"], dtype=np.float64)
+    if S.shape != (mesh.n_vertices, 3) or not np.isfinite(S).all():
+        raise PreconditionError(f"{where}: attribute 'sphere' must be finite (n_vertices, 3), got {S.shape}")
+    off = np.abs(np.linalg.norm(S, axis=1) - 1.0)
+    if (off > 1e-6).any():
+        raise PreconditionError(f"{where}: attribute 'sphere': {int((off > 1e-6).sum())} vertices are not unit vectors")
+    f = mesh.faces
+    det = np.einsum("ij,ij->i", S[f[:, 0]], np.cross(S[f[:, 1]], S[f[:, 2]]))
+    flipped = int((det <= 0).sum())
+    if flipped:
+        raise PreconditionError(f"{where}: attribute 'sphere' is not a valid parameterization: "
+                                f"{flipped} flipped or degenerate faces (det <= 0)")
+
+
+@FILTER.apply
+def _apply(mesh, p, progress):
+    where = "filter 'geometry_image'"
+    if p.size != 0 and not is_valid_size(p.size):
+        raise ParamError(f"{where}: size = {p.size}: must be 0 (choose by error) or 2^k + 1 (3, 5, 9, 17, ..., 1025)")
+    if not is_valid_size(p.max_size):
+        raise ParamError(f"{where}: max_size = {p.max_size}: must be 2^k + 1 (3, 5, 9, 17, ..., 1025)")
+    if p.size == 0 and not p.error > 0:
+        raise ParamError(f"{where}: error = {p.written['error']!r}: must be > 0 when size = 0")
+    _check_sphere(mesh, where)
+    attributes = {}
+    if p.include_color and "color" in mesh.vertex_attrs:
+        attributes["color"] = mesh.vertex_attrs["color"]
+    normals = mesh.vertex_attrs["normal"] if "normal" in mesh.vertex_attrs else None
+    progress(0.0, "sampling")
+    gim = geometry_image(mesh.vertices, mesh.faces, mesh.vertex_attrs["sphere"], size=p.size,
+                         error=p.error if p.error > 0 else None, mapping=p.octahedral_map,
+                         max_size=p.max_size, normals=normals, attributes=attributes,
+                         pixel_type=p.pixel_type, samples=p.samples)
+    diagonal = mesh.bbox_diagonal
+    measured = dict(gim.measured)
+    error_info = {
+        "hausdorff": measured["hausdorff"],
+        "hausdorff_pct": 100.0 * measured["hausdorff"] / diagonal if diagonal > 0 else 0.0,
+        "max_ab": measured["max_ab"], "max_ba": measured["max_ba"],
+        "mean": measured["mean"], "rms": measured["rms"], "psnr": gim.psnr,
+        "bound": p.error, "met": gim.error_met, "samples": p.samples,
+    }
+    lo, hi = mesh.bbox
+    header = {
+        "layout": "octahedral",
+        "octahedral_map": p.octahedral_map,
+        "size": gim.size,
+        "bbox": [float(x) for x in (*lo, *hi)],
+        "source_fingerprint": mesh.fingerprint,
+        "params": dict(p.written),
+        "error": error_info,
+        "filter": f"{FILTER.id}@{FILTER.version}",
+    }
+    from toolkit import __version__
+
+    header["software"] = f"symsphere {__version__}"
+    path = ""
+    if p.path:
+        from geometryimage.exr import write_exr
+
+        progress(0.9, "writing EXR")
+        path = write_exr(p.path, gim.image, gim.channels, metadata=header, dtype=p.pixel_type,
+                         compression=p.compression)
+
+    from geometryimage.reconstruct import mesh_from_image
+
+    meta = dict(mesh.meta)
+    meta["geometry_image"] = {"array": gim.image, "channels": list(gim.channels), **header, "path": path}
+    out = mesh_from_image(gim.image, gim.channels, mapping=p.octahedral_map, meta=meta)
+    report = {
+        "size": gim.size, "n_vertices": out.n_vertices, "n_faces": out.n_faces,
+        "error": measured["hausdorff"], "error_pct": error_info["hausdorff_pct"],
+        "error_bound": p.error, "error_met": gim.error_met, "rms": measured["rms"], "psnr": gim.psnr,
+        "tried_sizes": [t["size"] for t in gim.tried], "path": path,
+    }
+    return out, report

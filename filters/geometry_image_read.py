@@ -1,0 +1,86 @@
+"""Read an octahedral geometry image (EXR) and rebuild its mesh.
+
+The inverse of ``geometry_image``'s EXR export: channels are put back in their written order
+(EXR sorts them by name), the mesh is rebuilt by splitting every cell along the diagonal parallel
+to its quadrant's octahedron edge and welding the glued border nodes (``(n - 1)² + 2`` vertices,
+closed genus 0, outward; :mod:`geometryimage.reconstruct`). The vertices get ``sphere`` (their
+node's sphere point under the map named in the header, ``equal_area`` when absent), ``normal``
+from the ``N`` channels and one attribute per other channel group (``color``). The image and the
+header metadata are kept in ``meta["geometry_image"]``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from geometryimage.exr import read_exr
+from geometryimage.octahedral import MAPS, is_valid_size
+from geometryimage.reconstruct import mesh_from_image
+from toolkit.errors import MeshIOError
+from toolkit.params import Path
+from toolkit.registry import FilterSpec
+
+__all__ = ["geometry_image_read", "FILTER"]
+
+
+def geometry_image_read(path: str):
+    """Read a geometry image EXR and rebuild its mesh.
+
+    Parameters
+    ----------
+    path : str
+        EXR file written by ``geometry_image`` (or any square ``2^k + 1`` EXR with ``P.X P.Y P.Z``).
+
+    Returns
+    -------
+    Mesh
+        ``(n - 1)² + 2`` vertices, ``2 (n - 1)²`` faces; attributes ``sphere``, ``normal``, ...;
+        ``meta["geometry_image"]`` = ``{"array", "channels", **header}``.
+
+    Raises
+    ------
+    MeshIOError
+        Unreadable file, not square ``2^k + 1``, no ``P`` channels, unknown octahedral map.
+    """
+    array, channels, header = read_exr(path)
+    h, w = array.shape[:2]
+    if h != w or not is_valid_size(h):
+        raise MeshIOError(f"{path}: image is {w}×{h}; a geometry image is square with size 2^k + 1")
+    if not {"P.X", "P.Y", "P.Z"} <= set(channels):
+        raise MeshIOError(f"{path}: no P.X P.Y P.Z channels (channels: {', '.join(channels)})")
+    if header.get("layout", "octahedral") != "octahedral":
+        raise MeshIOError(f"{path}: layout = {header['layout']!r}: only 'octahedral' is supported")
+    mapping = header.get("octahedral_map", "equal_area")
+    if mapping not in MAPS:
+        raise MeshIOError(f"{path}: octahedral_map = {mapping!r}: must be one of {', '.join(MAPS)}")
+    if not np.isfinite(array).all():
+        raise MeshIOError(f"{path}: {int((~np.isfinite(array)).sum())} non-finite pixel values")
+    meta = {"source": str(path), "geometry_image": {"array": array, "channels": channels, **header}}
+    return mesh_from_image(array, channels, mapping=mapping, meta=meta)
+
+
+FILTER = FilterSpec(
+    id="geometry_image_read", version=1, category="io",
+    summary="Read an octahedral geometry image (EXR) and rebuild its closed genus-0 mesh.",
+    inputs=(),
+    params=(Path("path", default="mesh.exr", must_exist=True,
+                 doc="EXR file written by geometry_image; relative to the graph file."),),
+    produces=("sphere", "geometry_image"),
+    report=("size", "n_vertices", "n_faces", "channels", "octahedral_map", "error"),
+    references=("E. Praun, H. Hoppe, Spherical parametrization and remeshing, ACM SIGGRAPH 2003, "
+                "doi:10.1145/1201775.882276",),
+    carries_attributes=False,
+    description="Channels are reordered by the symsphere:channels header (EXR stores them sorted by name).",
+    example='[[node]]\nid = "gim"\ntype = "geometry_image_read"\nparams = { path = "out/bunny.exr" }',
+)
+
+
+@FILTER.apply
+def _apply(p, progress):
+    mesh = geometry_image_read(p.path)
+    info = mesh.meta["geometry_image"]
+    return mesh, {
+        "size": int(info["array"].shape[0]), "n_vertices": mesh.n_vertices, "n_faces": mesh.n_faces,
+        "channels": list(info["channels"]), "octahedral_map": info.get("octahedral_map", "equal_area"),
+        "error": info.get("error"),
+    }

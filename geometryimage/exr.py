@@ -1,0 +1,279 @@
+"""Geometry images as OpenEXR files, through OpenImageIO.
+
+Channels are named ``P.X P.Y P.Z N.X N.Y N.Z ...`` (see :mod:`geometryimage.sample`), stored as
+float32 (default) or half, losslessly compressed (``zip`` default, ``zips``, ``piz`` or ``none``).
+Row 0 of the file is v = 1 (``docs/concepts/conventions.md``). EXR stores channels sorted by name;
+the intended order is kept in the ``symsphere:channels`` header attribute and restored on read
+(files without it get :func:`geometryimage.sample.canonical_channel_order`).
+
+Metadata goes into header attributes named ``symsphere:<key>``: strings stay strings, numbers
+numbers, sequences of numbers float vectors (``bbox``), anything else (dicts: ``params``,
+``error``) a JSON string. :func:`read_exr` returns them decoded again.
+
+Writes are atomic: a temporary file in the target folder, then ``os.replace``.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from toolkit.errors import MeshIOError, MissingDependencyError
+
+__all__ = ["write_exr", "read_exr", "COMPRESSIONS", "PREFIX"]
+
+COMPRESSIONS = ("zips", "zip", "piz", "none")
+PREFIX = "symsphere:"
+_JSON_TAG = "json:"
+
+
+def _oiio():
+    try:
+        import OpenImageIO as oiio
+    except ImportError as exc:  # pragma: no cover - installed with the package
+        raise MissingDependencyError(f"geometry image EXR I/O needs OpenImageIO: pip install OpenImageIO ({exc})") from None
+    return oiio
+
+
+def _encode(spec: Any, oiio: Any, key: str, value: Any) -> None:
+    name = PREFIX + key
+    if isinstance(value, bool):
+        spec.attribute(name, int(value))
+    elif isinstance(value, (int, np.integer)) and abs(int(value)) < 2**31:
+        spec.attribute(name, int(value))
+    elif isinstance(value, (float, np.floating)):
+        spec.attribute(name, float(value))
+    elif isinstance(value, str):
+        spec.attribute(name, value)
+    elif (isinstance(value, (list, tuple, np.ndarray)) and len(value)
+          and all(isinstance(x, (int, float, np.integer, np.floating)) and not isinstance(x, bool)
+                  for x in np.asarray(value).ravel().tolist())
+          and np.asarray(value).ndim == 1):
+        vals = tuple(float(x) for x in value)
+        spec.attribute(name, oiio.TypeDesc(f"float[{len(vals)}]"), vals)
+    else:
+        spec.attribute(name, _JSON_TAG + json.dumps(value, sort_keys=True, default=_json_default))
+
+
+def _json_default(value: Any) -> Any:
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, (np.integer,)):
+        return int(value)
+    if isinstance(value, (np.floating,)):
+        return float(value)
+    return str(value)
+
+
+def _decode(value: Any) -> Any:
+    if isinstance(value, bytes):
+        value = value.decode()
+    if isinstance(value, str) and value.startswith(_JSON_TAG):
+        return json.loads(value[len(_JSON_TAG):])
+    if isinstance(value, tuple):
+        return list(value)
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    return value
+
+
+def write_exr(
+    path: str | os.PathLike,
+    array: NDArray[np.floating],
+    channels: Sequence[str],
+    *,
+    metadata: Mapping[str, Any] | None = None,
+    dtype: str = "float",
+    compression: str = "zips",
+    level: int | None = 1,
+) -> str:
+    """Write an (n, n, C) geometry image to an EXR file, atomically.
+
+    Parameters
+    ----------
+    path : str or PathLike
+        Target file (``.exr``); its folder must exist.
+    array : (height, width, C) float
+        The image, row 0 = v = 1.
+    channels : sequence of C str
+        Channel names (``P.X P.Y P.Z N.X N.Y N.Z ...``), stored in this order in
+        ``symsphere:channels``.
+    metadata : mapping, optional
+        Header attributes, stored as ``symsphere:<key>`` (layout, octahedral_map, bbox,
+        source_fingerprint, params, error ...).
+    dtype : {'float', 'half'}, optional
+        Pixel type. Default float32.
+    compression : {'zips', 'zip', 'piz', 'none'}, optional
+        Lossless compression: 'zips' (zlib per scanline, default), 'zip' (zlib per 16
+        scanlines), 'piz' (wavelet), 'none'.
+    level : int or None, optional
+        zlib level 1-9 for 'zip' / 'zips'; None = OpenEXR's default. Default 1.
+
+    Notes
+    -----
+    Why 'zips' at level 1: float32 positions and normals sampled from a mesh are nearly
+    incompressible for zlib (1025² × 6 channels: 25.2 MB raw, 24.6 MB zips, 23.1 MB zip,
+    18.4 MB piz), and zips at level 1 was the fastest lossless choice measured here
+    (``benchmarks/gim.py``: about half the time of zip at level 1, a third of the default
+    level, a fifth of piz). Use ``dtype='half'`` for small files (2.1 MB).
+
+    Returns
+    -------
+    str
+        The absolute path written.
+
+    Raises
+    ------
+    ValueError
+        Bad shapes, channel names, dtype or compression.
+    MeshIOError
+        OpenImageIO could not write the file.
+    """
+    oiio = _oiio()
+    a = np.asarray(array)
+    channels = [str(c) for c in channels]
+    if a.ndim != 3 or a.shape[2] != len(channels):
+        raise ValueError(f"`array` has shape {a.shape} but {len(channels)} channel names were given")
+    if len(set(channels)) != len(channels) or any(not c or "," in c for c in channels):
+        raise ValueError(f"channel names must be unique, non-empty and without commas: {channels}")
+    if dtype not in ("float", "half"):
+        raise ValueError(f"`dtype` must be 'float' or 'half', got {dtype!r}")
+    if compression not in COMPRESSIONS:
+        raise ValueError(f"`compression` must be one of {', '.join(COMPRESSIONS)}, got {compression!r}")
+    if level is not None and (isinstance(level, bool) or not isinstance(level, (int, np.integer))
+                              or not 1 <= int(level) <= 9):
+        raise ValueError(f"`level` must be an integer 1-9 or None, got {level!r}")
+    if not np.isfinite(a).all():
+        raise ValueError(f"`array` has {int((~np.isfinite(a)).sum())} non-finite values")
+    pixel = oiio.HALF if dtype == "half" else oiio.FLOAT
+    data = np.ascontiguousarray(a, dtype=np.float16 if dtype == "half" else np.float32)
+    height, width, nch = data.shape
+    spec = oiio.ImageSpec(width, height, nch, pixel)
+    spec.channelnames = tuple(channels)
+    zipped = compression in ("zip", "zips") and level is not None
+    spec.attribute("compression", f"{compression}:{int(level)}" if zipped else compression)
+    spec.attribute(PREFIX + "channels", ",".join(channels))
+    for key, value in (metadata or {}).items():
+        if key == "channels":
+            raise ValueError("metadata key 'channels' is reserved")
+        _encode(spec, oiio, str(key), value)
+
+    path = os.path.abspath(os.fspath(path))
+    folder = os.path.dirname(path)
+    if not os.path.isdir(folder):
+        raise MeshIOError(f"{path}: folder does not exist")
+    fd, tmp = tempfile.mkstemp(prefix="." + os.path.basename(path) + ".", suffix=".tmp.exr", dir=folder)
+    os.close(fd)
+    try:
+        out = oiio.ImageOutput.create(tmp)
+        if out is None:
+            raise MeshIOError(f"{path}: OpenImageIO cannot create an EXR writer: {oiio.geterror()}")
+        if not out.open(tmp, spec):
+            raise MeshIOError(f"{path}: cannot open for writing: {out.geterror()}")
+        ok = out.write_image(data)
+        err = out.geterror()
+        out.close()
+        if not ok:
+            raise MeshIOError(f"{path}: writing pixels failed: {err}")
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+    return path
+
+
+def read_exr(
+    path: str | os.PathLike, *, backend: str = "oiio"
+) -> tuple[NDArray[np.float32], list[str], dict[str, Any]]:
+    """Read a geometry image EXR.
+
+    Parameters
+    ----------
+    path : str or PathLike
+    backend : {'oiio', 'openexr'}, optional
+        OpenImageIO (default) or the ``OpenEXR`` Python package.
+
+    Returns
+    -------
+    array : (height, width, C) float32
+        Channels in their written order (``symsphere:channels``), or in
+        :func:`~geometryimage.sample.canonical_channel_order` for foreign files.
+    channels : list of C str
+    metadata : dict
+        The ``symsphere:*`` header attributes, decoded, without the prefix (``channels`` excluded).
+        Also ``pixel_type`` ('float' or 'half') and ``compression``.
+
+    Raises
+    ------
+    MeshIOError
+        Missing or unreadable file.
+    """
+    path = os.fspath(path)
+    if not os.path.isfile(path):
+        raise MeshIOError(f"{path}: file not found")
+    if backend == "oiio":
+        names, planes, header, pixel, compression = _read_oiio(path)
+    elif backend == "openexr":
+        names, planes, header, pixel, compression = _read_openexr(path)
+    else:
+        raise ValueError(f"`backend` must be 'oiio' or 'openexr', got {backend!r}")
+    stored = header.pop(PREFIX + "channels", None)
+    stored = stored.decode() if isinstance(stored, bytes) else stored
+    from geometryimage.sample import canonical_channel_order
+
+    order = stored.split(",") if stored else canonical_channel_order(names)
+    if sorted(order) != sorted(names):
+        raise MeshIOError(f"{path}: header lists channels {order} but the file holds {names}")
+    index = {c: k for k, c in enumerate(names)}
+    array = np.stack([planes[index[c]] for c in order], axis=-1).astype(np.float32, copy=False)
+    meta = {k[len(PREFIX):]: _decode(v) for k, v in header.items() if k.startswith(PREFIX)}
+    meta["pixel_type"] = pixel
+    meta["compression"] = compression
+    return np.ascontiguousarray(array), list(order), meta
+
+
+def _read_oiio(path: str):
+    oiio = _oiio()
+    inp = oiio.ImageInput.open(path)
+    if inp is None:
+        raise MeshIOError(f"{path}: cannot read: {oiio.geterror()}")
+    try:
+        spec = inp.spec()
+        data = inp.read_image(format="float")
+        if data is None:
+            raise MeshIOError(f"{path}: reading pixels failed: {inp.geterror()}")
+        names = list(spec.channelnames)
+        header = {a.name: a.value for a in spec.extra_attribs if a.name.startswith(PREFIX)}
+        pixel = "half" if spec.format == oiio.HALF else "float"
+        compression = str(spec.getattribute("compression") or "none")
+    finally:
+        inp.close()
+    data = np.asarray(data, dtype=np.float32).reshape(spec.height, spec.width, spec.nchannels)
+    return names, [data[:, :, k] for k in range(len(names))], header, pixel, compression
+
+
+def _read_openexr(path: str):
+    try:
+        import OpenEXR
+    except ImportError as exc:
+        raise MissingDependencyError(f"reading EXR with backend 'openexr' needs OpenEXR: pip install OpenEXR ({exc})") from None
+    try:
+        with OpenEXR.File(path, separate_channels=True) as f:
+            header = dict(f.header())
+            chans = f.channels()
+            names = list(chans)
+            planes = [np.asarray(chans[c].pixels) for c in names]
+    except (OSError, RuntimeError) as exc:
+        raise MeshIOError(f"{path}: cannot read with OpenEXR: {exc}") from None
+    pixel = "half" if planes and planes[0].dtype == np.float16 else "float"
+    comp = header.get("compression")
+    compression = str(comp).rsplit(".", 1)[-1].replace("_COMPRESSION", "").lower() if comp is not None else "none"
+    header = {k: v for k, v in header.items() if k.startswith(PREFIX)}
+    return names, planes, header, pixel, compression
