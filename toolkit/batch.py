@@ -1,0 +1,667 @@
+"""Batch runs: one graph, many input meshes, locally on a process pool or on Dask.distributed.
+
+Read this module top to bottom:
+
+1. :func:`expand_inputs` turns files, globs and folders into a sorted list of mesh files
+   (folders give the files inside them whose extension :func:`toolkit.io.readable_extensions`
+   lists; not recursive).
+2. :func:`bind_graph` makes the graph for one input: the input node (the one ``read`` node,
+   or ``input_node``) gets ``path`` = the input, and every ``write`` node's ``path`` (and any
+   other parameter a filter declares in ``writes``: ``render``, ``geometry_image``) becomes
+   ``OUTDIR/<input stem>/<basename of the path written in the graph>``. Two writers with
+   the same basename are an error.
+3. :func:`run_one` runs one input end to end *in the worker* (hash, skip check, graph run,
+   sidecar) and returns a small JSON-able record; it never raises for a bad input.
+4. :func:`run_batch` dispatches :func:`run_one` over a ``ProcessPoolExecutor`` (default) or a
+   Dask cluster (``dask="local"`` for a loopback ``LocalCluster``, or a scheduler address),
+   prints one progress line per finished input and writes ``OUTDIR/batch_summary.{csv,json}``.
+
+Resuming: after an input finishes, the worker writes ``OUTDIR/<stem>/.batch.json``
+atomically (input sha256, graph text, symsphere version, outputs, measures). An input is
+skipped when that sidecar matches and every output exists with a ``*.provenance.json``
+recording the same bound graph and symsphere version. Outputs are written atomically by the
+``write`` filter, the sidecar is removed before a rerun starts and written last, so a killed
+batch never leaves an input that a resumed run would accept half done; stale temporary
+files of a killed run are removed when the input is redone.
+
+A worker that dies (segfault, OOM kill) fails only its own input: on the local pool the
+inputs that were in flight when the pool broke are rerun one at a time in their own
+process, and the one that kills its process again is marked failed; on Dask the scheduler
+retries the task once (``allowed-failures = 1`` on a local cluster) and then reports
+``KilledWorker``.
+"""
+
+from __future__ import annotations
+
+import csv
+import glob
+import hashlib
+import io
+import json
+import os
+import re
+import signal
+import sys
+import time
+import uuid
+from collections import deque
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+from toolkit.errors import GraphError, SymsphereError
+
+__all__ = [
+    "BatchSummary",
+    "BatchTask",
+    "expand_inputs",
+    "bind_graph",
+    "input_node_id",
+    "run_one",
+    "run_batch",
+    "is_up_to_date",
+    "SIDECAR",
+    "SUMMARY_NAME",
+]
+
+SIDECAR = ".batch.json"
+SUMMARY_NAME = "batch_summary"
+BATCH_SCHEMA = 1
+# Temporary files left by a killed writer: atomic_path's ".<base>.<rand>.tmp<ext>",
+# provenance's "<out>.provenance.json.tmp<pid>" and our own sidecar temp.
+_TEMP = re.compile(r"^\..*\.tmp[^/]*$|\.provenance\.json\.tmp\d+$|^\.batch\.json\.tmp")
+# Report entries that are bookkeeping, not measures.
+_NOT_MEASURES = {"seconds", "params", "resolved", "type", "input_fingerprints", "path"}
+
+Progress = Callable[[dict[str, Any], int, int], None]
+
+
+# ----------------------------------------------------------------------------- inputs
+def expand_inputs(items: str | os.PathLike | Iterable[str | os.PathLike]) -> list[str]:
+    """Absolute paths of the mesh files named by ``items`` (files, globs, folders), sorted, unique.
+
+    A folder gives the files directly inside it whose extension is readable; a glob gives
+    what it matches (folders among the matches expand the same way). An item that names
+    nothing raises :class:`SymsphereError`.
+    """
+    from toolkit.io import readable_extensions
+
+    if isinstance(items, (str, os.PathLike)):
+        items = [items]
+    exts = readable_extensions()
+    out: list[str] = []
+
+    def from_folder(folder: str) -> list[str]:
+        names = sorted(os.listdir(folder))
+        return [os.path.join(folder, n) for n in names
+                if os.path.splitext(n)[1].lower() in exts and os.path.isfile(os.path.join(folder, n))]
+
+    for item in items:
+        item = os.fspath(item)
+        if os.path.isdir(item):
+            found = from_folder(item)
+            if not found:
+                raise SymsphereError(f"{item}: folder holds no mesh files ({', '.join(exts)})")
+        elif os.path.isfile(item):
+            found = [item]
+        elif glob.has_magic(item):
+            found = []
+            for match in sorted(glob.glob(item)):
+                found += from_folder(match) if os.path.isdir(match) else [match]
+            if not found:
+                raise SymsphereError(f"{item}: the pattern matches no files")
+        else:
+            raise SymsphereError(f"{item}: no such file or folder")
+        out += [os.path.abspath(p) for p in found]
+    unique = list(dict.fromkeys(out))
+    if not unique:
+        raise SymsphereError("batch: no input meshes given")
+    return unique
+
+
+def _names(inputs: Sequence[str]) -> list[str]:
+    """Output folder name per input: the stem, or ``<stem>_<ext>`` where stems collide."""
+    stems = [os.path.splitext(os.path.basename(p))[0] for p in inputs]
+    names = []
+    for path, stem in zip(inputs, stems):
+        if stems.count(stem) > 1:
+            stem = f"{stem}_{os.path.splitext(path)[1].lstrip('.').lower()}"
+        names.append(stem)
+    seen: dict[str, str] = {}
+    for path, name in zip(inputs, names):
+        if name in seen:
+            raise SymsphereError(f"batch: inputs {seen[name]} and {path} would both write to folder '{name}'; "
+                                 "rename one")
+        seen[name] = path
+    return names
+
+
+# ----------------------------------------------------------------------------- graph
+def input_node_id(graph, input_node: str | None = None) -> str:
+    """The node that receives each input: ``input_node``, or the graph's only ``read`` node."""
+    where = f"{os.path.basename(graph.path)}: " if graph.path else ""
+    if input_node is not None:
+        if input_node not in graph.nodes:
+            from toolkit.errors import did_you_mean
+
+            raise GraphError(f"{where}--input-node names unknown node '{input_node}'"
+                             f"{did_you_mean(input_node, graph.nodes)}")
+        from toolkit import registry
+
+        spec = registry.get(graph.nodes[input_node].type)
+        if "path" not in spec.param_names or spec.inputs:
+            raise GraphError(f"{where}--input-node '{input_node}' ({spec.id}) is not a reader with a 'path' parameter")
+        return input_node
+    reads = [n.id for n in graph.nodes.values() if n.type == "read"]
+    if len(reads) != 1:
+        found = f"{len(reads)} ({', '.join(reads)})" if reads else "none"
+        raise GraphError(f"{where}batch needs exactly one node of type 'read' to bind inputs to, found {found}; "
+                         "name one with --input-node ID")
+    return reads[0]
+
+
+def _written_params(graph) -> list[tuple[str, str, str]]:
+    """``(node id, param, basename)`` of every file the graph writes (params a filter declares in ``writes``).
+
+    Unset / empty optional paths (e.g. ``geometry_image`` without ``path``) write nothing.
+    """
+    from toolkit import registry
+
+    where = f"{os.path.basename(graph.path)}: " if graph.path else ""
+    found: list[tuple[str, str, str]] = []
+    seen: dict[str, str] = {}
+    for node in graph.nodes.values():
+        spec = registry.get(node.type)
+        for pname in spec.writes:
+            value = node.params.get(pname, next((p.default for p in spec.params if p.name == pname), None))
+            if not value:
+                continue
+            base = os.path.basename(os.fspath(value))
+            if base in seen:
+                raise GraphError(f"{where}nodes '{seen[base]}' and '{node.id}' both write '{base}'; "
+                                 "batch names outputs by basename, so give them different file names")
+            seen[base] = node.id
+            found.append((node.id, pname, base))
+    return found
+
+
+def bind_graph(graph, input_path: str, folder: str, input_node: str | None = None):
+    """A copy of ``graph`` reading ``input_path`` and writing into ``folder``; returns ``(graph, outputs)``.
+
+    Every file-writing parameter (``write``'s ``path``, and those of other filters that
+    declare ``writes``) becomes ``folder/<basename of the path written in the graph>``;
+    ``outputs`` maps ``node`` (or ``node.param`` for a second written parameter) to it.
+    """
+    from toolkit.graph import Graph
+
+    bound = Graph(graph.path)
+    for node in graph.nodes.values():
+        bound.add(node.id, node.type, list(node.inputs), **dict(node.params))
+    bound.set(input_node_id(graph, input_node), "path", os.path.abspath(input_path))
+    outputs: dict[str, str] = {}
+    for nid, pname, base in _written_params(graph):
+        key = nid if nid not in outputs else f"{nid}.{pname}"
+        outputs[key] = os.path.abspath(os.path.join(folder, base))
+        bound.set(nid, pname, outputs[key])
+    return bound, outputs
+
+
+# ----------------------------------------------------------------------------- one input
+@dataclass(frozen=True)
+class BatchTask:
+    """Everything a worker needs for one input (small and picklable; the mesh is read by the worker)."""
+
+    index: int
+    input: str
+    name: str
+    folder: str
+    graph_text: str
+    graph_path: str | None
+    input_node: str | None = None
+    force: bool = False
+    batch_id: str = ""
+
+
+def sha256_file(path: str, chunk: int = 1 << 20) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        while block := fh.read(chunk):
+            h.update(block)
+    return h.hexdigest()
+
+
+def _read_json(path: str) -> Any:
+    try:
+        with open(path, encoding="utf-8") as fh:
+            return json.load(fh)
+    except (OSError, ValueError):
+        return None
+
+
+def is_up_to_date(folder: str, *, input_sha256: str, graph_text: str, bound_text: str,
+                  outputs: dict[str, str]) -> dict[str, Any] | None:
+    """The sidecar record of a finished input when everything still matches, else ``None``.
+
+    Matches means: the sidecar says done, with the same input sha256, graph text, symsphere
+    version and outputs; and every output exists beside a provenance file recording the
+    same bound graph and symsphere version.
+    """
+    from toolkit import __version__
+
+    side = _read_json(os.path.join(folder, SIDECAR))
+    if not isinstance(side, dict):
+        return None
+    if (side.get("schema") != BATCH_SCHEMA or side.get("status") != "done" or side.get("input_sha256") != input_sha256
+            or side.get("graph") != graph_text or side.get("symsphere") != __version__
+            or side.get("outputs") != outputs):
+        return None
+    for path in outputs.values():
+        prov = _read_json(f"{path}.provenance.json")
+        if not os.path.isfile(path) or not isinstance(prov, dict):
+            return None
+        if prov.get("graph") != bound_text or prov.get("symsphere") != __version__ or prov.get("output") != path:
+            return None
+    return side
+
+
+def _one_line(exc: BaseException) -> str:
+    text = " ".join(str(exc).split())
+    return f"{type(exc).__name__}: {text}" if text else type(exc).__name__
+
+
+def _scalar(value: Any) -> Any:
+    import numpy as np
+
+    if isinstance(value, np.generic):
+        value = value.item()
+    if isinstance(value, (bool, int, float, str)) or value is None:
+        return value
+    return _NOT_SCALAR
+
+
+_NOT_SCALAR = object()
+
+
+def measures(reports: dict[str, dict[str, Any]]) -> dict[str, Any]:
+    """Scalar report entries as ``node.key`` (one level of dicts flattened: ``node.key.sub``)."""
+    out: dict[str, Any] = {}
+    for nid, report in reports.items():
+        for key, value in report.items():
+            if key in _NOT_MEASURES:
+                continue
+            if isinstance(value, dict):
+                for sub, v in value.items():
+                    v = _scalar(v)
+                    if v is not _NOT_SCALAR and v is not None:
+                        out[f"{nid}.{key}.{sub}"] = v
+                continue
+            if isinstance(value, (list, tuple)):
+                if all(_scalar(v) is not _NOT_SCALAR for v in value) and len(value) <= 4:
+                    out[f"{nid}.{key}"] = "; ".join(str(_scalar(v)) for v in value) if value else ""
+                continue
+            v = _scalar(value)
+            if v is not _NOT_SCALAR:
+                out[f"{nid}.{key}"] = v
+    return out
+
+
+def _write_json_atomic(path: str, data: Any) -> None:
+    tmp = f"{path}.tmp{os.getpid()}"
+    with open(tmp, "w", encoding="utf-8") as fh:
+        json.dump(data, fh, indent=2, default=str)
+        fh.flush()
+        os.fsync(fh.fileno())
+    os.replace(tmp, path)
+
+
+def _clean_temps(folder: str) -> None:
+    for name in os.listdir(folder):
+        if _TEMP.search(name):
+            try:
+                os.unlink(os.path.join(folder, name))
+            except OSError:
+                pass
+
+
+def run_one(task: BatchTask) -> dict[str, Any]:
+    """Run the graph on one input; return its record (never raises for a bad input or graph run).
+
+    Record keys: ``index``, ``input``, ``name``, ``status`` (done / failed / skipped),
+    ``message`` (one line), ``seconds``, ``outputs`` ({write node: path}), ``measures``,
+    ``input_sha256``, ``pid``, ``host``.
+    """
+    import socket
+
+    t0 = time.perf_counter()
+    record: dict[str, Any] = {"index": task.index, "input": task.input, "name": task.name, "status": "failed",
+                              "message": "", "seconds": 0.0, "outputs": {}, "measures": {}, "input_sha256": "",
+                              "pid": os.getpid(), "host": socket.gethostname()}
+    try:
+        from toolkit import __version__
+        from toolkit.graph import Graph
+
+        graph = Graph.loads(task.graph_text, task.graph_path)
+        bound, outputs = bind_graph(graph, task.input, task.folder, task.input_node)
+        digest = sha256_file(task.input)
+        record["input_sha256"] = digest
+        bound_text = bound.to_toml()
+        os.makedirs(task.folder, exist_ok=True)
+        side = is_up_to_date(task.folder, input_sha256=digest, graph_text=task.graph_text,
+                             bound_text=bound_text, outputs=outputs)
+        if side is not None and task.batch_id and side.get("batch_id") == task.batch_id:
+            # This very batch finished it already (a retried task whose first result was lost with its worker).
+            record.update(status="done", seconds=side.get("seconds", 0.0), outputs=outputs,
+                          measures=side.get("measures", {}))
+            return record
+        if side is not None and not task.force:
+            record.update(status="skipped", message="up to date", seconds=time.perf_counter() - t0, outputs=outputs,
+                          measures=side.get("measures", {}))
+            return record
+        sidecar = os.path.join(task.folder, SIDECAR)
+        if os.path.exists(sidecar):
+            os.unlink(sidecar)  # from here until the new sidecar lands, the input counts as not done
+        _clean_temps(task.folder)
+        result = bound.run(force=True)
+        record["measures"] = measures(result.reports)
+        record.update(status="done", outputs=outputs, seconds=time.perf_counter() - t0)
+        _write_json_atomic(sidecar, {
+            "schema": BATCH_SCHEMA, "status": "done", "input": task.input, "input_sha256": digest,
+            "graph": task.graph_text, "graph_file": task.graph_path, "symsphere": __version__,
+            "outputs": outputs, "measures": record["measures"], "seconds": record["seconds"], "batch_id": task.batch_id,
+            "finished": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+        })
+    except Exception as exc:  # one input's failure is its record, never the batch's
+        record.update(status="failed", message=_one_line(exc), seconds=time.perf_counter() - t0)
+    return record
+
+
+# ----------------------------------------------------------------------------- summary
+@dataclass
+class BatchSummary:
+    """The records of a batch (input order) and where the summary was written."""
+
+    records: list[dict[str, Any]]
+    outdir: str
+    seconds: float = 0.0
+    backend: str = "local"
+    workers: int = 1
+    paths: dict[str, str] = field(default_factory=dict)
+
+    @property
+    def counts(self) -> dict[str, int]:
+        c = {"done": 0, "failed": 0, "skipped": 0}
+        for r in self.records:
+            c[r["status"]] = c.get(r["status"], 0) + 1
+        return c
+
+    @property
+    def ok(self) -> bool:
+        return self.counts["failed"] == 0
+
+    def by_name(self) -> dict[str, dict[str, Any]]:
+        return {r["name"]: r for r in self.records}
+
+    def as_dict(self) -> dict[str, Any]:
+        from toolkit import __version__
+
+        return {"schema": BATCH_SCHEMA, "symsphere": __version__, "outdir": self.outdir, "backend": self.backend,
+                "workers": self.workers, "seconds": self.seconds, "counts": self.counts, "inputs": self.records}
+
+    def write(self) -> dict[str, str]:
+        """Write ``batch_summary.json`` and ``batch_summary.csv`` into the output folder (atomically)."""
+        from toolkit.io.atomic import atomic_path
+
+        json_path = os.path.join(self.outdir, f"{SUMMARY_NAME}.json")
+        csv_path = os.path.join(self.outdir, f"{SUMMARY_NAME}.csv")
+        with atomic_path(json_path, force=True) as tmp:
+            with open(tmp, "w", encoding="utf-8") as fh:
+                json.dump(self.as_dict(), fh, indent=2, default=str)
+        keys = sorted({k for r in self.records for k in r["measures"]})
+        buf = io.StringIO()
+        w = csv.writer(buf)
+        w.writerow(["input", "name", "status", "message", "seconds", *keys, "outputs"])
+        for r in self.records:
+            w.writerow([r["input"], r["name"], r["status"], r["message"], f"{r['seconds']:.3f}",
+                        *[r["measures"].get(k, "") for k in keys], ";".join(r["outputs"].values())])
+        with atomic_path(csv_path, force=True) as tmp:
+            with open(tmp, "w", encoding="utf-8", newline="") as fh:
+                fh.write(buf.getvalue())
+        self.paths = {"json": json_path, "csv": csv_path}
+        return self.paths
+
+
+# ----------------------------------------------------------------------------- executors
+def _crash_record(task: BatchTask, message: str, seconds: float = 0.0) -> dict[str, Any]:
+    return {"index": task.index, "input": task.input, "name": task.name, "status": "failed", "message": message,
+            "seconds": seconds, "outputs": {}, "measures": {}, "input_sha256": "", "pid": None, "host": None}
+
+
+def _exit_text(code: int | None) -> str:
+    if code is None:
+        return "unknown exit"
+    if code < 0:
+        try:
+            return f"signal {signal.Signals(-code).name}"
+        except ValueError:
+            return f"signal {-code}"
+    return f"exit code {code}"
+
+
+_THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+
+
+def _threads_per_worker(workers: int) -> int:
+    return max(1, (os.cpu_count() or 1) // workers)
+
+
+def _limit_threads(n: int) -> None:
+    """Worker initializer: at most ``n`` BLAS/OpenMP threads, so N workers do not oversubscribe the cores."""
+    for var in _THREAD_VARS:
+        os.environ[var] = str(n)
+    try:
+        from threadpoolctl import threadpool_limits
+    except ImportError:
+        return
+    threadpool_limits(limits=n)
+
+
+def _isolated_main(fn, task, conn, threads) -> None:
+    _limit_threads(threads)
+    conn.send(fn(task))
+    conn.close()
+
+
+def _run_isolated(fn, task: BatchTask, ctx, threads: int) -> dict[str, Any]:
+    """Run ``fn(task)`` in its own process; a dying process becomes a failed record."""
+    from multiprocessing.connection import wait
+
+    t0 = time.perf_counter()
+    parent, child = ctx.Pipe(duplex=False)
+    proc = ctx.Process(target=_isolated_main, args=(fn, task, child, threads), daemon=True)
+    proc.start()
+    child.close()
+    record = None
+    try:
+        wait([parent, proc.sentinel])
+        if parent.poll():
+            record = parent.recv()
+    except (EOFError, OSError):
+        record = None
+    finally:
+        proc.join()
+        parent.close()
+    if record is None:
+        record = _crash_record(task, f"WorkerCrashed: the worker process died ({_exit_text(proc.exitcode)})",
+                               time.perf_counter() - t0)
+    return record
+
+
+def _mp_context():
+    """``forkserver`` where available: workers fork from a clean single-threaded server, never from a
+    driver that may run threads (forking those can corrupt the child's heap); else the default."""
+    import multiprocessing
+
+    if "forkserver" in multiprocessing.get_all_start_methods():
+        ctx = multiprocessing.get_context("forkserver")
+        ctx.set_forkserver_preload(["numpy", "scipy.sparse", "toolkit.graph", "toolkit.io"])
+        return ctx
+    return multiprocessing.get_context()
+
+
+def _run_pool(tasks: list[BatchTask], workers: int, fn, emit: Callable[[dict[str, Any]], None]) -> None:
+    """Run on a ProcessPoolExecutor with at most ``workers`` inputs in flight."""
+    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+    from concurrent.futures.process import BrokenProcessPool
+
+    ctx = _mp_context()
+    threads = _threads_per_worker(workers)
+    pending = deque(tasks)
+    while pending:
+        suspects: list[BatchTask] = []
+        with ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_limit_threads,
+                                 initargs=(threads,)) as pool:
+            inflight: dict[Any, BatchTask] = {}
+            while (pending or inflight) and not suspects:
+                while pending and len(inflight) < workers:
+                    task = pending.popleft()
+                    inflight[pool.submit(fn, task)] = task
+                done, _ = wait(inflight, return_when=FIRST_COMPLETED)
+                for fut in done:
+                    task = inflight.pop(fut)
+                    try:
+                        emit(fut.result())
+                    except BrokenProcessPool:
+                        suspects.append(task)
+                    except Exception as exc:  # e.g. the task could not be pickled
+                        emit(_crash_record(task, _one_line(exc)))
+            if suspects:  # the pool broke: everything still in flight is a suspect
+                suspects += list(inflight.values())
+                for fut in inflight:
+                    fut.cancel()
+        # Rerun the suspects one by one in their own process: the one that dies again is the culprit.
+        for task in sorted(suspects, key=lambda t: t.index):
+            emit(_run_isolated(fn, task, ctx, threads))
+
+
+def _run_dask(tasks: list[BatchTask], workers: int, address: str, fn, emit: Callable[[dict[str, Any]], None]) -> int:
+    """Run on Dask (``address == "local"``: a loopback LocalCluster); return the number of workers."""
+    try:
+        import dask
+        from distributed import Client, LocalCluster, as_completed
+    except ImportError as exc:
+        from toolkit.errors import MissingDependencyError
+
+        raise MissingDependencyError(f"--dask needs dask.distributed ({exc.name} is missing); "
+                                     "pip install 'symsphere[dask]'") from None
+    import logging
+
+    cluster = None
+    # Local cluster: one task per worker at a time (no tasks queued on a worker that may die with
+    # them) and a task whose worker died twice is failed. A remote scheduler keeps its own settings.
+    # Workers are not daemonic: the MeshLab reader runs in a child process of the worker.
+    config = {"distributed.scheduler.allowed-failures": 1, "distributed.scheduler.worker-saturation": 1.0,
+              "distributed.worker.daemon": False,
+              "distributed.nanny.pre-spawn-environ": {"MALLOC_TRIM_THRESHOLD_": 65536,
+                                                      **{v: _threads_per_worker(workers) for v in _THREAD_VARS}}}
+    with dask.config.set(config):
+        if address == "local":
+            cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
+                                   dashboard_address=None, silence_logs=logging.CRITICAL)
+            client = Client(cluster)
+        else:
+            try:
+                client = Client(address, timeout="10s")
+            except (OSError, TimeoutError) as exc:
+                raise SymsphereError(f"--dask {address}: cannot reach the scheduler ({_one_line(exc)})") from None
+        try:
+            n_workers = len(client.scheduler_info().get("workers", {})) or workers
+            futures = {client.submit(fn, task, key=f"symsphere-batch-{task.index}-{task.name}", pure=False): task
+                       for task in tasks}
+            for fut in as_completed(futures):
+                task = futures[fut]
+                try:  # waits again if the result was lost with its worker and is being recomputed
+                    record = fut.result()
+                except Exception as exc:
+                    if type(exc).__name__ == "KilledWorker":
+                        message = f"WorkerCrashed: the worker process died ({str(exc).split('. ')[0]})"
+                    else:
+                        message = _one_line(exc)
+                    record = _crash_record(task, message)
+                emit(record)
+                fut.release()
+            return n_workers
+        finally:
+            client.close()
+            if cluster is not None:
+                cluster.close()
+
+
+def _progress_line(record: dict[str, Any], k: int, n: int) -> None:
+    name = os.path.basename(record["input"])
+    tail = f": {record['message']}" if record["status"] == "failed" else ""
+    print(f"[{k}/{n}] {record['status']} {name} {record['seconds']:.1f} s{tail}", file=sys.stderr, flush=True)
+
+
+def run_batch(graph, inputs, outdir, *, workers: int | None = None, dask: str | None = None, force: bool = False,
+              input_node: str | None = None, progress: bool | Progress = False,
+              _task_fn: Callable[[BatchTask], dict[str, Any]] | None = None) -> BatchSummary:
+    """Run ``graph`` once per input mesh; return the :class:`BatchSummary` (also written to ``outdir``).
+
+    Parameters
+    ----------
+    graph : Graph or path
+        The graph; its one ``read`` node (or ``input_node``) gets each input's path, every
+        ``write`` node writes ``outdir/<input stem>/<basename of its path>``.
+    inputs : path, glob, folder, or a list of them
+        See :func:`expand_inputs`.
+    outdir : path
+        Output folder (created); holds one folder per input and ``batch_summary.{csv,json}``.
+    workers : int, optional
+        Parallel workers (default: CPU cores, at most the number of inputs).
+    dask : str, optional
+        ``"local"`` for a loopback ``distributed.LocalCluster`` of ``workers`` processes, or a
+        scheduler address (``tcp://host:8786``); ``None`` runs on a local process pool.
+    force : bool
+        Redo inputs whose outputs are up to date.
+    progress : bool or callable
+        ``True`` prints ``[k/n] status name seconds`` per finished input on stderr; a callable
+        gets ``(record, k, n)``.
+    """
+    from toolkit.graph import Graph
+
+    t0 = time.perf_counter()
+    if not isinstance(graph, Graph):
+        graph = Graph.load(os.fspath(graph))
+    graph.validate()  # fail fast on a bad graph, before any worker starts
+    input_node_id(graph, input_node)
+    _written_params(graph)
+    files = expand_inputs(inputs)
+    outdir = os.path.abspath(os.fspath(outdir))
+    if os.path.exists(outdir) and not os.path.isdir(outdir):
+        raise SymsphereError(f"{outdir}: output folder is a file")
+    os.makedirs(outdir, exist_ok=True)
+    if workers is not None and workers < 1:
+        raise SymsphereError(f"--workers {workers}: must be at least 1")
+    n_workers = max(1, min(workers or os.cpu_count() or 1, len(files)))
+    text = graph.to_toml()
+    gpath = os.path.abspath(graph.path) if graph.path else None
+    batch_id = uuid.uuid4().hex
+    tasks = [BatchTask(i, path, name, os.path.join(outdir, name), text, gpath, input_node, force, batch_id)
+             for i, (path, name) in enumerate(zip(files, _names(files)))]
+    fn = _task_fn or run_one
+    report = _progress_line if progress is True else (progress if callable(progress) else None)
+    records: dict[int, dict[str, Any]] = {}
+
+    def emit(record: dict[str, Any]) -> None:
+        records[record["index"]] = record
+        if report is not None:
+            report(record, len(records), len(tasks))
+
+    if dask:
+        n_workers = _run_dask(tasks, n_workers, dask, fn, emit)
+    else:
+        _run_pool(tasks, n_workers, fn, emit)
+    summary = BatchSummary([records[t.index] for t in tasks], outdir, time.perf_counter() - t0,
+                           "dask" if dask else "local", n_workers)
+    summary.write()
+    return summary

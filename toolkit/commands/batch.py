@@ -1,0 +1,54 @@
+"""``symsphere batch GRAPH.toml INPUTS... -o OUTDIR``: run a graph once per input mesh.
+
+Outputs go to ``OUTDIR/<input stem>/<basename of each write node's path>``; the summary to
+``OUTDIR/batch_summary.csv`` and ``.json``. Exit code 1 when any input failed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+
+from toolkit.errors import SymsphereError
+
+NAME = "batch"
+
+
+def add_parser(subparsers) -> argparse.ArgumentParser:
+    p = subparsers.add_parser(
+        NAME, help="run a graph script once per input mesh (process pool or Dask)",
+        description="Run GRAPH once per input mesh: the graph's read node (or --input-node) reads each input, "
+                    "every write node writes OUTDIR/<input stem>/<basename of its path>. Inputs whose outputs "
+                    "are up to date (same graph, parameters, input sha256 and symsphere version) are skipped.")
+    p.add_argument("graph", metavar="GRAPH.toml")
+    p.add_argument("inputs", nargs="+", metavar="INPUT", help="mesh files, globs (quote them) or folders")
+    p.add_argument("-o", "--outdir", required=True, metavar="OUTDIR")
+    p.add_argument("--workers", type=int, metavar="N", help="parallel workers (default: CPU cores)")
+    p.add_argument("--dask", metavar="ADDRESS", help="run on Dask: 'local' for a loopback LocalCluster of N "
+                                                      "worker processes, or a scheduler address tcp://host:port")
+    p.add_argument("--force", action="store_true", help="redo inputs whose outputs are up to date")
+    p.add_argument("--input-node", metavar="ID", help="node that reads each input (default: the one 'read' node)")
+    p.add_argument("--set", action="append", metavar="NODE.PARAM=VALUE", help="override a parameter")
+    p.add_argument("-q", "--quiet", action="store_true", help="no per-input progress lines")
+    return p
+
+
+def run(args: argparse.Namespace) -> int:
+    from toolkit.batch import run_batch
+    from toolkit.graph import Graph
+    from toolkit.params import parse_cli_value
+
+    graph = Graph.load(args.graph)
+    for item in args.set or []:
+        key, eq, value = item.partition("=")
+        node, dot, param = key.partition(".")
+        if not eq or not dot:
+            raise SymsphereError(f"--set {item!r}: expected NODE.PARAM=VALUE")
+        graph.set(node, param, parse_cli_value(value))
+    summary = run_batch(graph, args.inputs, args.outdir, workers=args.workers, dask=args.dask, force=args.force,
+                        input_node=args.input_node, progress=not args.quiet)
+    c = summary.counts
+    print(f"{os.path.basename(args.graph)}: {len(summary.records)} inputs: {c['done']} done, {c['failed']} failed, "
+          f"{c['skipped']} skipped in {summary.seconds:.1f} s ({summary.backend}, {summary.workers} workers) "
+          f"-> {summary.paths['csv']}")
+    return 0 if summary.ok else 1
