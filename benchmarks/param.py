@@ -1,0 +1,122 @@
+"""Benchmark the spherical parameterization over the shared genus-0 meshes.
+
+Prints per mesh: angle / area distortion, flips, L2 stretch and seconds of
+``spherical_parameterize``, beside the published peer numbers (Praun-Hoppe angle/area)
+where known, and the ratio of the run time to one scipy ``splu`` factorization + solve
+of the same mesh's cotangent Laplacian (one vertex pinned; goal <= 4).
+
+Usage::
+
+    python benchmarks/param.py                       # all 18 genus-0 meshes
+    python benchmarks/param.py --meshes bunny,spot   # names containing any of these
+    python benchmarks/param.py --balance 0,0.5,1     # several trade-off settings
+    python benchmarks/param.py --big                 # + the 1M-face case (time, peak memory)
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import resource
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.sparse.linalg import splu
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+
+from filters.spherical_parameterize import DEFAULT_BALANCE, spherical_parameterize  # noqa: E402
+from toolkit.io import read_mesh  # noqa: E402
+from toolkit.shapes import subdivide_sphere  # noqa: E402
+
+CORPUS = Path(os.environ.get("SYMSPHERE_MESHES", REPO.parent / "shared" / "meshes")) / "genus0"
+
+# Praun & Hoppe 2003 (angle, area) as quoted in the project brief
+PEERS = {
+    "matthew__bunny": (0.297, 0.252),
+    "common3d__spot": (0.288, 0.255),
+    "odedstein__armadillo": (0.510, 0.398),
+    "vhacd__horse": (0.530, 0.380),
+}
+
+
+def cotan_splu_seconds(V: np.ndarray, F: np.ndarray, repeats: int = 2) -> float:
+    """Best time of one splu factorization + 2-column solve of the cotangent Laplacian."""
+    n = len(V)
+    rows, cols, vals = [], [], []
+    for k in range(3):
+        i, j, o = F[:, (k + 1) % 3], F[:, (k + 2) % 3], F[:, k]
+        a, b = V[i] - V[o], V[j] - V[o]
+        cot = (a * b).sum(1) / np.maximum(np.linalg.norm(np.cross(a, b), axis=1), 1e-300)
+        rows += [i, j]
+        cols += [j, i]
+        vals += [0.5 * cot, 0.5 * cot]
+    W = sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n))
+    L = (sp.diags(np.asarray(W.sum(1)).ravel()) - W).tocsc()[1:, 1:].tocsc()
+    b = np.ones((n - 1, 2))
+    best = np.inf
+    for _ in range(repeats):
+        t = time.perf_counter()
+        splu(L, permc_spec="COLAMD").solve(b)
+        best = min(best, time.perf_counter() - t)
+    return best
+
+
+def run(name: str, V: np.ndarray, F: np.ndarray, balance: float) -> dict:
+    S, rep = spherical_parameterize(V, F, balance=balance, measure_stages=False)
+    d = rep["final"]
+    return {"name": name, "faces": len(F), "angle": d["angle"], "area": d["area"], "flips": d["flips"],
+            "sar": d["solid_angle_ratio"], "l2": d["stretch_l2"], "seconds": rep["seconds"]["total"],
+            "stage_seconds": rep["seconds"], "notes": rep["notes"]}
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--meshes", default="", help="comma-separated substrings of mesh names (default: all)")
+    ap.add_argument("--balance", default=str(DEFAULT_BALANCE), help="comma-separated balance values")
+    ap.add_argument("--big", action="store_true", help="also run a ~1M-face subdivided bunny")
+    ap.add_argument("--stages", action="store_true", help="print the seconds of every stage")
+    args = ap.parse_args(argv)
+    if not CORPUS.is_dir():
+        print(f"shared corpus not found at {CORPUS}")
+        return 1
+    wanted = [w for w in args.meshes.split(",") if w]
+    paths = sorted(p for p in CORPUS.iterdir() if not wanted or any(w in p.stem for w in wanted))
+    balances = [float(b) for b in args.balance.split(",")]
+    head = (f"{'mesh':32s} {'faces':>7s} {'bal':>4s} {'angle':>6s} {'area':>6s} {'flips':>5s} {'L2':>8s} "
+            f"{'sec':>6s} {'xLU':>5s}  {'PH angle/area':>13s}")
+    print(head)
+    print("-" * len(head))
+    for path in paths:
+        mesh = read_mesh(path)
+        V, F = np.asarray(mesh.vertices), np.asarray(mesh.faces)
+        lu = cotan_splu_seconds(V, F)
+        for b in balances:
+            r = run(path.stem, V, F, b)
+            peer = PEERS.get(path.stem)
+            peer_s = f"{peer[0]:.3f}/{peer[1]:.3f}" if peer else ""
+            print(f"{r['name']:32s} {r['faces']:7d} {b:4.2f} {r['angle']:6.3f} {r['area']:6.3f} {r['flips']:5d} "
+                  f"{r['l2']:8.3g} {r['seconds']:6.2f} {r['seconds'] / lu:5.1f}  {peer_s:>13s}", flush=True)
+            if args.stages:
+                print("    " + ", ".join(f"{k} {v:.2f}" for k, v in r["stage_seconds"].items()))
+            if r["notes"]:
+                print("    notes: " + "; ".join(r["notes"]))
+    if args.big:
+        mesh = read_mesh(CORPUS / "matthew__bunny.off")
+        V, F = np.asarray(mesh.vertices), np.asarray(mesh.faces)
+        while len(F) < 1_000_000:
+            V, F = subdivide_sphere(V, F, project=False)
+        t = time.perf_counter()
+        r = run("bunny subdivided", V, F, balances[0])
+        peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+        print(f"{r['name']:32s} {r['faces']:7d} angle {r['angle']:.3f} area {r['area']:.3f} flips {r['flips']} "
+              f"seconds {time.perf_counter() - t:.1f} peak RSS {peak:.0f} MB")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

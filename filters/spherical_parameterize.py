@@ -1,0 +1,276 @@
+"""Spherical parameterization by symmetry analysis: the composed default pipeline.
+
+Stages (method §1-5, each its own filter as well):
+
+1. ``symmetry_plane``: Kazhdan's reflective symmetry descriptor;
+2. ``symmetry_split``: two disks along one seam loop (plane, else geodesic Voronoi);
+3. ``hemisphere_map``: mean-value disk maps with shared arc-length seam angles, lifted
+   by inverse stereographic projection;
+4. ``quasi_harmonic_refine``: re-solves with per-triangle scaled mean value weights;
+5. ``seam_stitch``: kernel-restricted Gauss-Seidel smoothing of the seam band;
+6. Möbius normalisation: the sphere automorphism (3 effective parameters; rotations
+   change nothing) minimising the area distortion. It preserves angles of the
+   spherical map and is backed off if a chord triangle would flip.
+
+One ``balance`` in [0, 1] moves along the angle ↔ area trade-off: 0 is the paper's
+literal refinement (``τ^½`` recomputed, the most angle-preserving setting of this
+pipeline), a balance b > 0 runs round(10 b) iterations of the cumulative area correction
+(γ = 1, clamp 10) and, past 0.5, lets the seam angles follow the area (seam_gamma = b - ½):
+more area-preserving, less conformal. The default 0.3 (3 solves) is the measured point
+closest to Praun-Hoppe on the Bunny. Every stage keeps all face determinants
+positive (or repairs them locally and reports it); the result is checked at the end.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.optimize import minimize
+
+from filters._sphere_common import chord_areas, mobius_boost, sphere_dets
+from filters.hemisphere_map import hemisphere_map
+from filters.quasi_harmonic_refine import quasi_harmonic_refine
+from filters.seam_stitch import seam_stitch
+from filters.symmetry_plane import symmetry_plane
+from filters.symmetry_split import symmetry_split
+from toolkit.errors import FilterRuntimeError
+from toolkit.measures import distortion
+from toolkit.params import Bool, Choice, Float
+from toolkit.registry import FilterSpec
+from toolkit.validate import as_faces, as_vertices
+
+__all__ = ["spherical_parameterize", "balance_settings", "mobius_area_normalize", "FILTER"]
+
+DEFAULT_BALANCE = 0.3
+
+
+def balance_settings(balance: float) -> dict:
+    """Refinement settings for a ``balance`` in [0, 1] (0 angle-preserving, 1 area-preserving)."""
+    if not 0.0 <= balance <= 1.0:
+        raise ValueError(f"`balance` must be in [0, 1], got {balance!r}")
+    if balance == 0.0:
+        return {"mode": "recompute", "iterations": 4, "tau_exponent": 0.5, "gamma": 1.0, "clamp": 10.0,
+                "seam_gamma": 0.0}
+    # measured on the Bunny: γ = 1 with clamp 10 reaches in 3 solves what γ = ½, clamp 4 needs 6 for;
+    # past 0.5 the seam angles also follow the area (trades more angle for area)
+    return {"mode": "cumulative", "iterations": max(1, int(round(10 * balance))), "tau_exponent": 0.5,
+            "gamma": 1.0, "clamp": 10.0, "seam_gamma": max(0.0, balance - 0.5)}
+
+
+def mobius_area_normalize(vertices: NDArray[np.float64], faces: NDArray[np.int64],
+                          sphere: NDArray[np.float64], *, max_evaluations: int = 30) -> tuple[NDArray, dict]:
+    """Apply the Möbius boost of the sphere that minimises the area distortion.
+
+    Nelder-Mead over the boost vector ``a`` (``|a| < 0.9``) of
+    :func:`filters._sphere_common.mobius_boost`. Chord triangles are not exactly
+    preserved by a Möbius map, so if the best boost flips a face it is halved until none does.
+
+    Returns
+    -------
+    sphere : (n_vertices, 3) float64
+    info : dict
+        ``boost`` (3,) list, ``area_before``, ``area_after``.
+    """
+    A = chord_areas(vertices, faces)
+    A = A / A.sum()
+
+    def energy(a):
+        a = np.asarray(a)
+        if a @ a >= 0.81:
+            return 10.0 + float(a @ a)
+        s = chord_areas(mobius_boost(sphere, a), faces)
+        return float(np.abs(A - s / s.sum()).sum())
+
+    e0 = energy(np.zeros(3))
+    res = minimize(energy, np.zeros(3), method="Nelder-Mead",
+                   options={"maxfev": max_evaluations, "xatol": 1e-4, "fatol": 1e-6,
+                            "initial_simplex": np.vstack([np.zeros(3), 0.05 * np.eye(3)])})
+    a = np.asarray(res.x) if res.fun < e0 else np.zeros(3)
+    out = sphere
+    for _ in range(30):
+        if not a.any():
+            break
+        out = mobius_boost(sphere, a)
+        if (sphere_dets(out, faces) > 0).all():
+            break
+        a = 0.5 * a
+        out = sphere
+    else:
+        a, out = np.zeros(3), sphere
+    return out, {"boost": [float(x) for x in a], "area_before": e0, "area_after": energy(a) if a.any() else e0}
+
+
+def spherical_parameterize(
+    vertices: NDArray[np.float64],
+    faces: NDArray[np.int64],
+    *,
+    balance: float = DEFAULT_BALANCE,
+    split_mode: str = "auto",
+    stitch: bool = True,
+    mobius: bool = True,
+    measure_stages: bool = True,
+) -> tuple[NDArray[np.float64], dict]:
+    """Bijective map of a closed genus-0 surface onto the unit sphere.
+
+    Parameters
+    ----------
+    vertices : (n_vertices, 3) float64
+    faces : (n_faces, 3) int64
+        Closed genus-0, counter-clockwise seen from outside (the filter checks this).
+    balance : float, optional
+        Angle ↔ area trade-off in [0, 1]: 0 keeps angles best, 1 areas. Default 0.3.
+    split_mode : {'auto', 'plane', 'voronoi'}
+    stitch : bool, optional
+        Run the seam stitching stage. Default True.
+    mobius : bool, optional
+        Run the area-minimising Möbius normalisation. Default True.
+    measure_stages : bool, optional
+        Measure the distortion after every stage (else only at the end).
+
+    Returns
+    -------
+    sphere : (n_vertices, 3) float64
+        Unit vectors; every face has ``det(s_a, s_b, s_c) > 0``.
+    report : dict
+        ``params`` (settings used), ``stages`` (measures per stage), ``final`` (measures),
+        ``seconds`` (per stage and ``total``), ``plane``, ``split``, ``refine``, ``mobius``,
+        ``notes`` (repairs), ``halves`` (arrays ``seam``, ``face_half``, ``seam_loop``).
+
+    Raises
+    ------
+    FilterRuntimeError
+        If the final map has a flipped face (never observed on the shared corpus).
+    """
+    V = as_vertices(vertices)
+    F = as_faces(faces, len(V))
+    settings = balance_settings(float(balance))
+    seconds: dict[str, float] = {}
+    stages: dict[str, dict] = {}
+    notes: list[str] = []
+    t_all = time.perf_counter()
+
+    def measure(name, S):
+        if measure_stages:
+            stages[name] = distortion(V, F, S)
+
+    t = time.perf_counter()
+    plane = symmetry_plane(V, F)
+    seconds["symmetry_plane"] = time.perf_counter() - t
+
+    # Split + hemisphere map. Straight disk edges become arcs on the sphere, which can
+    # bend long thin triangles along the seam over; when the local repair cannot fix
+    # that, the next split is tried: the other candidate planes, then geodesic Voronoi.
+    tries = [(split_mode, np.asarray(plane["normal"]))]
+    if split_mode != "voronoi":
+        tries += [("plane", np.asarray(c["normal"])) for c in sorted(plane["candidates"], key=lambda c: c["asymmetry"])
+                  if not np.allclose(c["normal"], plane["normal"])]
+        tries.append(("voronoi", np.asarray(plane["normal"])))
+    seconds["symmetry_split"] = seconds["hemisphere_map"] = 0.0
+    best = None
+    for mode, normal in tries:
+        t = time.perf_counter()
+        split = symmetry_split(V, F, point=plane["point"], normal=normal, mode=mode)
+        seconds["symmetry_split"] += time.perf_counter() - t
+        t = time.perf_counter()
+        hm = hemisphere_map(V, F, face_half=split["face_half"], seam_loop=split["seam_loop"])
+        seconds["hemisphere_map"] += time.perf_counter() - t
+        if hm["flips_lifted"]:
+            notes.append(f"hemisphere_map ({split['mode_used']}): {hm['flips_lifted']} faces bent over by the lift, "
+                         f"{hm['flips']} left after the local repair")
+        if best is None or hm["flips"] < best[1]["flips"]:
+            best = (split, hm)
+        if hm["flips"] == 0:
+            break
+    split, hm = best
+    S = hm["sphere"]
+    measure("hemisphere_map", S)
+
+    t = time.perf_counter()
+    rf = quasi_harmonic_refine(V, F, disk_uv=hm["disk_uv"], face_half=split["face_half"], seam=split["seam"],
+                               **settings)
+    seconds["quasi_harmonic_refine"] = time.perf_counter() - t
+    if rf["repaired"]:
+        notes.append(f"quasi_harmonic_refine: {rf['repaired']} faces untangled over the iterations")
+    if rf["stopped_early"]:
+        notes.append(f"quasi_harmonic_refine: stepped back to iterate {rf['iterations_done']} (flip not repairable)")
+    S = rf["sphere"]
+    measure("quasi_harmonic_refine", S)
+
+    if stitch:
+        t = time.perf_counter()
+        st = seam_stitch(V, F, sphere=S, seam=split["seam"], face_scale=rf["face_scale"])
+        seconds["seam_stitch"] = time.perf_counter() - t
+        S = st["sphere"]
+        measure("seam_stitch", S)
+
+    mob_info = None
+    if mobius:
+        t = time.perf_counter()
+        S, mob_info = mobius_area_normalize(V, F, S)
+        seconds["mobius"] = time.perf_counter() - t
+    S = S / np.linalg.norm(S, axis=1, keepdims=True)
+    if mobius:
+        measure("mobius", S)
+    final = stages[list(stages)[-1]] if stages else distortion(V, F, S)
+    seconds["total"] = time.perf_counter() - t_all
+    if final["flips"]:
+        raise FilterRuntimeError(f"spherical_parameterize: {final['flips']} flipped faces in the final map")
+    report = {
+        "params": {"balance": float(balance), "split_mode": split_mode, "stitch": stitch, "mobius": mobius,
+                   "refine": settings},
+        "stages": stages,
+        "final": final,
+        "seconds": seconds,
+        "plane": {k: plane[k] for k in ("point", "normal", "asymmetry")},
+        "split": {k: split[k] for k in ("mode_used", "seam_length", "area_balance", "attempts")}
+        | {"seam_vertices": int(len(split["seam_loop"]))},
+        "refine": {k: rf[k] for k in ("iterations_done", "stopped_early", "repaired", "factorizations")},
+        "mobius": mob_info,
+        "notes": notes,
+    }
+    report["halves"] = {"seam": split["seam"], "face_half": split["face_half"], "seam_loop": split["seam_loop"]}
+    return S, report
+
+
+FILTER = FilterSpec(
+    id="spherical_parameterize",
+    version=1,
+    category="parameterization",
+    summary="Bijective spherical parameterization by symmetry analysis (plane, split, disks, refine, stitch).",
+    params=(
+        Float("balance", default=DEFAULT_BALANCE, min=0.0, max=1.0,
+              doc="Angle ↔ area trade-off: 0 = angle-preserving end (literal τ^½ refinement), 1 = area-preserving "
+                  "end (long cumulative area correction)."),
+        Choice("split_mode", default="auto", choices=("auto", "plane", "voronoi"),
+               doc="How the seam is found (see symmetry_split)."),
+        Bool("stitch", default=True, doc="Smooth the seam band on the sphere after the refinement."),
+        Bool("mobius", default=True, doc="Finish with the area-minimising Möbius normalisation."),
+    ),
+    produces=("sphere", "half", "seam", "seam_loop", "symmetry_plane"),
+    report=("final", "stages", "seconds", "params", "notes"),
+    preconditions=("closed_genus0",),
+    references=(
+        "Symmetry-based spherical parameterization (the project paper, /work/shared/seed/paper.txt).",
+        "M. S. Floater: Mean value coordinates. CAGD 20 (2003).",
+        "E. Praun, H. Hoppe: Spherical parametrization and remeshing. SIGGRAPH 2003. doi:10.1145/882262.882276",
+    ),
+    description=__doc__,
+    example='[[node]]\nid = "param"\ntype = "spherical_parameterize"\ninputs = ["mesh"]\nparams = { balance = 0.5 }\n',
+)
+
+
+@FILTER.apply
+def _apply(mesh, p, progress):
+    S, rep = spherical_parameterize(mesh.vertices, mesh.faces, balance=p.balance, split_mode=p.split_mode,
+                                    stitch=p.stitch, mobius=p.mobius)
+    halves = rep.pop("halves")
+    vh = np.zeros(mesh.n_vertices, np.int8)
+    vh[mesh.faces[halves["face_half"] == 1].ravel()] = 1
+    vh[halves["seam"]] = 0
+    out = mesh.with_attrs(vertex={"sphere": S, "half": vh, "seam": halves["seam"]},
+                          face={"half": halves["face_half"]},
+                          meta={"seam_loop": [int(x) for x in halves["seam_loop"]], "symmetry_plane": rep["plane"]})
+    report = rep
+    return out, report

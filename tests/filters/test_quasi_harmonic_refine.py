@@ -1,0 +1,87 @@
+"""quasi_harmonic_refine: the tensor form C = B⁻¹A against its closed form, invariants."""
+
+import numpy as np
+import pytest
+
+from filters._sphere_common import (
+    chord_areas,
+    disk_dets,
+    mean_value_matrix,
+    quasi_harmonic_tensors,
+    stereo_lift,
+    tensor_mean_value_matrix,
+)
+from filters.hemisphere_map import FILTER as HMP
+from filters.hemisphere_map import hemisphere_map
+from filters.quasi_harmonic_refine import FILTER, quasi_harmonic_refine
+from filters.symmetry_split import FILTER as SPLIT
+from filters.symmetry_split import symmetry_split
+from toolkit.measures import distortion
+from toolkit.mesh import Mesh
+from toolkit.shapes import ellipsoid
+
+
+def _setup(level=3):
+    m = ellipsoid((2.0, 1.0, 0.6), level=level)
+    sp = symmetry_split(m.vertices, m.faces, point=np.zeros(3), normal=np.array([1.0, 0, 0]), mode="plane")
+    hm = hemisphere_map(m.vertices, m.faces, face_half=sp["face_half"], seam_loop=sp["seam_loop"])
+    return m, sp, hm
+
+
+def test_tensor_weights_equal_the_closed_form():
+    m, sp, hm = _setup(2)
+    uv = hm["disk_uv"]
+    F = m.faces
+    south = hm["south"]
+    tau = chord_areas(stereo_lift(uv, south), F) / (0.5 * np.abs(disk_dets(uv, F)))
+    C = quasi_harmonic_tensors(uv, m.vertices, F, tau, exponent=0.5)
+    general = tensor_mean_value_matrix(uv, m.vertices, F, C).toarray()
+    closed = mean_value_matrix(m.vertices, F, face_scale=np.sqrt(tau)).toarray()
+    assert np.allclose(general, closed, rtol=1e-8, atol=1e-12 * np.abs(closed).max())
+    # and A alone maps each disk triangle onto a congruent copy of its 3D triangle
+    A = quasi_harmonic_tensors(uv, m.vertices, F, np.ones(len(F)), exponent=0.5)
+    q = np.einsum("fab,fkb->fka", A, uv[F])
+    L2 = np.linalg.norm(q - np.roll(q, -1, axis=1), axis=2)
+    L3 = np.linalg.norm(m.vertices[F] - np.roll(m.vertices[F], -1, axis=1), axis=2)
+    assert np.allclose(L2, L3, rtol=1e-8)
+
+
+@pytest.mark.parametrize("mode", ["recompute", "cumulative"])
+def test_refinement_keeps_seam_and_bijectivity(mode):
+    m, sp, hm = _setup()
+    r = quasi_harmonic_refine(m.vertices, m.faces, disk_uv=hm["disk_uv"], face_half=sp["face_half"],
+                              seam=sp["seam"], iterations=4, mode=mode)
+    assert r["iterations_done"] == 4 and not r["stopped_early"]
+    assert np.array_equal(r["disk_uv"][sp["seam"]], hm["disk_uv"][sp["seam"]])
+    d = distortion(m.vertices, m.faces, r["sphere"])
+    assert d["flips"] == 0
+    assert d["solid_angle_ratio"] == pytest.approx(1.0, abs=1e-9)
+
+
+def test_cumulative_correction_lowers_area_distortion():
+    m, sp, hm = _setup()
+    base = distortion(m.vertices, m.faces, hm["sphere"])["area"]
+    r = quasi_harmonic_refine(m.vertices, m.faces, disk_uv=hm["disk_uv"], face_half=sp["face_half"],
+                              seam=sp["seam"], iterations=6, mode="cumulative")
+    assert distortion(m.vertices, m.faces, r["sphere"])["area"] < 0.8 * base
+
+
+def test_zero_iterations_is_the_identity():
+    m, sp, hm = _setup(2)
+    r = quasi_harmonic_refine(m.vertices, m.faces, disk_uv=hm["disk_uv"], face_half=sp["face_half"],
+                              seam=sp["seam"], iterations=0)
+    assert np.allclose(r["sphere"], hm["sphere"])
+
+
+def test_wrapper_matches_core_and_bad_mode():
+    m = ellipsoid((2.0, 1.0, 0.6), level=2)
+    mesh = Mesh(m.vertices, m.faces, meta={"symmetry_plane": {"point": [0, 0, 0], "normal": [1, 0, 0]}})
+    hemi, _ = HMP.run(SPLIT.run(mesh, mode="plane")[0])
+    out, rep = FILTER.run(hemi, iterations=3)
+    r = quasi_harmonic_refine(m.vertices, m.faces, disk_uv=hemi.vertex_attrs["disk_uv"],
+                              face_half=hemi.face_attrs["half"], seam=hemi.vertex_attrs["seam"], iterations=3)
+    assert np.array_equal(out.vertex_attrs["sphere"], r["sphere"])
+    assert rep["flips"] == 0
+    with pytest.raises(ValueError, match="mode"):
+        quasi_harmonic_refine(m.vertices, m.faces, disk_uv=r["disk_uv"], face_half=hemi.face_attrs["half"],
+                              seam=hemi.vertex_attrs["seam"], mode="both")

@@ -1,0 +1,96 @@
+"""spherical_parameterize: the composed pipeline (analytic shapes; the corpus run is slow)."""
+
+import numpy as np
+import pytest
+from conftest import shared_entries, shared_mesh
+
+from filters._sphere_common import mobius_boost, sphere_dets
+from filters.spherical_parameterize import FILTER, balance_settings, spherical_parameterize
+from toolkit.errors import MeshValidationError, ParamError
+from toolkit.measures import distortion
+from toolkit.mesh import Mesh
+from toolkit.shapes import ellipsoid, icosphere, open_disc, torus
+
+
+def test_sphere_maps_to_itself_up_to_rotation():
+    s = icosphere(3)
+    S, rep = spherical_parameterize(s.vertices, s.faces)
+    d = rep["final"]
+    assert d["flips"] == 0
+    assert d["angle"] < 0.08 and d["area"] < 0.08
+    # up to a rotation: the best orthogonal fit (Procrustes) of S onto the input is close
+    u, _, vt = np.linalg.svd(S.T @ s.vertices)
+    R = u @ vt
+    assert np.linalg.det(R) > 0
+    assert np.abs(S @ R - s.vertices).max() < 0.15
+
+
+def test_ellipsoid_is_bijective_and_report_is_complete():
+    e = ellipsoid((2.0, 1.0, 0.6), level=3)
+    S, rep = spherical_parameterize(e.vertices, e.faces, balance=0.5)
+    d = distortion(e.vertices, e.faces, S)
+    assert d["flips"] == 0 and d["solid_angle_ratio"] == pytest.approx(1.0, abs=1e-9)
+    assert d == rep["final"]
+    assert set(rep["stages"]) == {"hemisphere_map", "quasi_harmonic_refine", "seam_stitch", "mobius"}
+    assert rep["seconds"]["total"] >= sum(v for k, v in rep["seconds"].items() if k != "total") * 0.99
+    assert rep["params"]["balance"] == 0.5
+
+
+def test_balance_moves_along_the_trade_off():
+    e = ellipsoid((2.0, 1.0, 0.6), level=3)
+    angle_end = spherical_parameterize(e.vertices, e.faces, balance=0.0)[1]["final"]
+    area_end = spherical_parameterize(e.vertices, e.faces, balance=1.0)[1]["final"]
+    assert area_end["area"] < angle_end["area"]
+    assert angle_end["angle"] < area_end["angle"]
+    with pytest.raises(ValueError, match="balance"):
+        balance_settings(1.5)
+
+
+def test_mobius_boost_is_an_orientation_preserving_sphere_map():
+    s = icosphere(2)
+    T = mobius_boost(s.vertices, np.array([0.3, -0.2, 0.1]))
+    assert np.allclose(np.linalg.norm(T, axis=1), 1)
+    assert (sphere_dets(T, s.faces) > 0).all()
+    # conformal: chord-triangle angle errors vanish as the triangles shrink (first order)
+    fine = icosphere(4)
+    coarse_err = distortion(s.vertices, s.faces, T)["angle"]
+    fine_err = distortion(fine.vertices, fine.faces, mobius_boost(fine.vertices, np.array([0.3, -0.2, 0.1])))["angle"]
+    assert fine_err < 0.35 * coarse_err
+
+
+def test_deterministic_and_wrapper_matches_core():
+    e = ellipsoid((2.0, 1.0, 0.6), level=2)
+    S1, _ = spherical_parameterize(e.vertices, e.faces)
+    S2, _ = spherical_parameterize(e.vertices, e.faces)
+    assert np.array_equal(S1, S2)
+    out, rep = FILTER.run(Mesh(e.vertices, e.faces))
+    assert np.array_equal(out.vertex_attrs["sphere"], S1)
+    assert rep["final"]["flips"] == 0
+    assert out.vertex_attrs["seam"].sum() == len(out.meta["seam_loop"])
+
+
+@pytest.mark.parametrize("bad", [torus, open_disc])
+def test_non_genus0_input_is_rejected(bad):
+    with pytest.raises(MeshValidationError):
+        FILTER.run(bad())
+
+
+def test_balance_out_of_range_is_a_param_error():
+    with pytest.raises(ParamError, match="balance"):
+        FILTER.run(icosphere(1), balance=2.0)
+
+
+@pytest.mark.slow
+def test_every_shared_genus0_mesh_maps_without_flips():
+    from toolkit.io import read_mesh
+
+    entries = [e for e in shared_entries("genus0") if e["file"].startswith("genus0/")]
+    if not entries:
+        pytest.skip("shared mesh corpus not available")
+    assert len(entries) == 18
+    for entry in entries:
+        mesh = read_mesh(shared_mesh(entry["name"]))
+        S, rep = spherical_parameterize(mesh.vertices, mesh.faces, measure_stages=False)
+        d = distortion(mesh.vertices, mesh.faces, S)
+        assert d["flips"] == 0, entry["name"]
+        assert d["solid_angle_ratio"] == pytest.approx(1.0, abs=1e-6), entry["name"]

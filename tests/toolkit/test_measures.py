@@ -1,0 +1,84 @@
+"""Distortion measures against analytic truths."""
+
+import numpy as np
+import pytest
+
+from toolkit.measures import corner_angles, distortion, flipped_faces, solid_angle_ratio
+from toolkit.shapes import ellipsoid, icosphere
+
+
+def _rotation(seed=3):
+    q, _ = np.linalg.qr(np.random.default_rng(seed).normal(size=(3, 3)))
+    return q * np.sign(np.linalg.det(q))
+
+
+def test_identity_map_of_a_sphere_is_ideal():
+    s = icosphere(3)
+    d = distortion(s.vertices, s.faces, s.vertices)
+    assert d["angle"] == pytest.approx(0.0, abs=1e-12)
+    assert d["area"] == pytest.approx(0.0, abs=1e-12)
+    assert d["flips"] == 0
+    assert d["solid_angle_ratio"] == pytest.approx(1.0, abs=1e-9)
+    assert d["stretch_l2"] == pytest.approx(1.0, abs=1e-9)
+    assert d["stretch_linf"] == pytest.approx(1.0, abs=1e-9)
+    assert d["dilatation_max"] == pytest.approx(1.0, abs=1e-9)
+    assert d["log_area_std"] == pytest.approx(0.0, abs=1e-9)
+
+
+def test_similarity_of_the_surface_changes_nothing():
+    s = icosphere(2)
+    R = _rotation()
+    d = distortion(3.7 * s.vertices @ R.T + 1.0, s.faces, s.vertices)
+    assert d["angle"] < 1e-10 and d["area"] < 1e-10
+    assert d["stretch_l2"] == pytest.approx(1.0, abs=1e-9)
+
+
+def test_angle_distortion_matches_an_independent_arccos_recomputation():
+    e = ellipsoid((2.0, 1.0, 0.5), level=2)
+    V, F, S = e.vertices, e.faces, e.vertex_attrs["sphere"]
+
+    def angles(P):
+        out = []
+        for k in range(3):
+            a = P[F[:, (k + 1) % 3]] - P[F[:, k]]
+            b = P[F[:, (k + 2) % 3]] - P[F[:, k]]
+            c = (a * b).sum(1) / np.linalg.norm(a, axis=1) / np.linalg.norm(b, axis=1)
+            out.append(np.arccos(np.clip(c, -1, 1)))
+        return np.stack(out, 1)
+
+    d = distortion(V, F, S)
+    assert d["angle"] == pytest.approx(np.abs(angles(V) - angles(S)).mean(), rel=1e-9)
+    assert np.allclose(corner_angles(V, F).sum(1), np.pi)
+    area_v = np.linalg.norm(np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]]), axis=1)
+    area_s = np.linalg.norm(np.cross(S[F[:, 1]] - S[F[:, 0]], S[F[:, 2]] - S[F[:, 0]]), axis=1)
+    assert d["area"] == pytest.approx(np.abs(area_v / area_v.sum() - area_s / area_s.sum()).sum(), rel=1e-9)
+    assert 0 < d["area"] <= 2
+
+
+def test_stretch_of_a_linear_map_with_known_singular_values():
+    # parameter triangle -> surface triangle scaled by 2 along x: singular values 2 and 1
+    param = np.array([[0.0, 0, 1], [1, 0, 1], [0, 1, 1]])
+    surf = (param - [0, 0, 1]) * np.array([2.0, 1.0, 1.0])
+    F = np.array([[0, 1, 2]])
+    d = distortion(surf, F, param)
+    # L2 = sqrt((4 + 1)/2), normalised by sqrt(A_param / A_surface) = sqrt(1/2)
+    assert d["stretch_l2"] == pytest.approx(np.sqrt(5.0) / 2.0, rel=1e-12)
+    assert d["stretch_linf"] == pytest.approx(2.0 * np.sqrt(0.5), rel=1e-12)
+    assert d["dilatation_mean"] == pytest.approx(2.0, rel=1e-12)
+
+
+def test_flips_and_solid_angle_see_a_reflected_face():
+    s = icosphere(2)
+    F = s.faces.copy()
+    assert not flipped_faces(s.vertices, F).any()
+    S = s.vertices.copy()
+    S[:, 0] *= -1  # a reflection: every face flips, total solid angle -4π
+    assert flipped_faces(S, F).all()
+    assert solid_angle_ratio(S, F) == pytest.approx(-1.0, abs=1e-9)
+    d = distortion(s.vertices, F, S)
+    assert d["flips"] == len(F)
+    # one collapsed face counts as a flip (det <= 0)
+    S2 = s.vertices.copy()
+    a, b, c = F[0]
+    S2[c] = S2[a]
+    assert flipped_faces(S2, F)[0]

@@ -1,0 +1,183 @@
+"""Distortion measures of a spherical parameterization (vectorised numpy).
+
+A spherical parameterization gives each vertex ``i`` of a closed genus-0 surface
+``(vertices, faces)`` a unit vector ``sphere[i]``. Every measure compares a surface
+triangle with its *chord* triangle on the sphere mesh (the flat triangle spanned by
+the three sphere points), as in the paper:
+
+* angle distortion: mean over all ``3 F`` corners of ``|θ - θ*|`` (radians);
+* area distortion: ``Σ_i |A_i / ΣA - A*_i / ΣA*|`` (0 ideal, at most 2);
+* flips: faces with ``det(s_a, s_b, s_c) <= 0``;
+* solid-angle ratio: total signed solid angle of the spherical triangles over 4π
+  (1 for a bijective map);
+* L2 / L∞ stretch of the map sphere → surface (Sander et al. 2001), surface-area
+  weighted and normalised by the total areas as in Praun & Hoppe 2003 so 1 is ideal;
+* conformal dilatation ``σ1 / σ2`` of the same map (1 ideal) and statistics of the
+  per-face log area ratio ``log((A*/ΣA*) / (A/ΣA))``.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+__all__ = ["distortion", "flipped_faces", "corner_angles", "solid_angle_ratio"]
+
+
+def corner_angles(points: NDArray[np.float64], faces: NDArray[np.int64]) -> NDArray[np.float64]:
+    """Interior angles (radians) at the three corners of every triangle.
+
+    Parameters
+    ----------
+    points : (n_vertices, 3) float64
+    faces : (n_faces, 3) int64
+
+    Returns
+    -------
+    (n_faces, 3) float64
+        Column k is the angle at corner k; computed with ``atan2(|a×b|, a·b)`` (stable
+        near 0 and π).
+    """
+    p = points[faces]
+    out = np.empty(faces.shape, np.float64)
+    for k in range(3):
+        a = p[:, (k + 1) % 3] - p[:, k]
+        b = p[:, (k + 2) % 3] - p[:, k]
+        out[:, k] = np.arctan2(np.linalg.norm(np.cross(a, b), axis=1), np.einsum("ij,ij->i", a, b))
+    return out
+
+
+def _dets(sphere: NDArray[np.float64], faces: NDArray[np.int64]) -> NDArray[np.float64]:
+    # a · ((b - a) × (c - a)) equals a · (b × c) but stays accurate for tiny triangles
+    a, b, c = sphere[faces[:, 0]], sphere[faces[:, 1]], sphere[faces[:, 2]]
+    return np.einsum("ij,ij->i", a, np.cross(b - a, c - a))
+
+
+def flipped_faces(sphere: NDArray[np.float64], faces: NDArray[np.int64]) -> NDArray[np.bool_]:
+    """Mask of faces with ``det(s_a, s_b, s_c) <= 0`` (flipped or degenerate on the sphere).
+
+    Parameters
+    ----------
+    sphere : (n_vertices, 3) float64
+        Sphere positions (unit vectors).
+    faces : (n_faces, 3) int64
+
+    Returns
+    -------
+    (n_faces,) bool
+    """
+    sphere = np.asarray(sphere, np.float64)
+    faces = np.asarray(faces, np.int64)
+    return ~(_dets(sphere, faces) > 0)
+
+
+def solid_angle_ratio(sphere: NDArray[np.float64], faces: NDArray[np.int64]) -> float:
+    """Total signed solid angle of the spherical triangles divided by 4π (1 for a valid map).
+
+    Uses Van Oosterom & Strackee's formula on the normalised sphere positions.
+    """
+    s = np.asarray(sphere, np.float64)
+    s = s / np.linalg.norm(s, axis=1, keepdims=True)
+    a, b, c = s[faces[:, 0]], s[faces[:, 1]], s[faces[:, 2]]
+    det = np.einsum("ij,ij->i", a, np.cross(b - a, c - a))
+    den = 1.0 + np.einsum("ij,ij->i", a, b) + np.einsum("ij,ij->i", b, c) + np.einsum("ij,ij->i", c, a)
+    return float(2.0 * np.arctan2(det, den).sum() / (4.0 * np.pi))
+
+
+def _singular_values(param: NDArray[np.float64], surface: NDArray[np.float64],
+                     faces: NDArray[np.int64]) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """Singular values (Γ ≥ γ) of the affine map parameter triangle → surface triangle.
+
+    Returns ``(big, small, param_area)``; parameter triangles are laid out in a local 2D
+    frame (so a chord triangle in 3D works), their area is unsigned.
+    """
+    q = param[faces]
+    e1 = q[:, 1] - q[:, 0]
+    e2 = q[:, 2] - q[:, 0]
+    l1 = np.linalg.norm(e1, axis=1)
+    safe_l1 = np.where(l1 > 0, l1, 1.0)
+    u = e1 / safe_l1[:, None]
+    s2, s3 = l1, np.einsum("ij,ij->i", e2, u)
+    t3 = np.linalg.norm(np.cross(u, e2), axis=1)
+    # local coordinates: q1 = (0, 0), q2 = (s2, 0), q3 = (s3, t3)
+    area2 = s2 * t3  # 2 × area
+    safe = np.where(area2 > 0, area2, np.inf)
+    p = surface[faces]
+    # Sander et al. 2001: S_s, S_t partial derivatives (t1 = t2 = 0, s1 = 0)
+    ss = (p[:, 0] * (0.0 - t3)[:, None] + p[:, 1] * t3[:, None]) / safe[:, None]
+    st = (p[:, 0] * (s3 - s2)[:, None] + p[:, 1] * (0.0 - s3)[:, None] + p[:, 2] * s2[:, None]) / safe[:, None]
+    a = np.einsum("ij,ij->i", ss, ss)
+    b = np.einsum("ij,ij->i", ss, st)
+    c = np.einsum("ij,ij->i", st, st)
+    root = np.sqrt(np.maximum((a - c) ** 2 + 4.0 * b * b, 0.0))
+    big = np.sqrt(np.maximum(0.5 * (a + c + root), 0.0))
+    small = np.sqrt(np.maximum(0.5 * (a + c - root), 0.0))
+    big = np.where(area2 > 0, big, np.inf)
+    small = np.where(area2 > 0, small, 0.0)
+    return big, small, 0.5 * area2
+
+
+def distortion(vertices: NDArray[np.float64], faces: NDArray[np.int64],
+               sphere: NDArray[np.float64]) -> dict[str, Any]:
+    """All distortion measures of the spherical parameterization ``sphere`` of a surface.
+
+    Parameters
+    ----------
+    vertices : (n_vertices, 3) float64
+        Surface positions.
+    faces : (n_faces, 3) int64
+        Triangles, counter-clockwise seen from outside.
+    sphere : (n_vertices, 3) float64
+        Unit-sphere position of every vertex.
+
+    Returns
+    -------
+    dict
+        ``angle`` (mean |θ-θ*|, radians), ``area`` (Σ|A/ΣA - A*/ΣA*|), ``flips`` (int),
+        ``solid_angle_ratio``, ``stretch_l2``, ``stretch_linf`` (normalised, 1 ideal),
+        ``dilatation_mean``, ``dilatation_max`` (σ1/σ2 of the map, 1 ideal),
+        ``log_area_mean``, ``log_area_std``, ``log_area_min``, ``log_area_max``.
+        All values are plain Python floats / ints.
+    """
+    V = np.asarray(vertices, np.float64)
+    F = np.asarray(faces, np.int64)
+    S = np.asarray(sphere, np.float64)
+    theta = corner_angles(V, F)
+    theta_s = corner_angles(S, F)
+    angle = float(np.abs(theta - theta_s).mean())
+    area_v = 0.5 * np.linalg.norm(np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]]), axis=1)
+    area_s = 0.5 * np.linalg.norm(np.cross(S[F[:, 1]] - S[F[:, 0]], S[F[:, 2]] - S[F[:, 0]]), axis=1)
+    nv = area_v / area_v.sum()
+    ns = area_s / area_s.sum()
+    area = float(np.abs(nv - ns).sum())
+    dets = _dets(S, F)
+    flips = int((~(dets > 0)).sum())
+
+    big, small, param_area = _singular_values(S, V, F)
+    total_param, total_surf = param_area.sum(), area_v.sum()
+    norm = np.sqrt(total_param / total_surf)  # Praun-Hoppe: scale so an isometry up to scale gives 1
+    with np.errstate(over="ignore", invalid="ignore"):
+        l2_t = (big ** 2 + small ** 2) / 2.0
+        l2 = float(np.sqrt((l2_t * area_v).sum() / total_surf) * norm)
+        linf = float(big.max() * norm)
+        dil = np.where(small > 0, big / np.where(small > 0, small, 1.0), np.inf)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        logr = np.log(ns / nv)
+    finite = np.isfinite(logr)
+    lr = logr[finite] if finite.any() else np.zeros(1)
+    return {
+        "angle": angle,
+        "area": area,
+        "flips": flips,
+        "solid_angle_ratio": solid_angle_ratio(S, F),
+        "stretch_l2": l2,
+        "stretch_linf": linf,
+        "dilatation_mean": float(np.mean(dil[np.isfinite(dil)])) if np.isfinite(dil).any() else float("inf"),
+        "dilatation_max": float(dil.max()),
+        "log_area_mean": float(lr.mean()),
+        "log_area_std": float(lr.std()),
+        "log_area_min": float(lr.min()),
+        "log_area_max": float(lr.max()),
+    }
