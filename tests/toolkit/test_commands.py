@@ -1,0 +1,70 @@
+"""The param / remesh / gim / gim-mesh commands end to end on small analytic meshes."""
+
+import json
+
+import numpy as np
+import pytest
+
+from toolkit import shapes
+from toolkit.cli import main
+from toolkit.io import read_mesh, write_mesh
+from toolkit.measures import flipped_faces
+from toolkit.validate import topology
+
+
+@pytest.fixture(scope="module")
+def files(tmp_path_factory):
+    d = tmp_path_factory.mktemp("cmd")
+    e = shapes.ellipsoid((1.6, 1.0, 0.7), level=3)
+    write_mesh(e.replace(vertex_attrs={}), d / "ell.off")
+    assert main(["param", str(d / "ell.off"), "-o", str(d / "ell_sphere.ply"), "--report", str(d / "r.json")]) == 0
+    return d
+
+
+def test_param_output_keeps_vertex_order_and_faces(files):
+    src = read_mesh(files / "ell.off")
+    s = read_mesh(files / "ell_sphere.ply")
+    np.testing.assert_array_equal(s.faces, src.faces)
+    np.testing.assert_allclose(np.linalg.norm(s.vertices, axis=1), 1.0, atol=1e-12)
+    np.testing.assert_allclose(s.vertex_attrs["surface"], src.vertices, atol=1e-6)
+    assert flipped_faces(s.vertices, s.faces).sum() == 0
+    report = json.loads((files / "r.json").read_text())
+    assert report["final"]["flips"] == 0
+    assert report["seconds"]["total"] > 0 and set(report["stages"]) >= {"hemisphere_map"}
+
+
+def test_param_refuses_a_torus_in_one_line(tmp_path, capsys):
+    write_mesh(shapes.torus(), tmp_path / "t.ply")
+    assert main(["param", str(tmp_path / "t.ply"), "-o", str(tmp_path / "o.ply")]) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "genus 1" in err[0]
+    assert not (tmp_path / "o.ply").exists()
+
+
+def test_remesh_uniform_and_adaptive_reuse_the_sphere(files, tmp_path):
+    assert main(["remesh", str(files / "ell.off"), "--sphere", str(files / "ell_sphere.ply"), "--level", "2",
+                 "-o", str(tmp_path / "u.ply")]) == 0
+    u = read_mesh(tmp_path / "u.ply")
+    assert (u.n_faces, u.n_vertices) == (320, 162) and topology(u).is_closed_genus0
+    assert main(["remesh", str(files / "ell.off"), "--sphere", str(files / "ell_sphere.ply"), "--error", "2%",
+                 "-o", str(tmp_path / "a.ply"), "--report", str(tmp_path / "a.json")]) == 0
+    rep = json.loads((tmp_path / "a.json").read_text())["remesh"]
+    assert rep["error_met"] and rep["hausdorff"] <= rep["resolved"]["error"]
+    assert topology(read_mesh(tmp_path / "a.ply")).is_closed_genus0
+
+
+def test_remesh_rejects_a_sphere_of_another_mesh(files, tmp_path, capsys):
+    write_mesh(shapes.icosphere(2), tmp_path / "other.ply")
+    assert main(["remesh", str(files / "ell.off"), "--sphere", str(tmp_path / "other.ply"), "--level", "1",
+                 "-o", str(tmp_path / "x.ply")]) == 1
+    assert "the sphere must come from this mesh" in capsys.readouterr().err
+
+
+def test_gim_and_back(files, tmp_path):
+    exr = tmp_path / "g.exr"
+    assert main(["gim", str(files / "ell.off"), "--sphere", str(files / "ell_sphere.ply"), "--size", "33",
+                 "-o", str(exr), "--preview", str(tmp_path / "n.png")]) == 0
+    assert exr.exists() and (tmp_path / "n.png").exists()
+    assert main(["gim-mesh", str(exr), "-o", str(tmp_path / "back.ply")]) == 0
+    back = read_mesh(tmp_path / "back.ply")
+    assert back.n_vertices == 32 ** 2 + 2 and topology(back).is_closed_genus0
