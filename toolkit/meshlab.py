@@ -13,10 +13,7 @@ pymeshlab returns (for measuring filters) becomes the node's report.
 from __future__ import annotations
 
 import ast
-import os
 import re
-import sys
-import tempfile
 from dataclasses import dataclass
 from functools import cache, lru_cache
 from typing import Any
@@ -25,6 +22,7 @@ import numpy as np
 
 from toolkit.errors import FilterRuntimeError, GraphError, did_you_mean
 from toolkit.mesh import Mesh
+from toolkit.native import captured_fds
 from toolkit.params import Bool, Float, Int, Length, Param
 from toolkit.registry import FilterSpec
 
@@ -75,18 +73,9 @@ def parameter_list(name: str) -> tuple[tuple[str, str, str], ...]:
     from toolkit.io.meshlab import _pymeshlab
 
     pymeshlab = _pymeshlab()
-    with tempfile.TemporaryFile(mode="w+") as tmp:
-        sys.stdout.flush()
-        saved = os.dup(1)
-        os.dup2(tmp.fileno(), 1)
-        try:
-            pymeshlab.print_filter_parameter_list(name)
-        finally:
-            sys.stdout.flush()
-            os.dup2(saved, 1)
-            os.close(saved)
-        tmp.seek(0)
-        text = tmp.read()
+    with captured_fds((1,)) as captured:
+        pymeshlab.print_filter_parameter_list(name)
+    text = captured[0]
     out = []
     for line in text.splitlines():
         m = re.match(r"\t(\w+) : (\w+) = (.*)$", line)

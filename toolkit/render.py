@@ -545,7 +545,10 @@ class _Open3DBackend:
             if self._renderer is not None:  # Open3D allows one renderer: release before making another
                 self._renderer = None
                 gc.collect()
-            r = self.rendering.OffscreenRenderer(width, height)
+            from toolkit.native import captured_fds
+
+            with captured_fds((1, 2)):  # Filament prints its start-up banner natively
+                r = self.rendering.OffscreenRenderer(width, height)
             r.scene.view.set_post_processing(False)  # no tone mapping: colours come out as given
             r.scene.set_background([*BACKGROUND, 1.0])
             self._renderer, self._size = r, (width, height)
