@@ -33,9 +33,10 @@ from numpy.typing import NDArray
 from geometryimage.octahedral import MAPS, is_valid_size
 from geometryimage.reconstruct import reconstruct
 from geometryimage.sample import sample
-from toolkit.errors import ParamError, PreconditionError
+from toolkit.errors import ParamError
 from toolkit.params import Bool, Choice, Int, Length, Path, Pct
 from toolkit.registry import FilterSpec
+from toolkit.sphere import check_parameterization
 from toolkit.validate import as_faces, as_vertices
 
 __all__ = ["geometry_image", "GeometryImage", "FILTER"]
@@ -217,6 +218,7 @@ FILTER = FilterSpec(
                doc="Lossless EXR compression: zips (zlib per scanline, fastest), zip (per 16 scanlines), "
                    "piz (wavelet, smallest float files, slowest) or none."),
         Bool("include_color", default=True, doc="Also sample the vertex attribute `color` when the input has it."),
+        Bool("force", default=False, doc="Replace an existing EXR file at `path`."),
         Int("samples", default=100_000, min=0, max=10_000_000,
             doc="Area-uniform samples per mesh for the Hausdorff measurement (plus all vertices and edge midpoints)."),
     ),
@@ -240,21 +242,6 @@ FILTER = FilterSpec(
 )
 
 
-def _check_sphere(mesh, where: str) -> None:
-    S = np.asarray(mesh.vertex_attrs["sphere"], dtype=np.float64)
-    if S.shape != (mesh.n_vertices, 3) or not np.isfinite(S).all():
-        raise PreconditionError(f"{where}: attribute 'sphere' must be finite (n_vertices, 3), got {S.shape}")
-    off = np.abs(np.linalg.norm(S, axis=1) - 1.0)
-    if (off > 1e-6).any():
-        raise PreconditionError(f"{where}: attribute 'sphere': {int((off > 1e-6).sum())} vertices are not unit vectors")
-    f = mesh.faces
-    det = np.einsum("ij,ij->i", S[f[:, 0]], np.cross(S[f[:, 1]], S[f[:, 2]]))
-    flipped = int((det <= 0).sum())
-    if flipped:
-        raise PreconditionError(f"{where}: attribute 'sphere' is not a valid parameterization: "
-                                f"{flipped} flipped or degenerate faces (det <= 0)")
-
-
 @FILTER.apply
 def _apply(mesh, p, progress):
     where = "filter 'geometry_image'"
@@ -264,13 +251,17 @@ def _apply(mesh, p, progress):
         raise ParamError(f"{where}: max_size = {p.max_size}: must be 2^k + 1 (3, 5, 9, 17, ..., 1025)")
     if p.size == 0 and not p.error > 0:
         raise ParamError(f"{where}: error = {p.written['error']!r}: must be > 0 when size = 0")
-    _check_sphere(mesh, where)
+    sphere = check_parameterization(mesh, where)
+    if p.path:
+        from toolkit.io.atomic import check_output_path
+
+        check_output_path(p.path, p.force)  # before the work, not after
     attributes = {}
     if p.include_color and "color" in mesh.vertex_attrs:
         attributes["color"] = mesh.vertex_attrs["color"]
     normals = mesh.vertex_attrs["normal"] if "normal" in mesh.vertex_attrs else None
     progress(0.0, "sampling")
-    gim = geometry_image(mesh.vertices, mesh.faces, mesh.vertex_attrs["sphere"], size=p.size,
+    gim = geometry_image(mesh.vertices, mesh.faces, sphere, size=p.size,
                          error=p.error if p.error > 0 else None, mapping=p.octahedral_map,
                          max_size=p.max_size, normals=normals, attributes=attributes,
                          pixel_type=p.pixel_type, samples=p.samples)

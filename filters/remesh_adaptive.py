@@ -32,7 +32,6 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from filters.remesh_uniform import check_parameterization
 from remesh.icosahedral import (
     MAX_LEVEL,
     adaptive_icosahedral,
@@ -44,6 +43,7 @@ from remesh.locate import SphereLocator
 from toolkit.errors import ParamError
 from toolkit.params import Bool, Int, Length, Pct
 from toolkit.registry import FilterSpec
+from toolkit.sphere import check_parameterization
 from toolkit.validate import as_faces, as_vertices
 
 __all__ = ["remesh_adaptive", "FILTER"]
@@ -150,9 +150,7 @@ FILTER = FilterSpec(
 def _apply(mesh, p, progress):
     if not p.error > 0:
         raise ParamError(f"remesh_adaptive: error = {p.written.get('error')!r}: must be > 0")
-    check_parameterization(mesh, "remesh_adaptive")
-    sphere = np.asarray(mesh.vertex_attrs["sphere"], np.float64)
-    sphere = sphere / np.linalg.norm(sphere, axis=1, keepdims=True)
+    sphere = check_parameterization(mesh, "remesh_adaptive")
     r = remesh_adaptive(mesh.vertices, mesh.faces, sphere=sphere, error=p.error, max_level=p.max_level,
                         verify_rounds=p.verify_rounds)
     progress(0.8, "remeshed and measured")

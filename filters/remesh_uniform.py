@@ -28,16 +28,15 @@ import numpy as np
 from numpy.typing import NDArray
 
 from remesh.icosahedral import (
-    flipped_faces,
     remesh_validation,
     transfer_vertex_attrs,
     uniform_sphere,
     wedge_uv_atlas,
 )
 from remesh.locate import SphereLocator, transfer
-from toolkit.errors import PreconditionError
 from toolkit.params import Bool, Int
 from toolkit.registry import FilterSpec
+from toolkit.sphere import check_parameterization
 from toolkit.validate import as_faces, as_vertices
 
 __all__ = ["remesh_uniform", "FILTER"]
@@ -117,25 +116,9 @@ FILTER = FilterSpec(
 )
 
 
-def check_parameterization(mesh: Any, where: str) -> None:
-    """PreconditionError unless ``mesh`` carries a flip-free unit ``sphere`` attribute."""
-    if "sphere" not in mesh.vertex_attrs:
-        raise PreconditionError(f"{where}: input lacks vertex attribute 'sphere'; run a spherical "
-                                "parameterization first")
-    s = np.asarray(mesh.vertex_attrs["sphere"], np.float64)
-    if s.ndim != 2 or s.shape[1] != 3 or not np.isfinite(s).all():
-        raise PreconditionError(f"{where}: vertex attribute 'sphere' must be finite (n, 3), got {s.shape}")
-    flips = flipped_faces(s, mesh.faces)
-    if flips:
-        raise PreconditionError(f"{where}: the 'sphere' parameterization has {flips} flipped or degenerate "
-                                f"faces of {mesh.n_faces}; point location needs a flip-free map")
-
-
 @FILTER.apply
 def _apply(mesh, p, progress):
-    check_parameterization(mesh, "remesh_uniform")
-    sphere = np.asarray(mesh.vertex_attrs["sphere"], np.float64)
-    sphere = sphere / np.linalg.norm(sphere, axis=1, keepdims=True)
+    sphere = check_parameterization(mesh, "remesh_uniform")
     r = remesh_uniform(mesh.vertices, mesh.faces, sphere=sphere, level=p.level)
     progress(0.5, "remeshed")
     attrs = {"sphere": r["sphere"]}

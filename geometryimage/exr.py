@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import json
 import os
-import tempfile
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -164,28 +163,31 @@ def write_exr(
             raise ValueError("metadata key 'channels' is reserved")
         _encode(spec, oiio, str(key), value)
 
+    return write_image(path, spec, data, "EXR")
+
+
+def write_image(path: str | os.PathLike, spec: Any, pixels: np.ndarray, what: str) -> str:
+    """Write ``pixels`` with OpenImageIO under ``spec`` atomically (temp file, then rename).
+
+    Replaces an existing file (callers check ``force`` first); returns the absolute path.
+    """
+    from toolkit.io.atomic import atomic_path
+
+    oiio = _oiio()
     path = os.path.abspath(os.fspath(path))
-    folder = os.path.dirname(path)
-    if not os.path.isdir(folder):
+    if not os.path.isdir(os.path.dirname(path)):
         raise MeshIOError(f"{path}: folder does not exist")
-    fd, tmp = tempfile.mkstemp(prefix="." + os.path.basename(path) + ".", suffix=".tmp.exr", dir=folder)
-    os.close(fd)
-    try:
+    with atomic_path(path, force=True) as tmp:
         out = oiio.ImageOutput.create(tmp)
         if out is None:
-            raise MeshIOError(f"{path}: OpenImageIO cannot create an EXR writer: {oiio.geterror()}")
+            raise MeshIOError(f"{path}: OpenImageIO cannot create a {what} writer: {oiio.geterror()}")
         if not out.open(tmp, spec):
             raise MeshIOError(f"{path}: cannot open for writing: {out.geterror()}")
-        ok = out.write_image(data)
+        ok = out.write_image(pixels)
         err = out.geterror()
         out.close()
         if not ok:
             raise MeshIOError(f"{path}: writing pixels failed: {err}")
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
     return path
 
 

@@ -3,14 +3,11 @@
 from __future__ import annotations
 
 import os
-import tempfile
 from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
-
-from toolkit.errors import MeshIOError
 
 __all__ = ["normal_preview", "write_normal_preview"]
 
@@ -61,28 +58,8 @@ def write_normal_preview(image: Any, path: str | os.PathLike) -> str:
     """
     import OpenImageIO as oiio
 
+    from geometryimage.exr import write_image
+
     rgb = np.ascontiguousarray(normal_preview(image))
-    path = os.path.abspath(os.fspath(path))
-    folder = os.path.dirname(path)
-    if not os.path.isdir(folder):
-        raise MeshIOError(f"{path}: folder does not exist")
-    fd, tmp = tempfile.mkstemp(prefix="." + os.path.basename(path) + ".", suffix=".tmp.png", dir=folder)
-    os.close(fd)
-    try:
-        out = oiio.ImageOutput.create(tmp)
-        if out is None:
-            raise MeshIOError(f"{path}: OpenImageIO cannot create a PNG writer: {oiio.geterror()}")
-        spec = oiio.ImageSpec(rgb.shape[1], rgb.shape[0], 3, oiio.UINT8)
-        if not out.open(tmp, spec):
-            raise MeshIOError(f"{path}: cannot open for writing: {out.geterror()}")
-        ok = out.write_image(rgb)
-        err = out.geterror()
-        out.close()
-        if not ok:
-            raise MeshIOError(f"{path}: writing pixels failed: {err}")
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-    return path
+    spec = oiio.ImageSpec(rgb.shape[1], rgb.shape[0], 3, oiio.UINT8)
+    return write_image(path, spec, rgb, "PNG")

@@ -485,12 +485,12 @@ def _result(R: _Refiner) -> AdaptiveResult:
 def flipped_faces(sphere: Any, faces: Any) -> int:
     """Number of faces whose chord triangle is not positively oriented around the origin.
 
-    ``det(s_a, s_b, s_c) <= 0``: zero for a valid (flip-free, outward) parameterization.
+    ``det(s_a, s_b, s_c) <= 0``: zero for a valid (flip-free, outward) parameterization
+    (:func:`toolkit.measures.flipped_faces` counted).
     """
-    s = np.asarray(sphere, np.float64)
-    f = np.asarray(faces, np.int64)
-    det = np.einsum("ij,ij->i", s[f[:, 0]], np.cross(s[f[:, 1]], s[f[:, 2]]))
-    return int((~(det > 0)).sum())
+    from toolkit.measures import flipped_faces as mask
+
+    return int(mask(np.asarray(sphere, np.float64), np.asarray(faces, np.int64)).sum())
 
 
 def transfer_vertex_attrs(attrs: Any, faces: Any, face_index: NDArray[np.int64],

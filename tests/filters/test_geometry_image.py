@@ -158,3 +158,17 @@ def test_shared_star_shaped_mesh(tmp_path):
     assert topology(out).is_closed_genus0 and topology(out).outward
     back, _ = READ.run(path=str(tmp_path / "ball.exr"))
     assert np.array_equal(back.vertices, out.vertices)
+
+
+def test_existing_exr_needs_force(tmp_path):
+    from toolkit.errors import MeshIOError
+    from toolkit.shapes import ellipsoid
+
+    mesh = ellipsoid((1.5, 1.0, 0.7), level=2)
+    target = tmp_path / "g.exr"
+    target.write_bytes(b"keep me")
+    with pytest.raises(MeshIOError, match="output exists"):
+        FILTER.run(mesh, size=9, path=str(target))
+    assert target.read_bytes() == b"keep me"
+    FILTER.run(mesh, size=9, path=str(target), force=True)
+    assert target.read_bytes()[:4] == b"\x76\x2f\x31\x01"  # EXR magic

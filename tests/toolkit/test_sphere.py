@@ -28,5 +28,5 @@ def test_mismatches_are_one_line_errors():
         attach_sphere(e, Mesh(sphere, e.faces[:, [1, 2, 0]][::-1]))
     flipped = sphere.copy()
     flipped[0] = -flipped[0]
-    with pytest.raises(MeshValidationError, match="flipped faces"):
+    with pytest.raises(MeshValidationError, match="flipped or degenerate"):
         attach_sphere(e, Mesh(flipped, e.faces))

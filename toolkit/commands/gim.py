@@ -35,10 +35,8 @@ def run(args: argparse.Namespace) -> int:
     for path in (args.output, args.preview, args.report):
         if path:
             check_output_path(path, args.force)
-    if args.force and os.path.exists(args.output):
-        os.unlink(args.output)  # the filter writes atomically and refuses to replace
     mesh, param_report = mesh_with_sphere(args.mesh, args.sphere)
-    params = {"path": os.path.abspath(args.output), "octahedral_map": args.map,
+    params = {"path": os.path.abspath(args.output), "force": args.force, "octahedral_map": args.map,
               "pixel_type": "half" if args.half else "float"}
     if args.size:
         params["size"] = args.size
