@@ -108,15 +108,10 @@ def cmd_filters(args: argparse.Namespace) -> int:
 @command("run")
 def cmd_run(args: argparse.Namespace) -> int:
     from toolkit.graph import Graph
-    from toolkit.params import parse_cli_value
 
     graph = Graph.load(args.graph)
     for item in args.set or []:
-        key, eq, value = item.partition("=")
-        node, dot, param = key.partition(".")
-        if not eq or not dot:
-            raise SymsphereError(f"--set {item!r}: expected NODE.PARAM=VALUE")
-        graph.set(node, param, parse_cli_value(value))
+        graph.set_from_text(item)
     cache = None
     if args.cache:
         from toolkit.cache import Cache

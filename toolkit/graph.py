@@ -180,6 +180,16 @@ class Graph:
             raise GraphError(f"{self._where()}--set names unknown node '{node_id}'{did_you_mean(node_id, self.nodes)}")
         self.nodes[node_id].params[param] = value
 
+    def set_from_text(self, item: str) -> None:
+        """Apply one ``NODE.PARAM=VALUE`` override; VALUE is read as a TOML scalar, else a string."""
+        from toolkit.params import parse_cli_value
+
+        key, eq, value = item.partition("=")
+        node, dot, param = key.partition(".")
+        if not eq or not dot:
+            raise GraphError(f"--set {item!r}: expected NODE.PARAM=VALUE")
+        self.set(node, param, parse_cli_value(value))
+
     def _where(self, node: Node | None = None) -> str:
         parts = [os.path.basename(self.path)] if self.path else []
         if node is not None:

@@ -9,8 +9,6 @@ from __future__ import annotations
 import argparse
 import os
 
-from toolkit.errors import SymsphereError
-
 NAME = "batch"
 
 
@@ -36,15 +34,10 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 def run(args: argparse.Namespace) -> int:
     from toolkit.batch import run_batch
     from toolkit.graph import Graph
-    from toolkit.params import parse_cli_value
 
     graph = Graph.load(args.graph)
     for item in args.set or []:
-        key, eq, value = item.partition("=")
-        node, dot, param = key.partition(".")
-        if not eq or not dot:
-            raise SymsphereError(f"--set {item!r}: expected NODE.PARAM=VALUE")
-        graph.set(node, param, parse_cli_value(value))
+        graph.set_from_text(item)
     summary = run_batch(graph, args.inputs, args.outdir, workers=args.workers, dask=args.dask, force=args.force,
                         input_node=args.input_node, progress=not args.quiet)
     c = summary.counts
