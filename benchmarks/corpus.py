@@ -1,0 +1,69 @@
+"""Acceptance run over the shared genus-0 corpus: parameterize, remesh, geometry image.
+
+For every mesh: the parameterization (flips, angle / area), uniform remeshes at levels 0-6
+(each checked closed genus 0 and outward), the adaptive remesh at ``--error`` (measured
+two-sided Hausdorff against the bound) and the geometry image chosen by the same bound
+(measured error, size). Prints one row per mesh; nothing here is asserted.
+
+Usage: ``python benchmarks/corpus.py [--error 0.5%] [--meshes bunny,spot] [--levels 0-6]``
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+from pathlib import Path
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path[:] = [os.path.dirname(HERE)] + [p for p in sys.path if os.path.abspath(p or ".") != HERE]
+
+from toolkit import registry  # noqa: E402
+from toolkit.graph import run_filter  # noqa: E402
+from toolkit.io import read_mesh  # noqa: E402
+from toolkit.validate import topology  # noqa: E402
+
+CORPUS = Path(os.environ.get("SYMSPHERE_MESHES", Path(HERE).parents[1] / "shared" / "meshes")) / "genus0"
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--error", default="0.5%")
+    ap.add_argument("--meshes", default="", help="comma-separated substrings of mesh names")
+    ap.add_argument("--levels", default="0-6")
+    ap.add_argument("--no-gim", action="store_true")
+    args = ap.parse_args()
+    lo, hi = (int(x) for x in args.levels.split("-"))
+    files = sorted(p for p in CORPUS.iterdir() if p.suffix in (".obj", ".off", ".ply"))
+    if args.meshes:
+        files = [p for p in files if any(k in p.name for k in args.meshes.split(","))]
+    spec = {k: registry.get(k) for k in ("spherical_parameterize", "remesh_uniform", "remesh_adaptive",
+                                         "geometry_image")}
+    print(f"{'mesh':34s} {'faces':>7s} {'flips':>5s} {'angle':>6s} {'area':>6s} {'param s':>7s} "
+          f"{'uniform ok':>10s} {'adapt F':>8s} {'adapt H%':>8s} {'met':>4s} {'gim n':>5s} {'gim H%':>7s} {'met':>4s}")
+    for path in files:
+        mesh = read_mesh(path)
+        t = time.perf_counter()
+        sph, rep = run_filter(spec["spherical_parameterize"], [mesh], {})
+        ps = time.perf_counter() - t
+        ok = 0
+        for level in range(lo, hi + 1):
+            out, _ = run_filter(spec["remesh_uniform"], [sph], {"level": level})
+            t_ = topology(out)
+            ok += int(t_.is_closed_genus0 and out.n_faces == 20 * 4 ** level)
+        out, ar = run_filter(spec["remesh_adaptive"], [sph], {"error": args.error})
+        ok_a = topology(out).is_closed_genus0
+        gn, gh, gm = "-", float("nan"), "-"
+        if not args.no_gim:
+            _, gr = run_filter(spec["geometry_image"], [sph], {"error": args.error})
+            gn, gh, gm = gr["size"], gr["error_pct"], "yes" if gr["error_met"] else "NO"
+        f = rep["final"]
+        print(f"{path.stem:34s} {mesh.n_faces:7d} {f['flips']:5d} {f['angle']:6.3f} {f['area']:6.3f} {ps:7.2f} "
+              f"{ok:>4d}/{hi - lo + 1:<5d} {out.n_faces:8d} {ar['hausdorff_pct']:8.3f} "
+              f"{'yes' if ar['error_met'] and ok_a else 'NO':>4s} {gn!s:>5s} {gh:7.3f} {gm:>4s}", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
