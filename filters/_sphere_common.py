@@ -11,6 +11,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 from numpy.typing import NDArray
+from scipy.sparse.csgraph import connected_components
 from scipy.sparse.linalg import splu
 
 # tan(α/2) is clamped to this range: a corner near 0 contributes a tiny positive weight,
@@ -169,10 +170,13 @@ def solve_dirichlet(W: sp.csr_matrix, fixed: NDArray[np.bool_], values: NDArray[
 class DirichletSolver:
     """Dirichlet solves ``Σ_j W_ij (u_j - u_i) = 0`` with a fixed set of pinned vertices.
 
-    Each :meth:`solve` builds the free-vertex block and factors it with ``splu``
-    (COLAMD ordering); all columns of ``values`` share that factorization. (Reusing a
-    stale LU as a GMRES preconditioner was measured slower: the weights change too much
-    between refinement iterations.)
+    Each :meth:`solve` builds the free-vertex block and factors it with ``splu``; all
+    columns of ``values`` share that factorization. The block is a nonsingular M-matrix
+    (positive weights, at least one pinned vertex per component), so it is factored
+    without pivoting on the minimum-degree ordering of ``A + Aᵀ`` (measured ~20 % faster
+    than COLAMD with partial pivoting, and less fill). (Reusing a stale LU as a GMRES
+    preconditioner was measured slower: the weights change too much between refinement
+    iterations.)
     """
 
     def __init__(self, fixed: NDArray[np.bool_]):
@@ -189,9 +193,102 @@ class DirichletSolver:
         Wf = W[self.free]
         A = (sp.diags(deg[self.free]) - Wf[:, self.free]).tocsc()
         rhs = np.ascontiguousarray(Wf[:, self.fix] @ out[self.fix])
-        lu = splu(A, permc_spec="COLAMD")
+        out[self.free] = self._factor_solve(A, rhs)
         self.factorizations += 1
-        out[self.free] = lu.solve(rhs)
+        return out
+
+    def _factor_solve(self, A: sp.csc_matrix, rhs: NDArray[np.float64]) -> NDArray[np.float64]:
+        lu = splu(A, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0, options={"SymmetricMode": True})
+        return lu.solve(rhs)
+
+
+class MeanValueSystem(DirichletSolver):
+    """Repeated Dirichlet solves with mean value weights ``s_T · tan(α_T/2) / |X_j - X_i|``.
+
+    The 3D geometry (half-angle tangents, edge lengths) and the sparsity pattern of the
+    free block are computed once; each :meth:`solve_scaled` only rescales the
+    per-corner contributions by the face factors ``s_T`` and scatters them into the
+    fixed pattern (same matrix as :func:`mean_value_matrix` + :meth:`DirichletSolver.solve`).
+    """
+
+    def __init__(self, points: NDArray[np.float64], faces: NDArray[np.int64], fixed: NDArray[np.bool_]):
+        super().__init__(fixed)
+        n = len(points)
+        th = tan_half_angles(points, faces)
+        L = edge_lengths(points, faces)
+        rows, cols, vals, face = [], [], [], []
+        fidx = np.arange(len(faces))
+        for k in range(3):
+            i, j, m = faces[:, k], faces[:, (k + 1) % 3], faces[:, (k + 2) % 3]
+            rows += [i, i]
+            cols += [j, m]
+            vals += [th[:, k] / L[:, k], th[:, k] / L[:, (k + 2) % 3]]
+            face += [fidx, fidx]
+        rows, cols = np.concatenate(rows), np.concatenate(cols)
+        vals, face = np.concatenate(vals), np.concatenate(face)
+        pos = np.full(n, -1, np.int64)
+        pos[self.free] = np.arange(len(self.free))
+        keep = pos[rows] >= 0  # only rows of free vertices enter the system
+        rows, cols, vals, face = rows[keep], cols[keep], vals[keep], face[keep]
+        nf = len(self.free)
+        # the free block is block diagonal (one block per half): number the free vertices
+        # component by component and factor each block on its own (smaller orderings)
+        inner0 = pos[cols] >= 0
+        g = sp.csr_matrix((np.ones(int(inner0.sum())), (pos[rows[inner0]], pos[cols[inner0]])), shape=(nf, nf))
+        ncomp, comp = connected_components(g, directed=False)
+        order = np.argsort(comp, kind="stable")
+        self.free = self.free[order]
+        pos[self.free] = np.arange(nf)
+        self._blocks = np.concatenate([[0], np.cumsum(np.bincount(comp, minlength=ncomp))])
+        r, c = pos[rows], pos[cols]
+        inner = c >= 0
+        # matrix entries: -w at (r, c) for free c, +w on the diagonal (r, r) for every c
+        er = np.concatenate([r[inner], r])
+        ec = np.concatenate([c[inner], r])
+        key = ec * nf + er  # column-major, so the unique keys are CSC order
+        ukey, self._slot = np.unique(key, return_inverse=True)
+        self._sign = np.concatenate([-np.ones(int(inner.sum())), np.ones(len(r))])
+        self._src = np.concatenate([np.flatnonzero(inner), np.arange(len(r))])
+        self._nnz = len(ukey)
+        ucol = ukey // nf
+        self._indices = (ukey % nf).astype(np.int32)
+        self._indptr = np.concatenate([[0], np.cumsum(np.bincount(ucol, minlength=nf))]).astype(np.int32)
+        self._shape = (nf, nf)
+        # right-hand side: Σ_{j fixed} w_ij u_j
+        bnd = ~inner
+        self._rhs_row, self._rhs_col, self._rhs_src = r[bnd], cols[bnd], np.flatnonzero(bnd)
+        self._vals, self._face = vals, face
+        self._orders: dict[int, NDArray[np.int64]] = {}
+
+    def solve_scaled(self, values: NDArray[np.float64],
+                     face_scale: NDArray[np.float64] | None = None) -> NDArray[np.float64]:
+        """Solve with weights scaled by ``face_scale`` (n_faces,), default 1; ``values`` (n, d)."""
+        out = np.array(values, np.float64, copy=True)
+        if self.free.size == 0:
+            return out
+        w = self._vals if face_scale is None else self._vals * np.asarray(face_scale, np.float64)[self._face]
+        data = np.bincount(self._slot, self._sign * w[self._src], minlength=self._nnz)
+        A = sp.csc_matrix((data, self._indices, self._indptr), shape=self._shape)
+        wb = w[self._rhs_src]
+        rhs = np.stack([np.bincount(self._rhs_row, wb * out[self._rhs_col, d], minlength=self._shape[0])
+                        for d in range(out.shape[1])], axis=1)
+        x = np.empty_like(rhs)
+        for k, (a, b) in enumerate(zip(self._blocks[:-1], self._blocks[1:])):
+            B = A[a:b, a:b].tocsc() if len(self._blocks) > 2 else A
+            q = self._orders.get(k)
+            if q is None:
+                # first solve: minimum-degree ordering; its permutation is kept, since the
+                # pattern never changes (saves the ordering time of every later solve)
+                lu = splu(B, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0, options={"SymmetricMode": True})
+                self._orders[k] = np.argsort(lu.perm_c)
+                x[a:b] = lu.solve(rhs[a:b])
+            else:
+                lu = splu(B[q][:, q].tocsc(), permc_spec="NATURAL", diag_pivot_thresh=0.0,
+                          options={"SymmetricMode": True})
+                y = lu.solve(rhs[a:b][q])
+                x[a + q] = y
+        out[self.free] = x
+        self.factorizations += 1  # one factorization of the (block-diagonal) system
         return out
 
 
@@ -460,11 +557,16 @@ def ring_average(adjacency: sp.csr_matrix, S: NDArray[np.float64], rows: NDArray
 
 
 def repair_flips(S: NDArray[np.float64], faces: NDArray[np.int64], *, fixed: NDArray[np.bool_] | None = None,
-                 max_rounds: int = 30, adjacency: sp.csr_matrix | None = None) -> tuple[NDArray[np.float64], int]:
+                 max_rounds: int = 30, adjacency: sp.csr_matrix | None = None,
+                 mover: KernelMover | None = None, patience: int | None = None) -> tuple[NDArray[np.float64], int]:
     """Untangle faces with ``det <= 0`` by moving their vertices towards their one-ring centroid.
 
     Each round moves independent sets of the vertices of bad faces with the ``maxmin``
     policy (a move never lowers the smallest determinant around the moved vertex).
+    ``adjacency`` and ``mover`` (a :class:`KernelMover` of ``faces``) may be passed to
+    reuse them across calls. With ``patience`` the repair gives up once the number of bad
+    faces has not reached a new minimum for that many rounds (failing repairs stall, they
+    do not creep to success; callers with a fallback use it).
 
     Returns
     -------
@@ -476,12 +578,18 @@ def repair_flips(S: NDArray[np.float64], faces: NDArray[np.int64], *, fixed: NDA
     S = np.array(S, np.float64, copy=True)
     n = len(S)
     A = vertex_adjacency(faces, n) if adjacency is None else adjacency
-    mover = KernelMover(faces, n)
+    mover = KernelMover(faces, n) if mover is None else mover
     steps = (1.0, 0.5, 0.25, 0.125, 0.0625, 0.03125, 0.015625, 0.0078125)
+    best, best_round = None, 0
     for rnd in range(max_rounds):
         bad = ~(sphere_dets(S, faces) > 0)
         if not bad.any():
             return S, 0
+        nbad = int(bad.sum())
+        if best is None or nbad < best:
+            best, best_round = nbad, rnd
+        elif patience is not None and rnd - best_round >= patience:
+            return S, nbad
         cand = np.zeros(n, bool)
         cand[faces[bad].ravel()] = True
         if fixed is not None:

@@ -6,7 +6,8 @@ at ``(cos θ_k, sin θ_k)`` and its interior solves ``Σ_j w_ij (u_j - u_i) = 0`
 Floater's mean value weights ``w_ij = (tan(α/2) + tan(β/2)) / |X_j - X_i|`` of the 3D
 triangles. The weights are positive and the boundary convex, so each disk map is a
 bijection (Tutte / Floater). Interior vertices of one half only see faces of that half,
-so both halves and both coordinates are one block system with one sparse LU.
+so both halves and both coordinates are one block-diagonal system: one sparse LU per
+half, shared by both coordinates (:class:`filters._sphere_common.MeanValueSystem`).
 The disks are lifted by inverse stereographic projection; the half whose boundary runs
 clockwise in its disk (half 1, since the loop is ordered with half 0 on its left) goes
 south, so every face ends up positively oriented on the sphere.
@@ -18,12 +19,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from filters._sphere_common import (
+    MeanValueSystem,
     disk_dets,
     lift_halves,
-    mean_value_matrix,
     repair_flips,
     seam_arc_angles,
-    solve_dirichlet,
     sphere_dets,
     stereo_project,
 )
@@ -64,7 +64,8 @@ def hemisphere_map(
         ``seam_loop`` (L,) oriented, ``flips_lifted`` int (faces the lift bent over: straight
         disk edges become arcs, so long thin triangles along the seam can flip), ``flips`` int
         (faces with det <= 0 left after the local repair; 0 expected), ``disk_flips`` int
-        (wrongly oriented disk triangles after the repair).
+        (wrongly oriented disk triangles after the repair), ``system`` (the
+        :class:`filters._sphere_common.MeanValueSystem` of this seam, reusable by the refinement).
     """
     V = as_vertices(vertices)
     F = as_faces(faces, len(V))
@@ -92,18 +93,20 @@ def hemisphere_map(
     values = np.zeros((len(V), 2))
     values[loop, 0] = np.cos(theta)
     values[loop, 1] = np.sin(theta)
-    W = mean_value_matrix(V, F)
-    uv = solve_dirichlet(W, seam, values)
+    system = MeanValueSystem(V, F, seam)
+    uv = system.solve_scaled(values)
     S = lift_halves(uv, south, seam)
     flips_lifted = int((~(sphere_dets(S, F) > 0)).sum())
     if flips_lifted:
         # straight disk edges become circular arcs on the sphere: extreme slivers can flip
-        S, remaining = repair_flips(S, F, fixed=seam)
+        # a failed repair makes the caller try the next split: give up once it stalls
+        S, remaining = repair_flips(S, F, fixed=seam, patience=8)
         uv = stereo_project(S, south)
     else:
         remaining = 0
     return {"disk_uv": uv, "sphere": S, "south": south, "seam_angles": theta, "seam_loop": loop,
-            "flips": remaining, "flips_lifted": flips_lifted, "disk_flips": int(_disk_flips(uv, F, half))}
+            "flips": remaining, "flips_lifted": flips_lifted, "disk_flips": int(_disk_flips(uv, F, half)),
+            "system": system}
 
 
 def _disk_flips(uv, F, half):

@@ -27,14 +27,15 @@ import numpy as np
 from numpy.typing import NDArray
 
 from filters._sphere_common import (
-    DirichletSolver,
+    KernelMover,
+    MeanValueSystem,
     chord_areas,
     disk_dets,
     lift_halves,
-    mean_value_matrix,
     repair_flips,
     sphere_dets,
     stereo_project,
+    vertex_adjacency,
 )
 from toolkit.params import Choice, Float, Int
 from toolkit.registry import FilterSpec
@@ -57,6 +58,7 @@ def quasi_harmonic_refine(
     clamp: float = 4.0,
     face_scale: NDArray[np.float64] | None = None,
     seam_gamma: float = 0.0,
+    system: MeanValueSystem | None = None,
 ) -> dict:
     """Re-solve the disk maps with per-triangle scaled mean value weights.
 
@@ -86,6 +88,9 @@ def quasi_harmonic_refine(
         (ρ_e: sphere/surface area ratio around the edge, factor clamped to [½, 2]) and the
         spans renormalised to 2π. Angles stay strictly increasing, so the boundary stays
         convex and both halves keep agreeing on the equator. Default 0 (fixed arc length).
+    system : MeanValueSystem, optional
+        The precomputed mean value system of these vertices, faces and seam (as returned
+        by ``hemisphere_map``); built here when omitted.
 
     Returns
     -------
@@ -112,8 +117,10 @@ def quasi_harmonic_refine(
     area3n = area3 / area3.sum()
     S = lift_halves(uv, south, seam)
     s = np.ones(len(F)) if face_scale is None else np.array(face_scale, np.float64, copy=True)
-    solver = DirichletSolver(seam)
+    solver = MeanValueSystem(V, F, seam) if system is None else system
+    fact0 = solver.factorizations
     done, stopped, repaired = 0, False, 0
+    adjacency = mover = None  # built on the first repair, reused by the next ones
     for _ in range(iterations):
         if mode == "recompute":
             dd = np.abs(disk_dets(uv, F)) * 0.5
@@ -126,12 +133,13 @@ def quasi_harmonic_refine(
             step = np.clip(np.maximum(rho, 1e-300) ** gamma, 1.0 / clamp, clamp)
             s_new = np.clip(s * step, 1e-8, 1e8)
         uv_in = uv if (mode != "cumulative" or seam_gamma == 0) else _move_seam(uv, S, F, seam, area3n, seam_gamma)
-        W = mean_value_matrix(V, F, face_scale=s_new)
-        uv_new = solver.solve(W, uv_in)
+        uv_new = solver.solve_scaled(uv_in, s_new)
         S_new = lift_halves(uv_new, south, seam)
         bad = ~(sphere_dets(S_new, F) > 0)
         if bad.any():
-            S_fix, remaining = repair_flips(S_new, F, fixed=seam)
+            if mover is None:
+                adjacency, mover = vertex_adjacency(F, len(V)), KernelMover(F, len(V))
+            S_fix, remaining = repair_flips(S_new, F, fixed=seam, adjacency=adjacency, mover=mover)
             if remaining:
                 stopped = True
                 break
@@ -143,7 +151,7 @@ def quasi_harmonic_refine(
         done += 1
     return {"disk_uv": uv, "sphere": S, "face_scale": s, "iterations_done": done, "stopped_early": stopped,
             "repaired": repaired, "flips": int((~(sphere_dets(S, F) > 0)).sum()),
-            "factorizations": solver.factorizations}
+            "factorizations": solver.factorizations - fact0}
 
 
 def _move_seam(uv, S, F, seam, area3n, seam_gamma):

@@ -73,7 +73,10 @@ def seam_stitch(
     band = ring_distance(A, seam, rings) <= rings
     if sweeps == 0 or not band.any():
         return {"sphere": S, "band": band, "moved": 0, "flips": int((~(sphere_dets(S, F) > 0)).sum())}
-    W = mean_value_matrix(V, F, face_scale=face_scale)
+    # only the band rows of the weights are used: build them from the faces touching the band
+    near = band[F].any(axis=1)
+    W = mean_value_matrix(V, F[near], face_scale=None if face_scale is None else np.asarray(face_scale)[near],
+                          n_vertices=len(V))
     mover = KernelMover(F, len(V))
     sets = independent_sets(A, band)
     dets = sphere_dets(S, F)

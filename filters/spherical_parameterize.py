@@ -60,27 +60,43 @@ def balance_settings(balance: float) -> dict:
 
 
 def mobius_area_normalize(vertices: NDArray[np.float64], faces: NDArray[np.int64],
-                          sphere: NDArray[np.float64], *, max_evaluations: int = 30) -> tuple[NDArray, dict]:
+                          sphere: NDArray[np.float64], *, max_evaluations: int = 30,
+                          sample_faces: int = 5000) -> tuple[NDArray, dict]:
     """Apply the Möbius boost of the sphere that minimises the area distortion.
 
     Nelder-Mead over the boost vector ``a`` (``|a| < 0.9``) of
-    :func:`filters._sphere_common.mobius_boost`. Chord triangles are not exactly
-    preserved by a Möbius map, so if the best boost flips a face it is halved until none does.
+    :func:`filters._sphere_common.mobius_boost`. The energy is evaluated on a fixed
+    strided sample of at most about ``sample_faces`` faces (deterministic; the boost is a
+    smooth 3-parameter map, so the sample's optimum is the full mesh's to within the
+    measuring noise). Chord triangles are not exactly preserved by a Möbius map, so if
+    the best boost flips a face it is halved until none does.
 
     Returns
     -------
     sphere : (n_vertices, 3) float64
     info : dict
-        ``boost`` (3,) list, ``area_before``, ``area_after``.
+        ``boost`` (3,) list, ``area_before``, ``area_after`` (on all faces).
     """
-    A = chord_areas(vertices, faces)
+    step = max(1, int(np.ceil(len(faces) / max(sample_faces, 1))))
+    Fs = faces[::step]
+    used, Fl = np.unique(Fs, return_inverse=True)
+    Fl = Fl.reshape(Fs.shape)
+    Ss = sphere[used]
+
+    a3 = chord_areas(vertices, faces)
+
+    def full_energy(S):
+        s = chord_areas(S, faces)
+        return float(np.abs(a3 / a3.sum() - s / s.sum()).sum())
+
+    A = chord_areas(vertices, Fs)
     A = A / A.sum()
 
     def energy(a):
         a = np.asarray(a)
         if a @ a >= 0.81:
             return 10.0 + float(a @ a)
-        s = chord_areas(mobius_boost(sphere, a), faces)
+        s = chord_areas(mobius_boost(Ss, a), Fl)
         return float(np.abs(A - s / s.sum()).sum())
 
     e0 = energy(np.zeros(3))
@@ -99,7 +115,9 @@ def mobius_area_normalize(vertices: NDArray[np.float64], faces: NDArray[np.int64
         out = sphere
     else:
         a, out = np.zeros(3), sphere
-    return out, {"boost": [float(x) for x in a], "area_before": e0, "area_after": energy(a) if a.any() else e0}
+    before = full_energy(sphere)
+    after = full_energy(out) if a.any() else before
+    return out, {"boost": [float(x) for x in a], "area_before": before, "area_after": after}
 
 
 def spherical_parameterize(
@@ -189,7 +207,7 @@ def spherical_parameterize(
 
     t = time.perf_counter()
     rf = quasi_harmonic_refine(V, F, disk_uv=hm["disk_uv"], face_half=split["face_half"], seam=split["seam"],
-                               **settings)
+                               system=hm["system"], **settings)
     seconds["quasi_harmonic_refine"] = time.perf_counter() - t
     if rf["repaired"]:
         notes.append(f"quasi_harmonic_refine: {rf['repaired']} faces untangled over the iterations")

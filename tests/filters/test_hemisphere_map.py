@@ -3,7 +3,14 @@
 import numpy as np
 import pytest
 
-from filters._sphere_common import disk_dets, mean_value_matrix, stereo_lift, stereo_project
+from filters._sphere_common import (
+    disk_dets,
+    mean_value_matrix,
+    repair_flips,
+    sphere_dets,
+    stereo_lift,
+    stereo_project,
+)
 from filters.hemisphere_map import FILTER, hemisphere_map
 from filters.symmetry_split import FILTER as SPLIT
 from filters.symmetry_split import symmetry_split
@@ -86,3 +93,20 @@ def test_bad_loop_raises():
     m = icosphere(1)
     with pytest.raises(ValueError, match="seam_loop"):
         hemisphere_map(m.vertices, m.faces, face_half=np.zeros(len(m.faces), np.int8), seam_loop=np.array([0, 1]))
+
+
+def test_repair_flips_untangles_a_pushed_vertex_and_patience_gives_up_on_a_frozen_one():
+    s = icosphere(3)
+    S = np.array(s.vertices)
+    v = int(s.faces[0, 0])
+    nb = s.faces[(s.faces == v).any(axis=1)].ravel()
+    far = int(nb[nb != v][0])
+    S[v] = S[far] + 1.5 * (S[far] - S[v])  # push v past a neighbour: its fan folds over
+    S[v] /= np.linalg.norm(S[v])
+    bad = int((~(sphere_dets(S, s.faces) > 0)).sum())
+    assert bad > 0
+    fixed, left = repair_flips(S, s.faces, patience=8)
+    assert left == 0 and (sphere_dets(fixed, s.faces) > 0).all()
+    frozen = np.ones(len(S), bool)  # nothing may move: the repair stalls at once
+    out, left = repair_flips(S, s.faces, fixed=frozen, patience=2)
+    assert left == bad and np.array_equal(out, S)

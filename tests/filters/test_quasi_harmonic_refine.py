@@ -4,6 +4,8 @@ import numpy as np
 import pytest
 
 from filters._sphere_common import (
+    DirichletSolver,
+    MeanValueSystem,
     chord_areas,
     disk_dets,
     mean_value_matrix,
@@ -26,6 +28,33 @@ def _setup(level=3):
     sp = symmetry_split(m.vertices, m.faces, point=np.zeros(3), normal=np.array([1.0, 0, 0]), mode="plane")
     hm = hemisphere_map(m.vertices, m.faces, face_half=sp["face_half"], seam_loop=sp["seam_loop"])
     return m, sp, hm
+
+
+def test_mean_value_system_matches_assembled_dirichlet_solve():
+    # the precomputed, block-wise factored system against the plain assembly + one LU,
+    # and the solution satisfies the harmonic equations row by row
+    m, sp, hm = _setup(2)
+    V, F, seam = m.vertices, m.faces, sp["seam"]
+    rng = np.random.default_rng(3)
+    scale = rng.uniform(0.3, 3.0, len(F))
+    values = rng.normal(size=(len(V), 2))
+    system = MeanValueSystem(V, F, seam)
+    fast = system.solve_scaled(values, scale)
+    W = mean_value_matrix(V, F, face_scale=scale)
+    plain = DirichletSolver(seam).solve(W, values)
+    assert np.allclose(fast, plain, atol=1e-10)
+    assert np.array_equal(fast[seam], values[seam])
+    deg = np.asarray(W.sum(axis=1)).ravel()
+    resid = (W @ fast - deg[:, None] * fast)[~seam]
+    assert np.abs(resid).max() < 1e-9 * np.abs(W.data).max()
+    assert len(system._blocks) == 3  # two halves -> two independent blocks
+    assert system.factorizations == 1
+    # later solves reuse the first ordering: still the same solution as a fresh assembly
+    scale2 = scale[::-1].copy()
+    again = system.solve_scaled(values, scale2)
+    assert np.allclose(again, DirichletSolver(seam).solve(mean_value_matrix(V, F, face_scale=scale2), values),
+                       atol=1e-10)
+    assert system.factorizations == 2
 
 
 def test_tensor_weights_equal_the_closed_form():
