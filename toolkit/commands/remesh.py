@@ -50,8 +50,11 @@ def run(args: argparse.Namespace) -> int:
             params["max_level"] = args.max_level
     out, report = run_filter(spec, [mesh], params, where=where)
     if report.get("error_met") is False:
-        raise SymsphereError(f"{where}: measured Hausdorff {report['hausdorff']:.6g} exceeds the bound "
-                             f"{report['resolved']['error']:.6g} at max_level; raise --max-level")
+        raise SymsphereError(
+            f"{where}: measured Hausdorff {report['hausdorff']:.6g} ({report['hausdorff_pct']:.3f}% of diagonal) "
+            f"exceeds the bound {report['resolved']['error']:.6g} with refinement up to level "
+            f"{report['resolved']['max_level']}; the parameterization compresses parts of this surface too much "
+            "for that depth (nothing written)")
     write_mesh(out, args.output, force=args.force)
     if args.report:
         _write_json(args.report, {"input": os.path.abspath(args.mesh), "output": os.path.abspath(args.output),
