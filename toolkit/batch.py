@@ -50,6 +50,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from toolkit.errors import GraphError, SymsphereError
+from toolkit.io.atomic import write_json
 
 __all__ = [
     "BatchSummary",
@@ -305,15 +306,6 @@ def measures(reports: dict[str, dict[str, Any]]) -> dict[str, Any]:
     return out
 
 
-def _write_json_atomic(path: str, data: Any) -> None:
-    tmp = f"{path}.tmp{os.getpid()}"
-    with open(tmp, "w", encoding="utf-8") as fh:
-        json.dump(data, fh, indent=2, default=str)
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.replace(tmp, path)
-
-
 def _clean_temps(folder: str) -> None:
     for name in os.listdir(folder):
         if _TEMP.search(name):
@@ -364,7 +356,7 @@ def run_one(task: BatchTask) -> dict[str, Any]:
         result = bound.run(force=True)
         record["measures"] = measures(result.reports)
         record.update(status="done", outputs=outputs, seconds=time.perf_counter() - t0)
-        _write_json_atomic(sidecar, {
+        write_json(sidecar, {
             "schema": BATCH_SCHEMA, "status": "done", "input": task.input, "input_sha256": digest,
             "graph": task.graph_text, "graph_file": task.graph_path, "symsphere": __version__,
             "outputs": outputs, "measures": record["measures"], "seconds": record["seconds"], "batch_id": task.batch_id,

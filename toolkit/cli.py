@@ -143,12 +143,9 @@ def cmd_docs(args: argparse.Namespace) -> int:
 
 
 def _write_json(path: str, data: Any, force: bool = True) -> None:
-    from toolkit.graph import _json_default
-    from toolkit.io.atomic import atomic_path
+    from toolkit.io.atomic import write_json
 
-    with atomic_path(path, force=force) as tmp:
-        with open(tmp, "w") as fh:
-            json.dump(data, fh, indent=2, default=_json_default)
+    write_json(path, data, force=force)
 
 
 # --------------------------------------------------------------------- parser

@@ -338,11 +338,9 @@ class Graph:
             "graph_file": os.path.abspath(self.path) if self.path else None,
             "graph": self.to_toml(),
         }
-        path = f"{target}.provenance.json"
-        tmp = f"{path}.tmp{os.getpid()}"
-        with open(tmp, "w") as fh:
-            json.dump(record, fh, indent=2, default=_json_default)
-        os.replace(tmp, path)
+        from toolkit.io.atomic import write_json
+
+        write_json(f"{target}.provenance.json", record)
 
     # ---------------------------------------------------------------------- TOML
     @classmethod
