@@ -3,7 +3,7 @@
 Usage: ``python benchmarks/batch.py [--meshes FOLDER|GLOB|FILES...] [--graph G.toml] [--workers 1,2] [--no-dask]
 [--limit N]``
 
-Meshes: /work/shared/meshes/genus0 by default (``--limit N`` keeps the N smallest files). Graph:
+Meshes: ../shared/meshes/genus0 (or $SYMSPHERE_MESHES) by default (``--limit N`` keeps the N smallest files). Graph:
 ``tests/graphs/batch_parameterize.toml`` (repair + ``spherical_parameterize``) when that filter
 exists, else ``tests/graphs/batch_repair.toml`` (check + repair). Every run writes into a fresh
 temporary folder (nothing is skipped). ``cpu s`` is the sum of the per-input times measured in

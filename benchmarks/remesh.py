@@ -1,6 +1,6 @@
 """Benchmark of icosahedral remeshing: speed and faces vs measured error.
 
-Run: ``/work/venv/bin/python benchmarks/remesh.py [mesh paths ...] [--quick]``
+Run: ``python benchmarks/remesh.py [mesh paths ...] [--quick]``
 
 For every mesh (analytic ellipsoid and spike, plus the shared meshes given or found):
 

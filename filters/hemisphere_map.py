@@ -125,7 +125,7 @@ FILTER = FilterSpec(
     report=("flips", "flips_lifted"),
     references=(
         "M. S. Floater: Mean value coordinates. CAGD 20 (2003). doi:10.1016/S0167-8396(03)00002-5",
-        "Symmetry-based spherical parameterization (the project paper, /work/shared/seed/paper.txt).",
+        "'A spherical parameterization approach based on symmetry analysis of triangular meshes'.",
     ),
     description=__doc__,
     example='[[node]]\nid = "hemi"\ntype = "hemisphere_map"\ninputs = ["halves"]\n',

@@ -199,7 +199,7 @@ FILTER = FilterSpec(
     produces=("disk_uv", "sphere"),
     report=("iterations_done", "stopped_early", "repaired", "flips"),
     references=(
-        "Symmetry-based spherical parameterization (the project paper, /work/shared/seed/paper.txt).",
+        "'A spherical parameterization approach based on symmetry analysis of triangular meshes'.",
         "S. Yoshizawa, A. Belyaev, H.-P. Seidel: A fast and simple stretch-minimizing mesh parameterization. "
         "SMI 2004. doi:10.1109/SMI.2004.1314507",
     ),

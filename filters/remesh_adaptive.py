@@ -136,7 +136,7 @@ FILTER = FilterSpec(
         "E. Praun, H. Hoppe: Spherical parametrization and remeshing. SIGGRAPH 2003. doi:10.1145/882262.882276",
         "R. E. Bank, A. H. Sherman, A. Weiser: Refinement algorithms and data structures for regular local "
         "mesh refinement. Scientific Computing, IMACS 1983 (red-green refinement).",
-        "Symmetry-based spherical parameterization (the project paper, /work/shared/seed/paper.txt), remeshing.",
+        "'A spherical parameterization approach based on symmetry analysis of triangular meshes', remeshing.",
     ),
     preconditions=("closed_genus0",),
     carries_attributes=False,

@@ -107,7 +107,7 @@ FILTER = FilterSpec(
     report=("faces", "vertices", "level", "validation", "hausdorff", "hausdorff_pct", "hausdorff_detail", "uv_atlas"),
     references=(
         "E. Praun, H. Hoppe: Spherical parametrization and remeshing. SIGGRAPH 2003. doi:10.1145/882262.882276",
-        "Symmetry-based spherical parameterization (the project paper, /work/shared/seed/paper.txt), remeshing.",
+        "'A spherical parameterization approach based on symmetry analysis of triangular meshes', remeshing.",
     ),
     preconditions=("closed_genus0",),
     carries_attributes=False,

@@ -128,7 +128,7 @@ FILTER = FilterSpec(
         Bool("force", default=False, doc="Replace an existing PNG."),
     ),
     report=("path", "kind", "view", "width", "height", "backend", "seconds", "triangles"),
-    references=("Symmetry-based spherical parameterization (the project paper, /work/shared/seed/paper.txt): "
+    references=("'A spherical parameterization approach based on symmetry analysis of triangular meshes': "
                 "chessboard texture figures.",),
     sink=True, writes=("path",),
     description=__doc__,

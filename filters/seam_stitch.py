@@ -101,7 +101,7 @@ FILTER = FilterSpec(
     requires=("sphere", "seam"),
     produces=("sphere",),
     report=("band_vertices", "moved", "flips"),
-    references=("Symmetry-based spherical parameterization (the project paper, /work/shared/seed/paper.txt).",),
+    references=("'A spherical parameterization approach based on symmetry analysis of triangular meshes'.",),
     description=__doc__,
     example='[[node]]\nid = "stitched"\ntype = "seam_stitch"\ninputs = ["refined"]\nparams = { rings = 5, sweeps = 5 }\n',
 )

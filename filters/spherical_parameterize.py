@@ -270,7 +270,7 @@ FILTER = FilterSpec(
     report=("final", "stages", "seconds", "params", "notes"),
     preconditions=("closed_genus0",),
     references=(
-        "Symmetry-based spherical parameterization (the project paper, /work/shared/seed/paper.txt).",
+        "'A spherical parameterization approach based on symmetry analysis of triangular meshes'.",
         "M. S. Floater: Mean value coordinates. CAGD 20 (2003).",
         "E. Praun, H. Hoppe: Spherical parametrization and remeshing. SIGGRAPH 2003. doi:10.1145/882262.882276",
     ),

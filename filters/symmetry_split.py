@@ -363,7 +363,7 @@ FILTER = FilterSpec(
     report=("mode_used", "seam_length", "seam_vertices", "area_balance", "attempts"),
     preconditions=("closed_genus0",),
     references=(
-        "Symmetry-based spherical parameterization (the project paper, /work/shared/seed/paper.txt).",
+        "'A spherical parameterization approach based on symmetry analysis of triangular meshes'.",
         "M. Kazhdan et al.: A Reflective Symmetry Descriptor for 3D Models. Algorithmica 2003.",
     ),
     description=__doc__,
