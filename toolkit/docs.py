@@ -28,8 +28,8 @@ def filter_markdown(spec: FilterSpec) -> str:
     doc = _module_doc(spec)
     if doc:
         lines += [doc, ""]
-    if spec.description:
-        lines += [spec.description, ""]
+    if spec.description and spec.description.strip() != doc:  # many filters pass their module doc
+        lines += [spec.description.strip(), ""]
     ports = lambda ps: ", ".join(f"`{p.name}`" for p in ps) or "none"  # noqa: E731
     lines += [f"Inputs: {ports(spec.inputs)} · Outputs: {ports(spec.outputs)}", ""]
     if spec.requires or spec.produces or spec.preconditions:
