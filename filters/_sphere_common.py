@@ -56,6 +56,21 @@ def edge_lengths(points: NDArray[np.float64], faces: NDArray[np.int64]) -> NDArr
     return np.maximum(L, 1e-12 * scale)
 
 
+def _assemble_weights(faces: NDArray[np.int64], th: NDArray[np.float64], L: NDArray[np.float64],
+                      n: int) -> sp.csr_matrix:
+    """Sparse ``W[i, j] += tan(α/2) / |ij|`` from per-corner ``th`` and per-edge lengths ``L``.
+
+    Corner k of a face: edge (k, k+1) has length ``L[:, k]``, edge (k, k+2) ``L[:, k+2]``.
+    """
+    rows, cols, vals = [], [], []
+    for k in range(3):
+        i, j, m = faces[:, k], faces[:, (k + 1) % 3], faces[:, (k + 2) % 3]
+        rows += [i, i]
+        cols += [j, m]
+        vals += [th[:, k] / L[:, k], th[:, k] / L[:, (k + 2) % 3]]
+    return sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n))
+
+
 def mean_value_matrix(points: NDArray[np.float64], faces: NDArray[np.int64],
                       face_scale: NDArray[np.float64] | None = None,
                       n_vertices: int | None = None) -> sp.csr_matrix:
@@ -83,14 +98,7 @@ def mean_value_matrix(points: NDArray[np.float64], faces: NDArray[np.int64],
     L = edge_lengths(points, faces)
     if face_scale is not None:
         th = th * np.asarray(face_scale, np.float64)[:, None]
-    rows, cols, vals = [], [], []
-    for k in range(3):
-        i, j, m = faces[:, k], faces[:, (k + 1) % 3], faces[:, (k + 2) % 3]
-        # corner k: edge (k, k+1) has length L[:, k]; edge (k, k+2) is L[:, k+2]
-        rows += [i, i]
-        cols += [j, m]
-        vals += [th[:, k] / L[:, k], th[:, k] / L[:, (k + 2) % 3]]
-    return sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n))
+    return _assemble_weights(faces, th, L, n)
 
 
 def tensor_mean_value_matrix(uv: NDArray[np.float64], vertices: NDArray[np.float64],
@@ -120,13 +128,7 @@ def tensor_mean_value_matrix(uv: NDArray[np.float64], vertices: NDArray[np.float
     th = tan_half_angles(flat, local)
     L = edge_lengths(flat, local)
     n = len(vertices)
-    rows, cols, vals = [], [], []
-    for k in range(3):
-        i, j, m = faces[:, k], faces[:, (k + 1) % 3], faces[:, (k + 2) % 3]
-        rows += [i, i]
-        cols += [j, m]
-        vals += [th[:, k] / L[:, k], th[:, k] / L[:, (k + 2) % 3]]
-    return sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n))
+    return _assemble_weights(faces, th, L, n)
 
 
 def quasi_harmonic_tensors(uv: NDArray[np.float64], vertices: NDArray[np.float64], faces: NDArray[np.int64],
