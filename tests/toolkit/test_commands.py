@@ -68,3 +68,17 @@ def test_gim_and_back(files, tmp_path):
     assert main(["gim-mesh", str(exr), "-o", str(tmp_path / "back.ply")]) == 0
     back = read_mesh(tmp_path / "back.ply")
     assert back.n_vertices == 32 ** 2 + 2 and topology(back).is_closed_genus0
+
+
+def test_bad_options_fail_before_any_work(files, tmp_path, capsys, monkeypatch):
+    import toolkit.commands.param as param_command
+
+    def must_not_run(*args, **kwargs):
+        raise AssertionError("the parameterization ran before the options were checked")
+
+    monkeypatch.setattr(param_command, "mesh_with_sphere", must_not_run)
+    assert main(["remesh", str(files / "ell.off"), "--level", "9", "-o", str(tmp_path / "x.ply")]) == 1
+    assert "level = 9: must be <= 8" in capsys.readouterr().err
+    assert main(["gim", str(files / "ell.off"), "--size", "100", "-o", str(tmp_path / "x.exr")]) == 1
+    assert "must be 2^k + 1" in capsys.readouterr().err
+    assert not list(tmp_path.iterdir())

@@ -35,14 +35,21 @@ def run(args: argparse.Namespace) -> int:
     for path in (args.output, args.preview, args.report):
         if path:
             check_output_path(path, args.force)
-    mesh, param_report = mesh_with_sphere(args.mesh, args.sphere)
     params = {"path": os.path.abspath(args.output), "force": args.force, "octahedral_map": args.map,
               "pixel_type": "half" if args.half else "float"}
     if args.size:
+        from geometryimage.octahedral import is_valid_size
+        from toolkit.errors import ParamError
+
+        if not is_valid_size(args.size):
+            raise ParamError(f"--size {args.size}: must be 2^k + 1 (3, 5, 9, 17, ..., 1025)")
         params["size"] = args.size
     elif args.error:
         params["error"] = parse_cli_value(args.error)
-    out, report = run_filter(registry.get("geometry_image"), [mesh], params, where=f"{os.path.basename(args.mesh)}: gim")
+    where = f"{os.path.basename(args.mesh)}: gim"
+    registry.get("geometry_image").check_params(dict(params), where)  # fail before the parameterization
+    mesh, param_report = mesh_with_sphere(args.mesh, args.sphere)
+    out, report = run_filter(registry.get("geometry_image"), [mesh], params, where=where)
     if args.preview:
         from geometryimage.preview import write_normal_preview
 

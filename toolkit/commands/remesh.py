@@ -38,7 +38,6 @@ def run(args: argparse.Namespace) -> int:
     check_output_path(args.output, args.force)
     if args.report:
         check_output_path(args.report, args.force)
-    mesh, param_report = mesh_with_sphere(args.mesh, args.sphere)
     where = f"{os.path.basename(args.mesh)}: remesh"
     if args.level is not None:
         spec = registry.get("remesh_uniform")
@@ -48,6 +47,8 @@ def run(args: argparse.Namespace) -> int:
         params = {"error": parse_cli_value(args.error), "uv_atlas": args.uv_atlas}
         if args.max_level is not None:
             params["max_level"] = args.max_level
+    spec.check_params(dict(params), where)  # bad values fail before the parameterization runs
+    mesh, param_report = mesh_with_sphere(args.mesh, args.sphere)
     out, report = run_filter(spec, [mesh], params, where=where)
     if report.get("error_met") is False:
         raise SymsphereError(
