@@ -216,21 +216,20 @@ class MeanValueSystem(DirichletSolver):
     def __init__(self, points: NDArray[np.float64], faces: NDArray[np.int64], fixed: NDArray[np.bool_]):
         super().__init__(fixed)
         n = len(points)
-        th = tan_half_angles(points, faces)
-        L = edge_lengths(points, faces)
-        rows, cols, vals, face = [], [], [], []
+        self._faces = faces
+        rows, cols, face = [], [], []
         fidx = np.arange(len(faces))
         for k in range(3):
             i, j, m = faces[:, k], faces[:, (k + 1) % 3], faces[:, (k + 2) % 3]
             rows += [i, i]
             cols += [j, m]
-            vals += [th[:, k] / L[:, k], th[:, k] / L[:, (k + 2) % 3]]
             face += [fidx, fidx]
-        rows, cols = np.concatenate(rows), np.concatenate(cols)
-        vals, face = np.concatenate(vals), np.concatenate(face)
+        rows, cols, face = np.concatenate(rows), np.concatenate(cols), np.concatenate(face)
+        vals = self._corner_weights(points)
         pos = np.full(n, -1, np.int64)
         pos[self.free] = np.arange(len(self.free))
         keep = pos[rows] >= 0  # only rows of free vertices enter the system
+        self._keep = keep
         rows, cols, vals, face = rows[keep], cols[keep], vals[keep], face[keep]
         nf = len(self.free)
         # the free block is block diagonal (one block per half): number the free vertices
@@ -262,13 +261,24 @@ class MeanValueSystem(DirichletSolver):
         self._vals, self._face = vals, face
         self._orders: dict[int, NDArray[np.int64]] = {}
 
-    def solve_scaled(self, values: NDArray[np.float64],
-                     face_scale: NDArray[np.float64] | None = None) -> NDArray[np.float64]:
-        """Solve with weights scaled by ``face_scale`` (n_faces,), default 1; ``values`` (n, d)."""
+    def _corner_weights(self, points: NDArray[np.float64]) -> NDArray[np.float64]:
+        """``tan(α/2) / |ij|`` per (corner, edge) pair, in the order of the stored pattern."""
+        th = tan_half_angles(points, self._faces)
+        L = edge_lengths(points, self._faces)
+        return np.concatenate([v for k in range(3) for v in (th[:, k] / L[:, k], th[:, k] / L[:, (k + 2) % 3])])
+
+    def solve_scaled(self, values: NDArray[np.float64], face_scale: NDArray[np.float64] | None = None,
+                     metric: NDArray[np.float64] | None = None) -> NDArray[np.float64]:
+        """Solve with weights scaled by ``face_scale`` (n_faces,), default 1; ``values`` (n, d).
+
+        ``metric`` (n, 2 or 3): take the angles and lengths of these positions instead of
+        the construction's (same pattern, so the ordering is reused).
+        """
         out = np.array(values, np.float64, copy=True)
         if self.free.size == 0:
             return out
-        w = self._vals if face_scale is None else self._vals * np.asarray(face_scale, np.float64)[self._face]
+        base = self._vals if metric is None else self._corner_weights(metric)[self._keep]
+        w = base if face_scale is None else base * np.asarray(face_scale, np.float64)[self._face]
         data = np.bincount(self._slot, self._sign * w[self._src], minlength=self._nnz)
         A = sp.csc_matrix((data, self._indices, self._indptr), shape=self._shape)
         wb = w[self._rhs_src]

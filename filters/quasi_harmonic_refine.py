@@ -16,6 +16,14 @@ Weights stay positive, so every iterate is again a bijection of each disk.
 surface area ratio, with each step's factor clamped to ``[1/clamp, clamp]``: it trades
 angle distortion for area distortion.
 
+An optional stretch-limiting pass (``expand_iterations``) follows: conformal-like maps
+squeeze thin protrusions exponentially (1e-8 of the area ratio on a limb is common),
+and no per-triangle scaling of *3D* weights can undo that (an isotropic factor does not
+change a tube's conformal modulus). The pass re-solves with the mean value weights of
+the current disk map instead, which reproduce it exactly, scaled down only on the faces
+squeezed below ``e^expand_below``: those open up, the rest stays (measured on the Bunny:
+L2 stretch 20 -> 3, smallest log area ratio -10.6 -> -4.9, angle +0.005, area unchanged).
+
 Every iterate is checked on the sphere; faces bent over by the stereographic lift are
 untangled locally, and if that fails the refinement steps back to the previous
 (bijective) iterate and stops (``stopped_early`` in the result).
@@ -58,6 +66,9 @@ def quasi_harmonic_refine(
     clamp: float = 4.0,
     face_scale: NDArray[np.float64] | None = None,
     seam_gamma: float = 0.0,
+    expand_iterations: int = 0,
+    expand_below: float = -2.0,
+    expand_gamma: float = 1.0,
     system: MeanValueSystem | None = None,
 ) -> dict:
     """Re-solve the disk maps with per-triangle scaled mean value weights.
@@ -88,6 +99,18 @@ def quasi_harmonic_refine(
         (ρ_e: sphere/surface area ratio around the edge, factor clamped to [½, 2]) and the
         spans renormalised to 2π. Angles stay strictly increasing, so the boundary stays
         convex and both halves keep agreeing on the equator. Default 0 (fixed arc length).
+    expand_iterations : int, optional
+        Re-solves of the stretch-limiting pass run after the refinement (default 0). Each
+        takes the mean value weights of the *current disk map* (whose fixed point is the
+        map itself, by linear precision) and scales them by ``(ρ_T / e^expand_below)^expand_gamma``
+        on the faces whose normalised sphere / surface area ratio ``ρ_T`` is below
+        ``e^expand_below`` (1 elsewhere): extreme compressions (limbs, fingers, ears)
+        open up while the rest of the map barely moves. Weights stay positive, so each
+        iterate is again a bijection of each disk. Stops early when no face is below.
+    expand_below : float, optional
+        Natural log of the area ratio below which the pass expands faces. Default -2.
+    expand_gamma : float, optional
+        Exponent of the expansion factor. Default 1.
     system : MeanValueSystem, optional
         The precomputed mean value system of these vertices, faces and seam (as returned
         by ``hemisphere_map``); built here when omitted.
@@ -95,7 +118,7 @@ def quasi_harmonic_refine(
     Returns
     -------
     dict
-        ``disk_uv``, ``sphere``, ``face_scale`` (the final ``s_T``), ``iterations_done``,
+        ``disk_uv``, ``sphere``, ``face_scale`` (the final ``s_T``), ``iterations_done``, ``expand_done``,
         ``stopped_early`` (bool), ``repaired`` (faces untangled on the way), ``flips`` (0),
         ``factorizations``.
     """
@@ -105,6 +128,8 @@ def quasi_harmonic_refine(
         raise ValueError(f"`mode` must be 'recompute' or 'cumulative', got {mode!r}")
     if iterations < 0:
         raise ValueError(f"`iterations` must be >= 0, got {iterations}")
+    if expand_iterations < 0:
+        raise ValueError(f"`expand_iterations` must be >= 0, got {expand_iterations}")
     if not clamp >= 1.0:
         raise ValueError(f"`clamp` must be >= 1, got {clamp}")
     half = np.asarray(face_half, np.int8)
@@ -120,7 +145,7 @@ def quasi_harmonic_refine(
     solver = MeanValueSystem(V, F, seam) if system is None else system
     fact0 = solver.factorizations
     done, stopped, repaired = 0, False, 0
-    adjacency = mover = None  # built on the first repair, reused by the next ones
+    fixer = _FlipFixer(F, len(V), seam, south)
     for _ in range(iterations):
         if mode == "recompute":
             dd = np.abs(disk_dets(uv, F)) * 0.5
@@ -133,25 +158,62 @@ def quasi_harmonic_refine(
             step = np.clip(np.maximum(rho, 1e-300) ** gamma, 1.0 / clamp, clamp)
             s_new = np.clip(s * step, 1e-8, 1e8)
         uv_in = uv if (mode != "cumulative" or seam_gamma == 0) else _move_seam(uv, S, F, seam, area3n, seam_gamma)
-        uv_new = solver.solve_scaled(uv_in, s_new)
-        S_new = lift_halves(uv_new, south, seam)
-        bad = ~(sphere_dets(S_new, F) > 0)
-        if bad.any():
-            if mover is None:
-                adjacency, mover = vertex_adjacency(F, len(V)), KernelMover(F, len(V))
-            S_fix, remaining = repair_flips(S_new, F, fixed=seam, adjacency=adjacency, mover=mover)
-            if remaining:
-                stopped = True
-                break
-            repaired += int(bad.sum())
-            S_new = S_fix
-            uv_new = stereo_project(S_new, south)
-            uv_new[seam] = uv_in[seam]
-        uv, S, s = uv_new, S_new, s_new
+        step_ok = fixer.accept(solver.solve_scaled(uv_in, s_new), uv_in)
+        if step_ok is None:
+            stopped = True
+            break
+        uv, S = step_ok
+        s = s_new
         done += 1
-    return {"disk_uv": uv, "sphere": S, "face_scale": s, "iterations_done": done, "stopped_early": stopped,
+    expanded = 0
+    floor = np.exp(expand_below)
+    for _ in range(0 if stopped else expand_iterations):
+        sa = chord_areas(S, F)
+        rho = (sa / sa.sum()) / np.maximum(area3n, 1e-300)
+        if not (rho < floor).any():
+            break
+        s_exp = np.clip(np.minimum(rho / floor, 1.0), 1e-12, 1.0) ** expand_gamma
+        step_ok = fixer.accept(solver.solve_scaled(uv, s_exp, metric=uv), uv)
+        if step_ok is None:
+            stopped = True
+            break
+        uv, S = step_ok
+        expanded += 1
+    repaired = fixer.repaired
+    return {"disk_uv": uv, "sphere": S, "face_scale": s, "iterations_done": done, "expand_done": expanded,
+            "stopped_early": stopped,
             "repaired": repaired, "flips": int((~(sphere_dets(S, F) > 0)).sum()),
             "factorizations": solver.factorizations - fact0}
+
+
+class _FlipFixer:
+    """Accept a re-solved disk map if its lift has no flipped face, after a local repair.
+
+    Disk maps with positive weights are bijective (Tutte-Floater); only the stereographic
+    lift can bend long thin triangles along the seam over. Those are untangled on the
+    sphere with the seam fixed; ``accept`` returns ``(uv, sphere)`` or None if some face
+    stays flipped.
+    """
+
+    def __init__(self, faces, n_vertices, seam, south):
+        self.F, self.n, self.seam, self.south = faces, n_vertices, seam, south
+        self.adjacency = self.mover = None  # built on the first repair, reused later
+        self.repaired = 0
+
+    def accept(self, uv_new, uv_ref):
+        S_new = lift_halves(uv_new, self.south, self.seam)
+        bad = ~(sphere_dets(S_new, self.F) > 0)
+        if not bad.any():
+            return uv_new, S_new
+        if self.mover is None:
+            self.adjacency, self.mover = vertex_adjacency(self.F, self.n), KernelMover(self.F, self.n)
+        S_fix, remaining = repair_flips(S_new, self.F, fixed=self.seam, adjacency=self.adjacency, mover=self.mover)
+        if remaining:
+            return None
+        self.repaired += int(bad.sum())
+        uv_fix = stereo_project(S_fix, self.south)
+        uv_fix[self.seam] = uv_ref[self.seam]
+        return uv_fix, S_fix
 
 
 def _move_seam(uv, S, F, seam, area3n, seam_gamma):
@@ -194,10 +256,16 @@ FILTER = FilterSpec(
         Float("seam_gamma", default=0.0, min=0.0, max=2.0,
               doc="Cumulative mode: seam angles follow the area, each seam edge's span scaled by "
                   "ρ^(-seam_gamma) per iteration (0 keeps the arc-length angles)."),
+        Int("expand_iterations", default=3, min=0, max=100,
+            doc="Re-solves of the stretch-limiting pass after the refinement (0 = off): weights of the current "
+                "disk map, scaled down on faces squeezed below e^expand_below."),
+        Float("expand_below", default=-2.0, min=-30.0, max=0.0,
+              doc="Natural log of the sphere/surface area ratio below which the stretch-limiting pass opens faces up."),
+        Float("expand_gamma", default=1.0, min=0.0, max=2.0, doc="Exponent of the stretch-limiting factor."),
     ),
     requires=("half", "seam", "disk_uv"),
     produces=("disk_uv", "sphere"),
-    report=("iterations_done", "stopped_early", "repaired", "flips"),
+    report=("iterations_done", "expand_done", "stopped_early", "repaired", "flips"),
     references=(
         "'A spherical parameterization approach based on symmetry analysis of triangular meshes'.",
         "S. Yoshizawa, A. Belyaev, H.-P. Seidel: A fast and simple stretch-minimizing mesh parameterization. "
@@ -213,6 +281,8 @@ def _apply(mesh, p, progress):
     r = quasi_harmonic_refine(mesh.vertices, mesh.faces, disk_uv=mesh.vertex_attrs["disk_uv"],
                               face_half=mesh.face_attrs["half"], seam=mesh.vertex_attrs["seam"],
                               iterations=p.iterations, tau_exponent=p.tau_exponent, mode=p.mode,
-                              gamma=p.gamma, clamp=p.clamp, seam_gamma=p.seam_gamma)
+                              gamma=p.gamma, clamp=p.clamp, seam_gamma=p.seam_gamma,
+                              expand_iterations=p.expand_iterations, expand_below=p.expand_below,
+                              expand_gamma=p.expand_gamma)
     out = mesh.with_attrs(vertex={"disk_uv": r["disk_uv"], "sphere": r["sphere"]})
-    return out, {k: r[k] for k in ("iterations_done", "stopped_early", "repaired", "flips")}
+    return out, {k: r[k] for k in ("iterations_done", "expand_done", "stopped_early", "repaired", "flips")}

@@ -17,7 +17,10 @@ literal refinement (``τ^½`` recomputed, the most angle-preserving setting of t
 pipeline), a balance b > 0 runs round(10 b) iterations of the cumulative area correction
 (γ = 1, clamp 10) and, past 0.5, lets the seam angles follow the area (seam_gamma = b - ½):
 more area-preserving, less conformal. The default 0.3 (3 solves) is the measured point
-closest to Praun-Hoppe on the Bunny. Every stage keeps all face determinants
+closest to Praun-Hoppe on the Bunny. Every balance then runs up to 6 stretch-limiting
+re-solves (``expand_iterations`` of quasi_harmonic_refine) that open up faces squeezed
+below e^-2 of their area share: limbs stop vanishing into specks of the sphere (armadillo:
+smallest log area ratio -17.6 -> -4, L2 stretch 142 -> 3) at some angle cost there. Every stage keeps all face determinants
 positive (or repairs them locally and reports it); the result is checked at the end.
 """
 
@@ -44,6 +47,9 @@ from toolkit.validate import as_faces, as_vertices
 __all__ = ["spherical_parameterize", "balance_settings", "mobius_area_normalize", "FILTER"]
 
 DEFAULT_BALANCE = 0.3
+# stretch-limiting pass after every refinement (quasi_harmonic_refine): opens up faces
+# squeezed below e^-2 of their area share (limbs); measured on the Bunny it costs +0.005 angle
+EXPAND = {"expand_iterations": 6, "expand_below": -2.0, "expand_gamma": 1.0}
 
 
 def balance_settings(balance: float) -> dict:
@@ -52,11 +58,11 @@ def balance_settings(balance: float) -> dict:
         raise ValueError(f"`balance` must be in [0, 1], got {balance!r}")
     if balance == 0.0:
         return {"mode": "recompute", "iterations": 4, "tau_exponent": 0.5, "gamma": 1.0, "clamp": 10.0,
-                "seam_gamma": 0.0}
+                "seam_gamma": 0.0, **EXPAND}
     # measured on the Bunny: γ = 1 with clamp 10 reaches in 3 solves what γ = ½, clamp 4 needs 6 for;
     # past 0.5 the seam angles also follow the area (trades more angle for area)
     return {"mode": "cumulative", "iterations": max(1, int(round(10 * balance))), "tau_exponent": 0.5,
-            "gamma": 1.0, "clamp": 10.0, "seam_gamma": max(0.0, balance - 0.5)}
+            "gamma": 1.0, "clamp": 10.0, "seam_gamma": max(0.0, balance - 0.5), **EXPAND}
 
 
 def mobius_area_normalize(vertices: NDArray[np.float64], faces: NDArray[np.int64],
@@ -244,7 +250,7 @@ def spherical_parameterize(
         "plane": {k: plane[k] for k in ("point", "normal", "asymmetry")},
         "split": {k: split[k] for k in ("mode_used", "seam_length", "area_balance", "attempts")}
         | {"seam_vertices": int(len(split["seam_loop"]))},
-        "refine": {k: rf[k] for k in ("iterations_done", "stopped_early", "repaired", "factorizations")},
+        "refine": {k: rf[k] for k in ("iterations_done", "expand_done", "stopped_early", "repaired", "factorizations")},
         "mobius": mob_info,
         "notes": notes,
     }

@@ -114,3 +114,46 @@ def test_wrapper_matches_core_and_bad_mode():
     with pytest.raises(ValueError, match="mode"):
         quasi_harmonic_refine(m.vertices, m.faces, disk_uv=r["disk_uv"], face_half=hemi.face_attrs["half"],
                               seam=hemi.vertex_attrs["seam"], mode="both")
+
+
+def test_current_map_weights_reproduce_the_map():
+    # linear precision of mean value coordinates: the weights of a planar embedding
+    # reproduce it, so the stretch-limiting pass has the current map as fixed point
+    m, sp, hm = _setup(3)
+    system = MeanValueSystem(m.vertices, m.faces, sp["seam"])
+    uv = hm["disk_uv"]
+    again = system.solve_scaled(uv, None, metric=uv)
+    assert np.abs(again - uv).max() < 1e-10
+    # the 3D weights do not (the disk map is not their solution after a rescaling)
+    scaled = system.solve_scaled(uv, np.linspace(0.5, 2.0, len(m.faces)))
+    assert np.abs(scaled - uv).max() > 1e-3
+
+
+def _spike(height=4.0, cap=0.1):
+    s = ellipsoid((1.0, 1.0, 1.0), 4)
+    w = np.clip((s.vertices[:, 2] - (1 - cap)) / cap, 0, 1)
+    return Mesh(s.vertices * (1 + height * w ** 2)[:, None], s.faces)
+
+
+def test_stretch_limiting_opens_a_squeezed_spike_without_flips():
+    m = _spike()
+    sp = symmetry_split(m.vertices, m.faces, point=np.zeros(3), normal=np.array([0, 0, 1.0]), mode="plane")
+    hm = hemisphere_map(m.vertices, m.faces, face_half=sp["face_half"], seam_loop=sp["seam_loop"])
+    kw = dict(disk_uv=hm["disk_uv"], face_half=sp["face_half"], seam=sp["seam"], iterations=0)
+    plain = quasi_harmonic_refine(m.vertices, m.faces, **kw)
+    opened = quasi_harmonic_refine(m.vertices, m.faces, expand_iterations=6, expand_below=-2.0, **kw)
+    before = distortion(m.vertices, m.faces, plain["sphere"])
+    after = distortion(m.vertices, m.faces, opened["sphere"])
+    assert before["log_area_min"] < -5.0  # the spike tip really is squeezed by the disk map
+    assert after["log_area_min"] > -2.6  # and is opened up to about the e^-2 floor
+    assert after["stretch_l2"] < 0.7 * before["stretch_l2"]
+    assert after["flips"] == 0 and opened["flips"] == 0 and opened["expand_done"] >= 1
+    assert np.array_equal(opened["disk_uv"][sp["seam"]], hm["disk_uv"][sp["seam"]])  # seam untouched
+
+
+def test_stretch_limiting_leaves_an_unsqueezed_map_alone():
+    m, sp, hm = _setup(3)
+    kw = dict(disk_uv=hm["disk_uv"], face_half=sp["face_half"], seam=sp["seam"], iterations=0)
+    r = quasi_harmonic_refine(m.vertices, m.faces, expand_iterations=5, expand_below=-6.0, **kw)
+    assert r["expand_done"] == 0
+    assert np.array_equal(r["disk_uv"], hm["disk_uv"])
