@@ -106,7 +106,8 @@ def quasi_harmonic_refine(
         on the faces whose normalised sphere / surface area ratio ``ρ_T`` is below
         ``e^expand_below`` (1 elsewhere): extreme compressions (limbs, fingers, ears)
         open up while the rest of the map barely moves. Weights stay positive, so each
-        iterate is again a bijection of each disk. Stops early when no face is below.
+        iterate is again a bijection of each disk. Stops early when the surface-area-weighted
+        log compression below the floor (``expand_deficits``) is under 1e-4.
     expand_below : float, optional
         Natural log of the area ratio below which the pass expands faces. Default -2.
     expand_gamma : float, optional
@@ -118,7 +119,7 @@ def quasi_harmonic_refine(
     Returns
     -------
     dict
-        ``disk_uv``, ``sphere``, ``face_scale`` (the final ``s_T``), ``iterations_done``, ``expand_done``,
+        ``disk_uv``, ``sphere``, ``face_scale`` (the final ``s_T``), ``iterations_done``, ``expand_done``, ``expand_deficits``,
         ``stopped_early`` (bool), ``repaired`` (faces untangled on the way), ``flips`` (0),
         ``factorizations``.
     """
@@ -167,10 +168,15 @@ def quasi_harmonic_refine(
         done += 1
     expanded = 0
     floor = np.exp(expand_below)
+    deficits: list[float] = []
     for _ in range(0 if stopped else expand_iterations):
         sa = chord_areas(S, F)
         rho = (sa / sa.sum()) / np.maximum(area3n, 1e-300)
-        if not (rho < floor).any():
+        # surface-area-weighted log compression below the floor; stop when it is small
+        # (stopping when it falls slowly was measured to cost the remesh / gim bounds)
+        deficit = float((area3n * np.log(np.maximum(floor / np.maximum(rho, 1e-300), 1.0))).sum())
+        deficits.append(deficit)
+        if deficit < 1e-4:
             break
         s_exp = np.clip(np.minimum(rho / floor, 1.0), 1e-12, 1.0) ** expand_gamma
         step_ok = fixer.accept(solver.solve_scaled(uv, s_exp, metric=uv), uv)
@@ -181,6 +187,7 @@ def quasi_harmonic_refine(
         expanded += 1
     repaired = fixer.repaired
     return {"disk_uv": uv, "sphere": S, "face_scale": s, "iterations_done": done, "expand_done": expanded,
+            "expand_deficits": deficits,
             "stopped_early": stopped,
             "repaired": repaired, "flips": int((~(sphere_dets(S, F) > 0)).sum()),
             "factorizations": solver.factorizations - fact0}
