@@ -21,8 +21,9 @@ squeeze thin protrusions exponentially (1e-8 of the area ratio on a limb is comm
 and no per-triangle scaling of *3D* weights can undo that (an isotropic factor does not
 change a tube's conformal modulus). The pass re-solves with the mean value weights of
 the current disk map instead, which reproduce it exactly, scaled down only on the faces
-squeezed below ``e^expand_below``: those open up, the rest stays (measured on the Bunny:
-L2 stretch 20 -> 3, smallest log area ratio -10.6 -> -4.9, angle +0.005, area unchanged).
+squeezed below ``e^expand_below``: those open up, the rest stays (measured on the Bunny,
+6 re-solves: L2 stretch 20 -> 2.8, smallest log area ratio -10.6 -> -4.3, angle +0.009,
+area 0.256 -> 0.247).
 
 Every iterate is checked on the sphere; faces bent over by the stereographic lift are
 untangled locally, and if that fails the refinement steps back to the previous
@@ -119,8 +120,9 @@ def quasi_harmonic_refine(
     Returns
     -------
     dict
-        ``disk_uv``, ``sphere``, ``face_scale`` (the final ``s_T``), ``iterations_done``, ``expand_done``, ``expand_deficits``,
-        ``stopped_early`` (bool), ``repaired`` (faces untangled on the way), ``flips`` (0),
+        ``disk_uv``, ``sphere``, ``face_scale`` (the final ``s_T``), ``iterations_done``,
+        ``expand_done``, ``expand_deficits`` (before each re-solve), ``stopped_early`` (bool),
+        ``repaired`` (faces untangled on the way), ``flips`` (0),
         ``factorizations``.
     """
     V = as_vertices(vertices)
@@ -145,7 +147,7 @@ def quasi_harmonic_refine(
     s = np.ones(len(F)) if face_scale is None else np.array(face_scale, np.float64, copy=True)
     solver = MeanValueSystem(V, F, seam) if system is None else system
     fact0 = solver.factorizations
-    done, stopped, repaired = 0, False, 0
+    done, stopped = 0, False
     fixer = _FlipFixer(F, len(V), seam, south)
     for _ in range(iterations):
         if mode == "recompute":
@@ -263,7 +265,7 @@ FILTER = FilterSpec(
         Float("seam_gamma", default=0.0, min=0.0, max=2.0,
               doc="Cumulative mode: seam angles follow the area, each seam edge's span scaled by "
                   "ρ^(-seam_gamma) per iteration (0 keeps the arc-length angles)."),
-        Int("expand_iterations", default=3, min=0, max=100,
+        Int("expand_iterations", default=6, min=0, max=100,
             doc="Re-solves of the stretch-limiting pass after the refinement (0 = off): weights of the current "
                 "disk map, scaled down on faces squeezed below e^expand_below."),
         Float("expand_below", default=-2.0, min=-30.0, max=0.0,

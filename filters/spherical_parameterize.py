@@ -20,8 +20,9 @@ more area-preserving, less conformal. The default 0.3 (3 solves) is the measured
 closest to Praun-Hoppe on the Bunny. Every balance then runs up to 6 stretch-limiting
 re-solves (``expand_iterations`` of quasi_harmonic_refine) that open up faces squeezed
 below e^-2 of their area share: limbs stop vanishing into specks of the sphere (armadillo:
-smallest log area ratio -17.6 -> -4, L2 stretch 142 -> 3) at some angle cost there. Every stage keeps all face determinants
-positive (or repairs them locally and reports it); the result is checked at the end.
+smallest log area ratio -17.6 -> -3.9, L2 stretch 142 -> 2.9) at some angle cost there.
+Every stage keeps all face determinants positive (or repairs them locally and reports
+it); the result is checked at the end.
 """
 
 from __future__ import annotations
@@ -48,7 +49,7 @@ __all__ = ["spherical_parameterize", "balance_settings", "mobius_area_normalize"
 
 DEFAULT_BALANCE = 0.3
 # stretch-limiting pass after every refinement (quasi_harmonic_refine): opens up faces
-# squeezed below e^-2 of their area share (limbs); measured on the Bunny it costs +0.005 angle
+# squeezed below e^-2 of their area share (limbs); measured on the Bunny it costs +0.009 angle
 EXPAND = {"expand_iterations": 6, "expand_below": -2.0, "expand_gamma": 1.0}
 
 
