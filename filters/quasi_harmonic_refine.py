@@ -50,7 +50,11 @@ from toolkit.params import Choice, Float, Int
 from toolkit.registry import FilterSpec
 from toolkit.validate import as_faces, as_vertices
 
-__all__ = ["quasi_harmonic_refine", "FILTER"]
+__all__ = ["quasi_harmonic_refine", "STRETCH_LIMITING", "FILTER"]
+
+# the stretch-limiting pass as the filter and spherical_parameterize run it (measured on
+# the shared corpus: opens limbs from log area ratio -17.6 to -3.9 on the armadillo)
+STRETCH_LIMITING = {"expand_iterations": 6, "expand_below": -2.0, "expand_gamma": 1.0}
 
 
 def quasi_harmonic_refine(
@@ -265,12 +269,13 @@ FILTER = FilterSpec(
         Float("seam_gamma", default=0.0, min=0.0, max=2.0,
               doc="Cumulative mode: seam angles follow the area, each seam edge's span scaled by "
                   "ρ^(-seam_gamma) per iteration (0 keeps the arc-length angles)."),
-        Int("expand_iterations", default=6, min=0, max=100,
+        Int("expand_iterations", default=STRETCH_LIMITING["expand_iterations"], min=0, max=100,
             doc="Re-solves of the stretch-limiting pass after the refinement (0 = off): weights of the current "
                 "disk map, scaled down on faces squeezed below e^expand_below."),
-        Float("expand_below", default=-2.0, min=-30.0, max=0.0,
+        Float("expand_below", default=STRETCH_LIMITING["expand_below"], min=-30.0, max=0.0,
               doc="Natural log of the sphere/surface area ratio below which the stretch-limiting pass opens faces up."),
-        Float("expand_gamma", default=1.0, min=0.0, max=2.0, doc="Exponent of the stretch-limiting factor."),
+        Float("expand_gamma", default=STRETCH_LIMITING["expand_gamma"], min=0.0, max=2.0,
+              doc="Exponent of the stretch-limiting factor."),
     ),
     requires=("half", "seam", "disk_uv"),
     produces=("disk_uv", "sphere"),

@@ -32,13 +32,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from remesh.icosahedral import (
-    MAX_LEVEL,
-    adaptive_icosahedral,
-    remesh_validation,
-    transfer_vertex_attrs,
-    wedge_uv_atlas,
-)
+from filters._remesh_common import remesh_output
+from remesh.icosahedral import MAX_LEVEL, adaptive_icosahedral
 from remesh.locate import SphereLocator
 from toolkit.errors import ParamError
 from toolkit.params import Bool, Int, Length, Pct
@@ -154,9 +149,6 @@ def _apply(mesh, p, progress):
     r = remesh_adaptive(mesh.vertices, mesh.faces, sphere=sphere, error=p.error, max_level=p.max_level,
                         verify_rounds=p.verify_rounds)
     progress(0.8, "remeshed and measured")
-    attrs = {"sphere": r["sphere"]}
-    attrs.update(transfer_vertex_attrs(mesh.vertex_attrs, mesh.faces, r["source_face"], r["source_bary"]))
-    face_attrs: dict[str, Any] = {"level": r["face_level"].astype(np.int8)}
     diag = mesh.bbox_diagonal
     h = r["hausdorff"]
     counts = np.bincount(r["face_level"], minlength=1)
@@ -168,13 +160,4 @@ def _apply(mesh, p, progress):
         "error_met": bool(h["hausdorff"] <= p.error), "hausdorff_detail": h,
         "deviation": r["deviation"], "verify_rounds": r["verify_rounds"],
     }
-    if p.uv_atlas:
-        wedge, info = wedge_uv_atlas(r["vertices"], r["faces"])
-        face_attrs["wedge_uv"] = wedge
-        report["uv_atlas"] = info
-    report["validation"] = remesh_validation(r["vertices"], r["faces"])
-    from toolkit.mesh import Mesh
-
-    out = Mesh(r["vertices"], r["faces"], vertex_attrs=attrs, face_attrs=face_attrs,
-               meta={k: v for k, v in mesh.meta.items() if k in ("source", "name", "path")})
-    return out, report
+    return remesh_output(mesh, r, {"level": r["face_level"].astype(np.int8)}, report, p.uv_atlas)

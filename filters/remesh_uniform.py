@@ -27,12 +27,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from remesh.icosahedral import (
-    remesh_validation,
-    transfer_vertex_attrs,
-    uniform_sphere,
-    wedge_uv_atlas,
-)
+from filters._remesh_common import remesh_output
+from remesh.icosahedral import uniform_sphere
 from remesh.locate import SphereLocator, transfer
 from toolkit.params import Bool, Int
 from toolkit.registry import FilterSpec
@@ -121,15 +117,7 @@ def _apply(mesh, p, progress):
     sphere = check_parameterization(mesh, "remesh_uniform")
     r = remesh_uniform(mesh.vertices, mesh.faces, sphere=sphere, level=p.level)
     progress(0.5, "remeshed")
-    attrs = {"sphere": r["sphere"]}
-    attrs.update(transfer_vertex_attrs(mesh.vertex_attrs, mesh.faces, r["source_face"], r["source_bary"]))
-    face_attrs = {}
     report: dict[str, Any] = {"faces": int(len(r["faces"])), "vertices": int(len(r["vertices"])), "level": p.level}
-    if p.uv_atlas:
-        wedge, info = wedge_uv_atlas(r["vertices"], r["faces"])
-        face_attrs["wedge_uv"] = wedge
-        report["uv_atlas"] = info
-    report["validation"] = remesh_validation(r["vertices"], r["faces"])
     if p.measure:
         from toolkit.distance import hausdorff
 
@@ -137,8 +125,4 @@ def _apply(mesh, p, progress):
         report["hausdorff"] = h["hausdorff"]
         report["hausdorff_pct"] = 100.0 * h["hausdorff"] / mesh.bbox_diagonal
         report["hausdorff_detail"] = h
-    from toolkit.mesh import Mesh
-
-    out = Mesh(r["vertices"], r["faces"], vertex_attrs=attrs, face_attrs=face_attrs,
-               meta={k: v for k, v in mesh.meta.items() if k in ("source", "name", "path")})
-    return out, report
+    return remesh_output(mesh, r, {}, report, p.uv_atlas)

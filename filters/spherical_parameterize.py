@@ -35,7 +35,7 @@ from scipy.optimize import minimize
 
 from filters._sphere_common import chord_areas, mobius_boost, sphere_dets
 from filters.hemisphere_map import hemisphere_map
-from filters.quasi_harmonic_refine import quasi_harmonic_refine
+from filters.quasi_harmonic_refine import STRETCH_LIMITING, quasi_harmonic_refine
 from filters.seam_stitch import seam_stitch
 from filters.symmetry_plane import symmetry_plane
 from filters.symmetry_split import symmetry_split
@@ -48,9 +48,6 @@ from toolkit.validate import as_faces, as_vertices
 __all__ = ["spherical_parameterize", "balance_settings", "mobius_area_normalize", "FILTER"]
 
 DEFAULT_BALANCE = 0.3
-# stretch-limiting pass after every refinement (quasi_harmonic_refine): opens up faces
-# squeezed below e^-2 of their area share (limbs); measured on the Bunny it costs +0.009 angle
-EXPAND = {"expand_iterations": 6, "expand_below": -2.0, "expand_gamma": 1.0}
 
 
 def balance_settings(balance: float) -> dict:
@@ -59,11 +56,11 @@ def balance_settings(balance: float) -> dict:
         raise ValueError(f"`balance` must be in [0, 1], got {balance!r}")
     if balance == 0.0:
         return {"mode": "recompute", "iterations": 4, "tau_exponent": 0.5, "gamma": 1.0, "clamp": 10.0,
-                "seam_gamma": 0.0, **EXPAND}
+                "seam_gamma": 0.0, **STRETCH_LIMITING}
     # measured on the Bunny: γ = 1 with clamp 10 reaches in 3 solves what γ = ½, clamp 4 needs 6 for;
     # past 0.5 the seam angles also follow the area (trades more angle for area)
     return {"mode": "cumulative", "iterations": max(1, int(round(10 * balance))), "tau_exponent": 0.5,
-            "gamma": 1.0, "clamp": 10.0, "seam_gamma": max(0.0, balance - 0.5), **EXPAND}
+            "gamma": 1.0, "clamp": 10.0, "seam_gamma": max(0.0, balance - 0.5), **STRETCH_LIMITING}
 
 
 def mobius_area_normalize(vertices: NDArray[np.float64], faces: NDArray[np.int64],
