@@ -5,7 +5,7 @@ Usage: ``python benchmarks/gim.py [--level 6] [--size 1025] [--repeat 3]``
 Mesh: ``toolkit.shapes.ellipsoid((2, 1, 0.5), level)`` (level 6: 81,920 faces), which carries its
 exact spherical parameterization. Targets: a 1025² image sampled in <= 1 s after the
 parameterization (locator build + sampling; the one-off Open3D import is excluded), EXR write
-(float32, default zips level 1) <= 0.3 s. Times are the best of ``--repeat`` runs.
+(float32, default zip level 1) <= 0.3 s. Times are the best of ``--repeat`` runs.
 """
 
 from __future__ import annotations
@@ -88,14 +88,15 @@ def main() -> None:
 
     with tempfile.TemporaryDirectory() as tmp:
         path = os.path.join(tmp, "g.exr")
-        for dtype, comp, level in (("float", "zips", 1), ("float", "zip", 1), ("float", "zip", None),
-                                   ("float", "piz", None), ("float", "none", None), ("half", "zips", 1)):
+        for dtype, comp, level in (("float", "zip", 1), ("float", "zips", 1), ("float", "zip", None),
+                                   ("float", "zstd", 1), ("float", "piz", None), ("float", "none", None),
+                                   ("half", "zip", 1)):
             wall, cpu, _ = _best(lambda d=dtype, c=comp, lv=level: write_exr(path, img, ch, dtype=d, compression=c,
                                                                               level=lv), args.repeat)
             note = f"{os.path.getsize(path) / 1e6:.1f} MB"
-            if (dtype, comp, level) == ("float", "zips", 1):
+            if (dtype, comp, level) == ("float", "zip", 1):
                 note += " (default); " + _verdict(wall, cpu, 0.3)
-            lvl = "" if level is None or comp not in ("zip", "zips") else f":{level}"
+            lvl = "" if level is None else f":{level}"
             rows.append((f"EXR write {dtype} {comp}{lvl}", wall, cpu, note))
         write_exr(path, img, ch)
         for backend in ("oiio", "openexr"):

@@ -214,9 +214,10 @@ FILTER = FilterSpec(
         Path("path", default="", allow_empty=True, doc="EXR file to write (atomically); \"\" = do not write a file."),
         Choice("pixel_type", default="float", choices=("float", "half"),
                doc="EXR pixel type; the error is measured on the values as stored."),
-        Choice("compression", default="zips", choices=("zips", "zip", "piz", "none"),
-               doc="Lossless EXR compression: zips (zlib per scanline, fastest), zip (per 16 scanlines), "
-                   "piz (wavelet, smallest float files, slowest) or none."),
+        Choice("compression", default="zip", choices=("zip", "zips", "zstd", "piz", "none"),
+               doc="Lossless EXR compression: zip (zlib per 16 scanlines, level 1; fastest that every reader opens), "
+                   "zips (per scanline), zstd (half the size, as fast; needs OpenEXR 3.5+ to read), "
+                   "piz (wavelet) or none."),
         Bool("include_color", default=True, doc="Also sample the vertex attribute `color` when the input has it."),
         Bool("force", default=False, doc="Replace an existing EXR file at `path`."),
         Int("samples", default=100_000, min=0, max=10_000_000,

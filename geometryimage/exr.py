@@ -1,7 +1,7 @@
 """Geometry images as OpenEXR files, through OpenImageIO.
 
 Channels are named ``P.X P.Y P.Z N.X N.Y N.Z ...`` (see :mod:`geometryimage.sample`), stored as
-float32 (default) or half, losslessly compressed (``zip`` default, ``zips``, ``piz`` or ``none``).
+float32 (default) or half, losslessly compressed (``zip`` default, ``zips``, ``zstd``, ``piz`` or ``none``).
 Row 0 of the file is v = 1 (``docs/concepts/conventions.md``). EXR stores channels sorted by name;
 the intended order is kept in the ``symsphere:channels`` header attribute and restored on read
 (files without it get :func:`geometryimage.sample.canonical_channel_order`).
@@ -27,7 +27,9 @@ from toolkit.errors import MeshIOError, MissingDependencyError
 
 __all__ = ["write_exr", "read_exr", "COMPRESSIONS", "PREFIX"]
 
-COMPRESSIONS = ("zips", "zip", "piz", "none")
+COMPRESSIONS = ("zip", "zips", "zstd", "piz", "none")
+# Compressions that take a level (``name:level``).
+_LEVELED = ("zip", "zips", "zstd")
 PREFIX = "symsphere:"
 _JSON_TAG = "json:"
 
@@ -89,7 +91,7 @@ def write_exr(
     *,
     metadata: Mapping[str, Any] | None = None,
     dtype: str = "float",
-    compression: str = "zips",
+    compression: str = "zip",
     level: int | None = 1,
 ) -> str:
     """Write an (n, n, C) geometry image to an EXR file, atomically.
@@ -108,19 +110,22 @@ def write_exr(
         source_fingerprint, params, error ...).
     dtype : {'float', 'half'}, optional
         Pixel type. Default float32.
-    compression : {'zips', 'zip', 'piz', 'none'}, optional
-        Lossless compression: 'zips' (zlib per scanline, default), 'zip' (zlib per 16
-        scanlines), 'piz' (wavelet), 'none'.
+    compression : {'zip', 'zips', 'zstd', 'piz', 'none'}, optional
+        Lossless compression: 'zip' (zlib per 16 scanlines, default), 'zips' (zlib per
+        scanline), 'zstd' (Zstandard; readable only by OpenEXR 3.5 or newer, 2025),
+        'piz' (wavelet), 'none'.
     level : int or None, optional
-        zlib level 1-9 for 'zip' / 'zips'; None = OpenEXR's default. Default 1.
+        Level 1-9 for 'zip' / 'zips' / 'zstd'; None = OpenEXR's default. Default 1.
 
     Notes
     -----
-    Why 'zips' at level 1: float32 positions and normals sampled from a mesh are nearly
+    Why 'zip' at level 1: float32 positions and normals sampled from a mesh are nearly
     incompressible for zlib (1025² × 6 channels: 25.2 MB raw, 24.6 MB zips, 23.1 MB zip,
-    18.4 MB piz), and zips at level 1 was the fastest lossless choice measured here
-    (``benchmarks/gim.py``: about half the time of zip at level 1, a third of the default
-    level, a fifth of piz). Use ``dtype='half'`` for small files (2.1 MB).
+    18.4 MB piz, 13.2 MB zstd), and zip at level 1 is the fastest compression every
+    OpenEXR reader understands (``benchmarks/gim.py``, OpenEXR 3.5 with 2 threads: zip:1
+    0.35-0.38 s, zips:1 0.65-0.71 s, zstd:1 0.29-0.34 s, piz 0.74 s, none 0.22 s). 'zstd'
+    halves the file at the same speed but older readers (Blender, Nuke and OpenEXR < 3.5)
+    cannot open it. Use ``dtype='half'`` for small files (2.8 MB).
 
     Returns
     -------
@@ -155,7 +160,7 @@ def write_exr(
     height, width, nch = data.shape
     spec = oiio.ImageSpec(width, height, nch, pixel)
     spec.channelnames = tuple(channels)
-    zipped = compression in ("zip", "zips") and level is not None
+    zipped = compression in _LEVELED and level is not None
     spec.attribute("compression", f"{compression}:{int(level)}" if zipped else compression)
     spec.attribute(PREFIX + "channels", ",".join(channels))
     for key, value in (metadata or {}).items():

@@ -26,7 +26,7 @@ def image():
     return np.concatenate([s * [2, 1, 0.5], s, rng.random((n, n, 3))], axis=2)
 
 
-@pytest.mark.parametrize("compression", ["zip", "zips", "piz", "none"])
+@pytest.mark.parametrize("compression", ["zip", "zips", "zstd", "piz", "none"])
 def test_round_trip_oiio(tmp_path, image, compression):
     path = write_exr(tmp_path / "g.exr", image, CHANNELS, metadata=META, compression=compression)
     arr, ch, meta = read_exr(path)
