@@ -113,7 +113,7 @@ def bench(name: str, mesh: Mesh, quick: bool) -> None:
     for pct in EPS_PCT:
         eps = pct / 100 * diag
         t = time.perf_counter()
-        r = adaptive_icosahedral(V, F, S, error=eps, max_level=10, locator=loc)
+        r = adaptive_icosahedral(V, F, S, error=eps, locator=loc)
         dt = time.perf_counter() - t
         hp = 100 * r.hausdorff["hausdorff"] / diag
         ok = next((u for u in uni if u[2] <= pct), None)

@@ -33,7 +33,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from filters._remesh_common import remesh_output
-from remesh.icosahedral import MAX_LEVEL, adaptive_icosahedral
+from remesh.icosahedral import ADAPTIVE_DEFAULT_LEVEL, ADAPTIVE_MAX_LEVEL, adaptive_icosahedral
 from remesh.locate import SphereLocator
 from toolkit.errors import ParamError
 from toolkit.params import Bool, Int, Length, Pct
@@ -50,7 +50,7 @@ def remesh_adaptive(
     *,
     sphere: NDArray[np.float64],
     error: float,
-    max_level: int = 10,
+    max_level: int = ADAPTIVE_DEFAULT_LEVEL,
     verify_rounds: int = 3,
     samples: int = 4,
     hausdorff_samples: int = 100_000,
@@ -70,7 +70,8 @@ def remesh_adaptive(
     error : float
         Bound ε in mesh units, > 0.
     max_level : int, optional
-        Deepest refinement level (0..10). Default 10.
+        Deepest refinement level (0..20). Default 16; refinement is local, so a deep level
+        costs faces only where the error needs them.
     verify_rounds : int, optional
         Measure-and-refine rounds after the deviation-driven refinement. Default 3.
     samples : int, optional
@@ -93,7 +94,7 @@ def remesh_adaptive(
     Raises
     ------
     ValueError
-        If ``error`` is not a positive finite number, ``max_level`` is outside 0..10, or the
+        If ``error`` is not a positive finite number, ``max_level`` is outside 0..20, or the
         arrays are malformed.
     """
     V = as_vertices(vertices)
@@ -116,8 +117,9 @@ FILTER = FilterSpec(
     params=(
         Length("error", default=Pct(0.5), min=0, max=Pct(50), relative_to="bbox_diagonal",
                doc="Error bound ε (> 0): mesh units, or percent of the input bounding-box diagonal."),
-        Int("max_level", default=10, min=0, max=MAX_LEVEL,
-            doc="Deepest refinement level (a level-k face is one of the 20·4^k icosphere faces)."),
+        Int("max_level", default=ADAPTIVE_DEFAULT_LEVEL, min=0, max=ADAPTIVE_MAX_LEVEL,
+            doc="Deepest refinement level (a level-k face is one of the 20·4^k icosphere faces); refinement is "
+                "local, so deep levels appear only where the error needs them."),
         Int("verify_rounds", default=3, min=0, max=10,
             doc="Measure-and-refine rounds: while the measured Hausdorff exceeds ε, split the leaves at fault."),
         Bool("uv_atlas", default=False,
@@ -137,7 +139,7 @@ FILTER = FilterSpec(
     carries_attributes=False,
     description=__doc__,
     example='[[node]]\nid = "adaptive"\ntype = "remesh_adaptive"\ninputs = ["param"]\n'
-            'params = { error = "0.5%", max_level = 10 }\n',
+            'params = { error = "0.5%", max_level = 16 }\n',
 )
 
 

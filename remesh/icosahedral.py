@@ -43,10 +43,16 @@ from numpy.typing import NDArray
 from remesh.locate import SphereLocator, projective_bary, transfer
 from toolkit.shapes import icosahedron, subdivide_sphere
 
-__all__ = ["uniform_sphere", "uniform_counts", "adaptive_icosahedral", "AdaptiveResult", "sample_pattern",
+__all__ = ["uniform_sphere", "uniform_counts", "adaptive_icosahedral", "ADAPTIVE_MAX_LEVEL", "ADAPTIVE_DEFAULT_LEVEL", "AdaptiveResult", "sample_pattern",
            "flipped_faces", "transfer_vertex_attrs", "remesh_validation", "wedge_uv_atlas"]
 
 MAX_LEVEL = 10
+# Adaptive refinement is local: a level-k leaf exists only where the error asks for it, so it
+# may go deeper than any uniform level (odedstein scorpion at 0.5 %: 2.29 % with leaves capped
+# at level 10, 0.468 % with 26,800 faces once level 13 is allowed; benchmarks/corpus.py).
+# 20 keeps the smallest edge (~1e-6 rad) well above float64 and the float32 ray casting.
+ADAPTIVE_MAX_LEVEL = 20
+ADAPTIVE_DEFAULT_LEVEL = 16
 
 
 def uniform_counts(level: int) -> tuple[int, int]:
@@ -364,7 +370,7 @@ def adaptive_icosahedral(
     sphere: Any,
     *,
     error: float,
-    max_level: int = 10,
+    max_level: int = ADAPTIVE_DEFAULT_LEVEL,
     min_level: int = 0,
     samples: int = 4,
     verify_rounds: int = 3,
@@ -385,7 +391,8 @@ def adaptive_icosahedral(
     error : float
         Bound ε in mesh units (> 0): leaves whose deviation exceeds it are split.
     max_level : int, optional
-        Deepest refinement level, ``0..MAX_LEVEL``. Default 10 (local refinement only: a level-10 face is one of 20·4^10 ≈ 21M).
+        Deepest refinement level, ``0..ADAPTIVE_MAX_LEVEL`` (20). Default 16 (refinement is
+        local: a level-16 face is one of 20·4^16 ≈ 8.6e10, but only where the error needs it).
     min_level : int, optional
         Every leaf is refined at least this deep. Default 0.
     samples : int, optional
@@ -418,8 +425,8 @@ def adaptive_icosahedral(
     if not np.isfinite(error) or error <= 0:
         raise ValueError(f"`error` must be a finite number > 0, got {error!r}")
     max_level = int(max_level)
-    if not 0 <= max_level <= MAX_LEVEL:
-        raise ValueError(f"`max_level` must be in [0, {MAX_LEVEL}], got {max_level}")
+    if not 0 <= max_level <= ADAPTIVE_MAX_LEVEL:
+        raise ValueError(f"`max_level` must be in [0, {ADAPTIVE_MAX_LEVEL}], got {max_level}")
     loc = locator if locator is not None else SphereLocator(sphere, f0)
     U = loc.sphere
     R = _Refiner(loc, v, samples)

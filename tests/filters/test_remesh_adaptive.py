@@ -77,7 +77,7 @@ def test_missing_sphere_is_a_precondition_error():
         FILTER.run(shapes.icosphere(2))
 
 
-@pytest.mark.parametrize("params", [{"error": "0%"}, {"error": -1.0}, {"error": "abc"}, {"max_level": 11},
+@pytest.mark.parametrize("params", [{"error": "0%"}, {"error": -1.0}, {"error": "abc"}, {"max_level": 21},
                                     {"max_level": -1}, {"error": "60%"}])
 def test_bad_params_are_param_errors(ell, params):
     with pytest.raises(ParamError):

@@ -110,6 +110,46 @@ def test_adaptive_hausdorff_within_bound_and_closed(axes, pct):
     assert (q <= 1 + 1e-9).all() and (q > 0.95).all()
 
 
+def squeezed_cap_mesh(level=5, cap=0.5, squeeze=1024.0):
+    """Unit icosphere whose ``sphere`` squeezes the polar cap ``θ < cap`` ``squeeze`` times.
+
+    Polar angle ``θ -> θ / squeeze`` on the cap, then linear up to ``π`` (monotone, so a
+    bijection): the surface cap lands in a sphere cap of radius ``cap / squeeze``, and the
+    ring just outside it is squeezed along the parallels, as thin limbs are in a real
+    parameterization.
+    """
+    s = shapes.icosphere(level)
+    v = s.vertices
+    theta = np.arccos(np.clip(v[:, 2], -1, 1))
+    t0 = cap / squeeze
+    g = np.where(theta < cap, theta / squeeze, t0 + (theta - cap) * (np.pi - t0) / (np.pi - cap))
+    rho = np.hypot(v[:, 0], v[:, 1])
+    cos_phi = np.divide(v[:, 0], rho, out=np.ones_like(rho), where=rho > 0)
+    sin_phi = np.divide(v[:, 1], rho, out=np.zeros_like(rho), where=rho > 0)
+    sphere = np.stack([np.sin(g) * cos_phi, np.sin(g) * sin_phi, np.cos(g)], axis=1)
+    return Mesh(v, s.faces, vertex_attrs={"sphere": sphere})
+
+
+def test_adaptive_goes_deeper_than_any_uniform_level_where_the_parameterization_squeezes():
+    m = squeezed_cap_mesh()
+    S = m.vertex_attrs["sphere"]
+    assert flipped_faces(S, m.faces) == 0  # a valid parameterization
+    eps = 0.005 * m.bbox_diagonal
+    r = adaptive_icosahedral(m.vertices, m.faces, S, error=eps, hausdorff_samples=HS)  # default max_level
+    assert r.hausdorff["hausdorff"] <= eps
+    theta = np.arccos(np.clip(r.positions[r.faces].mean(axis=1)[:, 2], -1, 1))  # unit sphere: ~polar angle
+    # log2(1024) = 10 levels more where squeezed; the untouched far side stays coarse.
+    assert r.face_level.max() > 10                      # beyond the largest uniform level
+    assert r.face_level[theta < 0.3].min() >= 11
+    assert theta[r.face_level > 10].max() < 0.6          # deep leaves only at the squeezed cap
+    assert r.face_level[theta > 1.5].max() <= 4
+    assert len(r.faces) < 60_000                        # a uniform level 11 has 84M faces
+    assert remesh_validation(r.positions, r.faces)["ok"]
+    assert flipped_faces(r.sphere, r.faces) == 0
+    capped = adaptive_icosahedral(m.vertices, m.faces, S, error=eps, max_level=10, hausdorff_samples=HS)
+    assert capped.hausdorff["hausdorff"] > eps  # out of reach with leaves capped at level 10
+
+
 def test_adaptive_is_deterministic():
     m = spike_mesh(level=3)
     a = adaptive_icosahedral(m.vertices, m.faces, m.vertex_attrs["sphere"], error=0.02, max_level=6, hausdorff_samples=HS)
@@ -132,4 +172,4 @@ def test_adaptive_bad_arguments():
     with pytest.raises(ValueError, match="error"):
         adaptive_icosahedral(m.vertices, m.faces, m.vertex_attrs["sphere"], error=0.0)
     with pytest.raises(ValueError, match="max_level"):
-        adaptive_icosahedral(m.vertices, m.faces, m.vertex_attrs["sphere"], error=0.1, max_level=11)
+        adaptive_icosahedral(m.vertices, m.faces, m.vertex_attrs["sphere"], error=0.1, max_level=21)
