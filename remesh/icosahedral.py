@@ -43,7 +43,8 @@ from numpy.typing import NDArray
 from remesh.locate import SphereLocator, projective_bary, transfer
 from toolkit.shapes import icosahedron, subdivide_sphere
 
-__all__ = ["uniform_sphere", "uniform_counts", "adaptive_icosahedral", "ADAPTIVE_MAX_LEVEL", "ADAPTIVE_DEFAULT_LEVEL", "AdaptiveResult", "sample_pattern",
+__all__ = ["uniform_sphere", "uniform_counts", "adaptive_icosahedral", "ADAPTIVE_MAX_LEVEL", "ADAPTIVE_DEFAULT_LEVEL",
+           "AdaptiveResult", "sample_pattern",
            "flipped_faces", "transfer_vertex_attrs", "remesh_validation", "wedge_uv_atlas"]
 
 MAX_LEVEL = 10
