@@ -54,6 +54,12 @@ MAX_LEVEL = 10
 # 20 keeps the smallest edge (~1e-6 rad) well above float64 and the float32 ray casting.
 ADAPTIVE_MAX_LEVEL = 20
 ADAPTIVE_DEFAULT_LEVEL = 16
+# The deviation estimate (distance at the same sphere point) over-estimates the Hausdorff
+# distance where the parameterization shears, so it refines leaves only down to this level;
+# deeper leaves are made only where the *measured* Hausdorff distance exceeds the bound (the
+# verify rounds). Without it, choi_sdem twistedball went from 22,962 to 118,924 faces at 0.5 %
+# (both meeting the bound) when max_level rose from 10 to 16.
+DEVIATION_LEVEL = 10
 
 
 def uniform_counts(level: int) -> tuple[int, int]:
@@ -394,6 +400,8 @@ def adaptive_icosahedral(
     max_level : int, optional
         Deepest refinement level, ``0..ADAPTIVE_MAX_LEVEL`` (20). Default 16 (refinement is
         local: a level-16 face is one of 20·4^16 ≈ 8.6e10, but only where the error needs it).
+        The deviation estimate refines down to ``DEVIATION_LEVEL`` (10); deeper leaves come
+        only from the verify rounds, where the measured distance exceeds ``error``.
     min_level : int, optional
         Every leaf is refined at least this deep. Default 0.
     samples : int, optional
@@ -431,7 +439,7 @@ def adaptive_icosahedral(
     loc = locator if locator is not None else SphereLocator(sphere, f0)
     U = loc.sphere
     R = _Refiner(loc, v, samples)
-    _refine_by_deviation(R, np.arange(len(R.F)), error, max_level, min_level)
+    _refine_by_deviation(R, np.arange(len(R.F)), error, min(max_level, DEVIATION_LEVEL), min_level)
     res = _result(R)
     rounds = 0
     while True:

@@ -36,6 +36,30 @@ def shared_entries(expect_prefix: str = "") -> list[dict]:
     return [e for e in shared_manifest() if e["expect"].startswith(expect_prefix)]
 
 
+def squeezed_cap_mesh(level=5, cap=0.5, squeeze=1024.0):
+    """Unit icosphere whose ``sphere`` squeezes the polar cap ``θ < cap`` ``squeeze`` times.
+
+    Polar angle ``θ -> θ / squeeze`` on the cap, then linear up to ``π`` (monotone, so a
+    bijection): the surface cap lands in a sphere cap of radius ``cap / squeeze``, and the
+    ring just outside it is squeezed along the parallels, as thin limbs are in a real
+    parameterization.
+    """
+    import numpy as np
+
+    from toolkit.mesh import Mesh
+
+    s = shapes.icosphere(level)
+    v = s.vertices
+    theta = np.arccos(np.clip(v[:, 2], -1, 1))
+    t0 = cap / squeeze
+    g = np.where(theta < cap, theta / squeeze, t0 + (theta - cap) * (np.pi - t0) / (np.pi - cap))
+    rho = np.hypot(v[:, 0], v[:, 1])
+    cos_phi = np.divide(v[:, 0], rho, out=np.ones_like(rho), where=rho > 0)
+    sin_phi = np.divide(v[:, 1], rho, out=np.zeros_like(rho), where=rho > 0)
+    sphere = np.stack([np.sin(g) * cos_phi, np.sin(g) * sin_phi, np.cos(g)], axis=1)
+    return Mesh(v, s.faces, vertex_attrs={"sphere": sphere})
+
+
 @pytest.fixture
 def icosphere():
     return shapes.icosphere

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from conftest import squeezed_cap_mesh
 from scipy.spatial import cKDTree
 
 from remesh.icosahedral import (
@@ -108,26 +109,6 @@ def test_adaptive_hausdorff_within_bound_and_closed(axes, pct):
     # Output vertices lie on the input's chord triangles: inside the analytic ellipsoid.
     q = np.sqrt(((r.positions / np.asarray(axes)) ** 2).sum(axis=1))
     assert (q <= 1 + 1e-9).all() and (q > 0.95).all()
-
-
-def squeezed_cap_mesh(level=5, cap=0.5, squeeze=1024.0):
-    """Unit icosphere whose ``sphere`` squeezes the polar cap ``θ < cap`` ``squeeze`` times.
-
-    Polar angle ``θ -> θ / squeeze`` on the cap, then linear up to ``π`` (monotone, so a
-    bijection): the surface cap lands in a sphere cap of radius ``cap / squeeze``, and the
-    ring just outside it is squeezed along the parallels, as thin limbs are in a real
-    parameterization.
-    """
-    s = shapes.icosphere(level)
-    v = s.vertices
-    theta = np.arccos(np.clip(v[:, 2], -1, 1))
-    t0 = cap / squeeze
-    g = np.where(theta < cap, theta / squeeze, t0 + (theta - cap) * (np.pi - t0) / (np.pi - cap))
-    rho = np.hypot(v[:, 0], v[:, 1])
-    cos_phi = np.divide(v[:, 0], rho, out=np.ones_like(rho), where=rho > 0)
-    sin_phi = np.divide(v[:, 1], rho, out=np.zeros_like(rho), where=rho > 0)
-    sphere = np.stack([np.sin(g) * cos_phi, np.sin(g) * sin_phi, np.cos(g)], axis=1)
-    return Mesh(v, s.faces, vertex_attrs={"sphere": sphere})
 
 
 def test_adaptive_goes_deeper_than_any_uniform_level_where_the_parameterization_squeezes():
