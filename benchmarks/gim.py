@@ -85,6 +85,13 @@ def main() -> None:
     rows.append((f"  of which remesh.locate of {n * n} points", wall, cpu, ""))
     wall, cpu, _ = _best(lambda: sample(V, F, S, size=n, locator=loc), args.repeat)
     rows.append((f"sample {n}² with a built locator", wall, cpu, ""))
+    from geometryimage.equalize import coarse_area_cv, equalize_grid
+
+    wall, cpu, cv = _best(lambda: coarse_area_cv(V, F, loc, 129), args.repeat)
+    rows.append(("area variation of the unwarped 129² grid ('auto' test)", wall, cpu, f"cv {cv:.2f}"))
+    wall, cpu, w = _best(lambda: equalize_grid(V, F, loc, size=129, iterations=15), 1)
+    rows.append(("sample-grid warp 9² ... 129², 15 sweeps each (equalize='on')", wall, cpu,
+                 f"cv {w.history[-1]['cv_before']:.2f} -> {w.history[-1]['cv_after']:.2f}"))
 
     with tempfile.TemporaryDirectory() as tmp:
         path = os.path.join(tmp, "g.exr")

@@ -6,6 +6,16 @@ of the square goes to the sphere by the equal-area octahedral map (Clarberg 2008
 projection, is located in the parameterization and gets the interpolated position, normal and
 (optionally) colour. The border fold symmetry holds bit for bit.
 
+Sample-grid warp (``equalize``): where the parameterization squeezes part of the surface
+(limbs), a uniform grid undersamples it. The warp moves the nodes of a coarse 129² grid on the
+sphere, never folding a triangle, until its triangles cover nearly equal surface areas, and
+the image's nodes follow by barycentric interpolation (:mod:`geometryimage.equalize`). The
+layout, the border folds and the way back are unchanged; the output's ``sphere`` holds the
+warped node points. 'auto' warps when the unwarped coarse triangles' areas vary (coefficient
+of variation > 0.33). Measured at 0.5 % (``benchmarks/corpus.py``): horse 1025² at 2.26 % ->
+513² at 0.43 %, camel 1025² at 0.73 % -> 513² at 0.42 %, matthew bunny 1025² -> 257², sword
+1025² -> 257², scorpion 8.3 % -> 0.86 % at 1025² (still over the bound).
+
 Size: ``size = 2^k + 1`` fixed, or ``size = 0``: the smallest ``k`` (``n = 3, 5, 9, ...`` up to
 ``max_size``) whose rebuilt mesh is within ``error`` of the input, measured as the two-sided
 sampled Hausdorff distance (:func:`toolkit.distance.hausdorff`) between the input and the mesh
@@ -42,6 +52,12 @@ from toolkit.validate import as_faces, as_vertices
 __all__ = ["geometry_image", "GeometryImage", "FILTER"]
 
 PIXEL_DTYPES = {"float": np.float32, "half": np.float16}
+EQUALIZE = ("auto", "on", "off")
+# 'auto' warps the sample grid when the unwarped coarse (129²) triangles' surface areas have a
+# coefficient of variation above this. Measured (benchmarks/corpus.py, 0.5 %): the warp left
+# the chosen size unchanged at cv 0.07-0.16 (david, maxplanck, brain, sphere, ballA) and on the
+# exact ellipsoid (2, 1, 0.5) at 0.31, and halved it on twistedball at 0.35 (1025 -> 513).
+AUTO_CV = 0.33
 
 
 @dataclass
@@ -62,6 +78,11 @@ class GeometryImage:
         ``20 log10(diagonal / rms)`` in dB (``inf`` for a zero rms).
     error_met : bool or None
         Whether ``measured['hausdorff'] <= error`` (None when no bound was given).
+    equalize : dict
+        ``mode``, ``used`` and the coarse triangles' surface-area coefficient of variation
+        before (``area_cv_before``) and after (``area_cv_after``) the warp.
+    sphere : ((n - 1)² + 2, 3) float64 or None
+        Warped sphere point of each rebuilt vertex (None: the octahedral map's).
     tried : list of dict
         Every size tried: ``size``, ``vertex_bound`` (lower bound), ``hausdorff`` (None if skipped).
     """
@@ -76,6 +97,8 @@ class GeometryImage:
     psnr: float
     error_met: bool | None
     tried: list[dict[str, Any]] = field(default_factory=list)
+    equalize: dict[str, Any] = field(default_factory=dict)
+    sphere: NDArray[np.float64] | None = None
 
 
 def _valid_size_or_raise(name: str, n: int) -> None:
@@ -97,6 +120,9 @@ def geometry_image(
     pixel_type: str = "float",
     samples: int = 100_000,
     seed: int = 0,
+    equalize: str = "auto",
+    equalize_size: int = 129,
+    equalize_sweeps: int = 15,
 ) -> GeometryImage:
     """Sample an octahedral geometry image, choosing its size by a measured error bound.
 
@@ -127,6 +153,14 @@ def geometry_image(
         Area-uniform samples per mesh for the Hausdorff measurement. Default 100 000.
     seed : int, optional
         Seed of the measurement sampling. Default 0.
+    equalize : {'auto', 'on', 'off'}, optional
+        Warp the sample grid so its coarse triangles cover nearly equal surface areas
+        (:mod:`geometryimage.equalize`). 'auto' (default) warps when the unwarped coarse
+        triangles' surface areas have a coefficient of variation above ``AUTO_CV``.
+    equalize_size : int, optional
+        Size ``2^k + 1`` of the coarse grid that is warped. Default 129.
+    equalize_sweeps : int, optional
+        Relaxation sweeps per coarse level. Default 15.
 
     Returns
     -------
@@ -149,6 +183,9 @@ def geometry_image(
         raise ValueError(f"`sphere` has {len(S)} rows, `vertices` has {len(V)}")
     if mapping not in MAPS:
         raise ValueError(f"`mapping` must be one of {', '.join(MAPS)}, got {mapping!r}")
+    if equalize not in EQUALIZE:
+        raise ValueError(f"`equalize` must be one of {', '.join(EQUALIZE)}, got {equalize!r}")
+    _valid_size_or_raise("equalize_size", equalize_size)
     if pixel_type not in PIXEL_DTYPES:
         raise ValueError(f"`pixel_type` must be 'float' or 'half', got {pixel_type!r}")
     if error is not None and (not math.isfinite(error) or error <= 0):
@@ -166,12 +203,13 @@ def geometry_image(
     diagonal = float(np.linalg.norm(V.max(axis=0) - V.min(axis=0)))
     locator = SphereLocator(S, F)
     dtype = PIXEL_DTYPES[pixel_type]
+    warp, warp_info = _warp(V, F, locator, equalize, equalize_size, equalize_sweeps)
 
     tried: list[dict[str, Any]] = []
     best = None
     for n in sizes:
         raw, channels = sample(V, F, S, size=n, mapping=mapping, normals=normals, attributes=attributes,
-                               locator=locator)
+                               locator=locator, warp=warp)
         image = raw.astype(dtype).astype(np.float32)      # what is stored
         v_rec, f_rec, vertex_node = reconstruct(image[:, :, :3])
         entry: dict[str, Any] = {"size": n, "vertex_bound": None, "hausdorff": None}
@@ -193,8 +231,26 @@ def geometry_image(
     rms = measured["rms"]
     psnr = float(20.0 * math.log10(diagonal / rms)) if rms > 0 else float("inf")
     met = None if error is None else bool(measured["hausdorff"] <= error)
+    sphere_out = None if warp is None else warp.points(n)
     return GeometryImage(image=image, channels=channels, size=n, vertices=v_rec, faces=f_rec,
-                         vertex_node=vertex_node, measured=measured, psnr=psnr, error_met=met, tried=tried)
+                         vertex_node=vertex_node, measured=measured, psnr=psnr, error_met=met, tried=tried,
+                         equalize=warp_info, sphere=sphere_out)
+
+
+def _warp(V, F, locator, mode: str, size: int, sweeps: int):
+    """The sample-grid warp for ``mode`` (None when unwarped) and what was decided, and why."""
+    from geometryimage.equalize import coarse_area_cv, equalize_grid
+
+    info: dict[str, Any] = {"mode": mode, "used": False}
+    if mode == "off":
+        return None, info
+    cv = coarse_area_cv(V, F, locator, size)
+    info["area_cv_before"] = cv
+    if mode == "auto" and cv <= AUTO_CV:
+        return None, info
+    warp = equalize_grid(V, F, locator, size=size, iterations=sweeps)
+    info.update(used=True, size=size, sweeps=sweeps, area_cv_after=warp.history[-1]["cv_after"])
+    return warp, info
 
 
 # ------------------------------------------------------------------------------- filter
@@ -220,13 +276,20 @@ FILTER = FilterSpec(
                    "piz (wavelet) or none."),
         Bool("include_color", default=True, doc="Also sample the vertex attribute `color` when the input has it."),
         Bool("force", default=False, doc="Replace an existing EXR file at `path`."),
+        Choice("equalize", default="auto", choices=EQUALIZE,
+               doc="Warp the sample grid so that its coarse triangles cover nearly equal surface areas "
+                   "(more samples where the parameterization squeezes the surface; flip-free, border folds kept): "
+                   "auto = when the unwarped coarse triangles' areas vary (coefficient of variation > 0.33), on, off."),
+        Int("equalize_size", default=129, min=3, max=1025,
+            doc="Size 2^k + 1 of the coarse grid the warp moves (relaxed coarse to fine from 9)."),
+        Int("equalize_sweeps", default=15, min=1, max=1000, doc="Relaxation sweeps per coarse level."),
         Int("samples", default=100_000, min=0, max=10_000_000,
             doc="Area-uniform samples per mesh for the Hausdorff measurement (plus all vertices and edge midpoints)."),
     ),
     requires=("sphere",),
     produces=("sphere", "normal", "geometry_image"),
     report=("size", "n_vertices", "n_faces", "error", "error_pct", "error_bound", "error_met", "rms", "psnr",
-            "tried_sizes", "path"),
+            "tried_sizes", "equalize", "path"),
     references=(
         "E. Praun, H. Hoppe, Spherical parametrization and remeshing, ACM SIGGRAPH 2003, doi:10.1145/1201775.882276",
         "X. Gu, S. J. Gortler, H. Hoppe, Geometry images, ACM SIGGRAPH 2002, doi:10.1145/566654.566589",
@@ -252,6 +315,8 @@ def _apply(mesh, p, progress):
         raise ParamError(f"{where}: max_size = {p.max_size}: must be 2^k + 1 (3, 5, 9, 17, ..., 1025)")
     if p.size == 0 and not p.error > 0:
         raise ParamError(f"{where}: error = {p.written['error']!r}: must be > 0 when size = 0")
+    if not is_valid_size(p.equalize_size):
+        raise ParamError(f"{where}: equalize_size = {p.equalize_size}: must be 2^k + 1 (3, 5, 9, 17, ..., 1025)")
     sphere = check_parameterization(mesh, where)
     if p.path:
         from toolkit.io.atomic import check_output_path
@@ -265,7 +330,8 @@ def _apply(mesh, p, progress):
     gim = geometry_image(mesh.vertices, mesh.faces, sphere, size=p.size,
                          error=p.error if p.error > 0 else None, mapping=p.octahedral_map,
                          max_size=p.max_size, normals=normals, attributes=attributes,
-                         pixel_type=p.pixel_type, samples=p.samples)
+                         pixel_type=p.pixel_type, samples=p.samples, equalize=p.equalize,
+                         equalize_size=p.equalize_size, equalize_sweeps=p.equalize_sweeps)
     diagonal = mesh.bbox_diagonal
     measured = dict(gim.measured)
     error_info = {
@@ -284,6 +350,7 @@ def _apply(mesh, p, progress):
         "source_fingerprint": mesh.fingerprint,
         "params": dict(p.written),
         "error": error_info,
+        "equalize": gim.equalize,
         "filter": f"{FILTER.id}@{FILTER.version}",
     }
     from toolkit import __version__
@@ -301,11 +368,11 @@ def _apply(mesh, p, progress):
 
     meta = dict(mesh.meta)
     meta["geometry_image"] = {"array": gim.image, "channels": list(gim.channels), **header, "path": path}
-    out = mesh_from_image(gim.image, gim.channels, mapping=p.octahedral_map, meta=meta)
+    out = mesh_from_image(gim.image, gim.channels, mapping=p.octahedral_map, meta=meta, sphere=gim.sphere)
     report = {
         "size": gim.size, "n_vertices": out.n_vertices, "n_faces": out.n_faces,
         "error": measured["hausdorff"], "error_pct": error_info["hausdorff_pct"],
         "error_bound": p.error, "error_met": gim.error_met, "rms": measured["rms"], "psnr": gim.psnr,
-        "tried_sizes": [t["size"] for t in gim.tried], "path": path,
+        "tried_sizes": [t["size"] for t in gim.tried], "equalize": gim.equalize, "path": path,
     }
     return out, report

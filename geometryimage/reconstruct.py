@@ -116,6 +116,7 @@ def mesh_from_image(
     *,
     mapping: str = "equal_area",
     meta: dict | None = None,
+    sphere: NDArray[np.floating] | None = None,
 ):
     """A :class:`toolkit.mesh.Mesh` from an image array with named channels.
 
@@ -129,6 +130,10 @@ def mesh_from_image(
         Octahedral map the image was sampled with; gives the ``sphere`` attribute.
     meta : dict, optional
         Metadata for the mesh.
+    sphere : ((n - 1)² + 2, 3) float, optional
+        The sphere point of each welded vertex when the image was sampled at warped points
+        (:mod:`geometryimage.equalize`); default the octahedral map's points (also a valid
+        parameterization of the rebuilt mesh, just not the one it was sampled with).
 
     Returns
     -------
@@ -144,7 +149,12 @@ def mesh_from_image(
         raise ValueError(f"image has no P.X P.Y P.Z channels (channels: {', '.join(channels)})")
     vertices, faces, vertex_node = reconstruct(groups.pop("position"))
     n = array.shape[0]
-    sphere = grid_sphere(n, mapping=mapping).reshape(n * n, 3)[vertex_node]
+    if sphere is None:
+        sphere = grid_sphere(n, mapping=mapping).reshape(n * n, 3)[vertex_node]
+    else:
+        sphere = np.asarray(sphere, np.float64)
+        if sphere.shape != (len(vertices), 3):
+            raise ValueError(f"`sphere` has shape {sphere.shape}, expected ({len(vertices)}, 3)")
     attrs = {"sphere": sphere}
     for name, values in groups.items():
         per_vertex = values.reshape(n * n, -1)[vertex_node].astype(np.float64)

@@ -110,6 +110,7 @@ def sample(
     normals: NDArray[np.float64] | None = None,
     attributes: Mapping[str, NDArray] | None = None,
     locator=None,
+    warp=None,
 ) -> tuple[NDArray[np.float64], list[str]]:
     """Sample positions, normals and per-vertex attributes into an ``size × size`` image.
 
@@ -132,6 +133,9 @@ def sample(
         Further per-vertex attributes (``color`` ...) to interpolate into their own channels.
     locator : remesh.locate.SphereLocator, optional
         A locator built for ``(sphere, faces)``, reused across several sizes.
+    warp : geometryimage.equalize.GridWarp, optional
+        Sample at the warped sphere points ``warp.points(size)`` instead of the octahedral
+        map's (:mod:`geometryimage.equalize`); ``mapping`` is then not used.
 
     Returns
     -------
@@ -180,7 +184,10 @@ def sample(
     from geometryimage.reconstruct import grid_topology
 
     _, node_to_vertex, vertex_node = grid_topology(n)
-    points = grid_sphere(n, mapping=mapping).reshape(n * n, 3)[vertex_node]
+    if warp is None:
+        points = grid_sphere(n, mapping=mapping).reshape(n * n, 3)[vertex_node]
+    else:
+        points = warp.points(n)
     if locator is None:
         from remesh.locate import SphereLocator
 
