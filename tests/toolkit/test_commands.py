@@ -70,6 +70,17 @@ def test_gim_and_back(files, tmp_path):
     assert back.n_vertices == 32 ** 2 + 2 and topology(back).is_closed_genus0
 
 
+def test_gim_equalize_and_compression_options(files, tmp_path, capsys):
+    from geometryimage.exr import read_exr
+
+    exr = tmp_path / "w.exr"
+    assert main(["gim", str(files / "ell.off"), "--sphere", str(files / "ell_sphere.ply"), "--size", "17",
+                 "--equalize", "on", "--compression", "zstd", "-o", str(exr)]) == 0
+    assert "sample grid equalized" in capsys.readouterr().out
+    _, _, meta = read_exr(exr)
+    assert meta["compression"].startswith("zstd") and meta["equalize"]["used"] is True
+
+
 def test_bad_options_fail_before_any_work(files, tmp_path, capsys, monkeypatch):
     import toolkit.commands.param as param_command
 

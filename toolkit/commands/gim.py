@@ -18,6 +18,11 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p.add_argument("--sphere", metavar="SPHERE.ply", help="reuse a parameterization written by symsphere param")
     p.add_argument("--map", choices=("equal_area", "radial"), default="equal_area", help="octahedron <-> sphere map")
     p.add_argument("--half", action="store_true", help="store half floats instead of float32")
+    p.add_argument("--equalize", choices=("auto", "on", "off"), default="auto",
+                   help="warp the sample grid towards equal surface area per pixel (auto: when the "
+                        "parameterization's areas vary)")
+    p.add_argument("--compression", choices=("zip", "zips", "zstd", "piz", "none"), default="zip",
+                   help="lossless EXR compression (zstd: half the size, needs OpenEXR 3.5+ to read)")
     p.add_argument("--preview", metavar="P.png", help="also write a PNG of the normals")
     p.add_argument("--report", metavar="R.json")
     p.add_argument("--force", action="store_true")
@@ -36,7 +41,8 @@ def run(args: argparse.Namespace) -> int:
         if path:
             check_output_path(path, args.force)
     params = {"path": os.path.abspath(args.output), "force": args.force, "octahedral_map": args.map,
-              "pixel_type": "half" if args.half else "float"}
+              "pixel_type": "half" if args.half else "float", "equalize": args.equalize,
+              "compression": args.compression}
     if args.size:
         from geometryimage.octahedral import is_valid_size
         from toolkit.errors import ParamError
@@ -58,7 +64,8 @@ def run(args: argparse.Namespace) -> int:
         _write_json(args.report, {"input": os.path.abspath(args.mesh), "output": os.path.abspath(args.output),
                                   "geometry_image": report, "parameterization": param_report}, force=args.force)
     n = report.get("size")
-    print(f"{os.path.basename(args.mesh)}: {n}x{n} geometry image, error {report.get('error', float('nan')):.4g} "
+    warped = " (sample grid equalized)" if report.get("equalize", {}).get("used") else ""
+    print(f"{os.path.basename(args.mesh)}: {n}x{n} geometry image{warped}, error {report.get('error', float('nan')):.4g} "
           f"({report.get('error_pct', float('nan')):.3f}% of diagonal), PSNR {report.get('psnr', float('nan')):.1f} dB "
           f"-> {args.output}")
     return 0
