@@ -186,6 +186,8 @@ def geometry_image(
     if equalize not in EQUALIZE:
         raise ValueError(f"`equalize` must be one of {', '.join(EQUALIZE)}, got {equalize!r}")
     _valid_size_or_raise("equalize_size", equalize_size)
+    if isinstance(equalize_sweeps, bool) or not isinstance(equalize_sweeps, (int, np.integer)) or equalize_sweeps < 1:
+        raise ValueError(f"`equalize_sweeps` must be an integer >= 1, got {equalize_sweeps!r}")
     if pixel_type not in PIXEL_DTYPES:
         raise ValueError(f"`pixel_type` must be 'float' or 'half', got {pixel_type!r}")
     if error is not None and (not math.isfinite(error) or error <= 0):

@@ -24,9 +24,11 @@ shrinks them on the sphere. It runs coarse to fine (9², 17², ..., ``warp_size`
 starting from the previous one's result, ``iterations`` sweeps per level over independent sets
 of nodes (no two neighbours move at once).
 
-Measured (``benchmarks/corpus.py``; the size-1025 image's two-sided Hausdorff distance, % of
-the bbox diagonal; plain -> equalized): horse 2.26 -> 0.25, camel 0.73 -> 0.36, scorpion
-8.3 -> 2.0 (scratch prototype, 129² grid, 60 sweeps).
+Measured (the 1025² image's two-sided Hausdorff distance in % of the bbox diagonal, default
+parameterization, 129² grid, 15 sweeps per level, 3.6-5 s; unwarped -> warped): horse 2.26 ->
+0.18, camel 0.73 -> 0.34, scorpion 8.3 -> 0.86 (65² grid: 0.22, 0.65, 0.87; 257²: scorpion 0.80;
+more sweeps or coarse-level sweeps did not lower the scorpion's). ``benchmarks/corpus.py``
+prints what it does to the error-bound sizes.
 """
 
 from __future__ import annotations
@@ -214,10 +216,10 @@ def equalize_grid(
         raise ValueError(f"`iterations` must be >= 0, got {iterations}")
     locate = _surface_locator(vertices, faces, locator)
 
-    sizes = [n for n in (2 ** k + 1 for k in range(1, 31)) if 9 <= n <= size] or [size]
-    warp = identity_warp(sizes[0])
     if iterations == 0:
         return identity_warp(size)
+    sizes = [n for n in (2 ** k + 1 for k in range(1, 31)) if 9 <= n <= size] or [size]
+    warp = identity_warp(sizes[0])
     for n in sizes:
         X = warp.points(n).copy() if n != warp.size else warp.sphere.copy()
         level = _Level(n)

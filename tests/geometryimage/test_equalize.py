@@ -105,6 +105,8 @@ def test_bad_equalize_arguments(squeezed):
         geometry_image(m.vertices, m.faces, S, size=9, equalize="maybe")
     with pytest.raises(ValueError, match="equalize_size"):
         geometry_image(m.vertices, m.faces, S, size=9, equalize_size=100)
+    with pytest.raises(ValueError, match="equalize_sweeps"):
+        geometry_image(m.vertices, m.faces, S, size=9, equalize="on", equalize_sweeps=0)
     with pytest.raises(ValueError, match="iterations"):
         equalize_grid(m.vertices, m.faces, loc, size=9, iterations=-1)
     with pytest.raises(ParamError, match="equalize_size"):
