@@ -23,6 +23,12 @@ TAN_HALF_FLOOR = 1e-3
 TAN_HALF_CEIL = 1e3
 # below this many unknowns the two halves are factored one after the other (threads cost more)
 PARALLEL_MIN_UNKNOWNS = 4000
+# Ordering of a half's first factorization: SuperLU's minimum degree on A + Aᵀ is ~20-30 %
+# faster up to ~100k unknowns, but on larger blocks its factorization can collapse (measured,
+# one half of the 1.1M-face subdivided bunny, 277,774 unknowns: MMD 74-137 s and 80 s for every
+# refactorization with its ordering; COLAMD 4.8 s, 3.7 s; at 69k and 99k unknowns MMD 0.44 /
+# 0.51 s, COLAMD 0.66 / 0.68 s). Blocks above this size use COLAMD.
+COLAMD_ABOVE = 150_000
 
 
 def tan_half_angles(points: NDArray[np.float64], faces: NDArray[np.int64]) -> NDArray[np.float64]:
@@ -181,7 +187,8 @@ class DirichletSolver:
     columns of ``values`` share that factorization. The block is a nonsingular M-matrix
     (positive weights, at least one pinned vertex per component), so it is factored
     without pivoting on the minimum-degree ordering of ``A + Aᵀ`` (measured ~20 % faster
-    than COLAMD with partial pivoting, and less fill). (Reusing a stale LU as a GMRES
+    than COLAMD with partial pivoting, and less fill), or on COLAMD above ``COLAMD_ABOVE``
+    unknowns. (Reusing a stale LU as a GMRES
     preconditioner was measured slower: the weights change too much between refinement
     iterations.)
     """
@@ -205,7 +212,8 @@ class DirichletSolver:
         return out
 
     def _factor_solve(self, A: sp.csc_matrix, rhs: NDArray[np.float64]) -> NDArray[np.float64]:
-        lu = splu(A, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0, options={"SymmetricMode": True})
+        spec = "COLAMD" if A.shape[0] > COLAMD_ABOVE else "MMD_AT_PLUS_A"
+        lu = splu(A, permc_spec=spec, diag_pivot_thresh=0.0, options={"SymmetricMode": True})
         return lu.solve(rhs)
 
 
@@ -298,7 +306,8 @@ class MeanValueSystem(DirichletSolver):
             if q is None:
                 # first solve: minimum-degree ordering; its permutation is kept, since the
                 # pattern never changes (saves the ordering time of every later solve)
-                lu = splu(B, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0, options={"SymmetricMode": True})
+                spec = "COLAMD" if B.shape[0] > COLAMD_ABOVE else "MMD_AT_PLUS_A"
+                lu = splu(B, permc_spec=spec, diag_pivot_thresh=0.0, options={"SymmetricMode": True})
                 self._orders[k] = np.argsort(lu.perm_c)
                 x[a:b] = lu.solve(rhs[a:b])
             else:
