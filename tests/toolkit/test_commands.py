@@ -93,3 +93,30 @@ def test_bad_options_fail_before_any_work(files, tmp_path, capsys, monkeypatch):
     assert main(["gim", str(files / "ell.off"), "--size", "100", "-o", str(tmp_path / "x.exr")]) == 1
     assert "must be 2^k + 1" in capsys.readouterr().err
     assert not list(tmp_path.iterdir())
+
+
+@pytest.mark.slow
+def test_gim_retries_an_area_leaning_parameterization_when_the_bound_is_missed(tmp_path, capsys):
+    # The scorpion's default parameterization squeezes legs and tail: its best 1025² image is at
+    # 0.86 % (measured); the command parameterizes again at balance 0.6 and keeps that image.
+    from conftest import shared_mesh
+
+    from geometryimage.exr import read_exr
+    from geometryimage.reconstruct import reconstruct
+    from toolkit.distance import hausdorff
+
+    path = shared_mesh("odedstein__scorpion.obj")
+    exr, rep = tmp_path / "s.exr", tmp_path / "s.json"
+    assert main(["gim", str(path), "--error", "0.5%", "-o", str(exr), "--report", str(rep)]) == 0
+    assert "kept the retry image" in capsys.readouterr().out
+    r = json.loads(rep.read_text())["geometry_image"]
+    assert r["retry"]["first_attempt"]["error_pct"] > 0.5 and r["retry"]["kept"] == "retry"
+    assert r["error_met"] is True and r["error_pct"] <= 0.5
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["s.exr", "s.json"]  # no stray file
+    # independent check of the file as written: rebuild and measure again (other seed)
+    arr, channels, meta = read_exr(exr)
+    assert meta["params"]["path"] == str(exr) and meta["error"]["met"] is True
+    v, f, _ = reconstruct(arr[:, :, :3])
+    src = read_mesh(path)
+    again = hausdorff(src.vertices, src.faces, v, f, samples=50_000, seed=3)
+    assert again["hausdorff"] <= 0.005 * src.bbox_diagonal * 1.05
