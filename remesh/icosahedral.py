@@ -50,7 +50,8 @@ __all__ = ["uniform_sphere", "uniform_counts", "adaptive_icosahedral", "ADAPTIVE
 MAX_LEVEL = 10
 # Adaptive refinement is local: a level-k leaf exists only where the error asks for it, so it
 # may go deeper than any uniform level (odedstein scorpion at 0.5 %: 2.29 % with leaves capped
-# at level 10, 0.468 % with 26,800 faces once level 13 is allowed; benchmarks/corpus.py).
+# at level 10; 0.499 % with 22,342 faces, 1 verify round, when they may go to 16;
+# benchmarks/corpus.py).
 # 20 keeps the smallest edge (~1e-6 rad) well above float64 and the float32 ray casting.
 ADAPTIVE_MAX_LEVEL = 20
 ADAPTIVE_DEFAULT_LEVEL = 16
