@@ -44,15 +44,18 @@ def tan_half_angles(points: NDArray[np.float64], faces: NDArray[np.int64]) -> ND
     (n_faces, 3) float64
     """
     p = points[faces]
+    e = [p[:, 1] - p[:, 0], p[:, 2] - p[:, 1], p[:, 0] - p[:, 2]]   # edge k: corner k -> k+1
+    norm = [np.sqrt(np.einsum("ij,ij->i", v, v)) for v in e]
+    # |a x b| is twice the triangle's area at every corner: one cross product per face
+    if points.shape[1] == 2:
+        cr = np.abs(e[0][:, 0] * e[1][:, 1] - e[0][:, 1] * e[1][:, 0])
+    else:
+        c = np.cross(e[0], e[1])
+        cr = np.sqrt(np.einsum("ij,ij->i", c, c))
     out = np.empty(faces.shape, np.float64)
     for k in range(3):
-        a = p[:, (k + 1) % 3] - p[:, k]
-        b = p[:, (k + 2) % 3] - p[:, k]
-        if points.shape[1] == 2:
-            cr = np.abs(a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0])
-        else:
-            cr = np.linalg.norm(np.cross(a, b), axis=1)
-        den = np.linalg.norm(a, axis=1) * np.linalg.norm(b, axis=1) + np.einsum("ij,ij->i", a, b)
+        # corner k: a = e_k, b = -e_{k+2}
+        den = norm[k] * norm[(k + 2) % 3] - np.einsum("ij,ij->i", e[k], e[(k + 2) % 3])
         with np.errstate(divide="ignore", invalid="ignore"):
             t = np.where(den > 0, cr / np.where(den > 0, den, 1.0), TAN_HALF_CEIL)
         out[:, k] = np.clip(np.nan_to_num(t, nan=TAN_HALF_FLOOR), TAN_HALF_FLOOR, TAN_HALF_CEIL)
@@ -62,7 +65,10 @@ def tan_half_angles(points: NDArray[np.float64], faces: NDArray[np.int64]) -> ND
 def edge_lengths(points: NDArray[np.float64], faces: NDArray[np.int64]) -> NDArray[np.float64]:
     """``L[:, k]`` = length of the edge from corner k to corner k+1, floored at a tiny positive value."""
     p = points[faces]
-    L = np.stack([np.linalg.norm(p[:, (k + 1) % 3] - p[:, k], axis=1) for k in range(3)], axis=1)
+    L = np.empty(faces.shape, np.float64)
+    for k in range(3):
+        v = p[:, (k + 1) % 3] - p[:, k]
+        L[:, k] = np.sqrt(np.einsum("ij,ij->i", v, v))
     scale = max(float(L.max()) if L.size else 1.0, 1e-300)
     return np.maximum(L, 1e-12 * scale)
 
