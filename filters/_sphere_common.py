@@ -194,9 +194,8 @@ class DirichletSolver:
     (positive weights, at least one pinned vertex per component), so it is factored
     without pivoting on the minimum-degree ordering of ``A + Aᵀ`` (measured ~20 % faster
     than COLAMD with partial pivoting, and less fill), or on COLAMD above ``COLAMD_ABOVE``
-    unknowns. (Reusing a stale LU as a GMRES
-    preconditioner was measured slower: the weights change too much between refinement
-    iterations.)
+    unknowns. (Reusing a stale LU as a GMRES preconditioner was measured slower: the
+    weights change too much between refinement iterations.)
     """
 
     def __init__(self, fixed: NDArray[np.bool_]):
@@ -218,9 +217,14 @@ class DirichletSolver:
         return out
 
     def _factor_solve(self, A: sp.csc_matrix, rhs: NDArray[np.float64]) -> NDArray[np.float64]:
-        spec = "COLAMD" if A.shape[0] > COLAMD_ABOVE else "MMD_AT_PLUS_A"
-        lu = splu(A, permc_spec=spec, diag_pivot_thresh=0.0, options={"SymmetricMode": True})
-        return lu.solve(rhs)
+        return _ordered_lu(A).solve(rhs)
+
+
+def _ordered_lu(A: sp.csc_matrix, permc_spec: str | None = None):
+    """SuperLU of an M-matrix without pivoting; ordering MMD on A + Aᵀ, COLAMD above ``COLAMD_ABOVE``."""
+    if permc_spec is None:
+        permc_spec = "COLAMD" if A.shape[0] > COLAMD_ABOVE else "MMD_AT_PLUS_A"
+    return splu(A, permc_spec=permc_spec, diag_pivot_thresh=0.0, options={"SymmetricMode": True})
 
 
 class MeanValueSystem(DirichletSolver):
@@ -310,15 +314,13 @@ class MeanValueSystem(DirichletSolver):
             B = A[a:b, a:b].tocsc() if len(self._blocks) > 2 else A
             q = self._orders.get(k)
             if q is None:
-                # first solve: minimum-degree ordering; its permutation is kept, since the
+                # first solve: the fill-reducing ordering; its permutation is kept, since the
                 # pattern never changes (saves the ordering time of every later solve)
-                spec = "COLAMD" if B.shape[0] > COLAMD_ABOVE else "MMD_AT_PLUS_A"
-                lu = splu(B, permc_spec=spec, diag_pivot_thresh=0.0, options={"SymmetricMode": True})
+                lu = _ordered_lu(B)
                 self._orders[k] = np.argsort(lu.perm_c)
                 x[a:b] = lu.solve(rhs[a:b])
             else:
-                lu = splu(B[q][:, q].tocsc(), permc_spec="NATURAL", diag_pivot_thresh=0.0,
-                          options={"SymmetricMode": True})
+                lu = _ordered_lu(B[q][:, q].tocsc(), "NATURAL")
                 x[a + q] = lu.solve(rhs[a:b][q])
 
         n_blocks = len(self._blocks) - 1
