@@ -120,19 +120,16 @@ class _Level:
     """Topology of one coarse grid: faces, edges, vertex-face incidence, independent sets."""
 
     def __init__(self, size: int):
-        from filters._sphere_common import KernelMover, independent_sets, vertex_adjacency
-
         faces, _, vertex_node = grid_topology(size)
         self.faces = np.asarray(faces)
-        nv = len(vertex_node)
+        self.n_vertices = nv = len(vertex_node)
         e = np.sort(np.concatenate([self.faces[:, [0, 1]], self.faces[:, [1, 2]], self.faces[:, [2, 0]]]), axis=1)
         self.edges, inv = np.unique(e, axis=0, return_inverse=True)
         self.face_edges = inv.reshape(3, -1).T            # edges 01, 12, 20 of each face
         m = len(self.faces)
         self.incidence = sp.csr_matrix((np.ones(3 * m), (self.faces.ravel(), np.repeat(np.arange(m), 3))),
                                        shape=(nv, m))
-        self.sets = independent_sets(vertex_adjacency(self.faces, nv), np.ones(nv, bool))
-        self.mover = KernelMover(self.faces, nv)
+        self._sets = self._mover = None  # for sweeps only; the 'auto' area check does not need them
 
     def surface_areas(self, X: NDArray[np.float64], locate) -> NDArray[np.float64]:
         """Surface area covered by each coarse triangle: its 1 -> 4 midpoint split, mapped to 3D."""
@@ -150,10 +147,16 @@ class _Level:
 
     def sweep(self, X: NDArray[np.float64], areas: NDArray[np.float64]) -> None:
         """One density-weighted Lloyd step of every vertex, in place, never flipping a triangle."""
+        if self._mover is None:
+            from filters._sphere_common import KernelMover, independent_sets, vertex_adjacency
+
+            nv = self.n_vertices
+            self._sets = independent_sets(vertex_adjacency(self.faces, nv), np.ones(nv, bool))
+            self._mover = KernelMover(self.faces, nv)
         centroid = X[self.faces].mean(axis=1)
         target = _unit(self.incidence @ (areas[:, None] * centroid))
-        for s in self.sets:
-            self.mover.move(X, s, target[s])
+        for s in self._sets:
+            self._mover.move(X, s, target[s])
 
 
 def _cv(a: NDArray[np.float64]) -> float:
