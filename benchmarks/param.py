@@ -23,12 +23,12 @@ import time
 from pathlib import Path
 
 import numpy as np
-import scipy.sparse as sp
 from scipy.sparse.linalg import splu
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
+from filters._sphere_common import cotan_laplacian  # noqa: E402
 from filters.spherical_parameterize import DEFAULT_BALANCE, spherical_parameterize  # noqa: E402
 from toolkit.io import read_mesh  # noqa: E402
 from toolkit.shapes import subdivide_sphere  # noqa: E402
@@ -47,16 +47,7 @@ PEERS = {
 def cotan_splu_seconds(V: np.ndarray, F: np.ndarray, repeats: int = 2) -> float:
     """Best time of one splu factorization + 2-column solve of the cotangent Laplacian."""
     n = len(V)
-    rows, cols, vals = [], [], []
-    for k in range(3):
-        i, j, o = F[:, (k + 1) % 3], F[:, (k + 2) % 3], F[:, k]
-        a, b = V[i] - V[o], V[j] - V[o]
-        cot = (a * b).sum(1) / np.maximum(np.linalg.norm(np.cross(a, b), axis=1), 1e-300)
-        rows += [i, j]
-        cols += [j, i]
-        vals += [0.5 * cot, 0.5 * cot]
-    W = sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n))
-    L = (sp.diags(np.asarray(W.sum(1)).ravel()) - W).tocsc()[1:, 1:].tocsc()
+    L = cotan_laplacian(V, F).tocsc()[1:, 1:].tocsc()
     b = np.ones((n - 1, 2))
     best = np.inf
     for _ in range(repeats):

@@ -167,6 +167,35 @@ def quasi_harmonic_tensors(uv: NDArray[np.float64], vertices: NDArray[np.float64
     return A / (tau ** exponent)[:, None, None]
 
 
+def cotan_laplacian(points: NDArray[np.float64], faces: NDArray[np.int64]) -> sp.csr_matrix:
+    """The cotangent Laplacian ``L = D - W``, ``W_ij = ½ Σ cot`` of the angles opposite edge ij.
+
+    Symmetric; weights of edges between obtuse corners can be negative (it is not an
+    M-matrix on meshes with slivers). Rows sum to zero.
+
+    Parameters
+    ----------
+    points : (n_vertices, 3) float64
+    faces : (n_faces, 3) int64
+
+    Returns
+    -------
+    (n_vertices, n_vertices) scipy.sparse.csr_matrix
+    """
+    n = len(points)
+    rows, cols, vals = [], [], []
+    for k in range(3):
+        i, j, o = faces[:, (k + 1) % 3], faces[:, (k + 2) % 3], faces[:, k]
+        a, b = points[i] - points[o], points[j] - points[o]
+        c = np.cross(a, b)
+        cot = np.einsum("ij,ij->i", a, b) / np.maximum(np.sqrt(np.einsum("ij,ij->i", c, c)), 1e-300)
+        rows += [i, j]
+        cols += [j, i]
+        vals += [0.5 * cot, 0.5 * cot]
+    W = sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n))
+    return (sp.diags(np.asarray(W.sum(axis=1)).ravel()) - W).tocsr()
+
+
 def solve_dirichlet(W: sp.csr_matrix, fixed: NDArray[np.bool_], values: NDArray[np.float64]) -> NDArray[np.float64]:
     """Solve ``Σ_j W_ij (u_j - u_i) = 0`` for the free vertices, ``u = values`` on ``fixed``.
 

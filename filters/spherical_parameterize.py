@@ -12,15 +12,19 @@ Stages (method §1-5, each its own filter as well):
    change nothing) minimising the area distortion. It preserves angles of the
    spherical map and is backed off if a chord triangle would flip.
 
-One ``balance`` in [0, 1] moves along the angle ↔ area trade-off: 0 is the paper's
-literal refinement (``τ^½`` recomputed, the most angle-preserving setting of this
-pipeline), a balance b > 0 runs round(10 b) iterations of the cumulative area correction
-(γ = 1, clamp 10) and, past 0.5, lets the seam angles follow the area (seam_gamma = b - ½):
-more area-preserving, less conformal. The default 0.3 (3 solves) is the measured point
-closest to Praun-Hoppe on the Bunny. Every balance then runs up to 6 stretch-limiting
-re-solves (``expand_iterations`` of quasi_harmonic_refine) that open up faces squeezed
-below e^-2 of their area share: limbs stop vanishing into specks of the sphere (armadillo:
-smallest log area ratio -17.6 -> -3.9, L2 stretch 142 -> 2.9) at some angle cost there.
+One ``balance`` in [0, 1] moves along the angle ↔ area trade-off. 0 is the conformal
+end: stage 4 is ``conformal_refine`` instead (cotangent-harmonic re-solves of the
+hemisphere maps in two overlapping stereographic charts, which also removes the seam, so
+stage 5 is skipped; Bunny angle 0.016); where that folds faces beyond repair (limbed
+shapes: camel, scorpion, sword) it falls back to the paper's literal refinement
+(``τ^½`` recomputed) and says so in ``notes``. A balance b > 0 runs round(10 b)
+iterations of the cumulative area correction (γ = 1, clamp 10) and, past 0.5, lets the
+seam angles follow the area (seam_gamma = b - ½): more area-preserving, less conformal.
+The default 0.3 (3 solves) is the measured point closest to Praun-Hoppe on the Bunny.
+The quasi-harmonic refinement then runs up to 6 stretch-limiting re-solves
+(``expand_iterations``) that open up faces squeezed below e^-2 of their area share:
+limbs stop vanishing into specks of the sphere (armadillo: smallest log area ratio
+-17.6 -> -3.9, L2 stretch 142 -> 2.9) at some angle cost there.
 Every stage keeps all face determinants positive (or repairs them locally and reports
 it); the result is checked at the end.
 """
@@ -34,6 +38,7 @@ from numpy.typing import NDArray
 from scipy.optimize import minimize
 
 from filters._sphere_common import chord_areas, mobius_boost, sphere_dets
+from filters.conformal_refine import conformal_refine
 from filters.hemisphere_map import hemisphere_map
 from filters.quasi_harmonic_refine import STRETCH_LIMITING, quasi_harmonic_refine
 from filters.seam_stitch import seam_stitch
@@ -48,7 +53,6 @@ from toolkit.validate import as_faces, as_vertices
 __all__ = ["spherical_parameterize", "balance_settings", "mobius_area_normalize", "FILTER"]
 
 DEFAULT_BALANCE = 0.3
-
 
 def balance_settings(balance: float) -> dict:
     """Refinement settings for a ``balance`` in [0, 1] (0 angle-preserving, 1 area-preserving)."""
@@ -142,7 +146,8 @@ def spherical_parameterize(
     faces : (n_faces, 3) int64
         Closed genus-0, counter-clockwise seen from outside (the filter checks this).
     balance : float, optional
-        Angle ↔ area trade-off in [0, 1]: 0 keeps angles best, 1 areas. Default 0.3.
+        Angle ↔ area trade-off in [0, 1]: 0 keeps angles best (the conformal map, see
+        above), 1 areas. Default 0.3.
     split_mode : {'auto', 'plane', 'voronoi'}
     stitch : bool, optional
         Run the seam stitching stage. Default True.
@@ -157,7 +162,8 @@ def spherical_parameterize(
         Unit vectors; every face has ``det(s_a, s_b, s_c) > 0``.
     report : dict
         ``params`` (settings used), ``stages`` (measures per stage), ``final`` (measures),
-        ``seconds`` (per stage and ``total``), ``plane``, ``split``, ``refine``, ``mobius``,
+        ``seconds`` (per stage and ``total``), ``plane``, ``split``, ``refine`` (None when the
+        conformal refinement ran), ``conformal`` (its rounds; None otherwise), ``mobius``,
         ``notes`` (repairs), ``halves`` (arrays ``seam``, ``face_half``, ``seam_loop``).
 
     Raises
@@ -209,23 +215,42 @@ def spherical_parameterize(
     S = hm["sphere"]
     measure("hemisphere_map", S)
 
-    t = time.perf_counter()
-    rf = quasi_harmonic_refine(V, F, disk_uv=hm["disk_uv"], face_half=split["face_half"], seam=split["seam"],
-                               system=hm["system"], **settings)
-    seconds["quasi_harmonic_refine"] = time.perf_counter() - t
-    if rf["repaired"]:
-        notes.append(f"quasi_harmonic_refine: {rf['repaired']} faces untangled over the iterations")
-    if rf["stopped_early"]:
-        notes.append(f"quasi_harmonic_refine: stepped back to iterate {rf['iterations_done']} (flip not repairable)")
-    S = rf["sphere"]
-    measure("quasi_harmonic_refine", S)
-
-    if stitch:
+    cr = None
+    if balance == 0.0:
+        # the angle-preserving end: the conformal map; limbed shapes it cannot keep
+        # bijective fall back to the paper's literal refinement below
         t = time.perf_counter()
-        st = seam_stitch(V, F, sphere=S, seam=split["seam"], face_scale=rf["face_scale"])
-        seconds["seam_stitch"] = time.perf_counter() - t
-        S = st["sphere"]
-        measure("seam_stitch", S)
+        cr = conformal_refine(V, F, sphere=S)
+        seconds["conformal_refine"] = time.perf_counter() - t
+        if cr["repaired"]:
+            notes.append(f"conformal_refine: {cr['repaired']} faces untangled over the rounds")
+        if cr["rounds"]:
+            S = cr["sphere"]
+            measure("conformal_refine", S)
+        else:
+            notes.append("conformal_refine: the first round folded faces beyond repair; "
+                         "fell back to quasi_harmonic_refine")
+            cr = None
+    rf = None
+    if cr is None:
+        t = time.perf_counter()
+        rf = quasi_harmonic_refine(V, F, disk_uv=hm["disk_uv"], face_half=split["face_half"], seam=split["seam"],
+                                   system=hm["system"], **settings)
+        seconds["quasi_harmonic_refine"] = time.perf_counter() - t
+        if rf["repaired"]:
+            notes.append(f"quasi_harmonic_refine: {rf['repaired']} faces untangled over the iterations")
+        if rf["stopped_early"]:
+            notes.append(f"quasi_harmonic_refine: stepped back to iterate {rf['iterations_done']} "
+                         "(flip not repairable)")
+        S = rf["sphere"]
+        measure("quasi_harmonic_refine", S)
+
+        if stitch:
+            t = time.perf_counter()
+            st = seam_stitch(V, F, sphere=S, seam=split["seam"], face_scale=rf["face_scale"])
+            seconds["seam_stitch"] = time.perf_counter() - t
+            S = st["sphere"]
+            measure("seam_stitch", S)
 
     mob_info = None
     if mobius:
@@ -248,7 +273,9 @@ def spherical_parameterize(
         "plane": {k: plane[k] for k in ("point", "normal", "asymmetry")},
         "split": {k: split[k] for k in ("mode_used", "seam_length", "area_balance", "attempts")}
         | {"seam_vertices": int(len(split["seam_loop"]))},
-        "refine": {k: rf[k] for k in ("iterations_done", "expand_done", "stopped_early", "repaired", "factorizations")},
+        "refine": ({k: rf[k] for k in ("iterations_done", "expand_done", "stopped_early", "repaired", "factorizations")}
+                   if rf is not None else None),
+        "conformal": ({k: cr[k] for k in ("rounds", "change", "converged", "repaired")} if cr is not None else None),
         "mobius": mob_info,
         "notes": notes,
     }
@@ -263,8 +290,8 @@ FILTER = FilterSpec(
     summary="Bijective spherical parameterization by symmetry analysis (plane, split, disks, refine, stitch).",
     params=(
         Float("balance", default=DEFAULT_BALANCE, min=0.0, max=1.0,
-              doc="Angle ↔ area trade-off: 0 = angle-preserving end (literal τ^½ refinement), 1 = area-preserving "
-                  "end (long cumulative area correction)."),
+              doc="Angle ↔ area trade-off: 0 = conformal end (conformal_refine; the literal τ^½ refinement where "
+                  "the conformal map folds), 1 = area-preserving end (long cumulative area correction)."),
         Choice("split_mode", default="auto", choices=("auto", "plane", "voronoi"),
                doc="How the seam is found (see symmetry_split)."),
         Bool("stitch", default=True, doc="Smooth the seam band on the sphere after the refinement."),

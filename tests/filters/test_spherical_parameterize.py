@@ -7,6 +7,7 @@ from conftest import shared_entries, shared_mesh
 from filters._sphere_common import mobius_boost, sphere_dets
 from filters.spherical_parameterize import FILTER, balance_settings, spherical_parameterize
 from toolkit.errors import MeshValidationError, ParamError
+from toolkit.io import read_mesh
 from toolkit.measures import distortion
 from toolkit.mesh import Mesh
 from toolkit.shapes import ellipsoid, icosphere, open_disc, torus
@@ -44,6 +45,24 @@ def test_balance_moves_along_the_trade_off():
     assert angle_end["angle"] < area_end["angle"]
     with pytest.raises(ValueError, match="balance"):
         balance_settings(1.5)
+
+
+def test_balance_zero_is_the_conformal_map_and_falls_back_on_limbs():
+    e = ellipsoid((2.0, 1.0, 0.6), level=3)
+    S0, rep0 = spherical_parameterize(e.vertices, e.faces, balance=0.0)
+    S1, rep1 = spherical_parameterize(e.vertices, e.faces, balance=0.3)
+    assert rep0["conformal"]["rounds"] >= 1 and rep0["refine"] is None
+    assert set(rep0["stages"]) == {"hemisphere_map", "conformal_refine", "mobius"}
+    assert rep0["final"]["flips"] == 0
+    assert rep0["final"]["angle"] < 0.5 * rep1["final"]["angle"]
+
+
+def test_balance_zero_falls_back_where_the_conformal_map_folds():
+    m = read_mesh(shared_mesh("vhacd__camel"))
+    S, rep = spherical_parameterize(m.vertices, m.faces, balance=0.0, measure_stages=False)
+    assert rep["conformal"] is None and rep["refine"]["iterations_done"] >= 1
+    assert any("fell back to quasi_harmonic_refine" in n for n in rep["notes"])
+    assert rep["final"]["flips"] == 0 and (sphere_dets(S, m.faces) > 0).all()
 
 
 def test_mobius_boost_is_an_orientation_preserving_sphere_map():
