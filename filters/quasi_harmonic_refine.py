@@ -27,7 +27,8 @@ area 0.256 -> 0.247).
 
 Every iterate is checked on the sphere; faces bent over by the stereographic lift are
 untangled locally, and if that fails the refinement steps back to the previous
-(bijective) iterate and stops (``stopped_early`` in the result).
+(bijective) iterate and stops (``stopped_early`` in the result); the stretch-limiting
+pass still runs from there.
 """
 
 from __future__ import annotations
@@ -175,7 +176,10 @@ def quasi_harmonic_refine(
     expanded = 0
     floor = np.exp(expand_below)
     deficits: list[float] = []
-    for _ in range(0 if stopped else expand_iterations):
+    # runs after an early stop too: the last accepted iterate is bijective, and the limbs
+    # it squeezed most are what this pass opens up (measured at balance 1, smallest log
+    # area ratio with the pass skipped -> run: camel -30.3 -> -6.1, scorpion -34.6 -> -10.3)
+    for _ in range(expand_iterations):
         sa = chord_areas(S, F)
         rho = (sa / sa.sum()) / np.maximum(area3n, 1e-300)
         # surface-area-weighted log compression below the floor; stop when it is small

@@ -5,7 +5,7 @@ import pytest
 from conftest import shared_entries, shared_mesh
 
 from filters._sphere_common import mobius_boost, sphere_dets
-from filters.spherical_parameterize import FILTER, balance_settings, spherical_parameterize
+from filters.spherical_parameterize import FILTER, balance_settings, log_area_min, spherical_parameterize
 from toolkit.errors import MeshValidationError, ParamError
 from toolkit.io import read_mesh
 from toolkit.measures import distortion
@@ -63,6 +63,25 @@ def test_balance_zero_falls_back_where_the_conformal_map_folds():
     assert rep["conformal"] is None and rep["refine"]["iterations_done"] >= 1
     assert any("fell back to quasi_harmonic_refine" in n for n in rep["notes"])
     assert rep["final"]["flips"] == 0 and (sphere_dets(S, m.faces) > 0).all()
+
+
+def test_balance_one_does_not_collapse_limbs():
+    # the area end used to squeeze the camel's legs to e^-30 of their area share (the
+    # stretch-limiting pass was skipped after an early stop)
+    m = read_mesh(shared_mesh("vhacd__camel"))
+    S, rep = spherical_parameterize(m.vertices, m.faces, balance=1.0, measure_stages=False)
+    assert rep["final"]["flips"] == 0
+    assert rep["final"]["log_area_min"] > -10 and rep["final"]["stretch_l2"] < 20
+    assert rep["refine"]["expand_done"] >= 1
+
+
+@pytest.mark.slow
+def test_a_seam_that_squeezes_a_limb_to_nothing_is_redone_fixed():
+    m = read_mesh(shared_mesh("odedstein__scorpion"))
+    S, rep = spherical_parameterize(m.vertices, m.faces, balance=0.7, measure_stages=False)
+    assert any("refined again with the arc-length seam" in n for n in rep["notes"])
+    assert rep["final"]["flips"] == 0 and rep["final"]["log_area_min"] > -15
+    assert log_area_min(m.vertices, m.faces, S) == pytest.approx(rep["final"]["log_area_min"], abs=1e-6)
 
 
 def test_mobius_boost_is_an_orientation_preserving_sphere_map():
