@@ -106,6 +106,8 @@ def main(argv: list[str] | None = None) -> int:
         peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
         print(f"{r['name']:32s} {r['faces']:7d} angle {r['angle']:.3f} area {r['area']:.3f} flips {r['flips']} "
               f"seconds {time.perf_counter() - t:.1f} peak RSS {peak:.0f} MB")
+        if args.stages:
+            print("    " + ", ".join(f"{k} {v:.2f}" for k, v in r["stage_seconds"].items()))
     return 0
 
 

@@ -31,8 +31,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from filters._sphere_common import (
+    COLAMD_ABOVE,
     _ordered_lu,
     cotan_laplacian,
+    fill_reducing_order,
     repair_flips,
     sphere_dets,
     stereo_lift,
@@ -62,13 +64,17 @@ class _Chart:
         self.bnd = fixed[used]
         self.Lfb = Lfb[:, used]
         # the Dirichlet block of the cotangent Laplacian is symmetric positive definite
-        # (the P1 stiffness matrix), so the unpivoted LU is stable
-        self.lu = _ordered_lu(L[self.free][:, self.free].tocsc())
+        # (the P1 stiffness matrix), so the unpivoted LU is stable. Factored once: the
+        # nested-dissection ordering pays for itself only on large blocks
+        A = L[self.free][:, self.free].tocsc()
+        self.q = fill_reducing_order(A) if A.shape[0] > COLAMD_ABOVE else np.arange(A.shape[0])
+        self.lu = _ordered_lu(A[self.q][:, self.q].tocsc(), "NATURAL" if A.shape[0] > COLAMD_ABOVE else None)
 
     def solve(self, S: NDArray[np.float64]) -> NDArray[np.float64]:
         mask = np.full(len(self.bnd), self.south)
         p_bnd = stereo_project(S[self.bnd], mask)
-        p = self.lu.solve(-(self.Lfb @ p_bnd))
+        p = np.empty((len(self.free), 2))
+        p[self.q] = self.lu.solve((-(self.Lfb @ p_bnd))[self.q])
         out = S.copy()
         out[self.free] = stereo_lift(p, np.full(len(self.free), self.south))
         return out

@@ -40,13 +40,21 @@ def corner_angles(points: NDArray[np.float64], faces: NDArray[np.int64]) -> NDAr
         Column k is the angle at corner k; computed with ``atan2(|a×b|, a·b)`` (stable
         near 0 and π).
     """
+    return _angles_and_double_areas(points, faces)[0]
+
+
+def _angles_and_double_areas(points: NDArray[np.float64],
+                             faces: NDArray[np.int64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Corner angles and twice the triangle areas: ``|a×b|`` is the same at every corner."""
     p = points[faces]
+    e = [p[:, 1] - p[:, 0], p[:, 2] - p[:, 1], p[:, 0] - p[:, 2]]  # edge k: corner k -> k+1
+    c = np.cross(e[0], e[1])
+    cr = np.sqrt(np.einsum("ij,ij->i", c, c))
     out = np.empty(faces.shape, np.float64)
     for k in range(3):
-        a = p[:, (k + 1) % 3] - p[:, k]
-        b = p[:, (k + 2) % 3] - p[:, k]
-        out[:, k] = np.arctan2(np.linalg.norm(np.cross(a, b), axis=1), np.einsum("ij,ij->i", a, b))
-    return out
+        # corner k: a = e_k, b = -e_{k+2}
+        out[:, k] = np.arctan2(cr, -np.einsum("ij,ij->i", e[k], e[(k + 2) % 3]))
+    return out, cr
 
 
 def _dets(sphere: NDArray[np.float64], faces: NDArray[np.int64]) -> NDArray[np.float64]:
@@ -144,11 +152,10 @@ def distortion(vertices: NDArray[np.float64], faces: NDArray[np.int64],
     V = np.asarray(vertices, np.float64)
     F = np.asarray(faces, np.int64)
     S = np.asarray(sphere, np.float64)
-    theta = corner_angles(V, F)
-    theta_s = corner_angles(S, F)
+    theta, area_v = _angles_and_double_areas(V, F)
+    theta_s, area_s = _angles_and_double_areas(S, F)
     angle = float(np.abs(theta - theta_s).mean())
-    area_v = 0.5 * np.linalg.norm(np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]]), axis=1)
-    area_s = 0.5 * np.linalg.norm(np.cross(S[F[:, 1]] - S[F[:, 0]], S[F[:, 2]] - S[F[:, 0]]), axis=1)
+    area_v, area_s = 0.5 * area_v, 0.5 * area_s
     nv = area_v / area_v.sum()
     ns = area_s / area_s.sum()
     area = float(np.abs(nv - ns).sum())
