@@ -1,9 +1,10 @@
 """Benchmark the spherical parameterization over the shared genus-0 meshes.
 
 Prints per mesh: angle / area distortion, flips, L2 stretch and seconds of
-``spherical_parameterize``, beside the published peer numbers (Praun-Hoppe angle/area)
-where known, and the ratio of the run time to one scipy ``splu`` factorization + solve
-of the same mesh's cotangent Laplacian (one vertex pinned; goal <= 4).
+``spherical_parameterize``, beside the peer numbers where known (Praun-Hoppe angle/area
+between the ends, Choi's conformal map at balance 0, Yueh's area-preserving map at 1),
+and the ratio of the run time to one scipy ``splu`` factorization + solve of the same
+mesh's cotangent Laplacian (one vertex pinned; goal <= 4).
 
 Usage::
 
@@ -42,6 +43,42 @@ PEERS = {
     "odedstein__armadillo": (0.510, 0.398),
     "vhacd__horse": (0.530, 0.380),
 }
+# the balance ends' peers (angle, area, flips) as quoted in the project brief: Choi's
+# linear conformal map for balance 0, Yueh's area-preserving map for balance 1
+CONFORMAL_PEERS = {"matthew__bunny": (0.018, 1.180, 3), "vhacd__horse": (0.053, 1.941, 1363)}
+AREA_PEERS = {"matthew__bunny": (0.482, 0.036, 14)}
+
+
+def cpu_ticks() -> tuple[int, int] | None:
+    """(steal, total) jiffies of all CPUs from /proc/stat, or None off Linux.
+
+    On a shared VM the hypervisor can take a large share of the cores ("steal"); the
+    benchmark prints that share beside its seconds, which are wall-clock times.
+    """
+    try:
+        with open("/proc/stat") as fh:
+            fields = [int(x) for x in fh.readline().split()[1:]]
+    except (OSError, ValueError):
+        return None
+    return (fields[7] if len(fields) > 7 else 0), sum(fields[:8])
+
+
+def steal_share(before: tuple[int, int] | None) -> str:
+    after = cpu_ticks()
+    if before is None or after is None or after[1] <= before[1]:
+        return "n/a"
+    return f"{100.0 * (after[0] - before[0]) / (after[1] - before[1]):.0f} %"
+
+
+def peer_column(name: str, balance: float) -> str:
+    """The peer to compare with at this balance: Choi at 0, Yueh at 1, Praun-Hoppe between."""
+    if balance == 0.0 and name in CONFORMAL_PEERS:
+        return "Choi {:.3f}/{:.3f}/{}".format(*CONFORMAL_PEERS[name])
+    if balance == 1.0 and name in AREA_PEERS:
+        return "Yueh {:.3f}/{:.3f}/{}".format(*AREA_PEERS[name])
+    if 0.0 < balance < 1.0 and name in PEERS:
+        return "PH {:.3f}/{:.3f}".format(*PEERS[name])
+    return ""
 
 
 def cotan_splu_seconds(V: np.ndarray, F: np.ndarray, repeats: int = 2) -> float:
@@ -79,24 +116,26 @@ def main(argv: list[str] | None = None) -> int:
     paths = sorted(p for p in CORPUS.iterdir() if not wanted or any(w in p.stem for w in wanted))
     balances = [float(b) for b in args.balance.split(",")]
     head = (f"{'mesh':32s} {'faces':>7s} {'bal':>4s} {'angle':>6s} {'area':>6s} {'flips':>5s} {'L2':>8s} "
-            f"{'sec':>6s} {'xLU':>5s}  {'PH angle/area':>13s}")
+            f"{'sec':>6s} {'xLU':>5s}  peer angle/area/flips")
     print(head)
     print("-" * len(head))
+    ticks = cpu_ticks()
     for path in paths:
         mesh = read_mesh(path)
         V, F = np.asarray(mesh.vertices), np.asarray(mesh.faces)
         lu = cotan_splu_seconds(V, F)
         for b in balances:
             r = run(path.stem, V, F, b)
-            peer = PEERS.get(path.stem)
-            peer_s = f"{peer[0]:.3f}/{peer[1]:.3f}" if peer else ""
+            peer_s = peer_column(path.stem, b)
             print(f"{r['name']:32s} {r['faces']:7d} {b:4.2f} {r['angle']:6.3f} {r['area']:6.3f} {r['flips']:5d} "
-                  f"{r['l2']:8.3g} {r['seconds']:6.2f} {r['seconds'] / lu:5.1f}  {peer_s:>13s}", flush=True)
+                  f"{r['l2']:8.3g} {r['seconds']:6.2f} {r['seconds'] / lu:5.1f}  {peer_s}", flush=True)
             if args.stages:
                 print("    " + ", ".join(f"{k} {v:.2f}" for k, v in r["stage_seconds"].items()))
             if r["notes"]:
                 print("    notes: " + "; ".join(r["notes"]))
+    print(f"CPU time taken by the hypervisor (steal) during the table: {steal_share(ticks)}")
     if args.big:
+        ticks = cpu_ticks()
         mesh = read_mesh(CORPUS / "matthew__bunny.off")
         V, F = np.asarray(mesh.vertices), np.asarray(mesh.faces)
         while len(F) < 1_000_000:
@@ -105,7 +144,7 @@ def main(argv: list[str] | None = None) -> int:
         r = run("bunny subdivided", V, F, balances[0])
         peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
         print(f"{r['name']:32s} {r['faces']:7d} angle {r['angle']:.3f} area {r['area']:.3f} flips {r['flips']} "
-              f"seconds {time.perf_counter() - t:.1f} peak RSS {peak:.0f} MB")
+              f"seconds {time.perf_counter() - t:.1f} peak RSS {peak:.0f} MB (steal {steal_share(ticks)})")
         if args.stages:
             print("    " + ", ".join(f"{k} {v:.2f}" for k, v in r["stage_seconds"].items()))
     return 0
