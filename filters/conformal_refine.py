@@ -134,8 +134,12 @@ def conformal_refine(
         if count == 0:
             raise ValueError(f"`sphere`: no vertex with {name} (overlap {overlap}): a cap would have no boundary")
     L = cotan_laplacian(V, F)
-    charts = (_Chart(L, z > -overlap, south=False), _Chart(L, z < overlap, south=True))
     rounds, repaired, change, stopped = 0, 0, 0.0, False
+    try:
+        charts = (_Chart(L, z > -overlap, south=False), _Chart(L, z < overlap, south=True))
+    except RuntimeError:  # SuperLU: "factor is exactly singular" (degenerate triangles)
+        charts, stopped = (), True
+        iterations = 0
     for _ in range(iterations):
         T = S
         for chart in charts:

@@ -76,6 +76,18 @@ def test_a_round_that_folds_is_rejected_and_the_input_returned(monkeypatch):
     assert np.array_equal(r["sphere"], S0n) and r["flips"] == 0
 
 
+def test_a_singular_cap_returns_the_input_instead_of_raising(monkeypatch):
+    s, S0 = _warped_sphere(level=2)
+
+    def singular(*a, **k):
+        raise RuntimeError("Factor is exactly singular")
+
+    monkeypatch.setattr(cr_mod, "_ordered_lu", singular)
+    r = conformal_refine(s.vertices, s.faces, sphere=S0)
+    assert r["rounds"] == 0 and r["stopped_early"]
+    assert np.allclose(r["sphere"], S0 / np.linalg.norm(S0, axis=1, keepdims=True))
+
+
 def test_bunny_slivers_are_repaired_and_angles_beat_choi():
     V_F = read_mesh(shared_mesh("matthew__bunny"))
     V, F = V_F.vertices, V_F.faces

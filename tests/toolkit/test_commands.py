@@ -31,6 +31,17 @@ def test_param_output_keeps_vertex_order_and_faces(files):
     report = json.loads((files / "r.json").read_text())
     assert report["final"]["flips"] == 0
     assert report["seconds"]["total"] > 0 and set(report["stages"]) >= {"hemisphere_map"}
+    assert report["refine"]["iterations_done"] >= 1 and report["conformal"] is None
+
+
+def test_param_balance_zero_reports_the_conformal_rounds(files):
+    out, rep = files / "ell_conformal.ply", files / "r0.json"
+    assert main(["param", str(files / "ell.off"), "-o", str(out), "--report", str(rep), "--balance", "0"]) == 0
+    report = json.loads(rep.read_text())
+    assert report["conformal"]["rounds"] >= 1 and report["refine"] is None
+    assert report["final"]["flips"] == 0 and "conformal_refine" in report["seconds"]
+    default = json.loads((files / "r.json").read_text())
+    assert report["final"]["angle"] < 0.5 * default["final"]["angle"]
 
 
 def test_param_refuses_a_torus_in_one_line(tmp_path, capsys):

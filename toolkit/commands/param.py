@@ -87,6 +87,7 @@ def run(args: argparse.Namespace) -> int:
             "stages": report.get("stages", {}), "final": final,
             "seconds": {**stages, "read": read_seconds, "total": stages.get("total", report["seconds"])},
             "notes": report.get("notes", []), "split": report.get("split"), "plane": report.get("plane"),
+            "refine": report.get("refine"), "conformal": report.get("conformal"),
         }, force=args.force)
     print(f"{os.path.basename(args.mesh)}: {out.n_faces} faces on the sphere, {final['flips']} flips, "
           f"angle {final['angle']:.3f}, area {final['area']:.3f}, "
