@@ -244,18 +244,20 @@ def spherical_parameterize(
             cr = None
     rf = None
     if cr is None:
+        def refine(**override):
+            return quasi_harmonic_refine(V, F, disk_uv=hm["disk_uv"], face_half=split["face_half"],
+                                         seam=split["seam"], system=hm["system"], **{**settings, **override})
+
         t = time.perf_counter()
-        rf = quasi_harmonic_refine(V, F, disk_uv=hm["disk_uv"], face_half=split["face_half"], seam=split["seam"],
-                                   system=hm["system"], **settings)
-        if settings["seam_gamma"] > 0 and log_area_min(V, F, rf["sphere"]) < COLLAPSE_LOG:
-            # the moving seam squeezed a limb to nothing (measured at balance 1: scorpion
-            # -31, 1e-14 of its area share): refine again on the arc-length seam, keep the better
-            first = log_area_min(V, F, rf["sphere"])
-            rf2 = quasi_harmonic_refine(V, F, disk_uv=hm["disk_uv"], face_half=split["face_half"],
-                                        seam=split["seam"], system=hm["system"], **{**settings, "seam_gamma": 0.0})
-            if log_area_min(V, F, rf2["sphere"]) > first:
+        rf = refine()
+        squeezed = log_area_min(V, F, rf["sphere"]) if settings["seam_gamma"] > 0 else 0.0
+        if squeezed < COLLAPSE_LOG:
+            # the moving seam squeezed a limb to nothing (measured at balance 0.7: scorpion
+            # e^-31 of its area share): refine again on the arc-length seam, keep the better
+            rf2 = refine(seam_gamma=0.0)
+            if log_area_min(V, F, rf2["sphere"]) > squeezed:
                 rf = rf2
-                notes.append(f"quasi_harmonic_refine: the moving seam squeezed faces to e^{first:.0f} of their "
+                notes.append(f"quasi_harmonic_refine: the moving seam squeezed faces to e^{squeezed:.0f} of their "
                              "area share; refined again with the arc-length seam (seam_gamma 0)")
         seconds["quasi_harmonic_refine"] = time.perf_counter() - t
         if rf["repaired"]:
@@ -287,7 +289,7 @@ def spherical_parameterize(
         raise FilterRuntimeError(f"spherical_parameterize: {final['flips']} flipped faces in the final map")
     report = {
         "params": {"balance": float(balance), "split_mode": split_mode, "stitch": stitch, "mobius": mobius,
-                   "refine": settings},
+                   "refine": settings if rf is not None else None},
         "stages": stages,
         "final": final,
         "seconds": seconds,
