@@ -47,7 +47,7 @@ from toolkit.validate import as_faces, as_vertices
 __all__ = ["conformal_refine", "FILTER"]
 
 # a round whose solve folds more faces than this is not repaired but rejected (the shared
-# corpus: the Bunny's slivers fold 8 faces; limbed shapes that fail fold 233-35,785)
+# corpus: the Bunny's slivers fold 1-3 faces a round; limbed shapes that fail fold 233-35,785)
 REPAIR_MAX_FACES = 50
 REPAIR_MAX_SHARE = 0.001
 
@@ -67,14 +67,16 @@ class _Chart:
         # (the P1 stiffness matrix), so the unpivoted LU is stable. Factored once: the
         # nested-dissection ordering pays for itself only on large blocks
         A = L[self.free][:, self.free].tocsc()
-        self.q = fill_reducing_order(A) if A.shape[0] > COLAMD_ABOVE else np.arange(A.shape[0])
-        self.lu = _ordered_lu(A[self.q][:, self.q].tocsc(), "NATURAL" if A.shape[0] > COLAMD_ABOVE else None)
+        self.q = fill_reducing_order(A) if A.shape[0] > COLAMD_ABOVE else None
+        self.lu = _ordered_lu(A) if self.q is None else _ordered_lu(A[self.q][:, self.q].tocsc(), "NATURAL")
 
     def solve(self, S: NDArray[np.float64]) -> NDArray[np.float64]:
-        mask = np.full(len(self.bnd), self.south)
-        p_bnd = stereo_project(S[self.bnd], mask)
-        p = np.empty((len(self.free), 2))
-        p[self.q] = self.lu.solve((-(self.Lfb @ p_bnd))[self.q])
+        rhs = -(self.Lfb @ stereo_project(S[self.bnd], np.full(len(self.bnd), self.south)))
+        if self.q is None:
+            p = self.lu.solve(rhs)
+        else:
+            p = np.empty_like(rhs)
+            p[self.q] = self.lu.solve(rhs[self.q])
         out = S.copy()
         out[self.free] = stereo_lift(p, np.full(len(self.free), self.south))
         return out
@@ -138,9 +140,8 @@ def conformal_refine(
     try:
         charts = (_Chart(L, z > -overlap, south=False), _Chart(L, z < overlap, south=True))
     except RuntimeError:  # SuperLU: "factor is exactly singular" (degenerate triangles)
-        charts, stopped = (), True
-        iterations = 0
-    for _ in range(iterations):
+        charts, stopped = None, True
+    for _ in range(iterations if charts else 0):
         T = S
         for chart in charts:
             T = chart.solve(T)
