@@ -18,8 +18,8 @@ On the Bunny the angle distortion goes 0.215 -> 0.0157 in 2 rounds (Choi's linea
 conformal map: 0.018 with 3 flipped faces).
 
 Cotangent weights are negative across obtuse corners and the fixed boundary of a cap is
-not convex, so a round can fold faces; those are untangled locally on the sphere. If that
-fails, the refinement steps back to the previous round's (bijective) map and stops
+not convex, so a round can fold faces; a few (up to max(50, 0.1 % of the faces)) are
+untangled locally on the sphere. If there are more, or the untangling fails, the refinement steps back to the previous round's (bijective) map and stops
 (``stopped_early``; ``rounds = 0`` means the input is returned unchanged). Shapes with
 long limbs fail there: a conformal map squeezes a limb exponentially (area ratios far
 below 1e-15 on the camel's legs), past double precision.
@@ -175,7 +175,7 @@ FILTER = FilterSpec(
     params=(
         Int("iterations", default=3, min=0, max=100, doc="Most rounds (one north and one south re-solve each)."),
         Float("overlap", default=0.6, min=0.0, max=0.99,
-              doc="Both caps re-solve the band |z| < overlap of the input map (height on the unit sphere)."),
+              doc="Both caps re-solve the band -overlap < z < overlap of the input map (height on the unit sphere)."),
         Float("tol", default=1e-3, min=0.0, max=1.0,
               doc="Stop when no vertex moved more than this in a round (chord length on the unit sphere)."),
     ),
