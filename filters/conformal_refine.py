@@ -19,7 +19,8 @@ conformal map: 0.018 with 3 flipped faces).
 
 Cotangent weights are negative across obtuse corners and the fixed boundary of a cap is
 not convex, so a round can fold faces; a few (up to max(50, 0.1 % of the faces)) are
-untangled locally on the sphere. If there are more, or the untangling fails, the refinement steps back to the previous round's (bijective) map and stops
+untangled locally on the sphere. If there are more, or the untangling fails, the
+refinement steps back to the previous round's (bijective) map and stops
 (``stopped_early``; ``rounds = 0`` means the input is returned unchanged). Shapes with
 long limbs fail there: a conformal map squeezes a limb exponentially (area ratios far
 below 1e-15 on the camel's legs), past double precision.
