@@ -8,6 +8,7 @@ import filters.conformal_refine as cr_mod
 from filters._sphere_common import cotan_laplacian, stereo_project
 from filters.conformal_refine import FILTER, conformal_refine
 from filters.hemisphere_map import hemisphere_map
+from filters.symmetry_plane import symmetry_plane
 from filters.symmetry_split import symmetry_split
 from toolkit.io import read_mesh
 from toolkit.measures import distortion
@@ -89,10 +90,8 @@ def test_a_singular_cap_returns_the_input_instead_of_raising(monkeypatch):
 
 
 def test_bunny_slivers_are_repaired_and_angles_beat_choi():
-    V_F = read_mesh(shared_mesh("matthew__bunny"))
-    V, F = V_F.vertices, V_F.faces
-    from filters.symmetry_plane import symmetry_plane
-
+    bunny = read_mesh(shared_mesh("matthew__bunny"))
+    V, F = bunny.vertices, bunny.faces
     pl = symmetry_plane(V, F)
     sp = symmetry_split(V, F, point=pl["point"], normal=pl["normal"])
     hm = hemisphere_map(V, F, face_half=sp["face_half"], seam_loop=sp["seam_loop"])

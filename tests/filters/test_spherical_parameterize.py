@@ -47,7 +47,7 @@ def test_balance_moves_along_the_trade_off():
         balance_settings(1.5)
 
 
-def test_balance_zero_is_the_conformal_map_and_falls_back_on_limbs():
+def test_balance_zero_is_the_conformal_map():
     e = ellipsoid((2.0, 1.0, 0.6), level=3)
     S0, rep0 = spherical_parameterize(e.vertices, e.faces, balance=0.0)
     S1, rep1 = spherical_parameterize(e.vertices, e.faces, balance=0.3)
