@@ -677,7 +677,8 @@ def ring_average(adjacency: sp.csr_matrix, S: NDArray[np.float64], rows: NDArray
 
 def repair_flips(S: NDArray[np.float64], faces: NDArray[np.int64], *, fixed: NDArray[np.bool_] | None = None,
                  max_rounds: int = 30, adjacency: sp.csr_matrix | None = None,
-                 mover: KernelMover | None = None, patience: int | None = None) -> tuple[NDArray[np.float64], int]:
+                 mover: KernelMover | None = None, patience: int | None = None,
+                 dets: NDArray[np.float64] | None = None) -> tuple[NDArray[np.float64], int]:
     """Untangle faces with ``det <= 0`` by moving their vertices towards their one-ring centroid.
 
     Each round moves independent sets of the vertices of bad faces with the ``maxmin``
@@ -685,7 +686,8 @@ def repair_flips(S: NDArray[np.float64], faces: NDArray[np.int64], *, fixed: NDA
     ``adjacency`` and ``mover`` (a :class:`KernelMover` of ``faces``) may be passed to
     reuse them across calls. With ``patience`` the repair gives up once the number of bad
     faces has not reached a new minimum for that many rounds (failing repairs stall, they
-    do not creep to success; callers with a fallback use it).
+    do not creep to success; callers with a fallback use it). ``dets``: the callers'
+    ``sphere_dets(S, faces)``, when already computed.
 
     Returns
     -------
@@ -702,7 +704,7 @@ def repair_flips(S: NDArray[np.float64], faces: NDArray[np.int64], *, fixed: NDA
     best, best_round = None, 0
     # determinants are computed once and then only refreshed on the faces around moved
     # vertices (the others cannot change): the rounds cost what the bad region costs
-    d = sphere_dets(S, faces)
+    d = sphere_dets(S, faces) if dets is None else np.array(dets, np.float64, copy=True)
     for rnd in range(max_rounds):
         bad = ~(d > 0)
         if not bad.any():

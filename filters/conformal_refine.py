@@ -149,12 +149,13 @@ def conformal_refine(
         if not np.isfinite(T).all():
             stopped = True
             break
-        bad = ~(sphere_dets(T, F) > 0)
+        dets = sphere_dets(T, F)
+        bad = ~(dets > 0)
         if bad.sum() > max(REPAIR_MAX_FACES, REPAIR_MAX_SHARE * len(F)):
             stopped = True  # a folded region, not a few slivers: do not spend seconds untangling it
             break
         if bad.any():
-            T, remaining = repair_flips(T, F, max_rounds=60, patience=10)
+            T, remaining = repair_flips(T, F, max_rounds=60, patience=10, dets=dets)
             if remaining:
                 stopped = True
                 break

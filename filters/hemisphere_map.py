@@ -96,11 +96,12 @@ def hemisphere_map(
     system = MeanValueSystem(V, F, seam)
     uv = system.solve_scaled(values)
     S = lift_halves(uv, south, seam)
-    flips_lifted = int((~(sphere_dets(S, F) > 0)).sum())
+    dets = sphere_dets(S, F)
+    flips_lifted = int((~(dets > 0)).sum())
     if flips_lifted:
         # straight disk edges become circular arcs on the sphere: extreme slivers can flip
         # a failed repair makes the caller try the next split: give up once it stalls
-        S, remaining = repair_flips(S, F, fixed=seam, patience=8)
+        S, remaining = repair_flips(S, F, fixed=seam, patience=8, dets=dets)
         uv = stereo_project(S, south)
     else:
         remaining = 0

@@ -219,12 +219,14 @@ class _FlipFixer:
 
     def accept(self, uv_new, uv_ref):
         S_new = lift_halves(uv_new, self.south, self.seam)
-        bad = ~(sphere_dets(S_new, self.F) > 0)
+        dets = sphere_dets(S_new, self.F)
+        bad = ~(dets > 0)
         if not bad.any():
             return uv_new, S_new
         if self.mover is None:
             self.adjacency, self.mover = vertex_adjacency(self.F, self.n), KernelMover(self.F, self.n)
-        S_fix, remaining = repair_flips(S_new, self.F, fixed=self.seam, adjacency=self.adjacency, mover=self.mover)
+        S_fix, remaining = repair_flips(S_new, self.F, fixed=self.seam, adjacency=self.adjacency, mover=self.mover,
+                                          dets=dets)
         if remaining:
             return None
         self.repaired += int(bad.sum())
