@@ -478,6 +478,13 @@ def chord_areas(points: NDArray[np.float64], faces: NDArray[np.int64]) -> NDArra
     return 0.5 * np.sqrt((u1 * v2 - u2 * v1) ** 2 + (u2 * v0 - u0 * v2) ** 2 + (u0 * v1 - u1 * v0) ** 2)
 
 
+def log_area_min(vertices: NDArray[np.float64], faces: NDArray[np.int64], sphere: NDArray[np.float64]) -> float:
+    """Smallest ``log((A*/ΣA*) / (A/ΣA))`` over the faces (chord areas on the sphere)."""
+    a3, s = chord_areas(vertices, faces), chord_areas(sphere, faces)
+    with np.errstate(divide="ignore"):
+        return float(np.min(np.log(np.maximum(s / s.sum(), 1e-300) / np.maximum(a3 / a3.sum(), 1e-300))))
+
+
 def half_edge_twins(faces: NDArray[np.int64]) -> NDArray[np.int64]:
     """For half-edge ``3f + k`` (corner k → k+1 of face f) the index of the opposite half-edge (-1 if none)."""
     m = len(faces)

@@ -42,6 +42,7 @@ from filters._sphere_common import (
     chord_areas,
     disk_dets,
     lift_halves,
+    log_area_min,
     repair_flips,
     sphere_dets,
     stereo_project,
@@ -55,6 +56,9 @@ __all__ = ["quasi_harmonic_refine", "STRETCH_LIMITING", "FILTER"]
 
 # the stretch-limiting pass as the filter and spherical_parameterize run it (measured on
 # the shared corpus: opens limbs from log area ratio -17.6 to -3.9 on the armadillo)
+# a moving-seam refinement whose smallest log area ratio (sphere / surface share) stays
+# below this has collapsed a part of the surface: it is redone on the fixed seam
+COLLAPSE_LOG = -20.0
 STRETCH_LIMITING = {"expand_iterations": 6, "expand_below": -2.0, "expand_gamma": 1.0}
 
 
@@ -105,6 +109,8 @@ def quasi_harmonic_refine(
         (ρ_e: sphere/surface area ratio around the edge, factor clamped to [½, 2]) and the
         spans renormalised to 2π. Angles stay strictly increasing, so the boundary stays
         convex and both halves keep agreeing on the equator. Default 0 (fixed arc length).
+        A result that still squeezes a face below ``e^COLLAPSE_LOG`` (-20) of its area share
+        is redone with ``seam_gamma = 0`` and the better one kept (``seam_redone``).
     expand_iterations : int, optional
         Re-solves of the stretch-limiting pass run after the refinement (default 0). Each
         takes the mean value weights of the *current disk map* (whose fixed point is the
@@ -128,7 +134,8 @@ def quasi_harmonic_refine(
         ``disk_uv``, ``sphere``, ``face_scale`` (the final ``s_T``), ``iterations_done``,
         ``expand_done``, ``expand_deficits`` (before each re-solve), ``stopped_early`` (bool),
         ``repaired`` (faces untangled on the way), ``flips`` (0),
-        ``factorizations``.
+        ``factorizations``, ``seam_redone`` (None, or the smallest log area ratio of a
+        moving-seam result below ``COLLAPSE_LOG`` that was replaced by the fixed-seam one).
     """
     V = as_vertices(vertices)
     F = as_faces(faces, len(V))
@@ -195,12 +202,23 @@ def quasi_harmonic_refine(
             break
         uv, S = step_ok
         expanded += 1
-    repaired = fixer.repaired
-    return {"disk_uv": uv, "sphere": S, "face_scale": s, "iterations_done": done, "expand_done": expanded,
-            "expand_deficits": deficits,
-            "stopped_early": stopped,
-            "repaired": repaired, "flips": int((~(sphere_dets(S, F) > 0)).sum()),
-            "factorizations": solver.factorizations - fact0}
+    result = {"disk_uv": uv, "sphere": S, "face_scale": s, "iterations_done": done, "expand_done": expanded,
+              "expand_deficits": deficits, "stopped_early": stopped, "repaired": fixer.repaired,
+              "flips": int((~(sphere_dets(S, F) > 0)).sum()), "factorizations": solver.factorizations - fact0,
+              "seam_redone": None}
+    squeezed = log_area_min(V, F, S) if mode == "cumulative" and seam_gamma > 0 else 0.0
+    if squeezed < COLLAPSE_LOG:
+        # the moving seam squeezed a limb to nothing (measured at balance 0.7 of
+        # spherical_parameterize: scorpion e^-31 of its area share): refine again on the
+        # arc-length seam and keep the better map
+        again = quasi_harmonic_refine(
+            V, F, disk_uv=disk_uv, face_half=face_half, seam=seam, iterations=iterations,
+            tau_exponent=tau_exponent, mode=mode, gamma=gamma, clamp=clamp, face_scale=face_scale, seam_gamma=0.0,
+            expand_iterations=expand_iterations, expand_below=expand_below, expand_gamma=expand_gamma,
+            system=solver)
+        if log_area_min(V, F, again["sphere"]) > squeezed:
+            result = again | {"seam_redone": squeezed}
+    return result
 
 
 class _FlipFixer:
@@ -285,7 +303,7 @@ FILTER = FilterSpec(
     ),
     requires=("half", "seam", "disk_uv"),
     produces=("disk_uv", "sphere"),
-    report=("iterations_done", "expand_done", "stopped_early", "repaired", "flips"),
+    report=("iterations_done", "expand_done", "stopped_early", "repaired", "flips", "seam_redone"),
     references=(
         "'A spherical parameterization approach based on symmetry analysis of triangular meshes'.",
         "S. Yoshizawa, A. Belyaev, H.-P. Seidel: A fast and simple stretch-minimizing mesh parameterization. "
@@ -305,4 +323,4 @@ def _apply(mesh, p, progress):
                               expand_iterations=p.expand_iterations, expand_below=p.expand_below,
                               expand_gamma=p.expand_gamma)
     out = mesh.with_attrs(vertex={"disk_uv": r["disk_uv"], "sphere": r["sphere"]})
-    return out, {k: r[k] for k in ("iterations_done", "expand_done", "stopped_early", "repaired", "flips")}
+    return out, {k: r[k] for k in FILTER.report}

@@ -53,18 +53,6 @@ from toolkit.validate import as_faces, as_vertices
 __all__ = ["spherical_parameterize", "balance_settings", "mobius_area_normalize", "FILTER"]
 
 DEFAULT_BALANCE = 0.3
-# a refinement whose smallest log area ratio (sphere / surface share) is below this has
-# collapsed a part of the surface; with a moving seam it is redone on the fixed seam
-COLLAPSE_LOG = -20.0
-
-
-def log_area_min(vertices: NDArray[np.float64], faces: NDArray[np.int64], sphere: NDArray[np.float64]) -> float:
-    """Smallest ``log((A*/ΣA*) / (A/ΣA))`` over the faces (chord areas on the sphere)."""
-    a3, s = chord_areas(vertices, faces), chord_areas(sphere, faces)
-    with np.errstate(divide="ignore"):
-        return float(np.min(np.log(np.maximum(s / s.sum(), 1e-300) / np.maximum(a3 / a3.sum(), 1e-300))))
-
-
 def balance_settings(balance: float) -> dict:
     """Refinement settings for a ``balance`` in [0, 1] (0 angle-preserving, 1 area-preserving)."""
     if not 0.0 <= balance <= 1.0:
@@ -244,21 +232,12 @@ def spherical_parameterize(
             cr = None
     rf = None
     if cr is None:
-        def refine(**override):
-            return quasi_harmonic_refine(V, F, disk_uv=hm["disk_uv"], face_half=split["face_half"],
-                                         seam=split["seam"], system=hm["system"], **{**settings, **override})
-
         t = time.perf_counter()
-        rf = refine()
-        squeezed = log_area_min(V, F, rf["sphere"]) if settings["seam_gamma"] > 0 else 0.0
-        if squeezed < COLLAPSE_LOG:
-            # the moving seam squeezed a limb to nothing (measured at balance 0.7: scorpion
-            # e^-31 of its area share): refine again on the arc-length seam, keep the better
-            rf2 = refine(seam_gamma=0.0)
-            if log_area_min(V, F, rf2["sphere"]) > squeezed:
-                rf = rf2
-                notes.append(f"quasi_harmonic_refine: the moving seam squeezed faces to e^{squeezed:.0f} of their "
-                             "area share; refined again with the arc-length seam (seam_gamma 0)")
+        rf = quasi_harmonic_refine(V, F, disk_uv=hm["disk_uv"], face_half=split["face_half"], seam=split["seam"],
+                                   system=hm["system"], **settings)
+        if rf["seam_redone"] is not None:
+            notes.append(f"quasi_harmonic_refine: the moving seam squeezed faces to e^{rf['seam_redone']:.0f} of "
+                         "their area share; refined again with the arc-length seam (seam_gamma 0)")
         seconds["quasi_harmonic_refine"] = time.perf_counter() - t
         if rf["repaired"]:
             notes.append(f"quasi_harmonic_refine: {rf['repaired']} faces untangled over the iterations")

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 from conftest import shared_entries, shared_mesh
 
-from filters._sphere_common import mobius_boost, sphere_dets
-from filters.spherical_parameterize import FILTER, balance_settings, log_area_min, spherical_parameterize
+from filters._sphere_common import log_area_min, mobius_boost, sphere_dets
+from filters.spherical_parameterize import FILTER, balance_settings, spherical_parameterize
 from toolkit.errors import MeshValidationError, ParamError
 from toolkit.io import read_mesh
 from toolkit.measures import distortion
