@@ -60,14 +60,15 @@ class _Chart:
         self.south = south
         self.free = np.flatnonzero(free)
         fixed = np.flatnonzero(~free)
-        Lfb = L[self.free][:, fixed].tocsc()
+        rows = L[self.free]
+        Lfb = rows[:, fixed].tocsc()
         used = np.flatnonzero(np.diff(Lfb.indptr) > 0)  # fixed vertices next to a free one
         self.bnd = fixed[used]
         self.Lfb = Lfb[:, used]
         # the Dirichlet block of the cotangent Laplacian is symmetric positive definite
         # (the P1 stiffness matrix), so the unpivoted LU is stable. Factored once: the
         # nested-dissection ordering pays for itself only on large blocks
-        A = L[self.free][:, self.free].tocsc()
+        A = rows[:, self.free].tocsc()
         self.q = fill_reducing_order(A) if A.shape[0] > COLAMD_ABOVE else None
         self.lu = _ordered_lu(A) if self.q is None else _ordered_lu(A[self.q][:, self.q].tocsc(), "NATURAL")
 
