@@ -36,7 +36,7 @@ def main() -> int:
 
     sys.path.insert(0, REPO)
     from toolkit import registry
-    from toolkit.batch import expand_inputs, run_batch
+    from toolkit.app.batch import expand_inputs, run_batch
 
     graph = args.graph
     if graph is None:

@@ -40,10 +40,13 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from geometryimage.exr import write_geometry_image
 from geometryimage.octahedral import MAPS, is_valid_size
-from geometryimage.reconstruct import reconstruct
+from geometryimage.reconstruct import mesh_from_image, reconstruct
 from geometryimage.sample import sample
+from toolkit import __version__
 from toolkit.errors import ParamError
+from toolkit.io.atomic import check_output_path
 from toolkit.params import Bool, Choice, Int, Length, Path, Pct
 from toolkit.registry import FilterSpec
 from toolkit.sphere import check_parameterization
@@ -256,11 +259,18 @@ def _warp(V, F, locator, mode: str, size: int, sweeps: int):
 
 
 # ------------------------------------------------------------------------------- filter
+SIZES = "2^k + 1 (3, 5, 9, 17, ..., 1025)"
+
+
+def _size_or_zero(n: int) -> bool:
+    return n == 0 or is_valid_size(n)
+
+
 FILTER = FilterSpec(
     id="geometry_image", version=1, category="geometry_image",
     summary="Octahedral geometry image (positions, normals, colours) with error-bound size control and EXR export.",
     params=(
-        Int("size", default=0, min=0, max=8193,
+        Int("size", default=0, min=0, max=8193, rule=_size_or_zero, rule_doc=f"{SIZES}, or 0 to choose by error",
             doc="Image size 2^k + 1 (3, 5, 9, ..., 1025); 0 = the smallest size whose rebuilt mesh is within `error`."),
         Length("error", default=Pct(0.5), relative_to="bbox_diagonal", min=0, max=Pct(100),
                doc="Bound on the measured two-sided Hausdorff distance between input and rebuilt mesh: "
@@ -268,7 +278,8 @@ FILTER = FilterSpec(
         Choice("octahedral_map", default="equal_area", choices=MAPS,
                doc="Octahedron to sphere map: equal_area (Clarberg; every pixel covers the same sphere area) "
                    "or radial (central projection)."),
-        Int("max_size", default=1025, min=3, max=8193, doc="Largest size tried when size = 0 (2^k + 1)."),
+        Int("max_size", default=1025, min=3, max=8193, rule=is_valid_size, rule_doc=SIZES,
+            doc="Largest size tried when size = 0 (2^k + 1)."),
         Path("path", default="", allow_empty=True, doc="EXR file to write (atomically); \"\" = do not write a file."),
         Choice("pixel_type", default="float", choices=("float", "half"),
                doc="EXR pixel type; the error is measured on the values as stored."),
@@ -282,7 +293,7 @@ FILTER = FilterSpec(
                doc="Warp the sample grid so that its coarse triangles cover nearly equal surface areas "
                    "(more samples where the parameterization squeezes the surface; flip-free, border folds kept): "
                    "auto = when the unwarped coarse triangles' areas vary (coefficient of variation > 0.33), on, off."),
-        Int("equalize_size", default=129, min=3, max=1025,
+        Int("equalize_size", default=129, min=3, max=1025, rule=is_valid_size, rule_doc=SIZES,
             doc="Size 2^k + 1 of the coarse grid the warp moves (relaxed coarse to fine from 9)."),
         Int("equalize_sweeps", default=15, min=1, max=1000, doc="Relaxation sweeps per coarse level."),
         Int("samples", default=100_000, min=0, max=10_000_000,
@@ -311,18 +322,10 @@ FILTER = FilterSpec(
 @FILTER.apply
 def _apply(mesh, p, progress):
     where = "filter 'geometry_image'"
-    if p.size != 0 and not is_valid_size(p.size):
-        raise ParamError(f"{where}: size = {p.size}: must be 0 (choose by error) or 2^k + 1 (3, 5, 9, 17, ..., 1025)")
-    if not is_valid_size(p.max_size):
-        raise ParamError(f"{where}: max_size = {p.max_size}: must be 2^k + 1 (3, 5, 9, 17, ..., 1025)")
     if p.size == 0 and not p.error > 0:
         raise ParamError(f"{where}: error = {p.written['error']!r}: must be > 0 when size = 0")
-    if not is_valid_size(p.equalize_size):
-        raise ParamError(f"{where}: equalize_size = {p.equalize_size}: must be 2^k + 1 (3, 5, 9, 17, ..., 1025)")
     sphere = check_parameterization(mesh, where)
     if p.path:
-        from toolkit.io.atomic import check_output_path
-
         check_output_path(p.path, p.force)  # before the work, not after
     attributes = {}
     if p.include_color and "color" in mesh.vertex_attrs:
@@ -355,22 +358,14 @@ def _apply(mesh, p, progress):
         "equalize": gim.equalize,
         "filter": f"{FILTER.id}@{FILTER.version}",
     }
-    from toolkit import __version__
-
     header["software"] = f"symsphere {__version__}"
-    path = ""
-    if p.path:
-        from geometryimage.exr import write_exr
-
-        progress(0.9, "writing EXR")
-        path = write_exr(p.path, gim.image, gim.channels, metadata=header, dtype=p.pixel_type,
-                         compression=p.compression)
-
-    from geometryimage.reconstruct import mesh_from_image
-
     meta = dict(mesh.meta)
-    meta["geometry_image"] = {"array": gim.image, "channels": list(gim.channels), **header, "path": path}
+    meta["geometry_image"] = record = {"array": gim.image, "channels": list(gim.channels), **header, "path": ""}
+    if p.path:
+        progress(0.9, "writing EXR")
+        record["path"] = write_geometry_image(p.path, record, force=p.force)
     out = mesh_from_image(gim.image, gim.channels, mapping=p.octahedral_map, meta=meta, sphere=gim.sphere)
+    path = record["path"]
     report = {
         "size": gim.size, "n_vertices": out.n_vertices, "n_faces": out.n_faces,
         "error": measured["hausdorff"], "error_pct": error_info["hausdorff_pct"],

@@ -28,7 +28,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from filters._remesh_common import remesh_output
-from remesh.icosahedral import uniform_sphere
+from remesh.icosahedral import UNIFORM_MAX_LEVEL, uniform_sphere
 from remesh.locate import SphereLocator, transfer
 from toolkit.params import Bool, Int
 from toolkit.registry import FilterSpec
@@ -57,7 +57,7 @@ def remesh_uniform(
     sphere : (n_vertices, 3) float64
         Flip-free spherical parameterization of the input (unit vectors).
     level : int
-        Subdivisions of the icosahedron, ``0..8``.
+        Subdivisions of the icosahedron, ``0..UNIFORM_MAX_LEVEL``.
     locator : SphereLocator, optional
         Prebuilt locator of ``(sphere, faces)``.
 
@@ -72,13 +72,13 @@ def remesh_uniform(
     Raises
     ------
     ValueError
-        If ``level`` is outside 0..8 or the arrays are malformed.
+        If ``level`` is outside ``0..UNIFORM_MAX_LEVEL`` or the arrays are malformed.
     """
     V = as_vertices(vertices)
     F = as_faces(faces, len(V))
     level = int(level)
-    if not 0 <= level <= 8:
-        raise ValueError(f"`level` must be in [0, 8], got {level}")
+    if not 0 <= level <= UNIFORM_MAX_LEVEL:
+        raise ValueError(f"`level` must be in [0, {UNIFORM_MAX_LEVEL}], got {level}")
     loc = locator if locator is not None else SphereLocator(sphere, F)
     S, G = uniform_sphere(level)
     fi, b = loc.locate(S)
@@ -91,7 +91,7 @@ FILTER = FilterSpec(
     category="remeshing",
     summary="Uniform icosahedral remesh (20·4^level faces) through the spherical parameterization.",
     params=(
-        Int("level", default=5, min=0, max=8,
+        Int("level", default=5, min=0, max=UNIFORM_MAX_LEVEL,
             doc="Subdivisions of the icosahedron: 20·4^level faces, 10·4^level + 2 vertices."),
         Bool("uv_atlas", default=False,
              doc="Also compute an xatlas UV atlas of the remesh (face attribute wedge_uv, (n_faces, 3, 2))."),

@@ -31,6 +31,7 @@ __all__ = ["render", "FILTER"]
 
 VIEW_CHOICES = tuple(_r.VIEWS) + ("all",)
 SHADINGS = ("auto", "lit", "flat")
+BACKENDS = ("auto", "open3d", "software")
 
 
 def render(
@@ -126,6 +127,8 @@ FILTER = FilterSpec(
         Choice("shading", default="auto", choices=SHADINGS,
                doc="Head-light shading: lit, flat (exact colours), auto (lit except kind normals)."),
         Bool("force", default=False, doc="Replace an existing PNG."),
+        Choice("backend", default="auto", choices=BACKENDS,
+               doc="Renderer: open3d (offscreen), software (pure NumPy), auto (open3d where it renders here)."),
     ),
     report=("path", "kind", "view", "width", "height", "backend", "seconds", "triangles"),
     references=("'A spherical parameterization approach based on symmetry analysis of triangular meshes': "
@@ -142,6 +145,7 @@ def _apply(mesh, p, progress):
     progress(0.0, f"rendering {p.kind}")
     image, info = render(mesh.vertices, mesh.faces, kind=p.kind, vertex_attrs=mesh.vertex_attrs,
                          face_attrs=mesh.face_attrs, view=p.view, width=p.width, height=p.height,
-                         on_sphere=p.on_sphere, checker_count=p.checker_count, shading=p.shading)
+                         on_sphere=p.on_sphere, checker_count=p.checker_count, shading=p.shading,
+                         backend=p.backend)
     path = _r.write_png(p.path, image, force=p.force)
     return mesh, {"path": path, "kind": p.kind, "view": p.view, "width": p.width, "height": p.height, **info}

@@ -323,5 +323,5 @@ def _apply(mesh, p, progress):
     out = mesh.with_attrs(vertex={"sphere": S, "half": vh, "seam": halves["seam"]},
                           face={"half": halves["face_half"]},
                           meta={"seam_loop": [int(x) for x in halves["seam_loop"]], "symmetry_plane": rep["plane"]})
-    report = rep
-    return out, report
+    rep["stage_seconds"] = rep.pop("seconds")  # the run's own "seconds" is the whole filter's
+    return out, rep

@@ -4,7 +4,7 @@ Channels are named ``P.X P.Y P.Z N.X N.Y N.Z ...`` (see :mod:`geometryimage.samp
 float32 (default) or half, losslessly compressed (``zip`` default, ``zips``, ``zstd``, ``piz`` or ``none``).
 Row 0 of the file is v = 1 (``docs/concepts/conventions.md``). EXR stores channels sorted by name;
 the intended order is kept in the ``symsphere:channels`` header attribute and restored on read
-(files without it get :func:`geometryimage.sample.canonical_channel_order`).
+(files without it get :func:`geometryimage.channels.canonical_channel_order`).
 
 Metadata goes into header attributes named ``symsphere:<key>``: strings stay strings, numbers
 numbers, sequences of numbers float vectors (``bbox``), anything else (dicts: ``params``,
@@ -23,9 +23,11 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from geometryimage.channels import canonical_channel_order
 from toolkit.errors import MeshIOError, MissingDependencyError
+from toolkit.io.jsonfile import json_value
 
-__all__ = ["write_exr", "read_exr", "COMPRESSIONS", "PREFIX"]
+__all__ = ["write_exr", "write_geometry_image", "read_exr", "COMPRESSIONS", "PREFIX"]
 
 COMPRESSIONS = ("zip", "zips", "zstd", "piz", "none")
 # Compressions that take a level (``name:level``).
@@ -59,17 +61,7 @@ def _encode(spec: Any, oiio: Any, key: str, value: Any) -> None:
         vals = tuple(float(x) for x in value)
         spec.attribute(name, oiio.TypeDesc(f"float[{len(vals)}]"), vals)
     else:
-        spec.attribute(name, _JSON_TAG + json.dumps(value, sort_keys=True, default=_json_default))
-
-
-def _json_default(value: Any) -> Any:
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    if isinstance(value, (np.integer,)):
-        return int(value)
-    if isinstance(value, (np.floating,)):
-        return float(value)
-    return str(value)
+        spec.attribute(name, _JSON_TAG + json.dumps(value, sort_keys=True, default=json_value))
 
 
 def _decode(value: Any) -> Any:
@@ -196,6 +188,22 @@ def write_image(path: str | os.PathLike, spec: Any, pixels: np.ndarray, what: st
     return path
 
 
+
+def write_geometry_image(path: str, image: Mapping[str, Any], *, force: bool = False) -> str:
+    """Write the ``meta["geometry_image"]`` record of a geometry-image mesh as an EXR file.
+
+    The header is the record's (layout, map, bbox, error, params...) with ``params.path`` set to
+    ``path``; pixel type and compression are the ones the image was made with.
+    """
+    from toolkit.io.atomic import check_output_path
+
+    check_output_path(os.fspath(path), force)
+    header = {k: v for k, v in image.items() if k not in ("array", "channels", "path")}
+    params = dict(header.get("params", {}), path=os.fspath(path))
+    header["params"] = params
+    return write_exr(path, image["array"], image["channels"], metadata=header,
+                     dtype=params.get("pixel_type", "float"), compression=params.get("compression", "zip"))
+
 def read_exr(
     path: str | os.PathLike, *, backend: str = "oiio"
 ) -> tuple[NDArray[np.float32], list[str], dict[str, Any]]:
@@ -211,7 +219,7 @@ def read_exr(
     -------
     array : (height, width, C) float32
         Channels in their written order (``symsphere:channels``), or in
-        :func:`~geometryimage.sample.canonical_channel_order` for foreign files.
+        :func:`~geometryimage.channels.canonical_channel_order` for foreign files.
     channels : list of C str
     metadata : dict
         The ``symsphere:*`` header attributes, decoded, without the prefix (``channels`` excluded).
@@ -233,8 +241,6 @@ def read_exr(
         raise ValueError(f"`backend` must be 'oiio' or 'openexr', got {backend!r}")
     stored = header.pop(PREFIX + "channels", None)
     stored = stored.decode() if isinstance(stored, bytes) else stored
-    from geometryimage.sample import canonical_channel_order
-
     order = stored.split(",") if stored else canonical_channel_order(names)
     if sorted(order) != sorted(names):
         raise MeshIOError(f"{path}: header lists channels {order} but the file holds {names}")

@@ -9,13 +9,13 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from geometryimage.channels import split_channels
+
 __all__ = ["normal_preview", "write_normal_preview"]
 
 
 def _normals_of(image: Any) -> NDArray[np.float64]:
     if isinstance(image, Mapping):
-        from geometryimage.sample import split_channels
-
         groups = split_channels(image["array"], image["channels"])
         if "normal" not in groups:
             raise ValueError(f"image has no N.X N.Y N.Z channels (channels: {', '.join(image['channels'])})")

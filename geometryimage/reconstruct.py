@@ -18,7 +18,9 @@ from functools import lru_cache
 import numpy as np
 from numpy.typing import NDArray
 
+from geometryimage.channels import split_channels
 from geometryimage.octahedral import _require_size, fold_index, grid_sphere
+from toolkit.mesh import Mesh
 
 __all__ = ["grid_topology", "reconstruct", "mesh_from_image"]
 
@@ -141,9 +143,6 @@ def mesh_from_image(
         Vertex attributes ``sphere`` (the node's sphere point: a valid parameterization),
         ``normal`` (renormalised ``N``, if present) and one attribute per other channel group.
     """
-    from geometryimage.sample import split_channels
-    from toolkit.mesh import Mesh
-
     groups = split_channels(array, channels)
     if "position" not in groups:
         raise ValueError(f"image has no P.X P.Y P.Z channels (channels: {', '.join(channels)})")

@@ -54,6 +54,8 @@ MAX_LEVEL = 10
 # benchmarks/corpus.py).
 # 20 keeps the smallest edge (~1e-6 rad) well above float64 and the float32 ray casting.
 ADAPTIVE_MAX_LEVEL = 20
+# Deepest uniform level: 20·4^8 = 1,310,720 faces.
+UNIFORM_MAX_LEVEL = 8
 ADAPTIVE_DEFAULT_LEVEL = 16
 # The deviation estimate (distance at the same sphere point) over-estimates the Hausdorff
 # distance where the parameterization shears, so it refines leaves only down to this level;

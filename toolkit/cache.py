@@ -15,24 +15,22 @@ import pickle
 from collections import OrderedDict
 from typing import Any
 
+from toolkit import __version__
+from toolkit.io.jsonfile import json_value
 from toolkit.mesh import Mesh
-from toolkit.registry import FilterSpec
 
 __all__ = ["Cache", "cache_key", "cacheable"]
 
 
-def cacheable(spec: FilterSpec) -> bool:
+def cacheable(spec: Any) -> bool:
     return spec.category != "io" and not spec.sink and not spec.writes and bool(spec.inputs)
 
 
-def cache_key(spec: FilterSpec, resolved: dict[str, Any], inputs: list[Mesh]) -> str:
-    from toolkit import __version__
-    from toolkit.graph import _json_default
-
+def cache_key(spec: Any, resolved: dict[str, Any], inputs: list[Mesh]) -> str:
     payload = json.dumps({
         "filter": spec.id, "version": spec.version, "symsphere": __version__,
         "params": resolved, "inputs": [m.fingerprint for m in inputs],
-    }, sort_keys=True, default=_json_default)
+    }, sort_keys=True, default=json_value)
     return hashlib.sha256(payload.encode()).hexdigest()
 
 

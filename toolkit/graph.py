@@ -17,112 +17,21 @@ import json
 import os
 import re
 import sys
-import time
-from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
-from toolkit import registry
-from toolkit.errors import FilterRuntimeError, GraphError, PreconditionError, SymsphereError, did_you_mean
+from toolkit import __version__, registry
+from toolkit.errors import GraphError, did_you_mean
+from toolkit.execute import Progress, run_filter
+from toolkit.filterspec import FilterSpec
+from toolkit.io.jsonfile import write_json
 from toolkit.mesh import Mesh
-from toolkit.params import Pct
-from toolkit.registry import FilterSpec
+from toolkit.params import Pct, parse_cli_value
 
 try:
     import tomllib
 except ModuleNotFoundError:  # Python 3.10
     import tomli as tomllib  # type: ignore[no-redef]
-
-Progress = Callable[[float, str], None]
-
-
-def _no_progress(fraction: float, message: str = "") -> None:
-    return None
-
-
-def run_filter(
-    spec: FilterSpec,
-    inputs: list[Mesh],
-    params: dict[str, Any],
-    *,
-    where: str = "",
-    base_dir: str | None = None,
-    progress: Progress | None = None,
-    checked: bool = False,
-    cache: Any = None,
-) -> tuple[Any, dict[str, Any]]:
-    """Run ``spec`` on ``inputs`` with ``params`` as written; return ``(outputs, report)``.
-
-    ``outputs`` is a :class:`Mesh` for a one-port filter, else ``{port: Mesh}``. The report
-    always carries ``params`` (as written), ``resolved`` (absolute values) and ``seconds``.
-    """
-    where = where or f"filter '{spec.id}'"
-    if len(inputs) != len(spec.inputs):
-        raise PreconditionError(f"{where}: takes {len(spec.inputs)} input(s), got {len(inputs)}")
-    written = params if checked else spec.check_params(dict(params), where)
-    context: dict[str, Any] = {"where": where, "base_dir": base_dir}
-    if inputs:
-        context["bbox_diagonal"] = inputs[0].bbox_diagonal
-    p = spec.resolve_params(written, context)
-    for port, mesh in zip(spec.inputs, inputs):
-        missing = [name for name in spec.requires if not mesh.has(name)]
-        if missing:
-            raise PreconditionError(
-                f"{where}: input '{port.name}' lacks attribute(s) {', '.join(missing)}; "
-                "run a filter that produces them first"
-            )
-    key = None
-    if cache is not None:
-        from toolkit.cache import cache_key, cacheable
-
-        if cacheable(spec):
-            key = cache_key(spec, p.values, inputs)
-            hit = cache.get(key)
-            if hit is not None:
-                out, report = hit
-                return out, {**report, "cached": True, "seconds": 0.0}
-    if "closed_genus0" in spec.preconditions:
-        from toolkit.validate import require_closed_genus0
-
-        for port, mesh in zip(spec.inputs, inputs):
-            require_closed_genus0(mesh, f"{where}: input '{port.name}'")
-    t0 = time.perf_counter()
-    try:
-        result = spec.fn(*inputs, p, progress or _no_progress)
-    except SymsphereError:
-        raise
-    except (ValueError, RuntimeError, ArithmeticError, MemoryError) as exc:
-        raise FilterRuntimeError(f"{where}: {type(exc).__name__}: {exc}") from exc
-    seconds = time.perf_counter() - t0
-    report: dict[str, Any] = {}
-    if isinstance(result, tuple):
-        result, report = result
-        report = dict(report or {})
-    if isinstance(result, Mesh):
-        if len(spec.outputs) != 1:
-            raise FilterRuntimeError(f"{where}: returned one mesh but declares {len(spec.outputs)} outputs")
-        outs: dict[str, Mesh] = {spec.outputs[0].name: result}
-    elif isinstance(result, dict):
-        outs = result
-        declared = {port.name for port in spec.outputs}
-        if set(outs) != declared:
-            raise FilterRuntimeError(f"{where}: returned ports {sorted(outs)}, declares {sorted(declared)}")
-    else:
-        raise FilterRuntimeError(f"{where}: returned {type(result).__name__}, expected a Mesh")
-    for mesh in outs.values():
-        absent = [name for name in spec.produces if not mesh.has(name)]
-        if absent:
-            raise FilterRuntimeError(f"{where}: declares it produces {', '.join(absent)} but did not")
-    if "seconds" in report and not isinstance(report["seconds"], (int, float)):
-        report["stage_seconds"] = report.pop("seconds")  # a filter's own per-stage timing
-    report["seconds"] = seconds
-    report["params"] = dict(p.written)
-    report["resolved"] = dict(p.values)
-    out: Any = outs[spec.outputs[0].name] if len(spec.outputs) == 1 else outs
-    if key is not None:
-        cache.put(key, (out, report))
-    return out, report
-
 
 # ----------------------------------------------------------------------------- graph
 SCHEMA = 1
@@ -182,8 +91,6 @@ class Graph:
 
     def set_from_text(self, item: str) -> None:
         """Apply one ``NODE.PARAM=VALUE`` override; VALUE is read as a TOML scalar, else a string."""
-        from toolkit.params import parse_cli_value
-
         key, eq, value = item.partition("=")
         node, dot, param = key.partition(".")
         if not eq or not dot:
@@ -324,9 +231,7 @@ class Graph:
                     self._write_provenance(target, node, spec, report)
         return GraphResult(outputs, reports, order)
 
-    def _write_provenance(self, target: str, node: Node, spec: registry.FilterSpec, report: dict[str, Any]) -> None:
-        from toolkit import __version__
-
+    def _write_provenance(self, target: str, node: Node, spec: FilterSpec, report: dict[str, Any]) -> None:
         record = {
             "output": os.path.abspath(target),
             "node": node.id,
@@ -338,8 +243,6 @@ class Graph:
             "graph_file": os.path.abspath(self.path) if self.path else None,
             "graph": self.to_toml(),
         }
-        from toolkit.io.atomic import write_json
-
         write_json(f"{target}.provenance.json", record)
 
     # ---------------------------------------------------------------------- TOML
@@ -424,18 +327,6 @@ def _toml_value(value: Any) -> str:
     if isinstance(value, os.PathLike):
         return json.dumps(os.fspath(value))
     raise GraphError(f"cannot write {type(value).__name__} value {value!r} to TOML")
-
-
-def _json_default(value: Any) -> Any:
-    import numpy as np
-
-    if isinstance(value, Pct):
-        return str(value)
-    if isinstance(value, np.generic):
-        return value.item()
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    return str(value)
 
 
 def load(path: str) -> Graph:

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import math
 import os
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -66,6 +67,8 @@ class Param:
     doc: str = ""
     min: Any = None
     max: Any = None
+    rule: Callable[[Any], bool] | None = None
+    rule_doc: str = ""
     kind = "param"
     unit = ""
 
@@ -78,7 +81,10 @@ class Param:
 
     def check(self, value: Any, where: str = "") -> Any:
         """Validate a written value; return its canonical written form."""
-        return self._check(value, where)
+        value = self._check(value, where)
+        if self.rule is not None and not self.rule(value):
+            raise self.fail(where, value, f"must be {self.rule_doc}")
+        return value
 
     def _check(self, value: Any, where: str) -> Any:  # pragma: no cover - abstract
         raise NotImplementedError
@@ -104,6 +110,8 @@ class Param:
             lo = "-inf" if self.min is None else str(self.min)
             hi = "inf" if self.max is None else str(self.max)
             rng = f"[{lo}, {hi}]"
+        if self.rule_doc:
+            rng = f"{rng}, {self.rule_doc}" if rng else self.rule_doc
         default = self.to_written(self.default)
         return {"name": self.name, "type": self.kind, "default": repr(default) if isinstance(default, str) else str(default),
                 "unit": self.unit, "range": rng, "doc": self.doc}

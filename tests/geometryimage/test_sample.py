@@ -3,8 +3,9 @@
 import numpy as np
 import pytest
 
+from geometryimage.channels import canonical_channel_order, channel_names, split_channels
 from geometryimage.octahedral import grid_uv, square_to_sphere
-from geometryimage.sample import canonical_channel_order, channel_names, sample, split_channels
+from geometryimage.sample import sample
 from toolkit.shapes import ellipsoid
 
 AXES = np.array([2.0, 1.0, 0.5])

@@ -161,3 +161,20 @@ def test_cache_reuses_unchanged_nodes_and_misses_on_change(tmp_path, sphere_file
     g.set("fixed", "max_hole_edges", 6)
     third = g.run(cache=cache)
     assert not third.reports["fixed"].get("cached")
+
+
+def test_declared_validity_rules_fail_in_validate(sphere_file):
+    # a size that is not 2^k + 1, a level past the deepest one: rejected before anything runs,
+    # naming the node, the filter and the parameter
+    for node_type, param, value, rule in (("geometry_image", "size", 12, "2\\^k \\+ 1"),
+                                          ("geometry_image", "max_size", 100, "2\\^k \\+ 1"),
+                                          ("remesh_uniform", "level", 9, "<= 8")):
+        g = Graph()
+        g.add("scan", "read", path=str(sphere_file))
+        g.add("out", node_type, ["scan"], **{param: value})
+        with pytest.raises(ParamError, match=f"node 'out' \\({node_type}\\): {param} = {value}: must be.*{rule}"):
+            g.validate()
+    g = Graph()
+    g.add("scan", "read", path=str(sphere_file))
+    g.add("out", "geometry_image", ["scan"], size=17)
+    g.validate()

@@ -6,11 +6,10 @@ import contextlib
 import os
 import tempfile
 from collections.abc import Iterator
-from typing import Any
 
 from toolkit.errors import MeshIOError
 
-__all__ = ["atomic_path", "check_output_path", "write_json"]
+__all__ = ["atomic_path", "check_output_path"]
 
 
 def check_output_path(path: str, force: bool) -> None:
@@ -48,16 +47,3 @@ def atomic_path(path: str, force: bool = False) -> Iterator[str]:
     finally:
         if os.path.exists(tmp):
             os.unlink(tmp)
-
-
-def write_json(path: str, data: Any, *, force: bool = True) -> None:
-    """Write ``data`` as indented JSON atomically (numpy values and percentages become plain JSON)."""
-    import json
-
-    from toolkit.graph import _json_default
-
-    with atomic_path(path, force=force) as tmp:
-        with open(tmp, "w", encoding="utf-8") as fh:
-            json.dump(data, fh, indent=2, default=_json_default)
-            fh.flush()
-            os.fsync(fh.fileno())

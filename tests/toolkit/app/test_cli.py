@@ -7,7 +7,7 @@ import pytest
 from conftest import SHARED, shared_entries, shared_mesh
 
 from toolkit import shapes
-from toolkit.cli import main
+from toolkit.app.cli import main
 from toolkit.io import read_mesh, write_mesh
 from toolkit.validate import topology
 
@@ -65,7 +65,7 @@ def test_filters_list_and_show(capsys):
 
 def test_cli_errors_have_no_traceback(tmp_path):
     (tmp_path / "bad.ply").write_bytes(b"garbage")
-    proc = subprocess.run([sys.executable, "-m", "toolkit.cli", "check", str(tmp_path / "bad.ply")],
+    proc = subprocess.run([sys.executable, "-m", "toolkit.app.cli", "check", str(tmp_path / "bad.ply")],
                           capture_output=True, text=True, env={**os.environ, "SYMSPHERE_DEBUG": ""})
     assert proc.returncode == 1
     assert "Traceback" not in proc.stderr

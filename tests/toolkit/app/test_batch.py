@@ -13,14 +13,14 @@ import numpy as np
 import pytest
 
 from toolkit import shapes
-from toolkit.batch import SIDECAR, bind_graph, expand_inputs, run_batch, run_one
-from toolkit.cli import main
+from toolkit.app.batch import SIDECAR, bind_graph, expand_inputs, run_batch, run_one
+from toolkit.app.cli import main
 from toolkit.errors import GraphError, SymsphereError
 from toolkit.graph import Graph
 from toolkit.io import read_mesh, write_mesh
 from toolkit.validate import topology
 
-REPAIR_GRAPH = Path(__file__).resolve().parents[1] / "graphs" / "batch_repair.toml"
+REPAIR_GRAPH = Path(__file__).resolve().parents[2] / "graphs" / "batch_repair.toml"
 
 
 def _status(summary):
@@ -169,7 +169,7 @@ def test_killed_batch_leaves_nothing_a_resume_accepts(meshes, tmp_path):
     for k in range(6):
         write_mesh(shapes.ellipsoid((1.0, 0.8 - 0.05 * k, 0.5), 4), ins / f"e{k}.ply")
     out = tmp_path / "out"
-    cmd = [sys.executable, "-m", "toolkit.cli", "batch", str(REPAIR_GRAPH), str(ins), "-o", str(out), "--workers", "1"]
+    cmd = [sys.executable, "-m", "toolkit.app.cli", "batch", str(REPAIR_GRAPH), str(ins), "-o", str(out), "--workers", "1"]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
     try:
         deadline = time.monotonic() + 60

@@ -1,8 +1,8 @@
 """A one-page HTML report of a parameterization run: measures, seconds per stage, pictures, params.
 
 :func:`build_html` is a pure function (data in, HTML text out). :func:`make_report` runs the
-pipeline on a mesh (spherical parameterization, distortion measures, and, where those filters
-exist, ``remesh_uniform`` and ``geometry_image``), writes every output into a temporary folder
+pipeline on a mesh (spherical parameterization, distortion measures, ``remesh_uniform`` and
+``geometry_image``, each reached through the registry by id), writes every output into a temporary folder
 beside the target and renames it into place at the end, so a failed run leaves nothing behind.
 Pictures are PNG files in the same folder, referenced by relative ``<img src>`` (or embedded
 as base64 data URIs with ``embed=True``), so the folder is self-contained.
@@ -13,7 +13,6 @@ from __future__ import annotations
 import base64
 import datetime
 import html
-import importlib
 import json
 import math
 import os
@@ -25,10 +24,12 @@ from typing import Any
 
 import numpy as np
 
-from toolkit.errors import MeshIOError, MissingDependencyError
+from toolkit import registry
+from toolkit.app.inputs import PARAMETERIZE
+from toolkit.errors import MeshIOError
 from toolkit.sphere import attach_sphere
 
-__all__ = ["build_html", "make_report", "parameterize", "MEASURE_ROWS"]
+__all__ = ["build_html", "make_report", "MEASURE_ROWS"]
 
 #: (key in toolkit.measures.distortion, label, format, ideal)
 MEASURE_ROWS = (
@@ -131,7 +132,7 @@ def build_html(
     out.append("<h2>Seconds per stage</h2><table><tr><th>stage</th><th>seconds</th></tr>")
     for name, sec in stages:
         out.append(f'<tr><td>{e(name)}</td><td class="num">{sec:.3f}</td></tr>')
-    total = sum(s for _, s in stages)
+    total = sum(s for name, s in stages if not name.startswith(" "))  # indented rows are sub-stages
     out.append(f'<tr><th>total</th><th class="num">{total:.3f}</th></tr></table>')
     out.append('<h2>Pictures</h2><div class="grid">')
     for caption, image in images:
@@ -154,47 +155,6 @@ def build_html(
 
 
 # ------------------------------------------------------------------ pipeline helpers
-def _optional_filter(module: str):
-    """``filters.<module>.FILTER`` or None when the module does not exist (yet)."""
-    try:
-        mod = importlib.import_module(f"filters.{module}")
-    except ModuleNotFoundError as exc:
-        if exc.name in (f"filters.{module}", "filters"):
-            return None
-        raise
-    return getattr(mod, "FILTER", None)
-
-
-def parameterize(mesh: Any, **options: Any) -> tuple[Any, dict[str, Any]]:
-    """Run the spherical parameterization; return the mesh carrying ``sphere`` and its report.
-
-    Uses the ``spherical_parameterize`` filter when it is declared (so ``seam``/``half`` come
-    along), else the core ``spherical_parameterize(vertices, faces, **options) -> (sphere, report)``.
-
-    Raises
-    ------
-    MissingDependencyError
-        If ``filters/spherical_parameterize.py`` does not exist.
-    """
-    try:
-        mod = importlib.import_module("filters.spherical_parameterize")
-    except ModuleNotFoundError as exc:
-        if exc.name not in ("filters.spherical_parameterize", "filters"):
-            raise
-        raise MissingDependencyError(
-            "the spherical parameterization (filters/spherical_parameterize.py) is not available; "
-            "pass a parameterized PLY with --sphere") from None
-    spec = getattr(mod, "FILTER", None)
-    if spec is not None and spec.fn is not None:
-        out, report = spec.run(mesh, **options)
-        return out, dict(report)
-    t0 = time.perf_counter()
-    sphere, report = mod.spherical_parameterize(np.array(mesh.vertices), np.array(mesh.faces), **options)
-    report = dict(report or {})
-    report.setdefault("seconds", time.perf_counter() - t0)
-    return mesh.with_attrs(vertex={"sphere": np.asarray(sphere, np.float64)}), report
-
-
 def _measures(mesh: Any) -> dict[str, Any]:
     from toolkit.measures import distortion
 
@@ -233,8 +193,8 @@ def make_report(
     """Run the pipeline on ``mesh_path`` and write ``out_dir`` (``report.html``, PLYs, EXR, PNGs).
 
     Stages: read; parameterize (skipped when ``sphere_path`` is given or the mesh already
-    carries ``sphere``); distortion measures; ``remesh_uniform`` at ``remesh_level`` and
-    ``geometry_image`` when those filters exist (skipped with a note otherwise); pictures.
+    carries ``sphere``); distortion measures; ``remesh_uniform`` at ``remesh_level``;
+    ``geometry_image`` (unless ``geometry_image=False``); pictures.
     Everything goes into a temporary folder beside ``out_dir`` that is renamed into place
     last; an existing ``out_dir`` is replaced only with ``force``.
 
@@ -276,38 +236,29 @@ def make_report(
         elif "sphere" in mesh.vertex_attrs:
             notes.append("The input already carries a 'sphere' attribute; it is used as the parameterization.")
         else:
-            t0 = time.perf_counter()
-            mesh, prep = parameterize(mesh)
-            stages.append(("spherical_parameterize", time.perf_counter() - t0))
-            say(f"spherical_parameterize: {stages[-1][1]:.2f} s")
-            params["spherical_parameterize"] = prep.get("params", {})
-            for key, sec in _substages(prep):
-                stages.append((f"  spherical_parameterize / {key}", sec))
+            mesh, prep = timed(PARAMETERIZE, lambda: registry.get(PARAMETERIZE).run(mesh))
+            params[PARAMETERIZE] = prep["params"]
+            stages += [(f"  {PARAMETERIZE} / {key}", sec) for key, sec in prep["stage_seconds"].items()
+                       if key != "total"]
         measures = timed("measures", lambda: _measures(mesh))
         sphere_file = f"{name}_sphere.ply"
         timed("write sphere PLY", lambda: write_mesh(mesh, os.path.join(tmp, sphere_file), force=True))
         files.append(("model with the 'sphere' vertex attribute (PLY)", sphere_file))
 
-        remesh = None
-        spec = _optional_filter("remesh_uniform")
-        if spec is None:
-            notes.append("remesh_uniform is not available: remesh skipped.")
-        else:
-            remesh, rrep = timed(f"remesh_uniform (level {remesh_level})",
-                                 lambda: spec.run(mesh, level=remesh_level))
-            params["remesh_uniform"] = rrep.get("params", {"level": remesh_level})
-            rfile = f"{name}_remesh{remesh_level}.ply"
-            write_mesh(remesh, os.path.join(tmp, rfile), force=True)
-            files.append((f"uniform icosahedral remesh, level {remesh_level} ({remesh.n_faces} faces)", rfile))
+        remesh, rrep = timed(f"remesh_uniform (level {remesh_level})",
+                             lambda: registry.get("remesh_uniform").run(mesh, level=remesh_level))
+        params["remesh_uniform"] = rrep["params"]
+        rfile = f"{name}_remesh{remesh_level}.ply"
+        write_mesh(remesh, os.path.join(tmp, rfile), force=True)
+        files.append((f"uniform icosahedral remesh, level {remesh_level} ({remesh.n_faces} faces)", rfile))
 
         gim_out = None
-        gspec = _optional_filter("geometry_image") if geometry_image else None
-        if gspec is None:
-            notes.append("geometry_image is not available: geometry image skipped." if geometry_image
-                         else "Geometry image not requested.")
+        if not geometry_image:
+            notes.append("Geometry image not requested.")
         else:
             efile = f"{name}_gim.exr"
-            gim_out, grep = timed("geometry_image", lambda: gspec.run(mesh, path=os.path.join(tmp, efile)))
+            gim_out, grep = timed("geometry_image",
+                                  lambda: registry.get("geometry_image").run(mesh, path=os.path.join(tmp, efile)))
             params["geometry_image"] = {k: v for k, v in grep.get("params", {}).items() if k != "path"}
             files.append((f"geometry image {grep.get('size', '')}² (EXR)", efile))
             measures = {**measures, "gim_size": grep.get("size"), "gim_error_pct": grep.get("error_pct")}
@@ -335,11 +286,10 @@ def make_report(
                                  shading=kind != "normals")
             R.write_png(os.path.join(tmp, fname), img)
             images.append((caption, fname))
-        if remesh is not None:
-            img = R.render_scene(R.scene_for("wireframe", remesh.vertices, remesh.faces),
-                                 view="front", width=width, height=height, renderer=renderer)
-            R.write_png(os.path.join(tmp, "remesh_wireframe.png"), img)
-            images.append((f"uniform remesh, level {remesh_level} ({remesh.n_faces} faces)", "remesh_wireframe.png"))
+        img = R.render_scene(R.scene_for("wireframe", remesh.vertices, remesh.faces),
+                             view="front", width=width, height=height, renderer=renderer)
+        R.write_png(os.path.join(tmp, "remesh_wireframe.png"), img)
+        images.append((f"uniform remesh, level {remesh_level} ({remesh.n_faces} faces)", "remesh_wireframe.png"))
         if gim_out is not None and "geometry_image" in gim_out.meta:
             try:
                 from geometryimage.preview import normal_preview
@@ -371,20 +321,3 @@ def make_report(
     return {"folder": out_dir, "html": os.path.join(out_dir, "report.html"),
             "files": [f for _, f in files] + [f for _, f in images], "stages": stages, "measures": measures,
             "notes": notes, "renderer": renderer.name, "frames": frames, "seconds_per_frame": per_frame}
-
-
-def _substages(report: Mapping[str, Any]) -> list[tuple[str, float]]:
-    """(name, seconds) pairs found in a parameterization report (``stages``/``timings``/``seconds_*``)."""
-    found: list[tuple[str, float]] = []
-    for key in ("stages", "timings", "seconds_per_stage"):
-        value = report.get(key)
-        if isinstance(value, Mapping):
-            for k, v in value.items():
-                if isinstance(v, (int, float)):
-                    found.append((str(k), float(v)))
-                elif isinstance(v, Mapping) and isinstance(v.get("seconds"), (int, float)):
-                    found.append((str(k), float(v["seconds"])))
-    for k, v in report.items():
-        if k.startswith("seconds_") and isinstance(v, (int, float)):
-            found.append((k[len("seconds_"):], float(v)))
-    return found

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from toolkit import shapes
-from toolkit.cli import main
+from toolkit.app.cli import main
 from toolkit.io import read_mesh, write_mesh
 from toolkit.measures import flipped_faces
 from toolkit.validate import topology
@@ -93,7 +93,7 @@ def test_gim_equalize_and_compression_options(files, tmp_path, capsys):
 
 
 def test_bad_options_fail_before_any_work(files, tmp_path, capsys, monkeypatch):
-    import toolkit.commands.param as param_command
+    import toolkit.app.inputs as param_command
 
     def must_not_run(*args, **kwargs):
         raise AssertionError("the parameterization ran before the options were checked")

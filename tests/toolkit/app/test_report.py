@@ -1,4 +1,4 @@
-"""toolkit.report and the render/report CLI commands: a real report folder whose every <img> resolves."""
+"""toolkit.app.report and the render/report CLI commands: a real report folder whose every <img> resolves."""
 
 import os
 import shutil
@@ -8,11 +8,11 @@ from html.parser import HTMLParser
 import numpy as np
 import pytest
 
-from toolkit.cli import main
+from toolkit.app.cli import main
+from toolkit.app.report import build_html, make_report
 from toolkit.errors import MeshIOError, MeshValidationError
 from toolkit.io import read_mesh, write_mesh
 from toolkit.render import read_png
-from toolkit.report import build_html, make_report
 from toolkit.shapes import ellipsoid, icosphere
 
 
@@ -148,3 +148,17 @@ def test_screenshot_with_chromium(report_dir, tmp_path):
                     "--window-size=1000,1400", (out / "report.html").as_uri()], check=True, timeout=60,
                    capture_output=True)
     assert shot.stat().st_size > 10_000
+
+
+def test_report_times_the_parameterization_stages(meshes, tmp_path):
+    # The parameterization run by the report lists its own stages (indented) under its total.
+    result = make_report(str(meshes / "ell.ply"), str(tmp_path / "rep"), width=64, height=48, remesh_level=0,
+                         geometry_image=False)
+    stages = dict(result["stages"])
+    subs = {k.split(" / ")[1]: v for k, v in stages.items() if k.startswith("  spherical_parameterize / ")}
+    assert {"symmetry_plane", "hemisphere_map"} <= set(subs)
+    assert 0 < sum(subs.values()) <= stages["spherical_parameterize"]
+    page = (tmp_path / "rep" / "report.html").read_text()
+    assert "spherical_parameterize / hemisphere_map" in page
+    total = sum(v for k, v in result["stages"] if not k.startswith(" "))
+    assert f"{total:.3f}" in page  # the page's total counts each second once

@@ -21,10 +21,11 @@ from typing import Any
 import numpy as np
 
 from toolkit.errors import FilterRuntimeError, GraphError, did_you_mean
+from toolkit.filterspec import FilterSpec
+from toolkit.io.meshlab import _pymeshlab, vertex_colors
 from toolkit.mesh import Mesh
 from toolkit.native import captured_fds
 from toolkit.params import Bool, Float, Int, Length, Param
-from toolkit.registry import FilterSpec
 
 __all__ = ["filter_names", "spec_for", "parameter_list"]
 
@@ -62,7 +63,6 @@ _TYPES: dict[str, type[Param]] = {
 
 @lru_cache(maxsize=1)
 def filter_names() -> tuple[str, ...]:
-    from toolkit.io.meshlab import _pymeshlab
 
     return tuple(_pymeshlab().filter_list())
 
@@ -70,7 +70,6 @@ def filter_names() -> tuple[str, ...]:
 @cache
 def parameter_list(name: str) -> tuple[tuple[str, str, str], ...]:
     """``(param, type, default as printed)`` for a pymeshlab filter (captured from its printout)."""
-    from toolkit.io.meshlab import _pymeshlab
 
     pymeshlab = _pymeshlab()
     with captured_fds((1,)) as captured:
@@ -119,7 +118,6 @@ def spec_for(name: str, where: str = "") -> FilterSpec:
 
 
 def _to_meshlab(value: Any, param: Param) -> Any:
-    from toolkit.io.meshlab import _pymeshlab
 
     pymeshlab = _pymeshlab()
     if param.kind == "length":  # resolved to mesh units against the node's input
@@ -128,7 +126,6 @@ def _to_meshlab(value: Any, param: Param) -> Any:
 
 
 def _run(name: str, mesh: Mesh, p: Any) -> tuple[Mesh, dict[str, Any]]:
-    from toolkit.io.meshlab import _pymeshlab, vertex_colors
 
     pymeshlab = _pymeshlab()
     ms = pymeshlab.MeshSet()

@@ -50,7 +50,8 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from toolkit.errors import GraphError, SymsphereError
-from toolkit.io.atomic import write_json
+from toolkit.graph import Graph
+from toolkit.io.jsonfile import write_json
 
 __all__ = [
     "BatchSummary",
@@ -193,8 +194,6 @@ def bind_graph(graph, input_path: str, folder: str, input_node: str | None = Non
     declare ``writes``) becomes ``folder/<basename of the path written in the graph>``;
     ``outputs`` maps ``node`` (or ``node.param`` for a second written parameter) to it.
     """
-    from toolkit.graph import Graph
-
     bound = Graph(graph.path)
     for node in graph.nodes.values():
         bound.add(node.id, node.type, list(node.inputs), **dict(node.params))
@@ -330,7 +329,6 @@ def run_one(task: BatchTask) -> dict[str, Any]:
                               "pid": os.getpid(), "host": socket.gethostname()}
     try:
         from toolkit import __version__
-        from toolkit.graph import Graph
 
         graph = Graph.loads(task.graph_text, task.graph_path)
         bound, outputs = bind_graph(graph, task.input, task.folder, task.input_node)
@@ -619,8 +617,6 @@ def run_batch(graph, inputs, outdir, *, workers: int | None = None, dask: str | 
         ``True`` prints ``[k/n] status name seconds`` per finished input on stderr; a callable
         gets ``(record, k, n)``.
     """
-    from toolkit.graph import Graph
-
     t0 = time.perf_counter()
     if not isinstance(graph, Graph):
         graph = Graph.load(os.fspath(graph))

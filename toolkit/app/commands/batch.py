@@ -12,12 +12,13 @@ import os
 NAME = "batch"
 
 
-def add_parser(subparsers) -> argparse.ArgumentParser:
-    p = subparsers.add_parser(
-        NAME, help="run a graph script once per input mesh (process pool or Dask)",
-        description="Run GRAPH once per input mesh: the graph's read node (or --input-node) reads each input, "
-                    "every write node writes OUTDIR/<input stem>/<basename of its path>. Inputs whose outputs "
-                    "are up to date (same graph, parameters, input sha256 and symsphere version) are skipped.")
+HELP = "run a graph script once per input mesh (process pool or Dask)"
+DESCRIPTION = ("Run GRAPH once per input mesh: the graph's read node (or --input-node) reads each input, "
+               "every write node writes OUTDIR/<input stem>/<basename of its path>. Inputs whose outputs "
+               "are up to date (same graph, parameters, input sha256 and symsphere version) are skipped.")
+
+
+def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("graph", metavar="GRAPH.toml")
     p.add_argument("inputs", nargs="+", metavar="INPUT", help="mesh files, globs (quote them) or folders")
     p.add_argument("-o", "--outdir", required=True, metavar="OUTDIR")
@@ -28,11 +29,10 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--input-node", metavar="ID", help="node that reads each input (default: the one 'read' node)")
     p.add_argument("--set", action="append", metavar="NODE.PARAM=VALUE", help="override a parameter")
     p.add_argument("-q", "--quiet", action="store_true", help="no per-input progress lines")
-    return p
 
 
 def run(args: argparse.Namespace) -> int:
-    from toolkit.batch import run_batch
+    from toolkit.app.batch import run_batch
     from toolkit.graph import Graph
 
     graph = Graph.load(args.graph)

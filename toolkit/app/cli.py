@@ -1,0 +1,78 @@
+"""The ``symsphere`` command line.
+
+Every subcommand is a module of :mod:`toolkit.app.commands` with ``NAME``, ``HELP``,
+``configure(parser)`` and ``run(args) -> int``. Only the chosen command's options are built
+(they are generated from filter declarations, which imports the filter), so ``symsphere --help``
+stays quick. Every user error ends as one line ``<ErrorType>: <message>`` on stderr and exit 1
+(2 for bad usage); anything else is our bug: one line and exit 3. ``SYMSPHERE_DEBUG=1`` shows
+tracebacks.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import os
+import pkgutil
+import sys
+from types import ModuleType
+
+from toolkit import __version__
+from toolkit.app import commands
+from toolkit.errors import SymsphereError
+
+__all__ = ["main", "build_parser", "command_modules"]
+
+
+def command_modules() -> dict[str, ModuleType]:
+    """The subcommand modules by command name (``gim-mesh`` for ``gim_mesh.py``)."""
+    mods = (importlib.import_module(f"toolkit.app.commands.{m.name}")
+            for m in sorted(pkgutil.iter_modules(commands.__path__), key=lambda m: m.name))
+    return {mod.NAME: mod for mod in mods}
+
+
+def build_parser(selected: str | None = None) -> tuple[argparse.ArgumentParser, dict[str, ModuleType]]:
+    """The parser, with full options for the ``selected`` command only (all when None)."""
+    ap = argparse.ArgumentParser(prog="symsphere", description=(
+        "Spherical parameterization by symmetry analysis, icosahedral remeshing and geometry images."))
+    ap.add_argument("--version", action="version", version=f"symsphere {__version__}")
+    sub = ap.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    mods = command_modules()
+    for name, mod in mods.items():
+        p = sub.add_parser(name, help=mod.HELP, description=getattr(mod, "DESCRIPTION", mod.HELP))
+        if selected is None or name == selected:
+            mod.configure(p)
+    return ap, mods
+
+
+def _selected(argv: list[str]) -> str | None:
+    return next((a for a in argv if not a.startswith("-")), None)
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    try:
+        parser, mods = build_parser(_selected(argv) or "")
+        args = parser.parse_args(argv)
+        return mods[args.command].run(args)
+    except SymsphereError as exc:
+        if os.environ.get("SYMSPHERE_DEBUG"):
+            raise
+        name = type(exc).__name__ if type(exc).__name__ != "SymsphereError" else "error"
+        print(f"{name}: {exc}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
+    except SystemExit as exc:  # argparse: --help (0) and bad usage (2)
+        return int(exc.code or 0) if isinstance(exc.code, int) or exc.code is None else 2
+    except Exception as exc:  # a bug: still one line, with a hint for reporting it
+        if os.environ.get("SYMSPHERE_DEBUG"):
+            raise
+        print(f"internal error: {type(exc).__name__}: {exc} (set SYMSPHERE_DEBUG=1 for a traceback)",
+              file=sys.stderr)
+        return 3
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,91 @@
+"""``symsphere gim MESH -o OUT.exr (--size N | --error EPS) [--sphere S.ply] [--preview P.png]``.
+
+When the command parameterizes the mesh itself and no size meets the error bound, it
+parameterizes once more at an area-leaning balance (sampling follows area, so such a map can
+reach a bound the default misses) and keeps the better image; the image is computed in memory
+and written once, by the ``geometry_image_write`` filter.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+
+NAME = "gim"
+HELP = "octahedral geometry image (EXR), size fixed or picked by an error bound"
+FILTER = "geometry_image"
+# Balance of the one retry when the default parameterization's image misses the bound.
+RETRY_BALANCE = 0.6
+
+
+def configure(p: argparse.ArgumentParser) -> None:
+    from toolkit.app.inputs import PARAMETERIZE
+    from toolkit.app.options import add_filter_options
+
+    p.add_argument("mesh", metavar="MESH")
+    p.add_argument("-o", "--output", required=True, metavar="OUT.exr")
+    how = p.add_mutually_exclusive_group()
+    add_filter_options(how, FILTER, ("size", "error"))
+    p.add_argument("--sphere", metavar="SPHERE.ply", help="reuse a parameterization written by symsphere param")
+    add_filter_options(p, PARAMETERIZE, ("balance",),
+                       prefix=f"parameterization run without --sphere (retried once at {RETRY_BALANCE} when "
+                              "no size meets the bound unless given): ")
+    add_filter_options(p, FILTER, ("octahedral_map", "pixel_type", "equalize", "compression"),
+                       flags={"octahedral_map": "--map"})
+    p.add_argument("--half", action="store_true", help="shorthand for --pixel-type half")
+    p.add_argument("--preview", metavar="P.png", help="also write a PNG of the normals")
+    p.add_argument("--report", metavar="R.json")
+    p.add_argument("--force", action="store_true")
+
+
+def run(args: argparse.Namespace) -> int:
+    from toolkit import registry
+    from toolkit.app.inputs import PARAMETERIZE, mesh_with_sphere
+    from toolkit.app.options import filter_params
+    from toolkit.errors import ParamError
+    from toolkit.execute import run_filter
+    from toolkit.io.atomic import check_output_path
+    from toolkit.io.jsonfile import write_json
+
+    params = filter_params(args, FILTER, where=NAME)
+    balance = filter_params(args, PARAMETERIZE, where=NAME).get("balance")
+    if args.half:
+        params["pixel_type"] = "half"
+    if balance is not None and args.sphere:
+        raise ParamError("--balance applies to the parameterization gim runs itself; not with --sphere")
+    for path in (args.output, args.preview, args.report):
+        if path:
+            check_output_path(path, args.force)
+    where = f"{os.path.basename(args.mesh)}: gim"
+    spec = registry.get(FILTER)
+    mesh, param_report = mesh_with_sphere(args.mesh, args.sphere, balance=balance)
+    out, report = run_filter(spec, [mesh], params, where=where)
+    if report.get("error_met") is False and not (args.sphere or "size" in params or balance is not None):
+        default = registry.get(PARAMETERIZE).param("balance").default
+        first = {"balance": default, "size": report["size"], "error_pct": report["error_pct"]}
+        mesh2, param_report2 = mesh_with_sphere(args.mesh, None, balance=RETRY_BALANCE)
+        out2, report2 = run_filter(spec, [mesh2], params, where=where)
+        better = report2["error_met"] or report2["error"] < report["error"]
+        if better:
+            out, report, param_report = out2, report2, param_report2
+        report["retry"] = {"balance": RETRY_BALANCE, "first_attempt": first, "kept": "retry" if better else "first"}
+    out, written = registry.get("geometry_image_write").run(out, path=os.path.abspath(args.output), force=args.force)
+    report["path"] = written["path"]
+    if args.preview:
+        from geometryimage.preview import write_normal_preview
+
+        write_normal_preview(out.meta["geometry_image"], args.preview)
+    if args.report:
+        write_json(args.report, {"input": os.path.abspath(args.mesh), "output": os.path.abspath(args.output),
+                                 "geometry_image": report, "parameterization": param_report}, force=args.force)
+    n = report.get("size")
+    if "retry" in report:
+        f = report["retry"]["first_attempt"]
+        print(f"{os.path.basename(args.mesh)}: {f['size']}x{f['size']} missed the bound ({f['error_pct']:.3f}%); "
+              f"parameterized again at balance {RETRY_BALANCE}, kept the {report['retry']['kept']} image")
+    warped = " (sample grid equalized)" if report.get("equalize", {}).get("used") else ""
+    print(f"{os.path.basename(args.mesh)}: {n}x{n} geometry image{warped}, error {report.get('error', float('nan')):.4g} "
+          f"({report.get('error_pct', float('nan')):.3f}% of diagonal), PSNR {report.get('psnr', float('nan')):.1f} dB "
+          f"-> {args.output}")
+    return 0
+
