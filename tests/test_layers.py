@@ -12,7 +12,7 @@ def test_layers_contracts_hold(monkeypatch):
     from importlinter.cli import lint_imports
 
     monkeypatch.chdir(REPO)
-    assert lint_imports(config_filename=str(REPO / "pyproject.toml"), no_cache=True) == 0, "run lint-imports for the broken contract"
+    assert lint_imports(config_filename=str(REPO / "pyproject.toml"), no_cache=True) == 0, "see lint-imports"
 
 
 def _strongly_connected(graph):
