@@ -25,7 +25,9 @@ from toolkit.errors import GraphError, did_you_mean
 from toolkit.execute import Progress, run_filter
 from toolkit.filterspec import FilterSpec
 from toolkit.io.jsonfile import write_json
+from toolkit.io.paths import check_outputs
 from toolkit.mesh import Mesh
+from toolkit.params import Path as PathParam
 from toolkit.params import Pct, parse_cli_value
 
 try:
@@ -192,7 +194,47 @@ class Graph:
                 available[nid] = set(spec.produces)
             else:
                 available[nid] = None if upstream is None else upstream | set(spec.produces)
+        self._check_files(checked, force=True)
         return checked
+
+    def _check_files(self, checked: dict[str, dict[str, Any]], force: bool) -> None:
+        """No write replaces a file the graph reads (or the graph file); none exists unless ``force``."""
+        reads, writes = self.files(checked)
+        check_outputs({f"{self._where(self.nodes[nid])}{name} =": path for nid, name, path in writes},
+                      [path for _, _, path in reads] + ([self.path] if self.path else []), force=force)
+
+    def base_dir(self) -> str:
+        """The folder relative paths are resolved against: the graph file's, else the working directory."""
+        return os.path.dirname(os.path.abspath(self.path)) if self.path else os.getcwd()
+
+    def files(self, checked: dict[str, dict[str, Any]] | None = None
+              ) -> tuple[list[tuple[str, str, str]], list[tuple[str, str, str]]]:
+        """``(reads, writes)``: the ``(node, parameter, absolute path)`` of every file the graph reads and writes.
+
+        A read is a ``Path`` parameter of a node without inputs (``read``, ``geometry_image_read``);
+        a write is a parameter the filter declares in ``writes``.
+        """
+        checked = self.validate_params() if checked is None else checked
+        reads: list[tuple[str, str, str]] = []
+        writes: list[tuple[str, str, str]] = []
+        for nid in checked:
+            node = self.nodes[nid]
+            spec = registry.get(node.type)
+            for param in spec.params:
+                value = checked[nid][param.name]
+                if not isinstance(param, PathParam) or not value:
+                    continue
+                path = os.path.normpath(os.path.join(self.base_dir(), value))
+                if param.name in spec.writes:
+                    writes.append((nid, param.name, path))
+                elif not spec.inputs:
+                    reads.append((nid, param.name, path))
+        return reads, writes
+
+    def validate_params(self) -> dict[str, dict[str, Any]]:
+        """Checked params per node (types and bounds only)."""
+        return {nid: registry.get(n.type, self.where(n)).check_params(dict(n.params), self.where(n))
+                for nid, n in self.nodes.items()}
 
     # ------------------------------------------------------------------- running
     def run(self, targets: list[str] | None = None, *, progress: bool | Progress = False,
@@ -204,7 +246,8 @@ class Graph:
         """
         checked = self.validate()
         order = self.order(targets)
-        base_dir = os.path.dirname(os.path.abspath(self.path)) if self.path else os.getcwd()
+        self._check_files({nid: checked[nid] for nid in order}, force)
+        base_dir = self.base_dir()
         outputs: dict[str, dict[str, Mesh]] = {}
         reports: dict[str, dict[str, Any]] = {}
         for k, nid in enumerate(order):
@@ -282,6 +325,9 @@ class Graph:
             params = entry.get("params", {})
             if not isinstance(params, dict):
                 raise GraphError(f"{where}{label}: 'params' must be a table")
+            if "force" in params:
+                raise GraphError(f"{where}{label}: force = {_toml_value(params['force'])}: a graph file cannot "
+                                 "allow itself to replace files; pass --force on the command line")
             g.add(entry["id"], entry["type"], inputs, **params)
         return g
 
@@ -300,9 +346,9 @@ class Graph:
             lines += ["[[node]]", f"id = {_toml_value(node.id)}", f"type = {_toml_value(node.type)}"]
             if node.inputs:
                 lines.append(f"inputs = {_toml_value(node.inputs)}")
-            if node.params:
+            if any(k != "force" for k in node.params):
                 lines.append("[node.params]")
-                lines += [f"{_toml_key(k)} = {_toml_value(v)}" for k, v in node.params.items()]
+                lines += [f"{_toml_key(k)} = {_toml_value(v)}" for k, v in node.params.items() if k != "force"]
             lines.append("")
         return "\n".join(lines)
 

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from toolkit import shapes
-from toolkit.errors import GraphError, MeshValidationError, ParamError
+from toolkit.errors import GraphError, MeshIOError, MeshValidationError, ParamError
 from toolkit.graph import Graph
 from toolkit.io import read_mesh, write_mesh
 
@@ -120,7 +120,27 @@ def test_python_builder_round_trips_through_toml(tmp_path, sphere_file):
     text = g.to_toml()
     g2 = Graph.loads(text)
     assert g2.to_toml() == text
-    assert [n.params for n in g2.nodes.values()] == [n.params for n in g.nodes.values()]
+    # force is the command line's to give: it is not written to, nor read from, a graph file
+    assert [n.params for n in g2.nodes.values()] == [{k: v for k, v in n.params.items() if k != "force"}
+                                                      for n in g.nodes.values()]
+    head, sep, tail = text.rpartition("[node.params]\n")
+    with pytest.raises(GraphError, match="node #3 'save': force = true: a graph file cannot"):
+        Graph.loads(head + sep + "force = true\n" + tail)
+
+
+def test_writes_never_replace_what_the_graph_reads(tmp_path, sphere_file):
+    link = tmp_path / "link.ply"
+    link.symlink_to(sphere_file)
+    for target in (sphere_file, link, tmp_path / ".." / tmp_path.name / "link.ply"):
+        g = Graph().add("scan", "read", path=str(sphere_file)).add("save", "write", ["scan"], path=str(target))
+        with pytest.raises(MeshIOError, match="is the input"):
+            g.run(force=True)
+    before = sphere_file.read_bytes()
+    assert sphere_file.read_bytes() == before
+    g = Graph().add("scan", "read", path=str(sphere_file))
+    g.add("a", "write", ["scan"], path=str(tmp_path / "o.ply")).add("b", "write", ["scan"], path=str(tmp_path / "o.ply"))
+    with pytest.raises(MeshIOError, match="the same file as"):
+        g.validate()
 
 
 def test_target_runs_only_ancestors(tmp_path, sphere_file):

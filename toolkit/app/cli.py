@@ -14,7 +14,9 @@ import argparse
 import importlib
 import os
 import pkgutil
+import signal
 import sys
+import threading
 from types import ModuleType
 
 from toolkit import __version__
@@ -49,8 +51,26 @@ def _selected(argv: list[str]) -> str | None:
     return next((a for a in argv if not a.startswith("-")), None)
 
 
+class Terminated(BaseException):
+    """SIGTERM, raised in the main thread so every ``finally`` removes its temporary files."""
+
+
+def _terminate(signum: int, frame: object) -> None:
+    raise Terminated()
+
+
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
+    in_main = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGTERM, _terminate) if in_main else None
+    try:
+        return _main(argv)
+    finally:
+        if in_main:
+            signal.signal(signal.SIGTERM, previous)
+
+
+def _main(argv: list[str]) -> int:
     try:
         parser, mods = build_parser(_selected(argv) or "")
         args = parser.parse_args(argv)
@@ -64,6 +84,9 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130
+    except Terminated:
+        print("terminated", file=sys.stderr)
+        return 143
     except SystemExit as exc:  # argparse: --help (0) and bad usage (2)
         return int(exc.code or 0) if isinstance(exc.code, int) or exc.code is None else 2
     except Exception as exc:  # a bug: still one line, with a hint for reporting it

@@ -44,7 +44,7 @@ def run(args: argparse.Namespace) -> int:
     from toolkit.app.options import filter_params
     from toolkit.errors import ParamError
     from toolkit.execute import run_filter
-    from toolkit.io.atomic import check_output_path
+    from toolkit.io.paths import check_outputs
     from toolkit.io.jsonfile import write_json
 
     params = filter_params(args, FILTER, where=NAME)
@@ -53,9 +53,8 @@ def run(args: argparse.Namespace) -> int:
         params["pixel_type"] = "half"
     if balance is not None and args.sphere:
         raise ParamError("--balance applies to the parameterization gim runs itself; not with --sphere")
-    for path in (args.output, args.preview, args.report):
-        if path:
-            check_output_path(path, args.force)
+    check_outputs({"-o": args.output, "--preview": args.preview, "--report": args.report},
+                  [args.mesh, args.sphere], force=args.force)
     where = f"{os.path.basename(args.mesh)}: gim"
     spec = registry.get(FILTER)
     mesh, param_report = mesh_with_sphere(args.mesh, args.sphere, balance=balance)

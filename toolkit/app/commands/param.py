@@ -31,13 +31,11 @@ def run(args: argparse.Namespace) -> int:
     from toolkit.app.inputs import parameterize_file, sphere_mesh
     from toolkit.app.options import filter_params
     from toolkit.io import write_mesh
-    from toolkit.io.atomic import check_output_path
+    from toolkit.io.paths import check_outputs
     from toolkit.io.jsonfile import write_json
 
     params = filter_params(args, FILTER, where=NAME)
-    check_output_path(args.output, args.force)
-    if args.report:
-        check_output_path(args.report, args.force)
+    check_outputs({"-o": args.output, "--report": args.report}, [args.mesh], force=args.force)
     out, report, read_seconds = parameterize_file(args.mesh, **params)
     write_mesh(sphere_mesh(out), args.output, force=args.force)
     final = report["final"]

@@ -32,7 +32,7 @@ def run(args: argparse.Namespace) -> int:
     from toolkit.errors import SymsphereError
     from toolkit.execute import run_filter
     from toolkit.io import write_mesh
-    from toolkit.io.atomic import check_output_path
+    from toolkit.io.paths import check_outputs
     from toolkit.io.jsonfile import write_json
 
     uniform = filter_params(args, UNIFORM, where=NAME)
@@ -44,9 +44,7 @@ def run(args: argparse.Namespace) -> int:
         if "uv_atlas" in uniform:
             params["uv_atlas"] = uniform["uv_atlas"]
     spec.check_params(dict(params), NAME)
-    check_output_path(args.output, args.force)
-    if args.report:
-        check_output_path(args.report, args.force)
+    check_outputs({"-o": args.output, "--report": args.report}, [args.mesh, args.sphere], force=args.force)
     where = f"{os.path.basename(args.mesh)}: remesh"
     mesh, param_report = mesh_with_sphere(args.mesh, args.sphere)
     out, report = run_filter(spec, [mesh], params, where=where)

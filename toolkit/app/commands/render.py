@@ -36,14 +36,14 @@ def run(args: argparse.Namespace) -> int:
     from toolkit.app.options import filter_params
     from toolkit.errors import ParamError
     from toolkit.io import read_mesh
-    from toolkit.io.atomic import check_output_path
+    from toolkit.io.paths import check_outputs
     from toolkit.render import NEEDS_SPHERE
     from toolkit.sphere import attach_sphere
 
     params = filter_params(args, FILTER, where=NAME)
     if not args.output.lower().endswith(".png"):
         raise ParamError(f"-o {args.output}: the output must be a .png file")
-    check_output_path(args.output, args.force)
+    check_outputs({"-o": args.output}, [args.mesh, args.sphere], force=args.force)
     mesh = read_mesh(args.mesh)
     kind = params["kind"]
     on_sphere = kind == "normals" if args.on_sphere is None else args.on_sphere

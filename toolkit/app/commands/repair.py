@@ -23,10 +23,10 @@ def run(args: argparse.Namespace) -> int:
     from toolkit import registry
     from toolkit.app.options import filter_params
     from toolkit.io import read_mesh, write_mesh
-    from toolkit.io.atomic import check_output_path
+    from toolkit.io.paths import check_outputs
 
     params = filter_params(args, FILTER, where=NAME)
-    check_output_path(args.output, args.force)
+    check_outputs({"-o": args.output}, [args.mesh], force=args.force)
     mesh = read_mesh(args.mesh)
     out, report = registry.get(FILTER).run(mesh, **params)
     write_mesh(out, args.output, force=args.force)

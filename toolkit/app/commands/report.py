@@ -30,8 +30,10 @@ def configure(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from toolkit.app.options import filter_params
     from toolkit.app.report import make_report
+    from toolkit.io.paths import check_output_folder
 
     remesh = filter_params(args, "remesh_uniform", where=NAME)
+    check_output_folder("-o", args.output, [args.mesh, args.sphere], force=args.force)
     pictures = filter_params(args, "render", where=NAME)
     log = None if args.quiet else (lambda msg: print(f"  {msg}", file=sys.stderr))
     result = make_report(args.mesh, args.output, force=args.force, sphere_path=args.sphere,

@@ -23,10 +23,13 @@ def run(args: argparse.Namespace) -> int:
     from toolkit.cache import Cache
     from toolkit.graph import Graph
     from toolkit.io.jsonfile import write_json
+    from toolkit.io.paths import check_outputs
 
     graph = Graph.load(args.graph)
     for item in args.set or []:
         graph.set_from_text(item)
+    reads, writes = graph.files()
+    check_outputs({"--report": args.report}, [args.graph] + [p for *_, p in reads + writes], force=args.force)
     cache = Cache(args.cache) if args.cache else None
     result = graph.run(args.target or None, progress=not args.quiet, force=args.force, cache=cache)
     total = sum(r["seconds"] for r in result.reports.values())

@@ -1,0 +1,105 @@
+"""Hostile but fair use of the commands' outputs: inputs are never destroyed, a killed run leaves nothing.
+
+Each case asserts the exit code, a one-line message, that the input is byte-identical
+afterwards and that nothing was written.
+"""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from toolkit.app.cli import main
+from toolkit.io import write_mesh
+from toolkit.shapes import ellipsoid
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+@pytest.fixture()
+def work(tmp_path):
+    m = ellipsoid((1.0, 0.7, 0.5), 2)
+    write_mesh(m.replace(vertex_attrs={}), str(tmp_path / "a.ply"))
+    write_mesh(m, str(tmp_path / "s.ply"))  # carries its exact parameterization
+    (tmp_path / "g.toml").write_text(
+        'schema = 1\n[[node]]\nid = "scan"\ntype = "read"\nparams = { path = "a.ply" }\n'
+        '[[node]]\nid = "save"\ntype = "write"\ninputs = ["scan"]\nparams = { path = "out.ply" }\n')
+    return tmp_path
+
+
+def _snapshot(folder):
+    return {p.name: p.read_bytes() if p.is_file() else None for p in folder.iterdir()}
+
+
+def _fails(argv, capsys, match):
+    code = main([str(a) for a in argv])
+    err = capsys.readouterr().err.strip()
+    assert code == 1, err
+    assert len(err.splitlines()) == 1 and match in err, err
+    return err
+
+
+@pytest.mark.parametrize("case", [
+    ("param", "a.ply", "-o", "out.ply", "--report", "a.ply", "--force"),
+    ("param", "a.ply", "-o", "a.ply", "--force"),
+    ("param", "a.ply", "-o", "sub/../a.ply", "--force"),
+    ("param", "a.ply", "-o", "link.ply", "--force"),
+    ("remesh", "a.ply", "--sphere", "s.ply", "--level", "1", "-o", "s.ply", "--force"),
+    ("gim", "a.ply", "--sphere", "s.ply", "--size", "9", "-o", "x.exr", "--report", "s.ply", "--force"),
+    ("render", "a.ply", "--sphere", "s.ply", "--kind", "area", "-o", "link.png", "--force"),
+    ("repair", "a.ply", "-o", "link.ply", "--force"),
+    ("report", "a.ply", "-o", ".", "--force"),
+    ("run", "g.toml", "--report", "g.toml", "--force"),
+])
+def test_an_output_that_is_an_input_is_refused_whatever_force_says(work, capsys, monkeypatch, case):
+    monkeypatch.chdir(work)
+    os.makedirs("sub")
+    os.symlink("a.ply", "link.ply")
+    os.symlink("a.ply", "link.png")
+    before = _snapshot(work)
+    _fails(case, capsys, "input")
+    assert _snapshot(work) == before
+
+
+def test_outputs_that_collide_or_cannot_be_written(work, capsys, monkeypatch):
+    monkeypatch.chdir(work)
+    (work / "file").write_text("x")
+    (work / "dir.ply").mkdir()
+    before = _snapshot(work)
+    _fails(["param", "a.ply", "-o", "o.ply", "--report", "o.ply"], capsys, "the same file as")
+    _fails(["param", "a.ply", "-o", "dir.ply"], capsys, "is a folder")
+    _fails(["param", "a.ply", "-o", "file/o.ply"], capsys, "is a file, not a folder")
+    assert _snapshot(work) == before
+
+
+def test_a_graph_file_cannot_grant_itself_force(work, capsys, monkeypatch):
+    monkeypatch.chdir(work)
+    (work / "out.ply").write_text("keep me")
+    text = (work / "g.toml").read_text().replace('params = { path = "out.ply" }',
+                                                 'params = { path = "out.ply", force = true }')
+    (work / "f.toml").write_text(text)
+    _fails(["run", "f.toml"], capsys, "cannot allow itself to replace files")
+    assert (work / "out.ply").read_text() == "keep me"
+    _fails(["run", "g.toml"], capsys, "output exists")  # without --force the file stays
+    assert (work / "out.ply").read_text() == "keep me"
+    assert main(["run", "g.toml", "--force", "-q"]) == 0  # the command line may allow it
+    assert (work / "out.ply").read_bytes().startswith(b"ply")
+
+
+def test_sigterm_removes_the_temporary_report_folder(work):
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(REPO), os.environ.get("PYTHONPATH", "")]))
+    proc = subprocess.Popen([sys.executable, "-m", "toolkit.app.cli", "report", "a.ply", "-o", "rep", "--level", "3"],
+                            cwd=work, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    deadline = time.time() + 120
+    while time.time() < deadline and not any(p.name.startswith(".rep.tmp.") for p in work.iterdir()):
+        time.sleep(0.02)
+    assert proc.poll() is None, proc.communicate()
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 143, err
+    assert "terminated" in err.decode()
+    assert sorted(p.name for p in work.iterdir()) == ["a.ply", "g.toml", "s.ply"]
