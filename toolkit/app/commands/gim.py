@@ -44,8 +44,8 @@ def run(args: argparse.Namespace) -> int:
     from toolkit.app.options import filter_params
     from toolkit.errors import ParamError
     from toolkit.execute import run_filter
-    from toolkit.io.paths import check_outputs
     from toolkit.io.jsonfile import write_json
+    from toolkit.io.paths import check_outputs
 
     params = filter_params(args, FILTER, where=NAME)
     balance = filter_params(args, PARAMETERIZE, where=NAME).get("balance")

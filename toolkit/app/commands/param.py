@@ -31,8 +31,8 @@ def run(args: argparse.Namespace) -> int:
     from toolkit.app.inputs import parameterize_file, sphere_mesh
     from toolkit.app.options import filter_params
     from toolkit.io import write_mesh
-    from toolkit.io.paths import check_outputs
     from toolkit.io.jsonfile import write_json
+    from toolkit.io.paths import check_outputs
 
     params = filter_params(args, FILTER, where=NAME)
     check_outputs({"-o": args.output, "--report": args.report}, [args.mesh], force=args.force)

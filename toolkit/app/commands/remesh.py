@@ -32,8 +32,8 @@ def run(args: argparse.Namespace) -> int:
     from toolkit.errors import SymsphereError
     from toolkit.execute import run_filter
     from toolkit.io import write_mesh
-    from toolkit.io.paths import check_outputs
     from toolkit.io.jsonfile import write_json
+    from toolkit.io.paths import check_outputs
 
     uniform = filter_params(args, UNIFORM, where=NAME)
     adaptive = filter_params(args, ADAPTIVE, where=NAME)
