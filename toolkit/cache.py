@@ -2,24 +2,55 @@
 
 Key = sha256 of (filter id, filter version, symsphere version, canonical resolved params,
 input mesh fingerprints). Readers, writers and filters that write files are never cached.
-Results live in memory (a small LRU) and, when a folder is given, on disk as pickles
-written atomically.
+Results live in memory (a small LRU) and, when a folder is given, on disk as plain data only,
+so reading a cache folder can never run code (a pickle would run whatever it was given).
+
+On-disk layout, one folder per entry, made visible by a single rename::
+
+    DIR/<key[:2]>/<key>/
+        arrays.npz   every array: vertices, faces, attributes, arrays found in meta or report
+        data.json    the outputs' structure, attribute names and kinds, meta and report
+        entry.json   {"format", "version", "key", "files": {"arrays.npz": sha256, "data.json": sha256}}
+
+``arrays.npz`` is written and read with ``allow_pickle=False``. ``data.json`` holds plain JSON;
+a value JSON cannot hold exactly is a small tagged object ``{"__cache__": tag, ...}`` (an array
+in ``arrays.npz``, a NumPy scalar, a tuple, a percentage, a dict with non-string keys). A read
+checks the recorded key and both hashes before decoding, so a corrupt, truncated, foreign or
+tampered entry is ignored with a :class:`CacheWarning` and the node is recomputed.
 """
 
 from __future__ import annotations
 
 import hashlib
+import io
 import json
 import os
-import pickle
+import shutil
+import tempfile
+import uuid
+import warnings
 from collections import OrderedDict
 from typing import Any
+
+import numpy as np
 
 from toolkit import __version__
 from toolkit.io.jsonfile import json_value
 from toolkit.mesh import Mesh
+from toolkit.params import Pct
 
-__all__ = ["Cache", "cache_key", "cacheable"]
+__all__ = ["Cache", "CacheWarning", "cache_key", "cacheable"]
+
+FORMAT = "symsphere-cache"
+VERSION = 1
+MANIFEST = "entry.json"
+ARRAYS = "arrays.npz"
+DATA = "data.json"
+TAG = "__cache__"
+
+
+class CacheWarning(UserWarning):
+    """A cache entry on disk was unusable (or could not be written); the node is recomputed."""
 
 
 def cacheable(spec: Any) -> bool:
@@ -34,8 +65,183 @@ def cache_key(spec: Any, resolved: dict[str, Any], inputs: list[Mesh]) -> str:
     return hashlib.sha256(payload.encode()).hexdigest()
 
 
+class _Unstorable(Exception):
+    """A value has no exact plain-data form; its node is then kept in memory only."""
+
+
+class _BadEntry(Exception):
+    """An entry on disk failed a check; the message says which."""
+
+
+# ------------------------------------------------------------------ encoding
+class _Encoder:
+    """Turns ``(outputs, report)`` into JSON-able data plus a name -> array table."""
+
+    def __init__(self) -> None:
+        self.arrays: dict[str, np.ndarray] = {}
+
+    def array(self, arr: Any) -> str:
+        if type(arr) is not np.ndarray:
+            raise _Unstorable(f"{type(arr).__name__} is not a plain ndarray")
+        if arr.dtype.hasobject:
+            raise _Unstorable(f"array of dtype {arr.dtype} holds Python objects")
+        name = f"a{len(self.arrays)}"
+        self.arrays[name] = arr
+        return name
+
+    def value(self, v: Any) -> Any:
+        t = type(v)
+        if v is None or t in (bool, int, float, str):
+            return v
+        if t is list:
+            return [self.value(x) for x in v]
+        if t is tuple:
+            return {TAG: "tuple", "items": [self.value(x) for x in v]}
+        if t is dict:
+            if all(type(k) is str for k in v) and TAG not in v:
+                return {k: self.value(x) for k, x in v.items()}
+            return {TAG: "dict", "items": [[self.value(k), self.value(x)] for k, x in v.items()]}
+        if t is np.ndarray:
+            return {TAG: "array", "name": self.array(v), "writeable": bool(v.flags.writeable)}
+        if isinstance(v, np.generic) and not v.dtype.hasobject:
+            return {TAG: "scalar", "name": self.array(np.asarray(v))}
+        if t is Pct:
+            return {TAG: "pct", "value": self.value(v.value)}
+        raise _Unstorable(f"a {t.__module__}.{t.__qualname__} value has no plain-data form")
+
+    def mesh(self, port: str | None, m: Any) -> dict[str, Any]:
+        if type(m) is not Mesh:
+            raise _Unstorable(f"output {port!r} is a {type(m).__name__}, not a Mesh")
+        return {
+            "port": port,
+            "vertices": self.array(m.vertices),
+            "faces": self.array(m.faces),
+            "vertex_attrs": [[name, self.array(m.vertex_attrs[name])] for name in m.vertex_attrs],
+            "face_attrs": [[name, self.array(m.face_attrs[name])] for name in m.face_attrs],
+            "meta": self.value(m.meta),
+        }
+
+
+def _encode(value: Any) -> tuple[bytes, bytes]:
+    """``(data.json bytes, arrays.npz bytes)`` of ``(outputs, report)``; raises :class:`_Unstorable`."""
+    if type(value) is not tuple or len(value) != 2:
+        raise _Unstorable("a cached value is (outputs, report)")
+    out, report = value
+    enc = _Encoder()
+    if type(out) is dict:
+        if not all(type(port) is str for port in out):
+            raise _Unstorable("output ports must be strings")
+        outputs = {"single": False, "meshes": [enc.mesh(port, m) for port, m in out.items()]}
+    else:
+        outputs = {"single": True, "meshes": [enc.mesh(None, out)]}
+    data = {"outputs": outputs, "report": enc.value(report)}
+    text = json.dumps(data, separators=(",", ":")).encode("ascii")
+    buf = io.BytesIO()
+    np.savez(buf, allow_pickle=False, **enc.arrays)
+    return text, buf.getvalue()
+
+
+class _Decoder:
+    """The inverse of :class:`_Encoder` over an open npz; every malformed piece raises."""
+
+    def __init__(self, npz: Any) -> None:
+        self.npz = npz
+        self.members = set(npz.files)
+
+    def array(self, name: Any) -> np.ndarray:
+        if type(name) is not str or name not in self.members:
+            raise _BadEntry(f"{DATA} names array {name!r}, which {ARRAYS} lacks")
+        return self.npz[name]
+
+    def value(self, v: Any) -> Any:
+        if v is None or type(v) in (bool, int, float, str):
+            return v
+        if type(v) is list:
+            return [self.value(x) for x in v]
+        if type(v) is not dict:
+            raise _BadEntry(f"{DATA} holds a {type(v).__name__}")
+        if TAG not in v:
+            return {k: self.value(x) for k, x in v.items()}
+        tag = v[TAG]
+        if tag == "tuple":
+            return tuple(self.value(x) for x in v["items"])
+        if tag == "dict":
+            return {self.value(k): self.value(x) for k, x in v["items"]}
+        if tag == "array":
+            arr = self.array(v["name"])
+            if not v["writeable"]:
+                arr.setflags(write=False)
+            return arr
+        if tag == "scalar":
+            arr = self.array(v["name"])
+            if arr.ndim != 0:
+                raise _BadEntry(f"{DATA}: scalar {v['name']!r} has shape {arr.shape}")
+            return arr[()]
+        if tag == "pct":
+            return Pct(self.value(v["value"]))
+        raise _BadEntry(f"{DATA}: unknown tag {tag!r}")
+
+    def mesh(self, d: dict[str, Any]) -> Mesh:
+        vattrs = {name: self.array(ref) for name, ref in d["vertex_attrs"]}
+        fattrs = {name: self.array(ref) for name, ref in d["face_attrs"]}
+        vertices, faces = self.array(d["vertices"]), self.array(d["faces"])
+        if vertices.dtype != np.float64 or faces.dtype != np.int64:
+            raise _BadEntry(f"vertices {vertices.dtype} / faces {faces.dtype}, expected float64 / int64")
+        meta = self.value(d["meta"])
+        if type(meta) is not dict:
+            raise _BadEntry(f"{DATA}: meta is a {type(meta).__name__}")
+        return Mesh(vertices, faces, vattrs, fattrs, meta)
+
+
+def _decode(text: bytes, npz_bytes: bytes) -> tuple[Any, dict[str, Any]]:
+    data = json.loads(text.decode("utf-8"))
+    with np.load(io.BytesIO(npz_bytes), allow_pickle=False) as npz:
+        dec = _Decoder(npz)
+        outputs = data["outputs"]
+        meshes = [(d["port"], dec.mesh(d)) for d in outputs["meshes"]]
+        report = dec.value(data["report"])
+    if type(report) is not dict:
+        raise _BadEntry(f"{DATA}: report is a {type(report).__name__}")
+    if outputs["single"] is True:
+        if len(meshes) != 1:
+            raise _BadEntry(f"{DATA}: one output expected, found {len(meshes)}")
+        return meshes[0][1], report
+    ports = {port: m for port, m in meshes}
+    if len(ports) != len(meshes) or not all(type(p) is str for p in ports):
+        raise _BadEntry(f"{DATA}: output ports are not distinct names")
+    return ports, report
+
+
+def _sha256(data: bytes) -> str:
+    return hashlib.sha256(data).hexdigest()
+
+
+def _remove(path: str) -> None:
+    """Delete a file, symlink or folder tree, ignoring what is already gone."""
+    try:
+        if os.path.islink(path) or not os.path.isdir(path):
+            os.unlink(path)
+        else:
+            shutil.rmtree(path, ignore_errors=True)
+    except FileNotFoundError:
+        pass
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+# --------------------------------------------------------------------- cache
 class Cache:
-    """``get(key)`` / ``put(key, value)``; ``folder=None`` keeps results in memory only."""
+    """``get(key)`` / ``put(key, (outputs, report))``; ``folder=None`` keeps results in memory only.
+
+    A result whose report or meta holds a value with no exact plain-data form (any object other
+    than None, bool, int, float, str, list, tuple, dict, a plain non-object ndarray or NumPy
+    scalar, or a percentage) is kept in memory only: that node is not cached on disk, since
+    storing it would need pickle. ``get`` never raises on a bad entry; it warns and misses.
+    """
 
     def __init__(self, folder: str | None = None, max_items: int = 16) -> None:
         self.folder = folder
@@ -44,32 +250,118 @@ class Cache:
         self.hits = 0
         self.misses = 0
 
-    def _path(self, key: str) -> str:
-        return os.path.join(self.folder or "", key[:2], f"{key}.pkl")
+    def _entry(self, key: str) -> str:
+        return os.path.join(self.folder or "", key[:2], key)
 
     def get(self, key: str) -> Any | None:
         if key in self._memory:
             self._memory.move_to_end(key)
             self.hits += 1
             return self._memory[key]
-        if self.folder and os.path.exists(self._path(key)):
-            with open(self._path(key), "rb") as fh:
-                value = pickle.load(fh)
-            self._remember(key, value)
-            self.hits += 1
-            return value
+        if self.folder:
+            value = self._read(key)
+            if value is not None:
+                self._remember(key, value)
+                self.hits += 1
+                return value
         self.misses += 1
         return None
 
     def put(self, key: str, value: Any) -> None:
         self._remember(key, value)
-        if self.folder:
-            path = self._path(key)
-            os.makedirs(os.path.dirname(path), exist_ok=True)
-            tmp = f"{path}.tmp{os.getpid()}"
-            with open(tmp, "wb") as fh:
-                pickle.dump(value, fh, protocol=pickle.HIGHEST_PROTOCOL)
-            os.replace(tmp, path)
+        if not self.folder:
+            return
+        try:
+            text, npz_bytes = _encode(value)
+        except (_Unstorable, RecursionError):  # RecursionError: a value that contains itself
+            return
+        try:
+            self._write(key, {ARRAYS: npz_bytes, DATA: text})
+        except OSError as exc:
+            self._warn(self._entry(key), f"not written: {type(exc).__name__}: {exc}", 2)
+
+    # ------------------------------------------------------------------ disk
+    @staticmethod
+    def _warn(path: str, why: str, stacklevel: int) -> None:
+        why = " ".join(str(why).split())  # one line, whatever the exception said
+        why = why.replace(".;", ";")
+        warnings.warn(f"cache entry {path}: {why}", CacheWarning, stacklevel=stacklevel + 1)
+
+    def _read(self, key: str) -> Any | None:
+        """The verified entry of ``key``, or None (with a warning when one exists but is bad)."""
+        path = self._entry(key)
+        if not os.path.lexists(path):
+            return None
+        try:
+            return self._load(path, key)
+        except Exception as exc:  # a bad entry is a miss, whatever is wrong with it
+            why = str(exc) if isinstance(exc, _BadEntry) else f"{type(exc).__name__}: {exc}"
+            self._warn(path, f"{why}; ignored, recomputing", 3)
+            return None
+
+    @staticmethod
+    def _load(path: str, key: str) -> Any:
+        if os.path.islink(path) or not os.path.isdir(path):
+            raise _BadEntry("not an entry folder")
+        try:
+            with open(os.path.join(path, MANIFEST), "rb") as fh:
+                manifest = json.loads(fh.read().decode("utf-8"))
+        except FileNotFoundError:
+            raise _BadEntry(f"{MANIFEST} is missing") from None
+        except ValueError as exc:
+            raise _BadEntry(f"{MANIFEST} is not JSON ({exc})") from None
+        if type(manifest) is not dict or manifest.get("format") != FORMAT or manifest.get("version") != VERSION:
+            raise _BadEntry(f"{MANIFEST} is not a {FORMAT} v{VERSION} manifest")
+        if manifest.get("key") != key:
+            raise _BadEntry(f"foreign entry: it records key {manifest.get('key')!r}")
+        files = manifest.get("files")
+        if type(files) is not dict or set(files) != {ARRAYS, DATA}:
+            raise _BadEntry(f"{MANIFEST} must list exactly {ARRAYS} and {DATA}")
+        payload: dict[str, bytes] = {}
+        for name in (ARRAYS, DATA):
+            try:
+                with open(os.path.join(path, name), "rb") as fh:
+                    payload[name] = fh.read()
+            except FileNotFoundError:
+                raise _BadEntry(f"{name} is missing") from None
+            if _sha256(payload[name]) != files[name]:
+                raise _BadEntry(f"{name}: sha256 does not match {MANIFEST}")
+        # decode the bytes that were hashed, never the file again
+        return _decode(payload[DATA], payload[ARRAYS])
+
+    def _write(self, key: str, files: dict[str, bytes]) -> None:
+        """Write the entry into a temporary folder, then rename it into place in one step."""
+        final = self._entry(key)
+        parent = os.path.dirname(final)
+        os.makedirs(parent, exist_ok=True)
+        tmp = tempfile.mkdtemp(prefix=f".{key}.", suffix=".tmp", dir=parent)
+        try:
+            os.chmod(tmp, 0o777 & ~_umask())  # mkdtemp creates 0700; give the folder the usual mode
+            manifest = {"format": FORMAT, "version": VERSION, "key": key,
+                        "files": {name: _sha256(data) for name, data in files.items()}}
+            files = {**files, MANIFEST: json.dumps(manifest, indent=1).encode("utf-8")}
+            for name, data in files.items():  # the manifest last
+                with open(os.path.join(tmp, name), "wb") as fh:
+                    fh.write(data)
+                    fh.flush()
+                    os.fsync(fh.fileno())
+            try:
+                os.rename(tmp, final)
+            except OSError:
+                # something is in the way: an entry get() rejected, or a concurrent writer's
+                aside = os.path.join(parent, f".{key}.{uuid.uuid4().hex}.old")
+                try:
+                    os.rename(final, aside)
+                except FileNotFoundError:
+                    pass
+                try:
+                    os.rename(tmp, final)
+                except OSError:
+                    pass  # another writer got there first; its entry is as good as ours
+                _remove(aside)
+        finally:
+            if os.path.lexists(tmp):
+                _remove(tmp)
 
     def _remember(self, key: str, value: Any) -> None:
         self._memory[key] = value

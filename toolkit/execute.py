@@ -98,5 +98,5 @@ def run_filter(
     report["resolved"] = dict(p.values)
     out: Any = outs[spec.outputs[0].name] if len(spec.outputs) == 1 else outs
     if key is not None:
-        cache.put(key, (out, report))
+        cache.put(key, (out, dict(report)))  # a copy: callers add keys to the report they get
     return out, report
