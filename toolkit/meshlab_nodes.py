@@ -90,10 +90,20 @@ def _default(kind: str, text: str) -> Any:
         return text
 
 
+# MeshLab parameters naming a file the filter writes itself (textures, snapshots, Nexus files):
+# such a write would bypass the atomic writer, the input checks, provenance and batch's folders.
+WRITES_FILE = frozenset({"output_file", "exportfile", "imagefilename", "textname", "texturename"})
+
+
 def spec_for(name: str, where: str = "") -> FilterSpec:
+    prefix = f"{where}: " if where else ""
     if name not in filter_names():
-        prefix = f"{where}: " if where else ""
         raise GraphError(f"{prefix}unknown type 'meshlab.{name}'{did_you_mean(name, filter_names())}")
+    writes = [p for p, kind, _ in parameter_list(name) if kind == "str" and p in WRITES_FILE]
+    if writes or name.startswith("save_"):
+        what = f"its parameter {writes[0]}" if writes else "its name"
+        raise GraphError(f"{prefix}meshlab.{name} writes files itself ({what}), outside symsphere's checked, "
+                         "atomic writers; it cannot be a graph node (write meshes with a 'write' node)")
     params: list[Param] = []
     for pname, kind, default in parameter_list(name):
         cls = _TYPES.get(kind)

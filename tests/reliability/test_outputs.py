@@ -103,3 +103,14 @@ def test_sigterm_removes_the_temporary_report_folder(work):
     assert proc.returncode == 143, err
     assert "terminated" in err.decode()
     assert sorted(p.name for p in work.iterdir()) == ["a.ply", "g.toml", "s.ply"]
+
+
+def test_meshlab_nodes_that_write_files_are_refused(work, capsys, monkeypatch):
+    monkeypatch.chdir(work)
+    (work / "n.toml").write_text(
+        'schema = 1\n[[node]]\nid = "scan"\ntype = "read"\nparams = { path = "a.ply" }\n'
+        '[[node]]\nid = "nxs"\ntype = "meshlab.nxs_build"\ninputs = ["scan"]\n'
+        'params = { output_file = "a.ply" }\n')
+    before = _snapshot(work)
+    _fails(["run", "n.toml", "--force"], capsys, "writes files itself (its parameter output_file)")
+    assert _snapshot(work) == before
