@@ -114,3 +114,12 @@ def test_meshlab_nodes_that_write_files_are_refused(work, capsys, monkeypatch):
     before = _snapshot(work)
     _fails(["run", "n.toml", "--force"], capsys, "writes files itself (its parameter output_file)")
     assert _snapshot(work) == before
+
+
+def test_a_bound_no_size_meets_fails_naming_the_best_error(work, capsys, monkeypatch):
+    monkeypatch.chdir(work)
+    before = _snapshot(work)
+    err = _fails(["gim", "a.ply", "--sphere", "s.ply", "--error", "1e-7", "--max-size", "17", "-o", "x.exr"],
+                 capsys, "no size up to max_size = 17 meets the bound")
+    assert "best error reached" in err and "17x17" in err
+    assert _snapshot(work) == before

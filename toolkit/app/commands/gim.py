@@ -1,5 +1,8 @@
 """``symsphere gim MESH -o OUT.exr (--size N | --error EPS) [--sphere S.ply] [--preview P.png]``.
 
+With an error bound, the size search stops at ``--max-size``: when no size up to it meets the
+bound the command fails naming the best error reached, and writes nothing.
+
 When the command parameterizes the mesh itself and no size meets the error bound, it
 parameterizes once more at an area-leaning balance (sampling follows area, so such a map can
 reach a bound the default misses) and keeps the better image; the image is computed in memory
@@ -26,6 +29,7 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("-o", "--output", required=True, metavar="OUT.exr")
     how = p.add_mutually_exclusive_group()
     add_filter_options(how, FILTER, ("size", "error"))
+    add_filter_options(p, FILTER, ("max_size",))
     p.add_argument("--sphere", metavar="SPHERE.ply", help="reuse a parameterization written by symsphere param")
     add_filter_options(p, PARAMETERIZE, ("balance",),
                        prefix=f"parameterization run without --sphere (retried once at {RETRY_BALANCE} when "
@@ -42,7 +46,7 @@ def run(args: argparse.Namespace) -> int:
     from toolkit import registry
     from toolkit.app.inputs import PARAMETERIZE, mesh_with_sphere
     from toolkit.app.options import filter_params
-    from toolkit.errors import ParamError
+    from toolkit.errors import ParamError, SymsphereError
     from toolkit.execute import run_filter
     from toolkit.io.jsonfile import write_json
     from toolkit.io.paths import check_outputs
@@ -68,6 +72,12 @@ def run(args: argparse.Namespace) -> int:
         if better:
             out, report, param_report = out2, report2, param_report2
         report["retry"] = {"balance": RETRY_BALANCE, "first_attempt": first, "kept": "retry" if better else "first"}
+    if report.get("error_met") is False:
+        raise SymsphereError(
+            f"{where}: no size up to max_size = {report['resolved']['max_size']} meets the bound "
+            f"{report['error_bound']:.6g} ({100 * report['error_bound'] / mesh.bbox_diagonal:.3f}% of diagonal); "
+            f"best error reached {report['error']:.6g} ({report['error_pct']:.3f}%) at {report['size']}x{report['size']}"
+            "; raise --max-size or the bound (nothing written)")
     out, written = registry.get("geometry_image_write").run(out, path=os.path.abspath(args.output), force=args.force)
     report["path"] = written["path"]
     if args.preview:
