@@ -29,9 +29,9 @@ from scipy.sparse.linalg import splu
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-from filters._sphere_common import cotan_laplacian  # noqa: E402
 from filters.spherical_parameterize import DEFAULT_BALANCE, spherical_parameterize  # noqa: E402
 from toolkit.io import read_mesh  # noqa: E402
+from toolkit.operators import cotan_laplacian  # noqa: E402
 from toolkit.shapes import subdivide_sphere  # noqa: E402
 
 CORPUS = Path(os.environ.get("SYMSPHERE_MESHES", REPO.parent / "shared" / "meshes")) / "genus0"

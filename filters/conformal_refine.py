@@ -31,18 +31,13 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from filters._sphere_common import (
-    COLAMD_ABOVE,
-    _ordered_lu,
-    cotan_laplacian,
-    fill_reducing_order,
-    repair_flips,
-    sphere_dets,
-    stereo_lift,
-    stereo_project,
-)
+from toolkit.mover import repair_flips
+from toolkit.operators import cotan_laplacian
 from toolkit.params import Float, Int
 from toolkit.registry import FilterSpec
+from toolkit.sparse import COLAMD_ABOVE, fill_reducing_order, ordered_lu
+from toolkit.spheremaps import stereo_lift, stereo_project
+from toolkit.triangles import sphere_dets
 from toolkit.validate import as_faces, as_vertices
 
 __all__ = ["conformal_refine", "FILTER"]
@@ -70,7 +65,7 @@ class _Chart:
         # nested-dissection ordering pays for itself only on large blocks
         A = rows[:, self.free].tocsc()
         self.q = fill_reducing_order(A) if A.shape[0] > COLAMD_ABOVE else None
-        self.lu = _ordered_lu(A) if self.q is None else _ordered_lu(A[self.q][:, self.q].tocsc(), "NATURAL")
+        self.lu = ordered_lu(A) if self.q is None else ordered_lu(A[self.q][:, self.q].tocsc(), "NATURAL")
 
     def solve(self, S: NDArray[np.float64]) -> NDArray[np.float64]:
         rhs = -(self.Lfb @ stereo_project(S[self.bnd], np.full(len(self.bnd), self.south)))

@@ -7,7 +7,7 @@ Floater's mean value weights ``w_ij = (tan(α/2) + tan(β/2)) / |X_j - X_i|`` of
 triangles. The weights are positive and the boundary convex, so each disk map is a
 bijection (Tutte / Floater). Interior vertices of one half only see faces of that half,
 so both halves and both coordinates are one block-diagonal system: one sparse LU per
-half, shared by both coordinates (:class:`filters._sphere_common.MeanValueSystem`).
+half, shared by both coordinates (:class:`toolkit.sparse.MeanValueSystem`).
 The disks are lifted by inverse stereographic projection; the half whose boundary runs
 clockwise in its disk (half 1, since the loop is ordered with half 0 on its left) goes
 south, so every face ends up positively oriented on the sphere.
@@ -18,16 +18,11 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from filters._sphere_common import (
-    MeanValueSystem,
-    disk_dets,
-    lift_halves,
-    repair_flips,
-    seam_arc_angles,
-    sphere_dets,
-    stereo_project,
-)
+from toolkit.mover import repair_flips
 from toolkit.registry import FilterSpec
+from toolkit.sparse import MeanValueSystem
+from toolkit.spheremaps import lift_halves, seam_arc_angles, stereo_project
+from toolkit.triangles import disk_dets, sphere_dets
 from toolkit.validate import as_faces, as_vertices
 
 __all__ = ["hemisphere_map", "FILTER"]
@@ -65,7 +60,7 @@ def hemisphere_map(
         disk edges become arcs, so long thin triangles along the seam can flip), ``flips`` int
         (faces with det <= 0 left after the local repair; 0 expected), ``disk_flips`` int
         (wrongly oriented disk triangles after the repair), ``system`` (the
-        :class:`filters._sphere_common.MeanValueSystem` of this seam, reusable by the refinement).
+        :class:`toolkit.sparse.MeanValueSystem` of this seam, reusable by the refinement).
     """
     V = as_vertices(vertices)
     F = as_faces(faces, len(V))

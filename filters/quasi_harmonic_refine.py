@@ -36,20 +36,13 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from filters._sphere_common import (
-    KernelMover,
-    MeanValueSystem,
-    chord_areas,
-    disk_dets,
-    lift_halves,
-    log_area_min,
-    repair_flips,
-    sphere_dets,
-    stereo_project,
-    vertex_adjacency,
-)
+from toolkit.mover import KernelMover, repair_flips
 from toolkit.params import Choice, Float, Int
 from toolkit.registry import FilterSpec
+from toolkit.sparse import MeanValueSystem
+from toolkit.spheremaps import lift_halves, stereo_project
+from toolkit.topology import vertex_adjacency
+from toolkit.triangles import disk_dets, log_area_min, sphere_dets, triangle_areas
 from toolkit.validate import as_faces, as_vertices
 
 __all__ = ["quasi_harmonic_refine", "STRETCH_LIMITING", "FILTER"]
@@ -153,7 +146,7 @@ def quasi_harmonic_refine(
     south = np.zeros(len(V), bool)
     south[F[half == 1].ravel()] = True
     south &= ~seam
-    area3 = chord_areas(V, F)
+    area3 = triangle_areas(V, F)
     area3n = area3 / area3.sum()
     S = lift_halves(uv, south, seam)
     s = np.ones(len(F)) if face_scale is None else np.array(face_scale, np.float64, copy=True)
@@ -164,11 +157,11 @@ def quasi_harmonic_refine(
     for _ in range(iterations):
         if mode == "recompute":
             dd = np.abs(disk_dets(uv, F)) * 0.5
-            tau = chord_areas(S, F) / np.maximum(dd, 1e-300)
+            tau = triangle_areas(S, F) / np.maximum(dd, 1e-300)
             tau = np.clip(tau, 1e-12, 1e12)
             s_new = tau ** tau_exponent
         else:
-            sa = chord_areas(S, F)
+            sa = triangle_areas(S, F)
             rho = (sa / sa.sum()) / np.maximum(area3n, 1e-300)
             step = np.clip(np.maximum(rho, 1e-300) ** gamma, 1.0 / clamp, clamp)
             s_new = np.clip(s * step, 1e-8, 1e8)
@@ -187,7 +180,7 @@ def quasi_harmonic_refine(
     # it squeezed most are what this pass opens up (measured at balance 1, smallest log
     # area ratio with the pass skipped -> run: camel -30.3 -> -6.1, scorpion -34.6 -> -10.3)
     for _ in range(expand_iterations):
-        sa = chord_areas(S, F)
+        sa = triangle_areas(S, F)
         rho = (sa / sa.sum()) / np.maximum(area3n, 1e-300)
         # surface-area-weighted log compression below the floor; stop when it is small
         # (stopping when it falls slowly was measured to cost the remesh / gim bounds)
@@ -260,7 +253,7 @@ def _move_seam(uv, S, F, seam, area3n, seam_gamma):
     order = np.argsort(th)
     idx, th = idx[order], th[order]
     span = np.mod(np.roll(th, -1) - th, 2 * np.pi)
-    sa = chord_areas(S, F)
+    sa = triangle_areas(S, F)
     sa = sa / sa.sum()
     n = len(uv)
     ratio = np.bincount(F.ravel(), np.repeat(sa, 3), n) / np.maximum(np.bincount(F.ravel(), np.repeat(area3n, 3), n),

@@ -14,17 +14,12 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from filters._sphere_common import (
-    KernelMover,
-    independent_sets,
-    mean_value_matrix,
-    ring_average,
-    ring_distance,
-    sphere_dets,
-    vertex_adjacency,
-)
+from toolkit.mover import KernelMover, ring_average
+from toolkit.operators import mean_value_matrix
 from toolkit.params import Int
 from toolkit.registry import FilterSpec
+from toolkit.topology import independent_sets, ring_distance, vertex_adjacency
+from toolkit.triangles import sphere_dets
 from toolkit.validate import as_faces, as_vertices
 
 __all__ = ["seam_stitch", "FILTER"]

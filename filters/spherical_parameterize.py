@@ -37,7 +37,6 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.optimize import minimize
 
-from filters._sphere_common import chord_areas, mobius_boost, sphere_dets
 from filters.conformal_refine import conformal_refine
 from filters.hemisphere_map import hemisphere_map
 from filters.quasi_harmonic_refine import STRETCH_LIMITING, quasi_harmonic_refine
@@ -48,6 +47,8 @@ from toolkit.errors import FilterRuntimeError
 from toolkit.measures import distortion
 from toolkit.params import Bool, Choice, Float
 from toolkit.registry import FilterSpec
+from toolkit.spheremaps import mobius_boost
+from toolkit.triangles import sphere_dets, triangle_areas
 from toolkit.validate import as_faces, as_vertices
 
 __all__ = ["spherical_parameterize", "balance_settings", "mobius_area_normalize", "FILTER"]
@@ -72,7 +73,7 @@ def mobius_area_normalize(vertices: NDArray[np.float64], faces: NDArray[np.int64
     """Apply the Möbius boost of the sphere that minimises the area distortion.
 
     Nelder-Mead over the boost vector ``a`` (``|a| < 0.9``) of
-    :func:`filters._sphere_common.mobius_boost`. The energy is evaluated on a fixed
+    :func:`toolkit.spheremaps.mobius_boost`. The energy is evaluated on a fixed
     strided sample of at most about ``sample_faces`` faces (deterministic; the boost is a
     smooth 3-parameter map, so the sample's optimum is the full mesh's to within the
     measuring noise). Chord triangles are not exactly preserved by a Möbius map, so if
@@ -90,20 +91,20 @@ def mobius_area_normalize(vertices: NDArray[np.float64], faces: NDArray[np.int64
     Fl = Fl.reshape(Fs.shape)
     Ss = sphere[used]
 
-    a3 = chord_areas(vertices, faces)
+    a3 = triangle_areas(vertices, faces)
 
     def full_energy(S):
-        s = chord_areas(S, faces)
+        s = triangle_areas(S, faces)
         return float(np.abs(a3 / a3.sum() - s / s.sum()).sum())
 
-    A = chord_areas(vertices, Fs)
+    A = triangle_areas(vertices, Fs)
     A = A / A.sum()
 
     def energy(a):
         a = np.asarray(a)
         if a @ a >= 0.81:
             return 10.0 + float(a @ a)
-        s = chord_areas(mobius_boost(Ss, a), Fl)
+        s = triangle_areas(mobius_boost(Ss, a), Fl)
         return float(np.abs(A - s / s.sum()).sum())
 
     e0 = energy(np.zeros(3))

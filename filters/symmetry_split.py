@@ -28,9 +28,9 @@ from numpy.typing import NDArray
 from scipy.sparse.csgraph import connected_components, dijkstra
 from scipy.spatial import cKDTree
 
-from filters._sphere_common import half_edge_twins, order_loop
 from toolkit.params import Choice, Int
 from toolkit.registry import FilterSpec
+from toolkit.topology import half_edge_twins, order_loop
 from toolkit.validate import as_faces, as_vertices
 
 __all__ = ["symmetry_split", "FILTER"]

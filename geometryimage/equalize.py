@@ -9,7 +9,7 @@ sphere so that the surface area covered by each coarse triangle evens out; a nod
 image grid goes to its coarse triangle's barycentric combination of the moved coarse nodes.
 
 Why this cannot fold: the coarse grid is a triangulation of the sphere, and every move keeps
-each of its triangles positively oriented (:class:`filters._sphere_common.KernelMover`: a node
+each of its triangles positively oriented (:class:`toolkit.mover.KernelMover`: a node
 only moves inside the kernel of its one-ring). The image grid refines the coarse triangles
 exactly (same diagonal pattern in every quadrant), and a point with barycentric coordinates
 ``λ >= 0`` in a positively oriented chord triangle projects inside its spherical triangle.
@@ -41,6 +41,8 @@ from numpy.typing import NDArray
 
 from geometryimage.octahedral import _require_size, grid_sphere
 from geometryimage.reconstruct import grid_topology
+from toolkit.mover import KernelMover
+from toolkit.topology import independent_sets, vertex_adjacency
 
 __all__ = ["GridWarp", "equalize_grid", "identity_warp", "coarse_area_cv"]
 
@@ -148,8 +150,6 @@ class _Level:
     def sweep(self, X: NDArray[np.float64], areas: NDArray[np.float64]) -> None:
         """One density-weighted Lloyd step of every vertex, in place, never flipping a triangle."""
         if self._mover is None:
-            from filters._sphere_common import KernelMover, independent_sets, vertex_adjacency
-
             nv = self.n_vertices
             self._sets = independent_sets(vertex_adjacency(self.faces, nv), np.ones(nv, bool))
             self._mover = KernelMover(self.faces, nv)

@@ -5,7 +5,6 @@ import pytest
 from conftest import shared_mesh
 
 import filters.conformal_refine as cr_mod
-from filters._sphere_common import cotan_laplacian, stereo_project
 from filters.conformal_refine import FILTER, conformal_refine
 from filters.hemisphere_map import hemisphere_map
 from filters.symmetry_plane import symmetry_plane
@@ -13,7 +12,9 @@ from filters.symmetry_split import symmetry_split
 from toolkit.io import read_mesh
 from toolkit.measures import distortion
 from toolkit.mesh import Mesh
+from toolkit.operators import cotan_laplacian
 from toolkit.shapes import ellipsoid, icosphere
+from toolkit.spheremaps import stereo_project
 
 
 def _warped_sphere(level=3):
@@ -83,7 +84,7 @@ def test_a_singular_cap_returns_the_input_instead_of_raising(monkeypatch):
     def singular(*a, **k):
         raise RuntimeError("Factor is exactly singular")
 
-    monkeypatch.setattr(cr_mod, "_ordered_lu", singular)
+    monkeypatch.setattr(cr_mod, "ordered_lu", singular)
     r = conformal_refine(s.vertices, s.faces, sphere=S0)
     assert r["rounds"] == 0 and r["stopped_early"]
     assert np.allclose(r["sphere"], S0 / np.linalg.norm(S0, axis=1, keepdims=True))

@@ -3,20 +3,16 @@
 import numpy as np
 import pytest
 
-from filters._sphere_common import (
-    disk_dets,
-    mean_value_matrix,
-    repair_flips,
-    sphere_dets,
-    stereo_lift,
-    stereo_project,
-)
 from filters.hemisphere_map import FILTER, hemisphere_map
 from filters.symmetry_split import FILTER as SPLIT
 from filters.symmetry_split import symmetry_split
 from toolkit.measures import distortion
 from toolkit.mesh import Mesh
+from toolkit.mover import repair_flips
+from toolkit.operators import mean_value_matrix
 from toolkit.shapes import ellipsoid, icosphere
+from toolkit.spheremaps import stereo_lift, stereo_project
+from toolkit.triangles import disk_dets, sphere_dets
 
 
 def _split(mesh, normal=(0, 0, 1.0)):

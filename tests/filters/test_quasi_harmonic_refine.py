@@ -3,16 +3,6 @@
 import numpy as np
 import pytest
 
-from filters._sphere_common import (
-    DirichletSolver,
-    MeanValueSystem,
-    chord_areas,
-    disk_dets,
-    mean_value_matrix,
-    quasi_harmonic_tensors,
-    stereo_lift,
-    tensor_mean_value_matrix,
-)
 from filters.hemisphere_map import FILTER as HMP
 from filters.hemisphere_map import hemisphere_map
 from filters.quasi_harmonic_refine import FILTER, quasi_harmonic_refine
@@ -20,7 +10,11 @@ from filters.symmetry_split import FILTER as SPLIT
 from filters.symmetry_split import symmetry_split
 from toolkit.measures import distortion
 from toolkit.mesh import Mesh
+from toolkit.operators import mean_value_matrix, quasi_harmonic_tensors, tensor_mean_value_matrix
 from toolkit.shapes import ellipsoid
+from toolkit.sparse import DirichletSolver, MeanValueSystem
+from toolkit.spheremaps import stereo_lift
+from toolkit.triangles import disk_dets, triangle_areas
 
 
 def _setup(level=3):
@@ -62,7 +56,7 @@ def test_tensor_weights_equal_the_closed_form():
     uv = hm["disk_uv"]
     F = m.faces
     south = hm["south"]
-    tau = chord_areas(stereo_lift(uv, south), F) / (0.5 * np.abs(disk_dets(uv, F)))
+    tau = triangle_areas(stereo_lift(uv, south), F) / (0.5 * np.abs(disk_dets(uv, F)))
     C = quasi_harmonic_tensors(uv, m.vertices, F, tau, exponent=0.5)
     general = tensor_mean_value_matrix(uv, m.vertices, F, C).toarray()
     closed = mean_value_matrix(m.vertices, F, face_scale=np.sqrt(tau)).toarray()

@@ -3,13 +3,14 @@
 import numpy as np
 import pytest
 
-from filters._sphere_common import KernelMover, sphere_dets
 from filters.hemisphere_map import hemisphere_map
 from filters.seam_stitch import FILTER, seam_stitch
 from filters.symmetry_split import symmetry_split
 from toolkit.measures import distortion
 from toolkit.mesh import Mesh
+from toolkit.mover import KernelMover
 from toolkit.shapes import ellipsoid, icosphere
+from toolkit.triangles import sphere_dets
 
 
 def _hemi():

@@ -4,13 +4,14 @@ import numpy as np
 import pytest
 from conftest import shared_entries, shared_mesh
 
-from filters._sphere_common import log_area_min, mobius_boost, sphere_dets
 from filters.spherical_parameterize import FILTER, balance_settings, spherical_parameterize
 from toolkit.errors import MeshValidationError, ParamError
 from toolkit.io import read_mesh
 from toolkit.measures import distortion
 from toolkit.mesh import Mesh
 from toolkit.shapes import ellipsoid, icosphere, open_disc, torus
+from toolkit.spheremaps import mobius_boost
+from toolkit.triangles import log_area_min, sphere_dets
 
 
 def test_sphere_maps_to_itself_up_to_rotation():

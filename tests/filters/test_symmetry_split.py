@@ -7,6 +7,7 @@ from filters.symmetry_split import FILTER, symmetry_split
 from toolkit.errors import MeshValidationError
 from toolkit.mesh import Mesh
 from toolkit.shapes import ellipsoid, icosphere, open_disc, torus
+from toolkit.topology import order_loop
 
 
 def check_split(V, F, r):
@@ -68,8 +69,6 @@ def test_other_modes_give_valid_disks(mode):
 
 def test_plane_with_two_loops_is_repaired_or_replaced_by_voronoi():
     # a banana cut by a horizontal plane near its tips: the raw plane seam has two loops
-    from filters._sphere_common import order_loop
-
     e = ellipsoid((3.0, 0.5, 0.5), level=3)
     V = e.vertices.copy()
     V[:, 2] += V[:, 0] ** 2 / 3

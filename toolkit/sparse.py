@@ -1,0 +1,257 @@
+"""Sparse Dirichlet solves of mesh Laplacians: one factorization shared by all coordinates.
+
+:class:`DirichletSolver` solves ``Σ_j W_ij (u_j - u_i) = 0`` with pinned vertices for any
+weights; :class:`MeanValueSystem` repeats that solve for rescaled mean value weights on a
+fixed sparsity pattern. The free blocks are nonsingular M-matrices (or, for the cotangent
+Laplacian, symmetric positive definite), so SuperLU factors them without pivoting
+(:func:`ordered_lu`), in SuperLU's own ordering or in a METIS nested-dissection ordering
+(:func:`fill_reducing_order`) when one ordering serves many factorizations.
+"""
+
+from __future__ import annotations
+
+import os
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+import scipy.sparse as sp
+from numpy.typing import NDArray
+from scipy.sparse.csgraph import connected_components
+from scipy.sparse.linalg import splu
+
+from toolkit.operators import mean_value_pair_weights, mean_value_pairs
+
+__all__ = ["PARALLEL_MIN_UNKNOWNS", "COLAMD_ABOVE", "solve_dirichlet", "DirichletSolver", "ordered_lu",
+           "fill_reducing_order", "MeanValueSystem"]
+
+# below this many unknowns the blocks (halves) are factored one after the other (threads cost more)
+PARALLEL_MIN_UNKNOWNS = 4000
+# Ordering of a one-off factorization: SuperLU's minimum degree on A + Aᵀ is faster on
+# small and medium blocks, but on large ones its factorization can collapse (the README
+# has the measurements); blocks above this many unknowns use COLAMD.
+COLAMD_ABOVE = 150_000
+
+
+def solve_dirichlet(W: sp.csr_matrix, fixed: NDArray[np.bool_], values: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Solve ``Σ_j W_ij (u_j - u_i) = 0`` for the free vertices, ``u = values`` on ``fixed``.
+
+    One unpivoted sparse LU (:class:`DirichletSolver`) is shared by all columns of ``values``.
+
+    Parameters
+    ----------
+    W : (n, n) csr_matrix
+        Positive weights, at least one fixed vertex per connected component.
+    fixed : (n,) bool
+    values : (n, d) float64
+        Only the rows of ``fixed`` are read.
+
+    Returns
+    -------
+    (n, d) float64
+    """
+    return DirichletSolver(fixed).solve(W, values)
+
+
+class DirichletSolver:
+    """Dirichlet solves ``Σ_j W_ij (u_j - u_i) = 0`` with a fixed set of pinned vertices.
+
+    Each :meth:`solve` builds the free-vertex block and factors it with ``splu``; all
+    columns of ``values`` share that factorization. The block is a nonsingular M-matrix
+    (positive weights, at least one pinned vertex per component), so it is factored
+    without pivoting (:func:`ordered_lu`), which is faster than partial pivoting and
+    fills less. A fresh factorization per solve: the weights change too much between
+    refinement iterations for a stale LU to be a useful preconditioner.
+
+    Parameters
+    ----------
+    fixed : (n,) bool
+        The pinned vertices.
+    """
+
+    def __init__(self, fixed: NDArray[np.bool_]):
+        self.fixed = np.asarray(fixed, bool)
+        self.free = np.flatnonzero(~self.fixed)
+        self.fix = np.flatnonzero(self.fixed)
+        self.factorizations = 0
+
+    def solve(self, W: sp.csr_matrix, values: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Solve with weights ``W`` (n, n); ``values`` (n, d) gives the pinned rows. Returns (n, d)."""
+        out = np.array(values, np.float64, copy=True)
+        if self.free.size == 0:
+            return out
+        deg = np.asarray(W.sum(axis=1)).ravel()
+        Wf = W[self.free]
+        A = (sp.diags(deg[self.free]) - Wf[:, self.free]).tocsc()
+        rhs = np.ascontiguousarray(Wf[:, self.fix] @ out[self.fix])
+        out[self.free] = self._factor_solve(A, rhs)
+        self.factorizations += 1
+        return out
+
+    def _factor_solve(self, A: sp.csc_matrix, rhs: NDArray[np.float64]) -> NDArray[np.float64]:
+        return ordered_lu(A).solve(rhs)
+
+
+def ordered_lu(A: sp.csc_matrix, permc_spec: str | None = None):
+    """SuperLU of an M-matrix (or a symmetric positive definite matrix) without pivoting.
+
+    Parameters
+    ----------
+    A : (n, n) csc_matrix
+    permc_spec : str, optional
+        SuperLU's column ordering; default MMD on A + Aᵀ, COLAMD above ``COLAMD_ABOVE``
+        unknowns. ``"NATURAL"`` for a matrix already permuted by :func:`fill_reducing_order`.
+
+    Returns
+    -------
+    scipy.sparse.linalg.SuperLU
+    """
+    if permc_spec is None:
+        permc_spec = "COLAMD" if A.shape[0] > COLAMD_ABOVE else "MMD_AT_PLUS_A"
+    return splu(A, permc_spec=permc_spec, diag_pivot_thresh=0.0, options={"SymmetricMode": True})
+
+
+def fill_reducing_order(A: sp.spmatrix) -> NDArray[np.int64]:
+    """Symmetric fill-reducing ordering of ``A``: METIS nested dissection of the pattern of A + Aᵀ.
+
+    ``A[q][:, q]`` factors with far less fill than SuperLU's own orderings on these
+    mesh matrices. Computing it costs about as much as one factorization, so it pays
+    from the second solve on; callers that solve once use :func:`ordered_lu`. Falls back
+    to SuperLU's MMD ordering when pymetis is not installed.
+
+    Parameters
+    ----------
+    A : (n, n) sparse matrix
+
+    Returns
+    -------
+    q : (n,) int64
+        A permutation: factor ``A[q][:, q]``.
+    """
+    n = A.shape[0]
+    G = (abs(A) + abs(A.T)).tocsr()
+    G.setdiag(0)
+    G.eliminate_zeros()
+    try:
+        import pymetis
+    except ImportError:  # pragma: no cover - pymetis is a dependency; keep working without it
+        return np.argsort(ordered_lu(A.tocsc(), "MMD_AT_PLUS_A").perm_c)
+    if G.nnz == 0:
+        return np.arange(n)
+    dt = pymetis.zero_copy_dtype()
+    perm, _ = pymetis.nested_dissection(pymetis.CSRAdjacency(G.indptr.astype(dt), G.indices.astype(dt)))
+    return np.asarray(perm, np.int64)
+
+
+class MeanValueSystem(DirichletSolver):
+    """Repeated Dirichlet solves with mean value weights ``s_T · tan(α_T/2) / |X_j - X_i|``.
+
+    The 3D geometry (half-angle tangents, edge lengths) and the sparsity pattern of the
+    free block are computed once; each :meth:`solve_scaled` only rescales the
+    per-corner contributions by the face factors ``s_T`` and scatters them into the
+    fixed pattern (same matrix as :func:`toolkit.operators.mean_value_matrix` +
+    :meth:`DirichletSolver.solve`). The free block is block diagonal when the pinned
+    vertices separate the mesh (one block per half); each block is ordered once by
+    :func:`fill_reducing_order` and every solve factors it in that order.
+
+    Parameters
+    ----------
+    points : (n_vertices, 2 or 3) float64
+        Positions whose angles and lengths define the weights.
+    faces : (n_faces, 3) int64
+    fixed : (n_vertices,) bool
+        The pinned vertices.
+    """
+
+    def __init__(self, points: NDArray[np.float64], faces: NDArray[np.int64], fixed: NDArray[np.bool_]):
+        super().__init__(fixed)
+        n = len(points)
+        self._faces = faces
+        rows, cols = mean_value_pairs(faces)
+        face = np.tile(np.arange(len(faces)), 6)  # the face of every term
+        vals = mean_value_pair_weights(points, faces)
+        pos = np.full(n, -1, np.int64)
+        pos[self.free] = np.arange(len(self.free))
+        keep = pos[rows] >= 0  # only rows of free vertices enter the system
+        self._keep = keep
+        rows, cols, vals, face = rows[keep], cols[keep], vals[keep], face[keep]
+        nf = len(self.free)
+        # the free block is block diagonal (one block per half): number the free vertices
+        # component by component and factor each block on its own (smaller orderings)
+        inner0 = pos[cols] >= 0
+        g = sp.csr_matrix((np.ones(int(inner0.sum())), (pos[rows[inner0]], pos[cols[inner0]])), shape=(nf, nf))
+        ncomp, comp = connected_components(g, directed=False)
+        order = np.argsort(comp, kind="stable")
+        self.free = self.free[order]
+        pos[self.free] = np.arange(nf)
+        self._blocks = np.concatenate([[0], np.cumsum(np.bincount(comp, minlength=ncomp))])
+        r, c = pos[rows], pos[cols]
+        inner = c >= 0
+        # matrix entries: -w at (r, c) for free c, +w on the diagonal (r, r) for every c
+        er = np.concatenate([r[inner], r])
+        ec = np.concatenate([c[inner], r])
+        key = ec * nf + er  # column-major, so the unique keys are CSC order
+        ukey, self._slot = np.unique(key, return_inverse=True)
+        self._sign = np.concatenate([-np.ones(int(inner.sum())), np.ones(len(r))])
+        self._src = np.concatenate([np.flatnonzero(inner), np.arange(len(r))])
+        self._nnz = len(ukey)
+        ucol = ukey // nf
+        self._indices = (ukey % nf).astype(np.int32)
+        self._indptr = np.concatenate([[0], np.cumsum(np.bincount(ucol, minlength=nf))]).astype(np.int32)
+        self._shape = (nf, nf)
+        # right-hand side: Σ_{j fixed} w_ij u_j
+        bnd = ~inner
+        self._rhs_row, self._rhs_col, self._rhs_src = r[bnd], cols[bnd], np.flatnonzero(bnd)
+        self._vals, self._face = vals, face
+        self._orders: dict[int, NDArray[np.int64]] = {}
+
+    def solve_scaled(self, values: NDArray[np.float64], face_scale: NDArray[np.float64] | None = None,
+                     metric: NDArray[np.float64] | None = None) -> NDArray[np.float64]:
+        """Solve with the mean value weights scaled per face.
+
+        Parameters
+        ----------
+        values : (n_vertices, d) float64
+            Only the rows of the pinned vertices are read.
+        face_scale : (n_faces,) float64, optional
+            Positive factor ``s_T`` of every face's terms; default 1.
+        metric : (n_vertices, 2 or 3) float64, optional
+            Take the angles and lengths of these positions instead of the construction's
+            (same pattern, so the ordering is reused).
+
+        Returns
+        -------
+        (n_vertices, d) float64
+        """
+        out = np.array(values, np.float64, copy=True)
+        if self.free.size == 0:
+            return out
+        base = self._vals if metric is None else mean_value_pair_weights(metric, self._faces)[self._keep]
+        w = base if face_scale is None else base * np.asarray(face_scale, np.float64)[self._face]
+        data = np.bincount(self._slot, self._sign * w[self._src], minlength=self._nnz)
+        A = sp.csc_matrix((data, self._indices, self._indptr), shape=self._shape)
+        wb = w[self._rhs_src]
+        rhs = np.stack([np.bincount(self._rhs_row, wb * out[self._rhs_col, d], minlength=self._shape[0])
+                        for d in range(out.shape[1])], axis=1)
+        x = np.empty_like(rhs)
+
+        def block(k: int) -> None:
+            a, b = self._blocks[k], self._blocks[k + 1]
+            B = A[a:b, a:b].tocsc() if len(self._blocks) > 2 else A
+            q = self._orders.get(k)
+            if q is None:
+                # the pattern never changes: one nested-dissection ordering per block, kept
+                q = self._orders[k] = fill_reducing_order(B)
+            lu = ordered_lu(B[q][:, q].tocsc(), "NATURAL")
+            x[a + q] = lu.solve(rhs[a:b][q])
+
+        n_blocks = len(self._blocks) - 1
+        if n_blocks > 1 and self._shape[0] >= PARALLEL_MIN_UNKNOWNS:
+            # the halves are independent and SuperLU releases the GIL: factor them side by side
+            with ThreadPoolExecutor(max_workers=min(n_blocks, os.cpu_count() or 1)) as pool:
+                list(pool.map(block, range(n_blocks)))
+        else:
+            for k in range(n_blocks):
+                block(k)
+        out[self.free] = x
+        self.factorizations += 1  # one factorization of the (block-diagonal) system
+        return out
