@@ -32,9 +32,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from filters._remesh_common import remesh_output
 from remesh.icosahedral import ADAPTIVE_DEFAULT_LEVEL, ADAPTIVE_MAX_LEVEL, adaptive_icosahedral
 from remesh.locate import SphereLocator
+from remesh.output import remesh_output
 from toolkit.errors import ParamError
 from toolkit.params import Bool, Int, Length, Pct
 from toolkit.registry import FilterSpec

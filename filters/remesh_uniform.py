@@ -27,9 +27,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from filters._remesh_common import remesh_output
 from remesh.icosahedral import uniform_sphere
 from remesh.locate import SphereLocator, transfer
+from remesh.output import remesh_output
 from toolkit.params import Bool, Int
 from toolkit.registry import FilterSpec
 from toolkit.sphere import check_parameterization

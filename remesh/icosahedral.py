@@ -44,8 +44,7 @@ from remesh.locate import SphereLocator, projective_bary, transfer
 from toolkit.shapes import icosahedron, subdivide_sphere
 
 __all__ = ["uniform_sphere", "uniform_counts", "adaptive_icosahedral", "ADAPTIVE_MAX_LEVEL", "ADAPTIVE_DEFAULT_LEVEL",
-           "AdaptiveResult", "sample_pattern",
-           "flipped_faces", "transfer_vertex_attrs", "remesh_validation", "wedge_uv_atlas"]
+           "AdaptiveResult", "sample_pattern", "flipped_faces"]
 
 MAX_LEVEL = 10
 # Adaptive refinement is local: a level-k leaf exists only where the error asks for it, so it
@@ -508,87 +507,3 @@ def flipped_faces(sphere: Any, faces: Any) -> int:
     from toolkit.measures import flipped_faces as mask
 
     return int(mask(np.asarray(sphere, np.float64), np.asarray(faces, np.int64)).sum())
-
-
-def transfer_vertex_attrs(attrs: Any, faces: Any, face_index: NDArray[np.int64],
-                          bary: NDArray[np.float64], names: tuple[str, ...] = ("normal", "color")
-                          ) -> dict[str, NDArray[np.float64]]:
-    """Interpolate the named per-vertex attributes present in ``attrs`` at located points.
-
-    ``normal`` is renormalised, ``color`` clipped to [0, 1]; absent names are skipped.
-    """
-    out: dict[str, NDArray[np.float64]] = {}
-    for name in names:
-        if name not in attrs:
-            continue
-        val = transfer(attrs[name], faces, face_index, bary)
-        if name == "normal":
-            length = np.linalg.norm(val, axis=1, keepdims=True)
-            val = np.divide(val, length, out=np.zeros_like(val), where=length > 0)
-        elif name == "color":
-            val = np.clip(val, 0.0, 1.0)
-        out[name] = val
-    return out
-
-
-def remesh_validation(vertices: Any, faces: Any) -> dict[str, Any]:
-    """Structural checks of a remesh: :func:`toolkit.validate.topology` plus Open3D's.
-
-    Returns
-    -------
-    dict
-        ``closed``, ``manifold``, ``oriented``, ``outward``, ``genus``, ``euler_characteristic``,
-        ``closed_genus0`` (no problem reported), ``problems`` (list of str), ``open3d``
-        (:func:`toolkit.validate.open3d_topology`), ``ok`` (everything passes and Open3D
-        agrees: edge- and vertex-manifold, orientable, Euler characteristic 2).
-    """
-    from toolkit.mesh import Mesh
-    from toolkit.validate import open3d_topology, problems, topology
-
-    m = Mesh(vertices, faces)
-    t = topology(m)
-    found = problems(t, allow_unreferenced=False)
-    o = open3d_topology(m)
-    o3d_ok = o["edge_manifold"] and o["vertex_manifold"] and o["orientable"] and o["euler_characteristic"] == 2
-    return {
-        "closed": t.closed, "manifold": t.manifold, "oriented": t.oriented, "outward": t.outward,
-        "genus": t.genus, "euler_characteristic": t.euler_characteristic,
-        "closed_genus0": not found, "problems": found, "open3d": o, "ok": (not found) and o3d_ok,
-    }
-
-
-def wedge_uv_atlas(vertices: Any, faces: Any) -> tuple[NDArray[np.float64], dict[str, Any]]:
-    """A UV atlas of a mesh with xatlas, as per-face-corner ("wedge") coordinates.
-
-    xatlas splits vertices along chart seams (``vmapping, indices, uvs =
-    xatlas.parametrize(v, f)``); the face order is kept, so the atlas is returned per
-    face corner without touching the mesh's vertices.
-
-    Returns
-    -------
-    wedge_uv : (n_faces, 3, 2) float64
-        UV of corner k of face f in ``[0, 1]²``.
-    info : dict
-        ``atlas_vertices`` (after seam splitting), ``charts`` (connected UV pieces).
-    """
-    from toolkit.errors import MissingDependencyError
-
-    try:
-        import xatlas
-    except ImportError as exc:  # pragma: no cover - xatlas is a dependency
-        raise MissingDependencyError(f"xatlas is not usable ({exc}); pip install xatlas") from None
-    v = np.ascontiguousarray(vertices, np.float32)
-    f = np.ascontiguousarray(faces, np.uint32)
-    vmapping, indices, uvs = xatlas.parametrize(v, f)
-    indices = np.asarray(indices, np.int64)
-    if indices.shape != f.shape or not np.array_equal(np.asarray(vmapping)[indices], f):
-        raise RuntimeError("xatlas reordered the faces; cannot express the atlas per face corner")
-    wedge = np.asarray(uvs, np.float64)[indices]
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import connected_components
-
-    nv = len(uvs)
-    e = np.concatenate([indices[:, [0, 1]], indices[:, [1, 2]]])
-    charts, _ = connected_components(coo_matrix((np.ones(len(e)), (e[:, 0], e[:, 1])), shape=(nv, nv)),
-                                     directed=False)
-    return wedge, {"atlas_vertices": int(nv), "charts": int(charts)}

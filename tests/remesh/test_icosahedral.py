@@ -10,11 +10,11 @@ from scipy.spatial import cKDTree
 from remesh.icosahedral import (
     adaptive_icosahedral,
     flipped_faces,
-    remesh_validation,
     sample_pattern,
     uniform_counts,
     uniform_sphere,
 )
+from remesh.output import remesh_validation
 from toolkit import shapes
 from toolkit.distance import hausdorff
 from toolkit.mesh import Mesh
