@@ -31,11 +31,12 @@ sys.path[:] = [os.path.dirname(_HERE)] + [p for p in sys.path if os.path.abspath
 from filters.remesh_adaptive import FILTER as ADAPTIVE  # noqa: E402
 from filters.remesh_uniform import FILTER as UNIFORM  # noqa: E402
 from filters.remesh_uniform import remesh_uniform  # noqa: E402
-from remesh.icosahedral import adaptive_icosahedral, flipped_faces  # noqa: E402
+from remesh.icosahedral import adaptive_icosahedral  # noqa: E402
 from remesh.locate import SphereLocator  # noqa: E402
 from toolkit import shapes  # noqa: E402
 from toolkit.distance import hausdorff  # noqa: E402
 from toolkit.mesh import Mesh  # noqa: E402
+from toolkit.triangles import flipped_faces  # noqa: E402
 
 SHARED = os.path.join(os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))),
                       "shared", "meshes")
@@ -65,13 +66,13 @@ def parameterize(mesh: Mesh) -> tuple[Mesh | None, str, float]:
         except Exception as exc:  # report and skip: the benchmark is about remeshing
             return None, f"spherical_parameterize failed: {type(exc).__name__}: {exc}", 0.0
         dt = time.perf_counter() - t
-        flips = flipped_faces(sphere, mesh.faces)
+        flips = int(flipped_faces(sphere, mesh.faces).sum())
         if flips:
             return None, f"spherical_parameterize left {flips} flips", dt
         return mesh.with_attrs(vertex={"sphere": sphere}), "spherical_parameterize", dt
     s = mesh.vertices - mesh.vertices.mean(axis=0)
     s /= np.linalg.norm(s, axis=1, keepdims=True)
-    flips = flipped_faces(s, mesh.faces)
+    flips = int(flipped_faces(s, mesh.faces).sum())
     if flips:
         return None, f"radial map has {flips} flips (not star-shaped); no spherical_parameterize yet", 0.0
     return mesh.with_attrs(vertex={"sphere": s}), "radial", 0.0

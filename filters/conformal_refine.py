@@ -37,7 +37,7 @@ from toolkit.params import Float, Int
 from toolkit.registry import FilterSpec
 from toolkit.sparse import COLAMD_ABOVE, fill_reducing_order, ordered_lu
 from toolkit.spheremaps import stereo_lift, stereo_project
-from toolkit.triangles import sphere_dets
+from toolkit.triangles import flipped_faces, sphere_dets
 from toolkit.validate import as_faces, as_vertices
 
 __all__ = ["conformal_refine", "FILTER"]
@@ -162,7 +162,7 @@ def conformal_refine(
         if change < tol:
             break
     return {"sphere": S, "rounds": rounds, "change": change, "converged": rounds > 0 and change < tol,
-            "stopped_early": stopped, "repaired": repaired, "flips": int((~(sphere_dets(S, F) > 0)).sum())}
+            "stopped_early": stopped, "repaired": repaired, "flips": int(flipped_faces(S, F).sum())}
 
 
 FILTER = FilterSpec(

@@ -42,7 +42,7 @@ from toolkit.registry import FilterSpec
 from toolkit.sparse import MeanValueSystem
 from toolkit.spheremaps import lift_halves, stereo_project
 from toolkit.topology import vertex_adjacency
-from toolkit.triangles import disk_dets, log_area_min, sphere_dets, triangle_areas
+from toolkit.triangles import disk_dets, flipped_faces, log_area_min, sphere_dets, triangle_areas
 from toolkit.validate import as_faces, as_vertices
 
 __all__ = ["quasi_harmonic_refine", "STRETCH_LIMITING", "FILTER"]
@@ -197,7 +197,7 @@ def quasi_harmonic_refine(
         expanded += 1
     result = {"disk_uv": uv, "sphere": S, "face_scale": s, "iterations_done": done, "expand_done": expanded,
               "expand_deficits": deficits, "stopped_early": stopped, "repaired": fixer.repaired,
-              "flips": int((~(sphere_dets(S, F) > 0)).sum()), "factorizations": solver.factorizations - fact0,
+              "flips": int(flipped_faces(S, F).sum()), "factorizations": solver.factorizations - fact0,
               "seam_redone": None}
     squeezed = log_area_min(V, F, S) if mode == "cumulative" and seam_gamma > 0 else 0.0
     if squeezed < COLLAPSE_LOG:

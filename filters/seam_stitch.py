@@ -19,7 +19,7 @@ from toolkit.operators import mean_value_matrix
 from toolkit.params import Int
 from toolkit.registry import FilterSpec
 from toolkit.topology import independent_sets, ring_distance, vertex_adjacency
-from toolkit.triangles import sphere_dets
+from toolkit.triangles import flipped_faces, sphere_dets
 from toolkit.validate import as_faces, as_vertices
 
 __all__ = ["seam_stitch", "FILTER"]
@@ -67,7 +67,7 @@ def seam_stitch(
     A = vertex_adjacency(F, len(V))
     band = ring_distance(A, seam, rings) <= rings
     if sweeps == 0 or not band.any():
-        return {"sphere": S, "band": band, "moved": 0, "flips": int((~(sphere_dets(S, F) > 0)).sum())}
+        return {"sphere": S, "band": band, "moved": 0, "flips": int(flipped_faces(S, F).sum())}
     # only the band rows of the weights are used: build them from the faces touching the band
     near = band[F].any(axis=1)
     W = mean_value_matrix(V, F[near], face_scale=None if face_scale is None else np.asarray(face_scale)[near],
@@ -81,7 +81,7 @@ def seam_stitch(
         for ind in sets:
             tgt = ring_average(A, S, ind, weights=W)
             moved += len(mover.move(S, ind, tgt, policy="largest", floor=floor))
-    return {"sphere": S, "band": band, "moved": int(moved), "flips": int((~(sphere_dets(S, F) > 0)).sum())}
+    return {"sphere": S, "band": band, "moved": int(moved), "flips": int(flipped_faces(S, F).sum())}
 
 
 FILTER = FilterSpec(

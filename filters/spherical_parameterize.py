@@ -48,7 +48,7 @@ from toolkit.measures import distortion
 from toolkit.params import Bool, Choice, Float
 from toolkit.registry import FilterSpec
 from toolkit.spheremaps import mobius_boost
-from toolkit.triangles import sphere_dets, triangle_areas
+from toolkit.triangles import flipped_faces, triangle_areas
 from toolkit.validate import as_faces, as_vertices
 
 __all__ = ["spherical_parameterize", "balance_settings", "mobius_area_normalize", "FILTER"]
@@ -117,7 +117,7 @@ def mobius_area_normalize(vertices: NDArray[np.float64], faces: NDArray[np.int64
         if not a.any():
             break
         out = mobius_boost(sphere, a)
-        if (sphere_dets(out, faces) > 0).all():
+        if not flipped_faces(out, faces).any():
             break
         a = 0.5 * a
         out = sphere

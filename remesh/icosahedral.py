@@ -44,7 +44,7 @@ from remesh.locate import SphereLocator, projective_bary, transfer
 from toolkit.shapes import icosahedron, subdivide_sphere
 
 __all__ = ["uniform_sphere", "uniform_counts", "adaptive_icosahedral", "ADAPTIVE_MAX_LEVEL", "ADAPTIVE_DEFAULT_LEVEL",
-           "AdaptiveResult", "sample_pattern", "flipped_faces"]
+           "AdaptiveResult", "sample_pattern"]
 
 MAX_LEVEL = 10
 # Adaptive refinement is local: a level-k leaf exists only where the error asks for it, so it
@@ -495,15 +495,3 @@ def _result(R: _Refiner) -> AdaptiveResult:
         deviation=float(R.err.max()) if len(R.err) else 0.0, rounds=R.rounds,
         stats={"n_leaves": int(len(R.F)), "n_green": int(len(out_faces) - len(R.F))},
     )
-
-
-# ------------------------------------------------------------ filter helpers
-def flipped_faces(sphere: Any, faces: Any) -> int:
-    """Number of faces whose chord triangle is not positively oriented around the origin.
-
-    ``det(s_a, s_b, s_c) <= 0``: zero for a valid (flip-free, outward) parameterization
-    (:func:`toolkit.measures.flipped_faces` counted).
-    """
-    from toolkit.measures import flipped_faces as mask
-
-    return int(mask(np.asarray(sphere, np.float64), np.asarray(faces, np.int64)).sum())

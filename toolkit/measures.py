@@ -23,7 +23,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["distortion", "flipped_faces", "corner_angles", "solid_angle_ratio"]
+from toolkit.triangles import flipped_faces
+
+__all__ = ["distortion", "corner_angles", "solid_angle_ratio"]
 
 
 def corner_angles(points: NDArray[np.float64], faces: NDArray[np.int64]) -> NDArray[np.float64]:
@@ -57,30 +59,6 @@ def _angles_and_double_areas(points: NDArray[np.float64],
     return out, cr
 
 
-def _dets(sphere: NDArray[np.float64], faces: NDArray[np.int64]) -> NDArray[np.float64]:
-    # a · ((b - a) × (c - a)) equals a · (b × c) but stays accurate for tiny triangles
-    a, b, c = sphere[faces[:, 0]], sphere[faces[:, 1]], sphere[faces[:, 2]]
-    return np.einsum("ij,ij->i", a, np.cross(b - a, c - a))
-
-
-def flipped_faces(sphere: NDArray[np.float64], faces: NDArray[np.int64]) -> NDArray[np.bool_]:
-    """Mask of faces with ``det(s_a, s_b, s_c) <= 0`` (flipped or degenerate on the sphere).
-
-    Parameters
-    ----------
-    sphere : (n_vertices, 3) float64
-        Sphere positions (unit vectors).
-    faces : (n_faces, 3) int64
-
-    Returns
-    -------
-    (n_faces,) bool
-    """
-    sphere = np.asarray(sphere, np.float64)
-    faces = np.asarray(faces, np.int64)
-    return ~(_dets(sphere, faces) > 0)
-
-
 def solid_angle_ratio(sphere: NDArray[np.float64], faces: NDArray[np.int64]) -> float:
     """Total signed solid angle of the spherical triangles divided by 4π (1 for a valid map).
 
@@ -89,6 +67,8 @@ def solid_angle_ratio(sphere: NDArray[np.float64], faces: NDArray[np.int64]) -> 
     s = np.asarray(sphere, np.float64)
     s = s / np.linalg.norm(s, axis=1, keepdims=True)
     a, b, c = s[faces[:, 0]], s[faces[:, 1]], s[faces[:, 2]]
+    # the determinant of toolkit.triangles.det3 in einsum form: its rounding differs from
+    # det3's in the last bit, which would change the reported ratio's last digit
     det = np.einsum("ij,ij->i", a, np.cross(b - a, c - a))
     den = 1.0 + np.einsum("ij,ij->i", a, b) + np.einsum("ij,ij->i", b, c) + np.einsum("ij,ij->i", c, a)
     return float(2.0 * np.arctan2(det, den).sum() / (4.0 * np.pi))
@@ -159,8 +139,7 @@ def distortion(vertices: NDArray[np.float64], faces: NDArray[np.int64],
     nv = area_v / area_v.sum()
     ns = area_s / area_s.sum()
     area = float(np.abs(nv - ns).sum())
-    dets = _dets(S, F)
-    flips = int((~(dets > 0)).sum())
+    flips = int(flipped_faces(S, F).sum())
 
     big, small, param_area = _singular_values(S, V, F)
     total_param, total_surf = param_area.sum(), area_v.sum()

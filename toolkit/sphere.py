@@ -8,6 +8,7 @@ import numpy as np
 
 from toolkit.errors import MeshValidationError, PreconditionError
 from toolkit.mesh import Mesh
+from toolkit.triangles import flipped_faces
 
 __all__ = ["attach_sphere", "check_parameterization", "validated_sphere"]
 
@@ -21,8 +22,6 @@ def validated_sphere(sphere: Any, faces: np.ndarray, where: str, error: type[Exc
     Raises ``error`` (one line, with counts) for a wrong shape, non-finite values, points off
     the unit sphere (beyond ``UNIT_TOLERANCE``) or flipped / degenerate faces.
     """
-    from toolkit.measures import flipped_faces
-
     s = np.asarray(sphere, np.float64)
     if s.ndim != 2 or s.shape[1] != 3 or not np.isfinite(s).all():
         raise error(f"{where}: sphere positions must be finite (n_vertices, 3), got shape {s.shape}")

@@ -12,7 +12,7 @@ from toolkit.mover import repair_flips
 from toolkit.operators import mean_value_matrix
 from toolkit.shapes import ellipsoid, icosphere
 from toolkit.spheremaps import stereo_lift, stereo_project
-from toolkit.triangles import disk_dets, sphere_dets
+from toolkit.triangles import disk_dets, flipped_faces
 
 
 def _split(mesh, normal=(0, 0, 1.0)):
@@ -99,10 +99,10 @@ def test_repair_flips_untangles_a_pushed_vertex_and_patience_gives_up_on_a_froze
     far = int(nb[nb != v][0])
     S[v] = S[far] + 1.5 * (S[far] - S[v])  # push v past a neighbour: its fan folds over
     S[v] /= np.linalg.norm(S[v])
-    bad = int((~(sphere_dets(S, s.faces) > 0)).sum())
+    bad = int(flipped_faces(S, s.faces).sum())
     assert bad > 0
     fixed, left = repair_flips(S, s.faces, patience=8)
-    assert left == 0 and (sphere_dets(fixed, s.faces) > 0).all()
+    assert left == 0 and not flipped_faces(fixed, s.faces).any()
     frozen = np.ones(len(S), bool)  # nothing may move: the repair stalls at once
     out, left = repair_flips(S, s.faces, fixed=frozen, patience=2)
     assert left == bad and np.array_equal(out, S)

@@ -10,7 +10,7 @@ from toolkit.measures import distortion
 from toolkit.mesh import Mesh
 from toolkit.mover import KernelMover
 from toolkit.shapes import ellipsoid, icosphere
-from toolkit.triangles import sphere_dets
+from toolkit.triangles import flipped_faces
 
 
 def _hemi():
@@ -24,7 +24,7 @@ def test_only_band_moves_and_nothing_flips():
     m, sp, hm = _hemi()
     r = seam_stitch(m.vertices, m.faces, sphere=hm["sphere"], seam=sp["seam"], rings=3, sweeps=10)
     S = r["sphere"]
-    assert r["flips"] == 0 and (sphere_dets(S, m.faces) > 0).all()
+    assert r["flips"] == 0 and not flipped_faces(S, m.faces).any()
     assert np.allclose(np.linalg.norm(S, axis=1), 1)
     assert np.allclose(S[~r["band"]], hm["sphere"][~r["band"]])
     assert r["moved"] > 0
@@ -48,8 +48,8 @@ def test_kernel_mover_refuses_a_flipping_target():
     v = np.array([0])
     # target: the antipode (every incident face would flip)
     moved = mover.move(S, v, -S[v], policy="largest")
-    assert len(moved) == 0 or (sphere_dets(S, s.faces) > 0).all()
-    assert (sphere_dets(S, s.faces) > 0).all()
+    assert len(moved) == 0 or not flipped_faces(S, s.faces).any()
+    assert not flipped_faces(S, s.faces).any()
 
 
 def test_zero_sweeps_is_identity_and_wrapper_matches_core():

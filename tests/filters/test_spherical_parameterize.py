@@ -11,7 +11,7 @@ from toolkit.measures import distortion
 from toolkit.mesh import Mesh
 from toolkit.shapes import ellipsoid, icosphere, open_disc, torus
 from toolkit.spheremaps import mobius_boost
-from toolkit.triangles import log_area_min, sphere_dets
+from toolkit.triangles import flipped_faces, log_area_min
 
 
 def test_sphere_maps_to_itself_up_to_rotation():
@@ -63,7 +63,7 @@ def test_balance_zero_falls_back_where_the_conformal_map_folds():
     S, rep = spherical_parameterize(m.vertices, m.faces, balance=0.0, measure_stages=False)
     assert rep["conformal"] is None and rep["refine"]["iterations_done"] >= 1
     assert any("fell back to quasi_harmonic_refine" in n for n in rep["notes"])
-    assert rep["final"]["flips"] == 0 and (sphere_dets(S, m.faces) > 0).all()
+    assert rep["final"]["flips"] == 0 and not flipped_faces(S, m.faces).any()
 
 
 def test_balance_one_does_not_collapse_limbs():
@@ -89,7 +89,7 @@ def test_mobius_boost_is_an_orientation_preserving_sphere_map():
     s = icosphere(2)
     T = mobius_boost(s.vertices, np.array([0.3, -0.2, 0.1]))
     assert np.allclose(np.linalg.norm(T, axis=1), 1)
-    assert (sphere_dets(T, s.faces) > 0).all()
+    assert not flipped_faces(T, s.faces).any()
     # conformal: chord-triangle angle errors vanish as the triangles shrink (first order)
     fine = icosphere(4)
     coarse_err = distortion(s.vertices, s.faces, T)["angle"]

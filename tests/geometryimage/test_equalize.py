@@ -10,8 +10,8 @@ from geometryimage.octahedral import grid_sphere
 from geometryimage.reconstruct import grid_topology
 from remesh.locate import SphereLocator
 from toolkit.errors import ParamError
-from toolkit.measures import flipped_faces
 from toolkit.shapes import icosphere
+from toolkit.triangles import flipped_faces
 from toolkit.validate import topology
 
 SAMPLES = 20_000

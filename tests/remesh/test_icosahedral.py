@@ -9,7 +9,6 @@ from scipy.spatial import cKDTree
 
 from remesh.icosahedral import (
     adaptive_icosahedral,
-    flipped_faces,
     sample_pattern,
     uniform_counts,
     uniform_sphere,
@@ -18,6 +17,7 @@ from remesh.output import remesh_validation
 from toolkit import shapes
 from toolkit.distance import hausdorff
 from toolkit.mesh import Mesh
+from toolkit.triangles import flipped_faces
 from toolkit.validate import topology
 
 HS = 20_000  # area samples per side of the built-in Hausdorff measurement (plus vertices, midpoints)
@@ -50,7 +50,7 @@ def test_uniform_counts_and_topology(k):
     np.testing.assert_allclose(np.linalg.norm(s, axis=1), 1.0)
     t = topology(Mesh(s, f))
     assert t.is_closed_genus0 and t.outward and t.genus == 0
-    assert flipped_faces(s, f) == 0
+    assert not flipped_faces(s, f).any()
 
 
 def test_uniform_rejects_bad_level():
@@ -103,7 +103,7 @@ def test_adaptive_hausdorff_within_bound_and_closed(axes, pct):
     assert r.hausdorff["hausdorff"] <= eps
     val = remesh_validation(r.positions, r.faces)
     assert val["ok"], val
-    assert flipped_faces(r.sphere, r.faces) == 0
+    assert not flipped_faces(r.sphere, r.faces).any()
     assert _no_t_junctions(r.sphere, r.faces)
     assert r.stats["n_green"] > 0 or len(np.unique(r.face_level)) == 1
     # Output vertices lie on the input's chord triangles: inside the analytic ellipsoid.
@@ -114,7 +114,7 @@ def test_adaptive_hausdorff_within_bound_and_closed(axes, pct):
 def test_adaptive_goes_deeper_than_any_uniform_level_where_the_parameterization_squeezes():
     m = squeezed_cap_mesh()
     S = m.vertex_attrs["sphere"]
-    assert flipped_faces(S, m.faces) == 0  # a valid parameterization
+    assert not flipped_faces(S, m.faces).any()  # a valid parameterization
     eps = 0.005 * m.bbox_diagonal
     r = adaptive_icosahedral(m.vertices, m.faces, S, error=eps, hausdorff_samples=HS)  # default max_level
     assert r.hausdorff["hausdorff"] <= eps
@@ -126,7 +126,7 @@ def test_adaptive_goes_deeper_than_any_uniform_level_where_the_parameterization_
     assert r.face_level[theta > 1.5].max() <= 4
     assert len(r.faces) < 60_000                        # a uniform level 11 has 84M faces
     assert remesh_validation(r.positions, r.faces)["ok"]
-    assert flipped_faces(r.sphere, r.faces) == 0
+    assert not flipped_faces(r.sphere, r.faces).any()
     capped = adaptive_icosahedral(m.vertices, m.faces, S, error=eps, max_level=10, hausdorff_samples=HS)
     assert capped.hausdorff["hausdorff"] > eps  # out of reach with leaves capped at level 10
 

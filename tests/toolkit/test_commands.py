@@ -8,7 +8,7 @@ import pytest
 from toolkit import shapes
 from toolkit.cli import main
 from toolkit.io import read_mesh, write_mesh
-from toolkit.measures import flipped_faces
+from toolkit.triangles import flipped_faces
 from toolkit.validate import topology
 
 

@@ -3,8 +3,9 @@
 import numpy as np
 import pytest
 
-from toolkit.measures import corner_angles, distortion, flipped_faces, solid_angle_ratio
+from toolkit.measures import corner_angles, distortion, solid_angle_ratio
 from toolkit.shapes import ellipsoid, icosphere
+from toolkit.triangles import flipped_faces
 
 
 def _rotation(seed=3):
