@@ -19,6 +19,7 @@ from toolkit.errors import MeshValidationError
 from toolkit.mesh import Mesh
 from toolkit.params import Bool, Int
 from toolkit.registry import FilterSpec
+from toolkit.triangles import triangle_areas
 from toolkit.validate import ZERO_AREA, as_faces, as_vertices, duplicate_face_mask, problems, topology
 
 __all__ = ["mesh_repair", "FILTER"]
@@ -101,7 +102,7 @@ def mesh_repair(
         changes["merged_vertices"] = merged
     if drop_degenerate and len(F):
         repeated = (F[:, 0] == F[:, 1]) | (F[:, 1] == F[:, 2]) | (F[:, 0] == F[:, 2])
-        area = 0.5 * np.linalg.norm(np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]]), axis=1)
+        area = triangle_areas(V, F)
         diag = float(np.linalg.norm(V.max(0) - V.min(0))) if len(V) else 0.0
         bad = repeated | ~(area > ZERO_AREA * max(diag, 1e-300) ** 2)
         F = F[~bad]

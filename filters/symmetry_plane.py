@@ -21,6 +21,7 @@ from scipy.ndimage import distance_transform_edt, map_coordinates
 
 from toolkit.params import Int
 from toolkit.registry import FilterSpec
+from toolkit.triangles import triangle_areas
 from toolkit.validate import as_faces, as_vertices
 
 __all__ = ["symmetry_plane", "FILTER"]
@@ -141,7 +142,7 @@ def symmetry_plane(
     if candidates < 1:
         raise ValueError(f"`candidates` must be >= 1, got {candidates}")
     p = V[F]
-    area = 0.5 * np.linalg.norm(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), axis=1)
+    area = triangle_areas(V, F)
     c = (p.mean(axis=1) * area[:, None]).sum(axis=0) / max(area.sum(), 1e-300)
     radius = float(np.linalg.norm(V - c, axis=1).max())
     if radius <= 0:

@@ -31,6 +31,7 @@ from scipy.spatial import cKDTree
 from toolkit.params import Choice, Int
 from toolkit.registry import FilterSpec
 from toolkit.topology import half_edge_twins, order_loop
+from toolkit.triangles import triangle_areas
 from toolkit.validate import as_faces, as_vertices
 
 __all__ = ["symmetry_split", "FILTER"]
@@ -46,8 +47,7 @@ class _Topo:
         twins = half_edge_twins(F)
         self.twins = twins
         self.nbr = (twins // 3).reshape(-1, 3)  # neighbour face across edge k of face f
-        p = V[F]
-        self.area = 0.5 * np.linalg.norm(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), axis=1)
+        self.area = triangle_areas(V, F)
         self.tails = F.ravel()
         self.heads = np.roll(F, -1, axis=1).ravel()
 

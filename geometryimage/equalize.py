@@ -43,6 +43,7 @@ from geometryimage.octahedral import _require_size, grid_sphere
 from geometryimage.reconstruct import grid_topology
 from toolkit.mover import KernelMover
 from toolkit.topology import independent_sets, vertex_adjacency
+from toolkit.triangles import area3
 
 __all__ = ["GridWarp", "equalize_grid", "identity_warp", "coarse_area_cv"]
 
@@ -141,11 +142,7 @@ class _Level:
         f, fe = self.faces, self.face_edges
         a0, a1, a2 = QV[f[:, 0]], QV[f[:, 1]], QV[f[:, 2]]
         m01, m12, m20 = QE[fe[:, 0]], QE[fe[:, 1]], QE[fe[:, 2]]
-
-        def area(p, q, r):
-            return 0.5 * np.linalg.norm(np.cross(q - p, r - p), axis=1)
-
-        return area(a0, m01, m20) + area(m01, a1, m12) + area(m20, m12, a2) + area(m01, m12, m20)
+        return area3(a0, m01, m20) + area3(m01, a1, m12) + area3(m20, m12, a2) + area3(m01, m12, m20)
 
     def sweep(self, X: NDArray[np.float64], areas: NDArray[np.float64]) -> None:
         """One density-weighted Lloyd step of every vertex, in place, never flipping a triangle."""

@@ -24,6 +24,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from toolkit.triangles import triangle_areas
+
 __all__ = ["hausdorff", "sample_surface", "point_mesh_distance"]
 
 
@@ -78,7 +80,7 @@ def sample_surface(
         fid.append(first // 3)
         bar.append(b)
     if n_samples > 0 and m:
-        area = 0.5 * np.linalg.norm(np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]]), axis=1)
+        area = triangle_areas(v, f)
         total = area.sum()
         rng = np.random.default_rng(seed)
         p = area / total if total > 0 else None
