@@ -30,6 +30,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from toolkit import topology, triangles
+
 __all__ = ["Mesh", "Attrs"]
 
 
@@ -198,29 +200,23 @@ class Mesh:
 
     @cached_property
     def face_normals_raw(self) -> np.ndarray:
-        """Unnormalised face normals (cross products): length = 2 × area."""
-        v = self.vertices
-        f = self.faces
-        return np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
+        """Unnormalised face normals (cross products): length = 2 × area (:func:`toolkit.triangles.face_cross`)."""
+        return triangles.face_cross(self.vertices, self.faces)
 
     @cached_property
     def face_areas(self) -> np.ndarray:
-        return 0.5 * np.linalg.norm(self.face_normals_raw, axis=1)
+        """Area of every face, (n_faces,) float64 (:func:`toolkit.triangles.triangle_areas`)."""
+        return triangles.triangle_areas(self.vertices, self.faces)
 
     @cached_property
     def face_normals(self) -> np.ndarray:
-        n = self.face_normals_raw
-        length = np.linalg.norm(n, axis=1, keepdims=True)
-        return np.divide(n, length, out=np.zeros_like(n), where=length > 0)
+        """Unit face normals, zero for degenerate faces, (n_faces, 3) float64."""
+        return triangles.face_normals(self.vertices, self.faces, cross=self.face_normals_raw)
 
     @cached_property
     def vertex_normals(self) -> np.ndarray:
-        """Area-weighted unit vertex normals (zero for isolated vertices)."""
-        acc = np.zeros((self.n_vertices, 3))
-        for k in range(3):
-            np.add.at(acc, self.faces[:, k], self.face_normals_raw)
-        length = np.linalg.norm(acc, axis=1, keepdims=True)
-        return np.divide(acc, length, out=np.zeros_like(acc), where=length > 0)
+        """Area-weighted unit vertex normals (zero for isolated vertices), (n_vertices, 3) float64."""
+        return triangles.vertex_normals(self.vertices, self.faces, cross=self.face_normals_raw)
 
     @cached_property
     def signed_volume(self) -> float:
@@ -252,8 +248,7 @@ class Mesh:
     @cached_property
     def half_edges(self) -> np.ndarray:
         """Directed edges (3 m, 2): row ``3 f + k`` runs from corner k to corner k+1 of face f."""
-        f = self.faces
-        return np.stack([f, np.roll(f, -1, axis=1)], axis=2).reshape(-1, 2)
+        return topology.half_edges(self.faces)
 
     @cached_property
     def half_edge_to_edge(self) -> np.ndarray:
