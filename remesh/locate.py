@@ -29,6 +29,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from toolkit.topology import vertex_face_csr
+
 __all__ = ["SphereLocator", "locate", "transfer", "projective_bary"]
 
 # Accept a ray-cast hit when every float64 barycentric coordinate is >= -_TOL.
@@ -120,10 +122,8 @@ class SphereLocator:
 
     def _vertex_faces(self) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
         if self._vf is None:
-            corner_vertex = self.faces.ravel()
-            order = np.argsort(corner_vertex, kind="stable")
-            start = np.searchsorted(corner_vertex[order], np.arange(len(self.sphere) + 1))
-            self._vf = (order // 3, start)
+            start, face_of = vertex_face_csr(self.faces, len(self.sphere))
+            self._vf = (face_of, start)
         return self._vf
 
     def _fallback(self, points: NDArray[np.float64]) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
