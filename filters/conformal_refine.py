@@ -37,7 +37,7 @@ from toolkit.params import Float, Int
 from toolkit.registry import FilterSpec
 from toolkit.sparse import COLAMD_ABOVE, fill_reducing_order, ordered_lu
 from toolkit.spheremaps import stereo_lift, stereo_project
-from toolkit.triangles import flipped_faces, sphere_dets
+from toolkit.triangles import flipped_faces, sphere_dets, unit
 from toolkit.validate import as_faces, as_vertices
 
 __all__ = ["conformal_refine", "FILTER"]
@@ -127,7 +127,7 @@ def conformal_refine(
     S = np.array(sphere, np.float64, copy=True)
     if S.shape != V.shape or not np.isfinite(S).all():
         raise ValueError(f"`sphere` must be a finite ({len(V)}, 3) array, got shape {S.shape}")
-    S /= np.linalg.norm(S, axis=1, keepdims=True)
+    S = unit(S)
     z = S[:, 2]
     for name, count in (("z <= -overlap", int((z <= -overlap).sum())), ("z >= overlap", int((z >= overlap).sum()))):
         if count == 0:

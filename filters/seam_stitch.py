@@ -19,7 +19,7 @@ from toolkit.operators import mean_value_matrix
 from toolkit.params import Int
 from toolkit.registry import FilterSpec
 from toolkit.topology import independent_sets, ring_distance, vertex_adjacency
-from toolkit.triangles import flipped_faces, sphere_dets
+from toolkit.triangles import flipped_faces, sphere_dets, unit
 from toolkit.validate import as_faces, as_vertices
 
 __all__ = ["seam_stitch", "FILTER"]
@@ -61,8 +61,7 @@ def seam_stitch(
     F = as_faces(faces, len(V))
     if rings < 0 or sweeps < 0:
         raise ValueError(f"`rings` and `sweeps` must be >= 0, got {rings}, {sweeps}")
-    S = np.array(sphere, np.float64, copy=True)
-    S /= np.linalg.norm(S, axis=1, keepdims=True)
+    S = unit(np.asarray(sphere, np.float64))
     seam = np.asarray(seam, bool)
     A = vertex_adjacency(F, len(V))
     band = ring_distance(A, seam, rings) <= rings

@@ -48,7 +48,7 @@ from toolkit.measures import distortion
 from toolkit.params import Bool, Choice, Float
 from toolkit.registry import FilterSpec
 from toolkit.spheremaps import mobius_boost
-from toolkit.triangles import flipped_faces, triangle_areas
+from toolkit.triangles import flipped_faces, triangle_areas, unit
 from toolkit.validate import as_faces, as_vertices
 
 __all__ = ["spherical_parameterize", "balance_settings", "mobius_area_normalize", "FILTER"]
@@ -260,7 +260,7 @@ def spherical_parameterize(
         t = time.perf_counter()
         S, mob_info = mobius_area_normalize(V, F, S)
         seconds["mobius"] = time.perf_counter() - t
-    S = S / np.linalg.norm(S, axis=1, keepdims=True)
+    S = unit(S)
     if mobius:
         measure("mobius", S)
     final = stages[list(stages)[-1]] if stages else distortion(V, F, S)

@@ -43,13 +43,9 @@ from geometryimage.octahedral import _require_size, grid_sphere
 from geometryimage.reconstruct import grid_topology
 from toolkit.mover import KernelMover
 from toolkit.topology import independent_sets, vertex_adjacency
-from toolkit.triangles import area3
+from toolkit.triangles import area3, unit
 
 __all__ = ["GridWarp", "equalize_grid", "identity_warp", "coarse_area_cv"]
-
-
-def _unit(x: NDArray[np.float64]) -> NDArray[np.float64]:
-    return x / np.linalg.norm(x, axis=-1, keepdims=True)
 
 
 @dataclass
@@ -109,7 +105,7 @@ class GridWarp:
             lam[mask] = np.stack(weights, axis=1)[mask]
             cor[mask] = np.stack(corners, axis=1)[mask]
         p = np.einsum("kc,kcd->kd", lam, self.sphere[n2v_c[cor]])
-        return _unit(p)
+        return unit(p)
 
 
 def identity_warp(size: int) -> GridWarp:
@@ -136,7 +132,7 @@ class _Level:
 
     def surface_areas(self, X: NDArray[np.float64], locate) -> NDArray[np.float64]:
         """Surface area covered by each coarse triangle: its 1 -> 4 midpoint split, mapped to 3D."""
-        mid = _unit(X[self.edges[:, 0]] + X[self.edges[:, 1]])
+        mid = unit(X[self.edges[:, 0]] + X[self.edges[:, 1]])
         Q = locate(np.concatenate([X, mid]))
         QV, QE = Q[:len(X)], Q[len(X):]
         f, fe = self.faces, self.face_edges
@@ -151,7 +147,7 @@ class _Level:
             self._sets = independent_sets(vertex_adjacency(self.faces, nv), np.ones(nv, bool))
             self._mover = KernelMover(self.faces, nv)
         centroid = X[self.faces].mean(axis=1)
-        target = _unit(self.incidence @ (areas[:, None] * centroid))
+        target = unit(self.incidence @ (areas[:, None] * centroid))
         for s in self._sets:
             self._mover.move(X, s, target[s])
 

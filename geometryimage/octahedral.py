@@ -37,6 +37,8 @@ from functools import lru_cache
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from toolkit.triangles import unit
+
 __all__ = [
     "MAPS",
     "square_to_octahedron",
@@ -139,7 +141,7 @@ def octahedron_to_sphere(p: ArrayLike, *, mapping: str = "equal_area") -> NDArra
     _check_map(mapping)
     p = _last_axis(p, 3, "p")
     if mapping == "radial":
-        return p / np.linalg.norm(p, axis=-1, keepdims=True)
+        return unit(p)
     x, y, z = p[..., 0], p[..., 1], p[..., 2]
     ax, ay = np.abs(x), np.abs(y)
     r = ax + ay                               # = 1 - |z| on the octahedron

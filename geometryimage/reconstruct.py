@@ -19,6 +19,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from geometryimage.octahedral import _require_size, fold_index, grid_sphere
+from toolkit.triangles import unit
 
 __all__ = ["grid_topology", "reconstruct", "mesh_from_image"]
 
@@ -159,8 +160,7 @@ def mesh_from_image(
     for name, values in groups.items():
         per_vertex = values.reshape(n * n, -1)[vertex_node].astype(np.float64)
         if name == "normal":
-            length = np.linalg.norm(per_vertex, axis=1, keepdims=True)
-            per_vertex = np.divide(per_vertex, length, out=np.zeros_like(per_vertex), where=length > 0)
+            per_vertex = unit(per_vertex)
         if per_vertex.shape[1] == 1:
             per_vertex = per_vertex[:, 0]
         attrs[name] = per_vertex

@@ -42,6 +42,7 @@ from numpy.typing import NDArray
 
 from remesh.locate import SphereLocator, projective_bary, transfer
 from toolkit.shapes import icosahedron, subdivide_sphere
+from toolkit.triangles import unit
 
 __all__ = ["uniform_sphere", "uniform_counts", "adaptive_icosahedral", "ADAPTIVE_MAX_LEVEL", "ADAPTIVE_DEFAULT_LEVEL",
            "AdaptiveResult", "sample_pattern"]
@@ -114,10 +115,6 @@ def sample_pattern(n: int) -> NDArray[np.float64]:
     i, j = i[keep], j[keep]
     b = np.stack([i, j, n - i - j], axis=1) / n
     return b[b.max(axis=1) < 1.0]
-
-
-def _normalize(v: NDArray[np.float64]) -> NDArray[np.float64]:
-    return v / np.linalg.norm(v, axis=-1, keepdims=True)
 
 
 class _EdgeMap:
@@ -253,7 +250,7 @@ class _Refiner:
             new_keys, inverse = np.unique(keys[missing], return_inverse=True)
             lo = (new_keys >> 32).astype(np.int64)
             hi = (new_keys & 0xFFFFFFFF).astype(np.int64)
-            new_ids = self._add_vertices(_normalize(self.S[lo] + self.S[hi]))
+            new_ids = self._add_vertices(unit(self.S[lo] + self.S[hi]))
             self.edges.insert(new_keys, new_ids)
             ids[missing] = new_ids[inverse.reshape(-1)]
         return ids
@@ -308,7 +305,7 @@ class _Refiner:
         xc = self.X[tri]
         B = self.pattern
         if len(B):
-            pts = _normalize(np.einsum("pc,kcd->kpd", B, sc)).reshape(-1, 3)
+            pts = unit(np.einsum("pc,kcd->kpd", B, sc)).reshape(-1, 3)
             fi, b = self.loc.locate(pts)
             truth = transfer(self.V, self.F0, fi, b).reshape(k, len(B), 3)
             interp = np.einsum("pc,kcd->kpd", B, xc)
@@ -450,7 +447,7 @@ def adaptive_icosahedral(
         fa, ba, da = det["a"]
         fb, bb, db = det["b"]
         far_a = da > error
-        pts = _normalize(np.einsum("kc,kcd->kd", ba[far_a], U[f0[fa[far_a]]]))
+        pts = unit(np.einsum("kc,kcd->kd", ba[far_a], U[f0[fa[far_a]]]))
         leaves = [res.face_leaf[SphereLocator(res.sphere, res.faces).locate(pts)[0]]] if len(pts) else []
         leaves.append(res.face_leaf[fb[db > error]])
         leaves = np.unique(np.concatenate(leaves))

@@ -18,6 +18,7 @@ from scipy.sparse.csgraph import connected_components
 from remesh.locate import transfer
 from toolkit.errors import MissingDependencyError
 from toolkit.mesh import Mesh
+from toolkit.triangles import unit
 from toolkit.validate import open3d_topology, problems, topology
 
 __all__ = ["remesh_output", "transfer_vertex_attrs", "remesh_validation", "wedge_uv_atlas"]
@@ -77,8 +78,7 @@ def transfer_vertex_attrs(attrs: Any, faces: Any, face_index: NDArray[np.int64],
             continue
         val = transfer(attrs[name], faces, face_index, bary)
         if name == "normal":
-            length = np.linalg.norm(val, axis=1, keepdims=True)
-            val = np.divide(val, length, out=np.zeros_like(val), where=length > 0)
+            val = unit(val)
         elif name == "color":
             val = np.clip(val, 0.0, 1.0)
         out[name] = val

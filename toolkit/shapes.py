@@ -11,6 +11,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from toolkit.mesh import Mesh
+from toolkit.triangles import unit
 
 __all__ = ["icosahedron", "subdivide_sphere", "icosphere", "ellipsoid", "torus", "open_disc", "cube",
            "two_tetrahedra"]
@@ -24,7 +25,7 @@ def icosahedron() -> tuple[NDArray[np.float64], NDArray[np.int64]]:
         [0, -1, t], [0, 1, t], [0, -1, -t], [0, 1, -t],
         [t, 0, -1], [t, 0, 1], [-t, 0, -1], [-t, 0, 1],
     ], dtype=np.float64)
-    v /= np.linalg.norm(v, axis=1, keepdims=True)
+    v = unit(v)
     f = np.array([
         [0, 11, 5], [0, 5, 1], [0, 1, 7], [0, 7, 10], [0, 10, 11],
         [1, 5, 9], [5, 11, 4], [11, 10, 2], [10, 7, 6], [7, 1, 8],
@@ -47,7 +48,7 @@ def subdivide_sphere(vertices: NDArray[np.float64], faces: NDArray[np.int64],
     edges, inverse = np.unique(und, axis=0, return_inverse=True)
     mid = 0.5 * (vertices[edges[:, 0]] + vertices[edges[:, 1]])
     if project:
-        mid /= np.linalg.norm(mid, axis=1, keepdims=True)
+        mid = unit(mid)
     m = (inverse.reshape(-1, 3) + n)  # m[:, k] = midpoint of edge (corner k, corner k+1)
     a, b, c = f[:, 0], f[:, 1], f[:, 2]
     ab, bc, ca = m[:, 0], m[:, 1], m[:, 2]
