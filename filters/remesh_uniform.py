@@ -30,6 +30,7 @@ from numpy.typing import NDArray
 from remesh.icosahedral import uniform_sphere
 from remesh.locate import SphereLocator, transfer
 from remesh.output import remesh_output
+from toolkit.distance import hausdorff
 from toolkit.params import Bool, Int
 from toolkit.registry import FilterSpec
 from toolkit.sphere import check_parameterization
@@ -119,8 +120,6 @@ def _apply(mesh, p, progress):
     progress(0.5, "remeshed")
     report: dict[str, Any] = {"faces": int(len(r["faces"])), "vertices": int(len(r["vertices"])), "level": p.level}
     if p.measure:
-        from toolkit.distance import hausdorff
-
         h = hausdorff(mesh.vertices, mesh.faces, r["vertices"], r["faces"])
         report["hausdorff"] = h["hausdorff"]
         report["hausdorff_pct"] = 100.0 * h["hausdorff"] / mesh.bbox_diagonal

@@ -41,6 +41,7 @@ from numpy.typing import NDArray
 
 from geometryimage.octahedral import _require_size, grid_sphere
 from geometryimage.reconstruct import grid_topology
+from remesh.locate import transfer
 from toolkit.mover import KernelMover
 from toolkit.topology import independent_sets, vertex_adjacency
 from toolkit.triangles import area3, unit
@@ -157,8 +158,6 @@ def _cv(a: NDArray[np.float64]) -> float:
 
 
 def _surface_locator(vertices, faces, locator):
-    from remesh.locate import transfer
-
     V = np.asarray(vertices, np.float64)
     F = np.asarray(faces, np.int64)
 

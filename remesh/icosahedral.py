@@ -41,6 +41,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from remesh.locate import SphereLocator, projective_bary, transfer
+from toolkit.distance import hausdorff
 from toolkit.shapes import icosahedron, subdivide_sphere
 from toolkit.triangles import unit
 
@@ -424,8 +425,6 @@ def adaptive_icosahedral(
         locations, per-face level), the largest estimated deviation and the measured
         Hausdorff distance (``hausdorff``, see :func:`toolkit.distance.hausdorff`).
     """
-    from toolkit.distance import hausdorff
-
     v = np.ascontiguousarray(vertices, np.float64)
     f0 = np.ascontiguousarray(faces, np.int64)
     if not np.isfinite(error) or error <= 0:

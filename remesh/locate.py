@@ -27,7 +27,9 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
+import scipy.sparse as sp
 from numpy.typing import NDArray
+from scipy.spatial import cKDTree
 
 from toolkit.topology import vertex_face_csr
 
@@ -128,8 +130,6 @@ class SphereLocator:
 
     def _fallback(self, points: NDArray[np.float64]) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
         """Best face for each point: faces around the nearest vertices, then brute force."""
-        from scipy.spatial import cKDTree
-
         k = len(points)
         if self._tree is None:
             self._tree = cKDTree(self.sphere)
@@ -281,13 +281,11 @@ def transfer(
     out : (k, ...) float64
         ``Σ_i bary[:, i] * values[faces[face_index, i]]``. Normals are not renormalised.
     """
-    import scipy.sparse as sp
-
     vals = np.asarray(values, dtype=np.float64)
     corners = np.take(np.asarray(faces, dtype=np.int64), np.asarray(face_index, dtype=np.int64), axis=0)
     k = len(corners)
-    # A (k, n_vertices) sparse matrix with the three weights per row: 3x faster than
-    # gathering (k, 3, c) corner values for an einsum (measured on a million points).
+    # A (k, n_vertices) sparse matrix with the three weights per row: faster than
+    # gathering (k, 3, c) corner values for an einsum.
     weights = sp.csr_matrix((np.asarray(bary, np.float64).ravel(), corners.ravel(), np.arange(0, 3 * k + 1, 3)),
                             shape=(k, len(vals)))
     flat = vals.reshape(len(vals), -1)

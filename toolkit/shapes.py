@@ -9,8 +9,10 @@ from __future__ import annotations
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy.spatial import Delaunay
 
 from toolkit.mesh import Mesh
+from toolkit.topology import half_edges
 from toolkit.triangles import unit
 
 __all__ = ["icosahedron", "subdivide_sphere", "icosphere", "ellipsoid", "torus", "open_disc", "cube",
@@ -43,7 +45,7 @@ def subdivide_sphere(vertices: NDArray[np.float64], faces: NDArray[np.int64],
     """
     f = np.asarray(faces, np.int64)
     n = len(vertices)
-    he = np.stack([f, np.roll(f, -1, axis=1)], axis=2).reshape(-1, 2)
+    he = half_edges(f)
     und = np.sort(he, axis=1)
     edges, inverse = np.unique(und, axis=0, return_inverse=True)
     mid = 0.5 * (vertices[edges[:, 0]] + vertices[edges[:, 1]])
@@ -99,8 +101,6 @@ def open_disc(rings: int = 4, sectors: int = 12) -> Mesh:
             t = 2 * np.pi * s / (sectors * r)
             pts.append([r / rings * np.cos(t), r / rings * np.sin(t), 0.0])
     v = np.array(pts)
-    from scipy.spatial import Delaunay
-
     f = Delaunay(v[:, :2]).simplices.astype(np.int64)
     e1 = v[f[:, 1]] - v[f[:, 0]]
     e2 = v[f[:, 2]] - v[f[:, 0]]

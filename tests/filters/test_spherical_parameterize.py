@@ -121,8 +121,6 @@ def test_balance_out_of_range_is_a_param_error():
 
 @pytest.mark.slow
 def test_every_shared_genus0_mesh_maps_without_flips():
-    from toolkit.io import read_mesh
-
     entries = [e for e in shared_entries("genus0") if e["file"].startswith("genus0/")]
     if not entries:
         pytest.skip("shared mesh corpus not available")

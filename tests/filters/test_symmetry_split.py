@@ -2,6 +2,8 @@
 
 import numpy as np
 import pytest
+import scipy.sparse as sp
+from scipy.sparse.csgraph import connected_components
 
 from filters.symmetry_split import FILTER, symmetry_split
 from toolkit.errors import MeshValidationError
@@ -30,8 +32,6 @@ def check_split(V, F, r):
         fs = F[half_f == s]
         e = np.unique(np.sort(np.concatenate([fs[:, [0, 1]], fs[:, [1, 2]], fs[:, [2, 0]]]), axis=1), axis=0)
         assert np.unique(fs).size - len(e) + len(fs) == 1
-        import scipy.sparse as sp
-        from scipy.sparse.csgraph import connected_components
         # faces sharing an edge
         key = np.sort(np.concatenate([fs[:, [0, 1]], fs[:, [1, 2]], fs[:, [2, 0]]]), axis=1)
         _, inv = np.unique(key, axis=0, return_inverse=True)
