@@ -36,7 +36,7 @@ from remesh.locate import SphereLocator  # noqa: E402
 from toolkit import shapes  # noqa: E402
 from toolkit.distance import hausdorff  # noqa: E402
 from toolkit.mesh import Mesh  # noqa: E402
-from toolkit.triangles import flipped_faces  # noqa: E402
+from toolkit.triangles import flipped_faces, unit  # noqa: E402
 
 SHARED = os.path.join(os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))),
                       "shared", "meshes")
@@ -71,7 +71,7 @@ def parameterize(mesh: Mesh) -> tuple[Mesh | None, str, float]:
             return None, f"spherical_parameterize left {flips} flips", dt
         return mesh.with_attrs(vertex={"sphere": sphere}), "spherical_parameterize", dt
     s = mesh.vertices - mesh.vertices.mean(axis=0)
-    s /= np.linalg.norm(s, axis=1, keepdims=True)
+    s = unit(s)
     flips = int(flipped_faces(s, mesh.faces).sum())
     if flips:
         return None, f"radial map has {flips} flips (not star-shaped); no spherical_parameterize yet", 0.0
