@@ -8,11 +8,9 @@ from filters.symmetry_split import FILTER as SPLIT
 from filters.symmetry_split import symmetry_split
 from toolkit.measures import distortion
 from toolkit.mesh import Mesh
-from toolkit.mover import repair_flips
 from toolkit.operators import mean_value_matrix
 from toolkit.shapes import ellipsoid, icosphere
-from toolkit.spheremaps import stereo_lift, stereo_project
-from toolkit.triangles import disk_dets, flipped_faces
+from toolkit.triangles import disk_dets
 
 
 def _split(mesh, normal=(0, 0, 1.0)):
@@ -64,14 +62,6 @@ def test_reversed_loop_gives_the_same_orientation():
     assert np.array_equal(a["seam_loop"], sp["seam_loop"])
 
 
-def test_stereographic_lift_round_trip():
-    uv = np.random.default_rng(0).uniform(-0.7, 0.7, size=(50, 2))
-    for south in (np.zeros(50, bool), np.ones(50, bool)):
-        S = stereo_lift(uv, south)
-        assert np.allclose(np.linalg.norm(S, axis=1), 1)
-        assert np.allclose(stereo_project(S, south), uv)
-
-
 def test_wrapper_matches_core_and_is_deterministic():
     m = icosphere(2)
     halves, _ = SPLIT.run(Mesh(m.vertices, m.faces, meta={"symmetry_plane": {"point": [0, 0, 0],
@@ -89,20 +79,3 @@ def test_bad_loop_raises():
     m = icosphere(1)
     with pytest.raises(ValueError, match="seam_loop"):
         hemisphere_map(m.vertices, m.faces, face_half=np.zeros(len(m.faces), np.int8), seam_loop=np.array([0, 1]))
-
-
-def test_repair_flips_untangles_a_pushed_vertex_and_patience_gives_up_on_a_frozen_one():
-    s = icosphere(3)
-    S = np.array(s.vertices)
-    v = int(s.faces[0, 0])
-    nb = s.faces[(s.faces == v).any(axis=1)].ravel()
-    far = int(nb[nb != v][0])
-    S[v] = S[far] + 1.5 * (S[far] - S[v])  # push v past a neighbour: its fan folds over
-    S[v] /= np.linalg.norm(S[v])
-    bad = int(flipped_faces(S, s.faces).sum())
-    assert bad > 0
-    fixed, left = repair_flips(S, s.faces, patience=8)
-    assert left == 0 and not flipped_faces(fixed, s.faces).any()
-    frozen = np.ones(len(S), bool)  # nothing may move: the repair stalls at once
-    out, left = repair_flips(S, s.faces, fixed=frozen, patience=2)
-    assert left == bad and np.array_equal(out, S)

@@ -8,8 +8,7 @@ from filters.seam_stitch import FILTER, seam_stitch
 from filters.symmetry_split import symmetry_split
 from toolkit.measures import distortion
 from toolkit.mesh import Mesh
-from toolkit.mover import KernelMover
-from toolkit.shapes import ellipsoid, icosphere
+from toolkit.shapes import ellipsoid
 from toolkit.triangles import flipped_faces
 
 
@@ -39,17 +38,6 @@ def test_stitching_reduces_angle_distortion_of_the_kinked_seam():
     before = distortion(m.vertices, m.faces, hm["sphere"])["angle"]
     r = seam_stitch(m.vertices, m.faces, sphere=hm["sphere"], seam=sp["seam"])
     assert distortion(m.vertices, m.faces, r["sphere"])["angle"] < before
-
-
-def test_kernel_mover_refuses_a_flipping_target():
-    s = icosphere(2)
-    S = s.vertices.copy()
-    mover = KernelMover(s.faces, len(S))
-    v = np.array([0])
-    # target: the antipode (every incident face would flip)
-    moved = mover.move(S, v, -S[v], policy="largest")
-    assert len(moved) == 0 or not flipped_faces(S, s.faces).any()
-    assert not flipped_faces(S, s.faces).any()
 
 
 def test_zero_sweeps_is_identity_and_wrapper_matches_core():

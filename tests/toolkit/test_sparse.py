@@ -1,0 +1,52 @@
+"""toolkit.sparse: Dirichlet solves reproduce harmonic data; MeanValueSystem equals the assembled solve."""
+
+import numpy as np
+import scipy.sparse as sp
+
+from toolkit.operators import mean_value_matrix
+from toolkit.shapes import open_disc
+from toolkit.sparse import DirichletSolver, MeanValueSystem, fill_reducing_order, ordered_lu, solve_dirichlet
+
+
+def _disc():
+    d = open_disc(rings=5, sectors=12)
+    boundary = np.zeros(d.n_vertices, bool)
+    boundary[np.unique(d.half_edges[d.edge_face_count[d.half_edge_to_edge] == 1])] = True
+    return d, boundary
+
+
+def test_dirichlet_solve_reproduces_linear_data_on_a_flat_disc():
+    d, boundary = _disc()
+    values = np.where(boundary[:, None], d.vertices[:, :2], 0.0)
+    W = mean_value_matrix(d.vertices, d.faces)
+    out = solve_dirichlet(W, boundary, values)
+    np.testing.assert_allclose(out, d.vertices[:, :2], atol=1e-12)  # linear precision
+    solver = DirichletSolver(boundary)
+    np.testing.assert_array_equal(solver.solve(W, values), out)
+    assert solver.factorizations == 1
+
+
+def test_mean_value_system_equals_the_assembled_solve():
+    d, boundary = _disc()
+    rng = np.random.default_rng(2)
+    values = rng.normal(size=(d.n_vertices, 2))
+    scale = rng.uniform(0.5, 2.0, d.n_faces)
+    system = MeanValueSystem(d.vertices, d.faces, boundary)
+    plain = DirichletSolver(boundary).solve(mean_value_matrix(d.vertices, d.faces, face_scale=scale), values)
+    np.testing.assert_allclose(system.solve_scaled(values, scale), plain, atol=1e-12)
+    np.testing.assert_allclose(system.solve_scaled(values, metric=d.vertices), system.solve_scaled(values), atol=0)
+
+
+def test_fill_reducing_order_is_a_permutation_that_factors():
+    d, boundary = _disc()
+    W = mean_value_matrix(d.vertices, d.faces)
+    free = np.flatnonzero(~boundary)
+    A = (np.diag(np.asarray(W.sum(axis=1)).ravel()) - W.toarray())[np.ix_(free, free)]
+    A = sp.csc_matrix(A)
+    q = fill_reducing_order(A)
+    assert np.array_equal(np.sort(q), np.arange(len(free)))
+    b = np.arange(len(free), dtype=float)
+    x = np.empty_like(b)
+    x[q] = ordered_lu(A[q][:, q].tocsc(), "NATURAL").solve(b[q])
+    np.testing.assert_allclose(A @ x, b, atol=1e-9)
+    np.testing.assert_allclose(ordered_lu(A).solve(b), x, atol=1e-9)

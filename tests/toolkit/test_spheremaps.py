@@ -1,0 +1,47 @@
+"""toolkit.spheremaps: stereographic charts, the lift of two halves, Möbius boosts, seam angles."""
+
+import numpy as np
+import pytest
+
+from toolkit.shapes import icosphere
+from toolkit.spheremaps import lift_halves, mobius_boost, seam_arc_angles, stereo_lift, stereo_project
+from toolkit.triangles import flipped_faces
+
+
+def test_stereographic_lift_round_trip():
+    uv = np.random.default_rng(0).uniform(-0.7, 0.7, size=(50, 2))
+    for south in (np.zeros(50, bool), np.ones(50, bool)):
+        S = stereo_lift(uv, south)
+        assert np.allclose(np.linalg.norm(S, axis=1), 1)
+        assert np.allclose(stereo_project(S, south), uv)
+        assert ((S[:, 2] < 0) == south).all()  # the unit disk lands on its hemisphere
+
+
+def test_lift_halves_puts_the_seam_exactly_on_the_equator():
+    t = np.linspace(0, 2 * np.pi, 7, endpoint=False)
+    uv = np.vstack([np.column_stack([np.cos(t), np.sin(t)]) * (1 + 1e-9), [[0.1, 0.2], [0.3, -0.1]]])
+    seam = np.arange(len(uv)) < 7
+    S = lift_halves(uv, np.array([False] * 8 + [True]), seam)
+    assert (S[seam, 2] == 0).all()
+    np.testing.assert_allclose(np.linalg.norm(S, axis=1), 1.0, rtol=0, atol=1e-15)
+    assert S[7, 2] > 0 and S[8, 2] < 0
+
+
+def test_mobius_boost_is_an_orientation_preserving_sphere_map():
+    s = icosphere(3)
+    a = np.array([0.3, -0.2, 0.4])
+    T = mobius_boost(s.vertices, a)
+    np.testing.assert_allclose(np.linalg.norm(T, axis=1), 1.0, atol=1e-15)
+    assert not flipped_faces(T, s.faces).any()
+    np.testing.assert_allclose(mobius_boost(s.vertices, np.zeros(3)), s.vertices, atol=1e-15)
+    # the boost pushes area away from a: the cap around a shrinks
+    assert (T @ (a / np.linalg.norm(a)) > 0).sum() < (s.vertices @ a > 0).sum()
+
+
+def test_seam_arc_angles_follow_the_arc_length():
+    t = np.array([0.0, 1.0, 1.5, 4.0])
+    pts = np.column_stack([np.cos(t), np.sin(t), np.zeros(4)])
+    th = seam_arc_angles(pts, np.arange(4))
+    seg = np.linalg.norm(np.roll(pts, -1, axis=0) - pts, axis=1)
+    assert th[0] == 0 and (np.diff(th) > 0).all() and th[-1] < 2 * np.pi
+    assert th[1] == pytest.approx(2 * np.pi * seg[0] / seg.sum())
