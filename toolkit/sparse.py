@@ -27,8 +27,8 @@ __all__ = ["PARALLEL_MIN_UNKNOWNS", "COLAMD_ABOVE", "solve_dirichlet", "Dirichle
 # below this many unknowns the blocks (halves) are factored one after the other (threads cost more)
 PARALLEL_MIN_UNKNOWNS = 4000
 # Ordering of a one-off factorization: SuperLU's minimum degree on A + Aᵀ is faster on
-# small and medium blocks, but on large ones its factorization can collapse (the README
-# has the measurements); blocks above this many unknowns use COLAMD.
+# small and medium blocks, but on large ones its factorization can collapse; blocks
+# above this many unknowns use COLAMD.
 COLAMD_ABOVE = 150_000
 
 
