@@ -14,17 +14,12 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from filters._sphere_common import (
-    KernelMover,
-    independent_sets,
-    mean_value_matrix,
-    ring_average,
-    ring_distance,
-    sphere_dets,
-    vertex_adjacency,
-)
+from toolkit.mover import KernelMover, ring_average
+from toolkit.operators import mean_value_matrix
 from toolkit.params import Int
 from toolkit.registry import FilterSpec
+from toolkit.topology import independent_sets, ring_distance, vertex_adjacency
+from toolkit.triangles import flipped_faces, sphere_dets, unit
 from toolkit.validate import as_faces, as_vertices
 
 __all__ = ["seam_stitch", "FILTER"]
@@ -66,13 +61,12 @@ def seam_stitch(
     F = as_faces(faces, len(V))
     if rings < 0 or sweeps < 0:
         raise ValueError(f"`rings` and `sweeps` must be >= 0, got {rings}, {sweeps}")
-    S = np.array(sphere, np.float64, copy=True)
-    S /= np.linalg.norm(S, axis=1, keepdims=True)
+    S = unit(np.asarray(sphere, np.float64))
     seam = np.asarray(seam, bool)
     A = vertex_adjacency(F, len(V))
     band = ring_distance(A, seam, rings) <= rings
     if sweeps == 0 or not band.any():
-        return {"sphere": S, "band": band, "moved": 0, "flips": int((~(sphere_dets(S, F) > 0)).sum())}
+        return {"sphere": S, "band": band, "moved": 0, "flips": int(flipped_faces(S, F).sum())}
     # only the band rows of the weights are used: build them from the faces touching the band
     near = band[F].any(axis=1)
     W = mean_value_matrix(V, F[near], face_scale=None if face_scale is None else np.asarray(face_scale)[near],
@@ -86,7 +80,7 @@ def seam_stitch(
         for ind in sets:
             tgt = ring_average(A, S, ind, weights=W)
             moved += len(mover.move(S, ind, tgt, policy="largest", floor=floor))
-    return {"sphere": S, "band": band, "moved": int(moved), "flips": int((~(sphere_dets(S, F) > 0)).sum())}
+    return {"sphere": S, "band": band, "moved": int(moved), "flips": int(flipped_faces(S, F).sum())}
 
 
 FILTER = FilterSpec(

@@ -9,7 +9,7 @@ sphere so that the surface area covered by each coarse triangle evens out; a nod
 image grid goes to its coarse triangle's barycentric combination of the moved coarse nodes.
 
 Why this cannot fold: the coarse grid is a triangulation of the sphere, and every move keeps
-each of its triangles positively oriented (:class:`filters._sphere_common.KernelMover`: a node
+each of its triangles positively oriented (:class:`toolkit.mover.KernelMover`: a node
 only moves inside the kernel of its one-ring). The image grid refines the coarse triangles
 exactly (same diagonal pattern in every quadrant), and a point with barycentric coordinates
 ``λ >= 0`` in a positively oriented chord triangle projects inside its spherical triangle.
@@ -41,12 +41,12 @@ from numpy.typing import NDArray
 
 from geometryimage.octahedral import _require_size, grid_sphere
 from geometryimage.reconstruct import grid_topology
+from remesh.locate import transfer
+from toolkit.mover import KernelMover
+from toolkit.topology import independent_sets, vertex_adjacency
+from toolkit.triangles import area3, unit
 
 __all__ = ["GridWarp", "equalize_grid", "identity_warp", "coarse_area_cv"]
-
-
-def _unit(x: NDArray[np.float64]) -> NDArray[np.float64]:
-    return x / np.linalg.norm(x, axis=-1, keepdims=True)
 
 
 @dataclass
@@ -106,7 +106,7 @@ class GridWarp:
             lam[mask] = np.stack(weights, axis=1)[mask]
             cor[mask] = np.stack(corners, axis=1)[mask]
         p = np.einsum("kc,kcd->kd", lam, self.sphere[n2v_c[cor]])
-        return _unit(p)
+        return unit(p)
 
 
 def identity_warp(size: int) -> GridWarp:
@@ -133,28 +133,22 @@ class _Level:
 
     def surface_areas(self, X: NDArray[np.float64], locate) -> NDArray[np.float64]:
         """Surface area covered by each coarse triangle: its 1 -> 4 midpoint split, mapped to 3D."""
-        mid = _unit(X[self.edges[:, 0]] + X[self.edges[:, 1]])
+        mid = unit(X[self.edges[:, 0]] + X[self.edges[:, 1]])
         Q = locate(np.concatenate([X, mid]))
         QV, QE = Q[:len(X)], Q[len(X):]
         f, fe = self.faces, self.face_edges
         a0, a1, a2 = QV[f[:, 0]], QV[f[:, 1]], QV[f[:, 2]]
         m01, m12, m20 = QE[fe[:, 0]], QE[fe[:, 1]], QE[fe[:, 2]]
-
-        def area(p, q, r):
-            return 0.5 * np.linalg.norm(np.cross(q - p, r - p), axis=1)
-
-        return area(a0, m01, m20) + area(m01, a1, m12) + area(m20, m12, a2) + area(m01, m12, m20)
+        return area3(a0, m01, m20) + area3(m01, a1, m12) + area3(m20, m12, a2) + area3(m01, m12, m20)
 
     def sweep(self, X: NDArray[np.float64], areas: NDArray[np.float64]) -> None:
         """One density-weighted Lloyd step of every vertex, in place, never flipping a triangle."""
         if self._mover is None:
-            from filters._sphere_common import KernelMover, independent_sets, vertex_adjacency
-
             nv = self.n_vertices
             self._sets = independent_sets(vertex_adjacency(self.faces, nv), np.ones(nv, bool))
             self._mover = KernelMover(self.faces, nv)
         centroid = X[self.faces].mean(axis=1)
-        target = _unit(self.incidence @ (areas[:, None] * centroid))
+        target = unit(self.incidence @ (areas[:, None] * centroid))
         for s in self._sets:
             self._mover.move(X, s, target[s])
 
@@ -164,8 +158,6 @@ def _cv(a: NDArray[np.float64]) -> float:
 
 
 def _surface_locator(vertices, faces, locator):
-    from remesh.locate import transfer
-
     V = np.asarray(vertices, np.float64)
     F = np.asarray(faces, np.int64)
 

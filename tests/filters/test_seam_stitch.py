@@ -3,13 +3,13 @@
 import numpy as np
 import pytest
 
-from filters._sphere_common import KernelMover, sphere_dets
 from filters.hemisphere_map import hemisphere_map
 from filters.seam_stitch import FILTER, seam_stitch
 from filters.symmetry_split import symmetry_split
 from toolkit.measures import distortion
 from toolkit.mesh import Mesh
-from toolkit.shapes import ellipsoid, icosphere
+from toolkit.shapes import ellipsoid
+from toolkit.triangles import flipped_faces
 
 
 def _hemi():
@@ -23,7 +23,7 @@ def test_only_band_moves_and_nothing_flips():
     m, sp, hm = _hemi()
     r = seam_stitch(m.vertices, m.faces, sphere=hm["sphere"], seam=sp["seam"], rings=3, sweeps=10)
     S = r["sphere"]
-    assert r["flips"] == 0 and (sphere_dets(S, m.faces) > 0).all()
+    assert r["flips"] == 0 and not flipped_faces(S, m.faces).any()
     assert np.allclose(np.linalg.norm(S, axis=1), 1)
     assert np.allclose(S[~r["band"]], hm["sphere"][~r["band"]])
     assert r["moved"] > 0
@@ -38,17 +38,6 @@ def test_stitching_reduces_angle_distortion_of_the_kinked_seam():
     before = distortion(m.vertices, m.faces, hm["sphere"])["angle"]
     r = seam_stitch(m.vertices, m.faces, sphere=hm["sphere"], seam=sp["seam"])
     assert distortion(m.vertices, m.faces, r["sphere"])["angle"] < before
-
-
-def test_kernel_mover_refuses_a_flipping_target():
-    s = icosphere(2)
-    S = s.vertices.copy()
-    mover = KernelMover(s.faces, len(S))
-    v = np.array([0])
-    # target: the antipode (every incident face would flip)
-    moved = mover.move(S, v, -S[v], policy="largest")
-    assert len(moved) == 0 or (sphere_dets(S, s.faces) > 0).all()
-    assert (sphere_dets(S, s.faces) > 0).all()
 
 
 def test_zero_sweeps_is_identity_and_wrapper_matches_core():

@@ -2,11 +2,14 @@
 
 import numpy as np
 import pytest
+import scipy.sparse as sp
+from scipy.sparse.csgraph import connected_components
 
 from filters.symmetry_split import FILTER, symmetry_split
 from toolkit.errors import MeshValidationError
 from toolkit.mesh import Mesh
 from toolkit.shapes import ellipsoid, icosphere, open_disc, torus
+from toolkit.topology import order_loop
 
 
 def check_split(V, F, r):
@@ -29,8 +32,6 @@ def check_split(V, F, r):
         fs = F[half_f == s]
         e = np.unique(np.sort(np.concatenate([fs[:, [0, 1]], fs[:, [1, 2]], fs[:, [2, 0]]]), axis=1), axis=0)
         assert np.unique(fs).size - len(e) + len(fs) == 1
-        import scipy.sparse as sp
-        from scipy.sparse.csgraph import connected_components
         # faces sharing an edge
         key = np.sort(np.concatenate([fs[:, [0, 1]], fs[:, [1, 2]], fs[:, [2, 0]]]), axis=1)
         _, inv = np.unique(key, axis=0, return_inverse=True)
@@ -68,8 +69,6 @@ def test_other_modes_give_valid_disks(mode):
 
 def test_plane_with_two_loops_is_repaired_or_replaced_by_voronoi():
     # a banana cut by a horizontal plane near its tips: the raw plane seam has two loops
-    from filters._sphere_common import order_loop
-
     e = ellipsoid((3.0, 0.5, 0.5), level=3)
     V = e.vertices.copy()
     V[:, 2] += V[:, 0] ** 2 / 3
