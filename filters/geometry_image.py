@@ -49,8 +49,7 @@ from toolkit.errors import ParamError
 from toolkit.io.atomic import check_output_path
 from toolkit.params import Bool, Choice, Int, Length, Path, Pct
 from toolkit.registry import FilterSpec
-from toolkit.sphere import check_parameterization
-from toolkit.validate import as_faces, as_vertices
+from toolkit.validate import as_faces, as_vertices, check_parameterization
 
 __all__ = ["geometry_image", "GeometryImage", "FILTER"]
 

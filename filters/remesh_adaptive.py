@@ -38,8 +38,7 @@ from remesh.output import remesh_output
 from toolkit.errors import ParamError
 from toolkit.params import Bool, Int, Length, Pct
 from toolkit.registry import FilterSpec
-from toolkit.sphere import check_parameterization
-from toolkit.validate import as_faces, as_vertices
+from toolkit.validate import as_faces, as_vertices, check_parameterization
 
 __all__ = ["remesh_adaptive", "FILTER"]
 

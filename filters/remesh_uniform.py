@@ -33,8 +33,7 @@ from remesh.output import remesh_output
 from toolkit.distance import hausdorff
 from toolkit.params import Bool, Int
 from toolkit.registry import FilterSpec
-from toolkit.sphere import check_parameterization
-from toolkit.validate import as_faces, as_vertices
+from toolkit.validate import as_faces, as_vertices, check_parameterization
 
 __all__ = ["remesh_uniform", "FILTER"]
 

@@ -2,9 +2,11 @@
 
 :func:`topology` measures everything ``symsphere check`` reports (boundary loops,
 non-manifold edges and vertices, components, orientation, genus, degenerate and
-duplicate faces, non-finite coordinates) in well under a second on 100k faces.
-:func:`problems` turns a report into one-line messages; :func:`require_closed_genus0`
-is the precondition of every filter that needs a closed genus-0 surface.
+duplicate faces, non-finite coordinates) in linear time. :func:`problems` turns a report
+into one-line messages; :func:`require_closed_genus0` is the precondition of every filter
+that needs a closed genus-0 surface. :func:`check_parameterization` and
+:func:`attach_sphere` check a spherical parameterization (unit points, the mesh's faces,
+no flipped face) before it is used or reused from a file.
 :func:`open3d_topology` cross-checks with Open3D's cheap legacy checks (its
 ``is_watertight`` / ``is_self_intersecting`` are quadratic and are not used).
 """
@@ -19,11 +21,13 @@ import scipy.sparse as sp
 from numpy.typing import NDArray
 from scipy.sparse.csgraph import connected_components
 
-from toolkit.errors import MeshValidationError
+from toolkit.errors import MeshValidationError, PreconditionError
 from toolkit.mesh import Mesh
+from toolkit.triangles import flipped_faces
 
 __all__ = ["Topology", "topology", "problems", "require_closed_genus0", "as_vertices", "as_faces",
-           "open3d_topology", "degenerate_face_mask", "duplicate_face_mask"]
+           "open3d_topology", "degenerate_face_mask", "duplicate_face_mask",
+           "attach_sphere", "check_parameterization", "validated_sphere"]
 
 # A face whose area is below this fraction of bbox_diagonal² counts as zero-area.
 ZERO_AREA = 1e-14
@@ -274,3 +278,58 @@ def open3d_topology(mesh: Mesh) -> dict[str, Any]:
         "n_nonmanifold_edges": int(len(tm.get_non_manifold_edges(allow_boundary_edges=True))),
         "euler_characteristic": int(tm.euler_poincare_characteristic()),
     }
+
+
+# ------------------------------------------------------------- sphere maps
+UNIT_TOLERANCE = 1e-6
+
+
+def validated_sphere(sphere: Any, faces: np.ndarray, where: str, error: type[Exception] = PreconditionError
+                     ) -> np.ndarray:
+    """``sphere`` as unit float64 vectors, after checking it is a bijective parameterization of ``faces``.
+
+    Raises ``error`` (one line, with counts) for a wrong shape, non-finite values, points off
+    the unit sphere (beyond ``UNIT_TOLERANCE``) or flipped / degenerate faces.
+    """
+    s = np.asarray(sphere, np.float64)
+    if s.ndim != 2 or s.shape[1] != 3 or not np.isfinite(s).all():
+        raise error(f"{where}: sphere positions must be finite (n_vertices, 3), got shape {s.shape}")
+    radius = np.linalg.norm(s, axis=1)
+    off = ~(np.abs(radius - 1.0) <= UNIT_TOLERANCE)
+    if off.any():
+        raise error(f"{where}: {int(off.sum())} vertices are not on the unit sphere")
+    s = s / radius[:, None]
+    flips = int(flipped_faces(s, faces).sum())
+    if flips:
+        raise error(f"{where}: {flips} of {len(faces)} faces flipped or degenerate on the sphere; "
+                    "not a bijective parameterization")
+    return s
+
+
+def check_parameterization(mesh: Mesh, where: str) -> np.ndarray:
+    """The unit ``sphere`` of ``mesh``; :class:`PreconditionError` if it is missing or not bijective."""
+    if "sphere" not in mesh.vertex_attrs:
+        raise PreconditionError(f"{where}: input lacks vertex attribute 'sphere'; run spherical_parameterize first")
+    return validated_sphere(mesh.vertex_attrs["sphere"], mesh.faces, where)
+
+
+def attach_sphere(mesh: Mesh, other: Mesh, where: str = "--sphere") -> Mesh:
+    """``mesh`` carrying the parameterization stored in ``other`` (a mesh read from a sphere PLY).
+
+    ``other`` gives its ``sphere`` vertex attribute if it has one, else its vertex positions;
+    its ``seam`` / ``half`` attributes come along. It must have the mesh's faces, unit-length
+    positions and no flipped face; each violation is a one-line :class:`MeshValidationError`.
+    """
+    if other.n_vertices != mesh.n_vertices or other.n_faces != mesh.n_faces:
+        raise MeshValidationError(
+            f"{where}: {other.n_vertices} vertices and {other.n_faces} faces, but the mesh has "
+            f"{mesh.n_vertices} and {mesh.n_faces}; the sphere must come from this mesh")
+    if not np.array_equal(other.faces, mesh.faces):
+        n = int((other.faces != mesh.faces).any(axis=1).sum())
+        raise MeshValidationError(f"{where}: {n} faces differ from the mesh's; the sphere must come from this mesh")
+    raw = other.vertex_attrs["sphere"] if "sphere" in other.vertex_attrs else other.vertices
+    sphere = validated_sphere(raw, mesh.faces, where, MeshValidationError)
+    vertex = {"sphere": sphere}
+    vertex.update({k: other.vertex_attrs[k] for k in ("seam", "half") if k in other.vertex_attrs})
+    face = {k: other.face_attrs[k] for k in ("half",) if k in other.face_attrs}
+    return mesh.with_attrs(vertex=vertex, face=face)

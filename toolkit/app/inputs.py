@@ -10,8 +10,7 @@ from toolkit import registry
 from toolkit.execute import run_filter
 from toolkit.io import read_mesh
 from toolkit.mesh import Mesh
-from toolkit.sphere import attach_sphere
-from toolkit.validate import require_closed_genus0
+from toolkit.validate import attach_sphere, require_closed_genus0
 
 __all__ = ["parameterize_file", "mesh_with_sphere", "sphere_mesh", "PARAMETERIZE"]
 

@@ -27,7 +27,7 @@ import numpy as np
 from toolkit import registry
 from toolkit.app.inputs import PARAMETERIZE
 from toolkit.errors import MeshIOError
-from toolkit.sphere import attach_sphere
+from toolkit.validate import attach_sphere
 
 __all__ = ["build_html", "make_report", "MEASURE_ROWS"]
 

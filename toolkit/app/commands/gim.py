@@ -72,7 +72,7 @@ def run(args: argparse.Namespace) -> int:
         if better:
             out, report, param_report = out2, report2, param_report2
         report["retry"] = {"balance": RETRY_BALANCE, "first_attempt": first, "kept": "retry" if better else "first"}
-    if report.get("error_met") is False:
+    if report.get("error_met") is False and "size" not in params:
         raise SymsphereError(
             f"{where}: no size up to max_size = {report['resolved']['max_size']} meets the bound "
             f"{report['error_bound']:.6g} ({100 * report['error_bound'] / mesh.bbox_diagonal:.3f}% of diagonal); "

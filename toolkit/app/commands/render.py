@@ -38,7 +38,7 @@ def run(args: argparse.Namespace) -> int:
     from toolkit.io import read_mesh
     from toolkit.io.paths import check_outputs
     from toolkit.render import NEEDS_SPHERE
-    from toolkit.sphere import attach_sphere
+    from toolkit.validate import attach_sphere
 
     params = filter_params(args, FILTER, where=NAME)
     if not args.output.lower().endswith(".png"):

@@ -4,7 +4,7 @@ import pytest
 from toolkit import shapes
 from toolkit.errors import MeshValidationError
 from toolkit.mesh import Mesh
-from toolkit.sphere import attach_sphere
+from toolkit.validate import attach_sphere
 
 
 def test_positions_or_attribute_are_accepted():
