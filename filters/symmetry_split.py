@@ -33,7 +33,16 @@ from toolkit.params import Choice, Int
 from toolkit.registry import FilterSpec
 from toolkit.validate import as_faces, as_vertices
 
-__all__ = ["symmetry_split", "FILTER"]
+__all__ = ["symmetry_split", "NoDiskSplitError", "FILTER"]
+
+
+class NoDiskSplitError(RuntimeError):
+    """No attempt cut the mesh into two disks; tiny meshes such as a tetrahedron have no such seam.
+
+    A seam loop on a tetrahedron either cuts off one face alone or passes through all four
+    vertices, so a half is made of "ear" triangles only; callers can map such a mesh
+    without a seam.
+    """
 
 
 class _Topo:
@@ -248,8 +257,9 @@ def symmetry_split(
 
     Raises
     ------
-    RuntimeError
-        If no attempt yields two disks (not seen on genus-0 input).
+    NoDiskSplitError
+        If no attempt yields two disks (on genus-0 input seen only on meshes of a few faces,
+        such as the tetrahedron).
     """
     V = as_vertices(vertices)
     F = as_faces(faces, len(V))
@@ -345,7 +355,9 @@ def symmetry_split(
             "mode_used": name, "seam_length": float(np.linalg.norm(np.roll(p, -1, 0) - p, axis=1).sum()),
             "area_balance": float(bal), "repair_rounds": int(rounds), "attempts": attempts,
         }
-    raise RuntimeError("symmetry_split: no split into two disks found; " + "; ".join(attempts))
+    raise NoDiskSplitError(f"symmetry_split: no split of this {len(F)}-face mesh into two disks found ("
+                           + "; ".join(attempts) + "); a mesh of a few faces, such as the tetrahedron, may have "
+                           "none: spherical_parameterize maps those without a seam")
 
 
 FILTER = FilterSpec(
