@@ -27,6 +27,9 @@ limbs stop vanishing into specks of the sphere (armadillo: smallest log area rat
 -17.6 -> -3.9, L2 stretch 142 -> 2.9) at some angle cost there.
 Every stage keeps all face determinants positive (or repairs them locally and reports
 it); the result is checked at the end.
+A mesh of a few faces the symmetry path cannot cut into two disks (the tetrahedron: every
+seam leaves a half of "ear" triangles, flat on the equator) is mapped without a seam, by
+a central projection checked face by face; the report's ``path`` names the route taken.
 """
 
 from __future__ import annotations
@@ -127,7 +130,7 @@ def mobius_area_normalize(vertices: NDArray[np.float64], faces: NDArray[np.int64
     return out, {"boost": [float(x) for x in a], "area_before": before, "area_after": after}
 
 
-def spherical_parameterize(
+def _symmetry_path(
     vertices: NDArray[np.float64],
     faces: NDArray[np.int64],
     *,
@@ -137,39 +140,7 @@ def spherical_parameterize(
     mobius: bool = True,
     measure_stages: bool = True,
 ) -> tuple[NDArray[np.float64], dict]:
-    """Bijective map of a closed genus-0 surface onto the unit sphere.
-
-    Parameters
-    ----------
-    vertices : (n_vertices, 3) float64
-    faces : (n_faces, 3) int64
-        Closed genus-0, counter-clockwise seen from outside (the filter checks this).
-    balance : float, optional
-        Angle ↔ area trade-off in [0, 1]: 0 keeps angles best (the conformal map, see
-        above), 1 areas. Default 0.3.
-    split_mode : {'auto', 'plane', 'voronoi'}
-    stitch : bool, optional
-        Run the seam stitching stage. Default True.
-    mobius : bool, optional
-        Run the area-minimising Möbius normalisation. Default True.
-    measure_stages : bool, optional
-        Measure the distortion after every stage (else only at the end).
-
-    Returns
-    -------
-    sphere : (n_vertices, 3) float64
-        Unit vectors; every face has ``det(s_a, s_b, s_c) > 0``.
-    report : dict
-        ``params`` (settings used), ``stages`` (measures per stage), ``final`` (measures),
-        ``seconds`` (per stage and ``total``), ``plane``, ``split``, ``refine`` (None when the
-        conformal refinement ran), ``conformal`` (its rounds; None otherwise), ``mobius``,
-        ``notes`` (repairs), ``halves`` (arrays ``seam``, ``face_half``, ``seam_loop``).
-
-    Raises
-    ------
-    FilterRuntimeError
-        If the final map has a flipped face (never observed on the shared corpus).
-    """
+    """The paper's pipeline (stages 1-6 above) behind :func:`spherical_parameterize`."""
     V = as_vertices(vertices)
     F = as_faces(faces, len(V))
     settings = balance_settings(float(balance))
@@ -265,7 +236,7 @@ def spherical_parameterize(
     final = stages[list(stages)[-1]] if stages else distortion(V, F, S)
     seconds["total"] = time.perf_counter() - t_all
     if final["flips"]:
-        raise FilterRuntimeError(f"spherical_parameterize: {final['flips']} flipped faces in the final map")
+        raise _FlippedMap(f"spherical_parameterize: {final['flips']} flipped faces in the final map")
     report = {
         "params": {"balance": float(balance), "split_mode": split_mode, "stitch": stitch, "mobius": mobius,
                    "refine": settings if rf is not None else None},
@@ -285,6 +256,171 @@ def spherical_parameterize(
     return S, report
 
 
+TINY_FACES = 100
+"""Largest mesh the seamless fallback maps when the symmetry path fails.
+
+Only meshes of a few faces leave the symmetry path without two disks (the tetrahedron
+has none); on a larger mesh a failure is a defect to report, not one to paper over with
+a map that ignores the shape's symmetry.
+"""
+
+
+class _FlippedMap(FilterRuntimeError):
+    """The symmetry path's final map has flipped faces: raised rather than returned."""
+
+
+def spherical_parameterize(
+    vertices: NDArray[np.float64],
+    faces: NDArray[np.int64],
+    *,
+    balance: float = DEFAULT_BALANCE,
+    split_mode: str = "auto",
+    stitch: bool = True,
+    mobius: bool = True,
+    measure_stages: bool = True,
+) -> tuple[NDArray[np.float64], dict]:
+    """Bijective map of a closed genus-0 surface onto the unit sphere.
+
+    Parameters
+    ----------
+    vertices : (n_vertices, 3) float64
+    faces : (n_faces, 3) int64
+        Closed genus-0, counter-clockwise seen from outside (the filter checks this).
+    balance : float, optional
+        Angle ↔ area trade-off in [0, 1]: 0 keeps angles best (the conformal map, see
+        above), 1 areas. Default 0.3.
+    split_mode : {'auto', 'plane', 'voronoi'}
+    stitch : bool, optional
+        Run the seam stitching stage. Default True.
+    mobius : bool, optional
+        Run the area-minimising Möbius normalisation. Default True.
+    measure_stages : bool, optional
+        Measure the distortion after every stage (else only at the end).
+
+    Returns
+    -------
+    sphere : (n_vertices, 3) float64
+        Unit vectors; every face has ``det(s_a, s_b, s_c) > 0``.
+    report : dict
+        ``path`` (``"symmetry"``, the paper's pipeline, or the seamless fallback's
+        ``"central_projection"`` / ``"convex_realization"``, see Notes), ``params`` (settings
+        used), ``stages`` (measures per stage), ``final`` (measures), ``seconds`` (per stage
+        and ``total``), ``plane``, ``split``, ``refine`` (None when the conformal refinement
+        ran), ``conformal`` (its rounds; None otherwise), ``mobius``, ``notes`` (repairs),
+        ``halves`` (arrays ``seam``, ``face_half``, ``seam_loop``).
+
+    Notes
+    -----
+    The seamless fallback runs only when the symmetry path fails on a mesh of at most
+    ``TINY_FACES`` faces: its split finds no two disks (a tetrahedron has none) or its
+    final map has a flipped face. It projects the vertices radially onto the sphere from
+    a point that sees every face from inside (``central_projection``: the mesh is
+    star-shaped about it), else from the centroid of a convex polyhedron with the same
+    faces (``convex_realization``), and keeps the map only if every face passes the
+    orientation test. ``balance``, ``split_mode`` and ``stitch`` do not apply there;
+    ``plane``, ``split``, ``refine`` and ``conformal`` are None, ``halves`` has no seam and
+    ``notes`` says why the fallback ran.
+
+    Raises
+    ------
+    FilterRuntimeError
+        If the final map has a flipped face (never observed on the shared corpus), or a tiny
+        mesh the symmetry path fails on has no seamless map either (its faces are not a
+        simplicial sphere).
+    """
+    from filters.symmetry_split import NoDiskSplitError
+
+    V = as_vertices(vertices)
+    F = as_faces(faces, len(V))
+    t_all = time.perf_counter()
+    try:
+        S, report = _symmetry_path(V, F, balance=balance, split_mode=split_mode, stitch=stitch, mobius=mobius,
+                                   measure_stages=measure_stages)
+    except (NoDiskSplitError, _FlippedMap) as exc:
+        if len(F) > TINY_FACES:
+            raise
+        why = ("the symmetry split found no two disks" if isinstance(exc, NoDiskSplitError)
+               else "the symmetry path's map has flipped faces")
+        params = {"balance": float(balance), "split_mode": split_mode, "stitch": stitch, "mobius": mobius,
+                  "refine": None}
+        return _seamless_map(V, F, why=why, params=params, mobius=mobius, measure_stages=measure_stages,
+                             t_all=t_all)
+    return S, {"path": "symmetry", **report}
+
+
+def _seamless_map(V: NDArray[np.float64], F: NDArray[np.int64], *, why: str, params: dict, mobius: bool,
+                  measure_stages: bool, t_all: float) -> tuple[NDArray[np.float64], dict]:
+    """Map a tiny mesh the symmetry path cannot by a central projection that is checked to be flip-free.
+
+    From a point that sees every face from inside when there is one, otherwise from the
+    centroid of a convex polyhedron with the same faces, which always sees every face;
+    the Möbius normalisation then spreads the area as on the symmetry path.
+    """
+    from toolkit.central_projection import central_projection, convex_realization, star_center
+
+    seconds = {"symmetry_path": time.perf_counter() - t_all}
+    stages: dict[str, dict] = {}
+    t = time.perf_counter()
+    star = star_center(V, F)
+    S = central_projection(V, F, star[0]) if star is not None else None
+    if S is not None:
+        path = "central_projection"
+        note = f"{why}; mapped by central projection from the {star[1]}, which sees every face from inside"
+    else:
+        failed = [why, "no point sees every face from inside" if star is None
+                  else f"the central projection from the {star[1]} is not one-to-one"]
+        try:
+            P = convex_realization(F, len(V))
+        except ValueError as exc:
+            raise FilterRuntimeError(f"spherical_parameterize: no flip-free map of this {len(F)}-face mesh: "
+                                     + ", ".join(failed) + f", and no convex polyhedron with its faces could be built: {exc}"
+                                     ) from None
+        S = central_projection(P, F, P.mean(axis=0))
+        if S is None:
+            raise FilterRuntimeError(f"spherical_parameterize: no flip-free map of this {len(F)}-face mesh: "
+                                     + ", ".join(failed) + ", and the projection of its convex realization "
+                                     "flips faces")
+        path = "convex_realization"
+        note = (f"{' and '.join(failed)}; mapped by central projection of a convex polyhedron with the same "
+                "faces (Tutte embedding lifted by Maxwell-Cremona)")
+    seconds[path] = time.perf_counter() - t
+    if measure_stages:
+        stages[path] = distortion(V, F, S)
+    mob_info = None
+    if mobius:
+        t = time.perf_counter()
+        boosted, mob_info = mobius_area_normalize(V, F, S)
+        boosted = boosted / np.linalg.norm(boosted, axis=1, keepdims=True)
+        measured = distortion(V, F, boosted)
+        if measured["flips"]:  # the boost's own check passed; this one is the final word
+            mob_info = {**mob_info, "boost": [0.0, 0.0, 0.0], "area_after": mob_info["area_before"]}
+        else:
+            S = boosted
+            if measure_stages:
+                stages["mobius"] = measured
+        seconds["mobius"] = time.perf_counter() - t
+    final = stages[list(stages)[-1]] if stages else distortion(V, F, S)
+    if final["flips"]:
+        raise FilterRuntimeError(f"spherical_parameterize: {final['flips']} flipped faces in the {path} map")
+    seconds["total"] = time.perf_counter() - t_all
+    report = {
+        "path": path,
+        "params": params,
+        "stages": stages,
+        "final": final,
+        "seconds": seconds,
+        "plane": None,
+        "split": None,
+        "refine": None,
+        "conformal": None,
+        "mobius": mob_info,
+        "notes": [note],
+        "halves": {"seam": np.zeros(len(V), bool), "face_half": np.zeros(len(F), np.int8),
+                   "seam_loop": np.zeros(0, np.int64)},
+    }
+    return S, report
+
+
 FILTER = FilterSpec(
     id="spherical_parameterize",
     version=1,
@@ -300,7 +436,7 @@ FILTER = FilterSpec(
         Bool("mobius", default=True, doc="Finish with the area-minimising Möbius normalisation."),
     ),
     produces=("sphere", "half", "seam", "seam_loop", "symmetry_plane"),
-    report=("final", "stages", "seconds", "params", "notes"),
+    report=("path", "final", "stages", "seconds", "params", "notes"),
     preconditions=("closed_genus0",),
     references=(
         "'A spherical parameterization approach based on symmetry analysis of triangular meshes'.",

@@ -45,7 +45,7 @@ def run(args: argparse.Namespace) -> int:
     if args.report:
         write_json(args.report, {
             "input": os.path.abspath(args.mesh), "output": os.path.abspath(args.output),
-            "n_vertices": out.n_vertices, "n_faces": out.n_faces,
+            "n_vertices": out.n_vertices, "n_faces": out.n_faces, "path": report.get("path"),
             "params": report["params"], "resolved": report["resolved"],
             "measures": {"final": final, **{f"stage:{k}": v for k, v in report.get("stages", {}).items()}},
             "stages": report.get("stages", {}), "final": final,
