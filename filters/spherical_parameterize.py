@@ -45,7 +45,8 @@ from filters.hemisphere_map import hemisphere_map
 from filters.quasi_harmonic_refine import STRETCH_LIMITING, quasi_harmonic_refine
 from filters.seam_stitch import seam_stitch
 from filters.symmetry_plane import symmetry_plane
-from filters.symmetry_split import symmetry_split
+from filters.symmetry_split import NoDiskSplitError, symmetry_split
+from toolkit.central_projection import central_projection, convex_realization, star_center
 from toolkit.errors import FilterRuntimeError
 from toolkit.measures import distortion
 from toolkit.params import Bool, Choice, Float
@@ -57,6 +58,8 @@ from toolkit.validate import as_faces, as_vertices
 __all__ = ["spherical_parameterize", "balance_settings", "mobius_area_normalize", "FILTER"]
 
 DEFAULT_BALANCE = 0.3
+
+
 def balance_settings(balance: float) -> dict:
     """Refinement settings for a ``balance`` in [0, 1] (0 angle-preserving, 1 area-preserving)."""
     if not 0.0 <= balance <= 1.0:
@@ -329,7 +332,6 @@ def spherical_parameterize(
         mesh the symmetry path fails on has no seamless map either (its faces are not a
         simplicial sphere).
     """
-    from filters.symmetry_split import NoDiskSplitError
 
     V = as_vertices(vertices)
     F = as_faces(faces, len(V))
@@ -357,7 +359,6 @@ def _seamless_map(V: NDArray[np.float64], F: NDArray[np.int64], *, why: str, par
     centroid of a convex polyhedron with the same faces, which always sees every face;
     the Möbius normalisation then spreads the area as on the symmetry path.
     """
-    from toolkit.central_projection import central_projection, convex_realization, star_center
 
     seconds = {"symmetry_path": time.perf_counter() - t_all}
     stages: dict[str, dict] = {}

@@ -26,7 +26,8 @@ from numpy.typing import NDArray
 from scipy.optimize import linprog
 from scipy.sparse.linalg import spsolve
 
-from toolkit.measures import flipped_faces, solid_angle_ratio
+from toolkit.measures import solid_angle_ratio
+from toolkit.triangles import flipped_faces
 
 __all__ = ["star_center", "central_projection", "convex_realization"]
 
@@ -82,7 +83,7 @@ def central_projection(vertices: NDArray[np.float64], faces: NDArray[np.int64],
     """The vertices projected radially from ``center`` onto the unit sphere, or None if not a bijection.
 
     The map is returned only if every face passes the orientation test of
-    :func:`toolkit.measures.flipped_faces` and the faces wrap the sphere exactly once
+    :func:`toolkit.triangles.flipped_faces` and the faces wrap the sphere exactly once
     (total solid angle 4π); together these make it a bijection onto the sphere.
     """
     V = np.asarray(vertices, np.float64)

@@ -5,7 +5,7 @@ import pytest
 
 from toolkit import shapes
 from toolkit.central_projection import central_projection, convex_realization, star_center
-from toolkit.measures import flipped_faces
+from toolkit.triangles import flipped_faces
 
 TET = np.array([[1, 1, 1], [1, -1, -1], [-1, 1, -1], [-1, -1, 1]], float)
 TET_F = np.array([[0, 1, 2], [0, 3, 1], [0, 2, 3], [1, 3, 2]])
