@@ -12,8 +12,9 @@ BVH builds, 0.26 s per side of BVH queries, float64 re-measurement) against 1.6 
 pymeshlab (two calls, one per direction, each copying both meshes into a MeshSet); the
 maxima agree to float32 precision on the side sampled the same way (9.0224e-4 both).
 Both compute exact point-to-triangle distances; Open3D works in float32, so the points
-and the target mesh are shifted to the target's bounding-box centre first and the
-distance to the triangle Open3D returns is re-measured in float64. Sampling is ours
+and the target mesh are moved to the target's bounding-box centre and scaled to a unit
+diagonal first (the answer is then the same at any scale), and the distance to the
+triangle Open3D returns is re-measured in float64 in mesh units. Sampling is ours
 (numpy, seeded), so the result is deterministic and independent of pymeshlab's sampler.
 """
 
@@ -161,11 +162,15 @@ def point_mesh_distance(points: Any, vertices: Any, faces: Any) -> tuple[NDArray
     p = np.asarray(points, np.float64).reshape(-1, 3)
     if len(f) == 0:
         raise ValueError("`faces` is empty: no surface to measure distances to")
-    centre = 0.5 * (v.min(axis=0) + v.max(axis=0))
+    # Open3D works in float32 with its own tolerances: query in coordinates normalized by the
+    # mesh's bounding box (centre at 0, unit diagonal) so the answer does not depend on scale.
+    lo, hi = v.min(axis=0), v.max(axis=0)
+    centre = 0.5 * (lo + hi)
+    scale = float(np.linalg.norm(hi - lo)) or 1.0
     core = o3d().core
     scene = o3d().t.geometry.RaycastingScene()
-    scene.add_triangles(core.Tensor((v - centre).astype(np.float32)), core.Tensor(f.astype(np.uint32)))
-    ans = scene.compute_closest_points(core.Tensor((p - centre).astype(np.float32)))
+    scene.add_triangles(core.Tensor(((v - centre) / scale).astype(np.float32)), core.Tensor(f.astype(np.uint32)))
+    ans = scene.compute_closest_points(core.Tensor(((p - centre) / scale).astype(np.float32)))
     prim = ans["primitive_ids"].numpy().astype(np.int64)
     prim = np.clip(prim, 0, len(f) - 1)
     tri = v[f[prim]]
