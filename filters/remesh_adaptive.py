@@ -32,10 +32,10 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from remesh.icosahedral import ADAPTIVE_DEFAULT_LEVEL, ADAPTIVE_MAX_LEVEL, adaptive_icosahedral
+from remesh.icosahedral import ADAPTIVE_DEFAULT_LEVEL, ADAPTIVE_MAX_LEVEL, FaceBudgetError, adaptive_icosahedral
 from remesh.locate import SphereLocator
 from remesh.output import remesh_output
-from toolkit.errors import ParamError
+from toolkit.errors import FilterRuntimeError, ParamError
 from toolkit.params import Bool, Int, Length, Pct
 from toolkit.registry import FilterSpec
 from toolkit.validate import as_faces, as_vertices, check_parameterization
@@ -55,6 +55,7 @@ def remesh_adaptive(
     hausdorff_samples: int = 100_000,
     seed: int = 0,
     locator: SphereLocator | None = None,
+    max_faces: int | None = None,
 ) -> dict[str, Any]:
     """Adaptive crack-free icosahedral remesh within a deviation ``error``, with its measured Hausdorff.
 
@@ -100,7 +101,7 @@ def remesh_adaptive(
     F = as_faces(faces, len(V))
     r = adaptive_icosahedral(V, F, sphere, error=error, max_level=max_level, samples=samples,
                              verify_rounds=verify_rounds, hausdorff_samples=hausdorff_samples, seed=seed,
-                             locator=locator)
+                             locator=locator, max_faces=max_faces)
     return {
         "vertices": r.positions, "faces": r.faces, "sphere": r.sphere, "face_level": r.face_level,
         "source_face": r.source_face, "source_bary": r.source_bary, "deviation": r.deviation,
@@ -121,6 +122,8 @@ FILTER = FilterSpec(
                 "local, so deep levels appear only where the error needs them."),
         Int("verify_rounds", default=3, min=0, max=10,
             doc="Measure-and-refine rounds: while the measured Hausdorff exceeds ε, split the leaves at fault."),
+        Int("max_faces", default=2_000_000, min=20, max=100_000_000,
+            doc="Budget: stop with an error naming the best error reached when the bound needs more leaf faces."),
         Bool("uv_atlas", default=False,
              doc="Also compute an xatlas UV atlas of the remesh (face attribute wedge_uv, (n_faces, 3, 2))."),
     ),
@@ -147,8 +150,15 @@ def _apply(mesh, p, progress):
     if not p.error > 0:
         raise ParamError(f"remesh_adaptive: error = {p.written.get('error')!r}: must be > 0")
     sphere = check_parameterization(mesh, "remesh_adaptive")
-    r = remesh_adaptive(mesh.vertices, mesh.faces, sphere=sphere, error=p.error, max_level=p.max_level,
-                        verify_rounds=p.verify_rounds)
+    try:
+        r = remesh_adaptive(mesh.vertices, mesh.faces, sphere=sphere, error=p.error, max_level=p.max_level,
+                            verify_rounds=p.verify_rounds, max_faces=p.max_faces)
+    except FaceBudgetError as exc:
+        diag = mesh.bbox_diagonal
+        raise FilterRuntimeError(
+            f"remesh_adaptive: error = {p.error:.6g} ({100 * p.error / diag:.4g}% of diagonal) needs more than "
+            f"max_faces = {p.max_faces} faces; best error reached {exc.hausdorff:.6g} "
+            f"({100 * exc.hausdorff / diag:.4g}%) with {exc.faces} faces; raise max_faces or the bound") from None
     progress(0.8, "remeshed and measured")
     diag = mesh.bbox_diagonal
     h = r["hausdorff"]

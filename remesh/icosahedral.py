@@ -46,7 +46,7 @@ from toolkit.shapes import icosahedron, subdivide_sphere
 from toolkit.triangles import unit
 
 __all__ = ["uniform_sphere", "uniform_counts", "adaptive_icosahedral", "ADAPTIVE_MAX_LEVEL", "ADAPTIVE_DEFAULT_LEVEL",
-           "AdaptiveResult", "sample_pattern"]
+           "AdaptiveResult", "FaceBudgetError", "sample_pattern"]
 
 MAX_LEVEL = 10
 # Adaptive refinement is local: a level-k leaf exists only where the error asks for it, so it
@@ -192,6 +192,19 @@ class AdaptiveResult:
     verify_rounds: int = 0
 
 
+class _OverBudget(Exception):
+    """Raised inside the refinement when the next split would pass the face budget."""
+
+
+class FaceBudgetError(ValueError):
+    """The error bound needs more faces than the budget allows; carries the best error reached."""
+
+    def __init__(self, max_faces: int | None, faces: int, hausdorff: float) -> None:
+        self.max_faces, self.faces, self.hausdorff = max_faces, faces, hausdorff
+        super().__init__(f"the bound needs more than max_faces = {max_faces} faces; best measured error "
+                         f"{hausdorff:.6g} with {faces} faces")
+
+
 class _Refiner:
     """State of one adaptive refinement: vertices, leaves, edge map, overlay owners."""
 
@@ -259,6 +272,13 @@ class _Refiner:
         return ids
 
     # ------------------------------------------------------------------ leaves
+    max_leaves: int | None = None
+
+    def check_budget(self, parents: NDArray[np.int64]) -> None:
+        """Raise :class:`_OverBudget` before a split that would pass ``max_leaves`` leaves."""
+        if self.max_leaves is not None and len(self.F) + 3 * len(np.unique(parents)) > self.max_leaves:
+            raise _OverBudget()
+
     def split(self, parents: NDArray[np.int64]) -> NDArray[np.int64]:
         """Red-split leaves ``parents`` 1 → 4; return the indices of all children."""
         parents = np.unique(parents)
@@ -384,6 +404,7 @@ def adaptive_icosahedral(
     hausdorff_samples: int = 100_000,
     seed: int = 0,
     locator: SphereLocator | None = None,
+    max_faces: int | None = None,
 ) -> AdaptiveResult:
     """Adaptive crack-free icosahedral remesh of a parameterized surface, with a measured error.
 
@@ -419,6 +440,9 @@ def adaptive_icosahedral(
         Seed of the measurement's sampling. Default 0.
     locator : SphereLocator, optional
         A prebuilt locator of ``(sphere, faces)`` (reused across calls).
+    max_faces : int, optional
+        Budget: refinement that would need more leaves than this stops with
+        :class:`FaceBudgetError` (carrying the best measured error). None: no budget.
 
     Returns
     -------
@@ -437,8 +461,19 @@ def adaptive_icosahedral(
     loc = locator if locator is not None else SphereLocator(sphere, f0)
     U = loc.sphere
     R = _Refiner(loc, v, samples)
-    _refine_by_deviation(R, np.arange(len(R.F)), error, min(max_level, DEVIATION_LEVEL), min_level)
-    res = _result(R)
+    R.max_leaves = max_faces
+    try:
+        _refine_by_deviation(R, np.arange(len(R.F)), error, min(max_level, DEVIATION_LEVEL), min_level)
+        res = _result(R)
+        return _verify(R, res, v, f0, U, error, max_level, min_level, verify_rounds, hausdorff_samples, seed)
+    except _OverBudget:
+        res = _result(R)
+        h = hausdorff(v, f0, res.positions, res.faces, samples=hausdorff_samples, seed=seed)
+        raise FaceBudgetError(max_faces, len(res.faces), h["hausdorff"]) from None
+
+
+def _verify(R, res, v, f0, U, error, max_level, min_level, verify_rounds, hausdorff_samples, seed) -> AdaptiveResult:
+    """Measure; while the Hausdorff distance exceeds ``error``, split the leaves at fault and measure again."""
     rounds = 0
     while True:
         h, det = hausdorff(v, f0, res.positions, res.faces, samples=hausdorff_samples, seed=seed,
@@ -456,6 +491,7 @@ def adaptive_icosahedral(
         if len(leaves) == 0:
             break
         rounds += 1
+        R.check_budget(leaves)
         children = R.split(leaves)
         forced = R.balance()
         _refine_by_deviation(R, np.unique(np.concatenate([children, forced])), error, max_level, min_level)
@@ -474,6 +510,7 @@ def _refine_by_deviation(R: _Refiner, pending: NDArray[np.int64], error: float, 
         dev = R.deviation(cand)
         R.err[cand] = dev
         split = cand[(dev > error) | (R.lev[cand] < min_level)]
+        R.check_budget(split)
         children = R.split(split)
         forced = R.balance()
         pending = np.unique(np.concatenate([children, forced]))

@@ -123,3 +123,13 @@ def test_a_bound_no_size_meets_fails_naming_the_best_error(work, capsys, monkeyp
                  capsys, "no size up to max_size = 17 meets the bound")
     assert "best error reached" in err and "17x17" in err
     assert _snapshot(work) == before
+
+
+def test_adaptive_remesh_stops_at_its_face_budget(work, capsys, monkeypatch):
+    monkeypatch.chdir(work)
+    before = _snapshot(work)
+    err = _fails(["remesh", "a.ply", "--error", "1e-9", "--max-faces", "2000", "-o", "r.ply"],
+                 capsys, "needs more than max_faces = 2000 faces; best error reached")
+    faces = int(err.split(" faces; raise")[0].rsplit(" ", 1)[1])
+    assert 320 <= faces <= 2000
+    assert _snapshot(work) == before

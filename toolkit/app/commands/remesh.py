@@ -18,7 +18,7 @@ def configure(p: argparse.ArgumentParser) -> None:
     how = p.add_mutually_exclusive_group(required=True)
     add_filter_options(how, UNIFORM, ("level",), prefix="uniform: ")
     add_filter_options(how, ADAPTIVE, ("error",), prefix="adaptive: ")
-    add_filter_options(p, ADAPTIVE, ("max_level",), prefix="adaptive: ")
+    add_filter_options(p, ADAPTIVE, ("max_level", "max_faces"), prefix="adaptive: ")
     add_filter_options(p, UNIFORM, ("uv_atlas",))
     p.add_argument("--sphere", metavar="SPHERE.ply", help="reuse a parameterization written by symsphere param")
     p.add_argument("--report", metavar="R.json")
