@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["distortion", "flipped_faces", "corner_angles", "solid_angle_ratio"]
+__all__ = ["distortion", "flipped_faces", "corner_angles", "face_area_ratio", "solid_angle_ratio"]
 
 
 def corner_angles(points: NDArray[np.float64], faces: NDArray[np.int64]) -> NDArray[np.float64]:
@@ -55,6 +55,35 @@ def _angles_and_double_areas(points: NDArray[np.float64],
         # corner k: a = e_k, b = -e_{k+2}
         out[:, k] = np.arctan2(cr, -np.einsum("ij,ij->i", e[k], e[(k + 2) % 3]))
     return out, cr
+
+
+def face_area_ratio(vertices: NDArray[np.float64], faces: NDArray[np.int64],
+                    sphere: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Per-face normalised area ratio ``(A*/ΣA*) / (A/ΣA)`` of chord triangle over surface triangle.
+
+    Parameters
+    ----------
+    vertices : (n_vertices, 3) float64
+        Surface positions.
+    faces : (n_faces, 3) int64
+    sphere : (n_vertices, 3) float64
+        Sphere position of every vertex.
+
+    Returns
+    -------
+    (n_faces,) float64
+        1 where the map keeps relative area; 0, inf or NaN for degenerate faces.
+    """
+    faces = np.asarray(faces, np.int64)
+    area_v = 0.5 * _angles_and_double_areas(np.asarray(vertices, np.float64), faces)[1]
+    area_s = 0.5 * _angles_and_double_areas(np.asarray(sphere, np.float64), faces)[1]
+    return _area_ratio(area_v, area_s)
+
+
+def _area_ratio(area_v: NDArray[np.float64], area_s: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``(area_s / Σarea_s) / (area_v / Σarea_v)`` without warnings for degenerate faces."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return (area_s / area_s.sum()) / (area_v / area_v.sum())
 
 
 def _dets(sphere: NDArray[np.float64], faces: NDArray[np.int64]) -> NDArray[np.float64]:
@@ -171,7 +200,7 @@ def distortion(vertices: NDArray[np.float64], faces: NDArray[np.int64],
         linf = float(big.max() * norm)
         dil = np.where(small > 0, big / np.where(small > 0, small, 1.0), np.inf)
     with np.errstate(divide="ignore", invalid="ignore"):
-        logr = np.log(ns / nv)
+        logr = np.log(_area_ratio(area_v, area_s))
     finite = np.isfinite(logr)
     lr = logr[finite] if finite.any() else np.zeros(1)
     return {

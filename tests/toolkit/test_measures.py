@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from toolkit.measures import corner_angles, distortion, flipped_faces, solid_angle_ratio
+from toolkit.measures import corner_angles, distortion, face_area_ratio, flipped_faces, solid_angle_ratio
 from toolkit.shapes import ellipsoid, icosphere
 
 
@@ -82,3 +82,14 @@ def test_flips_and_solid_angle_see_a_reflected_face():
     a, b, c = F[0]
     S2[c] = S2[a]
     assert flipped_faces(S2, F)[0]
+
+
+def test_face_area_ratio_is_one_for_a_similarity_and_averages_to_one():
+    s = icosphere(2)
+    assert np.allclose(face_area_ratio(2.5 * s.vertices @ _rotation().T - 1.0, s.faces, s.vertices), 1.0)
+    e = ellipsoid((2.0, 1.0, 0.5), level=2)
+    r = face_area_ratio(e.vertices, e.faces, e.vertex_attrs["sphere"])
+    a = e.face_areas / e.face_areas.sum()
+    assert r.shape == (len(e.faces),) and np.isclose((a * r).sum(), 1.0) and r.std() > 0.05
+    d = distortion(e.vertices, e.faces, e.vertex_attrs["sphere"])
+    assert d["log_area_max"] == np.log(r).max()  # the same per-face values as distortion()
