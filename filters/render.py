@@ -23,13 +23,13 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from toolkit import render as _r
+from toolkit import pictures
 from toolkit.params import Bool, Choice, Int, Path
 from toolkit.registry import FilterSpec
 
 __all__ = ["render", "FILTER"]
 
-VIEW_CHOICES = tuple(_r.VIEWS) + ("all",)
+VIEW_CHOICES = tuple(pictures.VIEWS) + ("all",)
 SHADINGS = ("auto", "lit", "flat")
 
 
@@ -75,7 +75,7 @@ def render(
     shading : {'auto', 'lit', 'flat'}
         Head-light shading; ``auto`` lights every kind but ``normals``.
     backend : {'auto', 'open3d', 'software'}
-        Renderer (see :class:`toolkit.render.Renderer`).
+        Renderer (see :class:`toolkit.pictures.Renderer`).
 
     Returns
     -------
@@ -98,11 +98,11 @@ def render(
     if view not in VIEW_CHOICES:
         raise PreconditionError(f"render: view = {view!r}: must be one of {', '.join(VIEW_CHOICES)}")
     t0 = time.perf_counter()
-    scene = _r.scene_for(kind, vertices, faces, sphere=sphere, vertex_attrs=vertex_attrs, face_attrs=face_attrs,
+    scene = pictures.scene_for(kind, vertices, faces, sphere=sphere, vertex_attrs=vertex_attrs, face_attrs=face_attrs,
                          on_sphere=on_sphere, checker_count=checker_count)
-    renderer = _r.get_renderer(backend)
+    renderer = pictures.get_renderer(backend)
     lit = shading == "lit" or (shading == "auto" and kind != "normals")
-    image = _r.render_scene(scene, view=view, width=width, height=height, renderer=renderer, shading=lit)
+    image = pictures.render_scene(scene, view=view, width=width, height=height, renderer=renderer, shading=lit)
     info = {"backend": renderer.name, "seconds": time.perf_counter() - t0, "triangles": int(len(scene.triangles)),
             **scene.info}
     return image, info
@@ -112,7 +112,7 @@ FILTER = FilterSpec(
     id="render", version=1, category="render",
     summary="Render a chessboard, normal, distortion, wireframe or seam picture to a PNG (headless).",
     params=(
-        Choice("kind", default="chessboard", choices=_r.KINDS,
+        Choice("kind", default="chessboard", choices=pictures.KINDS,
                doc="chessboard (checker in the sphere's (θ, φ) on the model), normals (as colours), area "
                    "(log2 area ratio), angle (angle distortion, degrees), wireframe (edges), seam (the cut)."),
         Choice("view", default="front", choices=VIEW_CHOICES,
@@ -143,5 +143,5 @@ def _apply(mesh, p, progress):
     image, info = render(mesh.vertices, mesh.faces, kind=p.kind, vertex_attrs=mesh.vertex_attrs,
                          face_attrs=mesh.face_attrs, view=p.view, width=p.width, height=p.height,
                          on_sphere=p.on_sphere, checker_count=p.checker_count, shading=p.shading)
-    path = _r.write_png(p.path, image, force=p.force)
+    path = pictures.write_png(p.path, image, force=p.force)
     return mesh, {"path": path, "kind": p.kind, "view": p.view, "width": p.width, "height": p.height, **info}

@@ -244,7 +244,7 @@ def make_report(
         ``folder``, ``html`` (path), ``files`` (names), ``stages`` [(name, seconds)],
         ``measures``, ``notes``, ``renderer``, ``frames``, ``seconds_per_frame``.
     """
-    from toolkit import render as R
+    from toolkit import pictures as R
     from toolkit.io import read_mesh, write_mesh
 
     say = log or (lambda _msg: None)

@@ -5,7 +5,7 @@ import pytest
 
 from filters.render import FILTER, render
 from toolkit.errors import MeshIOError, ParamError, PreconditionError
-from toolkit.render import CHECKER_COLORS, read_png
+from toolkit.pictures import CHECKER_COLORS, read_png
 from toolkit.shapes import ellipsoid, icosphere
 
 

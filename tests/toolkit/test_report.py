@@ -11,7 +11,7 @@ import pytest
 from toolkit.cli import main
 from toolkit.errors import MeshIOError, MeshValidationError
 from toolkit.io import read_mesh, write_mesh
-from toolkit.render import read_png
+from toolkit.pictures import read_png
 from toolkit.report import build_html, make_report
 from toolkit.shapes import ellipsoid, icosphere
 

@@ -9,7 +9,7 @@ NAME = "render"
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
-    from toolkit.render import KINDS, VIEWS
+    from toolkit.pictures import KINDS, VIEWS
 
     p = subparsers.add_parser(NAME, help="render a picture (chessboard, normals, distortion, wireframe, seam) to PNG",
                               description="Render a headless PNG of a mesh or of its spherical parameterization. "
@@ -40,7 +40,7 @@ def run(args: argparse.Namespace) -> int:
     from toolkit.errors import ParamError
     from toolkit.io import read_mesh
     from toolkit.io.atomic import check_output_path
-    from toolkit.render import NEEDS_SPHERE, write_png
+    from toolkit.pictures import NEEDS_SPHERE, write_png
     from toolkit.report import parameterize
     from toolkit.sphere import attach_sphere
 

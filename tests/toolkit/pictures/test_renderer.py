@@ -1,10 +1,9 @@
-"""toolkit.render: colour maps, checker, subdivision, camera, PNG, and real pixels from each backend."""
+"""toolkit.pictures.renderer: real pixels of every kind from each backend, views, colour bar, backend agreement."""
 
 import numpy as np
 import pytest
 
-from toolkit import render as R
-from toolkit.errors import PreconditionError
+from toolkit import pictures as R
 from toolkit.shapes import ellipsoid, icosphere
 
 W, H = 160, 120
@@ -44,92 +43,6 @@ def interior(mask):
     return m
 
 
-# ------------------------------------------------------------------ pure parts
-def test_colormaps_endpoints_and_centre():
-    assert np.allclose(R.diverging(np.array([0.0])), R.diverging(np.array([0.0]))[0])
-    c = R.diverging(np.array([-1.0, 0.0, 1.0]))
-    assert c[0, 2] > c[0, 0] and c[2, 0] > c[2, 2]  # blue end, red end
-    assert np.allclose(c[1], c[1, 0])  # neutral grey centre
-    assert not np.allclose(c[1], 1.0)  # distinct from the white background
-    s = R.sequential(np.linspace(0, 1, 11))
-    lum = s @ np.array([0.2126, 0.7152, 0.0722])
-    assert np.all(np.diff(lum) > 0)
-    assert np.allclose(R.diverging(np.array([np.nan])), R._NAN_COLOR)
-    assert np.allclose(R.apply_colormap(np.array([5.0]), "diverging", -5, 5), c[2])
-
-
-def test_checker_parity_and_angles():
-    pts = np.array([[0, 1, 0], [0, -1, 0], [0, 0, 1], [1, 0, 0]], float)
-    theta, phi = R.sphere_angles(pts)
-    assert np.allclose(theta, [0, np.pi, np.pi / 2, np.pi / 2])
-    assert np.allclose(phi[2:], [0, np.pi / 2])
-    rng = np.random.default_rng(0)
-    p = rng.normal(size=(5000, 3))
-    par = R.checker_parity(p, 4)
-    assert set(np.unique(par)) == {0, 1}
-    assert 0.4 < par.mean() < 0.6  # equal-angle cells: half the directions each colour (by symmetry)
-    # crossing one cell boundary in φ flips the colour
-    a = np.array([[np.sin(0.3), 0.2, np.cos(0.3)]])
-    b = np.array([[np.sin(0.3 + np.pi / 4), 0.2, np.cos(0.3 + np.pi / 4)]])
-    assert R.checker_parity(a, 4)[0] != R.checker_parity(b, 4)[0]
-
-
-@pytest.mark.parametrize("n", [1, 2, 5])
-def test_subdivision_template_tiles_the_triangle(n):
-    t = R.subdivision_template(n)
-    assert t.shape == (n * n, 3, 3)
-    assert np.allclose(t.sum(axis=2), 1.0) and (t >= -1e-12).all()
-    tri = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0]])
-    sub = np.einsum("scw,wd->scd", t, tri)
-    cross = np.cross(sub[:, 1] - sub[:, 0], sub[:, 2] - sub[:, 0])[:, 2]
-    assert (cross > 0).all()  # orientation kept
-    assert np.isclose(0.5 * cross.sum(), 0.5)  # areas sum to the parent's
-
-
-def test_face_measures_of_identity_and_ellipsoid(ell):
-    m = perfect(2)
-    assert np.allclose(R.face_log_area_ratio(m.vertices, m.faces, m.vertex_attrs["sphere"]), 0.0, atol=1e-12)
-    assert np.allclose(R.face_angle_distortion(m.vertices, m.faces, m.vertex_attrs["sphere"]), 0.0, atol=1e-9)
-    x = R.face_log_area_ratio(ell.vertices, ell.faces, ell.vertex_attrs["sphere"])
-    # normalised ratios: the area-weighted mean of 2^x over the model is exactly 1
-    a = ell.face_areas / ell.face_areas.sum()
-    assert np.isclose((a * 2.0 ** x).sum(), 1.0)
-    assert x.std() > 0.05
-
-
-def test_fit_camera_keeps_every_point_in_frame(ell):
-    pts = np.array(ell.vertices) * 3.0 + 7.0
-    for view in R.VIEWS:
-        cam = R.fit_camera(pts, view, aspect=W / H)
-        x, y, z = cam.project(pts, W, H)
-        assert (z > 0).all()
-        assert x.min() >= 0 and x.max() <= W and y.min() >= 0 and y.max() <= H
-        assert (x.max() - x.min()) > 0.3 * W or (y.max() - y.min()) > 0.3 * H  # and fills it reasonably
-    with pytest.raises(PreconditionError):
-        R.fit_camera(pts, "sideways")
-
-
-def test_png_roundtrip(tmp_path):
-    rng = np.random.default_rng(1)
-    img = rng.integers(0, 256, size=(7, 11, 3), dtype=np.uint8)
-    path = R.write_png(str(tmp_path / "a.png"), img)
-    assert np.array_equal(R.read_png(path), img)
-    PIL = pytest.importorskip("PIL.Image")
-    assert np.array_equal(np.asarray(PIL.open(path).convert("RGB")), img)
-    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]  # no temp file left
-
-
-def test_kind_errors(ell):
-    m = icosphere(1)
-    with pytest.raises(PreconditionError, match="sphere"):
-        R.scene_for("chessboard", m.vertices, m.faces)
-    with pytest.raises(PreconditionError, match="seam"):
-        R.scene_for("seam", m.vertices, m.faces)
-    with pytest.raises(PreconditionError, match="kind"):
-        R.scene_for("zebra", m.vertices, m.faces)
-
-
-# ------------------------------------------------------------------ real pixels
 def _attrs(mesh):
     half = (np.asarray(mesh.vertices)[mesh.faces].mean(axis=1)[:, 0] < 0).astype(np.int8)
     return dict(mesh.vertex_attrs), {"half": half}
