@@ -14,6 +14,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from toolkit.errors import PreconditionError
+from toolkit.measures import corner_angles, face_area_ratio
 from toolkit.pictures.colorbar import ColorBar
 from toolkit.pictures.colormaps import CHECKER_COLORS, NORTH_SOUTH, SEAM_RED, SURFACE_GREY, apply_colormap
 from toolkit.pictures.vectors import unit
@@ -58,31 +59,29 @@ def checker_parity(sphere: NDArray[np.float64], count: int) -> NDArray[np.int64]
     return (row + col) % 2
 
 
-def _face_areas(points: NDArray[np.float64], faces: NDArray[np.int64]) -> NDArray[np.float64]:
-    p = points[faces]
-    return 0.5 * np.linalg.norm(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), axis=1)
-
-
 def face_log_area_ratio(vertices: NDArray[np.float64], faces: NDArray[np.int64],
                         sphere: NDArray[np.float64]) -> NDArray[np.float64]:
     """Per-face ``log2((A*/ΣA*) / (A/ΣA))``: A model areas, A* chord-triangle areas on the sphere.
+
+    The ratio is :func:`toolkit.measures.face_area_ratio`, whose natural log gives the
+    ``log_area_*`` statistics of :func:`toolkit.measures.distortion`.
 
     Returns
     -------
     (n_faces,) float64
         0 where the map keeps relative area; ±inf/NaN for degenerate faces.
     """
-    a = _face_areas(np.asarray(vertices, np.float64), faces)
-    s = _face_areas(np.asarray(sphere, np.float64), faces)
     with np.errstate(divide="ignore", invalid="ignore"):
-        return np.log2((s / s.sum()) / (a / a.sum()))
+        return np.log2(face_area_ratio(vertices, faces, sphere))
 
 
 def face_angle_distortion(vertices: NDArray[np.float64], faces: NDArray[np.int64],
                           sphere: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Per-face mean ``|θ - θ*|`` over the three corners, in degrees (model vs sphere chord triangle)."""
-    from toolkit.measures import corner_angles
+    """Per-face mean ``|θ - θ*|`` over the three corners, in degrees (model vs sphere chord triangle).
 
+    The corner angles are :func:`toolkit.measures.corner_angles`, as in the ``angle`` of
+    :func:`toolkit.measures.distortion` (the mean of these over every corner, in radians).
+    """
     d = np.abs(corner_angles(np.asarray(vertices, np.float64), faces)
                - corner_angles(np.asarray(sphere, np.float64), faces))
     return np.degrees(d.mean(axis=1))
