@@ -12,7 +12,7 @@ from toolkit.app.cli import main
 from toolkit.app.report import build_html, make_report
 from toolkit.errors import MeshIOError, MeshValidationError
 from toolkit.io import read_mesh, write_mesh
-from toolkit.render import read_png
+from toolkit.pictures import read_png
 from toolkit.shapes import ellipsoid, icosphere
 
 

@@ -37,7 +37,7 @@ def run(args: argparse.Namespace) -> int:
     from toolkit.errors import ParamError
     from toolkit.io import read_mesh
     from toolkit.io.paths import check_outputs
-    from toolkit.render import NEEDS_SPHERE
+    from toolkit.pictures import NEEDS_SPHERE
     from toolkit.validate import attach_sphere
 
     params = filter_params(args, FILTER, where=NAME)
