@@ -69,8 +69,10 @@ __all__ = [
 SIDECAR = ".batch.json"
 SUMMARY_NAME = "batch_summary"
 BATCH_SCHEMA = 1
-# Temporary files left by a killed writer: atomic_path's ".<base>.<rand>.tmp<ext>",
-# provenance's "<out>.provenance.json.tmp<pid>" and our own sidecar temp.
+# Temporary files left by a killed writer: atomic_path's ".<base>.<rand>.tmp<ext>" (every
+# writer here goes through it: outputs, provenance, the sidecar), and the names earlier
+# versions used for provenance ("<out>.provenance.json.tmp<pid>") and the sidecar
+# (".batch.json.tmp..."), still cleaned out of folders such a version left.
 _TEMP = re.compile(r"^\..*\.tmp[^/]*$|\.provenance\.json\.tmp\d+$|^\.batch\.json\.tmp")
 # Report entries that are bookkeeping, not measures.
 _NOT_MEASURES = {"seconds", "params", "resolved", "type", "input_fingerprints", "path"}
@@ -403,9 +405,7 @@ class BatchSummary:
 
         json_path = os.path.join(self.outdir, f"{SUMMARY_NAME}.json")
         csv_path = os.path.join(self.outdir, f"{SUMMARY_NAME}.csv")
-        with atomic_path(json_path, force=True) as tmp:
-            with open(tmp, "w", encoding="utf-8") as fh:
-                json.dump(self.as_dict(), fh, indent=2, default=str)
+        write_json(json_path, self.as_dict())
         keys = sorted({k for r in self.records for k in r["measures"]})
         buf = io.StringIO()
         w = csv.writer(buf)
