@@ -1,9 +1,10 @@
 """What a remesh gives back: the output mesh with carried attributes, an optional UV atlas, validation.
 
 Both remesh filters (``remesh_uniform``, ``remesh_adaptive``) end in :func:`remesh_output`:
-the per-vertex attributes of the input are interpolated at the located remesh vertices
-(:func:`transfer_vertex_attrs`), xatlas may add a per-corner UV atlas (:func:`wedge_uv_atlas`)
-and the result is checked (:func:`remesh_validation`).
+the input's ``normal`` and ``color`` vertex attributes (where present) are interpolated at the
+located remesh vertices (:func:`transfer_vertex_attrs`; no other input attribute is carried),
+xatlas may add a per-corner UV atlas (:func:`wedge_uv_atlas`) and the result is checked
+(:func:`remesh_validation`).
 """
 
 from __future__ import annotations
@@ -28,8 +29,9 @@ def remesh_output(mesh: Mesh, r: dict[str, Any], face_attrs: dict[str, Any], rep
                   uv_atlas: bool) -> tuple[Mesh, dict[str, Any]]:
     """The output mesh of a remesh of ``mesh``, and the filter's report completed.
 
-    Every per-vertex attribute of ``mesh`` (``normal``, ``color``) is interpolated onto the
-    remesh; with ``uv_atlas`` the xatlas wedge UVs become the face attribute ``wedge_uv``.
+    The vertex attributes ``normal`` (renormalised) and ``color`` (clipped to [0, 1]) of ``mesh``,
+    where present, are interpolated onto the remesh; no other vertex attribute is carried. With
+    ``uv_atlas`` the xatlas wedge UVs become the face attribute ``wedge_uv``.
 
     Parameters
     ----------

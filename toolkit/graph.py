@@ -1,14 +1,14 @@
 """The filter graph: nodes (id, type, inputs, params), validation, lazy execution, TOML.
 
-Read this module top to bottom:
+Running one filter (check params, resolve them against the first input, check ``requires``
+and preconditions, consult the cache, call the wrapper, check outputs) is
+:func:`toolkit.execute.run_filter`, imported here. Read this module top to bottom:
 
-1. :func:`run_filter` runs one filter on meshes: check params, resolve them against the
-   first input, check ``requires`` and preconditions, call the wrapper, check outputs.
-2. :class:`Graph` holds nodes; :meth:`Graph.validate` checks everything that can be
+1. :class:`Graph` holds nodes; :meth:`Graph.validate` checks everything that can be
    checked before running (types, ports, params, cycles, required attributes).
-3. :meth:`Graph.run` executes the ancestors of the targets in topological order, with
+2. :meth:`Graph.run` executes the ancestors of the targets in topological order, with
    per-node timing and reports, and writes provenance next to every written file.
-4. :func:`load` / :meth:`Graph.to_toml` read and write graph script files.
+3. :func:`load` / :meth:`Graph.to_toml` read and write graph script files.
 """
 
 from __future__ import annotations
