@@ -14,16 +14,14 @@ overlapping caps:
 A fixed point is harmonic in both charts, which differ by an inversion, hence conformal.
 The free sets and their factorizations are set up once (from the starting map); each
 round is four triangular solves. Rounds stop when no vertex moves more than ``tol``.
-On the Bunny the angle distortion goes 0.215 -> 0.0157 in 2 rounds (Choi's linear
-conformal map: 0.018 with 3 flipped faces).
 
 Cotangent weights are negative across obtuse corners and the fixed boundary of a cap is
 not convex, so a round can fold faces; a few (up to max(50, 0.1 % of the faces)) are
 untangled locally on the sphere. If there are more, or the untangling fails, the
 refinement steps back to the previous round's (bijective) map and stops
 (``stopped_early``; ``rounds = 0`` means the input is returned unchanged). Shapes with
-long limbs fail there: a conformal map squeezes a limb exponentially (area ratios far
-below 1e-15 on the camel's legs), past double precision.
+long limbs fail there: a conformal map squeezes a limb exponentially, past double
+precision.
 """
 
 from __future__ import annotations
@@ -42,8 +40,8 @@ from toolkit.validate import as_faces, as_vertices
 
 __all__ = ["conformal_refine", "FILTER"]
 
-# a round whose solve folds more faces than this is not repaired but rejected (the shared
-# corpus: the Bunny's slivers fold 1-3 faces a round; limbed shapes that fail fold 233-35,785)
+# a round whose solve folds more faces than this is not repaired but rejected: slivers fold
+# a few faces a round, while a round that fails on a limbed shape folds whole regions
 REPAIR_MAX_FACES = 50
 REPAIR_MAX_SHARE = 0.001
 
@@ -98,9 +96,9 @@ def conformal_refine(
         A bijective spherical map (every face determinant > 0) with vertices on both sides
         of the equator: the caps are ``z > -overlap`` and ``z < overlap`` of this map.
     iterations : int, optional
-        Most rounds (one north and one south solve each). Default 3 (measured on the
-        corpus: the angle distortion settles after 2-3; later rounds mostly drift along the
-        Möbius maps, which the final normalisation fixes anyway).
+        Most rounds (one north and one south solve each). Default 3: the angle distortion
+        settles within a few rounds; later rounds mostly drift along the Möbius maps, which
+        the final normalisation fixes anyway.
     overlap : float, optional
         Half-height of the band ``|z| < overlap`` that both caps re-solve. Default 0.6.
     tol : float, optional

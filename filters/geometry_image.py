@@ -7,14 +7,13 @@ projection, is located in the parameterization and gets the interpolated positio
 (optionally) colour. The border fold symmetry holds bit for bit.
 
 Sample-grid warp (``equalize``): where the parameterization squeezes part of the surface
-(limbs), a uniform grid undersamples it. The warp moves the nodes of a coarse 129² grid on the
-sphere, never folding a triangle, until its triangles cover nearly equal surface areas, and
-the image's nodes follow by barycentric interpolation (:mod:`geometryimage.equalize`). The
-layout, the border folds and the way back are unchanged; the output's ``sphere`` holds the
-warped node points. 'auto' warps when the unwarped coarse triangles' areas vary (coefficient
-of variation > 0.33). Measured at 0.5 % (``benchmarks/corpus.py``): horse 1025² at 2.26 % ->
-513² at 0.43 %, camel 1025² at 0.73 % -> 513² at 0.42 %, matthew bunny 1025² -> 257², sword
-1025² -> 257², scorpion 8.3 % -> 0.86 % at 1025² (still over the bound).
+(limbs), a uniform grid undersamples it. The warp moves the nodes of a coarse grid
+(``equalize_size``², default 129²) on the sphere, never folding a triangle, until its triangles
+cover nearly equal surface areas, and the image's nodes follow by barycentric interpolation
+(:mod:`geometryimage.equalize`). The layout, the border folds and the way back are unchanged;
+the output's ``sphere`` holds the warped node points. 'auto' warps when the unwarped coarse
+triangles' areas vary (coefficient of variation > 0.33). On shapes with limbs the warp lets a
+smaller image meet the same error bound.
 
 Size: ``size = 2^k + 1`` fixed, or ``size = 0``: the smallest ``k`` (``n = 3, 5, 9, ...`` up to
 ``max_size``) whose rebuilt mesh is within ``error`` of the input, measured as the two-sided
@@ -55,10 +54,9 @@ __all__ = ["geometry_image", "GeometryImage", "FILTER"]
 
 PIXEL_DTYPES = {"float": np.float32, "half": np.float16}
 EQUALIZE = ("auto", "on", "off")
-# 'auto' warps the sample grid when the unwarped coarse (129²) triangles' surface areas have a
-# coefficient of variation above this. Measured (benchmarks/corpus.py, 0.5 %): the warp left
-# the chosen size unchanged at cv 0.07-0.16 (david, maxplanck, brain, sphere, ballA) and on the
-# exact ellipsoid (2, 1, 0.5) at 0.31, and halved it on twistedball at 0.35 (1025 -> 513).
+# 'auto' warps the sample grid when the unwarped coarse triangles' surface areas have a
+# coefficient of variation above this: below it the warp costs time without shrinking the
+# image the error bound chooses.
 AUTO_CV = 0.33
 
 
@@ -284,7 +282,7 @@ FILTER = FilterSpec(
                doc="EXR pixel type; the error is measured on the values as stored."),
         Choice("compression", default="zip", choices=("zip", "zips", "zstd", "piz", "none"),
                doc="Lossless EXR compression: zip (zlib per 16 scanlines, level 1; fastest that every reader opens), "
-                   "zips (per scanline), zstd (half the size, as fast; needs OpenEXR 3.5+ to read), "
+                   "zips (per scanline), zstd (much smaller, about as fast; needs OpenEXR 3.5+ to read), "
                    "piz (wavelet) or none."),
         Bool("include_color", default=True, doc="Also sample the vertex attribute `color` when the input has it."),
         Bool("force", default=False, doc="Replace an existing EXR file at `path`."),

@@ -16,14 +16,13 @@ Weights stay positive, so every iterate is again a bijection of each disk.
 surface area ratio, with each step's factor clamped to ``[1/clamp, clamp]``: it trades
 angle distortion for area distortion.
 
-An optional stretch-limiting pass (``expand_iterations``) follows: conformal-like maps
-squeeze thin protrusions exponentially (1e-8 of the area ratio on a limb is common),
-and no per-triangle scaling of *3D* weights can undo that (an isotropic factor does not
-change a tube's conformal modulus). The pass re-solves with the mean value weights of
-the current disk map instead, which reproduce it exactly, scaled down only on the faces
-squeezed below ``e^expand_below``: those open up, the rest stays (measured on the Bunny,
-6 re-solves: L2 stretch 20 -> 2.8, smallest log area ratio -10.6 -> -4.3, angle +0.009,
-area 0.256 -> 0.247).
+A stretch-limiting pass follows (``expand_iterations`` re-solves, 0 = off; on by default in
+this filter): conformal-like maps squeeze thin protrusions exponentially, and no
+per-triangle scaling of *3D* weights can undo that (an isotropic factor does not change a
+tube's conformal modulus). The pass re-solves with the mean value weights of the current
+disk map instead, which reproduce it exactly, scaled down only on the faces squeezed below
+``e^expand_below``: those open up, the rest of the map barely moves (lower L2 stretch at
+almost the same angle distortion).
 
 Every iterate is checked on the sphere; faces bent over by the stereographic lift are
 untangled locally, and if that fails the refinement steps back to the previous
@@ -47,11 +46,11 @@ from toolkit.validate import as_faces, as_vertices
 
 __all__ = ["quasi_harmonic_refine", "STRETCH_LIMITING", "FILTER"]
 
-# the stretch-limiting pass as the filter and spherical_parameterize run it (measured on
-# the shared corpus: opens limbs from log area ratio -17.6 to -3.9 on the armadillo)
 # a moving-seam refinement whose smallest log area ratio (sphere / surface share) stays
 # below this has collapsed a part of the surface: it is redone on the fixed seam
 COLLAPSE_LOG = -20.0
+# the stretch-limiting pass as the filter and spherical_parameterize run it: it opens up the
+# limbs that the refinement squeezes
 STRETCH_LIMITING = {"expand_iterations": 6, "expand_below": -2.0, "expand_gamma": 1.0}
 
 
@@ -177,13 +176,12 @@ def quasi_harmonic_refine(
     floor = np.exp(expand_below)
     deficits: list[float] = []
     # runs after an early stop too: the last accepted iterate is bijective, and the limbs
-    # it squeezed most are what this pass opens up (measured at balance 1, smallest log
-    # area ratio with the pass skipped -> run: camel -30.3 -> -6.1, scorpion -34.6 -> -10.3)
+    # it squeezed most are what this pass opens up
     for _ in range(expand_iterations):
         sa = triangle_areas(S, F)
         rho = (sa / sa.sum()) / np.maximum(area3n, 1e-300)
         # surface-area-weighted log compression below the floor; stop when it is small
-        # (stopping when it falls slowly was measured to cost the remesh / gim bounds)
+        # (a stop on slow progress instead cost the remesh and geometry-image error bounds)
         deficit = float((area3n * np.log(np.maximum(floor / np.maximum(rho, 1e-300), 1.0))).sum())
         deficits.append(deficit)
         if deficit < 1e-4:
@@ -201,9 +199,8 @@ def quasi_harmonic_refine(
               "seam_redone": None}
     squeezed = log_area_min(V, F, S) if mode == "cumulative" and seam_gamma > 0 else 0.0
     if squeezed < COLLAPSE_LOG:
-        # the moving seam squeezed a limb to nothing (measured at balance 0.7 of
-        # spherical_parameterize: scorpion e^-31 of its area share): refine again on the
-        # arc-length seam and keep the better map
+        # the moving seam squeezed a limb to nothing: refine again on the arc-length seam
+        # and keep the better map
         again = quasi_harmonic_refine(
             V, F, disk_uv=disk_uv, face_half=face_half, seam=seam, iterations=iterations,
             tau_exponent=tau_exponent, mode=mode, gamma=gamma, clamp=clamp, face_scale=face_scale, seam_gamma=0.0,
@@ -274,7 +271,7 @@ FILTER = FilterSpec(
     category="parameterization",
     summary="Quasi-harmonic refinement: re-solve the disk maps with mean value weights scaled by √τ per triangle.",
     params=(
-        Int("iterations", default=4, min=0, max=100, doc="Number of re-solves (it converges in 2-3)."),
+        Int("iterations", default=4, min=0, max=100, doc="Number of re-solves (the map settles after a few)."),
         Float("tau_exponent", default=0.5, min=0.0, max=2.0,
               doc="Exponent e of the stereographic area factor τ in the weights (0.5 is the paper's C = B⁻¹A)."),
         Choice("mode", default="recompute", choices=("recompute", "cumulative"),

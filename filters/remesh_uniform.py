@@ -96,7 +96,7 @@ FILTER = FilterSpec(
         Bool("uv_atlas", default=False,
              doc="Also compute an xatlas UV atlas of the remesh (face attribute wedge_uv, (n_faces, 3, 2))."),
         Bool("measure", default=False,
-             doc="Measure the two-sided sampled Hausdorff distance to the input (costs ~0.5 s per 100k faces)."),
+             doc="Measure the two-sided sampled Hausdorff distance to the input (costs more time than the remesh itself)."),
     ),
     requires=("sphere",),
     produces=("sphere",),

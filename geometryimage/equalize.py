@@ -2,11 +2,12 @@
 
 A geometry image samples the surface where the parameterization puts the grid's nodes. Where
 the spherical parameterization squeezes part of the surface (a limb on a conformal-like map
-can hold 19 % of the surface in 0.02 % of the sphere), a uniform grid undersamples it and no
-affordable size meets the error bound. The fix is Praun & Hoppe's: move the samples, not the
-surface. The nodes of a *coarse* welded grid (``warp_size``, default 129²) are moved on the
-sphere so that the surface area covered by each coarse triangle evens out; a node of the
-image grid goes to its coarse triangle's barycentric combination of the moved coarse nodes.
+can hold a large share of the surface in a tiny share of the sphere), a uniform grid
+undersamples it and no affordable size meets the error bound. The fix is Praun & Hoppe's: move
+the samples, not the surface. The nodes of a *coarse* welded grid (``size``, default 129²) are
+moved on the sphere so that the surface area covered by each coarse triangle evens out; a node
+of the image grid goes to its coarse triangle's barycentric combination of the moved coarse
+nodes.
 
 Why this cannot fold: the coarse grid is a triangulation of the sphere, and every move keeps
 each of its triangles positively oriented (:class:`toolkit.mover.KernelMover`: a node
@@ -20,15 +21,12 @@ sampler still samples canonical nodes only).
 Relaxation (a density-weighted Lloyd step): each coarse node moves toward the centroid of its
 incident triangles weighted by their surface area ``A_f`` (midpoint-subdivided, located
 through the parameterization), i.e. toward the triangles that cover too much surface, which
-shrinks them on the sphere. It runs coarse to fine (9², 17², ..., ``warp_size``²), each level
+shrinks them on the sphere. It runs coarse to fine (9², 17², ..., ``size``²), each level
 starting from the previous one's result, ``iterations`` sweeps per level over independent sets
 of nodes (no two neighbours move at once).
 
-Measured (the 1025² image's two-sided Hausdorff distance in % of the bbox diagonal, default
-parameterization, 129² grid, 15 sweeps per level, 3.6-5 s; unwarped -> warped): horse 2.26 ->
-0.18, camel 0.73 -> 0.34, scorpion 8.3 -> 0.86 (65² grid: 0.22, 0.65, 0.87; 257²: scorpion 0.80;
-more sweeps or coarse-level sweeps did not lower the scorpion's). ``benchmarks/corpus.py``
-prints what it does to the error-bound sizes.
+``benchmarks/corpus.py`` measures what the warp does to the sizes an error bound chooses;
+README.md ("Measured") has the numbers.
 """
 
 from __future__ import annotations
@@ -171,8 +169,8 @@ def _surface_locator(vertices, faces, locator):
 def coarse_area_cv(vertices: NDArray[np.float64], faces: NDArray[np.int64], locator, size: int = 129) -> float:
     """Coefficient of variation of the surface areas covered by the unwarped ``size²`` grid's triangles.
 
-    About 0.1-0.3 for a parameterization close to area-preserving; the measure
-    :func:`equalize_grid` lowers.
+    Small for a parameterization close to area-preserving; the measure :func:`equalize_grid`
+    lowers.
     """
     size = _require_size(size)
     return _cv(_Level(size).surface_areas(identity_warp(size).sphere, _surface_locator(vertices, faces, locator)))

@@ -112,12 +112,10 @@ def write_exr(
     Notes
     -----
     Why 'zip' at level 1: float32 positions and normals sampled from a mesh are nearly
-    incompressible for zlib (1025² × 6 channels: 25.2 MB raw, 24.6 MB zips, 23.1 MB zip,
-    18.4 MB piz, 13.2 MB zstd), and zip at level 1 is the fastest compression every
-    OpenEXR reader understands (``benchmarks/gim.py``, OpenEXR 3.5 with 2 threads: zip:1
-    0.35-0.38 s, zips:1 0.65-0.71 s, zstd:1 0.29-0.34 s, piz 0.74 s, none 0.22 s). 'zstd'
-    halves the file at the same speed but older readers (Blender, Nuke and OpenEXR < 3.5)
-    cannot open it. Use ``dtype='half'`` for small files (2.8 MB).
+    incompressible for zlib, and zip at level 1 is the fastest compression every OpenEXR
+    reader understands. 'zstd' gives much smaller files at about the same speed, but older
+    readers (Blender, Nuke and OpenEXR < 3.5) cannot open it. Use ``dtype='half'`` for small
+    files. ``benchmarks/gim.py`` prints the size and write time of every choice.
 
     Returns
     -------

@@ -50,9 +50,7 @@ __all__ = ["uniform_sphere", "uniform_counts", "adaptive_icosahedral", "ADAPTIVE
 
 MAX_LEVEL = 10
 # Adaptive refinement is local: a level-k leaf exists only where the error asks for it, so it
-# may go deeper than any uniform level (odedstein scorpion at 0.5 %: 2.29 % with leaves capped
-# at level 10; 0.499 % with 22,342 faces, 1 verify round, when they may go to 16;
-# benchmarks/corpus.py).
+# may go deeper than any uniform level (thin limbs need it to meet the bound).
 # 20 keeps the smallest edge (~1e-6 rad) well above float64 and the float32 ray casting.
 ADAPTIVE_MAX_LEVEL = 20
 # Deepest uniform level: 20·4^8 = 1,310,720 faces.
@@ -61,8 +59,8 @@ ADAPTIVE_DEFAULT_LEVEL = 16
 # The deviation estimate (distance at the same sphere point) over-estimates the Hausdorff
 # distance where the parameterization shears, so it refines leaves only down to this level;
 # deeper leaves are made only where the *measured* Hausdorff distance exceeds the bound (the
-# verify rounds). Without it, choi_sdem twistedball went from 22,962 to 118,924 faces at 0.5 %
-# (both meeting the bound) when max_level rose from 10 to 16.
+# verify rounds). Without this cap, raising max_level made the estimate alone split far more
+# leaves than the bound needs.
 DEVIATION_LEVEL = 10
 
 

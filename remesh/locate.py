@@ -84,7 +84,7 @@ class SphereLocator:
 
     Notes
     -----
-    Building costs one Open3D BVH build (about 0.1 s per 100k faces); Open3D is
+    Building costs one Open3D BVH build over the faces; Open3D is
     imported lazily on first construction.
     """
 
@@ -113,8 +113,8 @@ class SphereLocator:
 
     # ------------------------------------------------------------------ helpers
     def _bary(self, points: NDArray[np.float64], face_index: NDArray[np.int64]) -> NDArray[np.float64]:
-        # np.take and column-wise reductions: 2-15x faster than fancy indexing and axis=1
-        # reductions on a million (k, 3) rows (measured; this runs once per image sample).
+        # np.take and column sums instead of fancy indexing and axis=1 reductions: much faster
+        # on millions of (k, 3) rows, and this runs once per image sample.
         num = np.einsum("kij,kj->ki", np.take(self._n, face_index, axis=0), points)
         den = num[:, 0] + num[:, 1] + num[:, 2]
         ok = den > 0
@@ -232,7 +232,7 @@ class SphereLocator:
 
 
 def _row_min(a: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Smallest of the three columns of a (k, 3) array (15x faster than ``a.min(axis=1)``)."""
+    """Smallest of the three columns of a (k, 3) array (much faster than ``a.min(axis=1)`` on many rows)."""
     return np.minimum(np.minimum(a[:, 0], a[:, 1]), a[:, 2])
 
 

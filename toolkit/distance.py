@@ -5,17 +5,14 @@ area-uniform random points from a seeded generator) and measures the distance of
 every sample to the *other* mesh with Open3D's ``RaycastingScene``
 (``compute_closest_points``: exact point-triangle distance over a BVH).
 
-Why Open3D and not pymeshlab's ``get_hausdorff_distance``: measured on this machine
-(2 shared cores) on the armadillo (29k faces) against a 20k-face quadric decimation of
-it, about 250k samples per side, both directions: Open3D 1.1 s in total (sampling,
-BVH builds, 0.26 s per side of BVH queries, float64 re-measurement) against 1.6 s for
-pymeshlab (two calls, one per direction, each copying both meshes into a MeshSet); the
-maxima agree to float32 precision on the side sampled the same way (9.0224e-4 both).
-Both compute exact point-to-triangle distances; Open3D works in float32, so the points
-and the target mesh are moved to the target's bounding-box centre and scaled to a unit
-diagonal first (the answer is then the same at any scale), and the distance to the
-triangle Open3D returns is re-measured in float64 in mesh units. Sampling is ours
-(numpy, seeded), so the result is deterministic and independent of pymeshlab's sampler.
+Why Open3D and not pymeshlab's ``get_hausdorff_distance``: both compute exact
+point-to-triangle distances and their maxima agree to float32 precision, but pymeshlab needs
+one call per direction, each copying both meshes into a MeshSet, and is the slower of the
+two (README.md, "Measured"). Open3D works in float32, so the points and the target mesh
+are moved to the target's bounding-box centre and scaled to a unit diagonal first (the
+answer is then the same at any scale), and the distance to the triangle Open3D returns is
+re-measured in float64 in mesh units. Sampling is ours (numpy, seeded), so the result is
+deterministic and independent of pymeshlab's sampler.
 """
 
 from __future__ import annotations

@@ -2,9 +2,9 @@
 
 ``EGL_PLATFORM=surfaceless`` is set before the import so that the offscreen renderer of
 ``open3d-cpu`` 0.19 works headless. Open3D's own ``__init__`` imports its machine-learning
-package ``open3d.ml``, which imports scikit-learn and scipy.stats: 3.4 of the 5.1 s the
-import took here. symsphere uses none of it, so an empty ``open3d.ml`` module is put in
-place first (set ``SYMSPHERE_OPEN3D_ML=1`` to import the real one).
+package ``open3d.ml``, which imports scikit-learn and scipy.stats and takes most of the
+import time. symsphere uses none of it, so an empty ``open3d.ml`` module is put in place
+first (set ``SYMSPHERE_OPEN3D_ML=1`` to import the real one).
 """
 
 from __future__ import annotations
