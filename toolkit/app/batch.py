@@ -67,6 +67,8 @@ __all__ = [
 ]
 
 SIDECAR = ".batch.json"
+# Per-input time limit by default: generous, so only a hung input meets it.
+DEFAULT_TIMEOUT = 3600.0
 SUMMARY_NAME = "batch_summary"
 BATCH_SCHEMA = 1
 # Temporary files left by a killed writer: atomic_path's ".<base>.<rand>.tmp<ext>" (every
@@ -498,8 +500,17 @@ def _mp_context():
     return multiprocessing.get_context()
 
 
-def _run_pool(tasks: list[BatchTask], workers: int, fn, emit: Callable[[dict[str, Any]], None]) -> None:
-    """Run on a ProcessPoolExecutor with at most ``workers`` inputs in flight."""
+def _timeout_record(task: BatchTask, timeout: float) -> dict[str, Any]:
+    return _crash_record(task, f"Timeout: no result after {timeout:g} s (--timeout); the worker was stopped", timeout)
+
+
+def _run_pool(tasks: list[BatchTask], workers: int, fn, emit: Callable[[dict[str, Any]], None],
+              timeout: float | None = None) -> None:
+    """Run on a ProcessPoolExecutor with at most ``workers`` inputs in flight.
+
+    An input still running ``timeout`` seconds after it started fails; its pool is stopped
+    (a running task cannot be cancelled otherwise) and the other inputs in flight run again.
+    """
     from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
     from concurrent.futures.process import BrokenProcessPool
 
@@ -511,11 +522,25 @@ def _run_pool(tasks: list[BatchTask], workers: int, fn, emit: Callable[[dict[str
         with ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_limit_threads,
                                  initargs=(threads,)) as pool:
             inflight: dict[Any, BatchTask] = {}
+            started: dict[Any, float] = {}
             while (pending or inflight) and not suspects:
                 while pending and len(inflight) < workers:
                     task = pending.popleft()
-                    inflight[pool.submit(fn, task)] = task
-                done, _ = wait(inflight, return_when=FIRST_COMPLETED)
+                    fut = pool.submit(fn, task)
+                    inflight[fut], started[fut] = task, time.monotonic()
+                left = None if timeout is None else max(0.0, min(started.values()) + timeout - time.monotonic())
+                done, _ = wait(inflight, timeout=left, return_when=FIRST_COMPLETED)
+                if not done and timeout is not None:
+                    now = time.monotonic()
+                    late = [f for f in inflight if now - started[f] >= timeout]
+                    for fut in late:
+                        emit(_timeout_record(inflight.pop(fut), timeout))
+                    pending.extendleft(sorted(inflight.values(), key=lambda t: -t.index))
+                    inflight.clear()
+                    for proc in list(getattr(pool, "_processes", {}).values()):  # no public way to stop a task
+                        proc.kill()
+                    pool.shutdown(wait=False, cancel_futures=True)
+                    break
                 for fut in done:
                     task = inflight.pop(fut)
                     try:
@@ -533,11 +558,16 @@ def _run_pool(tasks: list[BatchTask], workers: int, fn, emit: Callable[[dict[str
             emit(_run_isolated(fn, task, ctx, threads))
 
 
-def _run_dask(tasks: list[BatchTask], workers: int, address: str, fn, emit: Callable[[dict[str, Any]], None]) -> int:
-    """Run on Dask (``address == "local"``: a loopback LocalCluster); return the number of workers."""
+def _run_dask(tasks: list[BatchTask], workers: int, address: str, fn, emit: Callable[[dict[str, Any]], None],
+              timeout: float | None = None) -> int:
+    """Run on Dask (``address == "local"``: a loopback LocalCluster); return the number of workers.
+
+    With ``timeout``, when no result arrives for that long the inputs still without one fail
+    (Dask cannot stop a running task; a local cluster is closed at the end).
+    """
     try:
         import dask
-        from distributed import Client, LocalCluster, as_completed
+        from distributed import Client, LocalCluster, wait
     except ImportError as exc:
         from toolkit.errors import MissingDependencyError
 
@@ -567,18 +597,28 @@ def _run_dask(tasks: list[BatchTask], workers: int, address: str, fn, emit: Call
             n_workers = len(client.scheduler_info().get("workers", {})) or workers
             futures = {client.submit(fn, task, key=f"symsphere-batch-{task.index}-{task.name}", pure=False): task
                        for task in tasks}
-            for fut in as_completed(futures):
-                task = futures[fut]
-                try:  # waits again if the result was lost with its worker and is being recomputed
-                    record = fut.result()
-                except Exception as exc:
-                    if type(exc).__name__ == "KilledWorker":
-                        message = f"WorkerCrashed: the worker process died ({str(exc).split('. ')[0]})"
-                    else:
-                        message = _one_line(exc)
-                    record = _crash_record(task, message)
-                emit(record)
-                fut.release()
+            remaining = set(futures)
+            while remaining:
+                try:
+                    done, remaining = wait(list(remaining), timeout=timeout, return_when="FIRST_COMPLETED")
+                except TimeoutError:
+                    done = set()
+                if not done:  # no result for `timeout` seconds: the rest fail
+                    for fut in sorted(remaining, key=lambda f: futures[f].index):
+                        emit(_timeout_record(futures[fut], timeout))
+                    break
+                for fut in sorted(done, key=lambda f: futures[f].index):
+                    task = futures[fut]
+                    try:  # waits again if the result was lost with its worker and is being recomputed
+                        record = fut.result()
+                    except Exception as exc:
+                        if type(exc).__name__ == "KilledWorker":
+                            message = f"WorkerCrashed: the worker process died ({str(exc).split('. ')[0]})"
+                        else:
+                            message = _one_line(exc)
+                        record = _crash_record(task, message)
+                    emit(record)
+                    fut.release()
             return n_workers
         finally:
             client.close()
@@ -593,7 +633,7 @@ def _progress_line(record: dict[str, Any], k: int, n: int) -> None:
 
 
 def run_batch(graph, inputs, outdir, *, workers: int | None = None, dask: str | None = None, force: bool = False,
-              input_node: str | None = None, progress: bool | Progress = False,
+              input_node: str | None = None, progress: bool | Progress = False, timeout: float | None = DEFAULT_TIMEOUT,
               _task_fn: Callable[[BatchTask], dict[str, Any]] | None = None) -> BatchSummary:
     """Run ``graph`` once per input mesh; return the :class:`BatchSummary` (also written to ``outdir``).
 
@@ -616,8 +656,15 @@ def run_batch(graph, inputs, outdir, *, workers: int | None = None, dask: str | 
     progress : bool or callable
         ``True`` prints ``[k/n] status name seconds`` per finished input on stderr; a callable
         gets ``(record, k, n)``.
+    timeout : float or None
+        Seconds an input may run before it fails with a timeout (None: no limit).
+
+    The summary is written whatever happens: an interrupted batch records the inputs it did
+    not finish as failed, then re-raises.
     """
     t0 = time.perf_counter()
+    if timeout is not None and not timeout > 0:
+        raise SymsphereError(f"--timeout {timeout}: must be > 0 seconds")
     if not isinstance(graph, Graph):
         graph = Graph.load(os.fspath(graph))
     graph.validate()  # fail fast on a bad graph, before any worker starts
@@ -645,11 +692,16 @@ def run_batch(graph, inputs, outdir, *, workers: int | None = None, dask: str | 
         if report is not None:
             report(record, len(records), len(tasks))
 
-    if dask:
-        n_workers = _run_dask(tasks, n_workers, dask, fn, emit)
-    else:
-        _run_pool(tasks, n_workers, fn, emit)
-    summary = BatchSummary([records[t.index] for t in tasks], outdir, time.perf_counter() - t0,
-                           "dask" if dask else "local", n_workers)
-    summary.write()
+    try:
+        if dask:
+            n_workers = _run_dask(tasks, n_workers, dask, fn, emit, timeout)
+        else:
+            _run_pool(tasks, n_workers, fn, emit, timeout)
+    finally:
+        for t in tasks:
+            if t.index not in records:
+                records[t.index] = _crash_record(t, "Interrupted: the batch stopped before this input finished")
+        summary = BatchSummary([records[t.index] for t in tasks], outdir, time.perf_counter() - t0,
+                               "dask" if dask else "local", n_workers)
+        summary.write()
     return summary

@@ -210,3 +210,25 @@ def test_dask_local_cluster_same_results(meshes, local_run, tmp_path):
             assert np.array_equal(a.vertices, b.vertices) and np.array_equal(a.faces, b.faces)
     resumed = run_batch(REPAIR_GRAPH, [meshes], tmp_path / "out", workers=1)  # local pool resumes a Dask batch
     assert _status(resumed) == {"ball": "skipped", "cut": "failed", "ell": "skipped", "ico": "skipped", "torus": "failed"}
+
+
+def hanging_run_one(task):
+    """Like run_one, but never returns on inputs named hang*."""
+    if task.name.startswith("hang"):
+        time.sleep(3600)
+    return run_one(task)
+
+
+@pytest.mark.parametrize("dask", [None, "local"])
+def test_an_input_that_hangs_times_out_and_the_summary_is_written(meshes, tmp_path, dask):
+    ins = tmp_path / "in"
+    ins.mkdir()
+    for name in ("ico", "hang", "ell"):
+        (ins / f"{name}.ply").write_bytes((meshes / "ico.ply").read_bytes())
+    t0 = time.perf_counter()
+    s = run_batch(REPAIR_GRAPH, [ins], tmp_path / "out", workers=2, dask=dask, timeout=8, _task_fn=hanging_run_one)
+    assert time.perf_counter() - t0 < 300
+    assert _status(s) == {"ell": "done", "hang": "failed", "ico": "done"}
+    assert s.by_name()["hang"]["message"].startswith("Timeout: no result after 8 s")
+    summary = json.loads((tmp_path / "out" / "batch_summary.json").read_text())
+    assert summary["counts"] == {"done": 2, "failed": 1, "skipped": 0}

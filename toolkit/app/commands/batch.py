@@ -28,6 +28,10 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("--force", action="store_true", help="redo inputs whose outputs are up to date")
     p.add_argument("--input-node", metavar="ID", help="node that reads each input (default: the one 'read' node)")
     p.add_argument("--set", action="append", metavar="NODE.PARAM=VALUE", help="override a parameter")
+    from toolkit.app.batch import DEFAULT_TIMEOUT
+
+    p.add_argument("--timeout", type=float, default=DEFAULT_TIMEOUT, metavar="SECONDS",
+                   help=f"an input still running after this long fails (default {DEFAULT_TIMEOUT:g})")
     p.add_argument("-q", "--quiet", action="store_true", help="no per-input progress lines")
 
 
@@ -39,7 +43,7 @@ def run(args: argparse.Namespace) -> int:
     for item in args.set or []:
         graph.set_from_text(item)
     summary = run_batch(graph, args.inputs, args.outdir, workers=args.workers, dask=args.dask, force=args.force,
-                        input_node=args.input_node, progress=not args.quiet)
+                        input_node=args.input_node, progress=not args.quiet, timeout=args.timeout)
     c = summary.counts
     print(f"{os.path.basename(args.graph)}: {len(summary.records)} inputs: {c['done']} done, {c['failed']} failed, "
           f"{c['skipped']} skipped in {summary.seconds:.1f} s ({summary.backend}, {summary.workers} workers) "
