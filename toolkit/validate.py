@@ -23,10 +23,32 @@ from toolkit.errors import MeshValidationError
 from toolkit.mesh import Mesh
 
 __all__ = ["Topology", "topology", "problems", "require_closed_genus0", "as_vertices", "as_faces",
-           "open3d_topology", "degenerate_face_mask", "duplicate_face_mask"]
+           "open3d_topology", "degenerate_face_mask", "duplicate_face_mask", "check_scale", "MAX_DIAGONAL"]
 
 # A face whose area is below this fraction of bbox_diagonal² counts as zero-area.
 ZERO_AREA = 1e-14
+# Supported bounding-box diagonals: [1 / MAX_DIAGONAL, MAX_DIAGONAL] mesh units. Beyond, products of a
+# few squared lengths (areas, cross-product norms, volumes) overflow or underflow float64.
+MAX_DIAGONAL = 1e50
+
+
+def check_scale(vertices: NDArray[np.float64], where: str = "") -> float:
+    """Raise :class:`MeshValidationError` unless the bounding-box diagonal of finite ``vertices`` is
+    0 or within ``[1 / MAX_DIAGONAL, MAX_DIAGONAL]``; return the diagonal."""
+    if len(vertices) == 0:
+        return 0.0
+    with np.errstate(over="ignore", invalid="ignore"):
+        extent = vertices.max(axis=0) - vertices.min(axis=0)
+        biggest = float(np.abs(extent).max())
+        diagonal = biggest * float(np.linalg.norm(extent / biggest)) if 0 < biggest < np.inf else biggest
+    if diagonal == 0 or 1 / MAX_DIAGONAL <= diagonal <= MAX_DIAGONAL:
+        return diagonal
+    prefix = f"{where}: " if where else ""
+    size = float(np.abs(vertices).max())
+    raise MeshValidationError(
+        f"{prefix}bounding-box diagonal = {diagonal:.3g}: must be within [{1 / MAX_DIAGONAL:g}, {MAX_DIAGONAL:g}] "
+        f"mesh units; coordinates reach {size:.3g}, where areas and angles {'overflow' if diagonal > 1 else 'underflow'}"
+        ". Rescale the mesh")
 
 
 def as_vertices(vertices: Any) -> NDArray[np.float64]:
@@ -246,6 +268,8 @@ def problems(t: Topology, *, allow_unreferenced: bool = True) -> list[str]:
 
 def require_closed_genus0(mesh: Mesh, where: str = "") -> Topology:
     """Raise :class:`MeshValidationError` naming the first defect unless ``mesh`` is closed genus 0."""
+    if np.isfinite(mesh.vertices).all():  # non-finite ones are reported by problems() below
+        check_scale(mesh.vertices, where)
     t = topology(mesh)
     found = problems(t)
     if found:
