@@ -38,38 +38,58 @@ def _parse_header(raw: bytes, path: str):
     lines = raw[:end].decode("ascii", "replace").splitlines()
     fmt = None
     elements: list[dict] = []
-    for line in lines[1:]:
+    for number, line in enumerate(lines[1:], start=2):
         words = line.split()
         if not words or words[0] in ("comment", "obj_info"):
             continue
-        if words[0] == "format":
+        where = f"{path}: header line {number}"
+        if words[0] == "format" and len(words) >= 2:
             fmt = words[1]
         elif words[0] == "element":
+            if len(words) != 3:
+                raise MeshIOError(f"{where}: '{line.strip()[:60]}': must be 'element NAME COUNT'")
+            if not words[2].isdigit():
+                raise MeshIOError(f"{where}: element '{words[1]}' count = '{words[2][:40]}': must be a "
+                                  "non-negative integer")
             elements.append({"name": words[1], "count": int(words[2]), "props": []})
         elif words[0] == "property":
             if not elements:
-                raise MeshIOError(f"{path}: PLY property before any element")
-            if words[1] == "list":
+                raise MeshIOError(f"{where}: PLY property before any element")
+            if len(words) >= 5 and words[1] == "list":
                 if words[2] not in _TYPES or words[3] not in _TYPES:
-                    raise MeshIOError(f"{path}: unknown PLY list type in '{line}'")
+                    raise MeshIOError(f"{where}: unknown PLY list type in '{line.strip()[:60]}'")
                 elements[-1]["props"].append((words[4], "list", _TYPES[words[2]], _TYPES[words[3]]))
-            else:
+            elif len(words) == 3 and words[1] != "list":
                 if words[1] not in _TYPES:
-                    raise MeshIOError(f"{path}: unknown PLY type '{words[1]}'")
+                    raise MeshIOError(f"{where}: unknown PLY type '{words[1][:40]}'")
                 elements[-1]["props"].append((words[2], "scalar", _TYPES[words[1]], None))
+            else:
+                raise MeshIOError(f"{where}: '{line.strip()[:60]}': must be 'property TYPE NAME' or "
+                                  "'property list COUNT_TYPE INDEX_TYPE NAME'")
     if fmt not in ("ascii", "binary_little_endian", "binary_big_endian"):
         raise MeshIOError(f"{path}: unsupported PLY format '{fmt}'")
     return fmt, elements, body_start
 
 
+def _truncated(path: str, element: dict, need: int, have: int, unit: str) -> MeshIOError:
+    return MeshIOError(f"{path}: element '{element['name']}' declares {element['count']} records = at least {need} "
+                       f"{unit}, only {have} remain; the file is truncated or the count is wrong")
+
+
+def _ends_early(path: str, element: dict, record: int) -> MeshIOError:
+    return MeshIOError(f"{path}: element '{element['name']}' record {record} of {element['count']} runs past the end "
+                       "of the file; it is truncated or a list length is wrong")
+
+
 def _read_binary(data: memoryview, offset: int, element: dict, endian: str, path: str):
     props = element["props"]
     count = element["count"]
+    smallest = sum(np.dtype(t).itemsize for _, _, t, _ in props)  # a list record holds at least its count
+    if count * smallest > len(data) - offset:
+        raise _truncated(path, element, count * smallest, len(data) - offset, "bytes")
     if all(kind == "scalar" for _, kind, _, _ in props):
         dt = np.dtype([(name, endian + t) for name, _, t, _ in props])
         size = dt.itemsize * count
-        if offset + size > len(data):
-            raise MeshIOError(f"{path}: PLY file is truncated in element '{element['name']}'")
         arr = np.frombuffer(data, dt, count, offset)
         return {name: arr[name] for name, _, _, _ in props}, offset + size
     # Lists: fast path for the usual single list of constant length (triangles).
@@ -79,31 +99,45 @@ def _read_binary(data: memoryview, offset: int, element: dict, endian: str, path
         if count == 0:
             return {name: []}, offset
         first = int(np.frombuffer(data, cdt, 1, offset)[0])
-        row = np.dtype([("n", cdt), ("v", idt, (first,))])
-        if offset + row.itemsize * count <= len(data):
+        row = np.dtype([("n", cdt), ("v", idt, (max(first, 0),))])
+        if first >= 0 and offset + row.itemsize * count <= len(data):
             arr = np.frombuffer(data, row, count, offset)
             if (arr["n"] == first).all():
                 return {name: arr["v"].astype(np.int64)}, offset + row.itemsize * count
         out = []
-        for _ in range(count):
-            n = int(np.frombuffer(data, cdt, 1, offset)[0])
-            offset += cdt.itemsize
-            out.append(np.frombuffer(data, idt, n, offset).astype(np.int64))
-            offset += idt.itemsize * n
+        i = 0
+        try:
+            for i in range(count):
+                n = int(np.frombuffer(data, cdt, 1, offset)[0])
+                if n < 0:
+                    raise MeshIOError(f"{path}: element '{element['name']}' record {i}: list length = {n}: "
+                                      "must be >= 0")
+                offset += cdt.itemsize
+                out.append(np.frombuffer(data, idt, n, offset).astype(np.int64))
+                offset += idt.itemsize * n
+        except ValueError:  # numpy: "buffer is smaller than requested size"
+            raise _ends_early(path, element, i) from None
         return {name: out}, offset
     columns: dict[str, list] = {name: [] for name, _, _, _ in props}
-    for _ in range(count):
-        for name, kind, t, it in props:
-            if kind == "scalar":
-                dt = np.dtype(endian + t)
-                columns[name].append(np.frombuffer(data, dt, 1, offset)[0])
-                offset += dt.itemsize
-            else:
-                cdt, idt = np.dtype(endian + t), np.dtype(endian + it)
-                n = int(np.frombuffer(data, cdt, 1, offset)[0])
-                offset += cdt.itemsize
-                columns[name].append(np.frombuffer(data, idt, n, offset).astype(np.int64))
-                offset += idt.itemsize * n
+    i = 0
+    try:
+        for i in range(count):
+            for name, kind, t, it in props:
+                if kind == "scalar":
+                    dt = np.dtype(endian + t)
+                    columns[name].append(np.frombuffer(data, dt, 1, offset)[0])
+                    offset += dt.itemsize
+                else:
+                    cdt, idt = np.dtype(endian + t), np.dtype(endian + it)
+                    n = int(np.frombuffer(data, cdt, 1, offset)[0])
+                    if n < 0:
+                        raise MeshIOError(f"{path}: element '{element['name']}' record {i}: list length = {n}: "
+                                          "must be >= 0")
+                    offset += cdt.itemsize
+                    columns[name].append(np.frombuffer(data, idt, n, offset).astype(np.int64))
+                    offset += idt.itemsize * n
+    except ValueError:
+        raise _ends_early(path, element, i) from None
     return {k: (np.array(v) if props[i][1] == "scalar" else v)
             for i, (k, v) in enumerate(columns.items())}, offset
 
@@ -111,11 +145,11 @@ def _read_binary(data: memoryview, offset: int, element: dict, endian: str, path
 def _read_ascii(tokens: list[bytes], pos: int, element: dict, path: str):
     props = element["props"]
     count = element["count"]
+    if count * len(props) > len(tokens) - pos:
+        raise _truncated(path, element, count * len(props), len(tokens) - pos, "values")
     if all(kind == "scalar" for _, kind, _, _ in props):
         k = len(props)
         chunk = tokens[pos:pos + k * count]
-        if len(chunk) < k * count:
-            raise MeshIOError(f"{path}: PLY file is truncated in element '{element['name']}'")
         arr = np.array(chunk, dtype=np.float64).reshape(count, k) if count else np.zeros((0, k))
         return {name: arr[:, i].astype(t) for i, (name, _, t, _) in enumerate(props)}, pos + k * count
     columns: dict[str, list] = {name: [] for name, _, _, _ in props}
@@ -126,6 +160,9 @@ def _read_ascii(tokens: list[bytes], pos: int, element: dict, path: str):
                 pos += 1
             else:
                 n = int(tokens[pos])
+                if n < 0 or pos + 1 + n > len(tokens):
+                    raise MeshIOError(f"{path}: element '{element['name']}': list length = {n}: must be >= 0 and "
+                                      f"fit the {len(tokens) - pos - 1} values left; the file is truncated or malformed")
                 columns[name].append(np.array(tokens[pos + 1:pos + 1 + n], dtype=np.int64))
                 pos += 1 + n
     return {k: (np.array(v) if props[i][1] == "scalar" else v)
@@ -145,9 +182,11 @@ def _triangulate(lists) -> np.ndarray:
     return np.array(tris, np.int64).reshape(-1, 3)
 
 
-def read_ply(path: str) -> Mesh:
-    with open(path, "rb") as fh:
-        raw = fh.read()
+def read_ply(path: str, raw: bytes | None = None) -> Mesh:
+    """Read a PLY file (``raw``: its bytes, when already read); polygons are fan-triangulated."""
+    if raw is None:
+        with open(path, "rb") as fh:
+            raw = fh.read()
     fmt, elements, body = _parse_header(raw, path)
     values: dict[str, dict] = {}
     try:
@@ -176,13 +215,35 @@ def read_ply(path: str) -> Mesh:
         if key is None:
             raise MeshIOError(f"{path}: PLY face element has no vertex_indices list")
         lists = fv[key]
+        _check_faces(lists, len(vertices), path)
         faces = _triangulate(lists)
         if len(faces) == len(lists):
             face_attrs = _group({k: v for k, v in fv.items() if k != key})
     vertex_attrs = _group({k: v for k, v in vert.items() if k not in "xyz"})
-    if faces.size and (faces.min() < 0 or faces.max() >= len(vertices)):
-        raise MeshIOError(f"{path}: faces index vertices outside [0, {len(vertices)})")
     return Mesh(vertices, faces, vertex_attrs, face_attrs)
+
+
+def _check_faces(lists, n_vertices: int, path: str) -> None:
+    """Every face needs >= 3 corners, each an index in ``0..n_vertices-1``; name the first bad face and the count."""
+    if isinstance(lists, np.ndarray):
+        sizes = np.full(len(lists), lists.shape[1] if lists.ndim == 2 else 0)
+        flat = lists.ravel()
+    else:
+        sizes = np.array([len(p) for p in lists], np.int64)
+        flat = np.concatenate(lists) if len(lists) else np.zeros(0, np.int64)
+    n = len(sizes)
+    short = np.flatnonzero(sizes < 3)
+    if len(short):
+        i = int(short[0])
+        raise MeshIOError(f"{path}: face {i} has {int(sizes[i])} vertex indices, needs at least 3; {len(short)} of "
+                          f"{n} faces {'is' if len(short) == 1 else 'are'} short")
+    bad = (flat < 0) | (flat >= n_vertices)
+    if bad.any():
+        face = np.repeat(np.arange(n), sizes)[bad]
+        c = int(np.flatnonzero(bad)[0])
+        n_bad = len(np.unique(face))
+        raise MeshIOError(f"{path}: face {int(face[0])} vertex index = {int(flat[c])}: must be in 0..{n_vertices - 1}; "
+                          f"{n_bad} of {n} faces {'has' if n_bad == 1 else 'have'} bad indices")
 
 
 def _group(columns: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
