@@ -112,11 +112,11 @@ def test_read_errors(tmp_path):
         read_mesh(tmp_path / "e.off")
 
 
-def test_native_reader_crash_becomes_an_error():
+def test_off_records_split_over_lines_are_named_before_meshlab_sees_them():
+    """This file crashed MeshLab's OFF reader; our own pass names the defect first."""
     path = shared_mesh("libigl__inspired_mesh_quads_Conjugate")
-    with pytest.raises(MeshIOError, match=r"malformed OFF: 1633 of 1633 face records.*reader crashed"):
+    with pytest.raises(MeshIOError, match=r"line 1752: face 0 declares 4 corners but has 1 index; 1633 of 1633"):
         read_mesh(path)
-    assert os.getpid()  # still alive
 
 
 def test_written_files_get_the_usual_mode(tmp_path):

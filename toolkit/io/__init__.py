@@ -1,15 +1,24 @@
 """Reading and writing meshes by file extension.
 
 * ``.ply``: :mod:`toolkit.io.ply` (keeps every per-vertex / per-face attribute).
-* everything MeshLab reads (OBJ, OFF, STL, ...): :mod:`toolkit.io.meshlab`.
+* ``.stl``: :mod:`toolkit.io.stl` (binary and ASCII, a triangle soup).
+* ``.obj`` / ``.off``: our own pass (:mod:`toolkit.io.obj`, :mod:`toolkit.io.off`) checks every
+  record; a file of plain positions and triangles is read by it, anything more (polygons,
+  colours) by MeshLab, whose result must then match the pass's counts.
+* everything else MeshLab reads: :mod:`toolkit.io.meshlab`, in an isolated, time-limited process.
 
-Writes are atomic (temporary file, then rename) and never replace an existing file
-unless ``force=True``; inputs are never modified.
+Bad input is a one-line :class:`~toolkit.errors.MeshIOError` naming the problem and the count;
+vertex order is the file's, and nothing is merged, dropped or reordered. Writes are atomic
+(temporary file, then rename) and never replace an existing file unless ``force=True``;
+inputs are never modified.
 """
 
 from __future__ import annotations
 
 import os
+import stat
+
+import numpy as np
 
 from toolkit.errors import MeshIOError
 from toolkit.io.atomic import atomic_path
@@ -29,19 +38,73 @@ def writable_extensions() -> tuple[str, ...]:
 
 
 def read_mesh(path: str | os.PathLike) -> Mesh:
-    """Read a triangle mesh; polygons are fan-triangulated; vertex order is the file's."""
+    """Read a triangle mesh; vertex order is the file's; polygons are triangulated (PLY: as fans)."""
+    from toolkit.validate import check_scale
+
     path = os.fspath(path)
-    if not os.path.exists(path):
-        raise MeshIOError(f"{path}: file not found")
-    if os.path.isdir(path):
-        raise MeshIOError(f"{path}: is a folder, not a mesh file")
     ext = os.path.splitext(path)[1].lower()
+    _check_file(path, ext)
+    if ext in (".ply", ".stl", ".obj", ".off"):
+        raw = _read_bytes(path)
+        if ext == ".ply":
+            mesh = read_ply(path, raw)
+        elif ext == ".stl":
+            from toolkit.io.stl import read_stl
+
+            mesh = read_stl(raw, path)
+        else:
+            mesh = _read_scanned(path, raw, ext)
+    else:
+        _read_bytes(path, 1)  # a permission problem is ours to report, not the native reader's
+        mesh = read_meshlab(path)
+    _check_finite(mesh.vertices, path)
+    check_scale(mesh.vertices, path)
+    return mesh.with_attrs(meta={"source": os.path.abspath(path)})
+
+
+def _check_file(path: str, ext: str) -> None:
+    try:
+        st = os.stat(path)
+    except FileNotFoundError:
+        raise MeshIOError(f"{path}: file not found") from None
+    except OSError as exc:
+        raise MeshIOError(f"{path}: cannot read: {exc.strerror or exc}") from None
+    if stat.S_ISDIR(st.st_mode):
+        raise MeshIOError(f"{path}: is a folder, not a mesh file")
     if ext not in readable_extensions():
         raise MeshIOError(f"{path}: unknown mesh format '{ext}'; readable: {', '.join(readable_extensions())}")
-    if os.path.getsize(path) == 0:
+    if not stat.S_ISREG(st.st_mode):
+        raise MeshIOError(f"{path}: not a regular file (a pipe or device?); give a mesh file")
+    if st.st_size == 0:
         raise MeshIOError(f"{path}: file is empty")
-    mesh = read_ply(path) if ext == ".ply" else read_meshlab(path)
-    return mesh.with_attrs(meta={"source": os.path.abspath(path)})
+
+
+def _read_bytes(path: str, size: int = -1) -> bytes:
+    try:
+        with open(path, "rb") as fh:
+            return fh.read(size)
+    except OSError as exc:
+        raise MeshIOError(f"{path}: cannot read: {(exc.strerror or str(exc)).lower()}") from None
+
+
+def _read_scanned(path: str, raw: bytes, ext: str) -> Mesh:
+    """OBJ / OFF: our own pass checks every record; it is the reader unless the file needs MeshLab."""
+    from toolkit.io.obj import scan_obj
+    from toolkit.io.off import scan_off
+
+    scan = scan_obj(raw, path) if ext == ".obj" else scan_off(raw, path)
+    if scan is not None and scan.simple:
+        return Mesh(scan.vertices, scan.faces)
+    return read_meshlab(path, expect=scan)
+
+
+def _check_finite(vertices: np.ndarray, path: str) -> None:
+    bad = np.flatnonzero(~np.isfinite(vertices).all(axis=1))
+    if len(bad):
+        i = int(bad[0])
+        value = vertices[i][~np.isfinite(vertices[i])][0]
+        raise MeshIOError(f"{path}: vertex {i} coordinate = {value}: coordinates must be finite; {len(bad)} of "
+                          f"{len(vertices)} vertices {'is' if len(bad) == 1 else 'are'} non-finite")
 
 
 def write_mesh(mesh: Mesh, path: str | os.PathLike, *, force: bool = False, binary: bool = True) -> str:

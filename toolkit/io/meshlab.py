@@ -1,31 +1,41 @@
-"""Mesh I/O through pymeshlab (OBJ, OFF, STL and the other formats MeshLab reads).
+"""Mesh I/O through pymeshlab (the formats MeshLab reads that symsphere does not parse itself).
 
-Reading runs pymeshlab in a forked child process: some malformed files crash its native
-readers (a segmentation fault kills the whole process), so a crash becomes a
-:class:`MeshIOError` here instead of killing symsphere. The file's vertex order is kept:
-OBJ texture seams are not split (MeshLab keeps texture coordinates per wedge) and STL
-soups are read with ``unify_vertices=False``, three vertices per triangle, so nothing
-is merged unless a repair is asked for.
+Reading runs pymeshlab in an isolated child process (:func:`toolkit.native.run_isolated`): a
+malformed file can crash a native reader (a segmentation fault would kill symsphere) or make
+it loop, so a crash or a run past the time limit becomes a one-line :class:`MeshIOError`.
+The limit grows with the file size; ``SYMSPHERE_READ_TIME_LIMIT`` (seconds) overrides it.
+When our own pass over the file (OBJ, OFF) has counted its vertices and triangles, the
+reader must return exactly those counts: a reader that drops a record is an error, never
+a silently smaller mesh. The file's vertex order is kept: OBJ texture seams are not split
+(MeshLab keeps texture coordinates per wedge) and STL soups are read with
+``unify_vertices=False``, so nothing is merged unless a repair is asked for.
 """
 
 from __future__ import annotations
 
-import multiprocessing as mp
+import importlib.util
 import os
-import pickle
-import signal
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from toolkit.errors import MeshIOError, MissingDependencyError
+from toolkit.errors import MeshIOError, MissingDependencyError, ParamError
 from toolkit.mesh import Mesh
 
-__all__ = ["read_meshlab", "write_meshlab", "vertex_colors", "READ_EXTENSIONS", "WRITE_EXTENSIONS"]
+if TYPE_CHECKING:
+    from toolkit.io.text import Scan
+
+__all__ = ["read_meshlab", "write_meshlab", "vertex_colors", "read_time_limit", "READ_EXTENSIONS",
+           "WRITE_EXTENSIONS"]
 
 READ_EXTENSIONS = (".obj", ".off", ".stl", ".3ds", ".dae", ".ctm", ".gltf", ".glb", ".wrl", ".x3d", ".x3dv",
                    ".vmi", ".ptx", ".tri", ".apts", ".asc", ".bre", ".fbx", ".pdb", ".qobj")
 WRITE_EXTENSIONS = (".obj", ".off", ".stl", ".3ds", ".dae", ".ctm", ".wrl", ".x3d", ".vmi", ".gltf", ".glb", ".dxf")
+
+TIME_LIMIT_ENV = "SYMSPHERE_READ_TIME_LIMIT"
+# The native reader gets this many seconds, plus some per megabyte of file.
+_BASE_SECONDS = 30.0
+_SECONDS_PER_MB = 2.0
 
 
 def _pymeshlab() -> Any:
@@ -46,87 +56,83 @@ def vertex_colors(m: Any) -> np.ndarray | None:
     return colors
 
 
-def _load_in_child(path: str, conn: Any) -> None:
-    import faulthandler
+def read_time_limit(size_bytes: int) -> float:
+    """Seconds the native reader may take on a file of ``size_bytes``: ``SYMSPHERE_READ_TIME_LIMIT`` or a
+    base plus a per-megabyte allowance, generous for a good file on a busy machine."""
+    text = os.environ.get(TIME_LIMIT_ENV, "").strip()
+    if text:
+        try:
+            value = float(text)
+            if not value > 0 or value == float("inf"):
+                raise ValueError
+        except ValueError:
+            raise ParamError(f"{TIME_LIMIT_ENV} = '{text}': must be a positive number of seconds") from None
+        return value
+    return _BASE_SECONDS + _SECONDS_PER_MB * size_bytes / 1e6
 
-    faulthandler.disable()  # a crash here is expected and reported by the parent
+
+def _load(path: str) -> dict[str, Any]:
+    """Run in the child: load ``path`` with pymeshlab and return its arrays (and real vertex colours)."""
+    import pymeshlab
+
+    ms = pymeshlab.MeshSet()
+    kwargs = {"unify_vertices": False} if path.lower().endswith(".stl") else {}
+    ms.load_new_mesh(path, **kwargs)
+    m = ms.current_mesh()
+    result: dict[str, Any] = {
+        "vertices": np.asarray(m.vertex_matrix(), np.float64),
+        "faces": np.asarray(m.face_matrix(), np.int64),
+    }
+    colors = vertex_colors(m)
+    if colors is not None:
+        result["color"] = colors
+    return result
+
+
+def read_meshlab(path: str, expect: Scan | None = None) -> Mesh:
+    """Read ``path`` with pymeshlab in an isolated child process.
+
+    ``expect`` is our own :class:`~toolkit.io.text.Scan` of the file, when there is one: the
+    reader's vertex and triangle counts must match it. Crashes, time-outs, reader errors and
+    mismatches raise :class:`MeshIOError`.
+    """
+    from toolkit.native import ChildError, run_isolated
+
+    if importlib.util.find_spec("pymeshlab") is None:
+        raise MissingDependencyError(f"{path}: reading this format needs pymeshlab: pip install pymeshlab")
+    limit = read_time_limit(os.path.getsize(path))
     try:
-        pymeshlab = _pymeshlab()
-        ms = pymeshlab.MeshSet()
-        kwargs = {"unify_vertices": False} if path.lower().endswith(".stl") else {}
-        ms.load_new_mesh(path, **kwargs)
-        m = ms.current_mesh()
-        result: dict[str, Any] = {
-            "vertices": np.asarray(m.vertex_matrix(), np.float64),
-            "faces": np.asarray(m.face_matrix(), np.int64),
-            "n_meshes": ms.mesh_number(),
-        }
-        colors = vertex_colors(m)
-        if colors is not None:
-            result["color"] = colors
-        conn.send_bytes(pickle.dumps(("ok", result), protocol=pickle.HIGHEST_PROTOCOL))
-    except BaseException as exc:  # report any failure to the parent, never hang it
-        conn.send_bytes(pickle.dumps(("error", f"{type(exc).__name__}: {exc}")))
-    finally:
-        conn.close()
-
-
-def read_meshlab(path: str) -> Mesh:
-    """Read ``path`` with pymeshlab in a child process; crashes become MeshIOError."""
-    _pymeshlab()  # import once in the parent, so the forked child starts warm
-    ctx = mp.get_context("fork") if hasattr(os, "fork") else mp.get_context()
-    parent, child = ctx.Pipe(duplex=False)
-    proc = ctx.Process(target=_load_in_child, args=(path, child), daemon=True)
-    proc.start()
-    child.close()
-    payload = None
-    try:
-        payload = parent.recv_bytes()
-    except EOFError:
-        payload = None
-    proc.join()
-    if payload is None:
-        code = proc.exitcode
-        how = f"signal {signal.Signals(-code).name}" if code is not None and code < 0 else f"exit code {code}"
-        detail = _diagnose(path) or "the file is malformed or uses features MeshLab cannot read"
-        raise MeshIOError(f"{path}: {detail} (the MeshLab reader crashed on it: {how})")
-    status, result = pickle.loads(payload)
-    if status != "ok":
-        msg = str(result).replace("PyMeshLabException: ", "")
-        raise MeshIOError(f"{path}: cannot read: {msg}")
+        result = run_isolated("toolkit.io.meshlab:_load", path, time_limit=limit)
+    except ChildError as exc:
+        if exc.kind == "timeout":
+            raise MeshIOError(f"{path}: cannot read: the MeshLab reader {exc} (the limit grows with the file "
+                              f"size; {TIME_LIMIT_ENV}=SECONDS changes it)") from None
+        if exc.kind == "crashed":
+            raise MeshIOError(f"{path}: cannot read: the MeshLab reader {exc}; the file is malformed or uses "
+                              "features MeshLab cannot read") from None
+        raise MeshIOError(f"{path}: cannot read: {_one_line(str(exc))}") from None
+    vertices, faces = result["vertices"], result["faces"]
+    if expect is not None:
+        if len(vertices) != len(expect.vertices):
+            raise MeshIOError(f"{path}: the MeshLab reader returned {len(vertices)} vertices, the file has "
+                              f"{len(expect.vertices)}; refusing to change the vertex count (vertex order is kept)")
+        if len(faces) != expect.n_triangles:
+            raise MeshIOError(f"{path}: the MeshLab reader returned {len(faces)} triangles, the file's faces make "
+                              f"{expect.n_triangles}; it dropped some (MeshLab skips faces it finds invalid: a repeated vertex, "
+                              "a bad texture index, ...)")
+    bad = (faces < 0) | (faces >= len(vertices))
+    if bad.any():
+        raise MeshIOError(f"{path}: the MeshLab reader returned {int(bad.any(axis=1).sum())} of {len(faces)} "
+                          f"triangles with vertex indices outside 0..{len(vertices) - 1}; the file is malformed")
     vertex_attrs = {"color": result["color"]} if "color" in result else {}
-    return Mesh(result["vertices"], result["faces"], vertex_attrs=vertex_attrs)
+    return Mesh(vertices, faces, vertex_attrs=vertex_attrs)
 
 
-def _diagnose(path: str) -> str | None:
-    """Name what is wrong with a file that crashed the native reader (OFF only, for now)."""
-    if not path.lower().endswith(".off"):
-        return None
-    try:
-        with open(path, encoding="ascii", errors="replace") as fh:
-            lines = [ln.split("#")[0].split() for ln in fh]
-        lines = [ln for ln in lines if ln]
-        header = lines[0]
-        if header[0].upper().endswith("OFF"):
-            header = header[1:] or lines[1]
-            start = 1 if lines[0][1:] else 2
-        else:
-            start = 1
-        n_v, n_f = int(header[0]), int(header[1])
-        face_lines = lines[start + n_v:start + n_v + n_f]
-        def ok(ln: list[str]) -> bool:  # "n i1 .. in [colour]" with indices in range
-            n = int(ln[0])
-            return n >= 3 and len(ln) >= n + 1 and all(0 <= int(x) < n_v for x in ln[1:n + 1])
-
-        bad = [i for i, ln in enumerate(face_lines) if not ok(ln)]
-        if len(face_lines) < n_f:
-            return f"malformed OFF: header declares {n_f} faces, file has {len(face_lines)} face lines"
-        if bad:
-            return (f"malformed OFF: {len(bad)} of {n_f} face records are not 'n i1 .. in' with indices in "
-                    f"[0, {n_v}) (first: face {bad[0]})")
-    except (ValueError, IndexError):
-        return "malformed OFF header or records"
-    return None
+def _one_line(message: str) -> str:
+    """pymeshlab's multi-line load errors as one line: its "Error details" when present."""
+    lines = [ln.strip() for ln in message.replace("PyMeshLabException: ", "").splitlines() if ln.strip()]
+    details = [ln.split(":", 1)[1].strip() for ln in lines if ln.startswith("Error details:")]
+    return details[0] if details and details[0] else "; ".join(lines)
 
 
 def write_meshlab(mesh: Mesh, path: str) -> None:
