@@ -98,3 +98,20 @@ def test_open3d_agrees_on_shared_genus0():
         mesh = read_mesh(shared_mesh(entry["name"]))
         o = open3d_topology(mesh)
         assert o["edge_manifold"] and o["vertex_manifold"] and o["euler_characteristic"] == 2, entry["name"]
+
+
+@pytest.mark.parametrize("scale", [1e300, 1e-300, 1e60, 1e-60])
+def test_overflowing_scale_is_one_error_before_any_arithmetic(scale):
+    import warnings
+
+    from toolkit.validate import MAX_DIAGONAL, check_scale
+
+    ball = shapes.icosphere(2)
+    mesh = Mesh(ball.vertices * scale, ball.faces)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # not one numpy overflow warning on the way
+        with pytest.raises(MeshValidationError, match=r"ball: bounding-box diagonal = .*: must be within.*Rescale"):
+            require_closed_genus0(mesh, "ball")
+    for ok in (MAX_DIAGONAL / 10, 10 / MAX_DIAGONAL, 1e-3, 1e3):  # the ball's diagonal is 2 sqrt(3)
+        assert check_scale(ball.vertices * ok) > 0
+    assert check_scale(np.zeros((3, 3))) == 0  # coincident points are the degenerate check's business
