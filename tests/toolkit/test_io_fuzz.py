@@ -90,6 +90,8 @@ BAD = {
                        ["vertex 1 coordinate = nan", "1 of 3 vertices"]),
     "ply_index_past_end": ("i.ply", PLY_HEAD.format(n=3, m=2) + "0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n3 0 1 7\n",
                            ["face 1 vertex index = 7", "0..2", "1 of 2 faces"]),
+    "ply_index_too_big": ("o.ply", PLY_HEAD.format(n=3, m=1) + "0 0 0\n1 0 0\n0 1 0\n3 0 1 99999999999999999999\n",
+                          ["element 'face': malformed PLY data"]),
     "ply_list_past_end": ("l.ply", PLY_HEAD.format(n=3, m=1) + "0 0 0\n1 0 0\n0 1 0\n200 0 1 2\n",
                           ["list length = 200"]),
     "huge_coordinates": ("far.obj", "v 1e300 0 0\nv 0 1e300 0\nv 0 0 1e300\nv -1e300 -1e300 -1e300\n" + TETRA_F,

@@ -189,6 +189,7 @@ def read_ply(path: str, raw: bytes | None = None) -> Mesh:
             raw = fh.read()
     fmt, elements, body = _parse_header(raw, path)
     values: dict[str, dict] = {}
+    el = {"name": "?"}
     try:
         if fmt == "ascii":
             tokens = raw[body:].split()
@@ -201,8 +202,8 @@ def read_ply(path: str, raw: bytes | None = None) -> Mesh:
             offset = body
             for el in elements:
                 values[el["name"]], offset = _read_binary(data, offset, el, endian, path)
-    except (ValueError, IndexError) as exc:
-        raise MeshIOError(f"{path}: malformed PLY data ({exc})") from None
+    except (ValueError, IndexError, OverflowError) as exc:  # a word that is no number, a value out of range
+        raise MeshIOError(f"{path}: element '{el['name']}': malformed PLY data ({exc})") from None
     vert = values.get("vertex")
     if vert is None or not all(k in vert for k in "xyz"):
         raise MeshIOError(f"{path}: PLY has no vertex element with x, y, z")
