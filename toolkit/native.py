@@ -80,11 +80,15 @@ def run_isolated(func: str, *args: Any, time_limit: float) -> Any:
              str(os.getpid()), str(write_fd), repr(float(time_limit))],
             stdin=subprocess.PIPE, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
             pass_fds=(write_fd,), env=_child_env())
+    except OSError as exc:
+        os.close(read_fd)
+        raise ChildError(f"could not be started ({sys.executable!r}: {exc.strerror or exc})", kind="crashed") from None
     except BaseException:
         os.close(read_fd)
         raise
     finally:
         os.close(write_fd)
+    # PR_SET_PDEATHSIG follows the thread that started the child: this thread waits for it below.
     deadline = time.monotonic() + time_limit
     try:
         try:
@@ -95,7 +99,11 @@ def run_isolated(func: str, *args: Any, time_limit: float) -> Any:
         payload, err, timed_out = _collect(read_fd, proc.stderr.fileno(), deadline)
         if timed_out:
             proc.kill()
-        code = proc.wait()
+        try:
+            code = proc.wait(timeout=5)
+        except subprocess.TimeoutExpired:  # the result came, but the child does not end
+            proc.kill()
+            code = proc.wait()
     finally:
         if proc.poll() is None:
             proc.kill()
@@ -106,7 +114,7 @@ def run_isolated(func: str, *args: Any, time_limit: float) -> Any:
     if timed_out:
         raise ChildError(f"did not finish within {time_limit:g} s", kind="timeout")
     if not payload:
-        how = f"signal {signal.Signals(-code).name}" if code < 0 else f"exit code {code}"
+        how = f"signal {_signal_name(-code)}" if code < 0 else f"exit code {code}"
         if code == -signal.SIGALRM:
             raise ChildError(f"did not finish within {time_limit:g} s", kind="timeout")
         raise ChildError(f"crashed ({how}{': ' + tail if tail else ''})", kind="crashed")
@@ -133,6 +141,7 @@ def _collect(result_fd: int, err_fd: int, deadline: float) -> tuple[bytes, bytes
 
     chunks: list[bytes] = []
     err = b""
+    have_result = False
     sel = selectors.DefaultSelector()
     sel.register(result_fd, selectors.EVENT_READ)
     sel.register(err_fd, selectors.EVENT_READ)
@@ -140,11 +149,14 @@ def _collect(result_fd: int, err_fd: int, deadline: float) -> tuple[bytes, bytes
         while sel.get_map():
             left = deadline - time.monotonic()
             if left <= 0:
-                return b"".join(chunks), err, True
+                return b"".join(chunks), err, not have_result
             for key, _ in sel.select(timeout=left):
                 data = os.read(key.fd, 1 << 20)
                 if not data:
                     sel.unregister(key.fd)
+                    if key.fd == result_fd:  # the result is complete: give stderr a moment, no more
+                        have_result = True
+                        deadline = min(deadline, time.monotonic() + 2.0)
                 elif key.fd == result_fd:
                     chunks.append(data)
                 else:
@@ -152,6 +164,13 @@ def _collect(result_fd: int, err_fd: int, deadline: float) -> tuple[bytes, bytes
     finally:
         sel.close()
     return b"".join(chunks), err, False
+
+
+def _signal_name(number: int) -> str:
+    try:
+        return signal.Signals(number).name
+    except ValueError:
+        return str(number)
 
 
 def _last_line(err: bytes) -> str:
@@ -197,3 +216,5 @@ def _child_main() -> None:
         except Exception as exc:
             data = pickle.dumps(("error", type(exc).__name__, f"the result cannot be pickled: {exc}"))
         out.write(data)
+    sys.stderr.flush()
+    os._exit(0)  # skip the interpreter's teardown: a native library's exit handlers cannot hang or crash us
