@@ -55,7 +55,7 @@ BAD = {
                                "endloop\nendfacet\nendsolid s\n", ["triangle 0 coordinate = inf", "1 of 1 triangle"]),
     "stl_ascii_four_corners": ("q.stl", "solid s\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex 1 0 0\n"
                                         "vertex 0 1 0\nvertex 1 1 0\nendloop\nendfacet\nendsolid s\n",
-                               ["facet 0 has 4 vertices, needs 3"]),
+                               ["facet 0 has 4 vertices, needs 3; 1 of 1 facet is malformed"]),
     "obj_nan_vertex": ("nan.obj", TETRA_V.replace("v 0 0 1", "v nan nan nan") + TETRA_F,
                        ["line 4: vertex 4 coordinate = nan", "1 of 4 vertices"]),
     "obj_unused_inf_vertex": ("inf.obj", TETRA_V + "v inf 0 0\n" + TETRA_F,
@@ -91,7 +91,7 @@ BAD = {
     "ply_index_past_end": ("i.ply", PLY_HEAD.format(n=3, m=2) + "0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n3 0 1 7\n",
                            ["face 1 vertex index = 7", "0..2", "1 of 2 faces"]),
     "ply_index_too_big": ("o.ply", PLY_HEAD.format(n=3, m=1) + "0 0 0\n1 0 0\n0 1 0\n3 0 1 99999999999999999999\n",
-                          ["element 'face': malformed PLY data"]),
+                          ["element 'face': a value is too large for its PLY type"]),
     "ply_list_past_end": ("l.ply", PLY_HEAD.format(n=3, m=1) + "0 0 0\n1 0 0\n0 1 0\n200 0 1 2\n",
                           ["list length = 200"]),
     "huge_coordinates": ("far.obj", "v 1e300 0 0\nv 0 1e300 0\nv 0 0 1e300\nv -1e300 -1e300 -1e300\n" + TETRA_F,

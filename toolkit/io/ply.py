@@ -202,7 +202,9 @@ def read_ply(path: str, raw: bytes | None = None) -> Mesh:
             offset = body
             for el in elements:
                 values[el["name"]], offset = _read_binary(data, offset, el, endian, path)
-    except (ValueError, IndexError, OverflowError) as exc:  # a word that is no number, a value out of range
+    except OverflowError:
+        raise MeshIOError(f"{path}: element '{el['name']}': a value is too large for its PLY type") from None
+    except (ValueError, IndexError) as exc:  # a word that is no number, a record cut short
         raise MeshIOError(f"{path}: element '{el['name']}': malformed PLY data ({exc})") from None
     vert = values.get("vertex")
     if vert is None or not all(k in vert for k in "xyz"):

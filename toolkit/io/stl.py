@@ -62,8 +62,8 @@ def _ascii(raw: bytes, path: str) -> Mesh:
         at = int(tok.line[vertex[0]]) + 1 if lead else int(tok.line[facets[wrong[0]]]) + 1
         what = (f"{plural(lead, 'vertex', 'vertices')} before the first facet" if lead
                 else f"facet {int(wrong[0])} has {plural(int(per_facet[wrong[0]]), 'vertex', 'vertices')}, needs 3")
-        raise MeshIOError(f"{path}: line {at}: {what}; {len(wrong) + bool(lead)} of "
-                          f"{plural(len(facets), 'facet')} malformed")
+        n_bad = len(wrong) + bool(lead)
+        raise MeshIOError(f"{path}: line {at}: {what}; {n_bad} of {plural(len(facets), 'facet')} {verb(n_bad)} malformed")
     values = parse_spans(tok.buf, tok.starts[vertex + 1], tok.ends[vertex + 3])
     if values is None or len(values) != 3 * len(vertex):
         coords = (vertex[:, None] + np.arange(1, 4)).ravel()
