@@ -78,7 +78,11 @@ def get(filter_id: str, where: str = "") -> FilterSpec:
         return spec
     eps = _discover()
     if filter_id in eps:
-        spec = eps[filter_id].load()
+        try:
+            spec = eps[filter_id].load()
+        except Exception as exc:  # a broken plugin must not take the others down
+            raise GraphError(f"filter '{filter_id}' cannot be loaded from {eps[filter_id].value}: "
+                             f"{type(exc).__name__}: {exc}") from None
         if not isinstance(spec, FilterSpec):
             raise GraphError(f"entry point '{filter_id}' does not load a FilterSpec")
         return register(spec, filter_id)

@@ -3,8 +3,9 @@
 from __future__ import annotations
 
 import argparse
+import sys
 
-from toolkit.errors import SymsphereError
+from toolkit.errors import GraphError, SymsphereError
 
 NAME = "filters"
 HELP = "list filters, or show one"
@@ -25,8 +26,16 @@ def run(args: argparse.Namespace) -> int:
             raise SymsphereError("filters show needs a filter id, e.g. symsphere filters show mesh_repair")
         print(filter_text(registry.get(args.id)))
         return 0
-    for spec in sorted(registry.all_specs(), key=lambda s: (s.category, s.id)):
+    specs, broken = [], []
+    for fid in registry.ids():
+        try:
+            specs.append(registry.get(fid))
+        except GraphError as exc:
+            broken.append(str(exc))
+    for spec in sorted(specs, key=lambda s: (s.category, s.id)):
         print(f"{spec.id:28s} {spec.category:17s} {spec.summary}")
+    for message in broken:
+        print(f"warning: {message}", file=sys.stderr)
     if args.meshlab:
         for fid in registry.ids(include_meshlab=True):
             if fid.startswith("meshlab."):
