@@ -17,9 +17,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 from conftest import shared_entries
-from toolkit.app.cli import main
 
 from toolkit import shapes
+from toolkit.app.cli import main
 from toolkit.errors import MeshIOError
 from toolkit.io import read_mesh, write_mesh
 from toolkit.native import ChildError, run_isolated
