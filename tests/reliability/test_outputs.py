@@ -133,3 +133,15 @@ def test_adaptive_remesh_stops_at_its_face_budget(work, capsys, monkeypatch):
     faces = int(err.split(" faces; raise")[0].rsplit(" ", 1)[1])
     assert 320 <= faces <= 2000
     assert _snapshot(work) == before
+
+
+def test_a_failed_run_leaves_no_empty_folder(work, capsys, monkeypatch):
+    monkeypatch.chdir(work)
+    (work / "bad.ply").write_bytes(b"ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nend_header\n1\n2\n")
+    before = _snapshot(work)
+    assert main(["param", "bad.ply", "-o", "new/deeper/s.ply"]) == 1
+    assert main(["report", "bad.ply", "-o", "new2/deeper/rep"]) == 1
+    capsys.readouterr()
+    assert _snapshot(work) == before  # neither new/ nor new2/ was left behind
+    assert main(["param", "a.ply", "-o", "made/s.ply"]) == 0  # a successful run makes the folders it needs
+    assert (work / "made" / "s.ply").exists()

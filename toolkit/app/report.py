@@ -27,6 +27,7 @@ import numpy as np
 from toolkit import registry
 from toolkit.app.inputs import PARAMETERIZE
 from toolkit.errors import MeshIOError
+from toolkit.io.atomic import make_folders, remove_folders
 from toolkit.validate import attach_sphere
 
 __all__ = ["build_html", "make_report", "MEASURE_ROWS"]
@@ -212,7 +213,6 @@ def make_report(
     if os.path.exists(out_dir) and not force:
         raise MeshIOError(f"{out_dir}: output exists; pass --force to replace it")
     parent = os.path.dirname(out_dir)
-    os.makedirs(parent, exist_ok=True)
     name = os.path.splitext(os.path.basename(mesh_path))[0]
     stages: list[tuple[str, float]] = []
     notes: list[str] = []
@@ -227,7 +227,9 @@ def make_report(
         say(f"{stage}: {stages[-1][1]:.2f} s")
         return value
 
+    created = make_folders(parent)
     tmp = tempfile.mkdtemp(prefix=f".{os.path.basename(out_dir)}.tmp.", dir=parent)
+    done = False
     try:
         mesh = timed("read", lambda: read_mesh(mesh_path))
         if sphere_path:
@@ -315,9 +317,12 @@ def make_report(
             fh.write(page)
         os.chmod(tmp, 0o755)
         _replace_folder(tmp, out_dir, force)
+        done = True
     finally:
         if os.path.exists(tmp):
             shutil.rmtree(tmp, ignore_errors=True)
+        if not done:
+            remove_folders(created)
     return {"folder": out_dir, "html": os.path.join(out_dir, "report.html"),
             "files": [f for _, f in files] + [f for _, f in images], "stages": stages, "measures": measures,
             "notes": notes, "renderer": renderer.name, "frames": frames, "seconds_per_frame": per_frame}

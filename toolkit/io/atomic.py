@@ -9,16 +9,33 @@ from collections.abc import Iterator
 
 from toolkit.errors import MeshIOError
 
-__all__ = ["atomic_path", "check_output_path"]
+__all__ = ["atomic_path", "check_output_path", "make_folders", "remove_folders"]
 
 
 def check_output_path(path: str, force: bool) -> None:
-    """Refuse to replace an existing file unless ``force``."""
+    """Refuse to replace an existing file unless ``force`` (folders are made only when writing)."""
     if os.path.exists(path) and not force:
         raise MeshIOError(f"{path}: output exists; pass --force (force=True) to replace it")
-    folder = os.path.dirname(os.path.abspath(path))
-    if not os.path.isdir(folder):
-        os.makedirs(folder, exist_ok=True)
+
+
+def make_folders(folder: str) -> list[str]:
+    """Create ``folder`` and its missing parents; return the folders created, deepest first."""
+    created: list[str] = []
+    f = os.path.abspath(folder)
+    while not os.path.exists(f):
+        created.append(f)
+        f = os.path.dirname(f)
+    os.makedirs(folder, exist_ok=True)
+    return created
+
+
+def remove_folders(created: list[str]) -> None:
+    """Remove folders :func:`make_folders` created, deepest first, as long as they are empty."""
+    for folder in created:
+        try:
+            os.rmdir(folder)
+        except OSError:
+            return
 
 
 def _umask() -> int:
@@ -36,14 +53,21 @@ def atomic_path(path: str, force: bool = False) -> Iterator[str]:
     check_output_path(path, force)
     folder = os.path.dirname(os.path.abspath(path))
     base, ext = os.path.splitext(os.path.basename(path))
-    fd, tmp = tempfile.mkstemp(prefix=f".{base}.", suffix=f".tmp{ext}", dir=folder)
-    os.close(fd)
+    created = make_folders(folder)
+    done = False
     try:
-        yield tmp
-        if not os.path.exists(tmp) or os.path.getsize(tmp) == 0:
-            raise MeshIOError(f"{path}: the writer produced no data")
-        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp creates 0600; give the file the usual mode
-        os.replace(tmp, path)
+        fd, tmp = tempfile.mkstemp(prefix=f".{base}.", suffix=f".tmp{ext}", dir=folder)
+        os.close(fd)
+        try:
+            yield tmp
+            if not os.path.exists(tmp) or os.path.getsize(tmp) == 0:
+                raise MeshIOError(f"{path}: the writer produced no data")
+            os.chmod(tmp, 0o666 & ~_umask())  # mkstemp creates 0600; give the file the usual mode
+            os.replace(tmp, path)
+            done = True
+        finally:
+            if os.path.exists(tmp):
+                os.unlink(tmp)
     finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
+        if not done:
+            remove_folders(created)
