@@ -338,6 +338,9 @@ class Graph:
                 text = fh.read()
         except OSError as exc:
             raise GraphError(f"{path}: cannot read graph file: {exc.strerror}") from None
+        except UnicodeDecodeError as exc:
+            raise GraphError(f"{path}: not UTF-8 text (byte 0x{exc.object[exc.start]:02x} at offset {exc.start}); "
+                             "graph files are UTF-8 TOML") from None
         return cls.loads(text, path)
 
     def to_toml(self) -> str:

@@ -145,3 +145,21 @@ def test_a_failed_run_leaves_no_empty_folder(work, capsys, monkeypatch):
     assert _snapshot(work) == before  # neither new/ nor new2/ was left behind
     assert main(["param", "a.ply", "-o", "made/s.ply"]) == 0  # a successful run makes the folders it needs
     assert (work / "made" / "s.ply").exists()
+
+
+def test_a_full_disk_and_a_non_utf8_graph_are_user_errors(work, capsys, monkeypatch):
+    import errno
+
+    import toolkit.io as tio
+
+    monkeypatch.chdir(work)
+    (work / "latin1.toml").write_bytes(b"schema = 1\n# caf\xe9\n")
+    _fails(["run", "latin1.toml"], capsys, "not UTF-8 text (byte 0xe9")
+
+    def full(*args, **kwargs):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(tio, "write_ply", full)
+    before = _snapshot(work)
+    _fails(["param", "a.ply", "-o", "new/s.ply"], capsys, "cannot write: No space left on device; nothing written")
+    assert _snapshot(work) == before

@@ -87,6 +87,12 @@ def _main(argv: list[str]) -> int:
     except Terminated:
         print("terminated", file=sys.stderr)
         return 143
+    except OSError as exc:  # the environment (disk full, permissions), not our logic
+        if os.environ.get("SYMSPHERE_DEBUG"):
+            raise
+        where = f"{exc.filename}: " if exc.filename else ""
+        print(f"error: {where}{exc.strerror or exc}", file=sys.stderr)
+        return 1
     except SystemExit as exc:  # argparse: --help (0) and bad usage (2)
         return int(exc.code or 0) if isinstance(exc.code, int) or exc.code is None else 2
     except Exception as exc:  # a bug: still one line, with a hint for reporting it

@@ -65,6 +65,8 @@ def atomic_path(path: str, force: bool = False) -> Iterator[str]:
             os.chmod(tmp, 0o666 & ~_umask())  # mkstemp creates 0600; give the file the usual mode
             os.replace(tmp, path)
             done = True
+        except OSError as exc:  # a full disk, a lost mount: the target is left as it was
+            raise MeshIOError(f"{path}: cannot write: {exc.strerror or exc}; nothing written") from None
         finally:
             if os.path.exists(tmp):
                 os.unlink(tmp)
