@@ -47,7 +47,7 @@ from filters.seam_stitch import seam_stitch
 from filters.symmetry_plane import symmetry_plane
 from filters.symmetry_split import NoDiskSplitError, symmetry_split
 from toolkit.central_projection import central_projection, convex_realization, star_center
-from toolkit.errors import FilterRuntimeError
+from toolkit.errors import FilterRuntimeError, PreconditionError
 from toolkit.measures import distortion
 from toolkit.params import Bool, Choice, Float
 from toolkit.registry import FilterSpec
@@ -335,6 +335,11 @@ def spherical_parameterize(
 
     V = as_vertices(vertices)
     F = as_faces(faces, len(V))
+    unused = np.flatnonzero(np.bincount(F.ravel(), minlength=len(V)) == 0)
+    if len(unused):  # no face places them on the sphere, and the vertex order must be kept
+        raise PreconditionError(f"spherical_parameterize: {len(unused)} of {len(V)} vertices belong to no face "
+                                f"(first {int(unused[0])}); they have no place on the sphere. "
+                                "symsphere repair removes them")
     t_all = time.perf_counter()
     try:
         S, report = _symmetry_path(V, F, balance=balance, split_mode=split_mode, stitch=stitch, mobius=mobius,

@@ -332,3 +332,23 @@ def test_shared_corpus_reads_exactly_as_meshlab_reads_it():
         checked += 1
     if not checked:
         pytest.skip("shared corpus absent")
+
+
+def test_a_vertex_in_no_face_is_a_clear_error_and_repair_removes_it(tmp_path, capsys):
+    import numpy as np
+
+    from toolkit.io import read_mesh, write_mesh
+    from toolkit.mesh import Mesh
+    from toolkit.shapes import icosphere
+
+    m = icosphere(2)
+    path = tmp_path / "stray.ply"
+    write_mesh(Mesh(np.vstack([m.vertices, [[0.0, 0.0, 0.0]]]), m.faces), str(path))
+    assert main(["param", str(path), "-o", str(tmp_path / "s.ply")]) == 1
+    err = capsys.readouterr().err.strip()
+    assert err.endswith("1 of 163 vertices belong to no face (first 162); they have no place on the sphere. "
+                        "symsphere repair removes them")
+    assert not (tmp_path / "s.ply").exists()
+    assert main(["repair", str(path), "-o", str(tmp_path / "r.ply")]) == 0
+    assert main(["param", str(tmp_path / "r.ply"), "-o", str(tmp_path / "s.ply")]) == 0
+    assert read_mesh(tmp_path / "s.ply").n_vertices == 162
