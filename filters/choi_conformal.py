@@ -1,0 +1,294 @@
+"""Choi, Lam and Lui's linear spherical conformal map (FLASH, 2015): a baseline for the conformal end.
+
+The published algorithm (``spherical_conformal_map.m`` of the authors' code), step by step:
+
+1. **Puncture.** Remove the most regular face (edge lengths closest to equal); the rest is
+   a disk. Pin its three corners at a triangle similar to it in the plane
+   ((0, 0), (1, 0) and the third corner from the 3D angle) and solve the cotangent
+   Laplace equation for the other vertices: one sparse solve, both coordinates at once
+   (as a complex right-hand side).
+2. **Stereographic lift** of the plane, rescaled so the removed (north) face and the
+   southernmost face have about the same size (the code's "optimal big triangle size").
+3. **South pole step.** Project from the north pole, compute the Beltrami coefficient of
+   the map plane → surface and compose with the linear Beltrami solve that cancels it,
+   pinning the tenth of the vertices nearest the south pole; this removes the distortion
+   the puncture left around the north pole. Lift back.
+4. **Möbius normalisation** (``mobius``, on by default; the authors' later
+   ``mobius_area_correction_spherical``): the sphere automorphism minimising the area
+   distortion, which keeps the map conformal.
+
+Settled here where the method leaves a choice: the orientation convention is the
+project's (every face ``det > 0``; the lift is mirrored if the whole map came out
+reversed); cotangent weights are negative across obtuse corners, so a few faces of a mesh
+with slivers can fold. With ``repair`` (default) those are untangled locally on the
+sphere (``toolkit.mover.repair_flips``) and the report counts them (``flips_unrepaired``
+= what the published method gives, ``flips`` = what is returned); without it the folded
+faces are returned as they are and ``flips`` says so.
+The Möbius step is the project's boost search (``spherical_parameterize``'s
+``mobius_area_normalize``: 3 boost parameters, rotations change no measure), with more
+evaluations than the default pipeline because a conformal map starts far from balanced.
+The measures before the Möbius step are reported as ``before_mobius``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+from numpy.typing import NDArray
+from scipy.sparse.linalg import splu
+
+from filters.spherical_parameterize import mobius_area_normalize
+from toolkit.errors import FilterRuntimeError
+from toolkit.measures import distortion
+from toolkit.mover import repair_flips
+from toolkit.operators import cotan_laplacian
+from toolkit.params import Bool, Int
+from toolkit.registry import FilterSpec
+from toolkit.triangles import flipped_faces, unit
+from toolkit.validate import as_faces, as_vertices
+
+__all__ = ["choi_conformal", "puncture_map", "most_regular_face", "FILTER"]
+
+
+def most_regular_face(vertices: NDArray[np.float64], faces: NDArray[np.int64]) -> int:
+    """Index of the face whose edge lengths are closest to equal (Choi's "big triangle")."""
+    p = vertices[faces]
+    e = np.stack([np.linalg.norm(p[:, 1] - p[:, 2], axis=1), np.linalg.norm(p[:, 0] - p[:, 2], axis=1),
+                  np.linalg.norm(p[:, 0] - p[:, 1], axis=1)], axis=1)
+    s = e.sum(axis=1, keepdims=True)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        reg = np.abs(e / s - 1.0 / 3.0).sum(axis=1)
+    reg = np.where(np.isfinite(reg), reg, np.inf)
+    return int(np.argmin(reg))
+
+
+def _dirichlet_complex(L: sp.csr_matrix, fixed: NDArray[np.int64], values: NDArray[np.complex128]) -> NDArray:
+    n = L.shape[0]
+    free = np.ones(n, bool)
+    free[fixed] = False
+    fr = np.flatnonzero(free)
+    A = L[fr][:, fr].tocsc()
+    rhs = -(L[fr][:, fixed] @ values)
+    lu = splu(A)
+    z = np.zeros(n, np.complex128)
+    z[fixed] = values
+    z[fr] = lu.solve(rhs.real) + 1j * lu.solve(rhs.imag)
+    return z
+
+
+def _lift(z: NDArray[np.complex128]) -> NDArray[np.float64]:
+    """Inverse stereographic projection with the origin at the south pole (Choi's convention)."""
+    r2 = np.abs(z) ** 2
+    return np.column_stack([2 * z.real, 2 * z.imag, r2 - 1.0]) / (1.0 + r2)[:, None]
+
+
+def puncture_map(vertices: NDArray[np.float64], faces: NDArray[np.int64], *, weights: str = "cotan",
+                 face: int | None = None) -> tuple[NDArray[np.float64], int]:
+    """Steps 1-2: the punctured-disk harmonic map lifted to the sphere (removed face at the north).
+
+    Parameters
+    ----------
+    vertices : (n_vertices, 3) float64
+    faces : (n_faces, 3) int64
+    weights : {'cotan', 'uniform'}
+        Cotangent (conformal, Choi) or uniform spring weights (Tutte: every face keeps its
+        orientation in the plane, the start of ``saba_embedding``).
+    face : int, optional
+        The removed face; default :func:`most_regular_face`.
+
+    Returns
+    -------
+    sphere : (n_vertices, 3) float64
+        Unit vectors (not checked for flips).
+    face : int
+        The removed face.
+    """
+    V, F = vertices, faces
+    n = len(V)
+    big = most_regular_face(V, F) if face is None else int(face)
+    p1, p2, p3 = (int(x) for x in F[big])
+    if weights == "cotan":
+        L = cotan_laplacian(V, F)
+    else:
+        i = np.concatenate([F[:, 0], F[:, 1], F[:, 2]])
+        j = np.concatenate([F[:, 1], F[:, 2], F[:, 0]])
+        W = sp.csr_matrix((np.ones(len(i)), (i, j)), shape=(n, n))
+        W = ((W + W.T) > 0).astype(np.float64)
+        L = (sp.diags(np.asarray(W.sum(axis=1)).ravel()) - W).tocsr()
+    a, b = V[p2] - V[p1], V[p3] - V[p1]
+    la, lb = np.linalg.norm(a), np.linalg.norm(b)
+    sin1 = np.linalg.norm(np.cross(a, b)) / (la * lb)
+    ratio = 1.0 / la
+    y3 = lb * sin1 * ratio
+    x3 = np.sqrt(max((lb * ratio) ** 2 - y3 ** 2, 0.0)) * (1.0 if a @ b >= 0 else -1.0)
+    fixed = np.array([p1, p2, p3])
+    z = _dirichlet_complex(L, fixed, np.array([0.0, 1.0, x3 + 1j * y3]))
+    z = z - z.mean()
+    S = _lift(z)
+    # the code's "optimal big triangle size": balance the removed (north) face and the southernmost one
+    w = (S[:, 0] + 1j * S[:, 1]) / (1.0 + S[:, 2])
+    order = np.argsort(np.abs(z[F]).sum(axis=1))
+    inner = int(order[0] if order[0] != big else order[1])
+    north = np.abs(z[F[big]] - z[np.roll(F[big], -1)]).mean()
+    south = np.abs(w[F[inner]] - w[np.roll(F[inner], -1)]).mean()
+    if north > 0 and np.isfinite(south) and south > 0:
+        z = z * np.sqrt(north * south) / north
+    return _lift(z), big
+
+
+def _beltrami(P: NDArray[np.float64], F: NDArray[np.int64], X: NDArray[np.float64]) -> NDArray[np.complex128]:
+    """Beltrami coefficient per face of the map plane ``P`` (n, 2) → surface ``X`` (n, 3)."""
+    e1 = P[F[:, 2]] - P[F[:, 1]]
+    e2 = P[F[:, 0]] - P[F[:, 2]]
+    e3 = P[F[:, 1]] - P[F[:, 0]]
+    area2 = -e2[:, 0] * e1[:, 1] + e1[:, 0] * e2[:, 1]
+    gx = np.stack([e1[:, 1], e2[:, 1], e3[:, 1]], axis=1) / area2[:, None]
+    gy = -np.stack([e1[:, 0], e2[:, 0], e3[:, 0]], axis=1) / area2[:, None]
+    Xf = X[F]  # (m, 3 corners, 3 coords)
+    du = np.einsum("mk,mkc->mc", gx, Xf)
+    dv = np.einsum("mk,mkc->mc", gy, Xf)
+    E = (du * du).sum(1)
+    G = (dv * dv).sum(1)
+    Fm = (du * dv).sum(1)
+    return (E - G + 2j * Fm) / (E + G + 2 * np.sqrt(np.maximum(E * G - Fm ** 2, 0.0)))
+
+
+def _linear_beltrami_solver(P, F, mu, landmark, target) -> NDArray[np.float64]:
+    """The map of the plane with Beltrami coefficient ``mu`` pinned at ``landmark`` (Lui et al.)."""
+    n = len(P)
+    den = 1.0 - np.abs(mu) ** 2
+    af = (1 - 2 * mu.real + np.abs(mu) ** 2) / den
+    bf = -2 * mu.imag / den
+    gf = (1 + 2 * mu.real + np.abs(mu) ** 2) / den
+    f0, f1, f2 = F[:, 0], F[:, 1], F[:, 2]
+    ux0, uy0 = P[f1, 1] - P[f2, 1], P[f2, 0] - P[f1, 0]
+    ux1, uy1 = P[f2, 1] - P[f0, 1], P[f0, 0] - P[f2, 0]
+    ux2, uy2 = P[f0, 1] - P[f1, 1], P[f1, 0] - P[f0, 0]
+    area = 0.5 * np.abs(ux2 * uy1 - ux1 * uy2)  # = |cross| / 2 of two edges
+    area = np.maximum(area, 1e-300)
+
+    def q(xa, ya, xb, yb):
+        return (af * xa * xb + bf * (xa * yb + xb * ya) + gf * ya * yb) / area
+
+    v00, v11, v22 = q(ux0, uy0, ux0, uy0), q(ux1, uy1, ux1, uy1), q(ux2, uy2, ux2, uy2)
+    v01, v12, v20 = q(ux1, uy1, ux0, uy0), q(ux2, uy2, ux1, uy1), q(ux0, uy0, ux2, uy2)
+    I = np.concatenate([f0, f1, f2, f0, f1, f1, f2, f2, f0])
+    J = np.concatenate([f0, f1, f2, f1, f0, f2, f1, f0, f2])
+    Vv = np.concatenate([v00, v11, v22, v01, v01, v12, v12, v20, v20]) / 2
+    A = sp.csr_matrix((-Vv, (I, J)), shape=(n, n))
+    tc = target[:, 0] + 1j * target[:, 1]
+    z = _dirichlet_complex(A, landmark, tc)
+    return np.column_stack([z.real, z.imag])
+
+
+def choi_conformal(
+    vertices: NDArray[np.float64],
+    faces: NDArray[np.int64],
+    *,
+    south_step: bool = True,
+    mobius: bool = True,
+    repair: bool = True,
+    mobius_evaluations: int = 120,
+) -> tuple[NDArray[np.float64], dict]:
+    """Choi, Lam and Lui's linear spherical conformal map, optionally Möbius-normalised.
+
+    Parameters
+    ----------
+    vertices : (n_vertices, 3) float64
+    faces : (n_faces, 3) int64
+        Closed genus 0, counter-clockwise seen from outside.
+    south_step : bool, optional
+        Run step 3 (the Beltrami correction near the puncture). Default True.
+    mobius : bool, optional
+        Run step 4. Default True.
+    repair : bool, optional
+        Untangle folded faces locally on the sphere. Default True.
+    mobius_evaluations : int, optional
+        Energy evaluations of the Möbius search. Default 120.
+
+    Returns
+    -------
+    sphere : (n_vertices, 3) float64
+        Unit vectors.
+    report : dict
+        ``removed_face``, ``flips_unrepaired`` (folded faces of the published steps 1-3),
+        ``repaired``, ``flips`` (of the returned map), ``before_mobius`` (measures),
+        ``mobius`` (boost and area before/after, or None).
+
+    Raises
+    ------
+    FilterRuntimeError
+        If the solve is singular or not finite (degenerate triangles).
+    """
+    V = as_vertices(vertices)
+    F = as_faces(faces, len(V))
+    try:
+        S, big = puncture_map(V, F, weights="cotan")
+        if south_step:
+            order = np.argsort(S[:, 2])
+            fixnum = max(int(round(len(V) / 10)), 3)
+            P = S[:, :2] / (1.0 + S[:, 2])[:, None]
+            mu = _beltrami(P, F, V)
+            for k in (fixnum, 5 * fixnum):
+                fixed = order[:min(len(V), k)]
+                Q = _linear_beltrami_solver(P, F, mu, fixed, P[fixed])
+                if np.isfinite(Q).all():
+                    P = Q
+                    break
+            z = P[:, 0] + 1j * P[:, 1]
+            r2 = np.abs(z) ** 2
+            S = np.column_stack([2 * z.real, 2 * z.imag, 1.0 - r2]) / (1.0 + r2)[:, None]
+    except RuntimeError as exc:  # SuperLU: singular factor
+        raise FilterRuntimeError(f"choi_conformal: the cotangent solve failed ({exc}); degenerate triangles?") from None
+    if not np.isfinite(S).all():
+        raise FilterRuntimeError("choi_conformal: the conformal map is not finite (degenerate triangles?)")
+    S = unit(S)
+    bad = flipped_faces(S, F)
+    if bad.sum() > len(F) / 2:  # the whole map came out mirrored: reflect (changes no measure)
+        S[:, 0] = -S[:, 0]
+        bad = flipped_faces(S, F)
+    flips0 = int(bad.sum())
+    repaired = 0
+    if flips0 and repair:
+        S, remaining = repair_flips(S, F, max_rounds=80, patience=15)
+        repaired = flips0 - remaining
+    before = distortion(V, F, S)
+    mob = None
+    if mobius:
+        S, mob = mobius_area_normalize(V, F, S, max_evaluations=mobius_evaluations)
+        S = unit(S)
+    flips = int(flipped_faces(S, F).sum())
+    return S, {"removed_face": big, "flips_unrepaired": flips0, "repaired": repaired, "flips": flips,
+               "before_mobius": before, "mobius": mob}
+
+
+FILTER = FilterSpec(
+    id="choi_conformal",
+    version=1,
+    category="parameterization",
+    summary="Baseline: Choi-Lam-Lui 2015 linear spherical conformal map (+ Möbius area normalisation).",
+    params=(
+        Bool("south_step", default=True, doc="Run the south-pole Beltrami correction of the puncture."),
+        Bool("mobius", default=True, doc="Finish with the area-minimising Möbius normalisation (keeps angles)."),
+        Bool("repair", default=True, doc="Untangle the few faces the cotangent solve folds (report counts them)."),
+        Int("mobius_evaluations", default=120, min=1, max=10_000, doc="Energy evaluations of the Möbius search."),
+    ),
+    produces=("sphere",),
+    report=("removed_face", "flips_unrepaired", "repaired", "flips", "before_mobius", "mobius"),
+    preconditions=("closed_genus0",),
+    references=(
+        "P. T. Choi, K. C. Lam, L. M. Lui: FLASH: Fast landmark aligned spherical harmonic parameterization "
+        "for genus-0 closed brain surfaces. SIAM J. Imaging Sci. 8(1) (2015) 67-94. doi:10.1137/130950008",
+        "G. P. T. Choi, Y. Leung-Liu, X. Gu, L. M. Lui: Parallelizable global conformal parameterization of "
+        "simply-connected surfaces via partial welding. SIAM J. Imaging Sci. 13(3) (2020) (Möbius area correction).",
+    ),
+    description=__doc__,
+    example='[[node]]\nid = "choi"\ntype = "choi_conformal"\ninputs = ["mesh"]\nparams = { mobius = true }\n',
+)
+
+
+@FILTER.apply
+def _apply(mesh, p, progress):
+    S, rep = choi_conformal(mesh.vertices, mesh.faces, south_step=p.south_step, mobius=p.mobius, repair=p.repair,
+                            mobius_evaluations=p.mobius_evaluations)
+    return mesh.with_attrs(vertex={"sphere": S}), rep
