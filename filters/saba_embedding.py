@@ -93,7 +93,7 @@ def saba_embedding(
     *,
     weights: str = "cotan",
     iterations: int = 300,
-    max_seconds: float = 8.0,
+    max_seconds: float = 6.0,
     relaxation: float = 1.6,
     tol: float = 1e-5,
 ) -> tuple[NDArray[np.float64], dict]:
@@ -109,7 +109,7 @@ def saba_embedding(
     iterations : int
         Most sweeps over all vertices. Default 300.
     max_seconds : float
-        Wall-clock budget of the sweeps (seconds). Default 8.
+        Wall-clock budget of the sweeps (seconds). Default 6.
     relaxation : float
         Over-relaxation factor of the nonlinear stage (1 = plain Gauss-Seidel). Default 1.6.
     tol : float
@@ -197,7 +197,7 @@ FILTER = FilterSpec(
         Choice("weights", default="cotan", choices=("cotan", "uniform"),
                doc="Spring weights: cotangent (Dirichlet energy, negatives clamped) or uniform (Tutte)."),
         Int("iterations", default=300, min=0, max=1_000_000, doc="Most Gauss-Seidel sweeps over all vertices."),
-        Float("max_seconds", default=8.0, min=0.0, max=86_400.0,
+        Float("max_seconds", default=6.0, min=0.0, max=86_400.0,
               doc="Wall-clock budget of the sweeps in seconds (the method is slow; the report says if it hit it)."),
         Float("relaxation", default=1.6, min=1.0, max=1.95,
               doc="Over-relaxation of the nonlinear stage once plain sweeps stall (1 = plain Gauss-Seidel)."),
