@@ -23,7 +23,10 @@ reversed); cotangent weights are negative across obtuse corners, so a few faces 
 with slivers can fold. With ``repair`` (default) those are untangled locally on the
 sphere (``toolkit.mover.repair_flips``) and the report counts them (``flips_unrepaired``
 = what the published method gives, ``flips`` = what is returned); without it the folded
-faces are returned as they are and ``flips`` says so.
+faces are returned as they are and ``flips`` says so. Faces the repair cannot untangle
+make the filter fail (``allow_flips`` returns the map anyway). Where the cotangent solve
+fails (degenerate triangles), the published code's fallback is used: the Tutte map
+(uniform weights) of the punctured mesh, said in the report's ``fallback``.
 The Möbius step is the project's boost search (``spherical_parameterize``'s
 ``mobius_area_normalize``: 3 boost parameters, rotations change no measure), with more
 evaluations than the default pipeline because a conformal map starts far from balanced.
@@ -49,6 +52,9 @@ from toolkit.validate import as_faces, as_vertices
 
 __all__ = ["choi_conformal", "puncture_map", "most_regular_face", "FILTER"]
 
+MU_MAX = 1.0 - 1e-6
+"""Largest Beltrami coefficient modulus passed to the linear Beltrami solver."""
+
 
 def most_regular_face(vertices: NDArray[np.float64], faces: NDArray[np.int64]) -> int:
     """Index of the face whose edge lengths are closest to equal (Choi's "big triangle")."""
@@ -72,7 +78,8 @@ def _dirichlet_complex(L: sp.csr_matrix, fixed: NDArray[np.int64], values: NDArr
     lu = splu(A)
     z = np.zeros(n, np.complex128)
     z[fixed] = values
-    z[fr] = lu.solve(rhs.real) + 1j * lu.solve(rhs.imag)
+    with np.errstate(invalid="ignore", over="ignore"):  # a non-finite solve is caught by the callers
+        z[fr] = lu.solve(rhs.real) + 1j * lu.solve(rhs.imag)
     return z
 
 
@@ -142,15 +149,20 @@ def _beltrami(P: NDArray[np.float64], F: NDArray[np.int64], X: NDArray[np.float6
     e2 = P[F[:, 0]] - P[F[:, 2]]
     e3 = P[F[:, 1]] - P[F[:, 0]]
     area2 = -e2[:, 0] * e1[:, 1] + e1[:, 0] * e2[:, 1]
-    gx = np.stack([e1[:, 1], e2[:, 1], e3[:, 1]], axis=1) / area2[:, None]
-    gy = -np.stack([e1[:, 0], e2[:, 0], e3[:, 0]], axis=1) / area2[:, None]
-    Xf = X[F]  # (m, 3 corners, 3 coords)
-    du = np.einsum("mk,mkc->mc", gx, Xf)
-    dv = np.einsum("mk,mkc->mc", gy, Xf)
-    E = (du * du).sum(1)
-    G = (dv * dv).sum(1)
-    Fm = (du * dv).sum(1)
-    return (E - G + 2j * Fm) / (E + G + 2 * np.sqrt(np.maximum(E * G - Fm ** 2, 0.0)))
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        gx = np.stack([e1[:, 1], e2[:, 1], e3[:, 1]], axis=1) / area2[:, None]
+        gy = -np.stack([e1[:, 0], e2[:, 0], e3[:, 0]], axis=1) / area2[:, None]
+        Xf = X[F]  # (m, 3 corners, 3 coords)
+        du = np.einsum("mk,mkc->mc", gx, Xf)
+        dv = np.einsum("mk,mkc->mc", gy, Xf)
+        E = (du * du).sum(1)
+        G = (dv * dv).sum(1)
+        Fm = (du * dv).sum(1)
+        mu = (E - G + 2j * Fm) / (E + G + 2 * np.sqrt(np.maximum(E * G - Fm ** 2, 0.0)))
+    # degenerate plane or surface triangles: no correction there; keep |mu| < 1 (a homeomorphism)
+    mu = np.where(np.isfinite(mu), mu, 0.0)
+    r = np.abs(mu)
+    return np.where(r > MU_MAX, mu * (MU_MAX / np.maximum(r, 1e-300)), mu)
 
 
 def _linear_beltrami_solver(P, F, mu, landmark, target) -> NDArray[np.float64]:
@@ -189,6 +201,7 @@ def choi_conformal(
     mobius: bool = True,
     repair: bool = True,
     mobius_evaluations: int = 120,
+    allow_flips: bool = False,
 ) -> tuple[NDArray[np.float64], dict]:
     """Choi, Lam and Lui's linear spherical conformal map, optionally Möbius-normalised.
 
@@ -205,6 +218,8 @@ def choi_conformal(
         Untangle folded faces locally on the sphere. Default True.
     mobius_evaluations : int, optional
         Energy evaluations of the Möbius search. Default 120.
+    allow_flips : bool, optional
+        Return a map whose folded faces the repair could not untangle (else raise). Default False.
 
     Returns
     -------
@@ -213,17 +228,31 @@ def choi_conformal(
     report : dict
         ``removed_face``, ``flips_unrepaired`` (folded faces of the published steps 1-3),
         ``repaired``, ``flips`` (of the returned map), ``before_mobius`` (measures),
-        ``mobius`` (boost and area before/after, or None).
+        ``mobius`` (boost and area before/after, or None), ``fallback`` (None, or why the
+        cotangent map failed and the Tutte map of the published code's fallback was used).
 
     Raises
     ------
     FilterRuntimeError
-        If the solve is singular or not finite (degenerate triangles).
+        If the solves are singular or not finite (degenerate triangles), or folded faces
+        remain and ``allow_flips`` is False.
     """
     V = as_vertices(vertices)
     F = as_faces(faces, len(V))
+    fallback = None
     try:
         S, big = puncture_map(V, F, weights="cotan")
+    except RuntimeError as exc:  # SuperLU: singular factor
+        S, big, fallback = None, None, " ".join(str(exc).split())
+    if S is None or not np.isfinite(S).all():
+        # the published code's fallback "if harmonic map fails due to very bad triangulations"
+        fallback = fallback or "the cotangent map is not finite"
+        try:
+            S, big = puncture_map(V, F, weights="uniform")
+        except RuntimeError as exc:
+            raise FilterRuntimeError(f"choi_conformal: the cotangent solve failed ({fallback}) and so did "
+                                     f"the Tutte fallback ({' '.join(str(exc).split())})") from None
+    try:
         if south_step:
             order = np.argsort(S[:, 2])
             fixnum = max(int(round(len(V) / 10)), 3)
@@ -238,8 +267,9 @@ def choi_conformal(
             z = P[:, 0] + 1j * P[:, 1]
             r2 = np.abs(z) ** 2
             S = np.column_stack([2 * z.real, 2 * z.imag, 1.0 - r2]) / (1.0 + r2)[:, None]
-    except RuntimeError as exc:  # SuperLU: singular factor
-        raise FilterRuntimeError(f"choi_conformal: the cotangent solve failed ({exc}); degenerate triangles?") from None
+    except RuntimeError as exc:  # SuperLU: singular factor of the Beltrami system
+        raise FilterRuntimeError("choi_conformal: the south-pole Beltrami solve failed "
+                                 f"({' '.join(str(exc).split())}); degenerate triangles?") from None
     if not np.isfinite(S).all():
         raise FilterRuntimeError("choi_conformal: the conformal map is not finite (degenerate triangles?)")
     S = unit(S)
@@ -258,8 +288,11 @@ def choi_conformal(
         S, mob = mobius_area_normalize(V, F, S, max_evaluations=mobius_evaluations)
         S = unit(S)
     flips = int(flipped_faces(S, F).sum())
+    if flips and not allow_flips:
+        raise FilterRuntimeError(f"choi_conformal: {flips} faces stay folded after the local repair "
+                                 "(allow_flips = true returns the map anyway)")
     return S, {"removed_face": big, "flips_unrepaired": flips0, "repaired": repaired, "flips": flips,
-               "before_mobius": before, "mobius": mob}
+               "before_mobius": before, "mobius": mob, "fallback": fallback}
 
 
 FILTER = FilterSpec(
@@ -272,9 +305,11 @@ FILTER = FilterSpec(
         Bool("mobius", default=True, doc="Finish with the area-minimising Möbius normalisation (keeps angles)."),
         Bool("repair", default=True, doc="Untangle the few faces the cotangent solve folds (report counts them)."),
         Int("mobius_evaluations", default=120, min=1, max=10_000, doc="Energy evaluations of the Möbius search."),
+        Bool("allow_flips", default=False,
+             doc="Return a map with faces the repair could not untangle (its report counts them) instead of failing."),
     ),
     produces=("sphere",),
-    report=("removed_face", "flips_unrepaired", "repaired", "flips", "before_mobius", "mobius"),
+    report=("removed_face", "flips_unrepaired", "repaired", "flips", "before_mobius", "mobius", "fallback"),
     preconditions=("closed_genus0",),
     references=(
         "P. T. Choi, K. C. Lam, L. M. Lui: FLASH: Fast landmark aligned spherical harmonic parameterization "
@@ -290,5 +325,5 @@ FILTER = FilterSpec(
 @FILTER.apply
 def _apply(mesh, p, progress):
     S, rep = choi_conformal(mesh.vertices, mesh.faces, south_step=p.south_step, mobius=p.mobius, repair=p.repair,
-                            mobius_evaluations=p.mobius_evaluations)
+                            mobius_evaluations=p.mobius_evaluations, allow_flips=p.allow_flips)
     return mesh.with_attrs(vertex={"sphere": S}), rep

@@ -35,8 +35,10 @@ Settled here where the paper is vague: the weights are cotangent (its conformal 
 scale and offset of the latitude as above. Cotangent weights are negative across obtuse
 corners, so a few faces can fold; they are untangled locally on the sphere
 (``toolkit.mover.repair_flips``) and the report counts them (``flips_unrepaired``,
-``repaired``); ``flips`` is the count of the returned map and is nonzero only if the
-repair failed, in which case the CLI refuses to write it without ``--allow-flips``.
+``repaired``). If the repair fails on the last area iterate, the previous ones are tried,
+down to the conformal map; if folded faces still remain the filter fails, unless
+``allow_flips``, which returns the map with ``flips`` > 0 (and ``symsphere compare`` then
+writes it only with ``--allow-flips``).
 """
 
 from __future__ import annotations
@@ -52,7 +54,7 @@ from filters.symmetry_plane import symmetry_plane
 from toolkit.errors import FilterRuntimeError
 from toolkit.measures import distortion
 from toolkit.mover import repair_flips
-from toolkit.params import Choice, Float, Int
+from toolkit.params import Bool, Choice, Float, Int
 from toolkit.registry import FilterSpec
 from toolkit.triangles import flipped_faces, triangle_areas
 from toolkit.validate import as_faces, as_vertices
@@ -276,6 +278,7 @@ def zayer_curvilinear(
     gamma: float = 0.1,
     clamp: float = 1.5,
     plane: dict | None = None,
+    allow_flips: bool = False,
 ) -> tuple[NDArray[np.float64], dict]:
     """Curvilinear spherical parameterization: date line, conformal (θ, φ), scalar quasi-harmonic area correction.
 
@@ -297,6 +300,8 @@ def zayer_curvilinear(
         Per-step bound of the update factor (``[1/clamp, clamp]``). Default 1.5.
     plane : dict, optional
         ``{"point", "normal"}`` of the symmetry plane (else computed when needed).
+    allow_flips : bool, optional
+        Return a map whose folded faces the repair could not untangle (else raise). Default False.
 
     Returns
     -------
@@ -312,7 +317,7 @@ def zayer_curvilinear(
     ValueError
         On a bad ``poles`` / vertex index.
     FilterRuntimeError
-        If a solve is singular or not finite.
+        If a solve is singular or not finite, or folded faces remain and ``allow_flips`` is False.
     """
     V = as_vertices(vertices)
     F = as_faces(faces, len(V))
@@ -349,6 +354,7 @@ def zayer_curvilinear(
     conformal = distortion(V, F, S)
     allowed = max(conformal["flips"], REPAIRABLE_FACES)
     kept = 0
+    accepted = [(S, u0, 0)]
     for _ in range(iterations):
         s = triangle_areas(S, F)
         with np.errstate(divide="ignore", invalid="ignore"):
@@ -360,13 +366,20 @@ def zayer_curvilinear(
             break
         c, S, area, u0 = c_new, T, area_t, u0_t
         kept += 1
-    bad = flipped_faces(S, F)
-    flips0 = int(bad.sum())
-    repaired = 0
-    if flips0:
-        S, remaining = repair_flips(S, F, max_rounds=80, patience=15)
-        repaired = flips0 - remaining
+        accepted.append((S, u0, kept))
+    # the best accepted iterate whose folded faces the local repair untangles; earlier
+    # iterates (down to the conformal map) are the fallback
+    flips0 = repaired = 0
+    for S_try, u0_try, kept_try in reversed(accepted):
+        flips0 = int(flipped_faces(S_try, F).sum())
+        S_fix, remaining = repair_flips(S_try, F, max_rounds=80, patience=15) if flips0 else (S_try, 0)
+        if remaining == 0 or kept_try == 0:
+            S, u0, kept, repaired = S_fix, u0_try, kept_try, flips0 - remaining
+            break
     flips = int(flipped_faces(S, F).sum())
+    if flips and not allow_flips:
+        raise FilterRuntimeError(f"zayer_curvilinear: {flips} faces stay folded after the local repair "
+                                 "(allow_flips = true returns the map anyway)")
     return S, {"north": info["north"], "south": info["south"], "date_line_vertices": int(len(path)),
                "poles": info["poles"], "plane": info["plane"], "kappa": kappa, "u0": u0, "iterations_kept": kept,
                "conformal": conformal, "flips_unrepaired": flips0, "repaired": repaired, "flips": flips}
@@ -388,6 +401,8 @@ FILTER = FilterSpec(
                 "(0 = the conformal curvilinear map)."),
         Float("gamma", default=0.1, min=0.0, max=4.0, doc="Exponent of the per-face conductivity update."),
         Float("clamp", default=1.5, min=1.0, max=100.0, doc="Per-step bound of the conductivity update factor."),
+        Bool("allow_flips", default=False,
+             doc="Return a map with faces the repair could not untangle (its report counts them) instead of failing."),
     ),
     produces=("sphere",),
     report=("north", "south", "date_line_vertices", "poles", "kappa", "u0", "iterations_kept", "conformal",
@@ -408,5 +423,6 @@ FILTER = FilterSpec(
 def _apply(mesh, p, progress):
     plane = mesh.meta.get("symmetry_plane") if hasattr(mesh, "meta") else None
     S, rep = zayer_curvilinear(mesh.vertices, mesh.faces, poles=p.poles, north=p.north, south=p.south,
-                               iterations=p.iterations, gamma=p.gamma, clamp=p.clamp, plane=plane)
+                               iterations=p.iterations, gamma=p.gamma, clamp=p.clamp, plane=plane,
+                               allow_flips=p.allow_flips)
     return mesh.with_attrs(vertex={"sphere": S}), rep

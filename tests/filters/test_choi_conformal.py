@@ -5,7 +5,7 @@ import pytest
 from conftest import shared_mesh
 
 from filters.choi_conformal import FILTER, choi_conformal, most_regular_face
-from toolkit.errors import MeshValidationError, ParamError, PreconditionError
+from toolkit.errors import FilterRuntimeError, MeshValidationError, ParamError, PreconditionError
 from toolkit.io import read_mesh
 from toolkit.measures import distortion
 from toolkit.shapes import ellipsoid, icosphere, torus
@@ -69,3 +69,15 @@ def test_bunny_matches_the_published_code():
     # the published code's numbers on this mesh: angle 0.018, area 1.18 (±10 %), 3 folded faces
     assert abs(before["angle"] - 0.018) < 0.0018 and abs(before["area"] - 1.18) < 0.118
     assert rep["flips"] == 0
+
+
+def test_folded_faces_that_remain_fail_unless_allowed(monkeypatch):
+    import filters.choi_conformal as mod
+
+    e = ellipsoid((2.0, 1.0, 0.6), level=2)
+    # pretend the lift folded one face and the repair is off
+    monkeypatch.setattr(mod, "flipped_faces", lambda S, F: np.r_[True, np.zeros(len(F) - 1, bool)])
+    with pytest.raises(FilterRuntimeError, match="1 faces stay folded"):
+        choi_conformal(e.vertices, e.faces, repair=False, mobius=False)
+    _, rep = choi_conformal(e.vertices, e.faces, repair=False, mobius=False, allow_flips=True)
+    assert rep["flips"] == 1 and rep["flips_unrepaired"] == 1

@@ -92,3 +92,15 @@ def test_bunny_zayer_row():
     assert d["flips"] == 0
     # the paper's Table 1 Bunny row for Zayer et al.: 0.27 / 0.41
     assert abs(d["angle"] - 0.27) < 0.05 and abs(d["area"] - 0.41) < 0.08
+
+
+def test_folded_faces_that_remain_fail_unless_allowed(monkeypatch):
+    import filters.zayer_curvilinear as mod
+
+    e = ellipsoid((2.0, 1.0, 0.6), level=2)
+    monkeypatch.setattr(mod, "flipped_faces", lambda S, F: np.r_[True, np.zeros(len(F) - 1, bool)])
+    monkeypatch.setattr(mod, "repair_flips", lambda S, F, **kw: (S, 1))
+    with pytest.raises(mod.FilterRuntimeError, match="1 faces stay folded"):
+        zayer_curvilinear(e.vertices, e.faces, poles="principal_axis", iterations=1)
+    S, rep = zayer_curvilinear(e.vertices, e.faces, poles="principal_axis", iterations=1, allow_flips=True)
+    assert rep["flips"] == 1

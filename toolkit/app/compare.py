@@ -88,6 +88,10 @@ def resolve_methods(methods: str | Sequence[str]) -> list[tuple[str, str]]:
     return out
 
 
+def _one_line(text: str) -> str:
+    return " ".join(text.split())
+
+
 def _row_measures(mesh: Mesh, sphere: np.ndarray) -> dict[str, Any]:
     m = distortion(np.asarray(mesh.vertices), np.asarray(mesh.faces), sphere)
     return m
@@ -122,7 +126,8 @@ def compare(
     force : bool
         Replace an existing ``out_dir``.
     allow_flips : bool
-        Also write spheres that have flipped faces.
+        Let methods with an ``allow_flips`` parameter return maps with faces they could not
+        untangle, and write spheres that have flipped faces.
     pictures : bool
         Render the pictures of the HTML page (``out_dir`` only).
     width, height : int
@@ -174,8 +179,11 @@ def compare(
         row: dict[str, Any] = {"method": name, "filter": fid, "angle": None, "area": None, "stretch_l2": None,
                                "flips": None, "seconds": None, "error": None, "file": None, "note": "", "report": None}
         t0 = time.perf_counter()
+        given = dict(params.get(name, {}))
+        if allow_flips and "allow_flips" in registry.get(fid).param_names:
+            given.setdefault("allow_flips", True)  # the method returns its folded map; the row counts the flips
         try:
-            out, rep = run_filter(registry.get(fid), [surface], dict(params.get(name, {})),
+            out, rep = run_filter(registry.get(fid), [surface], given,
                                   where=f"compare: method '{name}' ({fid})")
             S = np.asarray(out.vertex_attrs["sphere"], np.float64)
             m = _row_measures(surface, S)
@@ -183,9 +191,10 @@ def compare(
                        seconds=float(rep.get("seconds", time.perf_counter() - t0)), report=rep, measures=m)
             spheres[name] = S
         except SymsphereError as exc:
-            row.update(error=f"{type(exc).__name__}: {exc}", seconds=time.perf_counter() - t0)
+            row.update(error=_one_line(f"{type(exc).__name__}: {exc}"), seconds=time.perf_counter() - t0)
         except Exception as exc:  # a bug in one method must not stop the others; still reported
-            row.update(error=f"internal error: {type(exc).__name__}: {exc}", seconds=time.perf_counter() - t0)
+            row.update(error=_one_line(f"internal error: {type(exc).__name__}: {exc}"),
+                       seconds=time.perf_counter() - t0)
         rows.append(row)
         say(f"{name}: " + (row["error"] or f"angle {row['angle']:.3f}, area {row['area']:.3f}, "
                                           f"{row['flips']} flips, {row['seconds']:.1f} s"))
