@@ -170,8 +170,6 @@ def write_image(path: str | os.PathLike, spec: Any, pixels: np.ndarray, what: st
 
     oiio = _oiio()
     path = os.path.abspath(os.fspath(path))
-    if not os.path.isdir(os.path.dirname(path)):
-        raise MeshIOError(f"{path}: folder does not exist")
     with atomic_path(path, force=True) as tmp:
         out = oiio.ImageOutput.create(tmp)
         if out is None:

@@ -15,8 +15,6 @@ from __future__ import annotations
 import html
 import json
 import os
-import shutil
-import tempfile
 import time
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any
@@ -25,9 +23,10 @@ import numpy as np
 
 from toolkit import registry
 from toolkit.app.inputs import sphere_mesh
-from toolkit.app.report import _CSS, _fmt, _replace_folder
+from toolkit.app.report import PAGE_CSS, format_value
 from toolkit.errors import GraphError, MeshIOError, SymsphereError
 from toolkit.execute import run_filter
+from toolkit.io.atomic import atomic_folder
 from toolkit.measures import distortion
 from toolkit.mesh import Mesh
 from toolkit.validate import require_closed_genus0
@@ -215,12 +214,9 @@ def _write_outputs(surface: Mesh, label: str, rows: list[dict[str, Any]], sphere
     from toolkit.io import write_mesh
 
     out_dir = os.path.abspath(out_dir)
-    parent = os.path.dirname(out_dir)
-    os.makedirs(parent, exist_ok=True)
     stem = os.path.splitext(label)[0]
-    tmp = tempfile.mkdtemp(prefix=f".{os.path.basename(out_dir)}.tmp.", dir=parent)
     images: dict[str, list[tuple[str, str]]] = {}
-    try:
+    with atomic_folder(out_dir, force) as tmp:
         renderer = R.get_renderer(backend) if pictures else None
         for row in rows:
             name = row["method"]
@@ -252,11 +248,6 @@ def _write_outputs(surface: Mesh, label: str, rows: list[dict[str, Any]], sphere
         with open(os.path.join(tmp, "compare.json"), "w", encoding="utf-8") as fh:
             json.dump({"input": label, "n_vertices": surface.n_vertices, "n_faces": surface.n_faces, "rows": table},
                       fh, indent=2, default=str)
-        os.chmod(tmp, 0o755)
-        _replace_folder(tmp, out_dir, force)
-    finally:
-        if os.path.exists(tmp):
-            shutil.rmtree(tmp, ignore_errors=True)
     return {"folder": out_dir, "html": os.path.join(out_dir, "compare.html")}
 
 
@@ -266,9 +257,9 @@ def format_table(rows: Sequence[Mapping[str, Any]]) -> str:
     body = []
     for row in rows:
         if row.get("error"):
-            body.append([row["method"]] + ["—"] * (len(COLUMNS) - 2) + [_fmt(row.get("seconds"), "{:.2f}")])
+            body.append([row["method"]] + ["—"] * (len(COLUMNS) - 2) + [format_value(row.get("seconds"), "{:.2f}")])
         else:
-            body.append([_fmt(row.get(k), f) for k, _, f in COLUMNS])
+            body.append([format_value(row.get(k), f) for k, _, f in COLUMNS])
     widths = [max(len(h), *(len(r[i]) for r in body)) if body else len(h) for i, h in enumerate(head)]
     lines = ["  ".join(h.ljust(w) if i == 0 else h.rjust(w) for i, (h, w) in enumerate(zip(head, widths)))]
     for row, cells in zip(rows, body):
@@ -283,14 +274,14 @@ def build_compare_html(*, title: str, label: str, n_vertices: int, n_faces: int,
     """The one-page comparison: the table, then per method its pictures side by side (pure function)."""
     e = html.escape
     out = ["<!DOCTYPE html>", '<html lang="en"><head><meta charset="utf-8">', f"<title>{e(title)}</title>",
-           f"<style>{_CSS}</style></head><body>", f"<h1>{e(title)}</h1>",
+           f"<style>{PAGE_CSS}</style></head><body>", f"<h1>{e(title)}</h1>",
            f"<p>{e(label)}: {n_vertices} vertices, {n_faces} faces. Angle: mean |θ − θ*| (radians); "
            "area: Σ|A/ΣA − A*/ΣA*|; L2 stretch normalised (1 ideal); seconds of the method's run.</p>",
            "<table><tr>" + "".join(f"<th>{e(h)}</th>" for _, h, _ in COLUMNS) + "<th>filter</th><th>note</th></tr>"]
     for row in rows:
         cells = [f"<td>{e(row['method'])}</td>"]
         for key, _, fmt in COLUMNS[1:]:
-            cells.append(f'<td class="num">{e(_fmt(row.get(key), fmt))}</td>')
+            cells.append(f'<td class="num">{e(format_value(row.get(key), fmt))}</td>')
         note = row.get("error") or row.get("note") or ""
         link = f' <a href="{e(row["file"], quote=True)}">sphere PLY</a>' if row.get("file") else ""
         cells.append(f"<td><code>{e(row['filter'])}</code></td><td>{e(note)}{link}</td>")

@@ -16,8 +16,6 @@ import html
 import json
 import math
 import os
-import shutil
-import tempfile
 import time
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any
@@ -26,8 +24,7 @@ import numpy as np
 
 from toolkit import registry
 from toolkit.app.inputs import PARAMETERIZE
-from toolkit.errors import MeshIOError
-from toolkit.io.atomic import make_folders, remove_folders
+from toolkit.io.atomic import atomic_folder
 from toolkit.validate import attach_sphere
 
 __all__ = ["build_html", "make_report", "MEASURE_ROWS"]
@@ -44,7 +41,7 @@ MEASURE_ROWS = (
     ("log_area_std", "std of log area ratio", "{:.4f}", "0"),
 )
 
-_CSS = """
+PAGE_CSS = """
 body{font-family:system-ui,-apple-system,Segoe UI,Helvetica,Arial,sans-serif;margin:2em auto;max-width:1100px;
 color:#222;padding:0 1em}
 h1{font-size:1.6em;margin-bottom:.2em}h2{font-size:1.2em;margin-top:1.6em;border-bottom:1px solid #ddd}
@@ -56,7 +53,7 @@ figure img{max-width:100%;border:1px solid #ddd}figcaption{font-size:.9em;color:
 """
 
 
-def _fmt(value: Any, fmt: str = "{}") -> str:
+def format_value(value: Any, fmt: str = "{}") -> str:
     if value is None:
         return "—"
     if isinstance(value, float) and not math.isfinite(value):
@@ -115,8 +112,8 @@ def build_html(
     """
     e = html.escape
     out = ["<!DOCTYPE html>", '<html lang="en"><head><meta charset="utf-8">',
-           f"<title>{e(title)}</title>", f"<style>{_CSS}</style></head><body>", f"<h1>{e(title)}</h1>"]
-    out.append("<table>" + "".join(f"<tr><th>{e(str(k))}</th><td>{e(_fmt(v))}</td></tr>"
+           f"<title>{e(title)}</title>", f"<style>{PAGE_CSS}</style></head><body>", f"<h1>{e(title)}</h1>"]
+    out.append("<table>" + "".join(f"<tr><th>{e(str(k))}</th><td>{e(format_value(v))}</td></tr>"
                                    for k, v in summary.items()) + "</table>")
     for n in notes:
         out.append(f'<p class="note">{e(n)}</p>')
@@ -125,7 +122,7 @@ def build_html(
         out.append("<table><tr><th>measure</th><th>value</th><th>ideal</th></tr>")
         for key, label, fmt, ideal in MEASURE_ROWS:
             if key in measures:
-                out.append(f'<tr><td>{e(label)}</td><td class="num">{e(_fmt(measures[key], fmt))}</td>'
+                out.append(f'<tr><td>{e(label)}</td><td class="num">{e(format_value(measures[key], fmt))}</td>'
                            f"<td>{e(ideal)}</td></tr>")
         out.append("</table>")
     else:
@@ -164,19 +161,6 @@ def _measures(mesh: Any) -> dict[str, Any]:
     return m
 
 
-def _replace_folder(tmp: str, target: str, force: bool) -> None:
-    if os.path.exists(target):
-        if not force:
-            raise MeshIOError(f"{target}: output exists; pass --force to replace it")
-        old = tempfile.mkdtemp(prefix=f".{os.path.basename(target)}.old.", dir=os.path.dirname(target))
-        os.rmdir(old)
-        os.replace(target, old)
-        os.replace(tmp, target)
-        shutil.rmtree(old, ignore_errors=True)
-    else:
-        os.replace(tmp, target)
-
-
 def make_report(
     mesh_path: str,
     out_dir: str,
@@ -210,9 +194,6 @@ def make_report(
 
     say = log or (lambda _msg: None)
     out_dir = os.path.abspath(out_dir)
-    if os.path.exists(out_dir) and not force:
-        raise MeshIOError(f"{out_dir}: output exists; pass --force to replace it")
-    parent = os.path.dirname(out_dir)
     name = os.path.splitext(os.path.basename(mesh_path))[0]
     stages: list[tuple[str, float]] = []
     notes: list[str] = []
@@ -227,10 +208,7 @@ def make_report(
         say(f"{stage}: {stages[-1][1]:.2f} s")
         return value
 
-    created = make_folders(parent)
-    tmp = tempfile.mkdtemp(prefix=f".{os.path.basename(out_dir)}.tmp.", dir=parent)
-    done = False
-    try:
+    with atomic_folder(out_dir, force) as tmp:
         mesh = timed("read", lambda: read_mesh(mesh_path))
         if sphere_path:
             mesh = timed("read sphere", lambda: attach_sphere(mesh, read_mesh(sphere_path)))
@@ -310,19 +288,11 @@ def make_report(
         }
         if "gim_size" in measures:
             summary["geometry image"] = (f"{measures['gim_size']}² pixels, Hausdorff "
-                                         f"{_fmt(measures.get('gim_error_pct'), '{:.3f}')}% of the bbox diagonal")
+                                         f"{format_value(measures.get('gim_error_pct'), '{:.3f}')}% of the bbox diagonal")
         page = build_html(title=f"symsphere report: {name}", summary=summary, measures=measures, stages=stages,
                           images=images, params=params, notes=notes, files=files, folder=tmp, embed=embed)
         with open(os.path.join(tmp, "report.html"), "w", encoding="utf-8") as fh:
             fh.write(page)
-        os.chmod(tmp, 0o755)
-        _replace_folder(tmp, out_dir, force)
-        done = True
-    finally:
-        if os.path.exists(tmp):
-            shutil.rmtree(tmp, ignore_errors=True)
-        if not done:
-            remove_folders(created)
     return {"folder": out_dir, "html": os.path.join(out_dir, "report.html"),
             "files": [f for _, f in files] + [f for _, f in images], "stages": stages, "measures": measures,
             "notes": notes, "renderer": renderer.name, "frames": frames, "seconds_per_frame": per_frame}

@@ -4,12 +4,13 @@ from __future__ import annotations
 
 import contextlib
 import os
+import shutil
 import tempfile
 from collections.abc import Iterator
 
 from toolkit.errors import MeshIOError
 
-__all__ = ["atomic_path", "check_output_path", "make_folders", "remove_folders"]
+__all__ = ["atomic_path", "atomic_folder", "check_output_path", "make_folders", "remove_folders"]
 
 
 def check_output_path(path: str, force: bool) -> None:
@@ -71,5 +72,38 @@ def atomic_path(path: str, force: bool = False) -> Iterator[str]:
             if os.path.exists(tmp):
                 os.unlink(tmp)
     finally:
+        if not done:
+            remove_folders(created)
+
+
+@contextlib.contextmanager
+def atomic_folder(folder: str, force: bool = False) -> Iterator[str]:
+    """Yield a temporary folder beside ``folder``; on success it replaces ``folder`` whole.
+
+    All or nothing: on any error the temporary folder, and any parent folder made for it, is
+    removed and ``folder`` is left as it was. An existing ``folder`` is replaced only with ``force``.
+    """
+    target = os.path.abspath(folder)
+    if os.path.exists(target) and not force:
+        raise MeshIOError(f"{target}: output exists; pass --force to replace it")
+    parent = os.path.dirname(target)
+    created = make_folders(parent)
+    tmp = tempfile.mkdtemp(prefix=f".{os.path.basename(target)}.tmp.", dir=parent)
+    done = False
+    try:
+        yield tmp
+        os.chmod(tmp, 0o777 & ~_umask())  # mkdtemp makes 0700; give the folder the usual mode
+        if os.path.exists(target):
+            old = tempfile.mkdtemp(prefix=f".{os.path.basename(target)}.old.", dir=parent)
+            os.rmdir(old)
+            os.replace(target, old)
+            os.replace(tmp, target)
+            shutil.rmtree(old, ignore_errors=True)
+        else:
+            os.replace(tmp, target)
+        done = True
+    finally:
+        if os.path.exists(tmp):
+            shutil.rmtree(tmp, ignore_errors=True)
         if not done:
             remove_folders(created)

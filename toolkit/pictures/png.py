@@ -4,10 +4,11 @@ from __future__ import annotations
 
 import io
 import os
-import tempfile
 
 import numpy as np
 from numpy.typing import NDArray
+
+from toolkit.io.atomic import atomic_path
 
 __all__ = ["encode_png", "write_png", "read_png"]
 
@@ -27,23 +28,11 @@ def encode_png(rgb: NDArray[np.uint8]) -> bytes:
 
 
 def write_png(path: str, rgb: NDArray[np.uint8], *, force: bool = True) -> str:
-    """Write ``rgb`` as a PNG atomically (temp file in the same folder, then ``os.replace``)."""
-    from toolkit.io.atomic import check_output_path
-
-    check_output_path(path, force)
+    """Write ``rgb`` as a PNG atomically (:func:`toolkit.io.atomic.atomic_path`)."""
     data = encode_png(rgb)
-    folder = os.path.dirname(os.path.abspath(path))
-    fd, tmp = tempfile.mkstemp(prefix=".render.", suffix=".tmp.png", dir=folder)
-    try:
-        with os.fdopen(fd, "wb") as fh:
+    with atomic_path(path, force) as tmp:
+        with open(tmp, "wb") as fh:
             fh.write(data)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; give the usual file mode
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
     return os.path.abspath(path)
 
 
