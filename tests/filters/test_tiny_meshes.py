@@ -14,7 +14,7 @@ from filters.spherical_parameterize import FILTER, TINY_FACES, spherical_paramet
 from filters.symmetry_split import NoDiskSplitError, symmetry_split
 from toolkit import shapes
 from toolkit.app.cli import main
-from toolkit.errors import FilterRuntimeError
+from toolkit.errors import PreconditionError
 from toolkit.io import read_mesh, write_mesh
 from toolkit.mesh import Mesh
 
@@ -131,13 +131,12 @@ def test_a_flipped_symmetry_map_falls_back_on_a_tiny_mesh(monkeypatch):
 
 
 @pytest.mark.filterwarnings("ignore:invalid value:RuntimeWarning")  # the split meets the unused vertex
-def test_no_seamless_map_is_a_one_line_error():
-    # an unused vertex at the centroid: the projection is undefined there and no
-    # polyhedron realizes the faces with it
+def test_a_vertex_no_face_places_is_a_one_line_error():
+    # an unused vertex at the centroid has no place on the sphere: refused before any path runs
     V = np.vstack([TET, TET.mean(axis=0)])
-    with pytest.raises(FilterRuntimeError, match="no flip-free map of this 4-face mesh") as err:
+    with pytest.raises(PreconditionError, match="1 of 5 vertices belong to no face \\(first 4\\)") as err:
         spherical_parameterize(V, TET_F)
-    assert "\n" not in str(err.value) and "1 unused" in str(err.value)
+    assert "\n" not in str(err.value)
 
 
 def test_the_filter_reports_the_path_and_no_seam():

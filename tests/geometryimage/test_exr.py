@@ -96,8 +96,11 @@ def test_bad_input(tmp_path, image):
         write_exr(tmp_path / "a.exr", image, CHANNELS, compression="lzw")
     with pytest.raises(ValueError, match="dtype"):
         write_exr(tmp_path / "a.exr", image, CHANNELS, dtype="double")
-    with pytest.raises(MeshIOError, match="folder"):
-        write_exr(tmp_path / "missing" / "a.exr", image, CHANNELS)
+    (tmp_path / "file").write_text("x")
+    with pytest.raises(MeshIOError, match="cannot make the folder"):
+        write_exr(tmp_path / "file" / "a.exr", image, CHANNELS)
+    write_exr(tmp_path / "missing" / "a.exr", image, CHANNELS)  # a missing folder is made when writing
+    assert (tmp_path / "missing" / "a.exr").exists()
     with pytest.raises(MeshIOError, match="not found"):
         read_exr(tmp_path / "nothing.exr")
 

@@ -54,7 +54,10 @@ def atomic_path(path: str, force: bool = False) -> Iterator[str]:
     check_output_path(path, force)
     folder = os.path.dirname(os.path.abspath(path))
     base, ext = os.path.splitext(os.path.basename(path))
-    created = make_folders(folder)
+    try:
+        created = make_folders(folder)
+    except OSError as exc:
+        raise MeshIOError(f"{path}: cannot make the folder {folder}: {exc.strerror or exc}") from None
     done = False
     try:
         fd, tmp = tempfile.mkstemp(prefix=f".{base}.", suffix=f".tmp{ext}", dir=folder)
