@@ -1,0 +1,93 @@
+"""symsphere view: a headless screenshot with something drawn, and one-line errors for bad inputs."""
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from toolkit.app.cli import main
+from toolkit.app.view import corner_sphere_coords, front_camera, layout_offsets, view
+from toolkit.errors import MissingDependencyError
+from toolkit.io import write_mesh
+from toolkit.pictures import read_png
+from toolkit.shapes import ellipsoid, icosphere, torus
+
+REPO = Path(__file__).resolve().parents[3]
+
+
+@pytest.fixture(scope="module")
+def meshes(tmp_path_factory):
+    d = tmp_path_factory.mktemp("view")
+    m = ellipsoid((1.0, 0.7, 0.5), 2)
+    half = (np.asarray(m.vertices)[m.faces].mean(axis=1)[:, 1] < 0).astype(np.int8)
+    write_mesh(m.replace(vertex_attrs={}), str(d / "ell.ply"))
+    write_mesh(m.with_attrs(face={"half": half}), str(d / "ell_sphere.ply"))
+    write_mesh(icosphere(1), str(d / "ico.ply"))
+    write_mesh(torus(), str(d / "torus.ply"))
+    write_mesh(icosphere(2), str(d / "remesh.ply"))
+    return d
+
+
+def _drawn_fraction(path):
+    img = read_png(str(path)).astype(np.int64)
+    background = img[0, 0]
+    return float((np.abs(img - background).sum(axis=2) > 30).mean())
+
+
+def test_screenshot_cli_draws_the_model_and_sphere(meshes, tmp_path):
+    pytest.importorskip("polyscope")
+    out = tmp_path / "shot.png"
+    # Its own process: polyscope initialises once per process.
+    proc = subprocess.run([sys.executable, "-m", "toolkit.app.cli", "view", str(meshes / "ell.ply"), "--sphere",
+                           str(meshes / "ell_sphere.ply"), "--remesh", str(meshes / "remesh.ply"),
+                           "--screenshot", str(out), "--width", "320", "--height", "160"],
+                          capture_output=True, text=True, timeout=120, cwd=REPO)
+    assert proc.returncode == 0, proc.stderr
+    img = read_png(str(out))
+    assert img.shape == (160, 320, 3)
+    assert _drawn_fraction(out) > 0.05
+    assert "model, sphere, remesh" in proc.stdout
+
+
+def test_screenshot_with_the_pictures_fallback(meshes, tmp_path):
+    out = tmp_path / "p.png"
+    info = view(str(meshes / "ell.ply"), str(meshes / "ell_sphere.ply"), screenshot=str(out), backend="pictures",
+                show="halves", width=200, height=100)
+    assert info["backend"] == "toolkit.pictures" and info["structures"] == ["model", "sphere"]
+    assert read_png(str(out)).shape == (100, 200, 3) and _drawn_fraction(out) > 0.05
+
+
+@pytest.mark.parametrize("args, needle", [
+    (["torus.ply"], "MeshValidationError: torus.ply: not genus 0"),
+    (["ell.ply", "--sphere", "ico.ply"], "MeshValidationError: ico.ply: 42 vertices and 80 faces"),
+])
+def test_bad_inputs_are_one_line_exit_1(meshes, tmp_path, capsys, args, needle):
+    out = tmp_path / "x.png"
+    argv = ["view", *[str(meshes / a) if a.endswith(".ply") else a for a in args], "--screenshot", str(out),
+            "--backend", "pictures"]
+    assert main(argv) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith(needle), err
+    assert not out.exists()
+
+
+def test_missing_polyscope_says_how_to_install(meshes, monkeypatch):
+    monkeypatch.setitem(sys.modules, "polyscope", None)  # import polyscope -> ImportError
+    with pytest.raises(MissingDependencyError, match=r'pip install "symsphere\[view\]"'):
+        view(str(meshes / "ell.ply"), str(meshes / "ell_sphere.ply"))
+
+
+def test_corner_coords_unwrap_across_the_meridian():
+    # One face straddling phi = 0 (from +z toward +x): its phi values stay within one cell span.
+    sphere = np.array([[0.1, 0.0, 1.0], [-0.1, 0.0, 1.0], [0.0, 0.1, 1.0]])
+    sphere /= np.linalg.norm(sphere, axis=1, keepdims=True)
+    uv = corner_sphere_coords(sphere, np.array([[0, 1, 2]]), count=8)
+    assert np.ptp(uv[:, 0]) < 1.0 and np.ptp(uv[:, 1]) < 1.0
+
+
+def test_layout_and_camera():
+    assert layout_offsets([np.array([2.0, 1, 1]), np.array([1.0, 1, 1])], 0.5) == [0.0, 2.0]
+    eye, target = front_camera(np.array([-4.0, -1, -1]), np.array([4.0, 1, 1]), aspect=2.0)
+    assert np.allclose(target, 0) and eye[2] > 4.0
