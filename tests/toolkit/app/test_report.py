@@ -1,8 +1,12 @@
 """toolkit.app.report and the render/report CLI commands: a real report folder whose every <img> resolves."""
 
+import base64
+import json
 import os
+import select
 import shutil
 import subprocess
+import time
 from html.parser import HTMLParser
 
 import numpy as np
@@ -138,16 +142,139 @@ def test_cli_report(meshes, tmp_path):
     assert rc == 0 and (tmp_path / "r" / "report.html").exists()
 
 
-def test_screenshot_with_chromium(report_dir, tmp_path):
-    exe = shutil.which("chromium") or shutil.which("chromium-browser") or shutil.which("google-chrome")
-    if not exe:
+def _chromium():
+    return shutil.which("chromium") or shutil.which("chromium-browser") or shutil.which("google-chrome")
+
+
+class Chromium:
+    """Headless Chromium driven over the DevTools protocol on a pipe (``--remote-debugging-pipe``).
+
+    No websocket library: the browser reads NUL-terminated JSON commands on fd 3 and answers on
+    fd 4. :meth:`load` navigates, waits for the load event and returns what the page saw:
+    every ``<img>`` as (src, complete, naturalWidth, naturalHeight) and the console / log errors.
+    """
+
+    def __init__(self, exe, width=1000, height=1400, timeout=60.0):
+        r_in, self._w = os.pipe()
+        self._r, w_out = os.pipe()
+
+        def child_fds():
+            a, b = os.dup(r_in), os.dup(w_out)  # first above 4, so the dup2 calls cannot clobber each other
+            os.dup2(a, 3)
+            os.dup2(b, 4)
+
+        self.proc = subprocess.Popen(
+            [exe, "--headless", "--no-sandbox", "--disable-gpu", "--no-first-run", "--remote-debugging-pipe",
+             f"--window-size={width},{height}", "about:blank"],
+            preexec_fn=child_fds, pass_fds=(3, 4), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        os.close(r_in)
+        os.close(w_out)
+        self.timeout, self.events, self._buf, self._n = timeout, [], b"", 0
+        page = next(t for t in self.send("Target.getTargets")["targetInfos"] if t["type"] == "page")
+        self.session = self.send("Target.attachToTarget", {"targetId": page["targetId"], "flatten": True})["sessionId"]
+        for domain in ("Page", "Runtime", "Log"):
+            self.send(f"{domain}.enable", session=self.session)
+
+    def send(self, method, params=None, session=None):
+        self._n += 1
+        msg = {"id": self._n, "method": method, "params": params or {}, **({"sessionId": session} if session else {})}
+        os.write(self._w, json.dumps(msg).encode() + b"\0")
+        return self._wait(lambda m, n=self._n: m.get("id") == n)
+
+    def _wait(self, wanted):
+        end = time.monotonic() + self.timeout
+        while True:
+            while b"\0" in self._buf:
+                raw, self._buf = self._buf.split(b"\0", 1)
+                msg = json.loads(raw)
+                if "method" in msg:
+                    self.events.append(msg)
+                if wanted(msg):
+                    if "error" in msg:
+                        raise RuntimeError(f"chromium: {msg['error']}")
+                    return msg.get("result", msg.get("params"))
+            left = end - time.monotonic()
+            if left <= 0 or not select.select([self._r], [], [], left)[0]:
+                raise TimeoutError("chromium did not answer in time")
+            chunk = os.read(self._r, 1 << 20)
+            if not chunk:
+                raise EOFError("chromium closed its DevTools pipe")
+            self._buf += chunk
+
+    def load(self, url):
+        self.events.clear()
+        self.send("Page.navigate", {"url": url}, session=self.session)
+        self._wait(lambda m: m.get("method") == "Page.loadEventFired")
+        js = ("JSON.stringify([...document.images].map(i => [i.getAttribute('src').slice(0, 60), i.complete, "
+              "i.naturalWidth, i.naturalHeight]))")
+        images = json.loads(self.send("Runtime.evaluate", {"expression": js, "returnByValue": True},
+                                      session=self.session)["result"]["value"])
+        errors = []
+        for e in self.events:
+            p = e["params"]
+            if e["method"] == "Runtime.consoleAPICalled" and p["type"] in ("error", "assert"):
+                errors.append(" ".join(str(a.get("value", a.get("description", ""))) for a in p["args"]))
+            elif e["method"] == "Runtime.exceptionThrown":
+                errors.append(p["exceptionDetails"].get("text", "exception"))
+            elif e["method"] == "Log.entryAdded" and p["entry"]["level"] == "error":
+                errors.append(f"{p['entry']['text']} {p['entry'].get('url', '')}")
+        return images, errors
+
+    def screenshot(self, path):
+        shot = self.send("Page.captureScreenshot", {"format": "png", "captureBeyondViewport": True},
+                         session=self.session)
+        path.write_bytes(base64.b64decode(shot["data"]))
+
+    def close(self):
+        try:
+            self.send("Browser.close")
+        except (OSError, EOFError, TimeoutError, RuntimeError):
+            pass
+        try:
+            self.proc.wait(10)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+            self.proc.wait()
+        os.close(self._w)
+        os.close(self._r)
+
+
+@pytest.fixture(scope="module")
+def chromium():
+    exe = _chromium()
+    if not exe:  # .ci/run installs Debian's chromium; elsewhere: apt-get install -y chromium
         pytest.skip("no chromium on PATH")
+    browser = Chromium(exe)
+    yield browser
+    browser.close()
+
+
+def test_report_in_a_real_browser(report_dir, chromium, tmp_path):
     out, _ = report_dir
-    shot = tmp_path / "shot.png"
-    subprocess.run([exe, "--headless", "--no-sandbox", "--disable-gpu", f"--screenshot={shot}",
-                    "--window-size=1000,1400", (out / "report.html").as_uri()], check=True, timeout=60,
-                   capture_output=True)
-    assert shot.stat().st_size > 10_000
+    images, errors = chromium.load((out / "report.html").as_uri())
+    assert len(images) >= 6
+    for src, complete, w, h in images:
+        assert complete and w > 0 and h > 0, f"{src} did not decode ({w}x{h})"
+    assert errors == []
+    shot = tmp_path / "report.png"
+    chromium.screenshot(shot)
+    img = read_png(str(shot))
+    assert img.shape[1] > 900 and img.shape[0] >= 1000 and img.std() > 10  # more than a blank page
+
+
+def test_the_browser_check_sees_broken_pages(report_dir, chromium, tmp_path):
+    # The check above would fail on a missing picture or a console error.
+    out, _ = report_dir
+    page = (out / "report.html").read_text(encoding="utf-8").replace(
+        "</body>", '<img src="missing.png"><script>console.error("boom")</script></body>')
+    broken = out.parent / "broken.html"
+    broken.write_text(page, encoding="utf-8")
+    try:
+        images, errors = chromium.load(broken.as_uri())
+    finally:
+        broken.unlink()
+    assert [w for src, _, w, _ in images if src == "missing.png"] == [0]
+    assert any("boom" in e for e in errors) and any("missing.png" in e for e in errors)
 
 
 def test_report_times_the_parameterization_stages(meshes, tmp_path):
