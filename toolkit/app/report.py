@@ -163,6 +163,56 @@ def _measures(mesh: Any) -> dict[str, Any]:
     return m
 
 
+def _histograms(mesh: Any, width: int) -> list[tuple[str, str, np.ndarray]]:
+    """(file, caption, picture) of the log area ratio per face and the angle error per corner."""
+    from toolkit.measures import corner_angles
+    from toolkit.pictures import face_log_area_ratio, histogram
+
+    v, f, s = np.asarray(mesh.vertices), np.asarray(mesh.faces), np.asarray(mesh.vertex_attrs["sphere"])
+    w, h = max(320, width * 2 // 3), max(200, width * 3 // 8)
+    area = face_log_area_ratio(v, f, s)
+    angle = np.degrees(corner_angles(s, f) - corner_angles(v, f)).ravel()
+    return [("area_histogram.png", "histogram of the per-face log2 area ratio sphere/model (0: area kept)",
+             histogram(area, xlabel="log2 area ratio", title="faces", width=w, height=h, marker=0.0)),
+            ("angle_histogram.png", "histogram of the per-corner angle error θ* − θ in degrees (0: angle kept)",
+             histogram(angle, xlabel="angle error (degrees)", title="corners", width=w, height=h, marker=0.0))]
+
+
+def _sweep(mesh: Any, balances: Sequence[float], this_balance: float | None, this: Mapping[str, Any],
+           say: Callable[[str], None]) -> list[dict[str, Any]]:
+    """The distortion of the parameterization at every balance (the report's own map is reused)."""
+    rows = []
+    for b in balances:
+        if this_balance is not None and abs(b - this_balance) < 1e-12:
+            m = this
+        else:
+            out, _ = registry.get(PARAMETERIZE).run(mesh, balance=b)
+            m = _measures(out)
+        rows.append({"balance": float(b), "angle_deg": float(m["angle_deg"]), "area": float(m["area"]),
+                     "flips": int(m["flips"])})
+        say(f"  balance {b:g}: angle {m['angle_deg']:.3f}°, area {m['area']:.4f}")
+    return rows
+
+
+def _sweep_chart(rows: Sequence[Mapping[str, Any]], this: Mapping[str, Any], this_balance: float | None,
+                 width: int) -> np.ndarray:
+    from toolkit.pictures import scatter
+
+    pts = [(r["angle_deg"], r["area"]) for r in rows]
+    labels = [f"balance {r['balance']:g}" for r in rows]
+    mine = next((k for k, r in enumerate(rows) if this_balance is not None
+                 and abs(r["balance"] - this_balance) < 1e-12), None)
+    if mine is None:
+        pts.append((float(this["angle_deg"]), float(this["area"])))
+        labels.append("this map")
+        mine = len(pts) - 1
+    else:
+        labels[mine] += " (this map)"
+    return scatter(pts, labels, highlight=mine, xlabel="angle distortion, mean |corner angle error| (degrees)",
+                   ylabel="area distortion", title="balance sweep", width=max(360, width * 2 // 3),
+                   height=max(240, width // 2))
+
+
 def _replace_folder(tmp: str, target: str, force: bool) -> None:
     if os.path.exists(target):
         if not force:
@@ -188,13 +238,17 @@ def make_report(
     geometry_image: bool = True,
     embed: bool = False,
     backend: str = "auto",
+    sweep: Sequence[float] | None = None,
     log: Callable[[str], None] | None = None,
 ) -> dict[str, Any]:
     """Run the pipeline on ``mesh_path`` and write ``out_dir`` (``report.html``, PLYs, EXR, PNGs).
 
     Stages: read; parameterize (skipped when ``sphere_path`` is given or the mesh already
     carries ``sphere``); distortion measures; ``remesh_uniform`` at ``remesh_level``;
-    ``geometry_image`` (unless ``geometry_image=False``); pictures.
+    ``geometry_image`` (unless ``geometry_image=False``); pictures, with histograms of the
+    per-face log area ratio and the per-corner angle error. With ``sweep`` (balance values),
+    the mesh is also parameterized at each balance and a chart places this map's (angle, area)
+    distortion among theirs, to show where it sits on the trade-off.
     Everything goes into a temporary folder beside ``out_dir`` that is renamed into place
     last; an existing ``out_dir`` is replaced only with ``force``.
 
@@ -202,7 +256,8 @@ def make_report(
     -------
     dict
         ``folder``, ``html`` (path), ``files`` (names), ``stages`` [(name, seconds)],
-        ``measures``, ``notes``, ``renderer``, ``frames``, ``seconds_per_frame``.
+        ``measures``, ``notes``, ``renderer``, ``frames``, ``seconds_per_frame``, ``sweep``
+        ([{balance, angle_deg, area, flips}], empty without ``sweep``).
     """
     from toolkit import pictures as R
     from toolkit.io import read_mesh, write_mesh
@@ -230,6 +285,8 @@ def make_report(
     tmp = tempfile.mkdtemp(prefix=f".{os.path.basename(out_dir)}.tmp.", dir=parent)
     try:
         mesh = timed("read", lambda: read_mesh(mesh_path))
+        plain = mesh
+        this_balance = None
         if sphere_path:
             mesh = timed("read sphere", lambda: attach_sphere(mesh, read_mesh(sphere_path)))
             notes.append(f"Parameterization read from {os.path.basename(sphere_path)}.")
@@ -238,6 +295,7 @@ def make_report(
         else:
             mesh, prep = timed(PARAMETERIZE, lambda: registry.get(PARAMETERIZE).run(mesh))
             params[PARAMETERIZE] = prep["params"]
+            this_balance = prep["params"].get("balance")
             stages += [(f"  {PARAMETERIZE} / {key}", sec) for key, sec in prep["stage_seconds"].items()
                        if key != "total"]
         measures = timed("measures", lambda: _measures(mesh))
@@ -298,7 +356,19 @@ def make_report(
                 images.append(("geometry image normals, (N + 1) / 2", "gim_normals.png"))
             except (ImportError, ValueError) as exc:
                 notes.append(f"geometry image preview skipped: {exc}")
+        for fname, caption, img in _histograms(mesh, width):
+            R.write_png(os.path.join(tmp, fname), img)
+            images.append((caption, fname))
         stages.append(("pictures", time.perf_counter() - t0))
+        sweep_rows: list[dict[str, Any]] = []
+        if sweep:
+            sweep_rows = timed(f"balance sweep ({', '.join(f'{b:g}' for b in sweep)})",
+                               lambda: _sweep(plain, sweep, this_balance, measures, say))
+            R.write_png(os.path.join(tmp, "balance_sweep.png"), _sweep_chart(sweep_rows, measures, this_balance,
+                                                                             width))
+            images.append(("angle and area distortion of this map (red) and of the other balance values",
+                           "balance_sweep.png"))
+            params["balance sweep"] = sweep_rows
         frames = renderer.frames - frames0
         per_frame = (renderer.seconds - secs0) / frames if frames else 0.0
         params["render"] = {"width": width, "height": height, "backend": renderer.name, "supersample": 2}
@@ -320,4 +390,5 @@ def make_report(
             shutil.rmtree(tmp, ignore_errors=True)
     return {"folder": out_dir, "html": os.path.join(out_dir, "report.html"),
             "files": [f for _, f in files] + [f for _, f in images], "stages": stages, "measures": measures,
-            "notes": notes, "renderer": renderer.name, "frames": frames, "seconds_per_frame": per_frame}
+            "notes": notes, "renderer": renderer.name, "frames": frames, "seconds_per_frame": per_frame,
+            "sweep": sweep_rows}

@@ -26,12 +26,14 @@ Modules: :mod:`~toolkit.pictures.colormaps` (palette, colour maps),
 :mod:`~toolkit.pictures.scenes` (what each kind draws), :mod:`~toolkit.pictures.camera`
 (views, head light), :mod:`~toolkit.pictures.open3d_backend` and
 :mod:`~toolkit.pictures.software_backend` (drawing), :mod:`~toolkit.pictures.renderer`
-(frames, tiling), :mod:`~toolkit.pictures.colorbar` (legend) and :mod:`~toolkit.pictures.png`.
+(frames, tiling), :mod:`~toolkit.pictures.colorbar` (legend), :mod:`~toolkit.pictures.plots` (histograms and
+scatter charts for the report) and :mod:`~toolkit.pictures.png`.
 """
 
 from toolkit.pictures.camera import ALL_VIEWS, VIEWS, Camera, fit_camera, shade
 from toolkit.pictures.colorbar import ColorBar, draw_colorbar
 from toolkit.pictures.colormaps import BACKGROUND, CHECKER_COLORS, apply_colormap, diverging, sequential
+from toolkit.pictures.plots import histogram, scatter
 from toolkit.pictures.png import encode_png, read_png, write_png
 from toolkit.pictures.renderer import Renderer, get_renderer, render_scene, render_views
 from toolkit.pictures.scenes import (
@@ -59,5 +61,5 @@ __all__ = [
     "face_log_area_ratio", "face_angle_distortion", "subdivision_template",
     "chessboard_scene", "normals_scene", "area_scene", "angle_scene", "wireframe_scene", "seam_scene",
     "scene_for", "fit_camera", "shade", "draw_colorbar", "render_scene", "render_views",
-    "encode_png", "write_png", "read_png", "get_renderer",
+    "encode_png", "write_png", "read_png", "get_renderer", "histogram", "scatter",
 ]

@@ -50,7 +50,7 @@ def meshes(tmp_path_factory):
 def report_dir(meshes, tmp_path_factory):
     out = tmp_path_factory.mktemp("out") / "rep"
     result = make_report(str(meshes / "ell.ply"), str(out), sphere_path=str(meshes / "ell_sphere.ply"),
-                         width=160, height=120, remesh_level=1)
+                         width=160, height=120, remesh_level=1, sweep=(0.0, 1.0))
     return out, result
 
 
@@ -72,6 +72,24 @@ def test_report_html_references_every_picture(report_dir):
     assert {"report.html", "ell_sphere.ply", "seam.png", "chessboard_all.png"} <= names
     assert not [n for n in os.listdir(out.parent) if n.startswith(".")]  # the temp folder is gone
     assert result["frames"] >= 6 and result["seconds_per_frame"] > 0
+
+
+def test_report_histograms_and_balance_sweep(report_dir):
+    out, result = report_dir
+    page = (out / "report.html").read_text(encoding="utf-8")
+    for name in ("area_histogram.png", "angle_histogram.png", "balance_sweep.png"):
+        img = read_png(str(out / name))
+        assert img.shape[0] >= 200 and img.shape[1] >= 320 and (img < 250).any(), name  # something drawn
+        assert f'src="{name}"' in page
+    assert [r["balance"] for r in result["sweep"]] == [0.0, 1.0]
+    assert all(r["flips"] == 0 and r["angle_deg"] >= 0 and r["area"] >= 0 for r in result["sweep"])
+
+
+def test_cli_report_rejects_a_bad_sweep_before_writing(meshes, tmp_path, capsys):
+    rc = main(["report", str(meshes / "ell.ply"), "-o", str(tmp_path / "r"), "--sweep", "0,2"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 1 and len(err) == 1 and "--sweep 0,2" in err[0]
+    assert not (tmp_path / "r").exists()
 
 
 def test_report_outputs_are_readable(report_dir):

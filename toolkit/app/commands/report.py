@@ -24,7 +24,22 @@ def configure(p: argparse.ArgumentParser) -> None:
     add_filter_options(p, "render", ("width", "height", "backend"), prefix="pictures: ",
                        defaults={"width": 640, "height": 480})
     p.add_argument("--embed", action="store_true", help="embed the pictures in report.html as data URIs")
+    p.add_argument("--sweep", nargs="?", const="0,0.3,0.6,1", metavar="B,B,...",
+                   help="also parameterize at these balance values (default 0,0.3,0.6,1) and chart this map's "
+                        "angle/area distortion among theirs")
     p.add_argument("-q", "--quiet", action="store_true")
+
+
+def _balances(text: str) -> list[float]:
+    from toolkit.errors import ParamError
+
+    try:
+        values = [float(t) for t in text.split(",") if t.strip()]
+    except ValueError:
+        raise ParamError(f"--sweep {text}: expected comma-separated numbers in [0, 1], e.g. 0,0.3,0.6,1") from None
+    if not values or any(not 0.0 <= b <= 1.0 for b in values):
+        raise ParamError(f"--sweep {text}: every balance must be in [0, 1]")
+    return values
 
 
 def run(args: argparse.Namespace) -> int:
@@ -35,11 +50,12 @@ def run(args: argparse.Namespace) -> int:
     remesh = filter_params(args, "remesh_uniform", where=NAME)
     check_output_folder("-o", args.output, [args.mesh, args.sphere], force=args.force)
     pictures = filter_params(args, "render", where=NAME)
+    sweep = _balances(args.sweep) if args.sweep else None
     log = None if args.quiet else (lambda msg: print(f"  {msg}", file=sys.stderr))
     result = make_report(args.mesh, args.output, force=args.force, sphere_path=args.sphere,
                          width=pictures["width"], height=pictures["height"],
                          remesh_level=remesh["level"], geometry_image=not args.no_geometry_image,
-                         embed=args.embed, backend=pictures.get("backend", "auto"), log=log)
+                         embed=args.embed, backend=pictures.get("backend", "auto"), sweep=sweep, log=log)
     total = sum(s for name, s in result["stages"] if not name.startswith(" "))
     for note in result["notes"]:
         print(f"note: {note}", file=sys.stderr)
