@@ -33,6 +33,7 @@ source fingerprint, params and measured error in its header.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -123,6 +124,7 @@ def geometry_image(
     equalize: str = "auto",
     equalize_size: int = 129,
     equalize_sweeps: int = 15,
+    progress: Callable[[float, str], None] | None = None,
 ) -> GeometryImage:
     """Sample an octahedral geometry image, choosing its size by a measured error bound.
 
@@ -161,6 +163,8 @@ def geometry_image(
         Size ``2^k + 1`` of the coarse grid that is warped. Default 129.
     equalize_sweeps : int, optional
         Relaxation sweeps per coarse level. Default 15.
+    progress : callable, optional
+        ``progress(fraction, message)`` before each size is tried.
 
     Returns
     -------
@@ -209,7 +213,9 @@ def geometry_image(
 
     tried: list[dict[str, Any]] = []
     best = None
-    for n in sizes:
+    for k, n in enumerate(sizes):
+        if progress is not None:  # the share of candidate sizes reached; a search that meets the bound ends early
+            progress(0.9 * k / len(sizes), f"size {n}x{n}")
         raw, channels = sample(V, F, S, size=n, mapping=mapping, normals=normals, attributes=attributes,
                                locator=locator, warp=warp)
         image = raw.astype(dtype).astype(np.float32)      # what is stored
@@ -333,7 +339,7 @@ def _apply(mesh, p, progress):
                          error=p.error if p.error > 0 else None, mapping=p.octahedral_map,
                          max_size=p.max_size, normals=normals, attributes=attributes,
                          pixel_type=p.pixel_type, samples=p.samples, equalize=p.equalize,
-                         equalize_size=p.equalize_size, equalize_sweeps=p.equalize_sweeps)
+                         equalize_size=p.equalize_size, equalize_sweeps=p.equalize_sweeps, progress=progress)
     diagonal = mesh.bbox_diagonal
     measured = dict(gim.measured)
     error_info = {

@@ -35,6 +35,7 @@ a central projection checked face by face; the report's ``path`` names the route
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 
 import numpy as np
 from numpy.typing import NDArray
@@ -143,11 +144,19 @@ def _symmetry_path(
     stitch: bool = True,
     mobius: bool = True,
     measure_stages: bool = True,
+    progress: Callable[[float, str], None] | None = None,
 ) -> tuple[NDArray[np.float64], dict]:
     """The paper's pipeline (stages 1-6 above) behind :func:`spherical_parameterize`."""
     V = as_vertices(vertices)
     F = as_faces(faces, len(V))
     settings = balance_settings(float(balance))
+    # Progress is the share of this run's stages started (not of its time): a bar moves at each stage.
+    plan = ["symmetry_plane", "symmetry_split", "hemisphere_map", "refine"] + ["seam_stitch"] * stitch + \
+        ["mobius"] * mobius
+
+    def begin(stage: str, message: str | None = None) -> None:
+        if progress is not None:
+            progress(plan.index(stage) / len(plan), message or stage)
     seconds: dict[str, float] = {}
     stages: dict[str, dict] = {}
     notes: list[str] = []
@@ -157,6 +166,7 @@ def _symmetry_path(
         if measure_stages:
             stages[name] = distortion(V, F, S)
 
+    begin("symmetry_plane")
     t = time.perf_counter()
     plane = symmetry_plane(V, F)
     seconds["symmetry_plane"] = time.perf_counter() - t
@@ -172,9 +182,11 @@ def _symmetry_path(
     seconds["symmetry_split"] = seconds["hemisphere_map"] = 0.0
     best = None
     for mode, normal in tries:
+        begin("symmetry_split", f"symmetry_split ({mode})")
         t = time.perf_counter()
         split = symmetry_split(V, F, point=plane["point"], normal=normal, mode=mode)
         seconds["symmetry_split"] += time.perf_counter() - t
+        begin("hemisphere_map")
         t = time.perf_counter()
         hm = hemisphere_map(V, F, face_half=split["face_half"], seam_loop=split["seam_loop"])
         seconds["hemisphere_map"] += time.perf_counter() - t
@@ -193,6 +205,7 @@ def _symmetry_path(
     if balance == 0.0:
         # the angle-preserving end: the conformal map; limbed shapes it cannot keep
         # bijective fall back to the paper's literal refinement below
+        begin("refine", "conformal_refine")
         t = time.perf_counter()
         cr = conformal_refine(V, F, sphere=S)
         seconds["conformal_refine"] = time.perf_counter() - t
@@ -207,6 +220,7 @@ def _symmetry_path(
             cr = None
     rf = None
     if cr is None:
+        begin("refine", "quasi_harmonic_refine")
         t = time.perf_counter()
         rf = quasi_harmonic_refine(V, F, disk_uv=hm["disk_uv"], face_half=split["face_half"], seam=split["seam"],
                                    system=hm["system"], **settings)
@@ -223,6 +237,7 @@ def _symmetry_path(
         measure("quasi_harmonic_refine", S)
 
         if stitch:
+            begin("seam_stitch")
             t = time.perf_counter()
             st = seam_stitch(V, F, sphere=S, seam=split["seam"], face_scale=rf["face_scale"])
             seconds["seam_stitch"] = time.perf_counter() - t
@@ -231,6 +246,7 @@ def _symmetry_path(
 
     mob_info = None
     if mobius:
+        begin("mobius")
         t = time.perf_counter()
         S, mob_info = mobius_area_normalize(V, F, S)
         seconds["mobius"] = time.perf_counter() - t
@@ -282,6 +298,7 @@ def spherical_parameterize(
     stitch: bool = True,
     mobius: bool = True,
     measure_stages: bool = True,
+    progress: Callable[[float, str], None] | None = None,
 ) -> tuple[NDArray[np.float64], dict]:
     """Bijective map of a closed genus-0 surface onto the unit sphere.
 
@@ -300,6 +317,8 @@ def spherical_parameterize(
         Run the area-minimising Möbius normalisation. Default True.
     measure_stages : bool, optional
         Measure the distortion after every stage (else only at the end).
+    progress : callable, optional
+        ``progress(fraction, stage)`` as each stage starts (fraction: stages started / planned).
 
     Returns
     -------
@@ -338,7 +357,7 @@ def spherical_parameterize(
     t_all = time.perf_counter()
     try:
         S, report = _symmetry_path(V, F, balance=balance, split_mode=split_mode, stitch=stitch, mobius=mobius,
-                                   measure_stages=measure_stages)
+                                   measure_stages=measure_stages, progress=progress)
     except (NoDiskSplitError, _FlippedMap) as exc:
         if len(F) > TINY_FACES:
             raise
@@ -453,7 +472,7 @@ FILTER = FilterSpec(
 @FILTER.apply
 def _apply(mesh, p, progress):
     S, rep = spherical_parameterize(mesh.vertices, mesh.faces, balance=p.balance, split_mode=p.split_mode,
-                                    stitch=p.stitch, mobius=p.mobius)
+                                    stitch=p.stitch, mobius=p.mobius, progress=progress)
     halves = rep.pop("halves")
     vh = np.zeros(mesh.n_vertices, np.int8)
     vh[mesh.faces[halves["face_half"] == 1].ravel()] = 1

@@ -14,7 +14,7 @@ Read this module top to bottom:
    sidecar) and returns a small JSON-able record; it never raises for a bad input.
 4. :func:`run_batch` dispatches :func:`run_one` over a ``ProcessPoolExecutor`` (default) or a
    Dask cluster (``dask="local"`` for a loopback ``LocalCluster``, or a scheduler address),
-   prints one progress line per finished input and writes ``OUTDIR/batch_summary.{csv,json}``.
+   reports each finished input (:mod:`toolkit.app.progress`) and writes ``OUTDIR/batch_summary.{csv,json}``.
 
 Resuming: after an input finishes, the worker writes ``OUTDIR/<stem>/.batch.json``
 atomically (input sha256, graph text, symsphere version, outputs, measures). An input is
@@ -41,7 +41,6 @@ import json
 import os
 import re
 import signal
-import sys
 import time
 import uuid
 from collections import deque
@@ -626,12 +625,6 @@ def _run_dask(tasks: list[BatchTask], workers: int, address: str, fn, emit: Call
                 cluster.close()
 
 
-def _progress_line(record: dict[str, Any], k: int, n: int) -> None:
-    name = os.path.basename(record["input"])
-    tail = f": {record['message']}" if record["status"] == "failed" else ""
-    print(f"[{k}/{n}] {record['status']} {name} {record['seconds']:.1f} s{tail}", file=sys.stderr, flush=True)
-
-
 def run_batch(graph, inputs, outdir, *, workers: int | None = None, dask: str | None = None, force: bool = False,
               input_node: str | None = None, progress: bool | Progress = False, timeout: float | None = DEFAULT_TIMEOUT,
               _task_fn: Callable[[BatchTask], dict[str, Any]] | None = None) -> BatchSummary:
@@ -654,8 +647,9 @@ def run_batch(graph, inputs, outdir, *, workers: int | None = None, dask: str | 
     force : bool
         Redo inputs whose outputs are up to date.
     progress : bool or callable
-        ``True`` prints ``[k/n] status name seconds`` per finished input on stderr; a callable
-        gets ``(record, k, n)``.
+        ``True`` shows a :class:`toolkit.app.progress.BatchProgress` on stderr (a bar on a
+        terminal, else a ``[k/n] status name seconds, ETA`` line per finished input); a
+        callable gets ``(record, k, n)``.
     timeout : float or None
         Seconds an input may run before it fails with a timeout (None: no limit).
 
@@ -684,7 +678,11 @@ def run_batch(graph, inputs, outdir, *, workers: int | None = None, dask: str | 
     tasks = [BatchTask(i, path, name, os.path.join(outdir, name), text, gpath, input_node, force, batch_id)
              for i, (path, name) in enumerate(zip(files, _names(files)))]
     fn = _task_fn or run_one
-    report = _progress_line if progress is True else (progress if callable(progress) else None)
+    if progress is True:
+        from toolkit.app.progress import BatchProgress
+
+        progress = BatchProgress()
+    report = progress if callable(progress) else None
     records: dict[int, dict[str, Any]] = {}
 
     def emit(record: dict[str, Any]) -> None:

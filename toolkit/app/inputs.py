@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import time
+from collections.abc import Callable
 from typing import Any
 
 from toolkit import registry
@@ -15,25 +16,33 @@ from toolkit.validate import attach_sphere, require_closed_genus0
 __all__ = ["parameterize_file", "mesh_with_sphere", "sphere_mesh", "PARAMETERIZE"]
 
 PARAMETERIZE = "spherical_parameterize"
+Progress = Callable[[float, str], None]
 
 
-def parameterize_file(path: str, **params: Any) -> tuple[Mesh, dict[str, Any], float]:
-    """Read, validate and parameterize ``path``; return ``(mesh with 'sphere', report, read seconds)``."""
+def parameterize_file(path: str, progress: Progress | None = None, **params: Any
+                      ) -> tuple[Mesh, dict[str, Any], float]:
+    """Read, validate and parameterize ``path``; return ``(mesh with 'sphere', report, read seconds)``.
+
+    ``progress(fraction, stage)`` is the filter's progress callback (e.g. a
+    :class:`toolkit.app.progress.StageProgress`).
+    """
     t = time.perf_counter()
     mesh = read_mesh(path)
     read_seconds = time.perf_counter() - t
     params = {k: v for k, v in params.items() if v is not None}
-    out, report = run_filter(registry.get(PARAMETERIZE), [mesh], params, where=os.path.basename(path))
+    out, report = run_filter(registry.get(PARAMETERIZE), [mesh], params, where=os.path.basename(path),
+                             progress=progress)
     return out, report, read_seconds
 
 
-def mesh_with_sphere(mesh_path: str, sphere_path: str | None, **params: Any) -> tuple[Mesh, dict[str, Any] | None]:
+def mesh_with_sphere(mesh_path: str, sphere_path: str | None, progress: Progress | None = None,
+                     **params: Any) -> tuple[Mesh, dict[str, Any] | None]:
     """The mesh of ``mesh_path`` carrying ``sphere``: from ``sphere_path`` (a ``param`` output) or computed.
 
     Returns ``(mesh, param_report or None)``.
     """
     if not sphere_path:
-        out, report, _ = parameterize_file(mesh_path, **params)
+        out, report, _ = parameterize_file(mesh_path, progress, **params)
         return out, report
     mesh = read_mesh(mesh_path)
     require_closed_genus0(mesh, os.path.basename(mesh_path))

@@ -40,12 +40,14 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("--preview", metavar="P.png", help="also write a PNG of the normals")
     p.add_argument("--report", metavar="R.json")
     p.add_argument("--force", action="store_true")
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress on stderr")
 
 
 def run(args: argparse.Namespace) -> int:
     from toolkit import registry
     from toolkit.app.inputs import PARAMETERIZE, mesh_with_sphere
     from toolkit.app.options import filter_params
+    from toolkit.app.progress import StageProgress
     from toolkit.errors import ParamError, SymsphereError
     from toolkit.execute import run_filter
     from toolkit.io.jsonfile import write_json
@@ -61,13 +63,18 @@ def run(args: argparse.Namespace) -> int:
                   [args.mesh, args.sphere], force=args.force)
     where = f"{os.path.basename(args.mesh)}: gim"
     spec = registry.get(FILTER)
-    mesh, param_report = mesh_with_sphere(args.mesh, args.sphere, balance=balance)
-    out, report = run_filter(spec, [mesh], params, where=where)
+    name = os.path.basename(args.mesh)
+    with StageProgress(f"{name}: param", quiet=args.quiet) as progress:
+        mesh, param_report = mesh_with_sphere(args.mesh, args.sphere, progress, balance=balance)
+    with StageProgress(f"{name}: gim", quiet=args.quiet) as progress:
+        out, report = run_filter(spec, [mesh], params, where=where, progress=progress)
     if report.get("error_met") is False and not (args.sphere or "size" in params or balance is not None):
         default = registry.get(PARAMETERIZE).param("balance").default
         first = {"balance": default, "size": report["size"], "error_pct": report["error_pct"]}
-        mesh2, param_report2 = mesh_with_sphere(args.mesh, None, balance=RETRY_BALANCE)
-        out2, report2 = run_filter(spec, [mesh2], params, where=where)
+        with StageProgress(f"{name}: param (balance {RETRY_BALANCE})", quiet=args.quiet) as progress:
+            mesh2, param_report2 = mesh_with_sphere(args.mesh, None, progress, balance=RETRY_BALANCE)
+        with StageProgress(f"{name}: gim (balance {RETRY_BALANCE})", quiet=args.quiet) as progress:
+            out2, report2 = run_filter(spec, [mesh2], params, where=where, progress=progress)
         better = report2["error_met"] or report2["error"] < report["error"]
         if better:
             out, report, param_report = out2, report2, param_report2

@@ -25,18 +25,21 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("--report", metavar="REPORT.json", help="measures per stage, parameters and seconds")
     add_filter_options(p, FILTER, ("balance", "split_mode"))
     p.add_argument("--force", action="store_true", help="replace existing outputs")
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress on stderr")
 
 
 def run(args: argparse.Namespace) -> int:
     from toolkit.app.inputs import parameterize_file, sphere_mesh
     from toolkit.app.options import filter_params
+    from toolkit.app.progress import StageProgress
     from toolkit.io import write_mesh
     from toolkit.io.jsonfile import write_json
     from toolkit.io.paths import check_outputs
 
     params = filter_params(args, FILTER, where=NAME)
     check_outputs({"-o": args.output, "--report": args.report}, [args.mesh], force=args.force)
-    out, report, read_seconds = parameterize_file(args.mesh, **params)
+    with StageProgress(f"{os.path.basename(args.mesh)}: param", quiet=args.quiet) as progress:
+        out, report, read_seconds = parameterize_file(args.mesh, progress, **params)
     write_mesh(sphere_mesh(out), args.output, force=args.force)
     final = report["final"]
     stages = report.get("stage_seconds", {})
