@@ -13,7 +13,9 @@ Read this module top to bottom:
 3. :func:`run_one` runs one input end to end *in the worker* (hash, skip check, graph run,
    sidecar) and returns a small JSON-able record; it never raises for a bad input.
 4. :func:`run_batch` dispatches :func:`run_one` over a ``ProcessPoolExecutor`` (default) or a
-   Dask cluster (``dask="local"`` for a loopback ``LocalCluster``, or a scheduler address),
+   Dask cluster (``dask="local"`` for a loopback ``LocalCluster``, a scheduler address, or a
+   client of :func:`dask_client` reused across batches; workers import symsphere once as they
+   start, through a worker plugin, and the largest inputs go first),
    reports each finished input (:mod:`toolkit.app.progress`) and writes ``OUTDIR/batch_summary.{csv,json}``.
 
 Resuming: after an input finishes, the worker writes ``OUTDIR/<stem>/.batch.json``
@@ -33,6 +35,7 @@ retries the task once (``allowed-failures = 1`` on a local cluster) and then rep
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import glob
 import hashlib
@@ -63,6 +66,8 @@ __all__ = [
     "is_up_to_date",
     "SIDECAR",
     "SUMMARY_NAME",
+    "dask_client",
+    "preload",
 ]
 
 SIDECAR = ".batch.json"
@@ -557,16 +562,46 @@ def _run_pool(tasks: list[BatchTask], workers: int, fn, emit: Callable[[dict[str
             emit(_run_isolated(fn, task, ctx, threads))
 
 
-def _run_dask(tasks: list[BatchTask], workers: int, address: str, fn, emit: Callable[[dict[str, Any]], None],
-              timeout: float | None = None) -> int:
-    """Run on Dask (``address == "local"``: a loopback LocalCluster); return the number of workers.
+def preload(filter_ids: Sequence[str] = ()) -> None:
+    """Import what :func:`run_one` needs (the graph engine, the readers, these filters) ahead of the first task."""
+    import numpy  # noqa: F401
+    import scipy.sparse  # noqa: F401
 
-    With ``timeout``, when no result arrives for that long the inputs still without one fail
-    (Dask cannot stop a running task; a local cluster is closed at the end).
+    import toolkit.io  # noqa: F401
+    from toolkit import registry
+
+    for fid in filter_ids:
+        registry.get(fid)
+
+
+def _dask_config(workers: int) -> dict[str, Any]:
+    # Local cluster: one task per worker at a time (no tasks queued on a worker that may die with
+    # them) and a task whose worker died twice is failed. A remote scheduler keeps its own settings.
+    # Workers are not daemonic: the MeshLab reader runs in a child process of the worker.
+    return {"distributed.scheduler.allowed-failures": 1, "distributed.scheduler.worker-saturation": 1.0,
+            "distributed.worker.daemon": False,
+            "distributed.nanny.pre-spawn-environ": {"MALLOC_TRIM_THRESHOLD_": 65536,
+                                                    **{v: _threads_per_worker(workers) for v in _THREAD_VARS}}}
+
+
+#: Seconds to reach a remote scheduler before ``--dask ADDRESS`` fails.
+CONNECT_TIMEOUT = 5.0
+
+
+@contextlib.contextmanager
+def dask_client(address: str, workers: int):
+    """A ``distributed.Client`` for ``address``, closed (with its cluster) on exit.
+
+    ``"local"`` starts a loopback LocalCluster of ``workers`` processes, with the settings of
+    :func:`_dask_config` held for the cluster's whole life (a worker the nanny restarts after a
+    crash reads them again); any other address reaches that scheduler, which keeps its own.
+    Pass the client to :func:`run_batch` (``dask=client``) to reuse one cluster across several
+    batches. An unreachable scheduler is a one-line :class:`SymsphereError` after
+    :data:`CONNECT_TIMEOUT` seconds.
     """
     try:
         import dask
-        from distributed import Client, LocalCluster, wait
+        from distributed import Client, LocalCluster
     except ImportError as exc:
         from toolkit.errors import MissingDependencyError
 
@@ -574,58 +609,82 @@ def _run_dask(tasks: list[BatchTask], workers: int, address: str, fn, emit: Call
                                      "pip install 'symsphere[dask]'") from None
     import logging
 
-    cluster = None
-    # Local cluster: one task per worker at a time (no tasks queued on a worker that may die with
-    # them) and a task whose worker died twice is failed. A remote scheduler keeps its own settings.
-    # Workers are not daemonic: the MeshLab reader runs in a child process of the worker.
-    config = {"distributed.scheduler.allowed-failures": 1, "distributed.scheduler.worker-saturation": 1.0,
-              "distributed.worker.daemon": False,
-              "distributed.nanny.pre-spawn-environ": {"MALLOC_TRIM_THRESHOLD_": 65536,
-                                                      **{v: _threads_per_worker(workers) for v in _THREAD_VARS}}}
-    with dask.config.set(config):
+    with dask.config.set(_dask_config(workers)):
         if address == "local":
-            cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
-                                   dashboard_address=None, silence_logs=logging.CRITICAL)
-            client = Client(cluster)
-        else:
-            try:
-                client = Client(address, timeout="10s")
-            except (OSError, TimeoutError) as exc:
-                raise SymsphereError(f"--dask {address}: cannot reach the scheduler ({_one_line(exc)})") from None
+            with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
+                              dashboard_address=None, silence_logs=logging.CRITICAL) as cluster:
+                with Client(cluster) as client:
+                    yield client
+            return
         try:
-            n_workers = len(client.scheduler_info().get("workers", {})) or workers
-            futures = {client.submit(fn, task, key=f"symsphere-batch-{task.index}-{task.name}", pure=False): task
-                       for task in tasks}
-            remaining = set(futures)
-            while remaining:
-                try:
-                    done, remaining = wait(list(remaining), timeout=timeout, return_when="FIRST_COMPLETED")
-                except TimeoutError:
-                    done = set()
-                if not done:  # no result for `timeout` seconds: the rest fail
-                    for fut in sorted(remaining, key=lambda f: futures[f].index):
-                        emit(_timeout_record(futures[fut], timeout))
-                    break
-                for fut in sorted(done, key=lambda f: futures[f].index):
-                    task = futures[fut]
-                    try:  # waits again if the result was lost with its worker and is being recomputed
-                        record = fut.result()
-                    except Exception as exc:
-                        if type(exc).__name__ == "KilledWorker":
-                            message = f"WorkerCrashed: the worker process died ({str(exc).split('. ')[0]})"
-                        else:
-                            message = _one_line(exc)
-                        record = _crash_record(task, message)
-                    emit(record)
-                    fut.release()
-            return n_workers
-        finally:
-            client.close()
-            if cluster is not None:
-                cluster.close()
+            client = Client(address, timeout=f"{CONNECT_TIMEOUT:g}s")
+        except (OSError, TimeoutError, ValueError) as exc:
+            raise SymsphereError(f"--dask {address}: cannot reach the scheduler ({_one_line(exc)})") from None
+        with client:
+            yield client
 
 
-def run_batch(graph, inputs, outdir, *, workers: int | None = None, dask: str | None = None, force: bool = False,
+def _register_preload(client, filter_ids: Sequence[str], workers: int) -> None:
+    from toolkit.app.dask_worker import SymspherePreload
+
+    plugin = SymspherePreload(tuple(filter_ids), _threads_per_worker(workers))
+    if hasattr(client, "register_plugin"):
+        client.register_plugin(plugin)
+    else:  # distributed < 2023.9
+        client.register_worker_plugin(plugin)
+
+
+def _run_dask(tasks: list[BatchTask], client, fn, emit: Callable[[dict[str, Any]], None],
+              timeout: float | None = None, filter_ids: Sequence[str] = (), workers: int = 1) -> int:
+    """Run on the Dask ``client``; return its number of workers.
+
+    Workers get the :class:`~toolkit.app.dask_worker.SymspherePreload` plugin first, and the
+    largest input files are submitted with the highest priority, so a big mesh does not start
+    last and leave the other workers idle at the end. With ``timeout``, when no result arrives
+    for that long the inputs still without one fail (Dask cannot stop a running task).
+    """
+    from distributed import wait
+
+    _register_preload(client, filter_ids, workers)
+    n_workers = len(client.scheduler_info().get("workers", {})) or workers
+
+    def size(task: BatchTask) -> int:
+        try:
+            return os.path.getsize(task.input)
+        except OSError:
+            return 0
+
+    order = sorted(tasks, key=lambda t: (-size(t), t.index))
+    futures = {client.submit(fn, task, key=f"symsphere-batch-{task.batch_id[:8]}-{task.index}-{task.name}",
+                             pure=False, priority=len(order) - rank): task
+               for rank, task in enumerate(order)}
+    remaining = set(futures)
+    while remaining:
+        try:
+            done, remaining = wait(list(remaining), timeout=timeout, return_when="FIRST_COMPLETED")
+        except TimeoutError:
+            done = set()
+        if not done:  # no result for `timeout` seconds: the rest fail
+            for fut in sorted(remaining, key=lambda f: futures[f].index):
+                emit(_timeout_record(futures[fut], timeout))
+                fut.cancel()
+            break
+        for fut in sorted(done, key=lambda f: futures[f].index):
+            task = futures[fut]
+            try:  # waits again if the result was lost with its worker and is being recomputed
+                record = fut.result()
+            except Exception as exc:
+                if type(exc).__name__ == "KilledWorker":
+                    message = f"WorkerCrashed: the worker process died ({str(exc).split('. ')[0]})"
+                else:
+                    message = _one_line(exc)
+                record = _crash_record(task, message)
+            emit(record)
+            fut.release()
+    return n_workers
+
+
+def run_batch(graph, inputs, outdir, *, workers: int | None = None, dask: Any = None, force: bool = False,
               input_node: str | None = None, progress: bool | Progress = False, timeout: float | None = DEFAULT_TIMEOUT,
               _task_fn: Callable[[BatchTask], dict[str, Any]] | None = None) -> BatchSummary:
     """Run ``graph`` once per input mesh; return the :class:`BatchSummary` (also written to ``outdir``).
@@ -641,9 +700,11 @@ def run_batch(graph, inputs, outdir, *, workers: int | None = None, dask: str | 
         Output folder (created); holds one folder per input and ``batch_summary.{csv,json}``.
     workers : int, optional
         Parallel workers (default: CPU cores, at most the number of inputs).
-    dask : str, optional
-        ``"local"`` for a loopback ``distributed.LocalCluster`` of ``workers`` processes, or a
-        scheduler address (``tcp://host:8786``); ``None`` runs on a local process pool.
+    dask : str or distributed.Client, optional
+        ``"local"`` for a loopback ``distributed.LocalCluster`` of ``workers`` processes, a
+        scheduler address (``tcp://host:8786``), or a client of :func:`dask_client` to reuse
+        (left open); ``None`` runs on a local process pool. The scheduler is reached before
+        anything is written, so an unreachable one leaves ``outdir`` untouched.
     force : bool
         Redo inputs whose outputs are up to date.
     progress : bool or callable
@@ -668,16 +729,28 @@ def run_batch(graph, inputs, outdir, *, workers: int | None = None, dask: str | 
     outdir = os.path.abspath(os.fspath(outdir))
     if os.path.exists(outdir) and not os.path.isdir(outdir):
         raise SymsphereError(f"{outdir}: output folder is a file")
-    os.makedirs(outdir, exist_ok=True)
     if workers is not None and workers < 1:
         raise SymsphereError(f"--workers {workers}: must be at least 1")
     n_workers = max(1, min(workers or os.cpu_count() or 1, len(files)))
+    with contextlib.ExitStack() as stack:
+        client = None
+        if dask is not None and not isinstance(dask, str):
+            client = dask
+        elif dask:
+            client = stack.enter_context(dask_client(dask, n_workers))
+        return _run(graph, files, outdir, n_workers, client, force, input_node, progress, timeout, _task_fn, t0)
+
+
+def _run(graph, files, outdir, n_workers, client, force, input_node, progress, timeout, task_fn, t0
+         ) -> BatchSummary:
+    """:func:`run_batch` once its inputs are known and its Dask client (if any) connected."""
+    os.makedirs(outdir, exist_ok=True)
     text = graph.to_toml()
     gpath = os.path.abspath(graph.path) if graph.path else None
     batch_id = uuid.uuid4().hex
     tasks = [BatchTask(i, path, name, os.path.join(outdir, name), text, gpath, input_node, force, batch_id)
              for i, (path, name) in enumerate(zip(files, _names(files)))]
-    fn = _task_fn or run_one
+    fn = task_fn or run_one
     if progress is True:
         from toolkit.app.progress import BatchProgress
 
@@ -691,8 +764,9 @@ def run_batch(graph, inputs, outdir, *, workers: int | None = None, dask: str | 
             report(record, len(records), len(tasks))
 
     try:
-        if dask:
-            n_workers = _run_dask(tasks, n_workers, dask, fn, emit, timeout)
+        if client is not None:
+            filter_ids = sorted({node.type for node in graph.nodes.values()})
+            n_workers = _run_dask(tasks, client, fn, emit, timeout, filter_ids, n_workers)
         else:
             _run_pool(tasks, n_workers, fn, emit, timeout)
     finally:
@@ -700,6 +774,6 @@ def run_batch(graph, inputs, outdir, *, workers: int | None = None, dask: str | 
             if t.index not in records:
                 records[t.index] = _crash_record(t, "Interrupted: the batch stopped before this input finished")
         summary = BatchSummary([records[t.index] for t in tasks], outdir, time.perf_counter() - t0,
-                               "dask" if dask else "local", n_workers)
+                               "dask" if client is not None else "local", n_workers)
         summary.write()
     return summary
