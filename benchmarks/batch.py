@@ -8,7 +8,8 @@ Meshes: ../shared/meshes/genus0 (or $SYMSPHERE_MESHES) by default (``--limit N``
 exists, else ``tests/graphs/batch_repair.toml`` (check + repair). Every run writes into a fresh
 temporary folder (nothing is skipped). ``cpu s`` is the sum of the per-input times measured in
 the workers; ``speed-up`` is the 1-worker wall time over this row's. The machine may be
-shared: the load average is printed before and after.
+shared: the load average is printed before and after. The Dask row's wall time includes
+starting the LocalCluster (``start s``, also printed on its own) and the workers' preload.
 """
 
 from __future__ import annotations
@@ -59,23 +60,38 @@ def main() -> int:
     rows = []
     base = None
     for backend, workers in runs:
+        start = 0.0
         with tempfile.TemporaryDirectory(prefix="symsphere-batch-bench-") as out:
             t = time.perf_counter()
-            s = run_batch(graph, files, out, workers=workers, dask="local" if backend == "dask" else None)
+            if backend == "dask":
+                from toolkit.app.batch import dask_client
+
+                with dask_client("local", workers) as client:
+                    client.wait_for_workers(workers)
+                    start = time.perf_counter() - t
+                    s = run_batch(graph, files, out, workers=workers, dask=client)
+            else:
+                s = run_batch(graph, files, out, workers=workers)
             wall = time.perf_counter() - t
         cpu = sum(r["seconds"] for r in s.records)
         if base is None:
             base = wall
         c = s.counts
-        rows.append((backend, workers, wall, cpu, base / wall, c["done"], c["failed"], os.getloadavg()[0]))
+        rows.append((backend, workers, wall, start, cpu, base / wall, c["done"], c["failed"], os.getloadavg()[0]))
         failed = [f"{r['name']}: {r['message']}" for r in s.records if r["status"] == "failed"]
         for line in failed:
             print(f"  failed {line}")
 
-    print(f"\n{'backend':8s} {'workers':>7s} {'wall s':>8s} {'cpu s':>8s} {'speed-up':>8s} {'done':>5s} "
-          f"{'failed':>6s} {'load':>5s}")
-    for backend, workers, wall, cpu, speed, done, failed, load in rows:
-        print(f"{backend:8s} {workers:7d} {wall:8.2f} {cpu:8.2f} {speed:8.2f} {done:5d} {failed:6d} {load:5.2f}")
+    print(f"\n{'backend':8s} {'workers':>7s} {'wall s':>8s} {'start s':>8s} {'cpu s':>8s} {'speed-up':>8s} "
+          f"{'done':>5s} {'failed':>6s} {'load':>5s}")
+    for backend, workers, wall, start, cpu, speed, done, failed, load in rows:
+        print(f"{backend:8s} {workers:7d} {wall:8.2f} {start:8.2f} {cpu:8.2f} {speed:8.2f} {done:5d} {failed:6d} "
+              f"{load:5.2f}")
+    pool = {w: wall for b, w, wall, *_ in rows if b == "pool"}
+    for backend, workers, wall, start, *_ in rows:
+        if backend == "dask" and workers in pool:
+            print(f"dask / pool wall time with {workers} workers: {wall / pool[workers]:.3f} "
+                  f"(cluster start {start:.2f} s of it)")
     print(f"load average after {os.getloadavg()[0]:.2f}")
     return 0
 

@@ -624,10 +624,18 @@ def dask_client(address: str, workers: int):
             yield client
 
 
+def _worker_setup(filter_ids: tuple[str, ...], threads: int) -> None:
+    """What every Dask worker runs once as it starts: the thread limit, then :func:`preload`."""
+    _limit_threads(threads)
+    preload(filter_ids)
+
+
 def _register_preload(client, filter_ids: Sequence[str], workers: int) -> None:
+    import functools
+
     from toolkit.app.dask_worker import SymspherePreload
 
-    plugin = SymspherePreload(tuple(filter_ids), _threads_per_worker(workers))
+    plugin = SymspherePreload(functools.partial(_worker_setup, tuple(filter_ids), _threads_per_worker(workers)))
     if hasattr(client, "register_plugin"):
         client.register_plugin(plugin)
     else:  # distributed < 2023.9

@@ -9,22 +9,24 @@ worker's first task.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 from distributed.diagnostics.plugin import WorkerPlugin
 
 __all__ = ["SymspherePreload"]
 
 
 class SymspherePreload(WorkerPlugin):
-    """Limit BLAS threads and import symsphere and the graph's filters on every (also later) worker."""
+    """Run ``setup_fn()`` on every worker, present and future (batch passes its thread limit and preload).
+
+    The function is handed in (pickled by reference) rather than imported here, so this module
+    and :mod:`toolkit.app.batch` do not import each other.
+    """
 
     name = "symsphere-preload"
 
-    def __init__(self, filter_ids: tuple[str, ...], threads: int):
-        self.filter_ids = tuple(filter_ids)
-        self.threads = int(threads)
+    def __init__(self, setup_fn: Callable[[], None]):
+        self.setup_fn = setup_fn
 
     def setup(self, worker) -> None:
-        from toolkit.app.batch import _limit_threads, preload
-
-        _limit_threads(self.threads)
-        preload(self.filter_ids)
+        self.setup_fn()
