@@ -44,6 +44,7 @@ import json
 import os
 import re
 import signal
+import sys
 import time
 import uuid
 from collections import deque
@@ -580,8 +581,7 @@ def _dask_config(workers: int) -> dict[str, Any]:
     # Workers are not daemonic: the MeshLab reader runs in a child process of the worker.
     return {"distributed.scheduler.allowed-failures": 1, "distributed.scheduler.worker-saturation": 1.0,
             "distributed.worker.daemon": False,
-            "distributed.nanny.pre-spawn-environ": {"MALLOC_TRIM_THRESHOLD_": 65536,
-                                                    **{v: _threads_per_worker(workers) for v in _THREAD_VARS}}}
+            "distributed.nanny.pre-spawn-environ": {v: _threads_per_worker(workers) for v in _THREAD_VARS}}
 
 
 #: Seconds to reach a remote scheduler before ``--dask ADDRESS`` fails.
@@ -624,8 +624,36 @@ def dask_client(address: str, workers: int):
             yield client
 
 
+# glibc mallopt parameters, and the fixed values _malloc_like_a_process sets.
+_M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3
+_MMAP_THRESHOLD_BYTES = 32 << 20  # glibc's own ceiling for its dynamic threshold on 64-bit
+_TRIM_THRESHOLD_BYTES = 2 * _MMAP_THRESHOLD_BYTES
+
+
+def _malloc_like_a_process() -> None:
+    """Undo Dask's ``MALLOC_TRIM_THRESHOLD_`` on a worker (glibc only; elsewhere nothing).
+
+    Dask's nannies start workers with that variable to hand freed memory back to the OS, and
+    setting it switches off glibc's dynamic mmap threshold: every NumPy temporary above 128 KiB
+    is then mmap'ed, zero-filled by page faults and unmapped again, which makes the sparse
+    solves of a parameterization far slower than in a pool worker (README, Measured: Batch).
+    A fixed large mmap threshold and trim threshold give back the plain process's behaviour.
+    """
+    if "MALLOC_TRIM_THRESHOLD_" not in os.environ or not sys.platform.startswith("linux"):
+        return
+    import ctypes
+
+    try:
+        libc = ctypes.CDLL("libc.so.6")
+        libc.mallopt(_M_MMAP_THRESHOLD, _MMAP_THRESHOLD_BYTES)
+        libc.mallopt(_M_TRIM_THRESHOLD, _TRIM_THRESHOLD_BYTES)
+    except (OSError, AttributeError):  # not glibc (musl): its malloc ignores the variable anyway
+        pass
+
+
 def _worker_setup(filter_ids: tuple[str, ...], threads: int) -> None:
-    """What every Dask worker runs once as it starts: the thread limit, then :func:`preload`."""
+    """What every Dask worker runs once as it starts: malloc and thread settings, then :func:`preload`."""
+    _malloc_like_a_process()
     _limit_threads(threads)
     preload(filter_ids)
 
