@@ -99,18 +99,20 @@ def load_view_meshes(mesh: Mesh | str, sphere: Mesh | str | None = None, *, reme
     """
     from toolkit import registry
     from toolkit.app.inputs import PARAMETERIZE
+    from toolkit.execute import run_filter
     from toolkit.validate import attach_sphere, require_closed_genus0
 
     where = os.path.basename(mesh) if isinstance(mesh, (str, os.PathLike)) else "mesh"
     model = _read(mesh)
-    require_closed_genus0(model, where)
-    if sphere is not None:
-        swhere = os.path.basename(sphere) if isinstance(sphere, (str, os.PathLike)) else "sphere"
-        model = attach_sphere(model, _read(sphere), swhere)
-    elif "sphere" in model.vertex_attrs:
-        model = attach_sphere(model, model, where)
-    else:
-        model, _ = registry.get(PARAMETERIZE).run(model)
+    if sphere is None and "sphere" not in model.vertex_attrs:  # as `param` does, with its errors
+        model, _ = run_filter(registry.get(PARAMETERIZE), [model], {}, where=where)
+    else:  # as `remesh` / `gim --sphere` do
+        require_closed_genus0(model, where)
+        if sphere is not None:
+            swhere = os.path.basename(sphere) if isinstance(sphere, (str, os.PathLike)) else "sphere"
+            model = attach_sphere(model, _read(sphere), swhere)
+        else:
+            model = attach_sphere(model, model, where)
     out = {"model": model}
     if remesh is not None:
         out["remesh"] = _read(remesh)

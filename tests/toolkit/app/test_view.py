@@ -27,6 +27,8 @@ def meshes(tmp_path_factory):
     write_mesh(icosphere(1), str(d / "ico.ply"))
     write_mesh(torus(), str(d / "torus.ply"))
     write_mesh(icosphere(2), str(d / "remesh.ply"))
+    other = m.replace(faces=np.ascontiguousarray(np.asarray(m.faces)[::-1]))  # same counts, faces in another order
+    write_mesh(other, str(d / "reordered_sphere.ply"))
     return d
 
 
@@ -60,8 +62,10 @@ def test_screenshot_with_the_pictures_fallback(meshes, tmp_path):
 
 
 @pytest.mark.parametrize("args, needle", [
-    (["torus.ply"], "MeshValidationError: torus.ply: not genus 0"),
+    (["torus.ply"], "MeshValidationError: torus.ply: input 'mesh': not genus 0"),  # param's words
+    (["torus.ply", "--sphere", "ico.ply"], "MeshValidationError: torus.ply: not genus 0"),  # remesh's
     (["ell.ply", "--sphere", "ico.ply"], "MeshValidationError: ico.ply: 42 vertices and 80 faces"),
+    (["ell.ply", "--sphere", "reordered_sphere.ply"], "MeshValidationError: reordered_sphere.ply: 320 faces differ"),
 ])
 def test_bad_inputs_are_one_line_exit_1(meshes, tmp_path, capsys, args, needle):
     out = tmp_path / "x.png"
