@@ -1,7 +1,7 @@
 """Batch benchmark: wall time of one graph over a mesh collection, 1 vs 2 local workers, and Dask vs the pool.
 
 Usage: ``python benchmarks/batch.py [--meshes FOLDER|GLOB|FILES...] [--graph G.toml] [--workers 1,2] [--no-dask]
-[--limit N]``
+[--limit N] [--repeat N]``
 
 Meshes: ../shared/meshes/genus0 (or $SYMSPHERE_MESHES) by default (``--limit N`` keeps the N smallest files). Graph:
 ``tests/graphs/batch_parameterize.toml`` (repair + ``spherical_parameterize``) when that filter
@@ -33,6 +33,9 @@ def main() -> int:
     ap.add_argument("--dask-workers", type=int, default=2, help="workers of the Dask LocalCluster run")
     ap.add_argument("--no-dask", action="store_true", help="skip the Dask LocalCluster run")
     ap.add_argument("--limit", type=int, default=0, help="keep only the N smallest mesh files")
+    ap.add_argument("--repeat", type=int, default=1,
+                    help="run the whole sequence N times, alternating backends (on a shared machine compare "
+                         "the best of each)")
     args = ap.parse_args()
 
     sys.path.insert(0, REPO)
@@ -59,7 +62,7 @@ def main() -> int:
             print("(dask.distributed not installed: no Dask run)")
     rows = []
     base = None
-    for backend, workers in runs:
+    for backend, workers in runs * max(1, args.repeat):
         start = 0.0
         with tempfile.TemporaryDirectory(prefix="symsphere-batch-bench-") as out:
             t = time.perf_counter()
@@ -87,11 +90,17 @@ def main() -> int:
     for backend, workers, wall, start, cpu, speed, done, failed, load in rows:
         print(f"{backend:8s} {workers:7d} {wall:8.2f} {start:8.2f} {cpu:8.2f} {speed:8.2f} {done:5d} {failed:6d} "
               f"{load:5.2f}")
-    pool = {w: wall for b, w, wall, *_ in rows if b == "pool"}
-    for backend, workers, wall, start, *_ in rows:
-        if backend == "dask" and workers in pool:
-            print(f"dask / pool wall time with {workers} workers: {wall / pool[workers]:.3f} "
-                  f"(cluster start {start:.2f} s of it)")
+    pool: dict[int, float] = {}
+    dask: dict[int, tuple[float, float]] = {}
+    for backend, workers, wall, start, *_ in rows:  # the best run of each backend
+        if backend == "pool":
+            pool[workers] = min(pool.get(workers, wall), wall)
+        elif wall < dask.get(workers, (float("inf"), 0.0))[0]:
+            dask[workers] = (wall, start)
+    for workers, (wall, start) in dask.items():
+        if workers in pool:
+            print(f"dask / pool wall time with {workers} workers, best runs: {wall / pool[workers]:.3f} "
+                  f"(cluster start {start:.2f} s of the Dask run)")
     print(f"load average after {os.getloadavg()[0]:.2f}")
     return 0
 

@@ -579,8 +579,10 @@ def _dask_config(workers: int) -> dict[str, Any]:
     # Local cluster: one task per worker at a time (no tasks queued on a worker that may die with
     # them) and a task whose worker died twice is failed. A remote scheduler keeps its own settings.
     # Workers are not daemonic: the MeshLab reader runs in a child process of the worker.
+    # Dask's statistical profiler (a thread sampling every stack for the dashboard) is off:
+    # it competes with the one task a worker runs and nobody reads it here.
     return {"distributed.scheduler.allowed-failures": 1, "distributed.scheduler.worker-saturation": 1.0,
-            "distributed.worker.daemon": False,
+            "distributed.worker.daemon": False, "distributed.worker.profile.enabled": False,
             "distributed.nanny.pre-spawn-environ": {v: _threads_per_worker(workers) for v in _THREAD_VARS}}
 
 
