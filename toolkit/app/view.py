@@ -14,12 +14,13 @@ polyscope is an optional dependency (``pip install "symsphere[view]"``), importe
 from __future__ import annotations
 
 import os
+import sys
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from toolkit.errors import MissingDependencyError, ParamError
+from toolkit.errors import MissingDependencyError, ParamError, SymsphereError
 from toolkit.mesh import Mesh
 
 __all__ = ["view", "load_view_meshes", "corner_sphere_coords", "SHOW", "layout_offsets", "front_camera"]
@@ -318,7 +319,18 @@ def view(
     names = [name for name, *_ in _placed(meshes)]
     note = ""
     if screenshot is None:
-        _init(ps, headless=False)
+        if _PS_BACKEND == "openGL3_egl":
+            raise SymsphereError("view: this process already drew a screenshot without a window (EGL); "
+                                 "polyscope cannot open a window after that")
+        if sys.platform.startswith("linux") and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+            # Checked first: a failed polyscope init also prints its own errors at exit.
+            raise SymsphereError("view: no display to open a window on (DISPLAY is not set); "
+                                 "pass --screenshot OUT.png to draw without one")
+        try:
+            _init(ps, headless=False)
+        except Exception as exc:  # no display: polyscope raises a plain RuntimeError
+            raise SymsphereError(f"view: cannot open a window ({' '.join(str(exc).split())}); "
+                                 "pass --screenshot OUT.png to draw without one") from None
         _show_polyscope(ps, meshes, show, checker_count, 2.0)
         ps.show()
         return {"backend": "polyscope", "structures": names, "screenshot": None, "note": note}

@@ -95,3 +95,13 @@ def test_layout_and_camera():
     assert layout_offsets([np.array([2.0, 1, 1]), np.array([1.0, 1, 1])], 0.5) == [0.0, 2.0]
     eye, target = front_camera(np.array([-4.0, -1, -1]), np.array([4.0, 1, 1]), aspect=2.0)
     assert np.allclose(target, 0) and eye[2] > 4.0
+
+
+def test_window_without_a_display_is_one_line(meshes, monkeypatch, capsys):
+    pytest.importorskip("polyscope")
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    monkeypatch.setattr(sys, "platform", "linux")
+    assert main(["view", str(meshes / "ell.ply"), "--sphere", str(meshes / "ell_sphere.ply")]) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "no display" in err[0] and "--screenshot" in err[0]
