@@ -5,6 +5,7 @@ afterwards and that nothing was written.
 """
 
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -35,11 +36,15 @@ def _snapshot(folder):
     return {p.name: p.read_bytes() if p.is_file() else None for p in folder.iterdir()}
 
 
+PROGRESS = re.compile(r"^\S+: (param|gim): (\s*\d+% |done in )")  # progress lines on a non-terminal
+
+
 def _fails(argv, capsys, match):
     code = main([str(a) for a in argv])
-    err = capsys.readouterr().err.strip()
+    lines = [line for line in capsys.readouterr().err.strip().splitlines() if not PROGRESS.match(line)]
+    err = "\n".join(lines)
     assert code == 1, err
-    assert len(err.splitlines()) == 1 and match in err, err
+    assert len(lines) == 1 and match in err, err
     return err
 
 
