@@ -11,6 +11,14 @@ Stages (method §1-5, each its own filter as well):
 6. Möbius normalisation: the sphere automorphism (3 effective parameters; rotations
    change nothing) minimising the area distortion. It preserves angles of the
    spherical map and is backed off if a chord triangle would flip.
+7. ``sphere_relax`` (``method = "symsphere"``, balance > 0): the global flip-free
+   projected-Newton relaxation of a conformal + area energy over the whole sphere, across
+   the seam; its area weight grows with ``balance`` (:func:`relax_weight`). It is kept
+   only when it lowers its energy (else the report's ``notes`` say so).
+
+``method = "paper"`` runs the paper's pipeline literally (stages 1-5 with the τ^½
+refinement recomputed 4 times, no stretch limiting, no Möbius, no relaxation; ``balance``
+is ignored) so the paper's Table 1 can be reproduced.
 
 One ``balance`` in [0, 1] moves along the angle ↔ area trade-off. 0 is the conformal
 end: stage 4 is ``conformal_refine`` instead (cotangent-harmonic re-solves of the
@@ -41,19 +49,40 @@ from filters.conformal_refine import conformal_refine
 from filters.hemisphere_map import hemisphere_map
 from filters.quasi_harmonic_refine import STRETCH_LIMITING, quasi_harmonic_refine
 from filters.seam_stitch import seam_stitch
+from filters.sphere_relax import sphere_relax
 from filters.symmetry_plane import symmetry_plane
 from filters.symmetry_split import symmetry_split
 from toolkit.errors import FilterRuntimeError
 from toolkit.measures import distortion
-from toolkit.params import Bool, Choice, Float
+from toolkit.params import Bool, Choice, Float, Int
 from toolkit.registry import FilterSpec
 from toolkit.spheremaps import mobius_boost
 from toolkit.triangles import flipped_faces, triangle_areas, unit
 from toolkit.validate import as_faces, as_vertices
 
-__all__ = ["spherical_parameterize", "balance_settings", "mobius_area_normalize", "FILTER"]
+__all__ = ["spherical_parameterize", "balance_settings", "relax_weight", "mobius_area_normalize", "FILTER"]
 
 DEFAULT_BALANCE = 0.3
+METHODS = ("symsphere", "paper")
+# the paper's literal refinement (method §4): τ^½ recomputed, 4 solves, nothing else
+PAPER_SETTINGS = {"mode": "recompute", "iterations": 4, "tau_exponent": 0.5, "gamma": 1.0, "clamp": 10.0,
+                  "seam_gamma": 0.0, "expand_iterations": 0}
+# relax_weight: w(b) = RELAX_K · b / (1 + RELAX_EPS - b), so w(0.3) = 2 and w(1) = 100
+RELAX_EPS = 0.05
+RELAX_K = 5.0
+
+
+def relax_weight(balance: float) -> float:
+    """Area weight ``w`` of :func:`filters.sphere_relax.sphere_relax` for a ``balance`` in (0, 1].
+
+    Increasing from 0 (conformal energy) to 100 at ``balance = 1`` (areas dominate); 2 at
+    the default 0.3.
+    """
+    if not 0.0 <= balance <= 1.0:
+        raise ValueError(f"`balance` must be in [0, 1], got {balance!r}")
+    return RELAX_K * balance / (1.0 + RELAX_EPS - balance)
+
+
 def balance_settings(balance: float) -> dict:
     """Refinement settings for a ``balance`` in [0, 1] (0 angle-preserving, 1 area-preserving)."""
     if not 0.0 <= balance <= 1.0:
@@ -136,6 +165,9 @@ def spherical_parameterize(
     split_mode: str = "auto",
     stitch: bool = True,
     mobius: bool = True,
+    method: str = "symsphere",
+    relax_iterations: int = 50,
+    relax_seconds: float = 0.0,
     measure_stages: bool = True,
 ) -> tuple[NDArray[np.float64], dict]:
     """Bijective map of a closed genus-0 surface onto the unit sphere.
@@ -153,6 +185,14 @@ def spherical_parameterize(
         Run the seam stitching stage. Default True.
     mobius : bool, optional
         Run the area-minimising Möbius normalisation. Default True.
+    method : {'symsphere', 'paper'}, optional
+        'symsphere' (default): the stages above plus the global relaxation; 'paper': the
+        paper's literal pipeline (``balance`` and ``mobius`` are then ignored).
+    relax_iterations : int, optional
+        Most Newton iterations of the relaxation (its cost: one sparse factorization each).
+        Default 50; 0 skips the stage.
+    relax_seconds : float, optional
+        Time budget of the relaxation in seconds (0: none): the trade of quality for time.
     measure_stages : bool, optional
         Measure the distortion after every stage (else only at the end).
 
@@ -173,7 +213,12 @@ def spherical_parameterize(
     """
     V = as_vertices(vertices)
     F = as_faces(faces, len(V))
-    settings = balance_settings(float(balance))
+    if method not in METHODS:
+        raise ValueError(f"`method` must be one of {METHODS}, got {method!r}")
+    paper = method == "paper"
+    settings = PAPER_SETTINGS if paper else balance_settings(float(balance))
+    if paper:
+        mobius = False
     seconds: dict[str, float] = {}
     stages: dict[str, dict] = {}
     notes: list[str] = []
@@ -216,7 +261,7 @@ def spherical_parameterize(
     measure("hemisphere_map", S)
 
     cr = None
-    if balance == 0.0:
+    if balance == 0.0 and not paper:
         # the angle-preserving end: the conformal map; limbed shapes it cannot keep
         # bijective fall back to the paper's literal refinement below
         t = time.perf_counter()
@@ -263,13 +308,24 @@ def spherical_parameterize(
     S = unit(S)
     if mobius:
         measure("mobius", S)
+    relax = None
+    if not paper and balance > 0.0 and relax_iterations > 0:
+        t = time.perf_counter()
+        T, relax = sphere_relax(V, F, S, area_weight=relax_weight(float(balance)), iterations=relax_iterations,
+                                time_budget=relax_seconds)
+        seconds["sphere_relax"] = time.perf_counter() - t
+        notes.extend(f"sphere_relax: {n}" for n in relax["notes"])
+        if relax["iterations_done"]:
+            S = T
+            measure("sphere_relax", S)
     final = stages[list(stages)[-1]] if stages else distortion(V, F, S)
     seconds["total"] = time.perf_counter() - t_all
     if final["flips"]:
         raise FilterRuntimeError(f"spherical_parameterize: {final['flips']} flipped faces in the final map")
     report = {
         "params": {"balance": float(balance), "split_mode": split_mode, "stitch": stitch, "mobius": mobius,
-                   "refine": settings if rf is not None else None},
+                   "method": method, "refine": settings if rf is not None else None,
+                   "relax_weight": relax_weight(float(balance)) if relax is not None else None},
         "stages": stages,
         "final": final,
         "seconds": seconds,
@@ -280,6 +336,8 @@ def spherical_parameterize(
                    if rf is not None else None),
         "conformal": ({k: cr[k] for k in ("rounds", "change", "converged", "repaired")} if cr is not None else None),
         "mobius": mob_info,
+        "relax": ({k: relax[k] for k in ("energy_before", "energy_after", "iterations_done", "converged")}
+                  if relax is not None else None),
         "notes": notes,
     }
     report["halves"] = {"seam": split["seam"], "face_half": split["face_half"], "seam_loop": split["seam_loop"]}
@@ -299,6 +357,13 @@ FILTER = FilterSpec(
                doc="How the seam is found (see symmetry_split)."),
         Bool("stitch", default=True, doc="Smooth the seam band on the sphere after the refinement."),
         Bool("mobius", default=True, doc="Finish with the area-minimising Möbius normalisation."),
+        Choice("method", default="symsphere", choices=METHODS,
+               doc="'symsphere': the paper's stages, then the global flip-free relaxation (sphere_relax); "
+                   "'paper': the paper's literal pipeline (balance and mobius ignored), to reproduce its Table 1."),
+        Int("relax_iterations", default=50, min=0, max=1000,
+            doc="Most Newton iterations of the global relaxation (one sparse factorization each); 0 skips it."),
+        Float("relax_seconds", default=0.0, min=0.0, max=1e6,
+              doc="Time budget of the global relaxation in seconds (0 = none): trades map quality for time."),
     ),
     produces=("sphere", "half", "seam", "seam_loop", "symmetry_plane"),
     report=("final", "stages", "seconds", "params", "notes"),
@@ -307,6 +372,8 @@ FILTER = FilterSpec(
         "'A spherical parameterization approach based on symmetry analysis of triangular meshes'.",
         "M. S. Floater: Mean value coordinates. CAGD 20 (2003).",
         "E. Praun, H. Hoppe: Spherical parametrization and remeshing. SIGGRAPH 2003. doi:10.1145/882262.882276",
+        "J. Teran, E. Sifakis, G. Irving, R. Fedkiw: Robust quasistatic finite elements and flesh simulation. "
+        "SCA 2005 (projected Newton). doi:10.1145/1073368.1073394",
     ),
     description=__doc__,
     example='[[node]]\nid = "param"\ntype = "spherical_parameterize"\ninputs = ["mesh"]\nparams = { balance = 0.5 }\n',
@@ -316,7 +383,8 @@ FILTER = FilterSpec(
 @FILTER.apply
 def _apply(mesh, p, progress):
     S, rep = spherical_parameterize(mesh.vertices, mesh.faces, balance=p.balance, split_mode=p.split_mode,
-                                    stitch=p.stitch, mobius=p.mobius)
+                                    stitch=p.stitch, mobius=p.mobius, method=p.method,
+                                    relax_iterations=p.relax_iterations, relax_seconds=p.relax_seconds)
     halves = rep.pop("halves")
     vh = np.zeros(mesh.n_vertices, np.int8)
     vh[mesh.faces[halves["face_half"] == 1].ravel()] = 1

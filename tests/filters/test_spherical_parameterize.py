@@ -33,7 +33,8 @@ def test_ellipsoid_is_bijective_and_report_is_complete():
     d = distortion(e.vertices, e.faces, S)
     assert d["flips"] == 0 and d["solid_angle_ratio"] == pytest.approx(1.0, abs=1e-9)
     assert d == rep["final"]
-    assert set(rep["stages"]) == {"hemisphere_map", "quasi_harmonic_refine", "seam_stitch", "mobius"}
+    assert set(rep["stages"]) == {"hemisphere_map", "quasi_harmonic_refine", "seam_stitch", "mobius", "sphere_relax"}
+    assert rep["relax"]["energy_after"] < rep["relax"]["energy_before"] and rep["params"]["method"] == "symsphere"
     assert rep["seconds"]["total"] >= sum(v for k, v in rep["seconds"].items() if k != "total") * 0.99
     assert rep["params"]["balance"] == 0.5
 
@@ -131,3 +132,15 @@ def test_every_shared_genus0_mesh_maps_without_flips():
         d = distortion(mesh.vertices, mesh.faces, S)
         assert d["flips"] == 0, entry["name"]
         assert d["solid_angle_ratio"] == pytest.approx(1.0, abs=1e-6), entry["name"]
+
+
+def test_the_paper_method_runs_the_literal_pipeline():
+    e = ellipsoid((2.0, 1.0, 0.6), level=3)
+    S, rep = spherical_parameterize(e.vertices, e.faces, method="paper", balance=0.8)
+    assert set(rep["stages"]) == {"hemisphere_map", "quasi_harmonic_refine", "seam_stitch"}
+    assert rep["params"]["refine"]["mode"] == "recompute" and rep["params"]["refine"]["iterations"] == 4
+    assert rep["relax"] is None and rep["mobius"] is None and rep["final"]["flips"] == 0
+    S2, rep2 = spherical_parameterize(e.vertices, e.faces, method="paper", balance=0.1)
+    assert np.array_equal(S, S2)  # balance is ignored
+    with pytest.raises(ValueError, match="method"):
+        spherical_parameterize(e.vertices, e.faces, method="praun")

@@ -1,0 +1,433 @@
+"""Global flip-free relaxation of a spherical map: projected Newton on a conformal + area energy.
+
+The symmetry-based map keeps each half on its own hemisphere and corrects area locally,
+so area cannot cross the seam or leave a squeezed limb. This stage improves the whole
+sphere map at once. Per face, with ``M`` the 2×2 Jacobian surface triangle → sphere
+triangle (the surface scaled so its area equals the chord area of the start) and
+``J = det M``::
+
+    E = Σ_T  c_T · |M|² / J^p  +  w · a_T · (J + 1/J)
+
+``energy = "conformal"`` (default): ``p = 1`` (the MIPS energy σ1/σ2 + σ2/σ1, minimal
+exactly for a similarity) with uniform weights ``c_T = 1/n_faces``, because the paper's
+angle distortion is a mean over corners, not over area; ``energy = "stretch"``: ``p = 2``
+(Praun–Hoppe's L2 stretch of the inverse map, Sander et al. 2001) with ``c_T = a_T``.
+``a_T`` is the face's share of the surface area, as in the paper's area distortion;
+``w = area_weight`` moves the minimiser from conformal (0) toward area-preserving (large).
+The sphere triangle is the orthographic projection of the chord triangle onto the tangent
+plane at its centroid direction, whose signed area is proportional to the translated
+orientation determinant ``((b−a)×(c−a))·(a+b+c)``: the energy is infinite exactly where a
+face flips, so a step that lowers it never folds a face. Rest triangles below
+``rest_floor`` of the mean area are raised to it (slivers keep a finite barrier).
+
+Solver: projected Newton. Each iteration builds the per-face 4×4 Hessians in ``M``
+(closed form), clamps their negative eigenvalues (batched eigendecomposition), chains
+them to per-vertex tangent coordinates and solves the sparse 2n×2n system (one
+nested-dissection ordering, one unpivoted LU per iteration: the matrix is symmetric
+positive definite). The step is retracted by ``x/|x|``, capped at ``max_step`` per vertex
+and halved until every face keeps a positive determinant and the energy decreases
+(Armijo); when no step size works, the diagonal is shifted (Levenberg–Marquardt) and the
+solve repeated. First-order descent (L-BFGS) stalls on exponentially squeezed limbs, where
+the energy is badly conditioned; Newton's steps do not see that scaling.
+
+A map the stage cannot improve (the energy goes down by less than ``tol``) is returned
+unchanged, with a note.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import scipy.sparse as sp
+from numpy.typing import NDArray
+
+from toolkit.errors import ParamError, PreconditionError
+from toolkit.params import Choice, Float, Int
+from toolkit.registry import FilterSpec
+from toolkit.sparse import fill_reducing_order, ordered_lu
+from toolkit.triangles import sphere_dets, triangle_areas
+from toolkit.validate import as_faces, as_vertices
+
+__all__ = ["sphere_relax", "relax_energy", "FILTER"]
+
+UNIT_TOLERANCE = 1e-6
+ENERGIES = ("conformal", "stretch")
+# diagonal shifts (times the mean Hessian diagonal) tried in turn when a Newton step finds no
+# decrease; the next iteration starts one level below the last one that worked
+DAMPING = (1e-8, 1e-4, 1e-2, 1.0)
+
+
+def _rest_frames(V: NDArray[np.float64], F: NDArray[np.int64], floor: float):
+    """Inverse rest edge matrices ``D⁻¹`` (n_faces, 2, 2) and rest areas (n_faces,), slivers floored.
+
+    Each surface triangle is laid out as ``(0, 0), (l1, 0), (s3, t3)``; a triangle whose area is
+    below ``floor`` (absolute) gets its height raised to reach it, so ``D`` stays invertible.
+    """
+    a, b, c = V[F[:, 0]], V[F[:, 1]], V[F[:, 2]]
+    e1, e2 = b - a, c - a
+    l1 = np.maximum(np.linalg.norm(e1, axis=1), 1e-300)
+    s3 = np.einsum("ij,ij->i", e2, e1) / l1
+    t3 = np.linalg.norm(np.cross(e1, e2), axis=1) / l1
+    t3 = np.maximum(t3, 2.0 * floor / l1)
+    area = 0.5 * l1 * t3
+    Dinv = np.empty((len(F), 2, 2))
+    Dinv[:, 0, 0] = 1.0 / l1
+    Dinv[:, 0, 1] = -s3 / (l1 * t3)
+    Dinv[:, 1, 0] = 0.0
+    Dinv[:, 1, 1] = 1.0 / t3
+    return Dinv, area
+
+
+def _face_frames(S: NDArray[np.float64], F: NDArray[np.int64]):
+    """Per face: orthonormal tangent frame rows (n_faces, 2, 3) at the centroid direction, and
+    the projected edge matrix ``P = [u1 - u0, u2 - u0]`` (n_faces, 2, 2)."""
+    a, b, c = S[F[:, 0]], S[F[:, 1]], S[F[:, 2]]
+    m = a + b + c
+    m /= np.linalg.norm(m, axis=1, keepdims=True)
+    e1 = b - a
+    x = e1 - np.einsum("ij,ij->i", e1, m)[:, None] * m
+    x /= np.maximum(np.linalg.norm(x, axis=1, keepdims=True), 1e-300)
+    y = np.cross(m, x)
+    E = np.stack([x, y], axis=1)
+    e2 = c - a
+    P = np.empty((len(F), 2, 2))
+    P[:, 0, 0] = np.einsum("ij,ij->i", x, e1)
+    P[:, 1, 0] = np.einsum("ij,ij->i", y, e1)
+    P[:, 0, 1] = np.einsum("ij,ij->i", x, e2)
+    P[:, 1, 1] = np.einsum("ij,ij->i", y, e2)
+    return E, P
+
+
+def _face_energy(M: NDArray[np.float64], ws, wa, p: float = 2.0) -> NDArray[np.float64]:
+    """``ws tr G / det G^(p/2) + wa (√det G + 1/√det G)`` per face; +inf where ``det M <= 0``."""
+    J = M[:, 0, 0] * M[:, 1, 1] - M[:, 0, 1] * M[:, 1, 0]
+    q = (M * M).sum(axis=(1, 2))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        e = ws * q * np.abs(J) ** -p + wa * (J + 1.0 / J)
+    return np.where(J > 0, e, np.inf)
+
+
+def relax_energy(vertices: NDArray[np.float64], faces: NDArray[np.int64], sphere: NDArray[np.float64], *,
+                 energy: str = "conformal", area_weight: float = 1.5, rest_floor: float = 1e-3) -> float:
+    """The energy :func:`sphere_relax` minimises (inf if a face flips), the surface scaled to ``sphere``'s chord area.
+
+    Parameters
+    ----------
+    vertices : (n_vertices, 3) float64
+    faces : (n_faces, 3) int64
+    sphere : (n_vertices, 3) float64
+        Unit vectors.
+    energy, area_weight, rest_floor
+        As in :func:`sphere_relax`.
+
+    Returns
+    -------
+    float
+        ``2 + 2 w`` for an isometry up to scale.
+    """
+    V = as_vertices(vertices)
+    F = as_faces(faces, len(V))
+    S = np.asarray(sphere, np.float64)
+    Dinv, Ws, Wa, p = _weights(V, F, S, energy=energy, area_weight=area_weight, rest_floor=rest_floor)
+    _, P = _face_frames(S, F)
+    return float(_face_energy(P @ Dinv, Ws, Wa, p).sum())
+
+
+def _weights(V, F, S, *, energy: str, area_weight: float, rest_floor: float):
+    """``D⁻¹``, the per-face weights of the shape and area terms and the exponent ``p`` of ``energy``."""
+    if energy not in ENERGIES:
+        raise ParamError(f"sphere_relax: `energy` must be one of {ENERGIES}, got {energy!r}")
+    Dinv, A = _rest_setup(V, F, S, rest_floor)
+    share = A / A.sum()
+    if energy == "conformal":
+        return Dinv, np.full(len(F), 1.0 / len(F)), float(area_weight) * share, 1.0
+    return Dinv, share, float(area_weight) * share, 2.0
+
+
+def _rest_setup(V, F, S, rest_floor: float):
+    """Rest frames of the surface scaled to the start's total chord area."""
+    scale = np.sqrt(triangle_areas(S, F).sum() / max(triangle_areas(V, F).sum(), 1e-300))
+    Vs = V * scale
+    mean = triangle_areas(Vs, F).mean()
+    return _rest_frames(Vs, F, rest_floor * mean)
+
+
+def _grad_hess(M: NDArray[np.float64], ws: NDArray[np.float64], wa: NDArray[np.float64], p: float):
+    """Gradient (n, 4) and PSD-projected Hessian (n, 4, 4) in ``vec(M)`` (row-major ``m00, m01, m10, m11``)
+    of ``ws · |M|² J^-p + wa · (J + 1/J)`` per face, ``J = det M``."""
+    m = M.reshape(-1, 4)
+    J = m[:, 0] * m[:, 3] - m[:, 1] * m[:, 2]
+    q = (m * m).sum(axis=1)
+    g = np.stack([m[:, 3], -m[:, 2], -m[:, 1], m[:, 0]], axis=1)  # ∂J/∂vec(M)
+    Ji = 1.0 / J
+    Jp = ws * J ** -p  # ws J^-p
+    Jp1 = Jp * Ji
+    coef_g = -p * q * Jp1 + wa * (1.0 - Ji * Ji)
+    grad = 2.0 * Jp[:, None] * m + coef_g[:, None] * g
+    K = np.zeros((4, 4))
+    K[0, 3] = K[3, 0] = 1.0
+    K[1, 2] = K[2, 1] = -1.0
+    H = 2.0 * Jp[:, None, None] * np.eye(4)
+    H -= 2.0 * p * Jp1[:, None, None] * (m[:, :, None] * g[:, None, :] + g[:, :, None] * m[:, None, :])
+    H += (p * (p + 1) * q * Jp1 * Ji + 2.0 * wa * Ji ** 3)[:, None, None] * (g[:, :, None] * g[:, None, :])
+    H += coef_g[:, None, None] * K
+    lam, Q = np.linalg.eigh(H)
+    lam = np.maximum(lam, 0.0)
+    H = (Q * lam[:, None, :]) @ Q.transpose(0, 2, 1)
+    return grad, H
+
+
+def _vertex_frames(S: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Orthonormal tangent bases (n_vertices, 3, 2) of the unit sphere at ``S``."""
+    ax = np.zeros_like(S)
+    k = np.argmin(np.abs(S), axis=1)
+    ax[np.arange(len(S)), k] = 1.0
+    t1 = np.cross(S, ax)
+    t1 /= np.linalg.norm(t1, axis=1, keepdims=True)
+    t2 = np.cross(S, t1)
+    return np.stack([t1, t2], axis=2)
+
+
+class _Pattern:
+    """The fixed sparsity pattern of the 2n×2n Hessian: every face's 36 entries and their slots."""
+
+    def __init__(self, F: NDArray[np.int64], n: int):
+        dof = (2 * F[:, :, None] + np.arange(2)).reshape(-1, 6)  # (n_faces, 6)
+        r = np.repeat(dof, 6, axis=1).ravel()
+        c = np.tile(dof, (1, 6)).ravel()
+        N = 2 * n
+        key = c * N + r  # column-major: unique keys come out in CSC order
+        ukey, self.slot = np.unique(key, return_inverse=True)
+        self.nnz = len(ukey)
+        self.indices = (ukey % N).astype(np.int32)
+        self.indptr = np.concatenate([[0], np.cumsum(np.bincount(ukey // N, minlength=N))]).astype(np.int32)
+        self.N = N
+        self.dof = dof
+        self.diag = np.flatnonzero(self.indices == np.repeat(np.arange(N), np.diff(self.indptr)))
+        self.order = None
+
+    def matrix(self, Hf: NDArray[np.float64], shift: float) -> sp.csc_matrix:
+        data = np.bincount(self.slot, Hf.ravel(), minlength=self.nnz)
+        data[self.diag] += shift
+        return sp.csc_matrix((data, self.indices, self.indptr), shape=(self.N, self.N))
+
+
+def _solve(H0: sp.csc_matrix, pattern: _Pattern, q: NDArray[np.int64], g: NDArray[np.float64],
+           shift: float) -> NDArray[np.float64] | None:
+    """Newton direction ``-(H + shift I)⁻¹ g`` in the fixed ordering ``q``; None if singular."""
+    H = H0 + shift * sp.identity(H0.shape[0], format="csc")
+    try:
+        lu = ordered_lu(H[q][:, q].tocsc(), "NATURAL")
+    except RuntimeError:
+        return None
+    d = np.empty_like(g)
+    d[q] = -lu.solve(g[q])
+    return d if np.isfinite(d).all() else None
+
+
+def _check_sphere(S: NDArray[np.float64], F: NDArray[np.int64], n: int) -> NDArray[np.float64]:
+    if S.shape != (n, 3) or not np.isfinite(S).all():
+        raise PreconditionError(f"sphere_relax: sphere must be a finite ({n}, 3) array, got shape {S.shape}")
+    off = int((~(np.abs(np.linalg.norm(S, axis=1) - 1.0) <= UNIT_TOLERANCE)).sum())
+    if off:
+        raise PreconditionError(f"sphere_relax: {off} of {n} sphere points are off the unit sphere")
+    S = S / np.linalg.norm(S, axis=1, keepdims=True)
+    flips = int((~(sphere_dets(S, F) > 0)).sum())
+    if flips:
+        raise PreconditionError(f"sphere_relax: {flips} of {len(F)} faces are flipped or degenerate in the input "
+                                "sphere map; not a bijective parameterization")
+    return S
+
+
+def sphere_relax(
+    vertices: NDArray[np.float64],
+    faces: NDArray[np.int64],
+    sphere: NDArray[np.float64],
+    *,
+    energy: str = "conformal",
+    area_weight: float = 1.5,
+    iterations: int = 50,
+    time_budget: float = 0.0,
+    tol: float = 1e-3,
+    rest_floor: float = 1e-3,
+    max_step: float = 0.5,
+) -> tuple[NDArray[np.float64], dict]:
+    """Minimise the blended stretch energy over the sphere map by flip-free projected Newton.
+
+    Parameters
+    ----------
+    vertices : (n_vertices, 3) float64
+        Surface positions (any units; the surface is rescaled to the start's chord area).
+    faces : (n_faces, 3) int64
+        Counter-clockwise seen from outside.
+    sphere : (n_vertices, 3) float64
+        A bijective start: unit vectors (within 1e-6), every face determinant > 0.
+    energy : {'conformal', 'stretch'}, optional
+        The shape term (see the module notes). Default 'conformal'.
+    area_weight : float, optional
+        ``w`` >= 0: 0 is the shape term alone, larger values preserve area more. Default 1.5.
+    iterations : int, optional
+        Most Newton iterations (each one sparse factorization). Default 50.
+    time_budget : float, optional
+        Stop starting new iterations after this many seconds (0: no limit).
+    tol : float, optional
+        Stop when an iteration lowers the energy by less than this fraction. Default 1e-3.
+    rest_floor : float, optional
+        Rest triangles smaller than this fraction of the mean area are raised to it (slivers
+        keep a finite, well-defined barrier). Default 1e-3.
+    max_step : float, optional
+        Largest tangent displacement of any vertex in one step (unit sphere). Default 0.5.
+
+    Returns
+    -------
+    sphere : (n_vertices, 3) float64
+        Unit vectors, every face determinant > 0; the input when the energy did not go down by
+        at least ``tol`` (relative).
+    report : dict
+        ``energy_before``, ``energy_after``, ``iterations_done``,
+        ``converged``, ``seconds``, ``history`` (per accepted iteration: energy, step
+        fraction, diagonal shift used), ``notes`` (list of str).
+
+    Raises
+    ------
+    ParamError
+        For an out-of-range option.
+    PreconditionError
+        If ``sphere`` has the wrong shape, points off the unit sphere or flipped faces (the
+        message names the count).
+    """
+    t0 = time.perf_counter()
+    V = as_vertices(vertices)
+    F = as_faces(faces, len(V))
+    n = len(V)
+    for name, val, lo in (("area_weight", area_weight, 0.0), ("iterations", iterations, 0),
+                          ("time_budget", time_budget, 0.0), ("tol", tol, 0.0), ("rest_floor", rest_floor, 0.0)):
+        if not np.isfinite(val) or val < lo:
+            raise ParamError(f"sphere_relax: `{name}` must be a finite number >= {lo}, got {val!r}")
+    if not max_step > 0:
+        raise ParamError(f"sphere_relax: `max_step` must be > 0, got {max_step!r}")
+    S0 = _check_sphere(np.asarray(sphere, np.float64), F, n)
+    Dinv, Ws, Wa, pw = _weights(V, F, S0, energy=energy, area_weight=area_weight, rest_floor=rest_floor)
+
+    def total(S):
+        _, P = _face_frames(S, F)
+        return float(_face_energy(P @ Dinv, Ws, Wa, pw).sum())
+
+    # ∂vec(M)/∂u: M = P D⁻¹ with P = [u1 - u0, u2 - u0]; B (n_faces, 4, 6) over (u0x, u0y, u1x, u1y, u2x, u2y)
+    B = np.zeros((len(F), 4, 6))
+    for i in range(2):
+        for j in range(2):
+            B[:, 2 * i + j, 2 + i] = Dinv[:, 0, j]
+            B[:, 2 * i + j, 4 + i] = Dinv[:, 1, j]
+            B[:, 2 * i + j, i] = -(Dinv[:, 0, j] + Dinv[:, 1, j])
+    pattern = _Pattern(F, n)
+    S = S0
+    E0 = E = total(S)
+    notes: list[str] = []
+    done, converged = 0, False
+    start_level = 0
+    history: list[tuple[float, float, float]] = []
+    for _ in range(int(iterations)):
+        if time_budget and time.perf_counter() - t0 > time_budget:
+            notes.append(f"stopped by the time budget ({time_budget:g} s) after {done} iterations")
+            break
+        Ef, P = _face_frames(S, F)
+        T = _vertex_frames(S)
+        # chain u_k = E_f s_k, s_k = s + T_k δ_k: ∂u_k/∂δ_k = E_f T_k (2×2)
+        Bt = np.empty_like(B)
+        for k in range(3):
+            Bt[:, :, 2 * k:2 * k + 2] = B[:, :, 2 * k:2 * k + 2] @ (Ef @ T[F[:, k]])
+        gM, HM = _grad_hess(P @ Dinv, Ws, Wa, pw)
+        gf = (gM[:, None, :] @ Bt)[:, 0]
+        Hf = Bt.transpose(0, 2, 1) @ (HM @ Bt)
+        g = np.bincount(pattern.dof.ravel(), gf.ravel(), minlength=2 * n)
+        base = float(np.trace(Hf, axis1=1, axis2=2).sum() / (2 * n))
+        H0 = pattern.matrix(Hf, 0.0)
+        if pattern.order is None:
+            pattern.order = fill_reducing_order(H0)
+        q = pattern.order
+        accepted = False
+        # Levenberg-Marquardt style fallback: if the Newton step finds no decrease (the
+        # frozen face frames make the gradient approximate near very skewed faces), retry
+        # with a larger diagonal shift, which tends to a scaled gradient step
+        for level in range(start_level, len(DAMPING)):
+            d = _solve(H0, pattern, q, g, DAMPING[level] * base)
+            if d is None:
+                break
+            slope = float(g @ d)
+            if not slope < 0:
+                continue
+            step = np.einsum("nij,nj->ni", T, d.reshape(n, 2))
+            big = float(np.sqrt((step * step).sum(axis=1)).max())
+            alpha = min(1.0, max_step / big) if big > 0 else 1.0
+            for _ls in range(30):
+                X = S + alpha * step
+                X /= np.linalg.norm(X, axis=1, keepdims=True)
+                if (sphere_dets(X, F) > 0).all():
+                    E1 = total(X)
+                    if E1 <= E + 1e-4 * alpha * slope:
+                        accepted = True
+                        break
+                alpha *= 0.5
+            if accepted:
+                break
+        start_level = max(0, level - 1)
+        if not accepted:
+            notes.append(f"line search found no decrease after {done} iterations; stopped")
+            break
+        S, Eprev, E = X, E, E1
+        done += 1
+        history.append((E, alpha, DAMPING[level]))
+        if Eprev - E < tol * Eprev:
+            converged = True
+            break
+    if done == 0 or E0 - E < tol * E0:
+        notes.append(f"the energy went down by less than tol ({E0:.6g} -> {E:.6g}): the input map is kept")
+        S, E, done = S0, E0, 0
+    return S, {"energy_before": E0, "energy_after": E, "iterations_done": done, "converged": converged,
+               "seconds": time.perf_counter() - t0, "history": history, "notes": notes}
+
+
+FILTER = FilterSpec(
+    id="sphere_relax",
+    version=1,
+    category="parameterization",
+    summary="Global flip-free relaxation of a sphere map: projected Newton on a stretch + area energy.",
+    params=(
+        Choice("energy", default="conformal", choices=ENERGIES,
+               doc="Shape term: 'conformal' = MIPS with uniform face weights (the paper's angle measure is a "
+                   "mean over corners); 'stretch' = Praun-Hoppe's L2 stretch, surface-area weighted."),
+        Float("area_weight", default=1.5, min=0.0, max=1000.0,
+              doc="Weight w of the symmetric area term J + 1/J: 0 = shape term alone, "
+                  "larger = more area-preserving, less angle-preserving."),
+        Int("iterations", default=50, min=0, max=1000, doc="Most Newton iterations (one sparse factorization each)."),
+        Float("time_budget", default=0.0, min=0.0, max=1e6,
+              doc="Stop starting new iterations after this many seconds (0 = no limit)."),
+        Float("tol", default=1e-3, min=0.0, max=1.0,
+              doc="Stop when an iteration lowers the energy by less than this fraction."),
+    ),
+    requires=("sphere",),
+    produces=("sphere",),
+    report=("energy_before", "energy_after", "iterations_done", "converged", "notes"),
+    references=(
+        "E. Praun, H. Hoppe: Spherical parametrization and remeshing. SIGGRAPH 2003. doi:10.1145/882262.882276",
+        "P. V. Sander, J. Snyder, S. J. Gortler, H. Hoppe: Texture mapping progressive meshes. SIGGRAPH 2001. "
+        "doi:10.1145/383259.383307",
+        "J. Teran, E. Sifakis, G. Irving, R. Fedkiw: Robust quasistatic finite elements and flesh simulation. "
+        "SCA 2005 (projected Newton). doi:10.1145/1073368.1073394",
+    ),
+    description=__doc__,
+    example='[[node]]\nid = "relax"\ntype = "sphere_relax"\ninputs = ["param"]\nparams = { area_weight = 0.5 }\n',
+)
+
+
+@FILTER.apply
+def _apply(mesh, p, progress):
+    if "sphere" not in mesh.vertex_attrs:
+        raise PreconditionError("sphere_relax: input lacks vertex attribute 'sphere'; run spherical_parameterize first")
+    S, rep = sphere_relax(mesh.vertices, mesh.faces, mesh.vertex_attrs["sphere"], energy=p.energy,
+                          area_weight=p.area_weight,
+                          iterations=p.iterations, time_budget=p.time_budget, tol=p.tol)
+    out = mesh.with_attrs(vertex={"sphere": S})
+    return out, {k: rep[k] for k in FILTER.report}

@@ -1,0 +1,101 @@
+"""sphere_relax: flip-free projected Newton lowers its energy and keeps every face's orientation."""
+
+import numpy as np
+import pytest
+
+from filters.sphere_relax import FILTER, _face_energy, _grad_hess, relax_energy, sphere_relax
+from toolkit.errors import ParamError, PreconditionError
+from toolkit.measures import distortion
+from toolkit.mesh import Mesh
+from toolkit.shapes import ellipsoid, icosphere
+from toolkit.triangles import flipped_faces, unit
+
+
+def _radial_ellipsoid(level=3, axes=(1.8, 1.0, 0.6)):
+    """An ellipsoid and its radial projection onto the sphere (bijective: star-shaped), far from optimal."""
+    e = ellipsoid(axes, level=level)
+    return e.vertices, e.faces, unit(e.vertices)
+
+
+def test_the_energy_decreases_and_no_face_flips_on_an_ellipsoid():
+    V, F, S0 = _radial_ellipsoid()
+    for energy in ("conformal", "stretch"):
+        S, rep = sphere_relax(V, F, S0, energy=energy, area_weight=1.0)
+        assert rep["iterations_done"] >= 2
+        assert rep["energy_after"] < rep["energy_before"]
+        assert relax_energy(V, F, S, energy=energy, area_weight=1.0) < relax_energy(V, F, S0, energy=energy,
+                                                                                      area_weight=1.0)
+        energies = [h[0] for h in rep["history"]]
+        assert all(b < a for a, b in zip([rep["energy_before"]] + energies, energies))
+        assert not flipped_faces(S, F).any()
+        assert np.allclose(np.linalg.norm(S, axis=1), 1.0)
+
+
+def test_the_area_weight_moves_along_the_angle_area_trade_off():
+    V, F, S0 = _radial_ellipsoid()
+    d0 = distortion(V, F, S0)
+    lo = distortion(V, F, sphere_relax(V, F, S0, area_weight=0.0)[0])
+    hi = distortion(V, F, sphere_relax(V, F, S0, area_weight=20.0)[0])
+    mid = distortion(V, F, sphere_relax(V, F, S0, area_weight=2.0)[0])
+    assert lo["angle"] < mid["angle"] < hi["angle"]
+    assert hi["area"] < mid["area"] < lo["area"]
+    # the radial map is far from area-preserving; the conformal end keeps angles better than it
+    assert mid["area"] < d0["area"] and lo["angle"] < d0["angle"]
+
+
+def test_the_closed_form_derivatives_match_finite_differences():
+    rng = np.random.default_rng(3)
+    M = rng.standard_normal((6, 2, 2)) * 0.3 + np.eye(2)
+    ws, wa = rng.uniform(0.5, 1.5, 6), rng.uniform(0.5, 1.5, 6)
+    for p in (1.0, 2.0):
+        g, _ = _grad_hess(M, ws, wa, p)
+        for k in range(4):
+            d = np.zeros((6, 4))
+            d[:, k] = 1e-6
+            fd = (_face_energy((M.reshape(-1, 4) + d).reshape(-1, 2, 2), ws, wa, p)
+                  - _face_energy((M.reshape(-1, 4) - d).reshape(-1, 2, 2), ws, wa, p)) / 2e-6
+            assert np.allclose(fd, g[:, k], rtol=1e-5, atol=1e-7)
+
+
+def test_an_optimal_map_is_kept_and_said_so():
+    s = icosphere(2)  # the sphere mapped to itself: every face an exact similarity, area shares exact
+    S, rep = sphere_relax(s.vertices, s.faces, s.vertices)
+    assert rep["iterations_done"] == 0
+    assert np.array_equal(S, s.vertices / np.linalg.norm(s.vertices, axis=1, keepdims=True))
+    assert any("input map is kept" in n for n in rep["notes"])
+
+
+def test_bad_inputs_are_rejected_with_the_count():
+    V, F, S0 = _radial_ellipsoid(level=2)
+    mirrored = S0 * np.array([-1.0, 1.0, 1.0])  # a reflection flips every face
+    with pytest.raises(PreconditionError, match=f"{len(F)} of {len(F)} faces are flipped"):
+        sphere_relax(V, F, mirrored)
+    off = S0.copy()
+    off[:7] *= 1.01
+    with pytest.raises(PreconditionError, match="7 of .* sphere points are off the unit sphere"):
+        sphere_relax(V, F, off)
+    with pytest.raises(PreconditionError, match="finite"):
+        sphere_relax(V, F, S0[:-1])
+    with pytest.raises(ParamError, match="area_weight"):
+        sphere_relax(V, F, S0, area_weight=-1.0)
+    with pytest.raises(ParamError, match="energy"):
+        sphere_relax(V, F, S0, energy="dirichlet")
+    with pytest.raises(PreconditionError, match="sphere"):
+        FILTER.run(Mesh(V, F))
+
+
+def test_deterministic_and_the_wrapper_matches_the_core():
+    V, F, S0 = _radial_ellipsoid(level=2)
+    a, ra = sphere_relax(V, F, S0, iterations=5)
+    b, _ = sphere_relax(V, F, S0, iterations=5)
+    assert np.array_equal(a, b)
+    out, rep = FILTER.run(Mesh(V, F, vertex_attrs={"sphere": S0}), iterations=5)
+    assert np.array_equal(out.vertex_attrs["sphere"], a)
+    assert rep["iterations_done"] == ra["iterations_done"] and rep["energy_after"] == ra["energy_after"]
+
+
+def test_the_time_budget_stops_early():
+    V, F, S0 = _radial_ellipsoid(level=2)
+    S, rep = sphere_relax(V, F, S0, time_budget=1e-9)
+    assert rep["iterations_done"] == 0 and any("time budget" in n for n in rep["notes"])
+    assert not flipped_faces(S, F).any()
