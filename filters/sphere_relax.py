@@ -53,9 +53,10 @@ __all__ = ["sphere_relax", "relax_energy", "FILTER"]
 
 UNIT_TOLERANCE = 1e-6
 ENERGIES = ("conformal", "stretch")
-# diagonal shifts (times the mean Hessian diagonal) tried in turn when a Newton step finds no
-# decrease; the next iteration starts one level below the last one that worked
-DAMPING = (1e-8, 1e-4, 1e-2, 1.0)
+# the diagonal shift λ · (mean Hessian diagonal) of the Newton systems (Levenberg-Marquardt):
+# λ grows tenfold after a step that had to be cut below STEP_SMALL of the Newton step, a
+# hundredfold when no step size gave a decrease, and shrinks tenfold after a full step
+DAMPING_MIN, DAMPING_MAX, STEP_SMALL = 1e-8, 1e2, 0.1
 
 
 def _rest_frames(V: NDArray[np.float64], F: NDArray[np.int64], floor: float):
@@ -187,6 +188,18 @@ def _vertex_frames(S: NDArray[np.float64]) -> NDArray[np.float64]:
     t1 /= np.linalg.norm(t1, axis=1, keepdims=True)
     t2 = np.cross(S, t1)
     return np.stack([t1, t2], axis=2)
+
+
+def _without_rotation(S: NDArray[np.float64], step: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``step`` (n, 3) tangent vectors minus its best-fitting rigid rotation ``ω × s``.
+
+    The energy is invariant under rotations, so their Hessian block is (near) singular; the
+    approximate gradient's tiny rotational part would otherwise become a large spin of the
+    whole sphere in the Newton step, which the retraction turns into a poor step.
+    """
+    A = len(S) * np.eye(3) - S.T @ S
+    omega = np.linalg.solve(A, np.cross(S, step).sum(axis=0))
+    return step - np.cross(omega, S)
 
 
 class _Pattern:
@@ -326,7 +339,7 @@ def sphere_relax(
     E0 = E = total(S)
     notes: list[str] = []
     done, converged = 0, False
-    start_level = 0
+    lam = DAMPING_MIN
     history: list[tuple[float, float, float]] = []
     for _ in range(int(iterations)):
         if time_budget and time.perf_counter() - t0 > time_budget:
@@ -351,14 +364,18 @@ def sphere_relax(
         # Levenberg-Marquardt style fallback: if the Newton step finds no decrease (the
         # frozen face frames make the gradient approximate near very skewed faces), retry
         # with a larger diagonal shift, which tends to a scaled gradient step
-        for level in range(start_level, len(DAMPING)):
-            d = _solve(H0, pattern, q, g, DAMPING[level] * base)
+        while True:
+            d = _solve(H0, pattern, q, g, lam * base)
             if d is None:
                 break
+            step = _without_rotation(S, np.einsum("nij,nj->ni", T, d.reshape(n, 2)))
+            d = np.einsum("nji,nj->ni", T, step).ravel()
             slope = float(g @ d)
             if not slope < 0:
+                if lam >= DAMPING_MAX:
+                    break
+                lam = min(DAMPING_MAX, 100.0 * lam)
                 continue
-            step = np.einsum("nij,nj->ni", T, d.reshape(n, 2))
             big = float(np.sqrt((step * step).sum(axis=1)).max())
             alpha = min(1.0, max_step / big) if big > 0 else 1.0
             for _ls in range(30):
@@ -370,15 +387,16 @@ def sphere_relax(
                         accepted = True
                         break
                 alpha *= 0.5
-            if accepted:
+            if accepted or lam >= DAMPING_MAX:
                 break
-        start_level = max(0, level - 1)
+            lam = min(DAMPING_MAX, 100.0 * lam)
         if not accepted:
             notes.append(f"line search found no decrease after {done} iterations; stopped")
             break
         S, Eprev, E = X, E, E1
         done += 1
-        history.append((E, alpha, DAMPING[level]))
+        history.append((E, alpha, lam))
+        lam = max(DAMPING_MIN, 0.1 * lam) if alpha >= 0.5 else min(DAMPING_MAX, 10.0 * lam) if alpha < STEP_SMALL else lam
         if Eprev - E < tol * Eprev:
             converged = True
             break
