@@ -57,6 +57,7 @@ ENERGIES = ("conformal", "stretch")
 # λ grows tenfold after a step that had to be cut below STEP_SMALL of the Newton step, a
 # hundredfold when no step size gave a decrease, and shrinks tenfold after a full step
 DAMPING_MIN, DAMPING_MAX, STEP_SMALL = 1e-8, 1e2, 0.1
+PATIENCE = 3
 
 
 def _rest_frames(V: NDArray[np.float64], F: NDArray[np.int64], floor: float):
@@ -285,7 +286,8 @@ def sphere_relax(
     time_budget : float, optional
         Stop starting new iterations after this many seconds (0: no limit).
     tol : float, optional
-        Stop when an iteration lowers the energy by less than this fraction. Default 1e-3.
+        Stop when three iterations in a row lower the energy by less than this fraction each.
+        Default 1e-3.
     rest_floor : float, optional
         Rest triangles smaller than this fraction of the mean area are raised to it (slivers
         keep a finite, well-defined barrier). Default 1e-3.
@@ -340,6 +342,7 @@ def sphere_relax(
     notes: list[str] = []
     done, converged = 0, False
     lam = DAMPING_MIN
+    small = 0
     history: list[tuple[float, float, float]] = []
     for _ in range(int(iterations)):
         if time_budget and time.perf_counter() - t0 > time_budget:
@@ -397,7 +400,10 @@ def sphere_relax(
         done += 1
         history.append((E, alpha, lam))
         lam = max(DAMPING_MIN, 0.1 * lam) if alpha >= 0.5 else min(DAMPING_MAX, 10.0 * lam) if alpha < STEP_SMALL else lam
-        if Eprev - E < tol * Eprev:
+        # a barrier-limited stretch (short steps while squeezed faces open) can look like
+        # convergence for an iteration or two: stop only after PATIENCE small decreases in a row
+        small = small + 1 if Eprev - E < tol * Eprev else 0
+        if small >= PATIENCE:
             converged = True
             break
     if done == 0 or E0 - E < tol * E0:
@@ -423,7 +429,7 @@ FILTER = FilterSpec(
         Float("time_budget", default=0.0, min=0.0, max=1e6,
               doc="Stop starting new iterations after this many seconds (0 = no limit)."),
         Float("tol", default=1e-3, min=0.0, max=1.0,
-              doc="Stop when an iteration lowers the energy by less than this fraction."),
+              doc="Stop when three iterations in a row lower the energy by less than this fraction each."),
     ),
     requires=("sphere",),
     produces=("sphere",),

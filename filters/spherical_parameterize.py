@@ -23,16 +23,17 @@ is ignored) so the paper's Table 1 can be reproduced.
 One ``balance`` in [0, 1] moves along the angle ↔ area trade-off. 0 is the conformal
 end: stage 4 is ``conformal_refine`` instead (cotangent-harmonic re-solves of the
 hemisphere maps in two overlapping stereographic charts, which also removes the seam, so
-stage 5 is skipped; Bunny angle 0.016); where that folds faces beyond repair (limbed
+stage 5 is skipped) and nothing is relaxed; where that folds faces beyond repair (limbed
 shapes: camel, scorpion, sword) it falls back to the paper's literal refinement
-(``τ^½`` recomputed) and says so in ``notes``. A balance b > 0 runs round(10 b)
-iterations of the cumulative area correction (γ = 1, clamp 10) and, past 0.5, lets the
-seam angles follow the area (seam_gamma = b - ½): more area-preserving, less conformal.
-The default 0.3 (3 solves) is the measured point closest to Praun-Hoppe on the Bunny.
-The quasi-harmonic refinement then runs up to 6 stretch-limiting re-solves
-(``expand_iterations``) that open up faces squeezed below e^-2 of their area share:
-limbs stop vanishing into specks of the sphere (armadillo: smallest log area ratio
--17.6 -> -3.9, L2 stretch 142 -> 2.9) at some angle cost there.
+(``τ^½`` recomputed) and says so in ``notes``. A balance b > 0 runs the refinement at
+its default settings (3 cumulative area corrections, γ = 1, clamp 10, then up to 6
+stretch-limiting re-solves that open faces squeezed below e^-2 of their area share), the
+seam stitching and the Möbius normalisation, and then ``sphere_relax`` with area weight
+``relax_weight(b)``: one start, an area weight increasing with b, so the minimiser moves
+monotonically toward area preservation. Without the relaxation (``relax_iterations = 0``,
+or more faces than ``relax_max_faces``) b sets the refinement instead: round(10 b)
+cumulative corrections and, past 0.5, seam angles that follow the area
+(seam_gamma = b - ½).
 Every stage keeps all face determinants positive (or repairs them locally and reports
 it); the result is checked at the end.
 """
@@ -70,6 +71,7 @@ PAPER_SETTINGS = {"mode": "recompute", "iterations": 4, "tau_exponent": 0.5, "ga
 # relax_weight: w(b) = RELAX_K · b / (1 + RELAX_EPS - b), so w(0.3) = 2 and w(1) = 100
 RELAX_EPS = 0.05
 RELAX_K = 5.0
+RELAX_MAX_FACES = 300_000
 
 
 def relax_weight(balance: float) -> float:
@@ -168,6 +170,7 @@ def spherical_parameterize(
     method: str = "symsphere",
     relax_iterations: int = 50,
     relax_seconds: float = 0.0,
+    relax_max_faces: int = RELAX_MAX_FACES,
     measure_stages: bool = True,
 ) -> tuple[NDArray[np.float64], dict]:
     """Bijective map of a closed genus-0 surface onto the unit sphere.
@@ -193,6 +196,9 @@ def spherical_parameterize(
         Default 50; 0 skips the stage.
     relax_seconds : float, optional
         Time budget of the relaxation in seconds (0: none): the trade of quality for time.
+    relax_max_faces : int, optional
+        Skip the relaxation (with a note) on meshes with more faces: each Newton iteration
+        factors a 2n×2n sparse matrix, whose fill grows faster than the mesh.
     measure_stages : bool, optional
         Measure the distortion after every stage (else only at the end).
 
@@ -216,7 +222,12 @@ def spherical_parameterize(
     if method not in METHODS:
         raise ValueError(f"`method` must be one of {METHODS}, got {method!r}")
     paper = method == "paper"
-    settings = PAPER_SETTINGS if paper else balance_settings(float(balance))
+    balance = float(balance)
+    balance_settings(balance)  # validates the range
+    relaxing = not paper and balance > 0.0 and relax_iterations > 0 and len(F) <= relax_max_faces
+    # with the relaxation, `balance` sets its area weight and the paper's stages give it one
+    # start (the default refinement): the minimiser then moves monotonically with `balance`
+    settings = PAPER_SETTINGS if paper else balance_settings(DEFAULT_BALANCE if relaxing else balance)
     if paper:
         mobius = False
     seconds: dict[str, float] = {}
@@ -309,7 +320,10 @@ def spherical_parameterize(
     if mobius:
         measure("mobius", S)
     relax = None
-    if not paper and balance > 0.0 and relax_iterations > 0:
+    if not paper and balance > 0.0 and relax_iterations > 0 and not relaxing:
+        notes.append(f"sphere_relax: skipped ({len(F)} faces > relax_max_faces {relax_max_faces}); "
+                     "the refinement followed `balance` instead")
+    elif relaxing:
         t = time.perf_counter()
         T, relax = sphere_relax(V, F, S, area_weight=relax_weight(float(balance)), iterations=relax_iterations,
                                 time_budget=relax_seconds)
@@ -364,6 +378,8 @@ FILTER = FilterSpec(
             doc="Most Newton iterations of the global relaxation (one sparse factorization each); 0 skips it."),
         Float("relax_seconds", default=0.0, min=0.0, max=1e6,
               doc="Time budget of the global relaxation in seconds (0 = none): trades map quality for time."),
+        Int("relax_max_faces", default=RELAX_MAX_FACES, min=0, max=100_000_000,
+            doc="Skip the global relaxation (with a note) on meshes with more faces than this."),
     ),
     produces=("sphere", "half", "seam", "seam_loop", "symmetry_plane"),
     report=("final", "stages", "seconds", "params", "notes"),
@@ -384,7 +400,8 @@ FILTER = FilterSpec(
 def _apply(mesh, p, progress):
     S, rep = spherical_parameterize(mesh.vertices, mesh.faces, balance=p.balance, split_mode=p.split_mode,
                                     stitch=p.stitch, mobius=p.mobius, method=p.method,
-                                    relax_iterations=p.relax_iterations, relax_seconds=p.relax_seconds)
+                                    relax_iterations=p.relax_iterations, relax_seconds=p.relax_seconds,
+                                    relax_max_faces=p.relax_max_faces)
     halves = rep.pop("halves")
     vh = np.zeros(mesh.n_vertices, np.int8)
     vh[mesh.faces[halves["face_half"] == 1].ravel()] = 1

@@ -80,7 +80,8 @@ def test_balance_one_does_not_collapse_limbs():
 @pytest.mark.slow
 def test_a_seam_that_squeezes_a_limb_to_nothing_is_redone_fixed():
     m = read_mesh(shared_mesh("odedstein__scorpion"))
-    S, rep = spherical_parameterize(m.vertices, m.faces, balance=0.7, measure_stages=False)
+    # the moving seam is the refinement's own balance path: without the relaxation
+    S, rep = spherical_parameterize(m.vertices, m.faces, balance=0.7, relax_iterations=0, measure_stages=False)
     assert any("refined again with the arc-length seam" in n for n in rep["notes"])
     assert rep["final"]["flips"] == 0 and rep["final"]["log_area_min"] > -15
     assert log_area_min(m.vertices, m.faces, S) == pytest.approx(rep["final"]["log_area_min"], abs=1e-6)
@@ -144,3 +145,10 @@ def test_the_paper_method_runs_the_literal_pipeline():
     assert np.array_equal(S, S2)  # balance is ignored
     with pytest.raises(ValueError, match="method"):
         spherical_parameterize(e.vertices, e.faces, method="praun")
+
+
+def test_the_relaxation_is_skipped_above_the_face_limit_and_said_so():
+    e = ellipsoid((2.0, 1.0, 0.6), level=2)
+    S, rep = spherical_parameterize(e.vertices, e.faces, relax_max_faces=10)
+    assert "sphere_relax" not in rep["stages"] and rep["relax"] is None
+    assert any("sphere_relax: skipped" in n for n in rep["notes"]) and rep["final"]["flips"] == 0
