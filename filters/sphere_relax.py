@@ -286,8 +286,8 @@ def sphere_relax(
     time_budget : float, optional
         Stop starting new iterations after this many seconds (0: no limit).
     tol : float, optional
-        Stop when three iterations in a row lower the energy by less than this fraction each.
-        Default 1e-3.
+        Stop when three iterations in a row take at least half the Newton step and lower the
+        energy by less than this fraction each. Default 1e-3.
     rest_floor : float, optional
         Rest triangles smaller than this fraction of the mean area are raised to it (slivers
         keep a finite, well-defined barrier). Default 1e-3.
@@ -400,9 +400,9 @@ def sphere_relax(
         done += 1
         history.append((E, alpha, lam))
         lam = max(DAMPING_MIN, 0.1 * lam) if alpha >= 0.5 else min(DAMPING_MAX, 10.0 * lam) if alpha < STEP_SMALL else lam
-        # a barrier-limited stretch (short steps while squeezed faces open) can look like
-        # convergence for an iteration or two: stop only after PATIENCE small decreases in a row
-        small = small + 1 if Eprev - E < tol * Eprev else 0
+        # a barrier-limited stretch (steps cut short while squeezed faces open) looks like
+        # convergence: count only small decreases of uncut steps, PATIENCE of them in a row
+        small = small + 1 if Eprev - E < tol * Eprev and alpha >= 0.5 else 0
         if small >= PATIENCE:
             converged = True
             break
@@ -429,7 +429,7 @@ FILTER = FilterSpec(
         Float("time_budget", default=0.0, min=0.0, max=1e6,
               doc="Stop starting new iterations after this many seconds (0 = no limit)."),
         Float("tol", default=1e-3, min=0.0, max=1.0,
-              doc="Stop when three iterations in a row lower the energy by less than this fraction each."),
+              doc="Stop when three (uncut) Newton steps in a row lower the energy by less than this fraction each."),
     ),
     requires=("sphere",),
     produces=("sphere",),
