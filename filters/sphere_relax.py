@@ -417,7 +417,7 @@ FILTER = FilterSpec(
     id="sphere_relax",
     version=1,
     category="parameterization",
-    summary="Global flip-free relaxation of a sphere map: projected Newton on a stretch + area energy.",
+    summary="Global flip-free relaxation of a sphere map: projected Newton on a conformal + area energy.",
     params=(
         Choice("energy", default="conformal", choices=ENERGIES,
                doc="Shape term: 'conformal' = MIPS with uniform face weights (the paper's angle measure is a "

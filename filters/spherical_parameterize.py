@@ -362,7 +362,7 @@ FILTER = FilterSpec(
     id="spherical_parameterize",
     version=1,
     category="parameterization",
-    summary="Bijective spherical parameterization by symmetry analysis (plane, split, disks, refine, stitch).",
+    summary="Bijective spherical parameterization by symmetry analysis (plane, split, disks, refine, stitch, relax).",
     params=(
         Float("balance", default=DEFAULT_BALANCE, min=0.0, max=1.0,
               doc="Angle ↔ area trade-off: 0 = conformal end (conformal_refine; the literal τ^½ refinement where "
