@@ -30,7 +30,8 @@ its default settings (3 cumulative area corrections, γ = 1, clamp 10, then up t
 stretch-limiting re-solves that open faces squeezed below e^-2 of their area share), the
 seam stitching and the Möbius normalisation, and then ``sphere_relax`` with area weight
 ``relax_weight(b)``: one start, an area weight increasing with b, so the minimiser moves
-monotonically toward area preservation. Without the relaxation (``relax_iterations = 0``,
+monotonically toward area preservation. A weight above the default's is reached by
+continuation (first the default weight, then the target from that minimiser). Without the relaxation (``relax_iterations = 0``,
 or more faces than ``relax_max_faces``) b sets the refinement instead: round(10 b)
 cumulative corrections and, past 0.5, seam angles that follow the area
 (seam_gamma = b - ½).
@@ -210,7 +211,9 @@ def spherical_parameterize(
         ``params`` (settings used), ``stages`` (measures per stage), ``final`` (measures),
         ``seconds`` (per stage and ``total``), ``plane``, ``split``, ``refine`` (None when the
         conformal refinement ran), ``conformal`` (its rounds; None otherwise), ``mobius``,
-        ``notes`` (repairs), ``halves`` (arrays ``seam``, ``face_half``, ``seam_loop``).
+        ``relax`` (``rounds``: area weight, energies, iterations, convergence of each
+        relaxation; None when it did not run), ``notes`` (repairs, skipped or stopped stages),
+        ``halves`` (arrays ``seam``, ``face_half``, ``seam_loop``).
 
     Raises
     ------
@@ -325,12 +328,27 @@ def spherical_parameterize(
                      "the refinement followed `balance` instead")
     elif relaxing:
         t = time.perf_counter()
-        T, relax = sphere_relax(V, F, S, area_weight=relax_weight(float(balance)), iterations=relax_iterations,
-                                time_budget=relax_seconds)
+        # continuation: a large area weight is reached from the default weight's minimiser
+        # (straight from the start, Newton crawls while squeezed limbs open under the strong
+        # area barrier); it also keeps the front monotone
+        target = relax_weight(balance)
+        weights = [target] if target <= relax_weight(DEFAULT_BALANCE) else [relax_weight(DEFAULT_BALANCE), target]
+        relax = {"iterations_done": 0, "notes": [], "rounds": []}
+        for w in weights:
+            left = relax_seconds - (time.perf_counter() - t) if relax_seconds else 0.0
+            if relax_seconds and left <= 0:
+                relax["notes"].append(f"time budget spent before area weight {w:g}")
+                break
+            T, r = sphere_relax(V, F, S, area_weight=w, iterations=relax_iterations, time_budget=left)
+            relax["notes"].extend(r["notes"])
+            relax["rounds"].append({"area_weight": w} | {k: r[k] for k in ("energy_before", "energy_after",
+                                                                           "iterations_done", "converged")})
+            relax["iterations_done"] += r["iterations_done"]
+            if r["iterations_done"]:
+                S = T
         seconds["sphere_relax"] = time.perf_counter() - t
         notes.extend(f"sphere_relax: {n}" for n in relax["notes"])
         if relax["iterations_done"]:
-            S = T
             measure("sphere_relax", S)
     final = stages[list(stages)[-1]] if stages else distortion(V, F, S)
     seconds["total"] = time.perf_counter() - t_all
@@ -350,8 +368,7 @@ def spherical_parameterize(
                    if rf is not None else None),
         "conformal": ({k: cr[k] for k in ("rounds", "change", "converged", "repaired")} if cr is not None else None),
         "mobius": mob_info,
-        "relax": ({k: relax[k] for k in ("energy_before", "energy_after", "iterations_done", "converged")}
-                  if relax is not None else None),
+        "relax": ({k: relax[k] for k in ("rounds", "iterations_done")} if relax is not None else None),
         "notes": notes,
     }
     report["halves"] = {"seam": split["seam"], "face_half": split["face_half"], "seam_loop": split["seam_loop"]}

@@ -34,7 +34,10 @@ def test_ellipsoid_is_bijective_and_report_is_complete():
     assert d["flips"] == 0 and d["solid_angle_ratio"] == pytest.approx(1.0, abs=1e-9)
     assert d == rep["final"]
     assert set(rep["stages"]) == {"hemisphere_map", "quasi_harmonic_refine", "seam_stitch", "mobius", "sphere_relax"}
-    assert rep["relax"]["energy_after"] < rep["relax"]["energy_before"] and rep["params"]["method"] == "symsphere"
+    # balance 0.5 is past the default: the relaxation continues from the default weight's minimiser
+    rounds = rep["relax"]["rounds"]
+    assert [r["area_weight"] for r in rounds] == [2.0, pytest.approx(50 / 11)]
+    assert all(r["energy_after"] < r["energy_before"] for r in rounds) and rep["params"]["method"] == "symsphere"
     assert rep["seconds"]["total"] >= sum(v for k, v in rep["seconds"].items() if k != "total") * 0.99
     assert rep["params"]["balance"] == 0.5
 
