@@ -33,7 +33,11 @@ def test_ellipsoid_is_bijective_and_report_is_complete():
     d = distortion(e.vertices, e.faces, S)
     assert d["flips"] == 0 and d["solid_angle_ratio"] == pytest.approx(1.0, abs=1e-9)
     assert d == rep["final"]
-    assert set(rep["stages"]) == {"hemisphere_map", "quasi_harmonic_refine", "seam_stitch", "mobius"}
+    assert set(rep["stages"]) == {"hemisphere_map", "quasi_harmonic_refine", "seam_stitch", "mobius", "sphere_relax"}
+    # balance 0.5 is past the default: the relaxation continues from the default weight's minimiser
+    rounds = rep["relax"]["rounds"]
+    assert [r["area_weight"] for r in rounds] == [2.0, pytest.approx(50 / 11)]
+    assert all(r["energy_after"] < r["energy_before"] for r in rounds) and rep["params"]["method"] == "symsphere"
     assert rep["seconds"]["total"] >= sum(v for k, v in rep["seconds"].items() if k != "total") * 0.99
     assert rep["params"]["balance"] == 0.5
 
@@ -79,7 +83,8 @@ def test_balance_one_does_not_collapse_limbs():
 @pytest.mark.slow
 def test_a_seam_that_squeezes_a_limb_to_nothing_is_redone_fixed():
     m = read_mesh(shared_mesh("odedstein__scorpion"))
-    S, rep = spherical_parameterize(m.vertices, m.faces, balance=0.7, measure_stages=False)
+    # the moving seam is the refinement's own balance path: without the relaxation
+    S, rep = spherical_parameterize(m.vertices, m.faces, balance=0.7, relax_iterations=0, measure_stages=False)
     assert any("refined again with the arc-length seam" in n for n in rep["notes"])
     assert rep["final"]["flips"] == 0 and rep["final"]["log_area_min"] > -15
     assert log_area_min(m.vertices, m.faces, S) == pytest.approx(rep["final"]["log_area_min"], abs=1e-6)
@@ -131,3 +136,22 @@ def test_every_shared_genus0_mesh_maps_without_flips():
         d = distortion(mesh.vertices, mesh.faces, S)
         assert d["flips"] == 0, entry["name"]
         assert d["solid_angle_ratio"] == pytest.approx(1.0, abs=1e-6), entry["name"]
+
+
+def test_the_paper_method_runs_the_literal_pipeline():
+    e = ellipsoid((2.0, 1.0, 0.6), level=3)
+    S, rep = spherical_parameterize(e.vertices, e.faces, method="paper", balance=0.8)
+    assert set(rep["stages"]) == {"hemisphere_map", "quasi_harmonic_refine", "seam_stitch"}
+    assert rep["params"]["refine"]["mode"] == "recompute" and rep["params"]["refine"]["iterations"] == 4
+    assert rep["relax"] is None and rep["mobius"] is None and rep["final"]["flips"] == 0
+    S2, rep2 = spherical_parameterize(e.vertices, e.faces, method="paper", balance=0.1)
+    assert np.array_equal(S, S2)  # balance is ignored
+    with pytest.raises(ValueError, match="method"):
+        spherical_parameterize(e.vertices, e.faces, method="praun")
+
+
+def test_the_relaxation_is_skipped_above_the_face_limit_and_said_so():
+    e = ellipsoid((2.0, 1.0, 0.6), level=2)
+    S, rep = spherical_parameterize(e.vertices, e.faces, relax_max_faces=10)
+    assert "sphere_relax" not in rep["stages"] and rep["relax"] is None
+    assert any("sphere_relax: skipped" in n for n in rep["notes"]) and rep["final"]["flips"] == 0
