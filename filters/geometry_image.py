@@ -20,8 +20,10 @@ Size: ``size = 2^k + 1`` fixed, or ``size = 0``: the smallest ``k`` (``n = 3, 5,
 sampled Hausdorff distance (:func:`toolkit.distance.hausdorff`) between the input and the mesh
 rebuilt from the image *as stored* (float32 or half). A size is rejected early when the input's
 own vertices are already farther than ``error`` from its rebuilt mesh (a lower bound of the
-Hausdorff distance). The measured error is always reported; when no size up to ``max_size``
-meets the bound the largest is returned with ``error_met = false``.
+Hausdorff distance), or as soon as any part of the measurement exceeds it
+(:func:`toolkit.distance.measure`); the input is sampled and its BVH built once for all
+sizes. The measured error is always reported; when no size up to ``max_size`` meets the
+bound the largest is returned with ``error_met = false``.
 
 The output mesh is the rebuilt one (``(n - 1)² + 2`` vertices, closed genus 0, outward) with
 ``sphere`` (its node's sphere point), ``normal`` and ``color``; the image itself is in
@@ -84,7 +86,10 @@ class GeometryImage:
     sphere : ((n - 1)² + 2, 3) float64 or None
         Warped sphere point of each rebuilt vertex (None: the octahedral map's).
     tried : list of dict
-        Every size tried: ``size``, ``vertex_bound`` (lower bound), ``hausdorff`` (None if skipped).
+        Every size tried: ``size``, ``hausdorff`` (None if rejected early) and, for a size rejected
+        early, ``vertex_bound`` (the input's vertices' largest distance to the rebuilt mesh) and
+        ``lower_bound`` (the largest distance found before stopping): both lower bounds of the
+        Hausdorff distance.
     """
 
     image: NDArray[np.float32]
@@ -173,7 +178,7 @@ def geometry_image(
         an unknown mapping or pixel type.
     """
     from remesh.locate import SphereLocator
-    from toolkit.distance import hausdorff, point_mesh_distance
+    from toolkit.distance import SampledSurface, measure
     from toolkit.mesh import Mesh
 
     V = as_vertices(vertices)
@@ -209,21 +214,22 @@ def geometry_image(
 
     tried: list[dict[str, Any]] = []
     best = None
+    reference = SampledSurface(V, F, samples=samples, seed=seed)  # sampled and its BVH built once
     for n in sizes:
         raw, channels = sample(V, F, S, size=n, mapping=mapping, normals=normals, attributes=attributes,
                                locator=locator, warp=warp)
         image = raw.astype(dtype).astype(np.float32)      # what is stored
         v_rec, f_rec, vertex_node = reconstruct(image[:, :, :3])
         entry: dict[str, Any] = {"size": n, "vertex_bound": None, "hausdorff": None}
-        last = n == sizes[-1]
-        if error is not None and not last:
-            # Lower bound: the input's vertices' distance to the rebuilt surface.
-            bound = float(point_mesh_distance(V, v_rec, f_rec)[0].max())
-            entry["vertex_bound"] = bound
-            if bound > error:
-                tried.append(entry)
-                continue
-        measured = hausdorff(V, F, v_rec, f_rec, samples=samples, seed=seed)
+        # A size below the largest is rejected as soon as part of the measurement exceeds the
+        # bound, cheapest part first (the input's vertices' distance to the rebuilt surface).
+        stop = error if error is not None and n != sizes[-1] else None
+        measured = measure(reference, SampledSurface(v_rec, f_rec, samples=samples, seed=seed + 1),
+                           stop_above=stop)
+        if measured.get("stopped"):
+            entry.update(vertex_bound=measured["vertex_bound"], lower_bound=measured["lower_bound"])
+            tried.append(entry)
+            continue
         entry["hausdorff"] = measured["hausdorff"]
         tried.append(entry)
         best = (n, image, channels, v_rec, f_rec, vertex_node, measured)

@@ -24,7 +24,7 @@ from numpy.typing import NDArray
 
 from toolkit.triangles import triangle_areas
 
-__all__ = ["hausdorff", "sample_surface", "point_mesh_distance"]
+__all__ = ["hausdorff", "measure", "sample_surface", "point_mesh_distance", "ClosestPoints", "SampledSurface"]
 
 
 def sample_surface(
@@ -96,7 +96,12 @@ def sample_surface(
 
 
 def _closest_on_triangles(p: NDArray, a: NDArray, b: NDArray, c: NDArray) -> NDArray:
-    """Closest points on triangles (a, b, c) to points p, float64, vectorised (Ericson 5.1.5)."""
+    """Closest points on triangles (a, b, c) to points p, float64, vectorised (Ericson 5.1.5).
+
+    Every point is written as ``a + ab v + ac w`` with the region's ``(v, w)`` (interior, edges
+    ab and ac, vertex a: the same bits as the region's own formula); the rows in the regions
+    whose formula starts elsewhere (edge bc, vertices b and c) are overwritten with it.
+    """
     ab, ac, ap = b - a, c - a, p - a
     d1 = np.einsum("ij,ij->i", ab, ap)
     d2 = np.einsum("ij,ij->i", ac, ap)
@@ -111,25 +116,80 @@ def _closest_on_triangles(p: NDArray, a: NDArray, b: NDArray, c: NDArray) -> NDA
     va = d3 * d6 - d5 * d4
     with np.errstate(divide="ignore", invalid="ignore"):
         denom = va + vb + vc
-        v = np.where(denom != 0, vb / denom, 0.0)
-        w = np.where(denom != 0, vc / denom, 0.0)
-        out = a + ab * v[:, None] + ac * w[:, None]  # interior
-        # Edge regions.
-        t_ab = np.where(d1 - d3 != 0, d1 / (d1 - d3), 0.0)
+        ok = denom != 0
+        v = np.where(ok, vb / denom, 0.0)  # interior
+        w = np.where(ok, vc / denom, 0.0)
+        # Edge regions, later ones taking precedence.
         m_ab = (vc <= 0) & (d1 >= 0) & (d3 <= 0)
-        out = np.where(m_ab[:, None], a + ab * t_ab[:, None], out)
-        t_ac = np.where(d2 - d6 != 0, d2 / (d2 - d6), 0.0)
+        if m_ab.any():
+            e = d1[m_ab] - d3[m_ab]
+            v[m_ab] = np.where(e != 0, d1[m_ab] / e, 0.0)
+            w[m_ab] = 0.0
         m_ac = (vb <= 0) & (d2 >= 0) & (d6 <= 0)
-        out = np.where(m_ac[:, None], a + ac * t_ac[:, None], out)
-        den_bc = (d4 - d3) + (d5 - d6)
-        t_bc = np.where(den_bc != 0, (d4 - d3) / den_bc, 0.0)
-        m_bc = (va <= 0) & ((d4 - d3) >= 0) & ((d5 - d6) >= 0)
-        out = np.where(m_bc[:, None], b + (c - b) * t_bc[:, None], out)
-    # Vertex regions (checked last: they take precedence).
-    out = np.where(((d1 <= 0) & (d2 <= 0))[:, None], a, out)
-    out = np.where(((d3 >= 0) & (d4 <= d3))[:, None], b, out)
-    out = np.where(((d6 >= 0) & (d5 <= d6))[:, None], c, out)
+        if m_ac.any():
+            e = d2[m_ac] - d6[m_ac]
+            v[m_ac] = 0.0
+            w[m_ac] = np.where(e != 0, d2[m_ac] / e, 0.0)
+        m_a = (d1 <= 0) & (d2 <= 0)
+        v[m_a] = 0.0
+        w[m_a] = 0.0
+        out = a + ab * v[:, None] + ac * w[:, None]
+        # Regions whose own formula is not based at a (each overrides the earlier ones).
+        m_b = (d3 >= 0) & (d4 <= d3)
+        m_c = (d6 >= 0) & (d5 <= d6)
+        m_bc = (va <= 0) & ((d4 - d3) >= 0) & ((d5 - d6) >= 0) & ~m_a & ~m_b & ~m_c
+        if m_bc.any():
+            i = np.flatnonzero(m_bc)
+            e4, e5 = d4[i] - d3[i], d5[i] - d6[i]
+            den = e4 + e5
+            t = np.where(den != 0, e4 / den, 0.0)
+            out[i] = b[i] + (c[i] - b[i]) * t[:, None]
+    m_b &= ~m_c
+    out[m_b] = b[m_b]
+    out[m_c] = c[m_c]
     return out
+
+
+class ClosestPoints:
+    """A triangle mesh prepared for many point-distance queries: Open3D's BVH, built once.
+
+    Open3D works in float32 with its own tolerances, so the mesh (and every query) is moved to
+    the mesh's bounding-box centre and scaled to a unit diagonal (the answer does not depend
+    on scale); the distance to the triangle Open3D returns is re-measured in float64.
+
+    Parameters
+    ----------
+    vertices : (n_vertices, 3) float64
+        Mesh positions.
+    faces : (n_faces, 3) int64
+        Mesh triangles (at least one).
+    """
+
+    def __init__(self, vertices: Any, faces: Any) -> None:
+        from toolkit.open3d_support import o3d
+
+        self.vertices = v = np.asarray(vertices, np.float64)
+        self.faces = f = np.asarray(faces, np.int64)
+        if len(f) == 0:
+            raise ValueError("`faces` is empty: no surface to measure distances to")
+        lo, hi = v.min(axis=0), v.max(axis=0)
+        self._centre = 0.5 * (lo + hi)
+        self._scale = float(np.linalg.norm(hi - lo)) or 1.0
+        self._core = o3d().core
+        self._scene = o3d().t.geometry.RaycastingScene()
+        self._scene.add_triangles(self._core.Tensor(((v - self._centre) / self._scale).astype(np.float32)),
+                                  self._core.Tensor(f.astype(np.uint32)))
+
+    def query(self, points: Any) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
+        """Distance of each of ``points`` (k, 3) to the mesh, (k,) float64, and the closest face, (k,) int64."""
+        p = np.asarray(points, np.float64).reshape(-1, 3)
+        ans = self._scene.compute_closest_points(
+            self._core.Tensor(((p - self._centre) / self._scale).astype(np.float32)))
+        prim = ans["primitive_ids"].numpy().astype(np.int64)
+        prim = np.clip(prim, 0, len(self.faces) - 1)
+        tri = self.vertices[self.faces[prim]]
+        q = _closest_on_triangles(p, tri[:, 0], tri[:, 1], tri[:, 2])
+        return np.linalg.norm(p - q, axis=1), prim
 
 
 def point_mesh_distance(points: Any, vertices: Any, faces: Any) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
@@ -151,28 +211,102 @@ def point_mesh_distance(points: Any, vertices: Any, faces: Any) -> tuple[NDArray
         on the triangle Open3D's BVH returns.
     face_index : (k,) int64
         That triangle.
-    """
-    from toolkit.open3d_support import o3d
 
-    v = np.asarray(vertices, np.float64)
-    f = np.asarray(faces, np.int64)
-    p = np.asarray(points, np.float64).reshape(-1, 3)
-    if len(f) == 0:
-        raise ValueError("`faces` is empty: no surface to measure distances to")
-    # Open3D works in float32 with its own tolerances: query in coordinates normalized by the
-    # mesh's bounding box (centre at 0, unit diagonal) so the answer does not depend on scale.
-    lo, hi = v.min(axis=0), v.max(axis=0)
-    centre = 0.5 * (lo + hi)
-    scale = float(np.linalg.norm(hi - lo)) or 1.0
-    core = o3d().core
-    scene = o3d().t.geometry.RaycastingScene()
-    scene.add_triangles(core.Tensor(((v - centre) / scale).astype(np.float32)), core.Tensor(f.astype(np.uint32)))
-    ans = scene.compute_closest_points(core.Tensor(((p - centre) / scale).astype(np.float32)))
-    prim = ans["primitive_ids"].numpy().astype(np.int64)
-    prim = np.clip(prim, 0, len(f) - 1)
-    tri = v[f[prim]]
-    q = _closest_on_triangles(p, tri[:, 0], tri[:, 1], tri[:, 2])
-    return np.linalg.norm(p - q, axis=1), prim
+    See Also
+    --------
+    ClosestPoints : the same with the BVH kept for more queries.
+    """
+    return ClosestPoints(vertices, faces).query(points)
+
+
+class SampledSurface:
+    """One mesh prepared for repeated :func:`measure` calls: its samples and its BVH, each made once.
+
+    Parameters
+    ----------
+    vertices : (n_vertices, 3) float64
+    faces : (n_faces, 3) int64
+    samples : int, optional
+        Area-uniform random samples (:func:`sample_surface`). Default 100 000.
+    seed : int, optional
+        Seed of the sampling. Default 0.
+
+    Attributes
+    ----------
+    points, face_index, bary : arrays
+        :func:`sample_surface`'s samples (vertices first, then edge midpoints, then random).
+    n_vertex_samples : int
+        How many of the samples are the mesh's vertices.
+    """
+
+    def __init__(self, vertices: Any, faces: Any, *, samples: int = 100_000, seed: int = 0) -> None:
+        self.vertices = np.asarray(vertices, np.float64)
+        self.faces = np.asarray(faces, np.int64)
+        self.points, self.face_index, self.bary = sample_surface(self.vertices, self.faces, samples, seed=seed)
+        self.n_vertex_samples = int(np.count_nonzero(np.bincount(self.faces.ravel()))) if len(self.faces) else 0
+        self._closest: ClosestPoints | None = None
+
+    @property
+    def closest(self) -> ClosestPoints:
+        """The mesh's :class:`ClosestPoints` (built on first use)."""
+        if self._closest is None:
+            self._closest = ClosestPoints(self.vertices, self.faces)
+        return self._closest
+
+
+def measure(
+    a: SampledSurface, b: SampledSurface, *, stop_above: float | None = None, return_samples: bool = False,
+) -> dict[str, Any] | tuple[dict[str, Any], dict[str, tuple]]:
+    """:func:`hausdorff` of two prepared meshes, optionally stopping as soon as it exceeds a bound.
+
+    The samples are measured in four blocks, cheapest first: A's vertices, A's other samples
+    (to B), B's vertices, B's other samples (to A). With ``stop_above`` set, the first block
+    whose largest distance exceeds it ends the measurement: the sampled Hausdorff distance is
+    then certainly larger (it is the maximum over all blocks). A complete measurement gives
+    exactly :func:`hausdorff`'s numbers.
+
+    Parameters
+    ----------
+    a, b : SampledSurface
+    stop_above : float, optional
+        Stop once a distance above this is found. Default: measure everything.
+    return_samples : bool, optional
+        As in :func:`hausdorff` (complete measurements only).
+
+    Returns
+    -------
+    dict
+        :func:`hausdorff`'s dict; a stopped measurement gives ``{"stopped": True,
+        "lower_bound": ..., "vertex_bound": ...}`` instead (``lower_bound``: the largest distance
+        found, ``vertex_bound``: the largest distance of A's vertices to B; both are lower bounds
+        of the sampled Hausdorff distance).
+    """
+    a.closest, b.closest  # noqa: B018 (an empty mesh is refused before any work)
+    na, nb = a.n_vertex_samples, b.n_vertex_samples
+    blocks = ((a.points[:na], b), (a.points[na:], b), (b.points[:nb], a), (b.points[nb:], a))
+    dist: list[NDArray[np.float64]] = []
+    worst = 0.0
+    for points, target in blocks:
+        d = target.closest.query(points)[0] if len(points) else np.zeros(0)
+        dist.append(d)
+        worst = max(worst, float(d.max(initial=0.0)))
+        if stop_above is not None and worst > stop_above:
+            return {"stopped": True, "lower_bound": worst, "vertex_bound": float(dist[0].max(initial=0.0))}
+    dab = np.concatenate(dist[:2])
+    dba = np.concatenate(dist[2:])
+    both = np.concatenate([dab, dba])
+    out = {
+        "max_ab": float(dab.max()) if len(dab) else 0.0,
+        "max_ba": float(dba.max()) if len(dba) else 0.0,
+        "hausdorff": float(max(dab.max(initial=0.0), dba.max(initial=0.0))),
+        "mean": float(both.mean()) if len(both) else 0.0,
+        "rms": float(np.sqrt(np.mean(both ** 2))) if len(both) else 0.0,
+        "n_samples_a": int(len(a.points)),
+        "n_samples_b": int(len(b.points)),
+    }
+    if return_samples:
+        return out, {"a": (a.face_index, a.bary, dab), "b": (b.face_index, b.bary, dba)}
+    return out
 
 
 def hausdorff(
@@ -204,21 +338,11 @@ def hausdorff(
         both sides, ``n_samples_a``, ``n_samples_b``. A sampled Hausdorff distance is a
         lower bound of the true one; with vertices and edge midpoints included it is
         exact for the vertex-to-surface part.
+
+    See Also
+    --------
+    measure : the same on meshes prepared once (:class:`SampledSurface`), with an early stop.
     """
-    pa, fa, ba = sample_surface(vertices_a, faces_a, samples, seed=seed)
-    pb, fb, bb = sample_surface(vertices_b, faces_b, samples, seed=seed + 1)
-    dab, _ = point_mesh_distance(pa, vertices_b, faces_b)
-    dba, _ = point_mesh_distance(pb, vertices_a, faces_a)
-    both = np.concatenate([dab, dba])
-    out = {
-        "max_ab": float(dab.max()) if len(dab) else 0.0,
-        "max_ba": float(dba.max()) if len(dba) else 0.0,
-        "hausdorff": float(max(dab.max(initial=0.0), dba.max(initial=0.0))),
-        "mean": float(both.mean()) if len(both) else 0.0,
-        "rms": float(np.sqrt(np.mean(both ** 2))) if len(both) else 0.0,
-        "n_samples_a": int(len(pa)),
-        "n_samples_b": int(len(pb)),
-    }
-    if return_samples:
-        return out, {"a": (fa, ba, dab), "b": (fb, bb, dba)}
-    return out
+    return measure(SampledSurface(vertices_a, faces_a, samples=samples, seed=seed),
+                   SampledSurface(vertices_b, faces_b, samples=samples, seed=seed + 1),
+                   return_samples=return_samples)
