@@ -32,6 +32,7 @@ README.md ("Measured") has the numbers.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 import scipy.sparse as sp
@@ -114,6 +115,12 @@ def identity_warp(size: int) -> GridWarp:
     return GridWarp(size, grid_sphere(size).reshape(-1, 3)[vertex_node].copy(), [])
 
 
+@lru_cache(maxsize=8)
+def _level(size: int) -> _Level:
+    """The (cached) :class:`_Level` of a grid size: topology only, shared by every warp of that size."""
+    return _Level(size)
+
+
 class _Level:
     """Topology of one coarse grid: faces, edges, vertex-face incidence, independent sets."""
 
@@ -122,7 +129,9 @@ class _Level:
         self.faces = np.asarray(faces)
         self.n_vertices = nv = len(vertex_node)
         e = np.sort(np.concatenate([self.faces[:, [0, 1]], self.faces[:, [1, 2]], self.faces[:, [2, 0]]]), axis=1)
-        self.edges, inv = np.unique(e, axis=0, return_inverse=True)
+        # 1-D keys: the same sorted order as a row-wise unique, several times faster
+        keys, inv = np.unique(e[:, 0] * nv + e[:, 1], return_inverse=True)
+        self.edges = np.stack(np.divmod(keys, nv), axis=1)
         self.face_edges = inv.reshape(3, -1).T            # edges 01, 12, 20 of each face
         m = len(self.faces)
         self.incidence = sp.csr_matrix((np.ones(3 * m), (self.faces.ravel(), np.repeat(np.arange(m), 3))),
@@ -145,7 +154,8 @@ class _Level:
             nv = self.n_vertices
             self._sets = independent_sets(vertex_adjacency(self.faces, nv), np.ones(nv, bool))
             self._mover = KernelMover(self.faces, nv)
-        centroid = X[self.faces].mean(axis=1)
+        f = self.faces
+        centroid = (X[f[:, 0]] + X[f[:, 1]] + X[f[:, 2]]) / 3.0  # the bits of X[f].mean(axis=1)
         target = unit(self.incidence @ (areas[:, None] * centroid))
         for s in self._sets:
             self._mover.move(X, s, target[s])
@@ -173,7 +183,7 @@ def coarse_area_cv(vertices: NDArray[np.float64], faces: NDArray[np.int64], loca
     lowers.
     """
     size = _require_size(size)
-    return _cv(_Level(size).surface_areas(identity_warp(size).sphere, _surface_locator(vertices, faces, locator)))
+    return _cv(_level(size).surface_areas(identity_warp(size).sphere, _surface_locator(vertices, faces, locator)))
 
 
 def equalize_grid(
@@ -215,7 +225,7 @@ def equalize_grid(
     warp = identity_warp(sizes[0])
     for n in sizes:
         X = warp.points(n).copy() if n != warp.size else warp.sphere.copy()
-        level = _Level(n)
+        level = _level(n)
         areas = level.surface_areas(X, locate)
         before = _cv(areas)
         for _ in range(iterations):

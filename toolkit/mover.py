@@ -40,6 +40,7 @@ class KernelMover:
         self.indptr, self.vf = vertex_face_csr(faces, n_vertices)
         corner_of = np.argsort(faces.ravel(), kind="stable") % 3
         self.corner = corner_of
+        self._plans: dict[bytes, tuple] = {}  # per mover set: its incident faces (callers reuse their sets)
 
     def pairs(self, movers: NDArray[np.int64]):
         """The incident faces of ``movers``: ``(face ids, corner of the mover in each, count per mover)``."""
@@ -47,6 +48,20 @@ class KernelMover:
         counts = ends - starts
         idx = np.repeat(starts - np.concatenate([[0], np.cumsum(counts)[:-1]]), counts) + np.arange(counts.sum())
         return self.vf[idx], self.corner[idx], counts
+
+    def _plan(self, movers: NDArray[np.int64]):
+        """``pairs`` plus the other corners' vertices, the owner of each pair and the segment starts (cached)."""
+        key = movers.tobytes()
+        plan = self._plans.get(key)
+        if plan is None:
+            faces, corner, counts = self.pairs(movers)
+            F = self.F
+            plan = (F[faces, (corner + 1) % 3], F[faces, (corner + 2) % 3], counts,
+                    np.repeat(np.arange(len(movers)), counts), np.concatenate([[0], np.cumsum(counts)[:-1]]))
+            if len(self._plans) >= 64:  # callers with ever-new sets (flip repair) must not grow it
+                self._plans.clear()
+            self._plans[key] = plan
+        return plan
 
     def move(self, S: NDArray[np.float64], movers: NDArray[np.int64], targets: NDArray[np.float64],
              steps: tuple[float, ...] = (1.0, 0.5, 0.25, 0.125, 0.0625, 0.03125),
@@ -74,29 +89,37 @@ class KernelMover:
         """
         if movers.size == 0:
             return np.zeros(0, np.int64)
-        faces, corner, counts = self.pairs(movers)
-        owner = np.repeat(np.arange(len(movers)), counts)
-        F = self.F
-        p = S[F[faces, (corner + 1) % 3]]
-        q = S[F[faces, (corner + 2) % 3]]
+        pv, qv, counts, owner, starts = self._plan(movers)
+        p = S[pv]
+        q = S[qv]
         cur = S[movers]
-        starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
         det_now = det3(cur[owner], p, q)
-        thr_pair = np.minimum(det_now, floor) if policy == "largest" else np.full_like(det_now, -np.inf)
         best_t = np.zeros(len(movers))
-        best_val = np.minimum.reduceat(det_now, starts) if policy == "maxmin" else None
-        valid_found = np.zeros(len(movers), bool)
-        for t in steps:
-            x = cur + t * (targets - cur)
-            x = unit(x)
-            d = det3(x[owner], p, q)
-            if policy == "largest":
-                ok_pair = (d > thr_pair) & (d > 0)
-                ok = np.logical_and.reduceat(ok_pair, starts)
-                take = ok & ~valid_found
-                best_t[take] = t
-                valid_found |= ok
-            else:
+        if policy == "largest":
+            # Each trial only for the movers without a valid step yet (the largest valid t wins),
+            # so most of the work is the first trial; per pair the arithmetic is unchanged.
+            thr_pair = np.minimum(det_now, floor)
+            todo = np.arange(len(movers))
+            c, tg, pp, qq, sthr = cur, targets, p, q, thr_pair  # the movers still to place, their pairs
+            sub_owner, sub_counts, sub_starts = owner, counts, starts
+            for t in steps:
+                x = unit(c + t * (tg - c))
+                d = det3(x[sub_owner], pp, qq)
+                ok_pair = (d > sthr) & (d > 0)
+                ok = np.logical_and.reduceat(ok_pair, sub_starts)
+                best_t[todo[ok]] = t
+                if ok.all():
+                    break
+                keep, pair_keep = ~ok, np.repeat(~ok, sub_counts)
+                todo, c, tg, sub_counts = todo[keep], c[keep], tg[keep], sub_counts[keep]
+                pp, qq, sthr = pp[pair_keep], qq[pair_keep], sthr[pair_keep]
+                sub_owner = np.repeat(np.arange(len(todo)), sub_counts)
+                sub_starts = np.concatenate([[0], np.cumsum(sub_counts)[:-1]])
+        else:
+            best_val = np.minimum.reduceat(det_now, starts)
+            for t in steps:
+                x = unit(cur + t * (targets - cur))
+                d = det3(x[owner], p, q)
                 val = np.minimum.reduceat(d, starts)
                 take = val > best_val
                 best_t[take] = t
