@@ -47,7 +47,7 @@ class Open3DBackend:
         return self._renderer
 
     def draw(self, scene: Scene, colors: NDArray[np.float64], camera: Camera, width: int, height: int,
-             ss: int, lines: NDArray[np.float64] | None) -> NDArray[np.float64]:
+             ss: int, lines: NDArray[np.float64] | None) -> NDArray[np.uint8]:
         o3d = self.o3d
         r = self._get(width, height)
         r.scene.clear_geometry()
@@ -68,5 +68,4 @@ class Open3DBackend:
             r.scene.add_geometry("lines", ls, lm)
         r.setup_camera(float(camera.fov), np.asarray(camera.center, np.float32), np.asarray(camera.eye, np.float32),
                        np.asarray(camera.up, np.float32))
-        img = np.asarray(r.render_to_image())
-        return img[..., :3].astype(np.float64) / 255.0
+        return np.asarray(r.render_to_image())[..., :3]  # uint8: the renderer box-filters it in integers

@@ -35,6 +35,31 @@ def _downsample(img: NDArray[np.float64], ss: int) -> NDArray[np.float64]:
     return img[: h * ss, : w * ss].reshape(h, ss, w, ss, -1).mean(axis=(1, 3))
 
 
+def _to_uint8(img: NDArray, ss: int) -> NDArray[np.uint8]:
+    """Box-filter a frame by ``ss`` and quantize: (H, W, 3) float in [0, 1] or uint8 -> (H / ss, W / ss, 3) uint8.
+
+    A uint8 frame with ``ss = 2`` is summed in integers: every pixel whose block sum is not a
+    tie (sum = 2 mod 4) rounds exactly as the float64 mean did; the ties are recomputed in float64
+    in the order ``numpy.mean`` adds the block (row by row), so the result is the float path's,
+    pixel for pixel, at a fraction of its cost.
+    """
+    if img.dtype != np.uint8:
+        return np.clip(np.rint(_downsample(img, ss) * 255.0), 0, 255).astype(np.uint8)
+    if ss == 1:
+        return np.ascontiguousarray(img[..., :3])
+    if ss != 2:
+        return _to_uint8(img[..., :3].astype(np.float64) / 255.0, ss)
+    h, w = img.shape[0] // 2, img.shape[1] // 2
+    blocks = [img[r: 2 * h: 2, c: 2 * w: 2, :3] for r in (0, 1) for c in (0, 1)]
+    total = blocks[0].astype(np.uint16) + blocks[1] + blocks[2] + blocks[3]
+    out = ((total + 2) >> 2).astype(np.uint8)   # round half up; the ties are redone below
+    tie = (total & 3) == 2
+    if tie.any():
+        a, b, c, d = (blk[tie].astype(np.float64) / 255.0 for blk in blocks)
+        out[tie] = np.clip(np.rint((((a + b) + c) + d) / 4 * 255.0), 0, 255).astype(np.uint8)
+    return out
+
+
 class Renderer:
     """Draws :class:`Scene` objects into RGB arrays with one backend, reused across frames.
 
@@ -84,7 +109,7 @@ class Renderer:
             radius = float(np.linalg.norm(eye - np.asarray(camera.center)))
             lines = scene.lines + 0.003 * radius * unit(eye - scene.lines)
         img = self._backend.draw(scene, colors, camera, width * ss, height * ss, ss, lines)
-        out = np.clip(np.rint(_downsample(img, ss) * 255.0), 0, 255).astype(np.uint8)
+        out = _to_uint8(img, ss)
         self.frames += 1
         self.seconds += time.perf_counter() - t0
         return out
