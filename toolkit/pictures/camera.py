@@ -11,7 +11,7 @@ from numpy.typing import NDArray
 from toolkit.errors import PreconditionError
 from toolkit.pictures.vectors import unit
 
-__all__ = ["VIEWS", "ALL_VIEWS", "Camera", "fit_camera", "shade"]
+__all__ = ["VIEWS", "ALL_VIEWS", "Camera", "bounding_sphere", "fit_camera", "shade"]
 
 #: view name -> (direction from the target to the eye, up vector); +y is up, +z faces the viewer
 VIEWS: dict[str, tuple[tuple[float, float, float], tuple[float, float, float]]] = {
@@ -52,8 +52,17 @@ class Camera:
         return 0.5 * width + focal * (d @ r) / zs, 0.5 * height - focal * (d @ u) / zs, z
 
 
-def fit_camera(points: NDArray[np.float64], view: str = "front", *, aspect: float = 4 / 3,
-               fov: float = 30.0, margin: float = 1.06) -> Camera:
+def bounding_sphere(points: NDArray[np.float64]) -> tuple[NDArray[np.float64], float]:
+    """Centre (the bounding box's) and radius of a sphere holding ``points`` (n, 3)."""
+    p = np.asarray(points, np.float64)
+    lo, hi = p.min(axis=0), p.max(axis=0)
+    center = 0.5 * (lo + hi)
+    return center, float(np.linalg.norm(p - center, axis=1).max()) or 1.0
+
+
+def fit_camera(points: NDArray[np.float64] | None, view: str = "front", *, aspect: float = 4 / 3,
+               fov: float = 30.0, margin: float = 1.06,
+               bounds: tuple[NDArray[np.float64], float] | None = None) -> Camera:
     """A camera from ``view`` (see :data:`VIEWS`) whose frustum holds the bounding sphere of ``points``.
 
     Parameters
@@ -67,13 +76,12 @@ def fit_camera(points: NDArray[np.float64], view: str = "front", *, aspect: floa
         Vertical field of view in degrees.
     margin : float
         Extra room around the bounding sphere (1 = touching).
+    bounds : (center, radius), optional
+        :func:`bounding_sphere` of ``points``, when already computed (several views of one scene).
     """
     if view not in VIEWS:
         raise PreconditionError(f"render: view = {view!r}: must be one of {', '.join(VIEWS)}, all")
-    p = np.asarray(points, np.float64)
-    lo, hi = p.min(axis=0), p.max(axis=0)
-    center = 0.5 * (lo + hi)
-    radius = float(np.linalg.norm(p - center, axis=1).max()) or 1.0
+    center, radius = bounding_sphere(points) if bounds is None else bounds
     half_v = math.radians(fov) / 2.0
     half = min(half_v, math.atan(math.tan(half_v) * aspect))
     dist = radius * margin / math.sin(half)

@@ -17,7 +17,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from toolkit.errors import MissingDependencyError, PreconditionError
-from toolkit.pictures.camera import ALL_VIEWS, Camera, fit_camera, shade
+from toolkit.pictures.camera import ALL_VIEWS, Camera, bounding_sphere, fit_camera, shade
 from toolkit.pictures.colorbar import draw_colorbar
 from toolkit.pictures.colormaps import BACKGROUND
 from toolkit.pictures.open3d_backend import Open3DBackend
@@ -50,14 +50,14 @@ def _to_uint8(img: NDArray, ss: int) -> NDArray[np.uint8]:
     if ss != 2:
         return _to_uint8(img[..., :3].astype(np.float64) / 255.0, ss)
     h, w = img.shape[0] // 2, img.shape[1] // 2
-    blocks = [img[r: 2 * h: 2, c: 2 * w: 2, :3] for r in (0, 1) for c in (0, 1)]
+    blocks = [np.ascontiguousarray(img[r: 2 * h: 2, c: 2 * w: 2, :3]).reshape(-1) for r in (0, 1) for c in (0, 1)]
     total = blocks[0].astype(np.uint16) + blocks[1] + blocks[2] + blocks[3]
     out = ((total + 2) >> 2).astype(np.uint8)   # round half up; the ties are redone below
-    tie = (total & 3) == 2
-    if tie.any():
-        a, b, c, d = (blk[tie].astype(np.float64) / 255.0 for blk in blocks)
+    tie = np.flatnonzero((total & 3) == 2)
+    if len(tie):
+        a, b, c, d = (np.take(blk, tie).astype(np.float64) / 255.0 for blk in blocks)
         out[tie] = np.clip(np.rint((((a + b) + c) + d) / 4 * 255.0), 0, 255).astype(np.uint8)
-    return out
+    return out.reshape(h, w, 3)
 
 
 class Renderer:
@@ -143,8 +143,9 @@ def render_scene(scene: Scene, *, view: str = "front", width: int = 800, height:
         out = np.empty((height, width, 3), np.uint8)
         out[:] = np.rint(np.asarray(BACKGROUND) * 255).astype(np.uint8)
         aspect = (width - 4 * bar_w) / height  # after the 2x reduction the right tile keeps bar_w free
+        bounds = bounding_sphere(scene.points)  # once for the four views
         for k, v in enumerate(ALL_VIEWS):
-            cam = fit_camera(scene.points, v, aspect=aspect)
+            cam = fit_camera(scene.points, v, aspect=aspect, bounds=bounds)
             frame = renderer.draw(scene, cam, width, height, supersample=supersample, shading=shading)
             tile = frame[: th * 2, : tw * 2].reshape(th, 2, tw, 2, 3).mean(axis=(1, 3))
             r, c = divmod(k, 2)
