@@ -17,6 +17,7 @@ deterministic and independent of pymeshlab's sampler.
 
 from __future__ import annotations
 
+from functools import cached_property
 from typing import Any
 
 import numpy as np
@@ -234,7 +235,8 @@ class SampledSurface:
     Attributes
     ----------
     points, face_index, bary : arrays
-        :func:`sample_surface`'s samples (vertices first, then edge midpoints, then random).
+        :func:`sample_surface`'s samples (vertices first, then edge midpoints, then random),
+        drawn on first use.
     n_vertex_samples : int
         How many of the samples are the mesh's vertices.
     """
@@ -242,9 +244,26 @@ class SampledSurface:
     def __init__(self, vertices: Any, faces: Any, *, samples: int = 100_000, seed: int = 0) -> None:
         self.vertices = np.asarray(vertices, np.float64)
         self.faces = np.asarray(faces, np.int64)
-        self.points, self.face_index, self.bary = sample_surface(self.vertices, self.faces, samples, seed=seed)
         self.n_vertex_samples = int(np.count_nonzero(np.bincount(self.faces.ravel()))) if len(self.faces) else 0
+        self._samples, self._seed = samples, seed
         self._closest: ClosestPoints | None = None
+
+    @cached_property
+    def _sampled(self) -> tuple[NDArray[np.float64], NDArray[np.int64], NDArray[np.float64]]:
+        # On first use: a measurement stopped by the other mesh's vertices never samples this one.
+        return sample_surface(self.vertices, self.faces, self._samples, seed=self._seed)
+
+    @property
+    def points(self) -> NDArray[np.float64]:
+        return self._sampled[0]
+
+    @property
+    def face_index(self) -> NDArray[np.int64]:
+        return self._sampled[1]
+
+    @property
+    def bary(self) -> NDArray[np.float64]:
+        return self._sampled[2]
 
     @property
     def closest(self) -> ClosestPoints:
@@ -283,10 +302,11 @@ def measure(
     """
     a.closest, b.closest  # noqa: B018 (an empty mesh is refused before any work)
     na, nb = a.n_vertex_samples, b.n_vertex_samples
-    blocks = ((a.points[:na], b), (a.points[na:], b), (b.points[:nb], a), (b.points[nb:], a))
+    blocks = ((a, slice(0, na), b), (a, slice(na, None), b), (b, slice(0, nb), a), (b, slice(nb, None), a))
     dist: list[NDArray[np.float64]] = []
     worst = 0.0
-    for points, target in blocks:
+    for source, part, target in blocks:
+        points = source.points[part]
         d = target.closest.query(points)[0] if len(points) else np.zeros(0)
         dist.append(d)
         worst = max(worst, float(d.max(initial=0.0)))
