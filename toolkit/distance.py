@@ -278,11 +278,13 @@ def measure(
 ) -> dict[str, Any] | tuple[dict[str, Any], dict[str, tuple]]:
     """:func:`hausdorff` of two prepared meshes, optionally stopping as soon as it exceeds a bound.
 
-    The samples are measured in four blocks, cheapest first: A's vertices, A's other samples
-    (to B), B's vertices, B's other samples (to A). With ``stop_above`` set, the first block
-    whose largest distance exceeds it ends the measurement: the sampled Hausdorff distance is
-    then certainly larger (it is the maximum over all blocks). A complete measurement gives
-    exactly :func:`hausdorff`'s numbers.
+    The samples are measured in four blocks: A's vertices (to B), B's samples other than its
+    vertices (to A), A's other samples (to B), B's vertices (to A). With ``stop_above`` set, the
+    first block whose largest distance exceeds it ends the measurement: the sampled Hausdorff
+    distance is then certainly larger (it is the maximum over all blocks). The order puts the
+    blocks that most often hold the largest distance first when B is rebuilt from samples of A
+    (B's vertices, on A, come last). A complete measurement gives exactly :func:`hausdorff`'s
+    numbers.
 
     Parameters
     ----------
@@ -302,18 +304,20 @@ def measure(
     """
     a.closest, b.closest  # noqa: B018 (an empty mesh is refused before any work)
     na, nb = a.n_vertex_samples, b.n_vertex_samples
-    blocks = ((a, slice(0, na), b), (a, slice(na, None), b), (b, slice(0, nb), a), (b, slice(nb, None), a))
-    dist: list[NDArray[np.float64]] = []
+    # (block, source, samples, target) in the order measured; the result is assembled in block order
+    blocks = ((0, a, slice(0, na), b), (3, b, slice(nb, None), a), (1, a, slice(na, None), b),
+              (2, b, slice(0, nb), a))
+    dist: dict[int, NDArray[np.float64]] = {}
     worst = 0.0
-    for source, part, target in blocks:
+    for block, source, part, target in blocks:
         points = source.points[part]
         d = target.closest.query(points)[0] if len(points) else np.zeros(0)
-        dist.append(d)
+        dist[block] = d
         worst = max(worst, float(d.max(initial=0.0)))
         if stop_above is not None and worst > stop_above:
             return {"stopped": True, "lower_bound": worst, "vertex_bound": float(dist[0].max(initial=0.0))}
-    dab = np.concatenate(dist[:2])
-    dba = np.concatenate(dist[2:])
+    dab = np.concatenate([dist[0], dist[1]])
+    dba = np.concatenate([dist[2], dist[3]])
     both = np.concatenate([dab, dba])
     out = {
         "max_ab": float(dab.max()) if len(dab) else 0.0,
