@@ -188,8 +188,9 @@ class ClosestPoints:
             self._core.Tensor(((p - self._centre) / self._scale).astype(np.float32)))
         prim = ans["primitive_ids"].numpy().astype(np.int64)
         prim = np.clip(prim, 0, len(self.faces) - 1)
-        tri = self.vertices[self.faces[prim]]
-        q = _closest_on_triangles(p, tri[:, 0], tri[:, 1], tri[:, 2])
+        corners = self.faces[prim]
+        a, b, c = (self.vertices[corners[:, k]] for k in range(3))  # contiguous rows: faster below
+        q = _closest_on_triangles(p, a, b, c)
         return np.linalg.norm(p - q, axis=1), prim
 
 
