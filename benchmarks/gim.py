@@ -1,11 +1,19 @@
 """Geometry image benchmark: sampling, EXR write/read, reconstruction, error-bound mode.
 
-Usage: ``python benchmarks/gim.py [--level 6] [--size 1025] [--repeat 3]``
+Usage: ``python benchmarks/gim.py [--level 6] [--size 1025] [--repeat 3] [--search spot,bunny,...]``
 
 Mesh: ``toolkit.shapes.ellipsoid((2, 1, 0.5), level)`` (level 6: 81,920 faces), which carries its
 exact spherical parameterization. Targets: a 1025² image sampled in <= 1 s after the
 parameterization (locator build + sampling; the one-off Open3D import is excluded), EXR write
 (float32, default zip level 1) <= 0.3 s. Times are the best of ``--repeat`` runs.
+
+Size search on shared meshes (``--search``, names containing these; ``""`` skips it): each mesh is
+parameterized (``spherical_parameterize``, not timed), then ``geometry_image`` at ``--search-error``
+is timed whole (locator, warp, size search; target <= 2 s on spot) and its size search is
+compared with the baseline of a ladder of full measurements (every size whose vertex bound
+passes gets a complete :func:`toolkit.distance.hausdorff`, input resampled each time) run in the
+same process on the same warp: chosen size and measured error must be identical, and the
+search's time is printed as a ratio to the baseline's.
 """
 
 from __future__ import annotations
@@ -45,7 +53,12 @@ def main() -> None:
     ap.add_argument("--size", type=int, default=1025)
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--errors", default="1,0.5,0.1", help="error bounds in %% of the bbox diagonal")
+    ap.add_argument("--search", default="spot,matthew__bunny,vhacd__horse,odedstein__armadillo",
+                    help="shared meshes (name substrings) for the size-search comparison; '' to skip")
+    ap.add_argument("--search-error", type=float, default=0.5, help="its bound, %% of the bbox diagonal")
     args = ap.parse_args()
+    if args.search:
+        search_rows(args.search.split(","), args.search_error)
 
     from filters.geometry_image import geometry_image
     from geometryimage.exr import read_exr, write_exr
@@ -132,6 +145,67 @@ def main() -> None:
         sec = time.perf_counter() - t0
         print(f"{pct:10.3g}%  {g.size:5d}  {100 * g.measured['hausdorff'] / diag:10.4f}  {g.psnr:8.2f}  "
               f"{str(g.error_met):>5}  {sec:8.2f}  {[e['size'] for e in g.tried]}")
+
+
+def _ladder(V, F, S, normals, locator, warp, error, max_size=1025):
+    """The size search before the prepared, staged measurement: (size, measured, tried sizes)."""
+    from geometryimage.reconstruct import reconstruct
+    from geometryimage.sample import sample
+    from toolkit.distance import hausdorff, point_mesh_distance
+
+    sizes = [n for n in (2 ** k + 1 for k in range(1, 31)) if n <= max_size]
+    tried, best = [], None
+    for n in sizes:
+        raw, _ = sample(V, F, S, size=n, normals=normals, locator=locator, warp=warp)
+        v_rec, f_rec, _ = reconstruct(raw.astype(np.float32)[:, :, :3])
+        tried.append(n)
+        if n != sizes[-1] and float(point_mesh_distance(V, v_rec, f_rec)[0].max()) > error:
+            continue
+        best = (n, hausdorff(V, F, v_rec, f_rec))
+        if best[1]["hausdorff"] <= error:
+            break
+    return best[0], best[1], tried
+
+
+def search_rows(names, pct):
+    """Size search on shared meshes: geometry_image timed whole, its search against the ladder baseline."""
+    from pathlib import Path
+
+    from filters.geometry_image import _warp, geometry_image
+    from remesh.locate import SphereLocator
+    from toolkit import registry
+    from toolkit.io import read_mesh
+    from toolkit.open3d_support import o3d
+
+    o3d()
+    corpus = Path(os.environ.get("SYMSPHERE_MESHES", Path(__file__).resolve().parents[2] / "shared" / "meshes"))
+    files = sorted(p for p in (corpus / "genus0").iterdir() if any(s in p.stem for s in names))
+    print(f"size search at error {pct:g}% (load average {os.getloadavg()[0]:.2f}); seconds wall / CPU")
+    print(f"{'mesh':<24} {'faces':>6} {'size':>5} {'error %':>9} {'same':>5}  {'geometry_image':>14}  "
+          f"{'warp':>11}  {'search':>11}  {'baseline':>11}  {'CPU ratio':>9}  tried")
+    for path in files:
+        mesh, _ = registry.get("spherical_parameterize").run(read_mesh(str(path)))
+        V, F, S = mesh.vertices, mesh.faces, mesh.vertex_attrs["sphere"]
+        normals = mesh.vertex_normals
+        error = pct / 100 * mesh.bbox_diagonal
+        t, c = time.perf_counter(), time.process_time()
+        g = geometry_image(V, F, S, error=error, normals=normals)
+        total = (time.perf_counter() - t, time.process_time() - c)
+        locator = SphereLocator(S, F)
+        t, c = time.perf_counter(), time.process_time()
+        warp, _ = _warp(V, F, locator, "auto", 129, 15)
+        warp_t = (time.perf_counter() - t, time.process_time() - c)
+        t, c = time.perf_counter(), time.process_time()
+        n0, m0, _ = _ladder(V, F, S, normals, locator, warp, error)
+        base = (time.perf_counter() - t, time.process_time() - c)
+        search = (total[0] - warp_t[0], total[1] - warp_t[1])  # locator build is in both totals' noise
+        same = n0 == g.size and m0 == g.measured
+        target = " (target <= 2 s: " + ("OK)" if total[0] <= 2 else "MISSED)") if "spot" in path.stem else ""
+        print(f"{path.stem:<24} {len(F):6d} {g.size:5d} {100 * g.measured['hausdorff'] / mesh.bbox_diagonal:9.4f} "
+              f"{str(same):>5}  {total[0]:6.2f} / {total[1]:5.2f}  {warp_t[0]:5.2f} / {warp_t[1]:4.2f}  "
+              f"{search[0]:5.2f} / {search[1]:4.2f}  {base[0]:5.2f} / {base[1]:4.2f}  {search[1] / base[1]:9.2f}  "
+              f"{[e['size'] for e in g.tried]}{target}")
+    print()
 
 
 if __name__ == "__main__":
