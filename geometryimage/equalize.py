@@ -166,11 +166,15 @@ def _cv(a: NDArray[np.float64]) -> float:
 
 
 def _surface_locator(vertices, faces, locator):
+    """Sphere points -> surface points; a batch the size of the last one starts from its faces."""
     V = np.asarray(vertices, np.float64)
     F = np.asarray(faces, np.int64)
+    last: dict[int, NDArray[np.int64]] = {}  # the sweeps of a level locate the same, slightly moved points
 
     def locate(points):
-        fi, bary = locator.locate(points)
+        fi, bary = locator.locate(points, hint=last.get(len(points)))
+        last.clear()
+        last[len(points)] = fi
         return transfer(V, F, fi, bary)
 
     return locate

@@ -37,6 +37,9 @@ __all__ = ["SphereLocator", "locate", "transfer", "projective_bary"]
 
 # Accept a ray-cast hit when every float64 barycentric coordinate is >= -_TOL.
 _TOL = 1e-7
+# A hinted face is kept without a ray cast when every barycentric coordinate is >= this: far
+# enough inside that no float32 ray cast or other face could claim the point.
+_HINT_MARGIN = 1e-4
 # Fallback stage 1: faces around this many nearest sphere vertices.
 _KNN = 8
 # Fallback stage 2: faces tested per chunk in the brute-force search.
@@ -171,13 +174,17 @@ class SphereLocator:
         return best_face, self._bary(points, best_face)
 
     # -------------------------------------------------------------------- query
-    def locate(self, points: Any) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
+    def locate(self, points: Any, hint: NDArray[np.int64] | None = None) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
         """Face hit by the ray through each point and barycentric coordinates on it.
 
         Parameters
         ----------
         points : (k, 3) array_like
             Directions (normally unit vectors); need not be normalised.
+        hint : (k,) int64, optional
+            A guess of each point's face (where it was before a small move): a point at least
+            ``_HINT_MARGIN`` inside its guessed face (every barycentric coordinate) keeps it
+            without a ray cast; the others are cast.
 
         Returns
         -------
@@ -186,8 +193,6 @@ class SphereLocator:
         bary : (k, 3) float64
             Barycentric coordinates on that triangle, in ``[0, 1]``, rows summing to 1.
         """
-        from toolkit.open3d_support import o3d
-
         pts = np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 3)
         k = len(pts)
         if k == 0:
@@ -198,6 +203,25 @@ class SphereLocator:
         if (length == 0).any():
             raise ValueError(f"`points` has {int((length == 0).sum())} zero vectors (no direction)")
         pts = pts / length
+        if hint is not None:
+            return self._locate_hinted(pts, np.asarray(hint, np.int64))
+        return self._cast(pts)
+
+    def _locate_hinted(self, pts: NDArray[np.float64], hint: NDArray[np.int64]):
+        if hint.shape != (len(pts),) or (len(hint) and (hint.min() < 0 or hint.max() >= len(self.faces))):
+            raise ValueError(f"`hint` must be ({len(pts)},) face indices in [0, {len(self.faces)})")
+        bary = self._bary(pts, hint)
+        cast = np.flatnonzero(~(_row_min(bary) >= _HINT_MARGIN))
+        face_index = hint.copy()
+        if len(cast):
+            face_index[cast], bary[cast] = self._cast(pts[cast])
+        return face_index, bary
+
+    def _cast(self, pts: NDArray[np.float64]) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
+        """:meth:`locate` of unit vectors by ray casting (and the fallback)."""
+        from toolkit.open3d_support import o3d
+
+        k = len(pts)
         rays = np.zeros((k, 6), np.float32)
         rays[:, 3:] = pts
         hit = self._scene.cast_rays(o3d().core.Tensor(rays))

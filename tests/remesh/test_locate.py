@@ -101,3 +101,21 @@ def test_bad_inputs_raise():
     with pytest.raises(ValueError, match="outside"):
         SphereLocator(s.vertices, s.faces + 1000)
     assert loc.locate(np.zeros((0, 3)))[0].shape == (0,)
+
+
+def test_a_hint_gives_the_ray_cast_answer(ell):
+    S, F = ell.vertex_attrs["sphere"], ell.faces
+    loc = SphereLocator(S, F)
+    rng = np.random.default_rng(3)
+    p = _unit(rng, 5000)
+    fi, b = loc.locate(p)
+    moved = p + 1e-3 * rng.normal(size=p.shape)            # the hint is where they were
+    want = loc.locate(moved)
+    got = loc.locate(moved, hint=fi)
+    np.testing.assert_array_equal(got[0], want[0])
+    np.testing.assert_array_equal(got[1], want[1])
+    wrong = loc.locate(p, hint=rng.integers(0, len(F), len(p)))  # bad hints are only slower
+    np.testing.assert_array_equal(wrong[0], fi)
+    np.testing.assert_array_equal(wrong[1], b)
+    with pytest.raises(ValueError, match="hint"):
+        loc.locate(p, hint=fi[:10])
