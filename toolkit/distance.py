@@ -25,6 +25,9 @@ from numpy.typing import NDArray
 
 from toolkit.triangles import triangle_areas
 
+# Samples per query when a measurement may stop early (:func:`measure`).
+_STOP_CHUNK = 32_768
+
 __all__ = ["hausdorff", "measure", "sample_surface", "point_mesh_distance", "ClosestPoints", "SampledSurface"]
 
 
@@ -308,17 +311,22 @@ def measure(
     # (block, source, samples, target) in the order measured; the result is assembled in block order
     blocks = ((0, a, slice(0, na), b), (3, b, slice(nb, None), a), (1, a, slice(na, None), b),
               (2, b, slice(0, nb), a))
-    dist: dict[int, NDArray[np.float64]] = {}
+    dist: dict[int, list[NDArray[np.float64]]] = {}
     worst = 0.0
     for block, source, part, target in blocks:
         points = source.points[part]
-        d = target.closest.query(points)[0] if len(points) else np.zeros(0)
-        dist[block] = d
-        worst = max(worst, float(d.max(initial=0.0)))
-        if stop_above is not None and worst > stop_above:
-            return {"stopped": True, "lower_bound": worst, "vertex_bound": float(dist[0].max(initial=0.0))}
-    dab = np.concatenate([dist[0], dist[1]])
-    dba = np.concatenate([dist[2], dist[3]])
+        # in chunks when a stop is possible: the first chunk past the bound ends it
+        step = _STOP_CHUNK if stop_above is not None else max(len(points), 1)
+        dist[block] = []
+        for i in range(0, len(points), step):
+            d = target.closest.query(points[i:i + step])[0]
+            dist[block].append(d)
+            worst = max(worst, float(d.max(initial=0.0)))
+            if stop_above is not None and worst > stop_above:
+                vertex = float(max((x.max(initial=0.0) for x in dist[0]), default=0.0))
+                return {"stopped": True, "lower_bound": worst, "vertex_bound": vertex}
+    dab = np.concatenate(dist[0] + dist[1] or [np.zeros(0)])
+    dba = np.concatenate(dist[2] + dist[3] or [np.zeros(0)])
     both = np.concatenate([dab, dba])
     out = {
         "max_ab": float(dab.max()) if len(dab) else 0.0,
