@@ -62,7 +62,7 @@ def sample_surface(
     v = np.asarray(vertices, np.float64)
     f = np.asarray(faces, np.int64)
     m = len(f)
-    fid, bar = [], []
+    fid, bar, pts = [], [], []
     if include_vertices and m:
         # One face per referenced vertex: the first corner that names it.
         corner_vertex = f.ravel()
@@ -71,9 +71,10 @@ def sample_surface(
         b[np.arange(len(first)), first % 3] = 1.0
         fid.append(first // 3)
         bar.append(b)
+        pts.append(v[corner_vertex[first]] + 0.0)  # = the weighted sum's bits (+0.0: no negative zeros)
     if include_edges and m:
-        a, b = f.ravel(), np.roll(f, -1, axis=1).ravel()
-        key = np.minimum(a, b) * (int(f.max()) + 1) + np.maximum(a, b)  # 1-D keys: fast unique
+        a, b_end = f.ravel(), np.roll(f, -1, axis=1).ravel()
+        key = np.minimum(a, b_end) * (int(f.max()) + 1) + np.maximum(a, b_end)  # 1-D keys: fast unique
         _, first = np.unique(key, return_index=True)
         k = first % 3
         b = np.zeros((len(first), 3))
@@ -81,6 +82,7 @@ def sample_surface(
         b[np.arange(len(first)), (k + 1) % 3] = 0.5
         fid.append(first // 3)
         bar.append(b)
+        pts.append((0.5 * v[a[first]] + 0.5 * v[b_end[first]]) + 0.0)  # halves are exact: the sum's bits
     if n_samples > 0 and m:
         area = triangle_areas(v, f)
         total = area.sum()
@@ -91,12 +93,12 @@ def sample_surface(
         r2 = rng.random(int(n_samples))
         fid.append(chosen)
         bar.append(np.stack([1 - r1, r1 * (1 - r2), r1 * r2], axis=1))
+        pts.append(np.einsum("kc,kcd->kd", bar[-1], v[f[chosen]]))
     if not fid:
         return np.zeros((0, 3)), np.zeros(0, np.int64), np.zeros((0, 3))
     face_index = np.concatenate(fid).astype(np.int64)
     bary = np.concatenate(bar)
-    points = np.einsum("kc,kcd->kd", bary, v[f[face_index]])
-    return points, face_index, bary
+    return np.concatenate(pts), face_index, bary
 
 
 def _closest_on_triangles(p: NDArray, a: NDArray, b: NDArray, c: NDArray) -> NDArray:
