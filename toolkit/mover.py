@@ -41,6 +41,8 @@ class KernelMover:
         corner_of = np.argsort(faces.ravel(), kind="stable") % 3
         self.corner = corner_of
         self._plans: dict[bytes, tuple] = {}  # per mover set: its incident faces (callers reuse their sets)
+        self._seen: set[int] = set()
+        self._kept = 0
 
     def pairs(self, movers: NDArray[np.int64]):
         """The incident faces of ``movers``: ``(face ids, corner of the mover in each, count per mover)``."""
@@ -50,17 +52,30 @@ class KernelMover:
         return self.vf[idx], self.corner[idx], counts
 
     def _plan(self, movers: NDArray[np.int64]):
-        """``pairs`` plus the other corners' vertices, the owner of each pair and the segment starts (cached)."""
+        """``pairs`` plus the other corners' vertices, the owner of each pair and the segment starts.
+
+        Kept for a mover set seen before (sweeps over fixed independent sets), up to about two
+        covers of the mesh's faces; ever-new sets (flip repair) are never kept.
+        """
         key = movers.tobytes()
         plan = self._plans.get(key)
-        if plan is None:
-            faces, corner, counts = self.pairs(movers)
-            F = self.F
-            plan = (F[faces, (corner + 1) % 3], F[faces, (corner + 2) % 3], counts,
-                    np.repeat(np.arange(len(movers)), counts), np.concatenate([[0], np.cumsum(counts)[:-1]]))
-            if len(self._plans) >= 64:  # callers with ever-new sets (flip repair) must not grow it
+        if plan is not None:
+            return plan
+        faces, corner, counts = self.pairs(movers)
+        F = self.F
+        plan = (F[faces, (corner + 1) % 3], F[faces, (corner + 2) % 3], counts,
+                np.repeat(np.arange(len(movers)), counts), np.concatenate([[0], np.cumsum(counts)[:-1]]))
+        digest = hash(key)
+        if digest in self._seen:
+            if self._kept + len(faces) > 6 * len(F):
                 self._plans.clear()
+                self._kept = 0
             self._plans[key] = plan
+            self._kept += len(faces)
+        else:
+            if len(self._seen) > 4096:
+                self._seen.clear()
+            self._seen.add(digest)
         return plan
 
     def move(self, S: NDArray[np.float64], movers: NDArray[np.int64], targets: NDArray[np.float64],
