@@ -11,20 +11,30 @@ Stages (method §1-5, each its own filter as well):
 6. Möbius normalisation: the sphere automorphism (3 effective parameters; rotations
    change nothing) minimising the area distortion. It preserves angles of the
    spherical map and is backed off if a chord triangle would flip.
+7. ``sphere_relax`` (``method = "symsphere"``, balance > 0): the global flip-free
+   projected-Newton relaxation of a conformal + area energy over the whole sphere, across
+   the seam; its area weight grows with ``balance`` (:func:`relax_weight`). It is kept
+   only when it lowers its energy (else the report's ``notes`` say so).
+
+``method = "paper"`` runs the paper's pipeline literally (stages 1-5 with the τ^½
+refinement recomputed 4 times, no stretch limiting, no Möbius, no relaxation; ``balance``
+is ignored) so the paper's Table 1 can be reproduced.
 
 One ``balance`` in [0, 1] moves along the angle ↔ area trade-off. 0 is the conformal
 end: stage 4 is ``conformal_refine`` instead (cotangent-harmonic re-solves of the
 hemisphere maps in two overlapping stereographic charts, which also removes the seam, so
-stage 5 is skipped; Bunny angle 0.016); where that folds faces beyond repair (limbed
+stage 5 is skipped) and nothing is relaxed; where that folds faces beyond repair (limbed
 shapes: camel, scorpion, sword) it falls back to the paper's literal refinement
-(``τ^½`` recomputed) and says so in ``notes``. A balance b > 0 runs round(10 b)
-iterations of the cumulative area correction (γ = 1, clamp 10) and, past 0.5, lets the
-seam angles follow the area (seam_gamma = b - ½): more area-preserving, less conformal.
-The default 0.3 (3 solves) is the measured point closest to Praun-Hoppe on the Bunny.
-The quasi-harmonic refinement then runs up to 6 stretch-limiting re-solves
-(``expand_iterations``) that open up faces squeezed below e^-2 of their area share:
-limbs stop vanishing into specks of the sphere (armadillo: smallest log area ratio
--17.6 -> -3.9, L2 stretch 142 -> 2.9) at some angle cost there.
+(``τ^½`` recomputed) and says so in ``notes``. A balance b > 0 runs the refinement at
+its default settings (3 cumulative area corrections, γ = 1, clamp 10, then up to 6
+stretch-limiting re-solves that open faces squeezed below e^-2 of their area share), the
+seam stitching and the Möbius normalisation, and then ``sphere_relax`` with area weight
+``relax_weight(b)``: one start, an area weight increasing with b, so the minimiser moves
+monotonically toward area preservation. A weight above the default's is reached by
+continuation (first the default weight, then the target from that minimiser). Without the relaxation (``relax_iterations = 0``,
+or more faces than ``relax_max_faces``) b sets the refinement instead: round(10 b)
+cumulative corrections and, past 0.5, seam angles that follow the area
+(seam_gamma = b - ½).
 Every stage keeps all face determinants positive (or repairs them locally and reports
 it); the result is checked at the end.
 A mesh of a few faces the symmetry path cannot cut into two disks (the tetrahedron: every
@@ -45,20 +55,40 @@ from filters.conformal_refine import conformal_refine
 from filters.hemisphere_map import hemisphere_map
 from filters.quasi_harmonic_refine import STRETCH_LIMITING, quasi_harmonic_refine
 from filters.seam_stitch import seam_stitch
+from filters.sphere_relax import sphere_relax
 from filters.symmetry_plane import symmetry_plane
 from filters.symmetry_split import NoDiskSplitError, symmetry_split
 from toolkit.central_projection import central_projection, convex_realization, star_center
 from toolkit.errors import FilterRuntimeError, PreconditionError
 from toolkit.measures import distortion
-from toolkit.params import Bool, Choice, Float
+from toolkit.params import Bool, Choice, Float, Int
 from toolkit.registry import FilterSpec
 from toolkit.spheremaps import mobius_boost
 from toolkit.triangles import flipped_faces, triangle_areas, unit
 from toolkit.validate import as_faces, as_vertices
 
-__all__ = ["spherical_parameterize", "balance_settings", "mobius_area_normalize", "FILTER"]
+__all__ = ["spherical_parameterize", "balance_settings", "relax_weight", "mobius_area_normalize", "FILTER"]
 
 DEFAULT_BALANCE = 0.3
+METHODS = ("symsphere", "paper")
+# the paper's literal refinement (method §4): τ^½ recomputed, 4 solves, nothing else
+PAPER_SETTINGS = {"mode": "recompute", "iterations": 4, "tau_exponent": 0.5, "gamma": 1.0, "clamp": 10.0,
+                  "seam_gamma": 0.0, "expand_iterations": 0}
+# relax_weight: w(b) = RELAX_K · b / (1 + RELAX_EPS - b), so w(0.3) = 2 and w(1) = 100
+RELAX_EPS = 0.05
+RELAX_K = 5.0
+RELAX_MAX_FACES = 300_000
+
+
+def relax_weight(balance: float) -> float:
+    """Area weight ``w`` of :func:`filters.sphere_relax.sphere_relax` for a ``balance`` in (0, 1].
+
+    Increasing from 0 (conformal energy) to 100 at ``balance = 1`` (areas dominate); 2 at
+    the default 0.3.
+    """
+    if not 0.0 <= balance <= 1.0:
+        raise ValueError(f"`balance` must be in [0, 1], got {balance!r}")
+    return RELAX_K * balance / (1.0 + RELAX_EPS - balance)
 
 
 def balance_settings(balance: float) -> dict:
@@ -143,16 +173,30 @@ def _symmetry_path(
     split_mode: str = "auto",
     stitch: bool = True,
     mobius: bool = True,
+    method: str = "symsphere",
+    relax_iterations: int = 50,
+    relax_seconds: float = 0.0,
+    relax_max_faces: int = RELAX_MAX_FACES,
     measure_stages: bool = True,
     progress: Callable[[float, str], None] | None = None,
 ) -> tuple[NDArray[np.float64], dict]:
-    """The paper's pipeline (stages 1-6 above) behind :func:`spherical_parameterize`."""
+    """The symmetry pipeline (stages 1-7 above) behind :func:`spherical_parameterize`."""
     V = as_vertices(vertices)
     F = as_faces(faces, len(V))
-    settings = balance_settings(float(balance))
+    if method not in METHODS:
+        raise ValueError(f"`method` must be one of {METHODS}, got {method!r}")
+    paper = method == "paper"
+    balance = float(balance)
+    balance_settings(balance)  # validates the range
+    relaxing = not paper and balance > 0.0 and relax_iterations > 0 and len(F) <= relax_max_faces
+    # with the relaxation, `balance` sets its area weight and the paper's stages give it one
+    # start (the default refinement): the minimiser then moves monotonically with `balance`
+    settings = PAPER_SETTINGS if paper else balance_settings(DEFAULT_BALANCE if relaxing else balance)
+    if paper:
+        mobius = False
     # Progress is the share of this run's stages started (not of its time): a bar moves at each stage.
     plan = ["symmetry_plane", "symmetry_split", "hemisphere_map", "refine"] + ["seam_stitch"] * stitch + \
-        ["mobius"] * mobius
+        ["mobius"] * mobius + ["sphere_relax"] * relaxing
 
     def begin(stage: str, message: str | None = None) -> None:
         if progress is not None:
@@ -202,7 +246,7 @@ def _symmetry_path(
     measure("hemisphere_map", S)
 
     cr = None
-    if balance == 0.0:
+    if balance == 0.0 and not paper:
         # the angle-preserving end: the conformal map; limbed shapes it cannot keep
         # bijective fall back to the paper's literal refinement below
         begin("refine", "conformal_refine")
@@ -253,13 +297,43 @@ def _symmetry_path(
     S = unit(S)
     if mobius:
         measure("mobius", S)
+    relax = None
+    if not paper and balance > 0.0 and relax_iterations > 0 and not relaxing:
+        notes.append(f"sphere_relax: skipped ({len(F)} faces > relax_max_faces {relax_max_faces}); "
+                     "the refinement followed `balance` instead")
+    elif relaxing:
+        begin("sphere_relax")
+        t = time.perf_counter()
+        # continuation: a large area weight is reached from the default weight's minimiser
+        # (straight from the start, Newton crawls while squeezed limbs open under the strong
+        # area barrier); it also keeps the front monotone
+        target = relax_weight(balance)
+        weights = [target] if target <= relax_weight(DEFAULT_BALANCE) else [relax_weight(DEFAULT_BALANCE), target]
+        relax = {"iterations_done": 0, "notes": [], "rounds": []}
+        for w in weights:
+            left = relax_seconds - (time.perf_counter() - t) if relax_seconds else 0.0
+            if relax_seconds and left <= 0:
+                relax["notes"].append(f"time budget spent before area weight {w:g}")
+                break
+            T, r = sphere_relax(V, F, S, area_weight=w, iterations=relax_iterations, time_budget=left)
+            relax["notes"].extend(r["notes"])
+            relax["rounds"].append({"area_weight": w} | {k: r[k] for k in ("energy_before", "energy_after",
+                                                                           "iterations_done", "converged")})
+            relax["iterations_done"] += r["iterations_done"]
+            if r["iterations_done"]:
+                S = T
+        seconds["sphere_relax"] = time.perf_counter() - t
+        notes.extend(f"sphere_relax: {n}" for n in relax["notes"])
+        if relax["iterations_done"]:
+            measure("sphere_relax", S)
     final = stages[list(stages)[-1]] if stages else distortion(V, F, S)
     seconds["total"] = time.perf_counter() - t_all
     if final["flips"]:
         raise _FlippedMap(f"spherical_parameterize: {final['flips']} flipped faces in the final map")
     report = {
         "params": {"balance": float(balance), "split_mode": split_mode, "stitch": stitch, "mobius": mobius,
-                   "refine": settings if rf is not None else None},
+                   "method": method, "refine": settings if rf is not None else None,
+                   "relax_weight": relax_weight(float(balance)) if relax is not None else None},
         "stages": stages,
         "final": final,
         "seconds": seconds,
@@ -270,6 +344,7 @@ def _symmetry_path(
                    if rf is not None else None),
         "conformal": ({k: cr[k] for k in ("rounds", "change", "converged", "repaired")} if cr is not None else None),
         "mobius": mob_info,
+        "relax": ({k: relax[k] for k in ("rounds", "iterations_done")} if relax is not None else None),
         "notes": notes,
     }
     report["halves"] = {"seam": split["seam"], "face_half": split["face_half"], "seam_loop": split["seam_loop"]}
@@ -297,6 +372,10 @@ def spherical_parameterize(
     split_mode: str = "auto",
     stitch: bool = True,
     mobius: bool = True,
+    method: str = "symsphere",
+    relax_iterations: int = 50,
+    relax_seconds: float = 0.0,
+    relax_max_faces: int = RELAX_MAX_FACES,
     measure_stages: bool = True,
     progress: Callable[[float, str], None] | None = None,
 ) -> tuple[NDArray[np.float64], dict]:
@@ -315,6 +394,17 @@ def spherical_parameterize(
         Run the seam stitching stage. Default True.
     mobius : bool, optional
         Run the area-minimising Möbius normalisation. Default True.
+    method : {'symsphere', 'paper'}, optional
+        'symsphere' (default): the stages above plus the global relaxation; 'paper': the
+        paper's literal pipeline (``balance`` and ``mobius`` are then ignored).
+    relax_iterations : int, optional
+        Most Newton iterations of the relaxation (its cost: one sparse factorization each).
+        Default 50; 0 skips the stage.
+    relax_seconds : float, optional
+        Time budget of the relaxation in seconds (0: none): the trade of quality for time.
+    relax_max_faces : int, optional
+        Skip the relaxation (with a note) on meshes with more faces: each Newton iteration
+        factors a 2n×2n sparse matrix, whose fill grows faster than the mesh.
     measure_stages : bool, optional
         Measure the distortion after every stage (else only at the end).
     progress : callable, optional
@@ -329,8 +419,10 @@ def spherical_parameterize(
         ``"central_projection"`` / ``"convex_realization"``, see Notes), ``params`` (settings
         used), ``stages`` (measures per stage), ``final`` (measures), ``seconds`` (per stage
         and ``total``), ``plane``, ``split``, ``refine`` (None when the conformal refinement
-        ran), ``conformal`` (its rounds; None otherwise), ``mobius``, ``notes`` (repairs),
-        ``halves`` (arrays ``seam``, ``face_half``, ``seam_loop``).
+        ran), ``conformal`` (its rounds; None otherwise), ``mobius``, ``relax`` (``rounds``:
+        area weight, energies, iterations, convergence of each relaxation; None when it did not
+        run), ``notes`` (repairs, skipped or stopped stages), ``halves`` (arrays ``seam``,
+        ``face_half``, ``seam_loop``).
 
     Notes
     -----
@@ -362,7 +454,9 @@ def spherical_parameterize(
     t_all = time.perf_counter()
     try:
         S, report = _symmetry_path(V, F, balance=balance, split_mode=split_mode, stitch=stitch, mobius=mobius,
-                                   measure_stages=measure_stages, progress=progress)
+                                   method=method, relax_iterations=relax_iterations, relax_seconds=relax_seconds,
+                                   relax_max_faces=relax_max_faces, measure_stages=measure_stages,
+                                   progress=progress)
     except (NoDiskSplitError, _FlippedMap) as exc:
         if len(F) > TINY_FACES:
             raise
@@ -451,7 +545,7 @@ FILTER = FilterSpec(
     id="spherical_parameterize",
     version=1,
     category="parameterization",
-    summary="Bijective spherical parameterization by symmetry analysis (plane, split, disks, refine, stitch).",
+    summary="Bijective spherical parameterization by symmetry analysis (plane, split, disks, refine, stitch, relax).",
     params=(
         Float("balance", default=DEFAULT_BALANCE, min=0.0, max=1.0,
               doc="Angle ↔ area trade-off: 0 = conformal end (conformal_refine; the literal τ^½ refinement where "
@@ -460,6 +554,15 @@ FILTER = FilterSpec(
                doc="How the seam is found (see symmetry_split)."),
         Bool("stitch", default=True, doc="Smooth the seam band on the sphere after the refinement."),
         Bool("mobius", default=True, doc="Finish with the area-minimising Möbius normalisation."),
+        Choice("method", default="symsphere", choices=METHODS,
+               doc="'symsphere': the paper's stages, then the global flip-free relaxation (sphere_relax); "
+                   "'paper': the paper's literal pipeline (balance and mobius ignored), to reproduce its Table 1."),
+        Int("relax_iterations", default=50, min=0, max=1000,
+            doc="Most Newton iterations of the global relaxation (one sparse factorization each); 0 skips it."),
+        Float("relax_seconds", default=0.0, min=0.0, max=1e6,
+              doc="Time budget of the global relaxation in seconds (0 = none): trades map quality for time."),
+        Int("relax_max_faces", default=RELAX_MAX_FACES, min=0, max=100_000_000,
+            doc="Skip the global relaxation (with a note) on meshes with more faces than this."),
     ),
     produces=("sphere", "half", "seam", "seam_loop", "symmetry_plane"),
     report=("path", "final", "stages", "seconds", "params", "notes"),
@@ -468,6 +571,8 @@ FILTER = FilterSpec(
         "'A spherical parameterization approach based on symmetry analysis of triangular meshes'.",
         "M. S. Floater: Mean value coordinates. CAGD 20 (2003).",
         "E. Praun, H. Hoppe: Spherical parametrization and remeshing. SIGGRAPH 2003. doi:10.1145/882262.882276",
+        "J. Teran, E. Sifakis, G. Irving, R. Fedkiw: Robust quasistatic finite elements and flesh simulation. "
+        "SCA 2005 (projected Newton). doi:10.1145/1073368.1073394",
     ),
     description=__doc__,
     example='[[node]]\nid = "param"\ntype = "spherical_parameterize"\ninputs = ["mesh"]\nparams = { balance = 0.5 }\n',
@@ -477,7 +582,9 @@ FILTER = FilterSpec(
 @FILTER.apply
 def _apply(mesh, p, progress):
     S, rep = spherical_parameterize(mesh.vertices, mesh.faces, balance=p.balance, split_mode=p.split_mode,
-                                    stitch=p.stitch, mobius=p.mobius, progress=progress)
+                                    stitch=p.stitch, mobius=p.mobius, method=p.method,
+                                    relax_iterations=p.relax_iterations, relax_seconds=p.relax_seconds,
+                                    relax_max_faces=p.relax_max_faces, progress=progress)
     halves = rep.pop("halves")
     vh = np.zeros(mesh.n_vertices, np.int8)
     vh[mesh.faces[halves["face_half"] == 1].ravel()] = 1
