@@ -46,6 +46,7 @@ def _init(ps: Any, headless: bool) -> str:
     global _PS_BACKEND
     if _PS_BACKEND is None:
         backend = "openGL3_egl" if headless else "auto"
+        ps.set_use_prefs_file(False)  # else polyscope leaves imgui.ini / .polyscope.ini in the working folder
         ps.init(backend)
         _PS_BACKEND = backend
     return _PS_BACKEND

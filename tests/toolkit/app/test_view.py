@@ -1,5 +1,6 @@
 """symsphere view: a headless screenshot with something drawn, and one-line errors for bad inputs."""
 
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -40,13 +41,17 @@ def _drawn_fraction(path):
 
 def test_screenshot_cli_draws_the_model_and_sphere(meshes, tmp_path):
     pytest.importorskip("polyscope")
-    out = tmp_path / "shot.png"
+    work = tmp_path / "work"
+    work.mkdir()
+    out = work / "shot.png"
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(REPO), os.environ.get("PYTHONPATH", "")]))
     # Its own process: polyscope initialises once per process.
     proc = subprocess.run([sys.executable, "-m", "toolkit.app.cli", "view", str(meshes / "ell.ply"), "--sphere",
                            str(meshes / "ell_sphere.ply"), "--remesh", str(meshes / "remesh.ply"),
                            "--screenshot", str(out), "--width", "320", "--height", "160"],
-                          capture_output=True, text=True, timeout=120, cwd=REPO)
+                          capture_output=True, text=True, timeout=120, cwd=work, env=env)
     assert proc.returncode == 0, proc.stderr
+    assert [p.name for p in work.iterdir()] == ["shot.png"]  # no imgui.ini / .polyscope.ini left behind
     img = read_png(str(out))
     assert img.shape == (160, 320, 3)
     assert _drawn_fraction(out) > 0.05
