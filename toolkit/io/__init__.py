@@ -24,6 +24,7 @@ from toolkit.errors import MeshIOError
 from toolkit.io.atomic import atomic_path
 from toolkit.io.meshlab import READ_EXTENSIONS, WRITE_EXTENSIONS, read_meshlab, write_meshlab
 from toolkit.io.ply import read_ply, write_ply
+from toolkit.io.text import nonfinite_rows
 from toolkit.mesh import Mesh
 
 __all__ = ["read_mesh", "write_mesh", "readable_extensions", "writable_extensions"]
@@ -99,10 +100,9 @@ def _read_scanned(path: str, raw: bytes, ext: str) -> Mesh:
 
 
 def _check_finite(vertices: np.ndarray, path: str) -> None:
-    bad = np.flatnonzero(~np.isfinite(vertices).all(axis=1))
-    if len(bad):
-        i = int(bad[0])
-        value = vertices[i][~np.isfinite(vertices[i])][0]
+    found = nonfinite_rows(vertices)
+    if found:
+        (bad, value), i = found, int(found[0][0])
         raise MeshIOError(f"{path}: vertex {i} coordinate = {value}: coordinates must be finite; {len(bad)} of "
                           f"{len(vertices)} vertices {'is' if len(bad) == 1 else 'are'} non-finite")
 

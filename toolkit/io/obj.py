@@ -12,7 +12,18 @@ from __future__ import annotations
 import numpy as np
 
 from toolkit.errors import MeshIOError
-from toolkit.io.text import Scan, Tokens, leading_integers, parse_spans, plural, raise_bad_number, record_spans, tokenize, verb
+from toolkit.io.text import (
+    Scan,
+    Tokens,
+    leading_integers,
+    nonfinite_rows,
+    parse_spans,
+    plural,
+    raise_bad_number,
+    record_spans,
+    tokenize,
+    verb,
+)
 
 __all__ = ["scan_obj"]
 
@@ -58,10 +69,9 @@ def _vertices(tok: Tokens, work, is_v, path: str) -> tuple[np.ndarray, bool]:
         raise_bad_number(tok, _numeric_tokens(tok, rec), integer=False, where=path, what="vertex coordinate")
     offset = np.cumsum(counts) - counts
     vertices = values[offset[:, None] + np.arange(3)]
-    bad = np.flatnonzero(~np.isfinite(vertices).all(axis=1))
-    if len(bad):
-        i = int(bad[0])
-        value = vertices[i][~np.isfinite(vertices[i])][0]
+    found = nonfinite_rows(vertices)
+    if found:
+        (bad, value), i = found, int(found[0][0])
         raise MeshIOError(f"{path}: line {int(tok.record_line[rec[i]]) + 1}: vertex {i + 1} coordinate = {value}: "
                           f"coordinates must be finite; {len(bad)} of {plural(len(rec), 'vertex', 'vertices')} "
                           f"{verb(len(bad))} non-finite")

@@ -15,7 +15,7 @@ import re
 import numpy as np
 
 from toolkit.errors import MeshIOError
-from toolkit.io.text import Scan, Tokens, parse_spans, plural, raise_bad_number, record_spans, tokenize, verb
+from toolkit.io.text import Scan, Tokens, nonfinite_rows, parse_spans, plural, raise_bad_number, record_spans, tokenize, verb
 
 __all__ = ["scan_off"]
 
@@ -95,10 +95,9 @@ def _vertices(tok, first, length, rec, plain: int, path: str) -> tuple[np.ndarra
     values = _values(tok, rec, path, "vertex value")
     offset = np.cumsum(counts) - counts
     vertices = values[offset[:, None] + np.arange(3)]
-    bad = np.flatnonzero(~np.isfinite(vertices).all(axis=1))
-    if len(bad):
-        i = int(bad[0])
-        value = vertices[i][~np.isfinite(vertices[i])][0]
+    found = nonfinite_rows(vertices)
+    if found:
+        (bad, value), i = found, int(found[0][0])
         raise MeshIOError(f"{path}: line {_line(tok, first, rec[i])}: vertex {i} coordinate = {value}: coordinates "
                           f"must be finite; {len(bad)} of {plural(len(rec), 'vertex', 'vertices')} "
                           f"{verb(len(bad))} non-finite")

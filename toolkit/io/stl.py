@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from toolkit.errors import MeshIOError
-from toolkit.io.text import parse_spans, plural, raise_bad_number, tokenize, verb
+from toolkit.io.text import nonfinite_rows, parse_spans, plural, raise_bad_number, tokenize, verb
 from toolkit.mesh import Mesh
 
 __all__ = ["read_stl"]
@@ -76,12 +76,9 @@ def _ascii(raw: bytes, path: str) -> Mesh:
 
 
 def _check_finite(vertices: np.ndarray, path: str) -> None:
-    bad = np.flatnonzero(~np.isfinite(vertices).all(axis=1)) // 3
-    if len(bad):
-        bad = np.unique(bad)
-        t = int(bad[0])
-        row = vertices[3 * t:3 * t + 3]
-        value = row[~np.isfinite(row)][0]
+    found = nonfinite_rows(vertices.reshape(-1, 9))  # one row per triangle
+    if found:
+        (bad, value), t = found, int(found[0][0])
         n = len(vertices) // 3
         raise MeshIOError(f"{path}: triangle {t} coordinate = {value}: coordinates must be finite; {len(bad)} of "
                           f"{plural(n, 'triangle')} {verb(len(bad), 'has', 'have')} non-finite corners")

@@ -84,6 +84,15 @@ class Tokens:
         return ok
 
 
+def nonfinite_rows(values: NDArray[np.floating]) -> tuple[NDArray[np.int64], float] | None:
+    """Rows of the 2-D ``values`` holding a non-finite number, and the first such number; None if all are finite."""
+    bad = np.flatnonzero(~np.isfinite(values).all(axis=1))
+    if not len(bad):
+        return None
+    row = values[bad[0]]
+    return bad, float(row[~np.isfinite(row)][0])
+
+
 def _blank_comments(raw: bytes, buf: NDArray[np.uint8], newlines: NDArray[np.int64], comment: int
                     ) -> NDArray[np.uint8]:
     """``buf``, or a copy with every byte from ``comment`` to the end of its line set to a space."""
