@@ -20,11 +20,12 @@ orientation determinant ``((b−a)×(c−a))·(a+b+c)``: the energy is infinite 
 face flips, so a step that lowers it never folds a face. Rest triangles below
 ``rest_floor`` of the mean area are raised to it (slivers keep a finite barrier).
 
-Solver: projected Newton. Each iteration builds the per-face 4×4 Hessians in ``M``
-(closed form), clamps their negative eigenvalues (batched eigendecomposition), chains
-them to per-vertex tangent coordinates and solves the sparse 2n×2n system (one
-nested-dissection ordering, one unpivoted LU per iteration: the matrix is symmetric
-positive definite). The step is retracted by ``x/|x|``, capped at ``max_step`` per vertex
+Solver: projected Newton. Each iteration builds the per-face 4×4 Hessians in ``M`` with
+their negative eigenvalues clamped (the eigenvectors of an energy of the singular values
+are known in closed form, :func:`_grad_hess`), chains them to per-vertex tangent
+coordinates and solves the sparse 2n×2n symmetric positive definite system (one
+nested-dissection ordering and symbolic analysis, then one supernodal Cholesky per
+iteration: :class:`toolkit.sparse.SymmetricFactor`). The step is retracted by ``x/|x|``, capped at ``max_step`` per vertex
 and halved until every face keeps a positive determinant and the energy decreases
 (Armijo); when no step size works, the diagonal is shifted (Levenberg–Marquardt) and the
 solve repeated. First-order descent (L-BFGS) stalls on exponentially squeezed limbs, where
@@ -45,7 +46,7 @@ from numpy.typing import NDArray
 from toolkit.errors import ParamError, PreconditionError
 from toolkit.params import Choice, Float, Int
 from toolkit.registry import FilterSpec
-from toolkit.sparse import fill_reducing_order, ordered_lu
+from toolkit.sparse import SymmetricFactor
 from toolkit.triangles import sphere_dets, triangle_areas
 from toolkit.validate import as_faces, as_vertices
 
@@ -57,6 +58,7 @@ ENERGIES = ("conformal", "stretch")
 # λ grows tenfold after a step that had to be cut below STEP_SMALL of the Newton step, a
 # hundredfold when no step size gave a decrease, and shrinks tenfold after a full step
 DAMPING_MIN, DAMPING_MAX, STEP_SMALL = 1e-8, 1e2, 0.1
+DAMPING_START = 1e-8
 PATIENCE = 3
 
 
@@ -155,28 +157,57 @@ def _rest_setup(V, F, S, rest_floor: float):
     return _rest_frames(Vs, F, rest_floor * mean)
 
 
+def _rotations(t: NDArray[np.float64]) -> NDArray[np.float64]:
+    c, s = np.cos(t), np.sin(t)
+    return np.stack([np.stack([c, -s], -1), np.stack([s, c], -1)], -2)
+
+
+def _svd2(m: NDArray[np.float64]):
+    """Closed-form SVD ``M = U diag(s1, s2) Vᵀ`` of 2×2 matrices (rows ``m00, m01, m10, m11``) with
+    ``det M > 0``: U, V rotations (n, 2, 2), ``s1 >= s2 > 0``."""
+    e, f = 0.5 * (m[:, 0] + m[:, 3]), 0.5 * (m[:, 0] - m[:, 3])
+    g, h = 0.5 * (m[:, 2] + m[:, 1]), 0.5 * (m[:, 2] - m[:, 1])
+    qq, rr = np.hypot(e, h), np.hypot(f, g)
+    a1, a2 = np.arctan2(g, f), np.arctan2(h, e)
+    return _rotations(0.5 * (a2 + a1)), qq + rr, qq - rr, _rotations(0.5 * (a1 - a2))
+
+
 def _grad_hess(M: NDArray[np.float64], ws: NDArray[np.float64], wa: NDArray[np.float64], p: float):
     """Gradient (n, 4) and PSD-projected Hessian (n, 4, 4) in ``vec(M)`` (row-major ``m00, m01, m10, m11``)
-    of ``ws · |M|² J^-p + wa · (J + 1/J)`` per face, ``J = det M``."""
+    of ``ws · |M|² J^-p + wa · (J + 1/J)`` per face, ``J = det M``.
+
+    The energy depends on the singular values only, so the Hessian's eigenvectors are known
+    in closed form (Smith, De Goes, Kim 2019): the twist and flip matrices ``U [[0, ∓1], [1, 0]] Vᵀ``
+    and two combinations of ``u1 v1ᵀ``, ``u2 v2ᵀ`` (a 2×2 eigenproblem). Clamping those
+    eigenvalues at zero gives the projected Hessian without a numerical eigendecomposition.
+    """
     m = M.reshape(-1, 4)
     J = m[:, 0] * m[:, 3] - m[:, 1] * m[:, 2]
     q = (m * m).sum(axis=1)
     g = np.stack([m[:, 3], -m[:, 2], -m[:, 1], m[:, 0]], axis=1)  # ∂J/∂vec(M)
     Ji = 1.0 / J
-    Jp = ws * J ** -p  # ws J^-p
-    Jp1 = Jp * Ji
-    coef_g = -p * q * Jp1 + wa * (1.0 - Ji * Ji)
-    grad = 2.0 * Jp[:, None] * m + coef_g[:, None] * g
-    K = np.zeros((4, 4))
-    K[0, 3] = K[3, 0] = 1.0
-    K[1, 2] = K[2, 1] = -1.0
-    H = 2.0 * Jp[:, None, None] * np.eye(4)
-    H -= 2.0 * p * Jp1[:, None, None] * (m[:, :, None] * g[:, None, :] + g[:, :, None] * m[:, None, :])
-    H += (p * (p + 1) * q * Jp1 * Ji + 2.0 * wa * Ji ** 3)[:, None, None] * (g[:, :, None] * g[:, None, :])
-    H += coef_g[:, None, None] * K
-    lam, Q = np.linalg.eigh(H)
-    lam = np.maximum(lam, 0.0)
-    H = (Q * lam[:, None, :]) @ Q.transpose(0, 2, 1)
+    Jp = ws * J ** -p
+    grad = 2.0 * Jp[:, None] * m + (-p * q * Jp * Ji + wa * (1.0 - Ji * Ji))[:, None] * g
+    U, s1, s2, V = _svd2(m)
+    pq = p * q * Ji
+    flip = Jp * (2.0 + pq) + wa * (Ji * Ji - 1.0)
+    twist = Jp * (2.0 - pq) + wa * (1.0 - Ji * Ji)
+    e11 = Jp * (p * (p + 1.0) * q / (s1 * s1) + 2.0 * (1.0 - 2.0 * p)) + 2.0 * wa * Ji / (s1 * s1)
+    e22 = Jp * (p * (p + 1.0) * q / (s2 * s2) + 2.0 * (1.0 - 2.0 * p)) + 2.0 * wa * Ji / (s2 * s2)
+    e12 = Jp * (p - 2.0) * pq + wa * (1.0 + Ji * Ji)
+    mid, half = 0.5 * (e11 + e22), np.sqrt((0.5 * (e11 - e22)) ** 2 + e12 * e12)
+    ang = 0.5 * np.arctan2(2.0 * e12, e11 - e22)
+    c, s = np.cos(ang)[:, None], np.sin(ang)[:, None]
+
+    def vec(a, b):  # vec(a bᵀ) for column vectors a, b (n, 2)
+        return (a[:, :, None] * b[:, None, :]).reshape(-1, 4)
+
+    u1, u2, v1, v2 = U[:, :, 0], U[:, :, 1], V[:, :, 0], V[:, :, 1]
+    d1, d2 = vec(u1, v1), vec(u2, v2)
+    a21, a12 = vec(u2, v1), vec(u1, v2)
+    modes = np.stack([c * d1 + s * d2, c * d2 - s * d1, (a21 - a12) * np.sqrt(0.5), (a21 + a12) * np.sqrt(0.5)], axis=1)
+    lam = np.maximum(np.stack([mid + half, mid - half, twist, flip], axis=1), 0.0)
+    H = (modes.transpose(0, 2, 1) * lam[:, None, :]) @ modes
     return grad, H
 
 
@@ -219,7 +250,6 @@ class _Pattern:
         self.N = N
         self.dof = dof
         self.diag = np.flatnonzero(self.indices == np.repeat(np.arange(N), np.diff(self.indptr)))
-        self.order = None
 
     def matrix(self, Hf: NDArray[np.float64], shift: float) -> sp.csc_matrix:
         data = np.bincount(self.slot, Hf.ravel(), minlength=self.nnz)
@@ -227,16 +257,12 @@ class _Pattern:
         return sp.csc_matrix((data, self.indices, self.indptr), shape=(self.N, self.N))
 
 
-def _solve(H0: sp.csc_matrix, pattern: _Pattern, q: NDArray[np.int64], g: NDArray[np.float64],
+def _solve(factor: SymmetricFactor, pattern: _Pattern, Hf: NDArray[np.float64], g: NDArray[np.float64],
            shift: float) -> NDArray[np.float64] | None:
-    """Newton direction ``-(H + shift I)⁻¹ g`` in the fixed ordering ``q``; None if singular."""
-    H = H0 + shift * sp.identity(H0.shape[0], format="csc")
-    try:
-        lu = ordered_lu(H[q][:, q].tocsc(), "NATURAL")
-    except RuntimeError:
+    """Newton direction ``-(H + shift I)⁻¹ g``; None if the shifted system is not positive definite."""
+    if not factor.factor(pattern.matrix(Hf, shift)):
         return None
-    d = np.empty_like(g)
-    d[q] = -lu.solve(g[q])
+    d = -factor.solve(g)
     return d if np.isfinite(d).all() else None
 
 
@@ -337,11 +363,12 @@ def sphere_relax(
             B[:, 2 * i + j, 4 + i] = Dinv[:, 1, j]
             B[:, 2 * i + j, i] = -(Dinv[:, 0, j] + Dinv[:, 1, j])
     pattern = _Pattern(F, n)
+    factor = None
     S = S0
     E0 = E = total(S)
     notes: list[str] = []
     done, converged = 0, False
-    lam = DAMPING_MIN
+    lam = DAMPING_START
     small = 0
     history: list[tuple[float, float, float]] = []
     for _ in range(int(iterations)):
@@ -359,16 +386,14 @@ def sphere_relax(
         Hf = Bt.transpose(0, 2, 1) @ (HM @ Bt)
         g = np.bincount(pattern.dof.ravel(), gf.ravel(), minlength=2 * n)
         base = float(np.trace(Hf, axis1=1, axis2=2).sum() / (2 * n))
-        H0 = pattern.matrix(Hf, 0.0)
-        if pattern.order is None:
-            pattern.order = fill_reducing_order(H0)
-        q = pattern.order
+        if factor is None:
+            factor = SymmetricFactor(pattern.matrix(Hf, 0.0))
         accepted = False
         # Levenberg-Marquardt style fallback: if the Newton step finds no decrease (the
         # frozen face frames make the gradient approximate near very skewed faces), retry
         # with a larger diagonal shift, which tends to a scaled gradient step
         while True:
-            d = _solve(H0, pattern, q, g, lam * base)
+            d = _solve(factor, pattern, Hf, g, lam * base)
             if d is None:
                 break
             step = _without_rotation(S, np.einsum("nij,nj->ni", T, d.reshape(n, 2)))
@@ -440,6 +465,8 @@ FILTER = FilterSpec(
         "doi:10.1145/383259.383307",
         "J. Teran, E. Sifakis, G. Irving, R. Fedkiw: Robust quasistatic finite elements and flesh simulation. "
         "SCA 2005 (projected Newton). doi:10.1145/1073368.1073394",
+        "B. Smith, F. De Goes, T. Kim: Analytic eigensystems for isotropic distortion energies. ACM TOG 38(1), 2019. "
+        "doi:10.1145/3241041",
     ),
     description=__doc__,
     example='[[node]]\nid = "relax"\ntype = "sphere_relax"\ninputs = ["param"]\nparams = { area_weight = 0.5 }\n',

@@ -6,6 +6,8 @@ fixed sparsity pattern. The free blocks are nonsingular M-matrices (or, for the 
 Laplacian, symmetric positive definite), so SuperLU factors them without pivoting
 (:func:`ordered_lu`), in SuperLU's own ordering or in a METIS nested-dissection ordering
 (:func:`fill_reducing_order`) when one ordering serves many factorizations.
+:class:`SymmetricFactor` refactors symmetric positive definite matrices of one pattern
+(Newton systems) with CHOLMOD's supernodal Cholesky after one symbolic analysis.
 """
 
 from __future__ import annotations
@@ -22,7 +24,7 @@ from scipy.sparse.linalg import splu
 from toolkit.operators import mean_value_pair_weights, mean_value_pairs
 
 __all__ = ["PARALLEL_MIN_UNKNOWNS", "COLAMD_ABOVE", "solve_dirichlet", "DirichletSolver", "ordered_lu",
-           "fill_reducing_order", "MeanValueSystem"]
+           "fill_reducing_order", "MeanValueSystem", "SymmetricFactor"]
 
 # below this many unknowns the blocks (halves) are factored one after the other (threads cost more)
 PARALLEL_MIN_UNKNOWNS = 4000
@@ -255,3 +257,79 @@ class MeanValueSystem(DirichletSolver):
         out[self.free] = x
         self.factorizations += 1  # one factorization of the (block-diagonal) system
         return out
+
+
+class SymmetricFactor:
+    """Repeated factorizations of symmetric positive definite matrices sharing one sparsity pattern.
+
+    The pattern is ordered once (:func:`fill_reducing_order`) and analysed once; every
+    :meth:`factor` is then only CHOLMOD's supernodal numeric Cholesky (through cvxopt), a
+    few times faster than SuperLU on the same ordered matrix. Without cvxopt, SuperLU
+    without pivoting in the same ordering.
+
+    Parameters
+    ----------
+    A : (n, n) csc_matrix
+        Any matrix of the pattern (both triangles stored, indices sorted); later matrices
+        passed to :meth:`factor` must have exactly this ``indptr`` and ``indices``.
+    """
+
+    def __init__(self, A: sp.csc_matrix):
+        A = sp.csc_matrix(A)
+        self.n = A.shape[0]
+        self.order = fill_reducing_order(A)
+        self._indptr, self._indices = A.indptr.copy(), A.indices.copy()
+        cols = np.repeat(np.arange(self.n), np.diff(A.indptr))
+        self._lower = np.flatnonzero(A.indices >= cols)
+        self._rows = np.ascontiguousarray(A.indices[self._lower], np.int64)
+        self._cols = np.ascontiguousarray(cols[self._lower], np.int64)
+        self._cholmod = self._symbolic(A)
+        self._factor = None
+
+    def _symbolic(self, A: sp.csc_matrix):
+        try:
+            from cvxopt import cholmod, matrix, spmatrix
+        except ImportError:  # pragma: no cover - cvxopt is a dependency; keep working without it
+            return None
+        self._spmatrix, self._matrix = spmatrix, matrix
+        self._rows, self._cols = matrix(self._rows), matrix(self._cols)
+        M = spmatrix(matrix(A.data[self._lower]), self._rows, self._cols, (self.n, self.n))
+        cholmod.options["supernodal"] = 2
+        cholmod.options["postorder"] = True
+        return cholmod, cholmod.symbolic(M, p=matrix(np.ascontiguousarray(self.order, np.int64)), uplo="L")
+
+    def factor(self, A: sp.csc_matrix) -> bool:
+        """Factor ``A`` (same pattern); False if it is not (numerically) positive definite."""
+        if A.indptr.shape != self._indptr.shape or not np.array_equal(A.indices, self._indices):
+            raise ValueError("SymmetricFactor.factor: the matrix does not have the analysed sparsity pattern")
+        self._factor = None
+        if self._cholmod is not None:
+            cholmod, symbolic = self._cholmod
+            M = self._spmatrix(self._matrix(A.data[self._lower]), self._rows, self._cols, (self.n, self.n))
+            try:
+                cholmod.numeric(M, symbolic)
+            except ArithmeticError:
+                return False
+            self._factor = symbolic
+            return True
+        q = self.order
+        try:
+            self._factor = ordered_lu(A[q][:, q].tocsc(), "NATURAL")
+        except RuntimeError:
+            return False
+        return True
+
+    def solve(self, b: NDArray[np.float64]) -> NDArray[np.float64]:
+        """``A⁻¹ b`` for the last factored ``A``; ``b`` of shape (n,) or (n, k)."""
+        if self._factor is None:
+            raise RuntimeError("SymmetricFactor.solve: no successful factorization")
+        b = np.asarray(b, np.float64)
+        if self._cholmod is not None:
+            cholmod, _ = self._cholmod
+            B = self._matrix(np.array(b.reshape(self.n, -1), order="F"))
+            cholmod.solve(self._factor, B)
+            return np.array(B).reshape(b.shape)
+        q = self.order
+        x = np.empty_like(b)
+        x[q] = self._factor.solve(b[q])
+        return x

@@ -99,3 +99,26 @@ def test_the_time_budget_stops_early():
     S, rep = sphere_relax(V, F, S0, time_budget=1e-9)
     assert rep["iterations_done"] == 0 and any("time budget" in n for n in rep["notes"])
     assert not flipped_faces(S, F).any()
+
+
+def test_the_closed_form_projected_hessian_is_the_clamped_eigendecomposition():
+    # independent recomputation: the Hessian by central differences of the closed-form gradient,
+    # symmetrised, eigendecomposed numerically and clamped at zero
+    rng = np.random.default_rng(5)
+    M = rng.standard_normal((40, 2, 2)) * 0.5 + np.eye(2)
+    M[M[:, 0, 0] * M[:, 1, 1] - M[:, 0, 1] * M[:, 1, 0] <= 0, 0] *= -1
+    M[:3] = 1.3 * np.eye(2)  # equal singular values: the flip and twist modes are still defined
+    ws, wa = rng.uniform(0.5, 1.5, 40), rng.uniform(0.0, 1.5, 40)
+    for p in (1.0, 2.0):
+        _, H = _grad_hess(M, ws, wa, p)
+        fd = np.empty((40, 4, 4))
+        for k in range(4):
+            d = np.zeros((40, 4))
+            d[:, k] = 1e-6
+            fd[:, :, k] = (_grad_hess((M.reshape(-1, 4) + d).reshape(-1, 2, 2), ws, wa, p)[0]
+                           - _grad_hess((M.reshape(-1, 4) - d).reshape(-1, 2, 2), ws, wa, p)[0]) / 2e-6
+        lam, Q = np.linalg.eigh(0.5 * (fd + fd.transpose(0, 2, 1)))
+        ref = (Q * np.maximum(lam, 0.0)[:, None, :]) @ Q.transpose(0, 2, 1)
+        scale = np.abs(ref).max(axis=(1, 2))[:, None, None]
+        assert np.allclose(H / scale, ref / scale, atol=1e-5)
+        assert (np.linalg.eigvalsh(H) > -1e-9 * scale[:, :, 0]).all()

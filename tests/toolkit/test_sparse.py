@@ -1,11 +1,13 @@
-"""toolkit.sparse: Dirichlet solves reproduce harmonic data; MeanValueSystem equals the assembled solve."""
+"""toolkit.sparse: Dirichlet solves reproduce harmonic data; MeanValueSystem equals the assembled solve;
+SymmetricFactor solves every matrix of its pattern."""
 
 import numpy as np
+import pytest
 import scipy.sparse as sp
 
 from toolkit.operators import mean_value_matrix
 from toolkit.shapes import open_disc
-from toolkit.sparse import DirichletSolver, MeanValueSystem, fill_reducing_order, ordered_lu, solve_dirichlet
+from toolkit.sparse import DirichletSolver, MeanValueSystem, SymmetricFactor, fill_reducing_order, ordered_lu, solve_dirichlet
 
 
 def _disc():
@@ -50,3 +52,40 @@ def test_fill_reducing_order_is_a_permutation_that_factors():
     x[q] = ordered_lu(A[q][:, q].tocsc(), "NATURAL").solve(b[q])
     np.testing.assert_allclose(A @ x, b, atol=1e-9)
     np.testing.assert_allclose(ordered_lu(A).solve(b), x, atol=1e-9)
+
+
+def _spd_laplacian(shift):
+    """The symmetrised mean-value Laplacian of the disc plus ``shift`` I: symmetric positive definite."""
+    d, _ = _disc()
+    W = mean_value_matrix(d.vertices, d.faces)
+    W = 0.5 * (W + W.T)
+    A = sp.csc_matrix(sp.diags(np.asarray(W.sum(axis=1)).ravel() + shift) - W)
+    A.sort_indices()
+    return A
+
+
+def test_symmetric_factor_refactors_one_pattern(monkeypatch):
+    A = _spd_laplacian(0.1)
+    b = np.random.default_rng(4).normal(size=(A.shape[0], 2))
+    f = SymmetricFactor(A)
+    assert np.array_equal(np.sort(f.order), np.arange(A.shape[0]))
+    for scale in (1.0, 3.0):  # same pattern, new values: only the numeric factorization is redone
+        B = A.copy()
+        B.data *= scale
+        assert f.factor(B)
+        np.testing.assert_allclose(B @ f.solve(b), b, atol=1e-10)
+        np.testing.assert_allclose(f.solve(b[:, 0]), f.solve(b)[:, 0], atol=1e-12)
+    indefinite = A.copy()
+    indefinite.data = -indefinite.data
+    assert not f.factor(indefinite)
+    with pytest.raises(RuntimeError, match="no successful factorization"):
+        f.solve(b)
+    other = sp.csc_matrix(sp.identity(A.shape[0]))
+    with pytest.raises(ValueError, match="sparsity pattern"):
+        f.factor(other)
+    # without cvxopt: SuperLU in the same ordering gives the same solution
+    monkeypatch.setitem(__import__("sys").modules, "cvxopt", None)
+    g = SymmetricFactor(A)
+    assert g._cholmod is None and g.factor(A)
+    assert f.factor(A)
+    np.testing.assert_allclose(g.solve(b), f.solve(b), atol=1e-10)
