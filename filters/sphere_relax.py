@@ -31,6 +31,12 @@ and halved until every face keeps a positive determinant and the energy decrease
 solve repeated. First-order descent (L-BFGS) stalls on exponentially squeezed limbs, where
 the energy is badly conditioned; Newton's steps do not see that scaling.
 
+Reweighting (``reweight`` rounds, iteratively reweighted least squares): the paper's measures
+are means of absolute errors (angle, area share), the energy's terms grow like their squares;
+after a round, every face's two weights are divided by its current errors and the energy
+minimised again from the map, which moves the minimiser toward the absolute measures (on
+the shared meshes one round lowers both measures; docs/concepts/balance.md).
+
 A map the stage cannot improve (the energy goes down by less than ``tol``) is returned
 unchanged, with a note.
 """
@@ -58,8 +64,9 @@ ENERGIES = ("conformal", "stretch")
 # λ grows tenfold after a step that had to be cut below STEP_SMALL of the Newton step, a
 # hundredfold when no step size gave a decrease, and shrinks tenfold after a full step
 DAMPING_MIN, DAMPING_MAX, STEP_SMALL = 1e-8, 1e2, 0.1
-DAMPING_START = 1e-8
 PATIENCE = 3
+# added to the per-face errors that divide the weights in a reweighting round (no infinite weights)
+REWEIGHT_EPS = 0.05
 
 
 def _rest_frames(V: NDArray[np.float64], F: NDArray[np.int64], floor: float):
@@ -292,6 +299,7 @@ def sphere_relax(
     tol: float = 1e-3,
     rest_floor: float = 1e-3,
     max_step: float = 0.5,
+    reweight: int = 0,
 ) -> tuple[NDArray[np.float64], dict]:
     """Minimise the blended stretch energy over the sphere map by flip-free projected Newton.
 
@@ -319,6 +327,9 @@ def sphere_relax(
         keep a finite, well-defined barrier). Default 1e-3.
     max_step : float, optional
         Largest tangent displacement of any vertex in one step (unit sphere). Default 0.5.
+    reweight : int, optional
+        Reweighting rounds after the first minimisation (iteratively reweighted least
+        squares, :func:`_reweighted`); each starts from the last map. Default 0.
 
     Returns
     -------
@@ -326,9 +337,11 @@ def sphere_relax(
         Unit vectors, every face determinant > 0; the input when the energy did not go down by
         at least ``tol`` (relative).
     report : dict
-        ``energy_before``, ``energy_after``, ``iterations_done``,
-        ``converged``, ``seconds``, ``history`` (per accepted iteration: energy, step
-        fraction, diagonal shift used), ``notes`` (list of str).
+        ``energy_before``, ``energy_after`` (the first round's energy, with the given weights),
+        ``iterations_done`` (all rounds), ``converged`` (the last round), ``seconds``,
+        ``history`` (per accepted iteration: energy of its round, step fraction, diagonal
+        shift used), ``rounds`` (per round: energy before and after, iterations, converged),
+        ``notes`` (list of str).
 
     Raises
     ------
@@ -343,99 +356,152 @@ def sphere_relax(
     F = as_faces(faces, len(V))
     n = len(V)
     for name, val, lo in (("area_weight", area_weight, 0.0), ("iterations", iterations, 0),
-                          ("time_budget", time_budget, 0.0), ("tol", tol, 0.0), ("rest_floor", rest_floor, 0.0)):
+                          ("time_budget", time_budget, 0.0), ("tol", tol, 0.0), ("rest_floor", rest_floor, 0.0),
+                          ("reweight", reweight, 0)):
         if not np.isfinite(val) or val < lo:
             raise ParamError(f"sphere_relax: `{name}` must be a finite number >= {lo}, got {val!r}")
     if not max_step > 0:
         raise ParamError(f"sphere_relax: `max_step` must be > 0, got {max_step!r}")
     S0 = _check_sphere(np.asarray(sphere, np.float64), F, n)
     Dinv, Ws, Wa, pw = _weights(V, F, S0, energy=energy, area_weight=area_weight, rest_floor=rest_floor)
-
-    def total(S):
-        _, P = _face_frames(S, F)
-        return float(_face_energy(P @ Dinv, Ws, Wa, pw).sum())
-
-    # ∂vec(M)/∂u: M = P D⁻¹ with P = [u1 - u0, u2 - u0]; B (n_faces, 4, 6) over (u0x, u0y, u1x, u1y, u2x, u2y)
-    B = np.zeros((len(F), 4, 6))
-    for i in range(2):
-        for j in range(2):
-            B[:, 2 * i + j, 2 + i] = Dinv[:, 0, j]
-            B[:, 2 * i + j, 4 + i] = Dinv[:, 1, j]
-            B[:, 2 * i + j, i] = -(Dinv[:, 0, j] + Dinv[:, 1, j])
-    pattern = _Pattern(F, n)
-    factor = None
-    S = S0
-    E0 = E = total(S)
-    notes: list[str] = []
-    done, converged = 0, False
-    lam = DAMPING_START
-    small = 0
-    history: list[tuple[float, float, float]] = []
-    for _ in range(int(iterations)):
-        if time_budget and time.perf_counter() - t0 > time_budget:
-            notes.append(f"stopped by the time budget ({time_budget:g} s) after {done} iterations")
-            break
-        Ef, P = _face_frames(S, F)
-        T = _vertex_frames(S)
-        # chain u_k = E_f s_k, s_k = s + T_k δ_k: ∂u_k/∂δ_k = E_f T_k (2×2)
-        Bt = np.empty_like(B)
-        for k in range(3):
-            Bt[:, :, 2 * k:2 * k + 2] = B[:, :, 2 * k:2 * k + 2] @ (Ef @ T[F[:, k]])
-        gM, HM = _grad_hess(P @ Dinv, Ws, Wa, pw)
-        gf = (gM[:, None, :] @ Bt)[:, 0]
-        Hf = Bt.transpose(0, 2, 1) @ (HM @ Bt)
-        g = np.bincount(pattern.dof.ravel(), gf.ravel(), minlength=2 * n)
-        base = float(np.trace(Hf, axis1=1, axis2=2).sum() / (2 * n))
-        if factor is None:
-            factor = SymmetricFactor(pattern.matrix(Hf, 0.0))
-        accepted = False
-        # Levenberg-Marquardt style fallback: if the Newton step finds no decrease (the
-        # frozen face frames make the gradient approximate near very skewed faces), retry
-        # with a larger diagonal shift, which tends to a scaled gradient step
-        while True:
-            d = _solve(factor, pattern, Hf, g, lam * base)
-            if d is None:
+    newton = _Newton(F, n, Dinv, pw, max_step)
+    deadline = t0 + time_budget if time_budget else None
+    S, rnd = newton.minimise(S0, Ws, Wa, int(iterations), tol, deadline)
+    notes, rounds = list(rnd["notes"]), [rnd]
+    E0, E = rnd["energy_before"], rnd["energy_after"]
+    if rnd["iterations_done"] == 0 or E0 - E < tol * E0:
+        notes.append(f"the energy went down by less than tol ({E0:.6g} -> {E:.6g}): the input map is kept")
+        S, rnd["energy_after"], rnd["iterations_done"] = S0, E0, 0
+    else:
+        for _ in range(int(reweight)):
+            if deadline is not None and time.perf_counter() > deadline:
+                notes.append(f"time budget ({time_budget:g} s) spent before reweighting round {len(rounds)}")
                 break
-            step = _without_rotation(S, np.einsum("nij,nj->ni", T, d.reshape(n, 2)))
-            d = np.einsum("nji,nj->ni", T, step).ravel()
-            slope = float(g @ d)
-            if not slope < 0:
-                if lam >= DAMPING_MAX:
+            Ws, Wa = _reweighted(newton, S, Ws, Wa)
+            S, rnd = newton.minimise(S, Ws, Wa, int(iterations), tol, deadline)
+            notes.extend(f"reweighting round {len(rounds)}: {m}" for m in rnd["notes"])
+            rounds.append(rnd)
+    last = rounds[-1]
+    return S, {"energy_before": E0, "energy_after": rounds[0]["energy_after"],
+               "iterations_done": sum(r["iterations_done"] for r in rounds), "converged": last["converged"],
+               "seconds": time.perf_counter() - t0, "history": [h for r in rounds for h in r["history"]],
+               "rounds": [{k: r[k] for k in ("energy_before", "energy_after", "iterations_done", "converged")}
+                          for r in rounds],
+               "notes": notes}
+
+
+def _reweighted(newton: _Newton, S: NDArray[np.float64], Ws: NDArray[np.float64], Wa: NDArray[np.float64]):
+    """Face weights divided by the current per-face distortions (iteratively reweighted least squares).
+
+    The paper's measures are means of absolute errors (angle, area share), while the energy's
+    terms grow like their squares near a similarity: dividing each term by its face's current
+    error, ``√(MIPS − 2)`` for the shape and ``|log J|`` for the area (plus ``REWEIGHT_EPS``),
+    makes the next minimiser approach the absolute (L1) measures. Each term's total weight is kept.
+    """
+    _, P = _face_frames(S, newton.F)
+    M = P @ newton.Dinv
+    J = M[:, 0, 0] * M[:, 1, 1] - M[:, 0, 1] * M[:, 1, 0]
+    shape = np.sqrt(np.maximum((M * M).sum(axis=(1, 2)) / J - 2.0, 0.0)) + REWEIGHT_EPS
+    area = np.abs(np.log(J)) + REWEIGHT_EPS
+    ws, wa = Ws / shape, Wa / area
+    return ws * (Ws.sum() / ws.sum()), wa * (Wa.sum() / wa.sum()) if Wa.sum() > 0 else Wa
+
+
+class _Newton:
+    """Flip-free projected Newton on one mesh; the energy's face weights are given per call."""
+
+    def __init__(self, F: NDArray[np.int64], n: int, Dinv: NDArray[np.float64], p: float, max_step: float):
+        self.F, self.n, self.Dinv, self.p, self.max_step = F, n, Dinv, p, max_step
+        # ∂vec(M)/∂u: M = P D⁻¹ with P = [u1 - u0, u2 - u0]; B (n_faces, 4, 6) over (u0x, u0y, u1x, u1y, u2x, u2y)
+        B = np.zeros((len(F), 4, 6))
+        for i in range(2):
+            for j in range(2):
+                B[:, 2 * i + j, 2 + i] = Dinv[:, 0, j]
+                B[:, 2 * i + j, 4 + i] = Dinv[:, 1, j]
+                B[:, 2 * i + j, i] = -(Dinv[:, 0, j] + Dinv[:, 1, j])
+        self.B = B
+        self.pattern = _Pattern(F, n)
+        self.factor: SymmetricFactor | None = None
+
+    def total(self, S, Ws, Wa) -> float:
+        _, P = _face_frames(S, self.F)
+        return float(_face_energy(P @ self.Dinv, Ws, Wa, self.p).sum())
+
+    def minimise(self, S, Ws, Wa, iterations: int, tol: float, deadline: float | None):
+        """Newton iterations from ``S``; returns the new map and the round's report."""
+        F, n, B, pattern, Dinv, pw, max_step = self.F, self.n, self.B, self.pattern, self.Dinv, self.p, self.max_step
+
+        def total(X):
+            return self.total(X, Ws, Wa)
+
+        E0 = E = total(S)
+        notes: list[str] = []
+        done, converged = 0, False
+        lam = DAMPING_MIN
+        small = 0
+        history: list[tuple[float, float, float]] = []
+        for _ in range(int(iterations)):
+            if deadline is not None and time.perf_counter() > deadline:
+                notes.append(f"stopped by the time budget after {done} iterations")
+                break
+            Ef, P = _face_frames(S, F)
+            T = _vertex_frames(S)
+            # chain u_k = E_f s_k, s_k = s + T_k δ_k: ∂u_k/∂δ_k = E_f T_k (2×2)
+            Bt = np.empty_like(B)
+            for k in range(3):
+                Bt[:, :, 2 * k:2 * k + 2] = B[:, :, 2 * k:2 * k + 2] @ (Ef @ T[F[:, k]])
+            gM, HM = _grad_hess(P @ Dinv, Ws, Wa, pw)
+            gf = (gM[:, None, :] @ Bt)[:, 0]
+            Hf = Bt.transpose(0, 2, 1) @ (HM @ Bt)
+            g = np.bincount(pattern.dof.ravel(), gf.ravel(), minlength=2 * n)
+            base = float(np.trace(Hf, axis1=1, axis2=2).sum() / (2 * n))
+            if self.factor is None:
+                self.factor = SymmetricFactor(pattern.matrix(Hf, 0.0))
+            accepted = False
+            # Levenberg-Marquardt style fallback: if the Newton step finds no decrease (the
+            # frozen face frames make the gradient approximate near very skewed faces), retry
+            # with a larger diagonal shift, which tends to a scaled gradient step
+            while True:
+                d = _solve(self.factor, pattern, Hf, g, lam * base)
+                if d is None:
+                    break
+                step = _without_rotation(S, np.einsum("nij,nj->ni", T, d.reshape(n, 2)))
+                d = np.einsum("nji,nj->ni", T, step).ravel()
+                slope = float(g @ d)
+                if not slope < 0:
+                    if lam >= DAMPING_MAX:
+                        break
+                    lam = min(DAMPING_MAX, 100.0 * lam)
+                    continue
+                big = float(np.sqrt((step * step).sum(axis=1)).max())
+                alpha = min(1.0, max_step / big) if big > 0 else 1.0
+                for _ls in range(30):
+                    X = S + alpha * step
+                    X /= np.linalg.norm(X, axis=1, keepdims=True)
+                    if (sphere_dets(X, F) > 0).all():
+                        E1 = total(X)
+                        if E1 <= E + 1e-4 * alpha * slope:
+                            accepted = True
+                            break
+                    alpha *= 0.5
+                if accepted or lam >= DAMPING_MAX:
                     break
                 lam = min(DAMPING_MAX, 100.0 * lam)
-                continue
-            big = float(np.sqrt((step * step).sum(axis=1)).max())
-            alpha = min(1.0, max_step / big) if big > 0 else 1.0
-            for _ls in range(30):
-                X = S + alpha * step
-                X /= np.linalg.norm(X, axis=1, keepdims=True)
-                if (sphere_dets(X, F) > 0).all():
-                    E1 = total(X)
-                    if E1 <= E + 1e-4 * alpha * slope:
-                        accepted = True
-                        break
-                alpha *= 0.5
-            if accepted or lam >= DAMPING_MAX:
+            if not accepted:
+                notes.append(f"line search found no decrease after {done} iterations; stopped")
                 break
-            lam = min(DAMPING_MAX, 100.0 * lam)
-        if not accepted:
-            notes.append(f"line search found no decrease after {done} iterations; stopped")
-            break
-        S, Eprev, E = X, E, E1
-        done += 1
-        history.append((E, alpha, lam))
-        lam = max(DAMPING_MIN, 0.1 * lam) if alpha >= 0.5 else min(DAMPING_MAX, 10.0 * lam) if alpha < STEP_SMALL else lam
-        # a barrier-limited stretch (steps cut short while squeezed faces open) looks like
-        # convergence: count only small decreases of uncut steps, PATIENCE of them in a row
-        small = small + 1 if Eprev - E < tol * Eprev and alpha >= 0.5 else 0
-        if small >= PATIENCE:
-            converged = True
-            break
-    if done == 0 or E0 - E < tol * E0:
-        notes.append(f"the energy went down by less than tol ({E0:.6g} -> {E:.6g}): the input map is kept")
-        S, E, done = S0, E0, 0
-    return S, {"energy_before": E0, "energy_after": E, "iterations_done": done, "converged": converged,
-               "seconds": time.perf_counter() - t0, "history": history, "notes": notes}
+            S, Eprev, E = X, E, E1
+            done += 1
+            history.append((E, alpha, lam))
+            lam = max(DAMPING_MIN, 0.1 * lam) if alpha >= 0.5 else min(DAMPING_MAX, 10.0 * lam) if alpha < STEP_SMALL else lam
+            # a barrier-limited stretch (steps cut short while squeezed faces open) looks like
+            # convergence: count only small decreases of uncut steps, PATIENCE of them in a row
+            small = small + 1 if Eprev - E < tol * Eprev and alpha >= 0.5 else 0
+            if small >= PATIENCE:
+                converged = True
+                break
+        return S, {"energy_before": E0, "energy_after": E, "iterations_done": done, "converged": converged,
+                   "history": history, "notes": notes}
 
 
 FILTER = FilterSpec(
@@ -455,10 +521,13 @@ FILTER = FilterSpec(
               doc="Stop starting new iterations after this many seconds (0 = no limit)."),
         Float("tol", default=1e-3, min=0.0, max=1.0,
               doc="Stop when three (uncut) Newton steps in a row lower the energy by less than this fraction each."),
+        Int("reweight", default=0, min=0, max=20,
+            doc="Reweighting rounds after the first minimisation: each divides every face's weights by its "
+                "current distortion and minimises again, toward the paper's mean absolute measures."),
     ),
     requires=("sphere",),
     produces=("sphere",),
-    report=("energy_before", "energy_after", "iterations_done", "converged", "notes"),
+    report=("energy_before", "energy_after", "iterations_done", "converged", "rounds", "notes"),
     references=(
         "E. Praun, H. Hoppe: Spherical parametrization and remeshing. SIGGRAPH 2003. doi:10.1145/882262.882276",
         "P. V. Sander, J. Snyder, S. J. Gortler, H. Hoppe: Texture mapping progressive meshes. SIGGRAPH 2001. "
@@ -479,6 +548,6 @@ def _apply(mesh, p, progress):
         raise PreconditionError("sphere_relax: input lacks vertex attribute 'sphere'; run spherical_parameterize first")
     S, rep = sphere_relax(mesh.vertices, mesh.faces, mesh.vertex_attrs["sphere"], energy=p.energy,
                           area_weight=p.area_weight,
-                          iterations=p.iterations, time_budget=p.time_budget, tol=p.tol)
+                          iterations=p.iterations, time_budget=p.time_budget, tol=p.tol, reweight=p.reweight)
     out = mesh.with_attrs(vertex={"sphere": S})
     return out, {k: rep[k] for k in FILTER.report}

@@ -74,16 +74,18 @@ METHODS = ("symsphere", "paper")
 # the paper's literal refinement (method §4): τ^½ recomputed, 4 solves, nothing else
 PAPER_SETTINGS = {"mode": "recompute", "iterations": 4, "tau_exponent": 0.5, "gamma": 1.0, "clamp": 10.0,
                   "seam_gamma": 0.0, "expand_iterations": 0}
-# relax_weight: w(b) = RELAX_K · b / (1 + RELAX_EPS - b), so w(0.3) = 2 and w(1) = 100
+# relax_weight: w(b) = RELAX_K · b / (1 + RELAX_EPS - b), so w(0.3) = 3 and w(1) = 150
 RELAX_EPS = 0.05
-RELAX_K = 5.0
+RELAX_K = 7.5
+# reweighting rounds of the last relaxation (sphere_relax `reweight`: toward the paper's L1 measures)
+RELAX_REWEIGHT = 1
 RELAX_MAX_FACES = 300_000
 
 
 def relax_weight(balance: float) -> float:
     """Area weight ``w`` of :func:`filters.sphere_relax.sphere_relax` for a ``balance`` in (0, 1].
 
-    Increasing from 0 (conformal energy) to 100 at ``balance = 1`` (areas dominate); 2 at
+    Increasing from 0 (conformal energy) to 150 at ``balance = 1`` (areas dominate); 3 at
     the default 0.3.
     """
     if not 0.0 <= balance <= 1.0:
@@ -259,9 +261,15 @@ def _symmetry_path(
             S = cr["sphere"]
             measure("conformal_refine", S)
         else:
-            notes.append("conformal_refine: the first round folded faces beyond repair; "
-                         "fell back to quasi_harmonic_refine")
             cr = None
+            # the conformal end is then reached by the relaxation: the default refinement and
+            # weight, then the shape term alone (area weight 0), flip-free at every step
+            relaxing = relax_iterations > 0 and len(F) <= relax_max_faces
+            plan += ["sphere_relax"] * relaxing
+            if relaxing:
+                settings = balance_settings(DEFAULT_BALANCE)
+            notes.append("conformal_refine: the first round folded faces beyond repair; fell back to "
+                         "quasi_harmonic_refine" + (", then sphere_relax with area weight 0" if relaxing else ""))
     rf = None
     if cr is None:
         begin("refine", "quasi_harmonic_refine")
@@ -304,18 +312,19 @@ def _symmetry_path(
     elif relaxing:
         begin("sphere_relax")
         t = time.perf_counter()
-        # continuation: a large area weight is reached from the default weight's minimiser
-        # (straight from the start, Newton crawls while squeezed limbs open under the strong
-        # area barrier); it also keeps the front monotone
+        # continuation: a large area weight (and the conformal fallback's weight 0) is reached
+        # from the default weight's minimiser (straight from the start, Newton crawls while
+        # squeezed limbs open under the strong area barrier); it also keeps the front monotone
         target = relax_weight(balance)
-        weights = [target] if target <= relax_weight(DEFAULT_BALANCE) else [relax_weight(DEFAULT_BALANCE), target]
+        weights = [target] if 0.0 < target <= relax_weight(DEFAULT_BALANCE) else [relax_weight(DEFAULT_BALANCE), target]
         relax = {"iterations_done": 0, "notes": [], "rounds": []}
-        for w in weights:
+        for i, w in enumerate(weights):
             left = relax_seconds - (time.perf_counter() - t) if relax_seconds else 0.0
             if relax_seconds and left <= 0:
                 relax["notes"].append(f"time budget spent before area weight {w:g}")
                 break
-            T, r = sphere_relax(V, F, S, area_weight=w, iterations=relax_iterations, time_budget=left)
+            T, r = sphere_relax(V, F, S, area_weight=w, iterations=relax_iterations, time_budget=left,
+                                reweight=RELAX_REWEIGHT if i == len(weights) - 1 else 0)
             relax["notes"].extend(r["notes"])
             relax["rounds"].append({"area_weight": w} | {k: r[k] for k in ("energy_before", "energy_after",
                                                                            "iterations_done", "converged")})

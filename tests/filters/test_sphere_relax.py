@@ -122,3 +122,19 @@ def test_the_closed_form_projected_hessian_is_the_clamped_eigendecomposition():
         scale = np.abs(ref).max(axis=(1, 2))[:, None, None]
         assert np.allclose(H / scale, ref / scale, atol=1e-5)
         assert (np.linalg.eigvalsh(H) > -1e-9 * scale[:, :, 0]).all()
+
+
+def test_a_reweighting_round_minimises_the_reweighted_energy_from_the_first_minimiser():
+    V, F, S0 = _radial_ellipsoid()
+    S1, r1 = sphere_relax(V, F, S0, area_weight=3.0)
+    S2, r2 = sphere_relax(V, F, S0, area_weight=3.0, reweight=1)
+    assert len(r2["rounds"]) == 2 and r2["rounds"][0] == r1["rounds"][0]
+    second = r2["rounds"][1]
+    assert second["iterations_done"] >= 1 and second["energy_after"] < second["energy_before"]
+    energies = [h[0] for h in r2["history"][r1["iterations_done"]:]]
+    assert all(b < a for a, b in zip([second["energy_before"]] + energies, energies))
+    assert not flipped_faces(S2, F).any() and np.abs(S2 - S1).max() > 1e-3
+    # the report's energies stay those of the given weights; the first round is the plain minimiser
+    assert r2["energy_after"] == r1["energy_after"]
+    out, rep = FILTER.run(Mesh(V, F, vertex_attrs={"sphere": S0}), area_weight=3.0, reweight=1)
+    assert np.array_equal(out.vertex_attrs["sphere"], S2) and len(rep["rounds"]) == 2

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from conftest import shared_entries, shared_mesh
 
-from filters.spherical_parameterize import FILTER, balance_settings, spherical_parameterize
+from filters.spherical_parameterize import FILTER, balance_settings, relax_weight, spherical_parameterize
 from toolkit.errors import MeshValidationError, ParamError
 from toolkit.io import read_mesh
 from toolkit.measures import distortion
@@ -36,7 +36,7 @@ def test_ellipsoid_is_bijective_and_report_is_complete():
     assert set(rep["stages"]) == {"hemisphere_map", "quasi_harmonic_refine", "seam_stitch", "mobius", "sphere_relax"}
     # balance 0.5 is past the default: the relaxation continues from the default weight's minimiser
     rounds = rep["relax"]["rounds"]
-    assert [r["area_weight"] for r in rounds] == [2.0, pytest.approx(50 / 11)]
+    assert [r["area_weight"] for r in rounds] == [relax_weight(0.3), relax_weight(0.5)]
     assert all(r["energy_after"] < r["energy_before"] for r in rounds) and rep["params"]["method"] == "symsphere"
     assert rep["seconds"]["total"] >= sum(v for k, v in rep["seconds"].items() if k != "total") * 0.99
     assert rep["params"]["balance"] == 0.5
@@ -66,8 +66,13 @@ def test_balance_zero_falls_back_where_the_conformal_map_folds():
     m = read_mesh(shared_mesh("vhacd__camel"))
     S, rep = spherical_parameterize(m.vertices, m.faces, balance=0.0, measure_stages=False)
     assert rep["conformal"] is None and rep["refine"]["iterations_done"] >= 1
-    assert any("fell back to quasi_harmonic_refine" in n for n in rep["notes"])
+    assert any("fell back to quasi_harmonic_refine, then sphere_relax with area weight 0" in n for n in rep["notes"])
     assert rep["final"]["flips"] == 0 and not flipped_faces(S, m.faces).any()
+    # the relaxation reaches the conformal end from the default weight's minimiser: its angle
+    # distortion is below the default map's
+    assert [r["area_weight"] for r in rep["relax"]["rounds"]] == [relax_weight(0.3), 0.0]
+    default = spherical_parameterize(m.vertices, m.faces, measure_stages=False)[1]["final"]
+    assert rep["final"]["angle"] < default["angle"] and rep["final"]["area"] > default["area"]
 
 
 def test_balance_one_does_not_collapse_limbs():
@@ -125,17 +130,31 @@ def test_balance_out_of_range_is_a_param_error():
 
 
 @pytest.mark.slow
-def test_every_shared_genus0_mesh_maps_without_flips():
+@pytest.mark.parametrize("balance", [0.0, 0.3, 1.0])
+def test_every_shared_genus0_mesh_maps_without_flips(balance):
     entries = [e for e in shared_entries("genus0") if e["file"].startswith("genus0/")]
     if not entries:
         pytest.skip("shared mesh corpus not available")
     assert len(entries) == 18
     for entry in entries:
         mesh = read_mesh(shared_mesh(entry["name"]))
-        S, rep = spherical_parameterize(mesh.vertices, mesh.faces, measure_stages=False)
+        S, rep = spherical_parameterize(mesh.vertices, mesh.faces, balance=balance, measure_stages=False)
         d = distortion(mesh.vertices, mesh.faces, S)
         assert d["flips"] == 0, entry["name"]
         assert d["solid_angle_ratio"] == pytest.approx(1.0, abs=1e-6), entry["name"]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["common3d__spot", "libigl__bunny", "choi_scm__david"])
+def test_balance_is_monotone_on_shared_meshes(name):
+    # as balance grows, the angle distortion never decreases and the area distortion never increases
+    mesh = read_mesh(shared_mesh(name))
+    ends = [distortion(mesh.vertices, mesh.faces,
+                       spherical_parameterize(mesh.vertices, mesh.faces, balance=b, measure_stages=False)[0])
+            for b in (0.0, 0.3, 0.6, 1.0)]
+    angles, areas = [d["angle"] for d in ends], [d["area"] for d in ends]
+    assert angles == sorted(angles) and areas == sorted(areas, reverse=True), (angles, areas)
+    assert all(d["flips"] == 0 for d in ends)
 
 
 def test_the_paper_method_runs_the_literal_pipeline():
