@@ -341,7 +341,7 @@ def sphere_relax(
         ``iterations_done`` (all rounds), ``converged`` (the last round), ``seconds``,
         ``history`` (per accepted iteration: energy of its round, step fraction, diagonal
         shift used), ``rounds`` (per round: energy before and after, iterations, converged),
-        ``notes`` (list of str).
+        ``first_round`` (the map after the first round), ``notes`` (list of str).
 
     Raises
     ------
@@ -372,7 +372,8 @@ def sphere_relax(
     if rnd["iterations_done"] == 0 or E0 - E < tol * E0:
         notes.append(f"the energy went down by less than tol ({E0:.6g} -> {E:.6g}): the input map is kept")
         S, rnd["energy_after"], rnd["iterations_done"] = S0, E0, 0
-    else:
+    first = S
+    if rnd["iterations_done"]:
         for _ in range(int(reweight)):
             if deadline is not None and time.perf_counter() > deadline:
                 notes.append(f"time budget ({time_budget:g} s) spent before reweighting round {len(rounds)}")
@@ -382,7 +383,7 @@ def sphere_relax(
             notes.extend(f"reweighting round {len(rounds)}: {m}" for m in rnd["notes"])
             rounds.append(rnd)
     last = rounds[-1]
-    return S, {"energy_before": E0, "energy_after": rounds[0]["energy_after"],
+    return S, {"first_round": first, "energy_before": E0, "energy_after": rounds[0]["energy_after"],
                "iterations_done": sum(r["iterations_done"] for r in rounds), "converged": last["converged"],
                "seconds": time.perf_counter() - t0, "history": [h for r in rounds for h in r["history"]],
                "rounds": [{k: r[k] for k in ("energy_before", "energy_after", "iterations_done", "converged")}

@@ -11,10 +11,12 @@ Stages (method §1-5, each its own filter as well):
 6. Möbius normalisation: the sphere automorphism (3 effective parameters; rotations
    change nothing) minimising the area distortion. It preserves angles of the
    spherical map and is backed off if a chord triangle would flip.
-7. ``sphere_relax`` (``method = "symsphere"``, balance > 0): the global flip-free
-   projected-Newton relaxation of a conformal + area energy over the whole sphere, across
-   the seam; its area weight grows with ``balance`` (:func:`relax_weight`). It is kept
-   only when it lowers its energy (else the report's ``notes`` say so).
+7. ``sphere_relax`` (``method = "symsphere"``): the global flip-free projected-Newton
+   relaxation of a conformal + area energy over the whole sphere, across the seam; its
+   area weight grows with ``balance`` (:func:`relax_weight`), and the last weight gets one
+   reweighting round toward the paper's mean absolute measures (kept only where it lowers
+   both measures). It is kept only when it lowers its energy (else the report's ``notes``
+   say so).
 
 ``method = "paper"`` runs the paper's pipeline literally (stages 1-5 with the τ^½
 refinement recomputed 4 times, no stretch limiting, no Möbius, no relaxation; ``balance``
@@ -24,8 +26,8 @@ One ``balance`` in [0, 1] moves along the angle ↔ area trade-off. 0 is the con
 end: stage 4 is ``conformal_refine`` instead (cotangent-harmonic re-solves of the
 hemisphere maps in two overlapping stereographic charts, which also removes the seam, so
 stage 5 is skipped) and nothing is relaxed; where that folds faces beyond repair (limbed
-shapes: camel, scorpion, sword) it falls back to the paper's literal refinement
-(``τ^½`` recomputed) and says so in ``notes``. A balance b > 0 runs the refinement at
+shapes: camel, scorpion, sword) it falls back to the default refinement and relaxation,
+then relaxes with area weight 0 (the shape term alone), and says so in ``notes``. A balance b > 0 runs the refinement at
 its default settings (3 cumulative area corrections, γ = 1, clamp 10, then up to 6
 stretch-limiting re-solves that open faces squeezed below e^-2 of their area share), the
 seam stitching and the Möbius normalisation, and then ``sphere_relax`` with area weight
@@ -329,6 +331,15 @@ def _symmetry_path(
             relax["rounds"].append({"area_weight": w} | {k: r[k] for k in ("energy_before", "energy_after",
                                                                            "iterations_done", "converged")})
             relax["iterations_done"] += r["iterations_done"]
+            if len(r["rounds"]) > 1:
+                # a reweighting round is kept only where it lowers both of the paper's measures
+                # (on limbed shapes whose relaxation did not converge it can raise the area)
+                d1, d2 = distortion(V, F, r["first_round"]), distortion(V, F, T)
+                if not (d2["angle"] <= d1["angle"] and d2["area"] <= d1["area"]):
+                    relax["notes"].append(
+                        f"the reweighting round was not kept: angle / area {d1['angle']:.3f} / {d1['area']:.3f} "
+                        f"-> {d2['angle']:.3f} / {d2['area']:.3f}")
+                    T = r["first_round"]
             if r["iterations_done"]:
                 S = T
         seconds["sphere_relax"] = time.perf_counter() - t
