@@ -45,8 +45,14 @@ PEERS = {
 }
 # the balance ends' peers (angle, area, flips) as quoted in the project brief: Choi's
 # linear conformal map for balance 0, Yueh's area-preserving map for balance 1
-CONFORMAL_PEERS = {"matthew__bunny": (0.018, 1.180, 3), "vhacd__horse": (0.053, 1.941, 1363)}
-AREA_PEERS = {"matthew__bunny": (0.482, 0.036, 14)}
+# (angle, area, flips); None where the brief quotes only one measure
+CONFORMAL_PEERS = {"matthew__bunny": (0.018, 1.180, 3), "vhacd__horse": (0.053, 1.941, 1363),
+                   "odedstein__armadillo": (0.048, None, None), "common3d__spot": (0.058, None, None)}
+AREA_PEERS = {"matthew__bunny": (0.482, 0.036, 14), "odedstein__armadillo": (None, 0.063, None),
+              "vhacd__horse": (None, 0.134, None), "common3d__spot": (None, 0.118, None)}
+# the issue's factors: balance 0 within 1.2 x Choi's angle, balance 1 at or below Yueh's area
+CHOI_FACTOR = 1.2
+MONOTONE_TOL = 0.005
 
 
 def cpu_ticks() -> tuple[int, int] | None:
@@ -72,13 +78,29 @@ def steal_share(before: tuple[int, int] | None) -> str:
 
 def peer_column(name: str, balance: float) -> str:
     """The peer to compare with at this balance: Choi at 0, Yueh at 1, Praun-Hoppe between."""
+    def fmt(values):
+        return "/".join("-" if v is None else f"{v:.3f}" if isinstance(v, float) else str(v) for v in values)
     if balance == 0.0 and name in CONFORMAL_PEERS:
-        return "Choi {:.3f}/{:.3f}/{}".format(*CONFORMAL_PEERS[name])
+        return "Choi " + fmt(CONFORMAL_PEERS[name])
     if balance == 1.0 and name in AREA_PEERS:
-        return "Yueh {:.3f}/{:.3f}/{}".format(*AREA_PEERS[name])
+        return "Yueh " + fmt(AREA_PEERS[name])
     if 0.0 < balance < 1.0 and name in PEERS:
         return "PH {:.3f}/{:.3f}".format(*PEERS[name])
     return ""
+
+
+def beats_peer(r: dict, balance: float) -> bool | None:
+    """Whether a row meets the issue's target against its peer (None: no peer at this balance)."""
+    name = r["name"]
+    if r["flips"]:
+        return False if name in PEERS or name in CONFORMAL_PEERS or name in AREA_PEERS else None
+    if balance == 0.0 and name in CONFORMAL_PEERS:
+        return r["angle"] <= CHOI_FACTOR * CONFORMAL_PEERS[name][0]
+    if balance == 1.0 and name in AREA_PEERS:
+        return r["area"] <= AREA_PEERS[name][1]
+    if balance == DEFAULT_BALANCE and name in PEERS:
+        return r["angle"] <= PEERS[name][0] and r["area"] <= PEERS[name][1]
+    return None
 
 
 def cotan_splu_seconds(V: np.ndarray, F: np.ndarray, repeats: int = 2) -> float:
@@ -120,6 +142,8 @@ def main(argv: list[str] | None = None) -> int:
     print(head)
     print("-" * len(head))
     ticks = cpu_ticks()
+    targets: list[bool] = []
+    fronts: dict[str, list[tuple[float, float, float]]] = {}
     for path in paths:
         mesh = read_mesh(path)
         V, F = np.asarray(mesh.vertices), np.asarray(mesh.faces)
@@ -127,12 +151,28 @@ def main(argv: list[str] | None = None) -> int:
         for b in balances:
             r = run(path.stem, V, F, b)
             peer_s = peer_column(path.stem, b)
+            met = beats_peer(r, b)
+            if met is not None:
+                peer_s += " met" if met else " NOT met"
+                targets.append(met)
             print(f"{r['name']:32s} {r['faces']:7d} {b:4.2f} {r['angle']:6.3f} {r['area']:6.3f} {r['flips']:5d} "
                   f"{r['l2']:8.3g} {r['seconds']:6.2f} {r['seconds'] / lu:5.1f}  {peer_s}", flush=True)
+            fronts.setdefault(path.stem, []).append((b, r["angle"], r["area"]))
             if args.stages:
                 print("    " + ", ".join(f"{k} {v:.2f}" for k, v in r["stage_seconds"].items()))
             if r["notes"]:
                 print("    notes: " + "; ".join(r["notes"]))
+    if targets:
+        print(f"peer targets met: {sum(targets)} of {len(targets)} rows")
+    if len(balances) > 1:
+        # the front must be monotone: angle never down, area never up as balance grows (within
+        # MONOTONE_TOL: on a round sphere every balance gives the identity up to discretisation)
+        bad = []
+        for name, rows in fronts.items():
+            rows.sort()
+            bad += [f"{name} {b0:g}->{b1:g}" for (b0, a0, r0), (b1, a1, r1) in zip(rows, rows[1:])
+                    if a1 < a0 - MONOTONE_TOL or r1 > r0 + MONOTONE_TOL]
+        print("balance monotone on every mesh" if not bad else "balance NOT monotone: " + ", ".join(bad))
     print(f"CPU time taken by the hypervisor (steal) during the table: {steal_share(ticks)}")
     if args.big:
         ticks = cpu_ticks()

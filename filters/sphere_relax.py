@@ -25,17 +25,18 @@ their negative eigenvalues clamped (the eigenvectors of an energy of the singula
 are known in closed form, :func:`_grad_hess`), chains them to per-vertex tangent
 coordinates and solves the sparse 2n×2n symmetric positive definite system (one
 nested-dissection ordering and symbolic analysis, then one supernodal Cholesky per
-iteration: :class:`toolkit.sparse.SymmetricFactor`). The step is retracted by ``x/|x|``, capped at ``max_step`` per vertex
-and halved until every face keeps a positive determinant and the energy decreases
-(Armijo); when no step size works, the diagonal is shifted (Levenberg–Marquardt) and the
-solve repeated. First-order descent (L-BFGS) stalls on exponentially squeezed limbs, where
+iteration: :class:`toolkit.sparse.SymmetricFactor`). The step is retracted by ``x/|x|``,
+capped at ``max_step`` per vertex and halved until every face keeps a positive determinant
+and the energy decreases (Armijo); when no step size works, the diagonal is shifted
+(Levenberg–Marquardt) and the solve repeated. First-order descent (L-BFGS) stalls on exponentially squeezed limbs, where
 the energy is badly conditioned; Newton's steps do not see that scaling.
 
 Reweighting (``reweight`` rounds, iteratively reweighted least squares): the paper's measures
 are means of absolute errors (angle, area share), the energy's terms grow like their squares;
 after a round, every face's two weights are divided by its current errors and the energy
 minimised again from the map, which moves the minimiser toward the absolute measures (on
-the shared meshes one round lowers both measures; docs/concepts/balance.md).
+most shared meshes one round lowers both; ``spherical_parameterize`` keeps it only where it
+lowers their sum: docs/concepts/balance.md).
 
 A map the stage cannot improve (the energy goes down by less than ``tol``) is returned
 unchanged, with a note.

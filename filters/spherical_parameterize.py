@@ -15,7 +15,7 @@ Stages (method §1-5, each its own filter as well):
    relaxation of a conformal + area energy over the whole sphere, across the seam; its
    area weight grows with ``balance`` (:func:`relax_weight`), and the last weight gets one
    reweighting round toward the paper's mean absolute measures (kept only where it lowers
-   both measures). It is kept only when it lowers its energy (else the report's ``notes``
+   the sum of the two measures). It is kept only when it lowers its energy (else the report's ``notes``
    say so).
 
 ``method = "paper"`` runs the paper's pipeline literally (stages 1-5 with the τ^½
@@ -332,10 +332,11 @@ def _symmetry_path(
                                                                            "iterations_done", "converged")})
             relax["iterations_done"] += r["iterations_done"]
             if len(r["rounds"]) > 1:
-                # a reweighting round is kept only where it lowers both of the paper's measures
-                # (on limbed shapes whose relaxation did not converge it can raise the area)
+                # a reweighting round is kept only where it lowers the sum of the paper's two
+                # measures (on limbed shapes whose relaxation did not converge it can trade a
+                # little angle for much more area)
                 d1, d2 = distortion(V, F, r["first_round"]), distortion(V, F, T)
-                if not (d2["angle"] <= d1["angle"] and d2["area"] <= d1["area"]):
+                if not d2["angle"] + d2["area"] <= d1["angle"] + d1["area"]:
                     relax["notes"].append(
                         f"the reweighting round was not kept: angle / area {d1['angle']:.3f} / {d1['area']:.3f} "
                         f"-> {d2['angle']:.3f} / {d2['area']:.3f}")
