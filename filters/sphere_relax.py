@@ -68,6 +68,9 @@ DAMPING_MIN, DAMPING_MAX, STEP_SMALL = 1e-8, 1e2, 0.1
 PATIENCE = 3
 # added to the per-face errors that divide the weights in a reweighting round (no infinite weights)
 REWEIGHT_EPS = 0.05
+# rest triangles below this fraction of the mean rest area are raised to it: the barrier of the
+# tiniest slivers otherwise cuts the first Newton steps to a few thousandths
+REST_FLOOR = 0.02
 
 
 def _rest_frames(V: NDArray[np.float64], F: NDArray[np.int64], floor: float):
@@ -121,7 +124,7 @@ def _face_energy(M: NDArray[np.float64], ws, wa, p: float = 2.0) -> NDArray[np.f
 
 
 def relax_energy(vertices: NDArray[np.float64], faces: NDArray[np.int64], sphere: NDArray[np.float64], *,
-                 energy: str = "conformal", area_weight: float = 1.5, rest_floor: float = 1e-3) -> float:
+                 energy: str = "conformal", area_weight: float = 1.5, rest_floor: float = REST_FLOOR) -> float:
     """The energy :func:`sphere_relax` minimises (inf if a face flips), the surface scaled to ``sphere``'s chord area.
 
     Parameters
@@ -298,7 +301,7 @@ def sphere_relax(
     iterations: int = 50,
     time_budget: float = 0.0,
     tol: float = 1e-3,
-    rest_floor: float = 1e-3,
+    rest_floor: float = REST_FLOOR,
     max_step: float = 0.5,
     reweight: int = 0,
 ) -> tuple[NDArray[np.float64], dict]:
@@ -325,7 +328,8 @@ def sphere_relax(
         energy by less than this fraction each. Default 1e-3.
     rest_floor : float, optional
         Rest triangles smaller than this fraction of the mean area are raised to it (slivers
-        keep a finite, well-defined barrier). Default 1e-3.
+        keep a finite, well-defined barrier, and their barrier does not cut every Newton step
+        short). Default ``REST_FLOOR`` (0.02).
     max_step : float, optional
         Largest tangent displacement of any vertex in one step (unit sphere). Default 0.5.
     reweight : int, optional
