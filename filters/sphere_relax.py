@@ -71,6 +71,9 @@ REWEIGHT_EPS = 0.05
 # rest triangles below this fraction of the mean rest area are raised to it: the barrier of the
 # tiniest slivers otherwise cuts the first Newton steps to a few thousandths
 REST_FLOOR = 0.02
+# decreases below this fraction of the energy's lower bound do not count as progress (the
+# tangent-plane projection keeps even an exact map that far above the bound)
+FLOOR_TOL = 1e-6
 
 
 def _rest_frames(V: NDArray[np.float64], F: NDArray[np.int64], floor: float):
@@ -300,7 +303,7 @@ def sphere_relax(
     area_weight: float = 1.5,
     iterations: int = 50,
     time_budget: float = 0.0,
-    tol: float = 1e-3,
+    tol: float = 3e-3,
     rest_floor: float = REST_FLOOR,
     max_step: float = 0.5,
     reweight: int = 0,
@@ -325,7 +328,8 @@ def sphere_relax(
         Stop starting new iterations after this many seconds (0: no limit).
     tol : float, optional
         Stop when three iterations in a row take at least half the Newton step and lower the
-        energy by less than this fraction each. Default 1e-3.
+        energy by less than this fraction each of its excess over the lower bound (2 + 2 w for
+        the conformal energy). Default 3e-3.
     rest_floor : float, optional
         Rest triangles smaller than this fraction of the mean area are raised to it (slivers
         keep a finite, well-defined barrier, and their barrier does not cut every Newton step
@@ -340,7 +344,7 @@ def sphere_relax(
     -------
     sphere : (n_vertices, 3) float64
         Unit vectors, every face determinant > 0; the input when the energy did not go down by
-        at least ``tol`` (relative).
+        at least ``tol`` of its excess over the lower bound.
     report : dict
         ``energy_before``, ``energy_after`` (the first round's energy, with the given weights),
         ``iterations_done`` (all rounds), ``converged`` (the last round), ``seconds``,
@@ -374,7 +378,7 @@ def sphere_relax(
     S, rnd = newton.minimise(S0, Ws, Wa, int(iterations), tol, deadline)
     notes, rounds = list(rnd["notes"]), [rnd]
     E0, E = rnd["energy_before"], rnd["energy_after"]
-    if rnd["iterations_done"] == 0 or E0 - E < tol * E0:
+    if rnd["iterations_done"] == 0 or E0 - E <= tol * (E0 - rnd["energy_floor"]) + FLOOR_TOL * rnd["energy_floor"]:
         notes.append(f"the energy went down by less than tol ({E0:.6g} -> {E:.6g}): the input map is kept")
         S, rnd["energy_after"], rnd["iterations_done"] = S0, E0, 0
     first = S
@@ -441,6 +445,10 @@ class _Newton:
             return self.total(X, Ws, Wa)
 
         E0 = E = total(S)
+        # decreases are measured against the excess over the energy's lower bound (an isometry
+        # up to scale: MIPS >= 2, J + 1/J >= 2; the stretch term has none), not the total,
+        # which a large area weight would make almost constant
+        floor = 2.0 * float(Wa.sum()) + (2.0 * float(Ws.sum()) if pw == 1.0 else 0.0)
         notes: list[str] = []
         done, converged = 0, False
         lam = DAMPING_MIN
@@ -502,12 +510,12 @@ class _Newton:
             lam = max(DAMPING_MIN, 0.1 * lam) if alpha >= 0.5 else min(DAMPING_MAX, 10.0 * lam) if alpha < STEP_SMALL else lam
             # a barrier-limited stretch (steps cut short while squeezed faces open) looks like
             # convergence: count only small decreases of uncut steps, PATIENCE of them in a row
-            small = small + 1 if Eprev - E < tol * Eprev and alpha >= 0.5 else 0
+            small = small + 1 if Eprev - E <= tol * (Eprev - floor) + FLOOR_TOL * floor and alpha >= 0.5 else 0
             if small >= PATIENCE:
                 converged = True
                 break
-        return S, {"energy_before": E0, "energy_after": E, "iterations_done": done, "converged": converged,
-                   "history": history, "notes": notes}
+        return S, {"energy_before": E0, "energy_after": E, "energy_floor": floor, "iterations_done": done,
+                   "converged": converged, "history": history, "notes": notes}
 
 
 FILTER = FilterSpec(
@@ -525,8 +533,9 @@ FILTER = FilterSpec(
         Int("iterations", default=50, min=0, max=1000, doc="Most Newton iterations (one sparse factorization each)."),
         Float("time_budget", default=0.0, min=0.0, max=1e6,
               doc="Stop starting new iterations after this many seconds (0 = no limit)."),
-        Float("tol", default=1e-3, min=0.0, max=1.0,
-              doc="Stop when three (uncut) Newton steps in a row lower the energy by less than this fraction each."),
+        Float("tol", default=3e-3, min=0.0, max=1.0,
+              doc="Stop when three (uncut) Newton steps in a row lower the energy by less than this fraction "
+                  "each of its excess over the lower bound (2 + 2 w for the conformal energy)."),
         Int("reweight", default=0, min=0, max=20,
             doc="Reweighting rounds after the first minimisation: each divides every face's weights by its "
                 "current distortion and minimises again, toward the paper's mean absolute measures."),

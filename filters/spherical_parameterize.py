@@ -27,14 +27,16 @@ end: stage 4 is ``conformal_refine`` instead (cotangent-harmonic re-solves of th
 hemisphere maps in two overlapping stereographic charts, which also removes the seam, so
 stage 5 is skipped) and nothing is relaxed; where that folds faces beyond repair (limbed
 shapes: camel, scorpion, sword) it falls back to the default refinement and relaxation,
-then relaxes with area weight 0 (the shape term alone), and says so in ``notes``. A balance b > 0 runs the refinement at
-its default settings (3 cumulative area corrections, γ = 1, clamp 10, then up to 6
-stretch-limiting re-solves that open faces squeezed below e^-2 of their area share), the
-seam stitching and the Möbius normalisation, and then ``sphere_relax`` with area weight
-``relax_weight(b)``: one start, an area weight increasing with b, so the minimiser moves
-monotonically toward area preservation. A weight above the default's is reached by
-continuation (first the default weight, then the target from that minimiser). Without the relaxation (``relax_iterations = 0``,
-or more faces than ``relax_max_faces``) b sets the refinement instead: round(10 b)
+then relaxes with area weight 0 (the shape term alone), and says so in ``notes``. A
+balance b > 0 runs the refinement at its default settings (3 cumulative area corrections,
+γ = 1, clamp 10, then up to 6 stretch-limiting re-solves that open faces squeezed below
+e^-2 of their area share), the seam stitching and the Möbius normalisation, and then
+``sphere_relax`` with area weight ``relax_weight(b)``: one start, an area weight increasing
+with b, so the minimiser moves monotonically toward area preservation. A weight above the
+default's is reached by continuation (first the default weight, then the target from that
+minimiser; past ``RELAX_WAYPOINT`` through that balance's exact map, which is kept when the
+last step raised the area). Without the relaxation (``relax_iterations = 0``, or more faces
+than ``relax_max_faces``) b sets the refinement instead: round(10 b)
 cumulative corrections and, past 0.5, seam angles that follow the area
 (seam_gamma = b - ½).
 Every stage keeps all face determinants positive (or repairs them locally and reports
@@ -81,6 +83,8 @@ RELAX_EPS = 0.05
 RELAX_K = 7.5
 # reweighting rounds of the last relaxation (sphere_relax `reweight`: toward the paper's L1 measures)
 RELAX_REWEIGHT = 1
+# balances above this one relax through its map (continuation waypoint)
+RELAX_WAYPOINT = 0.6
 RELAX_MAX_FACES = 300_000
 
 
@@ -319,14 +323,20 @@ def _symmetry_path(
         # squeezed limbs open under the strong area barrier); it also keeps the front monotone
         target = relax_weight(balance)
         weights = [target] if 0.0 < target <= relax_weight(DEFAULT_BALANCE) else [relax_weight(DEFAULT_BALANCE), target]
+        if balance > RELAX_WAYPOINT:
+            # past the waypoint the chain runs through its exact map (same weights, same
+            # reweighting), and a last step that raises the area is not kept: the front stays
+            # monotone where a relaxation does not converge (the scorpion)
+            weights.insert(1, relax_weight(RELAX_WAYPOINT))
         relax = {"iterations_done": 0, "notes": [], "rounds": []}
         for i, w in enumerate(weights):
             left = relax_seconds - (time.perf_counter() - t) if relax_seconds else 0.0
             if relax_seconds and left <= 0:
                 relax["notes"].append(f"time budget spent before area weight {w:g}")
                 break
+            last = i == len(weights) - 1
             T, r = sphere_relax(V, F, S, area_weight=w, iterations=relax_iterations, time_budget=left,
-                                reweight=RELAX_REWEIGHT if i == len(weights) - 1 else 0)
+                                reweight=RELAX_REWEIGHT if last or i == 1 else 0)
             relax["notes"].extend(r["notes"])
             relax["rounds"].append({"area_weight": w} | {k: r[k] for k in ("energy_before", "energy_after",
                                                                            "iterations_done", "converged")})
@@ -341,6 +351,12 @@ def _symmetry_path(
                         f"the reweighting round was not kept: angle / area {d1['angle']:.3f} / {d1['area']:.3f} "
                         f"-> {d2['angle']:.3f} / {d2['area']:.3f}")
                     T = r["first_round"]
+            if last and i == 2 and r["iterations_done"]:
+                before, after = distortion(V, F, S)["area"], distortion(V, F, T)["area"]
+                if after > before:
+                    relax["notes"].append(f"area weight {w:g} raised the area distortion ({before:.3f} -> {after:.3f}) "
+                                          f"from the weight {weights[1]:g} map; that map is kept")
+                    T = S
             if r["iterations_done"]:
                 S = T
         seconds["sphere_relax"] = time.perf_counter() - t

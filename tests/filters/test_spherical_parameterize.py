@@ -52,6 +52,19 @@ def test_balance_moves_along_the_trade_off():
         balance_settings(1.5)
 
 
+def test_balances_past_the_waypoint_relax_through_its_map():
+    e = ellipsoid((2.0, 1.0, 0.6), level=3)
+    _, mid = spherical_parameterize(e.vertices, e.faces, balance=0.6, measure_stages=False)
+    _, end = spherical_parameterize(e.vertices, e.faces, balance=1.0, measure_stages=False)
+    assert [r["area_weight"] for r in mid["relax"]["rounds"]] == [relax_weight(0.3), relax_weight(0.6)]
+    assert [r["area_weight"] for r in end["relax"]["rounds"]] == [relax_weight(0.3), relax_weight(0.6),
+                                                                  relax_weight(1.0)]
+    # the chain to balance 1 starts its last step from the balance-0.6 map: same rounds up to there
+    assert end["relax"]["rounds"][:2] == mid["relax"]["rounds"]
+    assert end["final"]["area"] <= mid["final"]["area"] and end["final"]["angle"] >= mid["final"]["angle"]
+    assert end["final"]["flips"] == 0
+
+
 def test_balance_zero_is_the_conformal_map():
     e = ellipsoid((2.0, 1.0, 0.6), level=3)
     S0, rep0 = spherical_parameterize(e.vertices, e.faces, balance=0.0)
