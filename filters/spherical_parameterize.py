@@ -214,9 +214,9 @@ def _symmetry_path(
     notes: list[str] = []
     t_all = time.perf_counter()
 
-    def measure(name, S):
+    def measure(name, S, known=None):
         if measure_stages:
-            stages[name] = distortion(V, F, S)
+            stages[name] = distortion(V, F, S) if known is None else known
 
     begin("symmetry_plane")
     t = time.perf_counter()
@@ -312,6 +312,7 @@ def _symmetry_path(
     if mobius:
         measure("mobius", S)
     relax = None
+    d_S = None  # the distortion of S, where the relaxation's guards measured it
     if not paper and balance > 0.0 and relax_iterations > 0 and not relaxing:
         notes.append(f"sphere_relax: skipped ({len(F)} faces > relax_max_faces {relax_max_faces}); "
                      "the refinement followed `balance` instead")
@@ -341,29 +342,31 @@ def _symmetry_path(
             relax["rounds"].append({"area_weight": w} | {k: r[k] for k in ("energy_before", "energy_after",
                                                                            "iterations_done", "converged")})
             relax["iterations_done"] += r["iterations_done"]
+            d_T = None
             if len(r["rounds"]) > 1:
                 # a reweighting round is kept only where it lowers the sum of the paper's two
                 # measures (on limbed shapes whose relaxation did not converge it can trade a
                 # little angle for much more area)
-                d1, d2 = distortion(V, F, r["first_round"]), distortion(V, F, T)
-                if not d2["angle"] + d2["area"] <= d1["angle"] + d1["area"]:
+                d1, d_T = distortion(V, F, r["first_round"]), distortion(V, F, T)
+                if not d_T["angle"] + d_T["area"] <= d1["angle"] + d1["area"]:
                     relax["notes"].append(
                         f"the reweighting round was not kept: angle / area {d1['angle']:.3f} / {d1['area']:.3f} "
-                        f"-> {d2['angle']:.3f} / {d2['area']:.3f}")
-                    T = r["first_round"]
+                        f"-> {d_T['angle']:.3f} / {d_T['area']:.3f}")
+                    T, d_T = r["first_round"], d1
             if last and i == 2 and r["iterations_done"]:
-                before, after = distortion(V, F, S)["area"], distortion(V, F, T)["area"]
-                if after > before:
-                    relax["notes"].append(f"area weight {w:g} raised the area distortion ({before:.3f} -> {after:.3f}) "
-                                          f"from the weight {weights[1]:g} map; that map is kept")
-                    T = S
+                d_S = distortion(V, F, S) if d_S is None else d_S
+                d_T = distortion(V, F, T) if d_T is None else d_T
+                if d_T["area"] > d_S["area"]:
+                    relax["notes"].append(f"area weight {w:g} raised the area distortion ({d_S['area']:.3f} -> "
+                                          f"{d_T['area']:.3f}) from the weight {weights[1]:g} map; that map is kept")
+                    T, d_T = S, d_S
             if r["iterations_done"]:
-                S = T
+                S, d_S = T, d_T
         seconds["sphere_relax"] = time.perf_counter() - t
         notes.extend(f"sphere_relax: {n}" for n in relax["notes"])
         if relax["iterations_done"]:
-            measure("sphere_relax", S)
-    final = stages[list(stages)[-1]] if stages else distortion(V, F, S)
+            measure("sphere_relax", S, d_S)
+    final = stages[list(stages)[-1]] if stages else d_S if d_S is not None else distortion(V, F, S)
     seconds["total"] = time.perf_counter() - t_all
     if final["flips"]:
         raise _FlippedMap(f"spherical_parameterize: {final['flips']} flipped faces in the final map")
