@@ -265,16 +265,21 @@ class _Pattern:
         self.dof = dof
         self.diag = np.flatnonzero(self.indices == np.repeat(np.arange(N), np.diff(self.indptr)))
 
-    def matrix(self, Hf: NDArray[np.float64], shift: float) -> sp.csc_matrix:
-        data = np.bincount(self.slot, Hf.ravel(), minlength=self.nnz)
+    def assemble(self, Hf: NDArray[np.float64]) -> NDArray[np.float64]:
+        """The matrix entries (CSC order) of the per-face blocks ``Hf`` (n_faces, 6, 6)."""
+        return np.bincount(self.slot, Hf.ravel(), minlength=self.nnz)
+
+    def matrix(self, data: NDArray[np.float64], shift: float) -> sp.csc_matrix:
+        """The assembled matrix plus ``shift`` on its diagonal (``data`` is not modified)."""
+        data = data.copy()
         data[self.diag] += shift
         return sp.csc_matrix((data, self.indices, self.indptr), shape=(self.N, self.N))
 
 
-def _solve(factor: SymmetricFactor, pattern: _Pattern, Hf: NDArray[np.float64], g: NDArray[np.float64],
+def _solve(factor: SymmetricFactor, pattern: _Pattern, H: NDArray[np.float64], g: NDArray[np.float64],
            shift: float) -> NDArray[np.float64] | None:
-    """Newton direction ``-(H + shift I)⁻¹ g``; None if the shifted system is not positive definite."""
-    if not factor.factor(pattern.matrix(Hf, shift)):
+    """Newton direction ``-(H + shift I)⁻¹ g`` (``H``: assembled entries); None if not positive definite."""
+    if not factor.factor(pattern.matrix(H, shift)):
         return None
     d = -factor.solve(g)
     return d if np.isfinite(d).all() else None
@@ -469,14 +474,15 @@ class _Newton:
             Hf = Bt.transpose(0, 2, 1) @ (HM @ Bt)
             g = np.bincount(pattern.dof.ravel(), gf.ravel(), minlength=2 * n)
             base = float(np.trace(Hf, axis1=1, axis2=2).sum() / (2 * n))
+            H = pattern.assemble(Hf)  # once per iteration: the damping retries only shift its diagonal
             if self.factor is None:
-                self.factor = SymmetricFactor(pattern.matrix(Hf, 0.0))
+                self.factor = SymmetricFactor(pattern.matrix(H, 0.0))
             accepted = False
             # Levenberg-Marquardt style fallback: if the Newton step finds no decrease (the
             # frozen face frames make the gradient approximate near very skewed faces), retry
             # with a larger diagonal shift, which tends to a scaled gradient step
             while True:
-                d = _solve(self.factor, pattern, Hf, g, lam * base)
+                d = _solve(self.factor, pattern, H, g, lam * base)
                 if d is None:
                     break
                 step = _without_rotation(S, np.einsum("nij,nj->ni", T, d.reshape(n, 2)))
