@@ -57,7 +57,7 @@ from toolkit.sparse import SymmetricFactor
 from toolkit.triangles import sphere_dets, triangle_areas
 from toolkit.validate import as_faces, as_vertices
 
-__all__ = ["sphere_relax", "relax_energy", "FILTER"]
+__all__ = ["sphere_relax", "relax_energy", "RelaxWorkspace", "FILTER"]
 
 UNIT_TOLERANCE = 1e-6
 ENERGIES = ("conformal", "stretch")
@@ -312,6 +312,7 @@ def sphere_relax(
     rest_floor: float = REST_FLOOR,
     max_step: float = 0.5,
     reweight: int = 0,
+    workspace: RelaxWorkspace | None = None,
 ) -> tuple[NDArray[np.float64], dict]:
     """Minimise the blended stretch energy over the sphere map by flip-free projected Newton.
 
@@ -344,6 +345,9 @@ def sphere_relax(
     reweight : int, optional
         Reweighting rounds after the first minimisation (iteratively reweighted least
         squares, :func:`_reweighted`); each starts from the last map. Default 0.
+    workspace : RelaxWorkspace, optional
+        Reused by calls on the same triangulation (a continuation over several area
+        weights): the sparsity pattern and symbolic factorization are then built once.
 
     Returns
     -------
@@ -378,7 +382,11 @@ def sphere_relax(
         raise ParamError(f"sphere_relax: `max_step` must be > 0, got {max_step!r}")
     S0 = _check_sphere(np.asarray(sphere, np.float64), F, n)
     Dinv, Ws, Wa, pw = _weights(V, F, S0, energy=energy, area_weight=area_weight, rest_floor=rest_floor)
-    newton = _Newton(F, n, Dinv, pw, max_step)
+    if workspace is None:
+        workspace = RelaxWorkspace(F, n)
+    else:
+        workspace.check(F, n)
+    newton = _Newton(F, n, Dinv, pw, max_step, workspace)
     deadline = t0 + time_budget if time_budget else None
     S, rnd = newton.minimise(S0, Ws, Wa, int(iterations), tol, deadline)
     notes, rounds = list(rnd["notes"]), [rnd]
@@ -422,11 +430,34 @@ def _reweighted(newton: _Newton, S: NDArray[np.float64], Ws: NDArray[np.float64]
     return ws * (Ws.sum() / ws.sum()), wa * (Wa.sum() / wa.sum()) if Wa.sum() > 0 else Wa
 
 
+class RelaxWorkspace:
+    """What :func:`sphere_relax` can reuse across calls on one triangulation: the Newton matrix's
+    sparsity pattern and its fill-reducing order and symbolic factorization.
+
+    Parameters
+    ----------
+    faces : (n_faces, 3) int64
+    n_vertices : int
+    """
+
+    def __init__(self, faces: NDArray[np.int64], n_vertices: int):
+        self.faces = np.array(faces, np.int64, copy=True)
+        self.n = int(n_vertices)
+        self.pattern = _Pattern(self.faces, self.n)
+        self.factor: SymmetricFactor | None = None
+
+    def check(self, F: NDArray[np.int64], n: int) -> None:
+        if n != self.n or F.shape != self.faces.shape or not np.array_equal(F, self.faces):
+            raise ParamError("sphere_relax: `workspace` was made for another triangulation")
+
+
 class _Newton:
     """Flip-free projected Newton on one mesh; the energy's face weights are given per call."""
 
-    def __init__(self, F: NDArray[np.int64], n: int, Dinv: NDArray[np.float64], p: float, max_step: float):
+    def __init__(self, F: NDArray[np.int64], n: int, Dinv: NDArray[np.float64], p: float, max_step: float,
+                 workspace: RelaxWorkspace):
         self.F, self.n, self.Dinv, self.p, self.max_step = F, n, Dinv, p, max_step
+        self.workspace = workspace
         # ∂vec(M)/∂u: M = P D⁻¹ with P = [u1 - u0, u2 - u0]; B (n_faces, 4, 6) over (u0x, u0y, u1x, u1y, u2x, u2y)
         B = np.zeros((len(F), 4, 6))
         for i in range(2):
@@ -435,8 +466,7 @@ class _Newton:
                 B[:, 2 * i + j, 4 + i] = Dinv[:, 1, j]
                 B[:, 2 * i + j, i] = -(Dinv[:, 0, j] + Dinv[:, 1, j])
         self.B = B
-        self.pattern = _Pattern(F, n)
-        self.factor: SymmetricFactor | None = None
+        self.pattern = workspace.pattern
 
     def total(self, S, Ws, Wa) -> float:
         _, P = _face_frames(S, self.F)
@@ -475,14 +505,15 @@ class _Newton:
             g = np.bincount(pattern.dof.ravel(), gf.ravel(), minlength=2 * n)
             base = float(np.trace(Hf, axis1=1, axis2=2).sum() / (2 * n))
             H = pattern.assemble(Hf)  # once per iteration: the damping retries only shift its diagonal
-            if self.factor is None:
-                self.factor = SymmetricFactor(pattern.matrix(H, 0.0))
+            ws = self.workspace
+            if ws.factor is None:
+                ws.factor = SymmetricFactor(pattern.matrix(H, 0.0))
             accepted = False
             # Levenberg-Marquardt style fallback: if the Newton step finds no decrease (the
             # frozen face frames make the gradient approximate near very skewed faces), retry
             # with a larger diagonal shift, which tends to a scaled gradient step
             while True:
-                d = _solve(self.factor, pattern, H, g, lam * base)
+                d = _solve(ws.factor, pattern, H, g, lam * base)
                 if d is None:
                     break
                 step = _without_rotation(S, np.einsum("nij,nj->ni", T, d.reshape(n, 2)))

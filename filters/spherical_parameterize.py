@@ -59,7 +59,7 @@ from filters.conformal_refine import conformal_refine
 from filters.hemisphere_map import hemisphere_map
 from filters.quasi_harmonic_refine import STRETCH_LIMITING, quasi_harmonic_refine
 from filters.seam_stitch import seam_stitch
-from filters.sphere_relax import sphere_relax
+from filters.sphere_relax import RelaxWorkspace, sphere_relax
 from filters.symmetry_plane import symmetry_plane
 from filters.symmetry_split import NoDiskSplitError, symmetry_split
 from toolkit.central_projection import central_projection, convex_realization, star_center
@@ -330,6 +330,7 @@ def _symmetry_path(
             # monotone where a relaxation does not converge (the scorpion)
             weights.insert(1, relax_weight(RELAX_WAYPOINT))
         relax = {"iterations_done": 0, "notes": [], "rounds": []}
+        workspace = RelaxWorkspace(F, len(V))  # one pattern and symbolic factorization for the chain
         for i, w in enumerate(weights):
             left = relax_seconds - (time.perf_counter() - t) if relax_seconds else 0.0
             if relax_seconds and left <= 0:
@@ -337,7 +338,7 @@ def _symmetry_path(
                 break
             last = i == len(weights) - 1
             T, r = sphere_relax(V, F, S, area_weight=w, iterations=relax_iterations, time_budget=left,
-                                reweight=RELAX_REWEIGHT if last or i == 1 else 0)
+                                reweight=RELAX_REWEIGHT if last or i == 1 else 0, workspace=workspace)
             relax["notes"].extend(r["notes"])
             relax["rounds"].append({"area_weight": w} | {k: r[k] for k in ("energy_before", "energy_after",
                                                                            "iterations_done", "converged")})

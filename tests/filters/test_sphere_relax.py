@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from filters.sphere_relax import FILTER, _face_energy, _grad_hess, relax_energy, sphere_relax
+from filters.sphere_relax import FILTER, RelaxWorkspace, _face_energy, _grad_hess, relax_energy, sphere_relax
 from toolkit.errors import ParamError, PreconditionError
 from toolkit.measures import distortion
 from toolkit.mesh import Mesh
@@ -138,3 +138,16 @@ def test_a_reweighting_round_minimises_the_reweighted_energy_from_the_first_mini
     assert r2["energy_after"] == r1["energy_after"]
     out, rep = FILTER.run(Mesh(V, F, vertex_attrs={"sphere": S0}), area_weight=3.0, reweight=1)
     assert np.array_equal(out.vertex_attrs["sphere"], S2) and len(rep["rounds"]) == 2
+
+
+def test_a_workspace_is_reused_across_calls_without_changing_the_map():
+    V, F, S0 = _radial_ellipsoid(level=2)
+    ws = RelaxWorkspace(F, len(V))
+    a, _ = sphere_relax(V, F, S0, area_weight=1.0, iterations=5, workspace=ws)
+    factor = ws.factor
+    b, _ = sphere_relax(V, F, a, area_weight=3.0, iterations=5, workspace=ws)
+    assert ws.factor is factor  # the symbolic factorization was built once
+    assert np.array_equal(a, sphere_relax(V, F, S0, area_weight=1.0, iterations=5)[0])
+    assert np.array_equal(b, sphere_relax(V, F, a, area_weight=3.0, iterations=5)[0])
+    with pytest.raises(ParamError, match="another triangulation"):
+        sphere_relax(V, F[:, [0, 2, 1]], S0 * np.array([-1.0, 1.0, 1.0]), workspace=ws)
