@@ -147,7 +147,8 @@ def test_a_workspace_is_reused_across_calls_without_changing_the_map():
     factor = ws.factor
     b, _ = sphere_relax(V, F, a, area_weight=3.0, iterations=5, workspace=ws)
     assert ws.factor is factor  # the symbolic factorization was built once
-    assert np.array_equal(a, sphere_relax(V, F, S0, area_weight=1.0, iterations=5)[0])
-    assert np.array_equal(b, sphere_relax(V, F, a, area_weight=3.0, iterations=5)[0])
+    # same maps up to rounding (CHOLMOD refactoring into a used factor may round differently)
+    np.testing.assert_allclose(a, sphere_relax(V, F, S0, area_weight=1.0, iterations=5)[0], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(b, sphere_relax(V, F, a, area_weight=3.0, iterations=5)[0], rtol=0, atol=1e-12)
     with pytest.raises(ParamError, match="another triangulation"):
         sphere_relax(V, F[:, [0, 2, 1]], S0 * np.array([-1.0, 1.0, 1.0]), workspace=ws)
