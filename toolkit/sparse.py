@@ -152,8 +152,10 @@ class MeanValueSystem(DirichletSolver):
     per-corner contributions by the face factors ``s_T`` and scatters them into the
     fixed pattern (same matrix as :func:`toolkit.operators.mean_value_matrix` +
     :meth:`DirichletSolver.solve`). The free block is block diagonal when the pinned
-    vertices separate the mesh (one block per half); each block is ordered once by
-    :func:`fill_reducing_order` and every solve factors it in that order.
+    vertices separate the mesh (one block per half). The free vertices are numbered
+    block by block, each block in its :func:`fill_reducing_order` (computed here, once),
+    so every solve scatters straight into the factored order and factors each block's
+    slice of one matrix.
 
     Parameters
     ----------
@@ -177,34 +179,61 @@ class MeanValueSystem(DirichletSolver):
         self._keep = keep
         rows, cols, vals, face = rows[keep], cols[keep], vals[keep], face[keep]
         nf = len(self.free)
-        # the free block is block diagonal (one block per half): number the free vertices
-        # component by component and factor each block on its own (smaller orderings)
-        inner0 = pos[cols] >= 0
-        g = sp.csr_matrix((np.ones(int(inner0.sum())), (pos[rows[inner0]], pos[cols[inner0]])), shape=(nf, nf))
-        ncomp, comp = connected_components(g, directed=False)
-        order = np.argsort(comp, kind="stable")
-        self.free = self.free[order]
+        inner = pos[cols] >= 0
+        self.free = self.free[self._factor_order(pos[rows[inner]], pos[cols[inner]], nf)]
         pos[self.free] = np.arange(nf)
-        self._blocks = np.concatenate([[0], np.cumsum(np.bincount(comp, minlength=ncomp))])
         r, c = pos[rows], pos[cols]
-        inner = c >= 0
+        off_slot, diag_slot = self._pattern(r[inner], c[inner], nf)
         # matrix entries: -w at (r, c) for free c, +w on the diagonal (r, r) for every c
-        er = np.concatenate([r[inner], r])
-        ec = np.concatenate([c[inner], r])
-        key = ec * nf + er  # column-major, so the unique keys are CSC order
-        ukey, self._slot = np.unique(key, return_inverse=True)
+        self._slot = np.concatenate([off_slot, diag_slot[r]])
         self._sign = np.concatenate([-np.ones(int(inner.sum())), np.ones(len(r))])
         self._src = np.concatenate([np.flatnonzero(inner), np.arange(len(r))])
-        self._nnz = len(ukey)
-        ucol = ukey // nf
-        self._indices = (ukey % nf).astype(np.int32)
-        self._indptr = np.concatenate([[0], np.cumsum(np.bincount(ucol, minlength=nf))]).astype(np.int32)
-        self._shape = (nf, nf)
         # right-hand side: Σ_{j fixed} w_ij u_j
         bnd = ~inner
         self._rhs_row, self._rhs_col, self._rhs_src = r[bnd], cols[bnd], np.flatnonzero(bnd)
         self._vals, self._face = vals, face
-        self._orders: dict[int, NDArray[np.int64]] = {}
+
+    def _factor_order(self, er: NDArray[np.int64], ec: NDArray[np.int64], nf: int) -> NDArray[np.int64]:
+        """Number the free vertices block by block, each block in its nested-dissection order."""
+        g = sp.csr_matrix((np.ones(len(er)), (er, ec)), shape=(nf, nf))
+        ncomp, comp = connected_components(g, directed=False)
+        by_block = np.argsort(comp, kind="stable")
+        self._blocks = np.concatenate([[0], np.cumsum(np.bincount(comp, minlength=ncomp))])
+        g = g[by_block][:, by_block].tocsr()
+        order = np.empty(nf, np.int64)
+        for k in range(ncomp):
+            a, b = self._blocks[k], self._blocks[k + 1]
+            order[a:b] = a + fill_reducing_order(g[a:b, a:b])
+        return by_block[order]
+
+    def _pattern(self, er: NDArray[np.int64], ec: NDArray[np.int64],
+                 nf: int) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+        """CSC pattern of the free block: off-diagonal terms ``(er, ec)`` plus the diagonal.
+
+        Sets ``_indices``, ``_indptr``, ``_nnz`` and each block's local pattern; returns the
+        slot of every off-diagonal term and of every diagonal entry.
+        """
+        key = ec * nf + er  # column-major, so the sorted unique keys are CSC order
+        ukey, inv = np.unique(key, return_inverse=True)
+        diag = np.arange(nf) * (nf + 1)
+        # merge the diagonal into the sorted off-diagonal keys
+        inv = inv.ravel()
+        off_slot = np.searchsorted(diag, ukey)[inv] + inv
+        diag_slot = np.searchsorted(ukey, diag) + np.arange(nf)
+        self._nnz = len(ukey) + nf
+        allkey = np.empty(self._nnz, np.int64)
+        allkey[off_slot] = key
+        allkey[diag_slot] = diag
+        self._indices = (allkey % nf).astype(np.int32)
+        self._indptr = np.concatenate([[0], np.cumsum(np.bincount(allkey // nf, minlength=nf))]).astype(np.int32)
+        self._shape = (nf, nf)
+        # block k is the slice of columns (and rows) a:b of this block-diagonal matrix
+        self._block_patterns = []
+        for k in range(len(self._blocks) - 1):
+            a, b = self._blocks[k], self._blocks[k + 1]
+            s, e = self._indptr[a], self._indptr[b]
+            self._block_patterns.append((s, e, self._indices[s:e] - a, self._indptr[a:b + 1] - s))
+        return off_slot, diag_slot
 
     def solve_scaled(self, values: NDArray[np.float64], face_scale: NDArray[np.float64] | None = None,
                      metric: NDArray[np.float64] | None = None) -> NDArray[np.float64]:
@@ -230,7 +259,6 @@ class MeanValueSystem(DirichletSolver):
         base = self._vals if metric is None else mean_value_pair_weights(metric, self._faces)[self._keep]
         w = base if face_scale is None else base * np.asarray(face_scale, np.float64)[self._face]
         data = np.bincount(self._slot, self._sign * w[self._src], minlength=self._nnz)
-        A = sp.csc_matrix((data, self._indices, self._indptr), shape=self._shape)
         wb = w[self._rhs_src]
         rhs = np.stack([np.bincount(self._rhs_row, wb * out[self._rhs_col, d], minlength=self._shape[0])
                         for d in range(out.shape[1])], axis=1)
@@ -238,13 +266,9 @@ class MeanValueSystem(DirichletSolver):
 
         def block(k: int) -> None:
             a, b = self._blocks[k], self._blocks[k + 1]
-            B = A[a:b, a:b].tocsc() if len(self._blocks) > 2 else A
-            q = self._orders.get(k)
-            if q is None:
-                # the pattern never changes: one nested-dissection ordering per block, kept
-                q = self._orders[k] = fill_reducing_order(B)
-            lu = ordered_lu(B[q][:, q].tocsc(), "NATURAL")
-            x[a + q] = lu.solve(rhs[a:b][q])
+            s, e, indices, indptr = self._block_patterns[k]
+            B = sp.csc_matrix((data[s:e], indices, indptr), shape=(b - a, b - a))
+            x[a:b] = ordered_lu(B, "NATURAL").solve(rhs[a:b])
 
         n_blocks = len(self._blocks) - 1
         if n_blocks > 1 and self._shape[0] >= PARALLEL_MIN_UNKNOWNS:
