@@ -33,7 +33,7 @@ from toolkit.mover import repair_flips
 from toolkit.operators import cotan_laplacian
 from toolkit.params import Float, Int
 from toolkit.registry import FilterSpec
-from toolkit.sparse import COLAMD_ABOVE, fill_reducing_order, ordered_lu
+from toolkit.sparse import COLAMD_ABOVE, SymmetricFactor
 from toolkit.spheremaps import stereo_lift, stereo_project
 from toolkit.triangles import flipped_faces, sphere_dets, unit
 from toolkit.validate import as_faces, as_vertices
@@ -59,19 +59,17 @@ class _Chart:
         self.bnd = fixed[used]
         self.Lfb = Lfb[:, used]
         # the Dirichlet block of the cotangent Laplacian is symmetric positive definite
-        # (the P1 stiffness matrix), so the unpivoted LU is stable. Factored once: the
-        # nested-dissection ordering pays for itself only on large blocks
+        # (the P1 stiffness matrix): one Cholesky. Factored once, so the nested-dissection
+        # ordering pays for itself only on large blocks
         A = rows[:, self.free].tocsc()
-        self.q = fill_reducing_order(A) if A.shape[0] > COLAMD_ABOVE else None
-        self.lu = ordered_lu(A) if self.q is None else ordered_lu(A[self.q][:, self.q].tocsc(), "NATURAL")
+        A.sort_indices()
+        self.factor = SymmetricFactor(A, ordering="metis" if A.shape[0] > COLAMD_ABOVE else "amd")
+        if not self.factor.factor(A):
+            raise RuntimeError("the cap's cotangent block is not positive definite (degenerate triangles)")
 
     def solve(self, S: NDArray[np.float64]) -> NDArray[np.float64]:
         rhs = -(self.Lfb @ stereo_project(S[self.bnd], np.full(len(self.bnd), self.south)))
-        if self.q is None:
-            p = self.lu.solve(rhs)
-        else:
-            p = np.empty_like(rhs)
-            p[self.q] = self.lu.solve(rhs[self.q])
+        p = self.factor.solve(rhs)
         out = S.copy()
         out[self.free] = stereo_lift(p, np.full(len(self.free), self.south))
         return out
@@ -134,7 +132,7 @@ def conformal_refine(
     rounds, repaired, change, stopped = 0, 0, 0.0, False
     try:
         charts = (_Chart(L, z > -overlap, south=False), _Chart(L, z < overlap, south=True))
-    except RuntimeError:  # SuperLU: "factor is exactly singular" (degenerate triangles)
+    except RuntimeError:  # not positive definite (degenerate triangles)
         charts, stopped = None, True
     for _ in range(iterations if charts else 0):
         T = S

@@ -286,22 +286,28 @@ class MeanValueSystem(DirichletSolver):
 class SymmetricFactor:
     """Repeated factorizations of symmetric positive definite matrices sharing one sparsity pattern.
 
-    The pattern is ordered once (:func:`fill_reducing_order`) and analysed once; every
-    :meth:`factor` is then only CHOLMOD's supernodal numeric Cholesky (through cvxopt), a
-    few times faster than SuperLU on the same ordered matrix. Without cvxopt, SuperLU
-    without pivoting in the same ordering.
+    The pattern is ordered once and analysed once; every :meth:`factor` is then only
+    CHOLMOD's supernodal numeric Cholesky (through cvxopt), a few times faster than SuperLU
+    on the same ordered matrix. Without cvxopt, SuperLU without pivoting in the same
+    ordering.
 
     Parameters
     ----------
     A : (n, n) csc_matrix
         Any matrix of the pattern (both triangles stored, indices sorted); later matrices
         passed to :meth:`factor` must have exactly this ``indptr`` and ``indices``.
+    ordering : {'metis', 'amd'}, optional
+        'metis' (default): :func:`fill_reducing_order`, the least fill, worth its cost when
+        many factorizations share it; 'amd': CHOLMOD's own minimum-degree ordering, cheaper
+        for a matrix factored once (SuperLU's MMD without cvxopt).
     """
 
-    def __init__(self, A: sp.csc_matrix):
+    def __init__(self, A: sp.csc_matrix, ordering: str = "metis"):
+        if ordering not in ("metis", "amd"):
+            raise ValueError(f"`ordering` must be 'metis' or 'amd', got {ordering!r}")
         A = sp.csc_matrix(A)
         self.n = A.shape[0]
-        self.order = fill_reducing_order(A)
+        self.order = fill_reducing_order(A) if ordering == "metis" else None
         self._indptr, self._indices = A.indptr.copy(), A.indices.copy()
         cols = np.repeat(np.arange(self.n), np.diff(A.indptr))
         self._lower = np.flatnonzero(A.indices >= cols)
@@ -320,13 +326,17 @@ class SymmetricFactor:
         M = spmatrix(matrix(A.data[self._lower]), self._rows, self._cols, (self.n, self.n))
         cholmod.options["supernodal"] = 2
         cholmod.options["postorder"] = True
+        if self.order is None:
+            return cholmod, cholmod.symbolic(M, uplo="L")
         return cholmod, cholmod.symbolic(M, p=matrix(np.ascontiguousarray(self.order, np.int64)), uplo="L")
 
     def factor(self, A: sp.csc_matrix) -> bool:
-        """Factor ``A`` (same pattern); False if it is not (numerically) positive definite."""
+        """Factor ``A`` (same pattern); False if it is not (numerically) positive definite or not finite."""
         if A.indptr.shape != self._indptr.shape or not np.array_equal(A.indices, self._indices):
             raise ValueError("SymmetricFactor.factor: the matrix does not have the analysed sparsity pattern")
         self._factor = None
+        if not np.isfinite(A.data).all():  # CHOLMOD would factor NaN entries without complaint
+            return False
         if self._cholmod is not None:
             cholmod, symbolic = self._cholmod
             M = self._spmatrix(self._matrix(A.data[self._lower]), self._rows, self._cols, (self.n, self.n))
@@ -338,7 +348,7 @@ class SymmetricFactor:
             return True
         q = self.order
         try:
-            self._factor = ordered_lu(A[q][:, q].tocsc(), "NATURAL")
+            self._factor = ordered_lu(A) if q is None else ordered_lu(A[q][:, q].tocsc(), "NATURAL")
         except RuntimeError:
             return False
         return True
@@ -354,6 +364,8 @@ class SymmetricFactor:
             cholmod.solve(self._factor, B)
             return np.array(B).reshape(b.shape)
         q = self.order
+        if q is None:
+            return self._factor.solve(b)
         x = np.empty_like(b)
         x[q] = self._factor.solve(b[q])
         return x

@@ -81,10 +81,8 @@ def test_a_round_that_folds_is_rejected_and_the_input_returned(monkeypatch):
 def test_a_singular_cap_returns_the_input_instead_of_raising(monkeypatch):
     s, S0 = _warped_sphere(level=2)
 
-    def singular(*a, **k):
-        raise RuntimeError("Factor is exactly singular")
-
-    monkeypatch.setattr(cr_mod, "ordered_lu", singular)
+    # a cap block that is not positive definite (degenerate triangles): its Cholesky fails
+    monkeypatch.setattr(cr_mod.SymmetricFactor, "factor", lambda self, A: False)
     r = conformal_refine(s.vertices, s.faces, sphere=S0)
     assert r["rounds"] == 0 and r["stopped_early"]
     assert np.allclose(r["sphere"], S0 / np.linalg.norm(S0, axis=1, keepdims=True))

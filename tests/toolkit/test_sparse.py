@@ -89,3 +89,26 @@ def test_symmetric_factor_refactors_one_pattern(monkeypatch):
     assert g._cholmod is None and g.factor(A)
     assert f.factor(A)
     np.testing.assert_allclose(g.solve(b), f.solve(b), atol=1e-10)
+
+
+@pytest.mark.parametrize("cvxopt", [True, False])
+def test_symmetric_factor_in_its_own_ordering_solves_once(monkeypatch, cvxopt):
+    # 'amd': no METIS order is computed (CHOLMOD orders, or SuperLU's MMD without cvxopt)
+    A = _spd_laplacian(0.1)
+    b = np.random.default_rng(5).normal(size=(A.shape[0], 2))
+    if not cvxopt:
+        monkeypatch.setitem(__import__("sys").modules, "cvxopt", None)
+    f = SymmetricFactor(A, ordering="amd")
+    assert f.order is None and (f._cholmod is None) != cvxopt
+    assert f.factor(A)
+    np.testing.assert_allclose(A @ f.solve(b), b, atol=1e-10)
+    np.testing.assert_allclose(f.solve(b[:, 1]), f.solve(b)[:, 1], atol=1e-12)
+    if cvxopt:  # Cholesky refuses a matrix that is not positive definite (unpivoted SuperLU does not)
+        indefinite = A.copy()
+        indefinite.data = -indefinite.data
+        assert not f.factor(indefinite)
+    broken = A.copy()
+    broken.data[0] = np.nan  # a degenerate triangle's cotangent
+    assert not f.factor(broken)
+    with pytest.raises(ValueError, match="ordering"):
+        SymmetricFactor(A, ordering="rcm")
