@@ -11,7 +11,7 @@ Usage::
     python benchmarks/param.py                       # all 18 genus-0 meshes
     python benchmarks/param.py --meshes bunny,spot   # names containing any of these
     python benchmarks/param.py --balance 0,0.5,1     # several trade-off settings
-    python benchmarks/param.py --big                 # + the 1M-face case (time, peak memory)
+    python benchmarks/param.py --big                 # + growth from 10k to 1.1M faces (time, peak memory)
 """
 
 from __future__ import annotations
@@ -128,7 +128,7 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--meshes", default="", help="comma-separated substrings of mesh names (default: all)")
     ap.add_argument("--balance", default=str(DEFAULT_BALANCE), help="comma-separated balance values")
-    ap.add_argument("--big", action="store_true", help="also run a ~1M-face subdivided bunny")
+    ap.add_argument("--big", action="store_true", help="also print the growth over the Bunny from ~10k to ~1.1M faces")
     ap.add_argument("--stages", action="store_true", help="print the seconds of every stage")
     args = ap.parse_args(argv)
     if not CORPUS.is_dir():
@@ -175,19 +175,55 @@ def main(argv: list[str] | None = None) -> int:
         print("balance monotone on every mesh" if not bad else "balance NOT monotone: " + ", ".join(bad))
     print(f"CPU time taken by the hypervisor (steal) during the table: {steal_share(ticks)}")
     if args.big:
-        ticks = cpu_ticks()
-        mesh = read_mesh(CORPUS / "matthew__bunny.off")
-        V, F = np.asarray(mesh.vertices), np.asarray(mesh.faces)
-        while len(F) < 1_000_000:
-            V, F = subdivide_sphere(V, F, project=False)
-        t = time.perf_counter()
-        r = run("bunny subdivided", V, F, balances[0])
-        peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
-        print(f"{r['name']:32s} {r['faces']:7d} angle {r['angle']:.3f} area {r['area']:.3f} flips {r['flips']} "
-              f"seconds {time.perf_counter() - t:.1f} peak RSS {peak:.0f} MB (steal {steal_share(ticks)})")
-        if args.stages:
-            print("    " + ", ".join(f"{k} {v:.2f}" for k, v in r["stage_seconds"].items()))
+        growth(balances[0], args.stages)
     return 0
+
+
+def bunny_sizes():
+    """The Bunny from ~10k to ~1.1M faces: quadric decimations of it, itself, then 1->4 subdivisions."""
+    import pymeshlab
+
+    mesh = read_mesh(CORPUS / "matthew__bunny.off")
+    V, F = np.asarray(mesh.vertices), np.asarray(mesh.faces)
+    for target in (10_000, 30_000):
+        ms = pymeshlab.MeshSet()
+        ms.add_mesh(pymeshlab.Mesh(V, F))
+        ms.meshing_decimation_quadric_edge_collapse(targetfacenum=target, preservetopology=True, preservenormal=True)
+        m = ms.current_mesh()
+        yield "bunny decimated", m.vertex_matrix().astype(np.float64), m.face_matrix().astype(np.int64)
+    yield "bunny", V, F
+    while len(F) < 1_000_000:
+        V, F = subdivide_sphere(V, F, project=False)
+        yield "bunny subdivided", V, F
+
+
+def growth(balance: float, stages: bool) -> None:
+    """Seconds per face from ~10k to ~1.1M faces (the n log n claim), each beside one cotangent LU.
+
+    The relaxation runs up to ``relax_max_faces`` (300k) faces, so the curve has a step there;
+    the last row also prints the peak memory of this process.
+    """
+    print(f"\ngrowth at balance {balance:g} (us/face: microseconds per face; exponent: d log t / d log n "
+          "from the row above; xLU: one COLAMD LU + solve of the same cotangent Laplacian)")
+    head = f"{'mesh':18s} {'faces':>8s} {'angle':>6s} {'area':>6s} {'flips':>5s} {'sec':>7s} {'us/face':>8s} " \
+           f"{'exponent':>8s} {'xLU':>6s}"
+    print(head)
+    print("-" * len(head))
+    prev = None
+    for name, V, F in bunny_sizes():
+        ticks = cpu_ticks()
+        lu = cotan_splu_seconds(V, F, repeats=1)
+        t = time.perf_counter()
+        r = run(name, V, F, balance)
+        sec = time.perf_counter() - t
+        slope = f"{np.log(sec / prev[1]) / np.log(len(F) / prev[0]):8.2f}" if prev else f"{'':8s}"
+        print(f"{name:18s} {len(F):8d} {r['angle']:6.3f} {r['area']:6.3f} {r['flips']:5d} {sec:7.2f} "
+              f"{1e6 * sec / len(F):8.1f} {slope} {sec / lu:6.1f}  (steal {steal_share(ticks)})", flush=True)
+        if stages:
+            print("    " + ", ".join(f"{k} {v:.2f}" for k, v in r["stage_seconds"].items()))
+        prev = (len(F), sec)
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    print(f"peak RSS {peak:.0f} MB")
 
 
 if __name__ == "__main__":
