@@ -324,6 +324,8 @@ class SymmetricFactor:
         self._spmatrix, self._matrix = spmatrix, matrix
         self._rows, self._cols = matrix(self._rows), matrix(self._cols)
         M = spmatrix(matrix(A.data[self._lower]), self._rows, self._cols, (self.n, self.n))
+        # later factorizations only overwrite the values (in this column-major order) of this matrix
+        self._M = M if len(M.V) == len(self._lower) else None
         cholmod.options["supernodal"] = 2
         cholmod.options["postorder"] = True
         if self.order is None:
@@ -339,7 +341,12 @@ class SymmetricFactor:
             return False
         if self._cholmod is not None:
             cholmod, symbolic = self._cholmod
-            M = self._spmatrix(self._matrix(A.data[self._lower]), self._rows, self._cols, (self.n, self.n))
+            values = self._matrix(A.data[self._lower])
+            if self._M is not None:
+                M = self._M
+                M.V = values
+            else:  # pragma: no cover - cvxopt dropped an entry of the pattern
+                M = self._spmatrix(values, self._rows, self._cols, (self.n, self.n))
             try:
                 cholmod.numeric(M, symbolic)
             except ArithmeticError:
