@@ -23,6 +23,38 @@ TAN_HALF_FLOOR = 1e-3
 TAN_HALF_CEIL = 1e3
 
 
+def _edges(points: NDArray[np.float64], faces: NDArray[np.int64]):
+    """Every face's edge vectors (edge k: corner k -> k+1) and their lengths."""
+    p = points[faces]
+    e = [p[:, 1] - p[:, 0], p[:, 2] - p[:, 1], p[:, 0] - p[:, 2]]
+    return e, [np.sqrt(np.einsum("ij,ij->i", v, v)) for v in e]
+
+
+def _tan_half(e: list, norm: list) -> NDArray[np.float64]:
+    """``tan(α/2)`` per corner from :func:`_edges`, clamped (see :func:`tan_half_angles`)."""
+    # |a x b| is twice the triangle's area at every corner: one cross product per face
+    if e[0].shape[1] == 2:
+        cr = np.abs(e[0][:, 0] * e[1][:, 1] - e[0][:, 1] * e[1][:, 0])
+    else:
+        c = np.cross(e[0], e[1])
+        cr = np.sqrt(np.einsum("ij,ij->i", c, c))
+    out = np.empty((len(cr), 3), np.float64)
+    for k in range(3):
+        # corner k: a = e_k, b = -e_{k+2}
+        den = norm[k] * norm[(k + 2) % 3] - np.einsum("ij,ij->i", e[k], e[(k + 2) % 3])
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = np.where(den > 0, cr / np.where(den > 0, den, 1.0), TAN_HALF_CEIL)
+        out[:, k] = np.clip(np.nan_to_num(t, nan=TAN_HALF_FLOOR), TAN_HALF_FLOOR, TAN_HALF_CEIL)
+    return out
+
+
+def _floored_lengths(norm: list) -> NDArray[np.float64]:
+    """Edge lengths of :func:`_edges` as (n_faces, 3), floored at ``1e-12`` of the longest."""
+    L = np.stack(norm, axis=1) if norm[0].size else np.empty((0, 3))
+    scale = max(float(L.max()) if L.size else 1.0, 1e-300)
+    return np.maximum(L, 1e-12 * scale)
+
+
 def tan_half_angles(points: NDArray[np.float64], faces: NDArray[np.int64]) -> NDArray[np.float64]:
     """``tan(α/2)`` at every corner, ``|a×b| / (|a||b| + a·b)``, clamped to a positive range.
 
@@ -35,23 +67,7 @@ def tan_half_angles(points: NDArray[np.float64], faces: NDArray[np.int64]) -> ND
     -------
     (n_faces, 3) float64
     """
-    p = points[faces]
-    e = [p[:, 1] - p[:, 0], p[:, 2] - p[:, 1], p[:, 0] - p[:, 2]]   # edge k: corner k -> k+1
-    norm = [np.sqrt(np.einsum("ij,ij->i", v, v)) for v in e]
-    # |a x b| is twice the triangle's area at every corner: one cross product per face
-    if points.shape[1] == 2:
-        cr = np.abs(e[0][:, 0] * e[1][:, 1] - e[0][:, 1] * e[1][:, 0])
-    else:
-        c = np.cross(e[0], e[1])
-        cr = np.sqrt(np.einsum("ij,ij->i", c, c))
-    out = np.empty(faces.shape, np.float64)
-    for k in range(3):
-        # corner k: a = e_k, b = -e_{k+2}
-        den = norm[k] * norm[(k + 2) % 3] - np.einsum("ij,ij->i", e[k], e[(k + 2) % 3])
-        with np.errstate(divide="ignore", invalid="ignore"):
-            t = np.where(den > 0, cr / np.where(den > 0, den, 1.0), TAN_HALF_CEIL)
-        out[:, k] = np.clip(np.nan_to_num(t, nan=TAN_HALF_FLOOR), TAN_HALF_FLOOR, TAN_HALF_CEIL)
-    return out
+    return _tan_half(*_edges(points, faces))
 
 
 def edge_lengths(points: NDArray[np.float64], faces: NDArray[np.int64]) -> NDArray[np.float64]:
@@ -67,13 +83,7 @@ def edge_lengths(points: NDArray[np.float64], faces: NDArray[np.int64]) -> NDArr
     (n_faces, 3) float64
         Column k is the edge from corner k to corner k+1, in units of ``points``.
     """
-    p = points[faces]
-    L = np.empty(faces.shape, np.float64)
-    for k in range(3):
-        v = p[:, (k + 1) % 3] - p[:, k]
-        L[:, k] = np.sqrt(np.einsum("ij,ij->i", v, v))
-    scale = max(float(L.max()) if L.size else 1.0, 1e-300)
-    return np.maximum(L, 1e-12 * scale)
+    return _floored_lengths(_edges(points, faces)[1])
 
 
 def mean_value_pairs(faces: NDArray[np.int64]) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
@@ -120,7 +130,8 @@ def mean_value_pair_weights(points: NDArray[np.float64], faces: NDArray[np.int64
     (6 n_faces,) float64
         All > 0 (see :func:`tan_half_angles`), in inverse units of ``points``.
     """
-    return _pair_weights(tan_half_angles(points, faces), edge_lengths(points, faces))
+    e, norm = _edges(points, faces)  # shared by the angles and the lengths
+    return _pair_weights(_tan_half(e, norm), _floored_lengths(norm))
 
 
 def _assemble_weights(faces: NDArray[np.int64], th: NDArray[np.float64], L: NDArray[np.float64],
