@@ -507,7 +507,7 @@ class _Newton:
             H = pattern.assemble(Hf)  # once per iteration: the damping retries only shift its diagonal
             ws = self.workspace
             if ws.factor is None:
-                ws.factor = SymmetricFactor(pattern.matrix(H, 0.0))
+                ws.factor = SymmetricFactor(pattern.matrix(H, 0.0), block=2)  # 2 tangent coordinates per vertex
             accepted = False
             # Levenberg-Marquardt style fallback: if the Newton step finds no decrease (the
             # frozen face frames make the gradient approximate near very skewed faces), retry

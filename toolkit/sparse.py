@@ -283,6 +283,16 @@ class MeanValueSystem(DirichletSolver):
         return out
 
 
+def _block_order(A: sp.csc_matrix, block: int) -> NDArray[np.int64]:
+    """:func:`fill_reducing_order` of the graph of ``block`` × ``block`` groups, expanded to the unknowns."""
+    if block == 1:
+        return fill_reducing_order(A)
+    n = A.shape[0]
+    R = sp.csr_matrix((np.ones(n), (np.arange(n) // block, np.arange(n))), shape=(n // block, n))
+    q = fill_reducing_order(R @ abs(A) @ R.T)
+    return (q[:, None] * block + np.arange(block)).ravel()
+
+
 class SymmetricFactor:
     """Repeated factorizations of symmetric positive definite matrices sharing one sparsity pattern.
 
@@ -300,14 +310,20 @@ class SymmetricFactor:
         'metis' (default): :func:`fill_reducing_order`, the least fill, worth its cost when
         many factorizations share it; 'amd': CHOLMOD's own minimum-degree ordering, cheaper
         for a matrix factored once (SuperLU's MMD without cvxopt).
+    block : int, optional
+        With 'metis': the unknowns come in consecutive groups of ``block`` that share their
+        pattern (the coordinates of one vertex); the groups' graph is ordered and every group
+        kept together, a ``block``² times smaller problem for METIS. Default 1.
     """
 
-    def __init__(self, A: sp.csc_matrix, ordering: str = "metis"):
+    def __init__(self, A: sp.csc_matrix, ordering: str = "metis", block: int = 1):
         if ordering not in ("metis", "amd"):
             raise ValueError(f"`ordering` must be 'metis' or 'amd', got {ordering!r}")
         A = sp.csc_matrix(A)
         self.n = A.shape[0]
-        self.order = fill_reducing_order(A) if ordering == "metis" else None
+        if block < 1 or self.n % block:
+            raise ValueError(f"`block` must divide the matrix size {self.n}, got {block}")
+        self.order = _block_order(A, block) if ordering == "metis" else None
         self._indptr, self._indices = A.indptr.copy(), A.indices.copy()
         cols = np.repeat(np.arange(self.n), np.diff(A.indptr))
         self._lower = np.flatnonzero(A.indices >= cols)

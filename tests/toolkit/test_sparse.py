@@ -112,3 +112,19 @@ def test_symmetric_factor_in_its_own_ordering_solves_once(monkeypatch, cvxopt):
     assert not f.factor(broken)
     with pytest.raises(ValueError, match="ordering"):
         SymmetricFactor(A, ordering="rcm")
+
+
+def test_symmetric_factor_orders_blocks_of_unknowns_together():
+    # two coordinates per vertex: the vertex graph is ordered, each vertex's pair stays adjacent
+    A1 = _spd_laplacian(0.1)
+    A = sp.csc_matrix(sp.kron(A1, np.array([[2.0, 0.5], [0.5, 1.0]])))
+    A.sort_indices()
+    f = SymmetricFactor(A, block=2)
+    q = f.order
+    assert np.array_equal(np.sort(q), np.arange(A.shape[0]))
+    assert np.array_equal(q[1::2], q[0::2] + 1) and np.all(q[0::2] % 2 == 0)
+    b = np.random.default_rng(6).normal(size=(A.shape[0], 2))
+    assert f.factor(A)
+    np.testing.assert_allclose(A @ f.solve(b), b, atol=1e-9)
+    with pytest.raises(ValueError, match="divide"):
+        SymmetricFactor(A1 if A1.shape[0] % 2 else A1[1:, 1:], block=2)
