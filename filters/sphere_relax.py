@@ -252,17 +252,36 @@ class _Pattern:
     """The fixed sparsity pattern of the 2n×2n Hessian: every face's 36 entries and their slots."""
 
     def __init__(self, F: NDArray[np.int64], n: int):
-        dof = (2 * F[:, :, None] + np.arange(2)).reshape(-1, 6)  # (n_faces, 6)
-        r = np.repeat(dof, 6, axis=1).ravel()
-        c = np.tile(dof, (1, 6)).ravel()
+        self.dof = (2 * F[:, :, None] + np.arange(2)).reshape(-1, 6)  # (n_faces, 6): corner-major, then x / y
+        # the vertex pattern (9 pairs per face) first; every vertex pair is a 2×2 block of the
+        # 2n×2n matrix, so its CSC layout and the slots follow without sorting 36 keys per face
+        row = np.repeat(F, 3, axis=1)  # (n_faces, 9): pair (a, b) -> row corner a, column corner b
+        col = np.tile(F, (1, 3))
+        ukey, vslot = np.unique((col * n + row).ravel(), return_inverse=True)
+        vslot = vslot.reshape(-1, 3, 3)
+        vcol, vrow = ukey // n, ukey % n
+        count = np.bincount(vcol, minlength=n)
+        vptr = np.concatenate([[0], np.cumsum(count)])
         N = 2 * n
-        key = c * N + r  # column-major: unique keys come out in CSC order
-        ukey, self.slot = np.unique(key, return_inverse=True)
-        self.nnz = len(ukey)
-        self.indices = (ukey % N).astype(np.int32)
-        self.indptr = np.concatenate([[0], np.cumsum(np.bincount(ukey // N, minlength=N))]).astype(np.int32)
+        # column 2j + β holds rows 2i, 2i + 1 of every neighbour i of j, in the vertex order
+        self.indptr = np.empty(N + 1, np.int64)
+        self.indptr[0:N:2], self.indptr[1:N:2] = 4 * vptr[:-1], 4 * vptr[:-1] + 2 * count
+        self.indptr[N] = 4 * vptr[-1]
+        self.nnz = int(self.indptr[N])
+        pos = np.arange(len(ukey)) - vptr[vcol]  # place of each vertex pair within its column
+        self.indices = np.empty(self.nnz, np.int64)
+        for beta in range(2):
+            start = 4 * vptr[vcol] + beta * 2 * count[vcol] + 2 * pos
+            self.indices[start], self.indices[start + 1] = 2 * vrow, 2 * vrow + 1
+        j = F[:, None, :]  # column vertex of pair (a, b)
+        a_pos = vslot - vptr[j]
+        slot = np.empty((len(F), 3, 2, 3, 2), np.int64)  # (face, a, α, b, β)
+        for alpha in range(2):
+            for beta in range(2):
+                slot[:, :, alpha, :, beta] = 4 * vptr[j] + beta * 2 * count[j] + 2 * a_pos + alpha
+        self.slot = slot.ravel()
+        self.indices, self.indptr = self.indices.astype(np.int32), self.indptr.astype(np.int32)
         self.N = N
-        self.dof = dof
         self.diag = np.flatnonzero(self.indices == np.repeat(np.arange(N), np.diff(self.indptr)))
 
     def assemble(self, Hf: NDArray[np.float64]) -> NDArray[np.float64]:
