@@ -33,7 +33,7 @@ from toolkit.mover import repair_flips
 from toolkit.operators import cotan_laplacian
 from toolkit.params import Float, Int
 from toolkit.registry import FilterSpec
-from toolkit.sparse import COLAMD_ABOVE, SymmetricFactor
+from toolkit.sparse import SymmetricFactor
 from toolkit.spheremaps import stereo_lift, stereo_project
 from toolkit.triangles import flipped_faces, sphere_dets, unit
 from toolkit.validate import as_faces, as_vertices
@@ -59,11 +59,11 @@ class _Chart:
         self.bnd = fixed[used]
         self.Lfb = Lfb[:, used]
         # the Dirichlet block of the cotangent Laplacian is symmetric positive definite
-        # (the P1 stiffness matrix): one Cholesky. Factored once, so the nested-dissection
-        # ordering pays for itself only on large blocks
+        # (the P1 stiffness matrix): one Cholesky. Factored once, so in CHOLMOD's own
+        # ordering: a METIS order costs more than the fill it saves, at every size
         A = rows[:, self.free].tocsc()
         A.sort_indices()
-        self.factor = SymmetricFactor(A, ordering="metis" if A.shape[0] > COLAMD_ABOVE else "amd")
+        self.factor = SymmetricFactor(A, ordering="amd")
         if not self.factor.factor(A):
             raise RuntimeError("the cap's cotangent block is not positive definite (degenerate triangles)")
 
