@@ -29,12 +29,13 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from toolkit.mover import repair_flips
+from toolkit.mover import KernelMover, repair_flips
 from toolkit.operators import cotan_laplacian
 from toolkit.params import Float, Int
 from toolkit.registry import FilterSpec
 from toolkit.sparse import SymmetricFactor
 from toolkit.spheremaps import stereo_lift, stereo_project
+from toolkit.topology import vertex_adjacency
 from toolkit.triangles import flipped_faces, sphere_dets, unit
 from toolkit.validate import as_faces, as_vertices
 
@@ -134,6 +135,7 @@ def conformal_refine(
         charts = (_Chart(L, z > -overlap, south=False), _Chart(L, z < overlap, south=True))
     except RuntimeError:  # not positive definite (degenerate triangles)
         charts, stopped = None, True
+    adjacency = mover = None  # for the local repairs: built on the first, reused by the next
     for _ in range(iterations if charts else 0):
         T = S
         for chart in charts:
@@ -147,7 +149,9 @@ def conformal_refine(
             stopped = True  # a folded region, not a few slivers: do not spend seconds untangling it
             break
         if bad.any():
-            T, remaining = repair_flips(T, F, max_rounds=60, patience=10, dets=dets)
+            if mover is None:
+                adjacency, mover = vertex_adjacency(F, len(V)), KernelMover(F, len(V))
+            T, remaining = repair_flips(T, F, max_rounds=60, patience=10, dets=dets, adjacency=adjacency, mover=mover)
             if remaining:
                 stopped = True
                 break

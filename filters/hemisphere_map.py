@@ -35,6 +35,7 @@ def hemisphere_map(
     face_half: NDArray[np.int8],
     seam_loop: NDArray[np.int64],
     seam_angles: NDArray[np.float64] | None = None,
+    reuse: bool = True,
 ) -> dict:
     """Disk maps of both halves and their stereographic lift to the unit sphere.
 
@@ -50,6 +51,10 @@ def hemisphere_map(
     seam_angles : (L,) float64, optional
         Strictly increasing angles in [0, 2π) for the loop vertices (in the given order);
         default arc-length angles.
+    reuse : bool, optional
+        Whether the returned ``system`` will be solved again (the refinement): its halves are
+        then ordered for repeated factorizations. False when the disk maps are solved once.
+        Default True.
 
     Returns
     -------
@@ -88,7 +93,7 @@ def hemisphere_map(
     values = np.zeros((len(V), 2))
     values[loop, 0] = np.cos(theta)
     values[loop, 1] = np.sin(theta)
-    system = MeanValueSystem(V, F, seam)
+    system = MeanValueSystem(V, F, seam, ordered=reuse)
     uv = system.solve_scaled(values)
     S = lift_halves(uv, south, seam)
     dets = sphere_dets(S, F)

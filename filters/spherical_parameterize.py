@@ -240,7 +240,9 @@ def _symmetry_path(
         seconds["symmetry_split"] += time.perf_counter() - t
         begin("hemisphere_map")
         t = time.perf_counter()
-        hm = hemisphere_map(V, F, face_half=split["face_half"], seam_loop=split["seam_loop"])
+        # the conformal end solves the disk maps once (its fall-back builds its own system)
+        hm = hemisphere_map(V, F, face_half=split["face_half"], seam_loop=split["seam_loop"],
+                            reuse=paper or balance != 0.0)
         seconds["hemisphere_map"] += time.perf_counter() - t
         if hm["flips_lifted"]:
             notes.append(f"hemisphere_map ({split['mode_used']}): {hm['flips_lifted']} faces bent over by the lift, "
@@ -281,7 +283,7 @@ def _symmetry_path(
         begin("refine", "quasi_harmonic_refine")
         t = time.perf_counter()
         rf = quasi_harmonic_refine(V, F, disk_uv=hm["disk_uv"], face_half=split["face_half"], seam=split["seam"],
-                                   system=hm["system"], **settings)
+                                   system=hm["system"] if hm["system"].ordered else None, **settings)
         if rf["seam_redone"] is not None:
             notes.append(f"quasi_harmonic_refine: the moving seam squeezed faces to e^{rf['seam_redone']:.0f} of "
                          "their area share; refined again with the arc-length seam (seam_gamma 0)")

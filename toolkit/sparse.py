@@ -164,10 +164,15 @@ class MeanValueSystem(DirichletSolver):
     faces : (n_faces, 3) int64
     fixed : (n_vertices,) bool
         The pinned vertices.
+    ordered : bool, optional
+        False for a system solved once: no nested-dissection ordering, each solve factors in
+        SuperLU's own ordering (:func:`ordered_lu`), cheaper than ordering first. Default True.
     """
 
-    def __init__(self, points: NDArray[np.float64], faces: NDArray[np.int64], fixed: NDArray[np.bool_]):
+    def __init__(self, points: NDArray[np.float64], faces: NDArray[np.int64], fixed: NDArray[np.bool_],
+                 ordered: bool = True):
         super().__init__(fixed)
+        self.ordered = bool(ordered)
         n = len(points)
         self._faces = faces
         rows, cols = mean_value_pairs(faces)
@@ -194,11 +199,13 @@ class MeanValueSystem(DirichletSolver):
         self._vals, self._face = vals, face
 
     def _factor_order(self, er: NDArray[np.int64], ec: NDArray[np.int64], nf: int) -> NDArray[np.int64]:
-        """Number the free vertices block by block, each block in its nested-dissection order."""
+        """Number the free vertices block by block, each block in its nested-dissection order (if ``ordered``)."""
         g = sp.csr_matrix((np.ones(len(er)), (er, ec)), shape=(nf, nf))
         ncomp, comp = connected_components(g, directed=False)
         by_block = np.argsort(comp, kind="stable")
         self._blocks = np.concatenate([[0], np.cumsum(np.bincount(comp, minlength=ncomp))])
+        if not self.ordered:
+            return by_block
         g = g[by_block][:, by_block].tocsr()
         order = np.empty(nf, np.int64)
         for k in range(ncomp):
@@ -268,7 +275,7 @@ class MeanValueSystem(DirichletSolver):
             a, b = self._blocks[k], self._blocks[k + 1]
             s, e, indices, indptr = self._block_patterns[k]
             B = sp.csc_matrix((data[s:e], indices, indptr), shape=(b - a, b - a))
-            x[a:b] = ordered_lu(B, "NATURAL").solve(rhs[a:b])
+            x[a:b] = ordered_lu(B, "NATURAL" if self.ordered else None).solve(rhs[a:b])
 
         n_blocks = len(self._blocks) - 1
         if n_blocks > 1 and self._shape[0] >= PARALLEL_MIN_UNKNOWNS:

@@ -36,6 +36,8 @@ def test_mean_value_system_equals_the_assembled_solve():
     system = MeanValueSystem(d.vertices, d.faces, boundary)
     plain = DirichletSolver(boundary).solve(mean_value_matrix(d.vertices, d.faces, face_scale=scale), values)
     np.testing.assert_allclose(system.solve_scaled(values, scale), plain, atol=1e-12)
+    once = MeanValueSystem(d.vertices, d.faces, boundary, ordered=False)  # SuperLU's own ordering
+    np.testing.assert_allclose(once.solve_scaled(values, scale), plain, atol=1e-12)
     np.testing.assert_allclose(system.solve_scaled(values, metric=d.vertices), system.solve_scaled(values), atol=0)
 
 
