@@ -6,8 +6,9 @@ fixed sparsity pattern. The free blocks are nonsingular M-matrices (or, for the 
 Laplacian, symmetric positive definite), so SuperLU factors them without pivoting
 (:func:`ordered_lu`), in SuperLU's own ordering or in a METIS nested-dissection ordering
 (:func:`fill_reducing_order`) when one ordering serves many factorizations.
-:class:`SymmetricFactor` refactors symmetric positive definite matrices of one pattern
-(Newton systems) with CHOLMOD's supernodal Cholesky after one symbolic analysis.
+:class:`SymmetricFactor` factors symmetric positive definite matrices (cotangent caps once,
+Newton systems of one pattern repeatedly) with CHOLMOD's supernodal Cholesky after one
+symbolic analysis.
 """
 
 from __future__ import annotations
