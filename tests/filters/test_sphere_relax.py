@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from filters.sphere_relax import FILTER, RelaxWorkspace, _face_energy, _grad_hess, relax_energy, sphere_relax
+from filters.sphere_relax import FILTER, RelaxWorkspace, _face_energy, _grad_hess, _Pattern, relax_energy, sphere_relax
 from toolkit.errors import ParamError, PreconditionError
 from toolkit.measures import distortion
 from toolkit.mesh import Mesh
@@ -152,3 +152,21 @@ def test_a_workspace_is_reused_across_calls_without_changing_the_map():
     np.testing.assert_allclose(b, sphere_relax(V, F, a, area_weight=3.0, iterations=5)[0], rtol=0, atol=1e-12)
     with pytest.raises(ParamError, match="another triangulation"):
         sphere_relax(V, F[:, [0, 2, 1]], S0 * np.array([-1.0, 1.0, 1.0]), workspace=ws)
+
+
+def test_the_newton_pattern_assembles_the_face_blocks_like_a_triplet_sum():
+    # independent recomputation: every face's 6x6 block summed into the 2n x 2n matrix by scipy
+    import scipy.sparse as sps
+
+    m = icosphere(2)
+    F, n = m.faces, m.n_vertices
+    pattern = _Pattern(F, n)
+    Hf = np.random.default_rng(7).normal(size=(len(F), 6, 6))
+    dof = (2 * F[:, :, None] + np.arange(2)).reshape(-1, 6)
+    rows, cols = np.repeat(dof, 6, axis=1).ravel(), np.tile(dof, (1, 6)).ravel()
+    expected = sps.csc_matrix((Hf.ravel(), (rows, cols)), shape=(2 * n, 2 * n))
+    got = pattern.matrix(pattern.assemble(Hf), 0.0)
+    assert got.nnz == expected.nnz and np.array_equal(np.diff(got.indptr), np.diff(expected.indptr))
+    np.testing.assert_allclose(got.toarray(), expected.toarray(), atol=1e-12)
+    assert np.all(got.indices[pattern.diag] == np.repeat(np.arange(2 * n), np.diff(got.indptr))[pattern.diag])
+    np.testing.assert_allclose(pattern.matrix(pattern.assemble(Hf), 2.5).diagonal(), expected.diagonal() + 2.5, atol=1e-12)
