@@ -50,7 +50,7 @@ def _tan_half(e: list, norm: list) -> NDArray[np.float64]:
 
 def _floored_lengths(norm: list) -> NDArray[np.float64]:
     """Edge lengths of :func:`_edges` as (n_faces, 3), floored at ``1e-12`` of the longest."""
-    L = np.stack(norm, axis=1) if norm[0].size else np.empty((0, 3))
+    L = np.stack(norm, axis=1)
     scale = max(float(L.max()) if L.size else 1.0, 1e-300)
     return np.maximum(L, 1e-12 * scale)
 

@@ -335,21 +335,20 @@ class SymmetricFactor:
         self._indptr, self._indices = A.indptr.copy(), A.indices.copy()
         cols = np.repeat(np.arange(self.n), np.diff(A.indptr))
         self._lower = np.flatnonzero(A.indices >= cols)
-        self._rows = np.ascontiguousarray(A.indices[self._lower], np.int64)
-        self._cols = np.ascontiguousarray(cols[self._lower], np.int64)
-        self._cholmod = self._symbolic(A)
+        self._cholmod = self._symbolic(A, cols)
         self._factor = None
 
-    def _symbolic(self, A: sp.csc_matrix):
+    def _symbolic(self, A: sp.csc_matrix, cols: NDArray[np.int64]):
         try:
             from cvxopt import cholmod, matrix, spmatrix
         except ImportError:  # pragma: no cover - cvxopt is a dependency; keep working without it
             return None
-        self._spmatrix, self._matrix = spmatrix, matrix
-        self._rows, self._cols = matrix(self._rows), matrix(self._cols)
-        M = spmatrix(matrix(A.data[self._lower]), self._rows, self._cols, (self.n, self.n))
-        # later factorizations only overwrite the values (in this column-major order) of this matrix
-        self._M = M if len(M.V) == len(self._lower) else None
+        self._matrix = matrix
+        rows = matrix(np.ascontiguousarray(A.indices[self._lower], np.int64))
+        # the lower triangle in CSC order is cvxopt's own (column-major) order, explicit zeros
+        # kept: later factorizations only overwrite the values of this matrix
+        self._M = spmatrix(matrix(A.data[self._lower]), rows, matrix(cols[self._lower]), (self.n, self.n))
+        M = self._M
         cholmod.options["supernodal"] = 2
         cholmod.options["postorder"] = True
         if self.order is None:
@@ -365,12 +364,8 @@ class SymmetricFactor:
             return False
         if self._cholmod is not None:
             cholmod, symbolic = self._cholmod
-            values = self._matrix(A.data[self._lower])
-            if self._M is not None:
-                M = self._M
-                M.V = values
-            else:  # pragma: no cover - cvxopt dropped an entry of the pattern
-                M = self._spmatrix(values, self._rows, self._cols, (self.n, self.n))
+            M = self._M
+            M.V = self._matrix(A.data[self._lower])
             try:
                 cholmod.numeric(M, symbolic)
             except ArithmeticError:
