@@ -25,8 +25,10 @@ their negative eigenvalues clamped (the eigenvectors of an energy of the singula
 are known in closed form, :func:`_grad_hess`), chains them to per-vertex tangent
 coordinates and solves the sparse 2n×2n symmetric positive definite system (one
 nested-dissection ordering and symbolic analysis, then one supernodal Cholesky per
-iteration: :class:`toolkit.sparse.SymmetricFactor`). The step is retracted by ``x/|x|``,
-capped at ``max_step`` per vertex and halved until every face keeps a positive determinant
+iteration: :class:`toolkit.sparse.SymmetricFactor`); from ``COMPILED_MIN_FACES`` faces on,
+the per-face work runs as one compiled pass (:mod:`toolkit.newton_kernels`, same formulas).
+The step is retracted by ``x/|x|``, capped at ``max_step`` per vertex and halved until every
+face keeps a positive determinant
 and the energy decreases (Armijo); when no step size works, the diagonal is shifted
 (Levenberg–Marquardt) and the solve repeated. First-order descent (L-BFGS) stalls on exponentially squeezed limbs, where
 the energy is badly conditioned; Newton's steps do not see that scaling.
@@ -66,6 +68,10 @@ ENERGIES = ("conformal", "stretch")
 # hundredfold when no step size gave a decrease, and shrinks tenfold after a full step
 DAMPING_MIN, DAMPING_MAX, STEP_SMALL = 1e-8, 1e2, 0.1
 PATIENCE = 3
+# from this many faces on, the Newton iterations run on the compiled kernels of
+# toolkit.newton_kernels (numba); on smaller meshes numba's import and cache load cost more
+# than they save, and the numpy reference below runs
+COMPILED_MIN_FACES = 20_000
 # added to the per-face errors that divide the weights in a reweighting round (no infinite weights)
 REWEIGHT_EPS = 0.05
 # rest triangles below this fraction of the mean rest area are raised to it: the barrier of the
@@ -120,7 +126,11 @@ def _face_frames(S: NDArray[np.float64], F: NDArray[np.int64]):
 def _face_energy(M: NDArray[np.float64], ws, wa, p: float = 2.0) -> NDArray[np.float64]:
     """``ws tr G / det G^(p/2) + wa (√det G + 1/√det G)`` per face; +inf where ``det M <= 0``."""
     J = M[:, 0, 0] * M[:, 1, 1] - M[:, 0, 1] * M[:, 1, 0]
-    q = (M * M).sum(axis=(1, 2))
+    return _energy_terms((M * M).sum(axis=(1, 2)), J, ws, wa, p)
+
+
+def _energy_terms(q: NDArray[np.float64], J: NDArray[np.float64], ws, wa, p: float) -> NDArray[np.float64]:
+    """:func:`_face_energy` from ``q = |M|²`` and ``J = det M``."""
     with np.errstate(divide="ignore", invalid="ignore"):
         e = ws * q * np.abs(J) ** -p + wa * (J + 1.0 / J)
     return np.where(J > 0, e, np.inf)
@@ -449,6 +459,15 @@ def _reweighted(newton: _Newton, S: NDArray[np.float64], Ws: NDArray[np.float64]
     return ws * (Ws.sum() / ws.sum()), wa * (Wa.sum() / wa.sum()) if Wa.sum() > 0 else Wa
 
 
+def _compiled_kernels():
+    """:mod:`toolkit.newton_kernels`, or None where numba cannot be imported (the numpy path runs)."""
+    try:
+        from toolkit import newton_kernels
+    except ImportError:  # pragma: no cover - numba is a dependency; keep working without it
+        return None
+    return newton_kernels
+
+
 class RelaxWorkspace:
     """What :func:`sphere_relax` can reuse across calls on one triangulation: the Newton matrix's
     sparsity pattern and its fill-reducing order and symbolic factorization.
@@ -486,14 +505,40 @@ class _Newton:
                 B[:, 2 * i + j, i] = -(Dinv[:, 0, j] + Dinv[:, 1, j])
         self.B = B
         self.pattern = workspace.pattern
+        self.kernels = _compiled_kernels() if len(F) >= COMPILED_MIN_FACES else None
+        # the compiled kernels' corner coefficients: M = Σ_k u_k C_kᵀ, the rows of B
+        self.C = np.ascontiguousarray(np.stack([-(Dinv[:, 0] + Dinv[:, 1]), Dinv[:, 0], Dinv[:, 1]], axis=1))
 
     def total(self, S, Ws, Wa) -> float:
+        if self.kernels is not None:
+            q, J = self.kernels.face_q_j(S, self.F, self.C)
+            return float(_energy_terms(q, J, Ws, Wa, self.p).sum())
         _, P = _face_frames(S, self.F)
         return float(_face_energy(P @ self.Dinv, Ws, Wa, self.p).sum())
 
+    def system(self, S, T, Ws, Wa):
+        """Gradient (2n,), the Newton matrix's entries (CSC order of the pattern) and its mean
+        diagonal at the map ``S`` with tangent bases ``T``."""
+        F, n, B, pattern = self.F, self.n, self.B, self.pattern
+        if self.kernels is not None:
+            g, H = np.zeros(2 * n), np.zeros(pattern.nnz)
+            trace = self.kernels.newton_system(S, F, T, self.C, Ws, Wa, float(self.p), pattern.slot, g, H)
+            return g, H, trace / (2 * n)
+        Ef, P = _face_frames(S, F)
+        # chain u_k = E_f s_k, s_k = s + T_k δ_k: ∂u_k/∂δ_k = E_f T_k (2×2)
+        Bt = np.empty_like(B)
+        for k in range(3):
+            Bt[:, :, 2 * k:2 * k + 2] = B[:, :, 2 * k:2 * k + 2] @ (Ef @ T[F[:, k]])
+        gM, HM = _grad_hess(P @ self.Dinv, Ws, Wa, self.p)
+        gf = (gM[:, None, :] @ Bt)[:, 0]
+        Hf = Bt.transpose(0, 2, 1) @ (HM @ Bt)
+        g = np.bincount(pattern.dof.ravel(), gf.ravel(), minlength=2 * n)
+        return g, pattern.assemble(Hf), float(np.trace(Hf, axis1=1, axis2=2).sum() / (2 * n))
+
     def minimise(self, S, Ws, Wa, iterations: int, tol: float, deadline: float | None):
         """Newton iterations from ``S``; returns the new map and the round's report."""
-        F, n, B, pattern, Dinv, pw, max_step = self.F, self.n, self.B, self.pattern, self.Dinv, self.p, self.max_step
+        F, n, pattern, pw, max_step = self.F, self.n, self.pattern, self.p, self.max_step
+        Ws, Wa = np.ascontiguousarray(Ws, np.float64), np.ascontiguousarray(Wa, np.float64)
 
         def total(X):
             return self.total(X, Ws, Wa)
@@ -512,18 +557,8 @@ class _Newton:
             if deadline is not None and time.perf_counter() > deadline:
                 notes.append(f"stopped by the time budget after {done} iterations")
                 break
-            Ef, P = _face_frames(S, F)
             T = _vertex_frames(S)
-            # chain u_k = E_f s_k, s_k = s + T_k δ_k: ∂u_k/∂δ_k = E_f T_k (2×2)
-            Bt = np.empty_like(B)
-            for k in range(3):
-                Bt[:, :, 2 * k:2 * k + 2] = B[:, :, 2 * k:2 * k + 2] @ (Ef @ T[F[:, k]])
-            gM, HM = _grad_hess(P @ Dinv, Ws, Wa, pw)
-            gf = (gM[:, None, :] @ Bt)[:, 0]
-            Hf = Bt.transpose(0, 2, 1) @ (HM @ Bt)
-            g = np.bincount(pattern.dof.ravel(), gf.ravel(), minlength=2 * n)
-            base = float(np.trace(Hf, axis1=1, axis2=2).sum() / (2 * n))
-            H = pattern.assemble(Hf)  # once per iteration: the damping retries only shift its diagonal
+            g, H, base = self.system(S, T, Ws, Wa)  # once per iteration: the damping retries only shift its diagonal
             ws = self.workspace
             if ws.factor is None:
                 ws.factor = SymmetricFactor(pattern.matrix(H, 0.0), block=2)  # 2 tangent coordinates per vertex

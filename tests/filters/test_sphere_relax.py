@@ -170,3 +170,52 @@ def test_the_newton_pattern_assembles_the_face_blocks_like_a_triplet_sum():
     np.testing.assert_allclose(got.toarray(), expected.toarray(), atol=1e-12)
     assert np.all(got.indices[pattern.diag] == np.repeat(np.arange(2 * n), np.diff(got.indptr))[pattern.diag])
     np.testing.assert_allclose(pattern.matrix(pattern.assemble(Hf), 2.5).diagonal(), expected.diagonal() + 2.5, atol=1e-12)
+
+
+def _newton(V, F, S, energy, area_weight, compiled):
+    import filters.sphere_relax as sr
+
+    Dinv, Ws, Wa, p = sr._weights(V, F, S, energy=energy, area_weight=area_weight, rest_floor=sr.REST_FLOOR)
+    newton = sr._Newton(F, len(V), Dinv, p, 0.5, RelaxWorkspace(F, len(V)))
+    if not compiled:
+        newton.kernels = None
+    else:
+        assert newton.kernels is not None, "numba is a dependency: the compiled kernels must load"
+    return newton, Ws, Wa
+
+
+@pytest.mark.parametrize("energy", ["conformal", "stretch"])
+def test_the_compiled_kernels_recompute_the_numpy_reference(monkeypatch, energy):
+    # independent recomputation: the compiled per-face kernels (one loop, its own frames,
+    # eigensystem, chain rule and scatter) against the stacked numpy arrays, on a map far from optimal
+    import filters.sphere_relax as sr
+
+    monkeypatch.setattr(sr, "COMPILED_MIN_FACES", 0)
+    V, F, S0 = _radial_ellipsoid(level=2)
+    rng = np.random.default_rng(11)
+    S = unit(S0 + 0.01 * rng.standard_normal(S0.shape))
+    assert not flipped_faces(S, F).any()
+    ref, Ws, Wa = _newton(V, F, S, energy, 2.0, compiled=False)
+    fast, _, _ = _newton(V, F, S, energy, 2.0, compiled=True)
+    Ws, Wa = Ws * rng.uniform(0.5, 1.5, len(F)), Wa * rng.uniform(0.5, 1.5, len(F))  # per-face weights
+    T = sr._vertex_frames(S)
+    g0, H0, b0 = ref.system(S, T, Ws, Wa)
+    g1, H1, b1 = fast.system(S, T, Ws, Wa)
+    np.testing.assert_allclose(g1, g0, rtol=0, atol=1e-12 * np.abs(g0).max())
+    np.testing.assert_allclose(H1, H0, rtol=0, atol=1e-12 * np.abs(H0).max())
+    assert b1 == pytest.approx(b0, rel=1e-12)
+    assert fast.total(S, Ws, Wa) == pytest.approx(ref.total(S, Ws, Wa), rel=1e-13)
+    assert fast.total(S[:, [1, 0, 2]], Ws, Wa) == np.inf == ref.total(S[:, [1, 0, 2]], Ws, Wa)  # mirrored: flipped
+
+
+def test_the_compiled_path_relaxes_to_the_same_map(monkeypatch):
+    import filters.sphere_relax as sr
+
+    V, F, S0 = _radial_ellipsoid(level=3)
+    monkeypatch.setattr(sr, "COMPILED_MIN_FACES", len(F) + 1)
+    ref, r0 = sphere_relax(V, F, S0, reweight=1)
+    monkeypatch.setattr(sr, "COMPILED_MIN_FACES", len(F))
+    got, r1 = sphere_relax(V, F, S0, reweight=1)
+    assert r1["iterations_done"] == r0["iterations_done"] > 0
+    np.testing.assert_allclose(got, ref, rtol=0, atol=1e-9)
+    assert not flipped_faces(got, F).any()
