@@ -8,6 +8,9 @@ the faces. The arithmetic is the same, formula for formula, as the numpy referen
 :mod:`filters.sphere_relax` (``_face_frames``, ``_grad_hess``), and the tests hold the two
 to each other.
 
+The kernels use numpy's floating-point semantics (a division by zero gives inf or NaN, as in
+the reference, instead of raising).
+
 Importing this module imports numba and loads (or, the first time on a machine, compiles
 and caches) the kernels: callers import it lazily, where it pays off.
 """
@@ -22,7 +25,7 @@ import numpy as np
 __all__ = ["newton_system", "face_q_j"]
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True, error_model="numpy", inline="always")
 def _frame(S, ia, ib, ic, x, y):
     """Orthonormal tangent rows ``x, y`` at the centroid direction of face (ia, ib, ic) and its
     projected edge matrix ``P = [u1 - u0, u2 - u0]`` as (p00, p01, p10, p11)."""
@@ -47,7 +50,7 @@ def _frame(S, ia, ib, ic, x, y):
     return p00, p01, p10, p11
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True, error_model="numpy", inline="always")
 def _eigensystem(m00, m01, m10, m11, ws, wa, p, grad, modes, lam):
     """Gradient (4,), Hessian eigenvectors (4, 4 rows) and clamped eigenvalues (4,) in ``vec(M)`` of
     ``ws |M|² J^-p + wa (J + 1/J)``: ``filters.sphere_relax._grad_hess``, one face."""
@@ -93,7 +96,7 @@ def _eigensystem(m00, m01, m10, m11, ws, wa, p, grad, modes, lam):
     lam[3] = max(flip, 0.0)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def newton_system(S, F, T, C, ws, wa, p, slot, g, H):
     """Add every face's gradient and projected Hessian in per-vertex tangent coordinates to ``g``, ``H``.
 
@@ -170,7 +173,7 @@ def newton_system(S, F, T, C, ws, wa, p, slot, g, H):
     return trace
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def face_q_j(S, F, C):
     """``|M|²`` and ``det M`` (n_faces,) of every face's Jacobian at the map ``S`` (see :func:`newton_system`)."""
     nf = F.shape[0]

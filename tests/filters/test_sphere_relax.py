@@ -206,6 +206,12 @@ def test_the_compiled_kernels_recompute_the_numpy_reference(monkeypatch, energy)
     assert b1 == pytest.approx(b0, rel=1e-12)
     assert fast.total(S, Ws, Wa) == pytest.approx(ref.total(S, Ws, Wa), rel=1e-13)
     assert fast.total(S[:, [1, 0, 2]], Ws, Wa) == np.inf == ref.total(S[:, [1, 0, 2]], Ws, Wa)  # mirrored: flipped
+    collapsed = S.copy()
+    collapsed[F[0, 1]] = collapsed[F[0, 0]]  # a face of zero area: inf, not an exception
+    assert fast.total(collapsed, Ws, Wa) == np.inf == ref.total(collapsed, Ws, Wa)
+    with np.errstate(all="ignore"):
+        for newton in (ref, fast):  # non-finite entries (which the solve refuses), as in numpy
+            assert not np.isfinite(newton.system(collapsed, T, Ws, Wa)[1]).all()
 
 
 def test_the_compiled_path_relaxes_to_the_same_map(monkeypatch):
