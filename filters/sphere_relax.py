@@ -46,6 +46,7 @@ unchanged, with a note.
 
 from __future__ import annotations
 
+import importlib
 import time
 
 import numpy as np
@@ -460,12 +461,13 @@ def _reweighted(newton: _Newton, S: NDArray[np.float64], Ws: NDArray[np.float64]
 
 
 def _compiled_kernels():
-    """:mod:`toolkit.newton_kernels`, or None where numba cannot be imported (the numpy path runs)."""
+    """:mod:`toolkit.newton_kernels`, or None where it cannot load (the numpy path runs instead):
+    numba missing (ImportError), or no writable place for its compiled cache (numba raises
+    RuntimeError when the kernels are declared)."""
     try:
-        from toolkit import newton_kernels
-    except ImportError:  # pragma: no cover - numba is a dependency; keep working without it
+        return importlib.import_module("toolkit.newton_kernels")
+    except (ImportError, RuntimeError, OSError):
         return None
-    return newton_kernels
 
 
 class RelaxWorkspace:

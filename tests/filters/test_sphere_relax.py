@@ -225,3 +225,26 @@ def test_the_compiled_path_relaxes_to_the_same_map(monkeypatch):
     assert r1["iterations_done"] == r0["iterations_done"] > 0
     np.testing.assert_allclose(got, ref, rtol=0, atol=1e-9)
     assert not flipped_faces(got, F).any()
+
+
+@pytest.mark.parametrize("error", [ImportError, RuntimeError])
+def test_without_loadable_kernels_the_numpy_path_runs(monkeypatch, error):
+    # numba missing, or (RuntimeError) no writable directory for its cache: the same map, slower
+    import importlib
+
+    import filters.sphere_relax as sr
+
+    V, F, S0 = _radial_ellipsoid(level=2)
+    monkeypatch.setattr(sr, "COMPILED_MIN_FACES", 0)
+    fast, _ = sphere_relax(V, F, S0, iterations=5)
+    real = importlib.import_module
+
+    def failing(name, *args, **kwargs):
+        if name == "toolkit.newton_kernels":
+            raise error("no kernels here")
+        return real(name, *args, **kwargs)
+
+    monkeypatch.setattr(importlib, "import_module", failing)
+    assert sr._compiled_kernels() is None
+    slow, _ = sphere_relax(V, F, S0, iterations=5)
+    np.testing.assert_allclose(slow, fast, rtol=0, atol=1e-9)
