@@ -28,10 +28,10 @@ nested-dissection ordering and symbolic analysis, then one supernodal Cholesky p
 iteration: :class:`toolkit.sparse.SymmetricFactor`); from ``COMPILED_MIN_FACES`` faces on,
 the per-face work runs as one compiled pass (:mod:`toolkit.newton_kernels`, same formulas).
 The step is retracted by ``x/|x|``, capped at ``max_step`` per vertex and halved until every
-face keeps a positive determinant
-and the energy decreases (Armijo); when no step size works, the diagonal is shifted
-(Levenberg–Marquardt) and the solve repeated. First-order descent (L-BFGS) stalls on exponentially squeezed limbs, where
-the energy is badly conditioned; Newton's steps do not see that scaling.
+face keeps a positive determinant and the energy decreases (Armijo); when no step size
+works, the diagonal is shifted (Levenberg–Marquardt) and the solve repeated. First-order
+descent (L-BFGS) stalls on exponentially squeezed limbs, where the energy is badly
+conditioned; Newton's steps do not see that scaling.
 
 Reweighting (``reweight`` rounds, iteratively reweighted least squares): the paper's measures
 are means of absolute errors (angle, area share), the energy's terms grow like their squares;
@@ -508,12 +508,15 @@ class _Newton:
         self.B = B
         self.pattern = workspace.pattern
         self.kernels = _compiled_kernels() if len(F) >= COMPILED_MIN_FACES else None
-        # the compiled kernels' corner coefficients: M = Σ_k u_k C_kᵀ, the rows of B
-        self.C = np.ascontiguousarray(np.stack([-(Dinv[:, 0] + Dinv[:, 1]), Dinv[:, 0], Dinv[:, 1]], axis=1))
+        if self.kernels is not None:
+            # the compiled kernels' corner coefficients, M = Σ_k u_k C_kᵀ (the entries of B), and
+            # C-ordered faces (one compiled specialisation)
+            self.C = np.ascontiguousarray(np.stack([-(Dinv[:, 0] + Dinv[:, 1]), Dinv[:, 0], Dinv[:, 1]], axis=1))
+            self.Fc = np.ascontiguousarray(F, np.int64)
 
     def total(self, S, Ws, Wa) -> float:
         if self.kernels is not None:
-            q, J = self.kernels.face_q_j(S, self.F, self.C)
+            q, J = self.kernels.face_q_j(S, self.Fc, self.C)
             return float(_energy_terms(q, J, Ws, Wa, self.p).sum())
         _, P = _face_frames(S, self.F)
         return float(_face_energy(P @ self.Dinv, Ws, Wa, self.p).sum())
@@ -524,7 +527,7 @@ class _Newton:
         F, n, B, pattern = self.F, self.n, self.B, self.pattern
         if self.kernels is not None:
             g, H = np.zeros(2 * n), np.zeros(pattern.nnz)
-            trace = self.kernels.newton_system(S, F, T, self.C, Ws, Wa, float(self.p), pattern.slot, g, H)
+            trace = self.kernels.newton_system(S, self.Fc, T, self.C, Ws, Wa, float(self.p), pattern.slot, g, H)
             return g, H, trace / (2 * n)
         Ef, P = _face_frames(S, F)
         # chain u_k = E_f s_k, s_k = s + T_k δ_k: ∂u_k/∂δ_k = E_f T_k (2×2)
