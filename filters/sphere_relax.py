@@ -89,7 +89,7 @@ def _rest_frames(V: NDArray[np.float64], F: NDArray[np.int64], floor: float):
     Each surface triangle is laid out as ``(0, 0), (l1, 0), (s3, t3)``; a triangle whose area is
     below ``floor`` (absolute) gets its height raised to reach it, so ``D`` stays invertible.
     """
-    a, b, c = V[F[:, 0]], V[F[:, 1]], V[F[:, 2]]
+    a, b, c = (np.take(V, F[:, k], axis=0) for k in range(3))
     e1, e2 = b - a, c - a
     l1 = np.maximum(np.linalg.norm(e1, axis=1), 1e-300)
     s3 = np.einsum("ij,ij->i", e2, e1) / l1
@@ -107,7 +107,7 @@ def _rest_frames(V: NDArray[np.float64], F: NDArray[np.int64], floor: float):
 def _face_frames(S: NDArray[np.float64], F: NDArray[np.int64]):
     """Per face: orthonormal tangent frame rows (n_faces, 2, 3) at the centroid direction, and
     the projected edge matrix ``P = [u1 - u0, u2 - u0]`` (n_faces, 2, 2)."""
-    a, b, c = S[F[:, 0]], S[F[:, 1]], S[F[:, 2]]
+    a, b, c = (np.take(S, F[:, k], axis=0) for k in range(3))
     m = a + b + c
     m /= np.linalg.norm(m, axis=1, keepdims=True)
     e1 = b - a
@@ -533,7 +533,7 @@ class _Newton:
         # chain u_k = E_f s_k, s_k = s + T_k δ_k: ∂u_k/∂δ_k = E_f T_k (2×2)
         Bt = np.empty_like(B)
         for k in range(3):
-            Bt[:, :, 2 * k:2 * k + 2] = B[:, :, 2 * k:2 * k + 2] @ (Ef @ T[F[:, k]])
+            Bt[:, :, 2 * k:2 * k + 2] = B[:, :, 2 * k:2 * k + 2] @ (Ef @ np.take(T, F[:, k], axis=0))
         gM, HM = _grad_hess(P @ self.Dinv, Ws, Wa, self.p)
         gf = (gM[:, None, :] @ Bt)[:, 0]
         Hf = Bt.transpose(0, 2, 1) @ (HM @ Bt)

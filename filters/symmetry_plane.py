@@ -33,7 +33,7 @@ _WIDTH = 0.06
 
 def _shell_samples(V: NDArray[np.float64], F: NDArray[np.int64], h: float) -> NDArray[np.float64]:
     """Deterministic surface samples, about two per voxel face along every triangle."""
-    p0, p1, p2 = V[F[:, 0]], V[F[:, 1]], V[F[:, 2]]
+    p0, p1, p2 = (np.take(V, F[:, k], axis=0) for k in range(3))
     longest = np.maximum(np.linalg.norm(p1 - p0, axis=1),
                          np.maximum(np.linalg.norm(p2 - p1, axis=1), np.linalg.norm(p0 - p2, axis=1)))
     k = np.clip(np.ceil(longest / (0.5 * h)).astype(np.int64), 1, 64)  # subdivisions per edge
@@ -141,7 +141,7 @@ def symmetry_plane(
         raise ValueError(f"`resolution` and `coarse_resolution` must be >= 8, got {resolution}, {coarse_resolution}")
     if candidates < 1:
         raise ValueError(f"`candidates` must be >= 1, got {candidates}")
-    p = V[F]
+    p = np.take(V, F, axis=0)
     area = triangle_areas(V, F)
     c = (p.mean(axis=1) * area[:, None]).sum(axis=0) / max(area.sum(), 1e-300)
     radius = float(np.linalg.norm(V - c, axis=1).max())

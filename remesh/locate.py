@@ -102,7 +102,7 @@ class SphereLocator:
             raise ValueError(f"`faces` must have shape (m, 3) with m > 0, got {self.faces.shape}")
         if self.faces.min() < 0 or self.faces.max() >= len(self.sphere):
             raise ValueError(f"`faces` indexes vertices outside [0, {len(self.sphere)})")
-        a, b, c = (self.sphere[self.faces[:, k]] for k in range(3))
+        a, b, c = (np.take(self.sphere, self.faces[:, k], axis=0) for k in range(3))
         # Per-face normals of the three planes through the origin and one triangle edge.
         self._n = np.stack([np.cross(b, c), np.cross(c, a), np.cross(a, b)], axis=1)  # (m, 3, 3)
         core = o3d().core

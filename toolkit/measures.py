@@ -48,7 +48,7 @@ def corner_angles(points: NDArray[np.float64], faces: NDArray[np.int64]) -> NDAr
 def _angles_and_double_areas(points: NDArray[np.float64],
                              faces: NDArray[np.int64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Corner angles and twice the triangle areas: ``|a×b|`` is the same at every corner."""
-    p = points[faces]
+    p = np.take(points, faces, axis=0)
     e = [p[:, 1] - p[:, 0], p[:, 2] - p[:, 1], p[:, 0] - p[:, 2]]  # edge k: corner k -> k+1
     c = np.cross(e[0], e[1])
     cr = np.sqrt(np.einsum("ij,ij->i", c, c))
@@ -95,7 +95,7 @@ def solid_angle_ratio(sphere: NDArray[np.float64], faces: NDArray[np.int64]) -> 
     """
     s = np.asarray(sphere, np.float64)
     s = s / np.linalg.norm(s, axis=1, keepdims=True)
-    a, b, c = s[faces[:, 0]], s[faces[:, 1]], s[faces[:, 2]]
+    a, b, c = (np.take(s, faces[:, k], axis=0) for k in range(3))
     # the determinant of toolkit.triangles.det3 in einsum form: its rounding differs from
     # det3's in the last bit, which would change the reported ratio's last digit
     det = np.einsum("ij,ij->i", a, np.cross(b - a, c - a))
@@ -110,7 +110,7 @@ def _singular_values(param: NDArray[np.float64], surface: NDArray[np.float64],
     Returns ``(big, small, param_area)``; parameter triangles are laid out in a local 2D
     frame (so a chord triangle in 3D works), their area is unsigned.
     """
-    q = param[faces]
+    q = np.take(param, faces, axis=0)
     e1 = q[:, 1] - q[:, 0]
     e2 = q[:, 2] - q[:, 0]
     l1 = np.linalg.norm(e1, axis=1)
@@ -121,7 +121,7 @@ def _singular_values(param: NDArray[np.float64], surface: NDArray[np.float64],
     # local coordinates: q1 = (0, 0), q2 = (s2, 0), q3 = (s3, t3)
     area2 = s2 * t3  # 2 × area
     safe = np.where(area2 > 0, area2, np.inf)
-    p = surface[faces]
+    p = np.take(surface, faces, axis=0)
     # Sander et al. 2001: S_s, S_t partial derivatives (t1 = t2 = 0, s1 = 0)
     ss = (p[:, 0] * (0.0 - t3)[:, None] + p[:, 1] * t3[:, None]) / safe[:, None]
     st = (p[:, 0] * (s3 - s2)[:, None] + p[:, 1] * (0.0 - s3)[:, None] + p[:, 2] * s2[:, None]) / safe[:, None]

@@ -25,7 +25,7 @@ TAN_HALF_CEIL = 1e3
 
 def _edges(points: NDArray[np.float64], faces: NDArray[np.int64]):
     """Every face's edge vectors (edge k: corner k -> k+1) and their lengths."""
-    p = points[faces]
+    p = np.take(points, faces, axis=0)
     e = [p[:, 1] - p[:, 0], p[:, 2] - p[:, 1], p[:, 0] - p[:, 2]]
     return e, [np.sqrt(np.einsum("ij,ij->i", v, v)) for v in e]
 
@@ -220,8 +220,8 @@ def quasi_harmonic_tensors(uv: NDArray[np.float64], vertices: NDArray[np.float64
     -------
     (n_faces, 2, 2) float64
     """
-    q = uv[faces]
-    p = vertices[faces]
+    q = np.take(uv, faces, axis=0)
+    p = np.take(vertices, faces, axis=0)
     D = np.stack([q[:, 1] - q[:, 0], q[:, 2] - q[:, 0]], axis=2)  # (m, 2, 2) columns = disk edges
     E = np.stack([p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]], axis=2)  # (m, 3, 2)
     J = E @ np.linalg.inv(D)  # (m, 3, 2)

@@ -19,9 +19,13 @@ __all__ = [
 
 
 def _corner_rows(points: NDArray[np.float64], faces: NDArray[np.int64]):
-    """The three corners of every face as (3, n_faces) coordinate rows (one gather per corner)."""
+    """The three corners of every face as (3, n_faces) coordinate rows (one gather per corner).
+
+    ``np.take`` along the rows of the transposed points: the same values as ``P[:, idx]``,
+    which numpy gathers a few times slower.
+    """
     P = np.ascontiguousarray(points.T)
-    return P[:, faces[:, 0]], P[:, faces[:, 1]], P[:, faces[:, 2]]
+    return tuple(np.take(P, faces[:, k], axis=1) for k in range(3))
 
 
 def _det_rows(a, b, c):
@@ -104,7 +108,7 @@ def disk_dets(uv: NDArray[np.float64], faces: NDArray[np.int64]) -> NDArray[np.f
     -------
     (n_faces,) float64
     """
-    a, b, c = uv[faces[:, 0]], uv[faces[:, 1]], uv[faces[:, 2]]
+    a, b, c = (np.take(uv, faces[:, k], axis=0) for k in range(3))
     return (b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0])
 
 
@@ -174,7 +178,8 @@ def face_cross(points: NDArray[np.float64], faces: NDArray[np.int64]) -> NDArray
     -------
     (n_faces, 3) float64
     """
-    return np.cross(points[faces[:, 1]] - points[faces[:, 0]], points[faces[:, 2]] - points[faces[:, 0]])
+    a, b, c = (np.take(points, faces[:, k], axis=0) for k in range(3))
+    return np.cross(b - a, c - a)
 
 
 def face_normals(points: NDArray[np.float64], faces: NDArray[np.int64],
