@@ -31,7 +31,7 @@ import scipy.sparse as sp
 from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
-from toolkit.topology import vertex_face_csr
+from toolkit.topology import vertex_corner_csr
 
 __all__ = ["SphereLocator", "locate", "transfer", "projective_bary"]
 
@@ -127,8 +127,8 @@ class SphereLocator:
 
     def _vertex_faces(self) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
         if self._vf is None:
-            start, face_of = vertex_face_csr(self.faces, len(self.sphere))
-            self._vf = (face_of, start)
+            start, corners = vertex_corner_csr(self.faces, len(self.sphere))
+            self._vf = (corners // 3, start)
         return self._vf
 
     def _fallback(self, points: NDArray[np.float64]) -> tuple[NDArray[np.int64], NDArray[np.float64]]:

@@ -12,7 +12,7 @@ import numpy as np
 import scipy.sparse as sp
 from numpy.typing import NDArray
 
-from toolkit.topology import independent_sets, vertex_adjacency, vertex_face_csr
+from toolkit.topology import independent_sets, vertex_adjacency, vertex_corner_csr
 from toolkit.triangles import det3, sphere_dets, unit
 
 __all__ = ["KernelMover", "ring_average", "repair_flips"]
@@ -37,9 +37,8 @@ class KernelMover:
 
     def __init__(self, faces: NDArray[np.int64], n_vertices: int):
         self.F = faces
-        self.indptr, self.vf = vertex_face_csr(faces, n_vertices)
-        corner_of = np.argsort(faces.ravel(), kind="stable") % 3
-        self.corner = corner_of
+        self.indptr, corners = vertex_corner_csr(faces, n_vertices)
+        self.vf, self.corner = corners // 3, corners % 3
         self._plans: dict[bytes, tuple] = {}  # per mover set: its incident faces (callers reuse their sets)
         self._seen: set[int] = set()
         self._kept = 0

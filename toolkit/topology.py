@@ -10,7 +10,7 @@ import numpy as np
 import scipy.sparse as sp
 from numpy.typing import NDArray
 
-__all__ = ["half_edges", "half_edge_twins", "vertex_adjacency", "ring_distance", "vertex_face_csr", "order_loop",
+__all__ = ["half_edges", "half_edge_twins", "vertex_adjacency", "ring_distance", "vertex_corner_csr", "order_loop",
            "boundary_edge_mask", "independent_sets"]
 
 
@@ -98,8 +98,8 @@ def ring_distance(adjacency: sp.csr_matrix, seeds: NDArray[np.bool_], k: int) ->
     return dist
 
 
-def vertex_face_csr(faces: NDArray[np.int64], n_vertices: int) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
-    """Vertex → face incidence in CSR form.
+def vertex_corner_csr(faces: NDArray[np.int64], n_vertices: int) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    """Vertex → corner incidence in CSR form (corner ``3f + k``: corner k of face f).
 
     Parameters
     ----------
@@ -109,15 +109,15 @@ def vertex_face_csr(faces: NDArray[np.int64], n_vertices: int) -> tuple[NDArray[
     Returns
     -------
     indptr : (n_vertices + 1,) int64
-    face_ids : (3 n_faces,) int64
-        The faces of vertex v are ``face_ids[indptr[v]:indptr[v + 1]]``, in increasing
-        order of the corner index ``3f + k``.
+    corners : (3 n_faces,) int64
+        The corners at vertex v are ``corners[indptr[v]:indptr[v + 1]]``, in increasing order;
+        their faces are ``corners // 3``, their positions in the face ``corners % 3``.
     """
     v = faces.ravel()
     order = np.argsort(v, kind="stable")
     indptr = np.zeros(n_vertices + 1, np.int64)
     np.cumsum(np.bincount(v, minlength=n_vertices), out=indptr[1:])
-    return indptr, order // 3
+    return indptr, order
 
 
 def order_loop(faces: NDArray[np.int64], face_side: NDArray[np.int8],

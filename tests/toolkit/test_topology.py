@@ -11,7 +11,7 @@ from toolkit.topology import (
     order_loop,
     ring_distance,
     vertex_adjacency,
-    vertex_face_csr,
+    vertex_corner_csr,
 )
 
 
@@ -50,10 +50,11 @@ def test_adjacency_incidence_and_rings_of_an_icosahedron():
     A = vertex_adjacency(s.faces, s.n_vertices)
     assert (A != A.T).nnz == 0 and A.diagonal().sum() == 0
     assert (np.asarray(A.sum(axis=1)).ravel() == 5).all()
-    indptr, face_ids = vertex_face_csr(s.faces, s.n_vertices)
+    indptr, corners = vertex_corner_csr(s.faces, s.n_vertices)
     assert (np.diff(indptr) == 5).all()
     for v in range(s.n_vertices):
-        assert (s.faces[face_ids[indptr[v]:indptr[v + 1]]] == v).any(axis=1).all()
+        at = corners[indptr[v]:indptr[v + 1]]
+        assert (s.faces.ravel()[at] == v).all() and (np.diff(at) > 0).all()
     seeds = np.zeros(s.n_vertices, bool)
     seeds[0] = True
     d = ring_distance(A, seeds, 1)
