@@ -4,7 +4,9 @@ Prints per mesh: angle / area distortion, flips, L2 stretch and seconds of
 ``spherical_parameterize``, beside the peer numbers where known (Praun-Hoppe angle/area
 between the ends, Choi's conformal map at balance 0, Yueh's area-preserving map at 1),
 and the ratio of the run time to one scipy ``splu`` factorization + solve of the same
-mesh's cotangent Laplacian (one vertex pinned; goal <= 4).
+mesh's cotangent Laplacian (one vertex pinned), and issue 16's speed targets for the Bunny
+(default <= 1 s and <= 3x that LU, balance 0 <= 0.9 s) and, with ``--big``, for the
+million-face row (<= 30 s, <= 4 GB, 0 flips).
 
 Usage::
 
@@ -53,6 +55,11 @@ AREA_PEERS = {"matthew__bunny": (0.482, 0.036, 14), "odedstein__armadillo": (Non
 # the issue's factors: balance 0 within 1.2 x Choi's angle, balance 1 at or below Yueh's area
 CHOI_FACTOR = 1.2
 MONOTONE_TOL = 0.005
+# issue 16's speed targets on the bunny: (seconds, ratio to one cotangent LU of the same mesh in
+# the same run) per balance, None where the issue sets none; and the million-face row's
+SPEED_MESH = "matthew__bunny"
+SPEED_TARGETS = {DEFAULT_BALANCE: (1.0, 3.0), 0.0: (0.9, None)}
+BIG_TARGET_FACES, BIG_TARGET_SECONDS, BIG_TARGET_MB = 1_000_000, 30.0, 4096.0
 
 
 def cpu_ticks() -> tuple[int, int] | None:
@@ -143,6 +150,7 @@ def main(argv: list[str] | None = None) -> int:
     print("-" * len(head))
     ticks = cpu_ticks()
     targets: list[bool] = []
+    speed: list[str] = []
     fronts: dict[str, list[tuple[float, float, float]]] = {}
     for path in paths:
         mesh = read_mesh(path)
@@ -158,12 +166,16 @@ def main(argv: list[str] | None = None) -> int:
             print(f"{r['name']:32s} {r['faces']:7d} {b:4.2f} {r['angle']:6.3f} {r['area']:6.3f} {r['flips']:5d} "
                   f"{r['l2']:8.3g} {r['seconds']:6.2f} {r['seconds'] / lu:5.1f}  {peer_s}", flush=True)
             fronts.setdefault(path.stem, []).append((b, r["angle"], r["area"]))
+            if path.stem == SPEED_MESH and b in SPEED_TARGETS:
+                speed.append(speed_line(b, r["seconds"], r["seconds"] / lu))
             if args.stages:
                 print("    " + ", ".join(f"{k} {v:.2f}" for k, v in r["stage_seconds"].items()))
             if r["notes"]:
                 print("    notes: " + "; ".join(r["notes"]))
     if targets:
         print(f"peer targets met: {sum(targets)} of {len(targets)} rows")
+    for line in speed:
+        print(line)
     if len(balances) > 1:
         # the front must be monotone: angle never down, area never up as balance grows (within
         # MONOTONE_TOL: on a round sphere every balance gives the identity up to discretisation)
@@ -177,6 +189,19 @@ def main(argv: list[str] | None = None) -> int:
     if args.big:
         growth(balances[0], args.stages)
     return 0
+
+
+def verdict(ok: bool) -> str:
+    return "met" if ok else "NOT met"
+
+
+def speed_line(balance: float, seconds: float, xlu: float) -> str:
+    """The issue's speed target for the bunny at ``balance``, against this run's seconds and LU ratio."""
+    limit, ratio = SPEED_TARGETS[balance]
+    out = f"speed target, {SPEED_MESH} at balance {balance:g}: {seconds:.2f} s (<= {limit:g} s: {verdict(seconds <= limit)})"
+    if ratio is not None:
+        out += f", {xlu:.1f}x LU (<= {ratio:g}: {verdict(xlu <= ratio)})"
+    return out
 
 
 def bunny_sizes():
@@ -209,7 +234,7 @@ def growth(balance: float, stages: bool) -> None:
            f"{'exponent':>8s} {'xLU':>6s}"
     print(head)
     print("-" * len(head))
-    prev = None
+    prev, last_flips = None, 0
     for name, V, F in bunny_sizes():
         ticks = cpu_ticks()
         lu = cotan_splu_seconds(V, F, repeats=1)
@@ -221,9 +246,13 @@ def growth(balance: float, stages: bool) -> None:
               f"{1e6 * sec / len(F):8.1f} {slope} {sec / lu:6.1f}  (steal {steal_share(ticks)})", flush=True)
         if stages:
             print("    " + ", ".join(f"{k} {v:.2f}" for k, v in r["stage_seconds"].items()))
-        prev = (len(F), sec)
+        prev, last_flips = (len(F), sec), r["flips"]
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
     print(f"peak RSS {peak:.0f} MB")
+    if prev is not None and prev[0] >= BIG_TARGET_FACES:
+        print(f"speed target, {prev[0]} faces: {prev[1]:.1f} s (<= {BIG_TARGET_SECONDS:g} s: "
+              f"{verdict(prev[1] <= BIG_TARGET_SECONDS)}), peak RSS (<= {BIG_TARGET_MB / 1024:g} GB: "
+              f"{verdict(peak <= BIG_TARGET_MB)}), flips {last_flips} ({verdict(last_flips == 0)})")
 
 
 if __name__ == "__main__":
