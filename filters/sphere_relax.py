@@ -46,6 +46,7 @@ unchanged, with a note.
 
 from __future__ import annotations
 
+import functools
 import importlib
 import time
 
@@ -498,21 +499,28 @@ class _Newton:
                  workspace: RelaxWorkspace):
         self.F, self.n, self.Dinv, self.p, self.max_step = F, n, Dinv, p, max_step
         self.workspace = workspace
-        # ∂vec(M)/∂u: M = P D⁻¹ with P = [u1 - u0, u2 - u0]; B (n_faces, 4, 6) over (u0x, u0y, u1x, u1y, u2x, u2y)
-        B = np.zeros((len(F), 4, 6))
-        for i in range(2):
-            for j in range(2):
-                B[:, 2 * i + j, 2 + i] = Dinv[:, 0, j]
-                B[:, 2 * i + j, 4 + i] = Dinv[:, 1, j]
-                B[:, 2 * i + j, i] = -(Dinv[:, 0, j] + Dinv[:, 1, j])
-        self.B = B
         self.pattern = workspace.pattern
         self.kernels = _compiled_kernels() if len(F) >= COMPILED_MIN_FACES else None
-        if self.kernels is not None:
-            # the compiled kernels' corner coefficients, M = Σ_k u_k C_kᵀ (the entries of B), and
-            # C-ordered faces (one compiled specialisation)
-            self.C = np.ascontiguousarray(np.stack([-(Dinv[:, 0] + Dinv[:, 1]), Dinv[:, 0], Dinv[:, 1]], axis=1))
-            self.Fc = np.ascontiguousarray(F, np.int64)
+
+    @functools.cached_property
+    def C(self) -> NDArray[np.float64]:
+        """Corner coefficients (n_faces, 3, 2): ``M = P D⁻¹ = Σ_k u_k C_kᵀ`` over the projected corners u_k."""
+        D = self.Dinv
+        return np.ascontiguousarray(np.stack([-(D[:, 0] + D[:, 1]), D[:, 0], D[:, 1]], axis=1))
+
+    @functools.cached_property
+    def B(self) -> NDArray[np.float64]:
+        """``∂vec(M)/∂u`` (n_faces, 4, 6) over (u0x, u0y, u1x, u1y, u2x, u2y), for the numpy path."""
+        B = np.zeros((len(self.F), 4, 6))
+        for i in range(2):
+            for k in range(3):
+                B[:, 2 * i:2 * i + 2, 2 * k + i] = self.C[:, k]
+        return B
+
+    @functools.cached_property
+    def Fc(self) -> NDArray[np.int64]:
+        """The faces C-ordered, for the compiled kernels (one compiled specialisation)."""
+        return np.ascontiguousarray(self.F, np.int64)
 
     def total(self, S, Ws, Wa) -> float:
         if self.kernels is not None:
@@ -524,13 +532,14 @@ class _Newton:
     def system(self, S, T, Ws, Wa):
         """Gradient (2n,), the Newton matrix's entries (CSC order of the pattern) and its mean
         diagonal at the map ``S`` with tangent bases ``T``."""
-        F, n, B, pattern = self.F, self.n, self.B, self.pattern
+        F, n, pattern = self.F, self.n, self.pattern
         if self.kernels is not None:
             g, H = np.zeros(2 * n), np.zeros(pattern.nnz)
             trace = self.kernels.newton_system(S, self.Fc, T, self.C, Ws, Wa, float(self.p), pattern.slot, g, H)
             return g, H, trace / (2 * n)
         Ef, P = _face_frames(S, F)
         # chain u_k = E_f s_k, s_k = s + T_k δ_k: ∂u_k/∂δ_k = E_f T_k (2×2)
+        B = self.B
         Bt = np.empty_like(B)
         for k in range(3):
             Bt[:, :, 2 * k:2 * k + 2] = B[:, :, 2 * k:2 * k + 2] @ (Ef @ np.take(T, F[:, k], axis=0))
