@@ -56,7 +56,8 @@ AREA_PEERS = {"matthew__bunny": (0.482, 0.036, 14), "odedstein__armadillo": (Non
 CHOI_FACTOR = 1.2
 MONOTONE_TOL = 0.005
 # issue 16's speed targets on the bunny: (seconds, ratio to one cotangent LU of the same mesh in
-# the same run) per balance, None where the issue sets none; and the million-face row's
+# the same run) per balance, None where the issue sets none; and the million-face row's size,
+# seconds and peak memory
 SPEED_MESH = "matthew__bunny"
 SPEED_TARGETS = {DEFAULT_BALANCE: (1.0, 3.0), 0.0: (0.9, None)}
 BIG_TARGET_FACES, BIG_TARGET_SECONDS, BIG_TARGET_MB = 1_000_000, 30.0, 4096.0
@@ -217,7 +218,7 @@ def bunny_sizes():
         m = ms.current_mesh()
         yield "bunny decimated", m.vertex_matrix().astype(np.float64), m.face_matrix().astype(np.int64)
     yield "bunny", V, F
-    while len(F) < 1_000_000:
+    while len(F) < BIG_TARGET_FACES:
         V, F = subdivide_sphere(V, F, project=False)
         yield "bunny subdivided", V, F
 
