@@ -66,12 +66,15 @@ class _Topo:
         g = self.nbr.ravel()
         keep = mask[f] & mask[g]
         A = sp.csr_matrix((np.ones(int(keep.sum()), np.int8), (f[keep], g[keep])), shape=(self.m, self.m))
-        _, lab = connected_components(A, directed=False)
-        lab = np.where(mask, lab, -1)
-        uniq, inv = np.unique(lab[mask], return_inverse=True)
+        ncomp, lab = connected_components(A, directed=False)
+        # number the components met in ``mask`` 0.. in label order (the faces outside are
+        # isolated nodes with labels of their own)
+        lab = lab[mask]
+        present = np.zeros(ncomp, bool)
+        present[lab] = True
         out = np.full(self.m, -1, np.int64)
-        out[mask] = inv
-        return len(uniq), out
+        out[mask] = (np.cumsum(present) - 1)[lab]
+        return int(present.sum()), out
 
     def boundary(self, side: NDArray[np.int8]) -> NDArray[np.bool_]:
         """Half-edge mask of side-0 half-edges whose twin face is on side 1."""

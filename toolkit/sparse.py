@@ -221,19 +221,16 @@ class MeanValueSystem(DirichletSolver):
         Sets ``_indices``, ``_indptr``, ``_nnz`` and each block's local pattern; returns the
         slot of every off-diagonal term and of every diagonal entry.
         """
-        key = ec * nf + er  # column-major, so the sorted unique keys are CSC order
-        ukey, inv = np.unique(key, return_inverse=True)
-        diag = np.arange(nf) * (nf + 1)
-        # merge the diagonal into the sorted off-diagonal keys
-        inv = inv.ravel()
-        off_slot = np.searchsorted(diag, ukey)[inv] + inv
-        diag_slot = np.searchsorted(ukey, diag) + np.arange(nf)
-        self._nnz = len(ukey) + nf
-        allkey = np.empty(self._nnz, np.int64)
-        allkey[off_slot] = key
-        allkey[diag_slot] = diag
-        self._indices = (allkey % nf).astype(np.int32)
-        self._indptr = np.concatenate([[0], np.cumsum(np.bincount(allkey // nf, minlength=nf))]).astype(np.int32)
+        # scipy's counting sort + per-column merge (no global sort of the keys); every entry
+        # then holds its slot number + 1, which is looked up for each term
+        G = sp.csc_matrix((np.ones(len(er)), (er, ec)), shape=(nf, nf)) + sp.eye(nf, format="csc")
+        G.sort_indices()
+        self._nnz = G.nnz
+        G.data = np.arange(1, G.nnz + 1, dtype=np.float64)
+        off_slot = np.asarray(G[er, ec]).ravel().astype(np.int64) - 1
+        diag_slot = G.diagonal().astype(np.int64) - 1
+        self._indices = G.indices.astype(np.int32)
+        self._indptr = G.indptr.astype(np.int32)
         self._shape = (nf, nf)
         # block k is the slice of columns (and rows) a:b of this block-diagonal matrix
         self._block_patterns = []

@@ -41,9 +41,17 @@ def half_edge_twins(faces: NDArray[np.int64]) -> NDArray[np.int64]:
         Index of a half-edge running the other way, -1 on a boundary.
     """
     m = len(faces)
+    if m == 0:
+        return np.empty(0, np.int64)
     a = faces.ravel()
     b = np.roll(faces, -1, axis=1).ravel()
-    n = int(faces.max()) + 1 if m else 0
+    n = int(faces.max()) + 1
+    # every directed edge once (an oriented manifold): a sparse matrix holding half-edge + 1
+    # at (tail, head) answers all lookups (head, tail) without a global sort
+    H = sp.csr_matrix((np.arange(1, 3 * m + 1, dtype=np.float64), (a, b)), shape=(n, n))
+    if H.nnz == 3 * m:
+        return np.asarray(H[b, a]).ravel().astype(np.int64) - 1
+    # a directed edge used twice: the first half-edge of each key, by sorting
     key = a * n + b
     rkey = b * n + a
     order = np.argsort(key, kind="stable")

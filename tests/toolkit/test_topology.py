@@ -25,6 +25,20 @@ def test_twins_of_a_closed_mesh_pair_every_half_edge():
     assert np.array_equal(he, s.half_edges)
 
 
+def test_twins_of_a_repeated_directed_edge_are_the_first_reverse_half_edge():
+    # a directed edge used by two faces (non-manifold, inconsistently oriented): every
+    # half-edge's twin is the lowest-numbered half-edge running the other way
+    s = icosphere(1)
+    F = np.vstack([s.faces, s.faces[:3], [[s.faces[0, 1], s.faces[0, 0], s.n_vertices]]])
+    he = half_edges(F)
+    first = {}
+    for k, (a, b) in enumerate(he.tolist()):
+        first.setdefault((a, b), k)
+    expected = [first.get((b, a), -1) for a, b in he.tolist()]
+    np.testing.assert_array_equal(half_edge_twins(F), expected)
+    assert (half_edge_twins(F) == -1).sum() == 2  # the new face's two edges to the new vertex
+
+
 def test_open_disc_has_one_boundary_loop_counter_clockwise():
     d = open_disc(rings=3, sectors=8)
     tw = half_edge_twins(d.faces)
