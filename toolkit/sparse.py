@@ -5,7 +5,8 @@ weights; :class:`MeanValueSystem` repeats that solve for rescaled mean value wei
 fixed sparsity pattern. The free blocks are nonsingular M-matrices (or, for the cotangent
 Laplacian, symmetric positive definite), so SuperLU factors them without pivoting
 (:func:`ordered_lu`), in SuperLU's own ordering or in a METIS nested-dissection ordering
-(:func:`fill_reducing_order`) when one ordering serves many factorizations.
+(:func:`fill_reducing_order`) when one ordering serves many factorizations; large systems
+are factored in single precision and refined to double-precision accuracy (:func:`lu_solve`).
 :class:`SymmetricFactor` factors symmetric positive definite matrices (cotangent caps once,
 Newton systems of one pattern repeatedly) with CHOLMOD's supernodal Cholesky after one
 symbolic analysis.
@@ -24,8 +25,8 @@ from scipy.sparse.linalg import splu
 
 from toolkit.operators import mean_value_pair_weights, mean_value_pairs
 
-__all__ = ["PARALLEL_MIN_UNKNOWNS", "COLAMD_ABOVE", "solve_dirichlet", "DirichletSolver", "ordered_lu",
-           "fill_reducing_order", "MeanValueSystem", "SymmetricFactor"]
+__all__ = ["PARALLEL_MIN_UNKNOWNS", "COLAMD_ABOVE", "SINGLE_MIN_UNKNOWNS", "REFINE_TOL", "solve_dirichlet",
+           "DirichletSolver", "ordered_lu", "lu_solve", "fill_reducing_order", "MeanValueSystem", "SymmetricFactor"]
 
 # below this many unknowns the blocks (halves) are factored one after the other (threads cost more)
 PARALLEL_MIN_UNKNOWNS = 4000
@@ -33,6 +34,12 @@ PARALLEL_MIN_UNKNOWNS = 4000
 # small and medium blocks, but on large ones its factorization can collapse; blocks
 # above this many unknowns use COLAMD.
 COLAMD_ABOVE = 150_000
+# Systems of at least this many unknowns are factored in single precision (half the memory
+# traffic of the factorization) and their solutions refined in double precision until the
+# error left is below REFINE_TOL of the solution's size; smaller ones gain nothing from it.
+SINGLE_MIN_UNKNOWNS = 20_000
+REFINE_TOL = 1e-12
+REFINE_STEPS = 8
 
 
 def solve_dirichlet(W: sp.csr_matrix, fixed: NDArray[np.bool_], values: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -91,7 +98,7 @@ class DirichletSolver:
         return out
 
     def _factor_solve(self, A: sp.csc_matrix, rhs: NDArray[np.float64]) -> NDArray[np.float64]:
-        return ordered_lu(A).solve(rhs)
+        return lu_solve(A, rhs)
 
 
 def ordered_lu(A: sp.csc_matrix, permc_spec: str | None = None):
@@ -111,6 +118,58 @@ def ordered_lu(A: sp.csc_matrix, permc_spec: str | None = None):
     if permc_spec is None:
         permc_spec = "COLAMD" if A.shape[0] > COLAMD_ABOVE else "MMD_AT_PLUS_A"
     return splu(A, permc_spec=permc_spec, diag_pivot_thresh=0.0, options={"SymmetricMode": True})
+
+
+def lu_solve(A: sp.csc_matrix, rhs: NDArray[np.float64], permc_spec: str | None = None) -> NDArray[np.float64]:
+    """Solve ``A x = rhs`` with one :func:`ordered_lu` factorization.
+
+    From ``SINGLE_MIN_UNKNOWNS`` unknowns on, ``A`` is factored in single precision and the
+    solution refined in double precision (residuals of ``A`` itself) until the error left is
+    below ``REFINE_TOL`` of the solution's largest entry; a factorization that fails or a
+    refinement that does not converge (an ill-conditioned ``A``) falls back to the
+    double-precision factorization.
+
+    Parameters
+    ----------
+    A : (n, n) csc_matrix
+        An M-matrix or a symmetric positive definite matrix (see :func:`ordered_lu`).
+    rhs : (n,) or (n, d) float64
+    permc_spec : str, optional
+        As in :func:`ordered_lu`.
+
+    Returns
+    -------
+    x : float64, the shape of ``rhs``
+    """
+    if A.shape[0] >= SINGLE_MIN_UNKNOWNS:
+        x = _refined_single_solve(A, np.asarray(rhs, np.float64), permc_spec)
+        if x is not None:
+            return x
+    return ordered_lu(A, permc_spec).solve(rhs)
+
+
+def _refined_single_solve(A: sp.csc_matrix, rhs: NDArray[np.float64], permc_spec: str | None):
+    """Single-precision factorization + double-precision refinement, or None if it does not converge."""
+    try:
+        lu = ordered_lu(sp.csc_matrix(A, dtype=np.float32), permc_spec)
+    except RuntimeError:  # a zero pivot in single precision
+        return None
+    with np.errstate(over="ignore", invalid="ignore"):
+        x = lu.solve(rhs.astype(np.float32)).astype(np.float64)
+        prev = np.inf
+        for _ in range(REFINE_STEPS):
+            if not np.isfinite(x).all():
+                return None
+            d = lu.solve((rhs - A @ x).astype(np.float32))
+            x += d
+            step, scale = float(np.abs(d).max(initial=0.0)), float(np.abs(x).max(initial=0.0))
+            # the iteration converges linearly: the error left is about step * (step / prev)
+            if step <= REFINE_TOL * scale or (prev < np.inf and step * step <= REFINE_TOL * scale * prev):
+                return x if np.isfinite(x).all() else None
+            if not step < 0.5 * prev:
+                return None
+            prev = step
+    return None
 
 
 def fill_reducing_order(A: sp.spmatrix) -> NDArray[np.int64]:
@@ -227,7 +286,7 @@ class MeanValueSystem(DirichletSolver):
         G.sort_indices()
         self._nnz = G.nnz
         G.data = np.arange(1, G.nnz + 1, dtype=np.float64)
-        off_slot = np.asarray(G[er, ec]).ravel().astype(np.int64) - 1
+        off_slot = np.asarray(G[er, ec]).ravel().astype(np.int64) - 1 if len(er) else np.empty(0, np.int64)
         diag_slot = G.diagonal().astype(np.int64) - 1
         self._indices = G.indices.astype(np.int32)
         self._indptr = G.indptr.astype(np.int32)
@@ -273,7 +332,7 @@ class MeanValueSystem(DirichletSolver):
             a, b = self._blocks[k], self._blocks[k + 1]
             s, e, indices, indptr = self._block_patterns[k]
             B = sp.csc_matrix((data[s:e], indices, indptr), shape=(b - a, b - a))
-            x[a:b] = ordered_lu(B, "NATURAL" if self.ordered else None).solve(rhs[a:b])
+            x[a:b] = lu_solve(B, rhs[a:b], "NATURAL" if self.ordered else None)
 
         n_blocks = len(self._blocks) - 1
         if n_blocks > 1 and self._shape[0] >= PARALLEL_MIN_UNKNOWNS:

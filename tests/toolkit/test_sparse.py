@@ -7,7 +7,9 @@ import scipy.sparse as sp
 
 from toolkit.operators import mean_value_matrix
 from toolkit.shapes import open_disc
-from toolkit.sparse import DirichletSolver, MeanValueSystem, SymmetricFactor, fill_reducing_order, ordered_lu, solve_dirichlet
+import toolkit.sparse as tsparse
+from toolkit.sparse import (DirichletSolver, MeanValueSystem, SymmetricFactor, fill_reducing_order, lu_solve, ordered_lu,
+                            solve_dirichlet)
 
 
 def _disc():
@@ -54,6 +56,56 @@ def test_fill_reducing_order_is_a_permutation_that_factors():
     x[q] = ordered_lu(A[q][:, q].tocsc(), "NATURAL").solve(b[q])
     np.testing.assert_allclose(A @ x, b, atol=1e-9)
     np.testing.assert_allclose(ordered_lu(A).solve(b), x, atol=1e-9)
+
+
+def _spy_factor_dtypes(monkeypatch):
+    """Record the dtype of every matrix :func:`toolkit.sparse.ordered_lu` factors."""
+    seen = []
+
+    def spy(A, permc_spec=None):
+        seen.append(A.dtype)
+        return ordered_lu(A, permc_spec)
+    monkeypatch.setattr(tsparse, "ordered_lu", spy)
+    return seen
+
+
+def test_single_precision_solve_is_refined_to_the_double_precision_one(monkeypatch):
+    d, boundary = _disc()
+    rng = np.random.default_rng(5)
+    values = rng.normal(size=(d.n_vertices, 2))
+    scale = np.exp(rng.normal(size=d.n_faces))  # face factors over an order of magnitude
+    W = mean_value_matrix(d.vertices, d.faces, face_scale=scale)
+    double = DirichletSolver(boundary).solve(W, values)
+    monkeypatch.setattr(tsparse, "SINGLE_MIN_UNKNOWNS", 1)
+    seen = _spy_factor_dtypes(monkeypatch)
+    single = DirichletSolver(boundary).solve(W, values)
+    assert seen == [np.float32]  # refined, no double-precision fall-back
+    np.testing.assert_allclose(single, double, rtol=0, atol=1e-11 * np.abs(double).max())
+    assert np.abs(single - double).max() > 0  # it did run in single precision
+    system = MeanValueSystem(d.vertices, d.faces, boundary)
+    np.testing.assert_allclose(system.solve_scaled(values, scale), double, rtol=0, atol=1e-11 * np.abs(double).max())
+
+
+def test_single_precision_falls_back_where_it_fails_or_does_not_converge(monkeypatch):
+    # condition number ~4e9: in single precision the matrix is singular (a zero pivot)
+    A = sp.csc_matrix(np.array([[1.0, 1.0], [1.0, 1.0 + 1e-9]]))
+    b = np.array([1.0, 2.0])
+    monkeypatch.setattr(tsparse, "SINGLE_MIN_UNKNOWNS", 1)
+    seen = _spy_factor_dtypes(monkeypatch)
+    x = lu_solve(A, b)
+    assert seen == [np.float32, np.float64]
+    np.testing.assert_array_equal(x, ordered_lu(A).solve(b))
+    np.testing.assert_allclose(A @ x, b, atol=1e-6)
+    # a refinement that has not reached REFINE_TOL when its steps run out
+    d, boundary = _disc()
+    W = mean_value_matrix(d.vertices, d.faces)
+    free = np.flatnonzero(~boundary)
+    A = sp.csc_matrix(sp.diags(np.asarray(W.sum(axis=1)).ravel()) - W)[free][:, free].tocsc()
+    b = np.linspace(-1.0, 1.0, len(free))
+    monkeypatch.setattr(tsparse, "REFINE_STEPS", 1)
+    seen.clear()
+    np.testing.assert_array_equal(lu_solve(A, b), ordered_lu(A).solve(b))
+    assert seen == [np.float32, np.float64]
 
 
 def _spd_laplacian(shift):
