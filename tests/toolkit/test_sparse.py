@@ -1,15 +1,23 @@
 """toolkit.sparse: Dirichlet solves reproduce harmonic data; MeanValueSystem equals the assembled solve;
+single-precision factorizations refine to the double-precision solve or fall back to it;
 SymmetricFactor solves every matrix of its pattern."""
 
 import numpy as np
 import pytest
 import scipy.sparse as sp
 
+import toolkit.sparse as tsparse
 from toolkit.operators import mean_value_matrix
 from toolkit.shapes import open_disc
-import toolkit.sparse as tsparse
-from toolkit.sparse import (DirichletSolver, MeanValueSystem, SymmetricFactor, fill_reducing_order, lu_solve, ordered_lu,
-                            solve_dirichlet)
+from toolkit.sparse import (
+    DirichletSolver,
+    MeanValueSystem,
+    SymmetricFactor,
+    fill_reducing_order,
+    lu_solve,
+    ordered_lu,
+    solve_dirichlet,
+)
 
 
 def _disc():
