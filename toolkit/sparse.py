@@ -36,8 +36,10 @@ PARALLEL_MIN_UNKNOWNS = 4000
 COLAMD_ABOVE = 150_000
 # Systems of at least this many unknowns are factored in single precision (half the memory
 # traffic of the factorization) and their solutions refined in double precision until the
-# error left is below REFINE_TOL of the solution's size; smaller ones gain nothing from it.
-SINGLE_MIN_UNKNOWNS = 20_000
+# error left is below REFINE_TOL of the solution's size. Smaller ones gain little, and keep
+# their double-precision bits: a relaxation that does not converge (the scorpion's) ends
+# elsewhere after any change in the last digits of its start.
+SINGLE_MIN_UNKNOWNS = 50_000
 REFINE_TOL = 1e-12
 REFINE_STEPS = 8
 
