@@ -235,7 +235,7 @@ def growth(balance: float, stages: bool) -> None:
            f"{'exponent':>8s} {'xLU':>6s}"
     print(head)
     print("-" * len(head))
-    prev, last_flips = None, 0
+    prev, last_flips, last_xlu = None, 0, float("nan")
     for name, V, F in bunny_sizes():
         ticks = cpu_ticks()
         lu = cotan_splu_seconds(V, F, repeats=1)
@@ -247,11 +247,12 @@ def growth(balance: float, stages: bool) -> None:
               f"{1e6 * sec / len(F):8.1f} {slope} {sec / lu:6.1f}  (steal {steal_share(ticks)})", flush=True)
         if stages:
             print("    " + ", ".join(f"{k} {v:.2f}" for k, v in r["stage_seconds"].items()))
-        prev, last_flips = (len(F), sec), r["flips"]
+        prev, last_flips, last_xlu = (len(F), sec), r["flips"], sec / lu
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
     print(f"peak RSS {peak:.0f} MB")
     if prev is not None and prev[0] >= BIG_TARGET_FACES:
-        print(f"speed target, {prev[0]} faces: {prev[1]:.1f} s (<= {BIG_TARGET_SECONDS:g} s: "
+        # the LU ratio beside the seconds: this machine's speed varies up to 2x from hour to hour
+        print(f"speed target, {prev[0]} faces: {prev[1]:.1f} s = {last_xlu:.2f}x LU (<= {BIG_TARGET_SECONDS:g} s: "
               f"{verdict(prev[1] <= BIG_TARGET_SECONDS)}), peak RSS (<= {BIG_TARGET_MB / 1024:g} GB: "
               f"{verdict(peak <= BIG_TARGET_MB)}), flips {last_flips} ({verdict(last_flips == 0)})")
 
