@@ -25,7 +25,7 @@ from scipy.sparse.linalg import splu
 
 from toolkit.operators import mean_value_pair_weights, mean_value_pairs
 
-__all__ = ["PARALLEL_MIN_UNKNOWNS", "COLAMD_ABOVE", "SINGLE_MIN_UNKNOWNS", "REFINE_TOL", "solve_dirichlet",
+__all__ = ["PARALLEL_MIN_UNKNOWNS", "COLAMD_ABOVE", "SINGLE_MIN_UNKNOWNS", "REFINE_TOL", "REFINE_STEPS", "solve_dirichlet",
            "DirichletSolver", "ordered_lu", "lu_solve", "fill_reducing_order", "MeanValueSystem", "SymmetricFactor"]
 
 # below this many unknowns the blocks (halves) are factored one after the other (threads cost more)
@@ -41,7 +41,7 @@ COLAMD_ABOVE = 150_000
 # elsewhere after any change in the last digits of its start.
 SINGLE_MIN_UNKNOWNS = 50_000
 REFINE_TOL = 1e-12
-REFINE_STEPS = 8
+REFINE_STEPS = 8  # most refinement solves before the double-precision fall-back
 
 
 def solve_dirichlet(W: sp.csr_matrix, fixed: NDArray[np.bool_], values: NDArray[np.float64]) -> NDArray[np.float64]:
