@@ -51,6 +51,14 @@ def _frame(S, ia, ib, ic, x, y):
 
 
 @numba.njit(cache=True, error_model="numpy", inline="always")
+def _jacobian(S, F, C, f, x, y):
+    """Face f's 2×2 Jacobian ``M = P D⁻¹`` as (m00, m01, m10, m11), with its tangent rows in ``x, y``."""
+    p00, p01, p10, p11 = _frame(S, F[f, 0], F[f, 1], F[f, 2], x, y)
+    return (p00 * C[f, 1, 0] + p01 * C[f, 2, 0], p00 * C[f, 1, 1] + p01 * C[f, 2, 1],
+            p10 * C[f, 1, 0] + p11 * C[f, 2, 0], p10 * C[f, 1, 1] + p11 * C[f, 2, 1])
+
+
+@numba.njit(cache=True, error_model="numpy", inline="always")
 def _eigensystem(m00, m01, m10, m11, ws, wa, p, grad, modes, lam):
     """Gradient (4,), Hessian eigenvectors (4, 4 rows) and clamped eigenvalues (4,) in ``vec(M)`` of
     ``ws |M|² J^-p + wa (J + 1/J)``: ``filters.sphere_relax._grad_hess``, one face."""
@@ -135,11 +143,7 @@ def newton_system(S, F, T, C, ws, wa, p, slot, g, H):
     y = np.empty(3)
     trace = 0.0
     for f in range(F.shape[0]):
-        p00, p01, p10, p11 = _frame(S, F[f, 0], F[f, 1], F[f, 2], x, y)
-        m00 = p00 * C[f, 1, 0] + p01 * C[f, 2, 0]
-        m01 = p00 * C[f, 1, 1] + p01 * C[f, 2, 1]
-        m10 = p10 * C[f, 1, 0] + p11 * C[f, 2, 0]
-        m11 = p10 * C[f, 1, 1] + p11 * C[f, 2, 1]
+        m00, m01, m10, m11 = _jacobian(S, F, C, f, x, y)
         _eigensystem(m00, m01, m10, m11, ws[f], wa[f], p, grad, modes, lam)
         # ∂vec(M)/∂δ: corner k's projected position moves by R_k δ_k, R_k = [x; y] T[v_k]
         for k in range(3):
@@ -182,11 +186,7 @@ def face_q_j(S, F, C):
     x = np.empty(3)
     y = np.empty(3)
     for f in range(nf):
-        p00, p01, p10, p11 = _frame(S, F[f, 0], F[f, 1], F[f, 2], x, y)
-        m00 = p00 * C[f, 1, 0] + p01 * C[f, 2, 0]
-        m01 = p00 * C[f, 1, 1] + p01 * C[f, 2, 1]
-        m10 = p10 * C[f, 1, 0] + p11 * C[f, 2, 0]
-        m11 = p10 * C[f, 1, 1] + p11 * C[f, 2, 1]
+        m00, m01, m10, m11 = _jacobian(S, F, C, f, x, y)
         q[f] = m00 * m00 + m01 * m01 + m10 * m10 + m11 * m11
         J[f] = m00 * m11 - m01 * m10
     return q, J
