@@ -11,6 +11,18 @@ the 3D one), so the re-solved system uses
 
 Weights stay positive, so every iterate is again a bijection of each disk.
 
+``mode = "isotropic"`` is the reading of the paper that reproduces its Table 1 (see
+``docs/concepts/paper_method.md``): each *current* disk triangle is mapped by the
+isotropic part ``(det C)^½ I`` of ``C = B⁻¹A`` (A from the current map) and the mean value
+formula is evaluated there. The mean value weights of the current disk map reproduce that
+map exactly (linear precision), so the re-solve changes only the sizes:
+
+    w_ij = Σ_{T ∋ ij} s_T · tan(α'_T/2) / |u_j - u_i|,   s_T = (det C_T)^-½ = τ_T^e · (a'_T / A_T)^½
+
+with α', u, a' the angles, positions and areas of the current disk map and A_T the surface
+area; with e = ½ it is ``(sphere area / surface area)^½``, so each solve shrinks the
+faces holding too much sphere area and opens the squeezed ones.
+
 ``mode = "cumulative"`` replaces the recomputed factor by a cumulative area correction
 ``s_T ← s_T · ρ_T^γ`` (Yoshizawa et al. 2004 style), ``ρ_T`` the normalised sphere /
 surface area ratio, with each step's factor clamped to ``[1/clamp, clamp]``: it trades
@@ -44,7 +56,9 @@ from toolkit.topology import vertex_adjacency
 from toolkit.triangles import disk_dets, flipped_faces, log_area_min, sphere_dets, triangle_areas
 from toolkit.validate import as_faces, as_vertices
 
-__all__ = ["quasi_harmonic_refine", "STRETCH_LIMITING", "FILTER"]
+__all__ = ["quasi_harmonic_refine", "MODES", "STRETCH_LIMITING", "FILTER"]
+
+MODES = ("recompute", "cumulative", "isotropic")
 
 # a moving-seam refinement whose smallest log area ratio (sphere / surface share) stays
 # below this has collapsed a part of the surface: it is redone on the fixed seam
@@ -87,8 +101,12 @@ def quasi_harmonic_refine(
     iterations : int, optional
         Number of re-solves. Default 4.
     tau_exponent : float, optional
-        ``e`` in ``s_T = τ_T^e`` (``recompute`` mode). Default 0.5 (the paper).
-    mode : {'recompute', 'cumulative'}
+        ``e`` in ``B = τ^e I``: ``s_T = τ_T^e`` (``recompute``), ``τ_T^e (a'_T / A_T)^½``
+        (``isotropic``). Default 0.5 (the paper).
+    mode : {'recompute', 'cumulative', 'isotropic'}
+        ``recompute``: ``s_T = τ_T^e`` on the 3D mean value weights; ``cumulative``: the
+        area correction below; ``isotropic``: ``s_T = τ_T^e (a'_T / A_T)^½`` on the mean
+        value weights of the current disk map (module docstring).
     gamma : float, optional
         Exponent of the cumulative area correction. Default 0.5.
     clamp : float, optional
@@ -131,8 +149,8 @@ def quasi_harmonic_refine(
     """
     V = as_vertices(vertices)
     F = as_faces(faces, len(V))
-    if mode not in ("recompute", "cumulative"):
-        raise ValueError(f"`mode` must be 'recompute' or 'cumulative', got {mode!r}")
+    if mode not in MODES:
+        raise ValueError(f"`mode` must be one of {MODES}, got {mode!r}")
     if iterations < 0:
         raise ValueError(f"`iterations` must be >= 0, got {iterations}")
     if expand_iterations < 0:
@@ -154,18 +172,24 @@ def quasi_harmonic_refine(
     done, stopped = 0, False
     fixer = _FlipFixer(F, len(V), seam, south)
     for _ in range(iterations):
+        metric = None
         if mode == "recompute":
             dd = np.abs(disk_dets(uv, F)) * 0.5
             tau = triangle_areas(S, F) / np.maximum(dd, 1e-300)
             tau = np.clip(tau, 1e-12, 1e12)
             s_new = tau ** tau_exponent
+        elif mode == "isotropic":
+            dd = np.maximum(np.abs(disk_dets(uv, F)) * 0.5, 1e-300)
+            tau = np.clip(triangle_areas(S, F) / dd, 1e-12, 1e12)
+            s_new = np.clip(tau ** tau_exponent * np.sqrt(dd / np.maximum(area3, 1e-300)), 1e-12, 1e12)
+            metric = uv
         else:
             sa = triangle_areas(S, F)
             rho = (sa / sa.sum()) / np.maximum(area3n, 1e-300)
             step = np.clip(np.maximum(rho, 1e-300) ** gamma, 1.0 / clamp, clamp)
             s_new = np.clip(s * step, 1e-8, 1e8)
         uv_in = uv if (mode != "cumulative" or seam_gamma == 0) else _move_seam(uv, S, F, seam, area3n, seam_gamma)
-        step_ok = fixer.accept(solver.solve_scaled(uv_in, s_new), uv_in)
+        step_ok = fixer.accept(solver.solve_scaled(uv_in, s_new, metric=metric), uv_in)
         if step_ok is None:
             stopped = True
             break
@@ -274,9 +298,10 @@ FILTER = FilterSpec(
         Int("iterations", default=4, min=0, max=100, doc="Number of re-solves (the map settles after a few)."),
         Float("tau_exponent", default=0.5, min=0.0, max=2.0,
               doc="Exponent e of the stereographic area factor τ in the weights (0.5 is the paper's C = B⁻¹A)."),
-        Choice("mode", default="recompute", choices=("recompute", "cumulative"),
+        Choice("mode", default="recompute", choices=MODES,
                doc="recompute: s_T = τ_T^e from the current map; cumulative: s_T ← s_T·ρ_T^γ with ρ_T the "
-                   "sphere/surface area ratio (more area-preserving, less conformal)."),
+                   "sphere/surface area ratio (more area-preserving, less conformal); isotropic: the current disk "
+                   "map's weights scaled by (det C_T)^-½ (the reading that reproduces the paper's Table 1)."),
         Float("gamma", default=0.5, min=0.0, max=2.0, doc="Exponent γ of the cumulative area correction."),
         Float("clamp", default=4.0, min=1.0, max=1e3,
               doc="The cumulative factor of one iteration is clamped to [1/clamp, clamp] (damping)."),

@@ -18,9 +18,11 @@ Stages (method §1-5, each its own filter as well):
    the sum of the two measures). It is kept only when it lowers its energy (else the report's ``notes``
    say so).
 
-``method = "paper"`` runs the paper's pipeline literally (stages 1-5 with the τ^½
-refinement recomputed 4 times, no stretch limiting, no Möbius, no relaxation; ``balance``
-is ignored) so the paper's Table 1 can be reproduced.
+``method = "paper"`` runs the paper's pipeline (stages 1-5, no stretch limiting, no
+Möbius, no relaxation; ``balance`` is ignored) with the reading of its refinement that
+reproduces its Table 1: 3 re-solves of the current disk maps' mean value weights scaled by
+``(det C)^-½`` per triangle, ``C = B⁻¹A``, ``B = √τ I`` (``quasi_harmonic_refine``'s
+``isotropic`` mode; the readings tried are in ``docs/concepts/paper_method.md``).
 
 One ``balance`` in [0, 1] moves along the angle ↔ area trade-off. 0 is the conformal
 end: stage 4 is ``conformal_refine`` instead (cotangent-harmonic re-solves of the
@@ -75,8 +77,9 @@ __all__ = ["spherical_parameterize", "balance_settings", "relax_weight", "mobius
 
 DEFAULT_BALANCE = 0.3
 METHODS = ("symsphere", "paper")
-# the paper's literal refinement (method §4): τ^½ recomputed, 4 solves, nothing else
-PAPER_SETTINGS = {"mode": "recompute", "iterations": 4, "tau_exponent": 0.5, "gamma": 1.0, "clamp": 10.0,
+# the paper's refinement as its Table 1 was made (docs/concepts/paper_method.md): the
+# isotropic part of C = B⁻¹A (B = √τ I) on the current disk map, 3 re-solves, nothing else
+PAPER_SETTINGS = {"mode": "isotropic", "iterations": 3, "tau_exponent": 0.5, "gamma": 1.0, "clamp": 10.0,
                   "seam_gamma": 0.0, "expand_iterations": 0}
 # relax_weight: w(b) = RELAX_K · b / (1 + RELAX_EPS - b), so w(0.3) = 3 and w(1) = 150
 RELAX_EPS = 0.05
@@ -299,7 +302,9 @@ def _symmetry_path(
         if stitch:
             begin("seam_stitch")
             t = time.perf_counter()
-            st = seam_stitch(V, F, sphere=S, seam=split["seam"], face_scale=rf["face_scale"])
+            # the isotropic factors scale the disk map's weights, not the 3D ones the stitching uses
+            st = seam_stitch(V, F, sphere=S, seam=split["seam"],
+                             face_scale=None if settings["mode"] == "isotropic" else rf["face_scale"])
             seconds["seam_stitch"] = time.perf_counter() - t
             S = st["sphere"]
             measure("seam_stitch", S)
@@ -439,7 +444,8 @@ def spherical_parameterize(
         Run the area-minimising Möbius normalisation. Default True.
     method : {'symsphere', 'paper'}, optional
         'symsphere' (default): the stages above plus the global relaxation; 'paper': the
-        paper's literal pipeline (``balance`` and ``mobius`` are then ignored).
+        paper's pipeline in the reading that reproduces its Table 1 (``balance`` and
+        ``mobius`` are then ignored).
     relax_iterations : int, optional
         Most Newton iterations of the relaxation (its cost: one sparse factorization each).
         Default 50; 0 skips the stage.
@@ -599,7 +605,8 @@ FILTER = FilterSpec(
         Bool("mobius", default=True, doc="Finish with the area-minimising Möbius normalisation."),
         Choice("method", default="symsphere", choices=METHODS,
                doc="'symsphere': the paper's stages, then the global flip-free relaxation (sphere_relax); "
-                   "'paper': the paper's literal pipeline (balance and mobius ignored), to reproduce its Table 1."),
+                   "'paper': the paper's pipeline (balance and mobius ignored) in the reading of its refinement "
+                   "that reproduces its Table 1 (docs/concepts/paper_method.md)."),
         Int("relax_iterations", default=50, min=0, max=1000,
             doc="Most Newton iterations of the global relaxation (one sparse factorization each); 0 skips it."),
         Float("relax_seconds", default=0.0, min=0.0, max=1e6,

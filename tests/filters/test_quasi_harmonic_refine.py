@@ -69,7 +69,7 @@ def test_tensor_weights_equal_the_closed_form():
     assert np.allclose(L2, L3, rtol=1e-8)
 
 
-@pytest.mark.parametrize("mode", ["recompute", "cumulative"])
+@pytest.mark.parametrize("mode", ["recompute", "cumulative", "isotropic"])
 def test_refinement_keeps_seam_and_bijectivity(mode):
     m, sp, hm = _setup()
     r = quasi_harmonic_refine(m.vertices, m.faces, disk_uv=hm["disk_uv"], face_half=sp["face_half"],

@@ -174,7 +174,7 @@ def test_the_paper_method_runs_the_literal_pipeline():
     e = ellipsoid((2.0, 1.0, 0.6), level=3)
     S, rep = spherical_parameterize(e.vertices, e.faces, method="paper", balance=0.8)
     assert set(rep["stages"]) == {"hemisphere_map", "quasi_harmonic_refine", "seam_stitch"}
-    assert rep["params"]["refine"]["mode"] == "recompute" and rep["params"]["refine"]["iterations"] == 4
+    assert rep["params"]["refine"]["mode"] == "isotropic" and rep["params"]["refine"]["iterations"] == 3
     assert rep["relax"] is None and rep["mobius"] is None and rep["final"]["flips"] == 0
     S2, rep2 = spherical_parameterize(e.vertices, e.faces, method="paper", balance=0.1)
     assert np.array_equal(S, S2)  # balance is ignored
