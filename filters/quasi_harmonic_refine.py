@@ -114,7 +114,7 @@ def quasi_harmonic_refine(
     face_scale : (n_faces,) float64, optional
         Starting factors of the cumulative mode (default 1).
     seam_gamma : float, optional
-        Cumulative mode only: also move the shared seam angles so that area follows where
+        Cumulative and isotropic modes: also move the shared seam angles so that area follows where
         it must go: each seam edge's angular span is multiplied by ``ρ_e^(-seam_gamma)``
         (ρ_e: sphere/surface area ratio around the edge, factor clamped to [½, 2]) and the
         spans renormalised to 2π. Angles stay strictly increasing, so the boundary stays
@@ -188,7 +188,7 @@ def quasi_harmonic_refine(
             rho = (sa / sa.sum()) / np.maximum(area3n, 1e-300)
             step = np.clip(np.maximum(rho, 1e-300) ** gamma, 1.0 / clamp, clamp)
             s_new = np.clip(s * step, 1e-8, 1e8)
-        uv_in = uv if (mode != "cumulative" or seam_gamma == 0) else _move_seam(uv, S, F, seam, area3n, seam_gamma)
+        uv_in = uv if (mode == "recompute" or seam_gamma == 0) else _move_seam(uv, S, F, seam, area3n, seam_gamma)
         step_ok = fixer.accept(solver.solve_scaled(uv_in, s_new, metric=metric), uv_in)
         if step_ok is None:
             stopped = True
@@ -221,7 +221,7 @@ def quasi_harmonic_refine(
               "expand_deficits": deficits, "stopped_early": stopped, "repaired": fixer.repaired,
               "flips": int(flipped_faces(S, F).sum()), "factorizations": solver.factorizations - fact0,
               "seam_redone": None}
-    squeezed = log_area_min(V, F, S) if mode == "cumulative" and seam_gamma > 0 else 0.0
+    squeezed = log_area_min(V, F, S) if mode != "recompute" and seam_gamma > 0 else 0.0
     if squeezed < COLLAPSE_LOG:
         # the moving seam squeezed a limb to nothing: refine again on the arc-length seam
         # and keep the better map
@@ -306,7 +306,7 @@ FILTER = FilterSpec(
         Float("clamp", default=4.0, min=1.0, max=1e3,
               doc="The cumulative factor of one iteration is clamped to [1/clamp, clamp] (damping)."),
         Float("seam_gamma", default=0.0, min=0.0, max=2.0,
-              doc="Cumulative mode: seam angles follow the area, each seam edge's span scaled by "
+              doc="Cumulative and isotropic modes: seam angles follow the area, each seam edge's span scaled by "
                   "ρ^(-seam_gamma) per iteration (0 keeps the arc-length angles)."),
         Int("expand_iterations", default=STRETCH_LIMITING["expand_iterations"], min=0, max=100,
             doc="Re-solves of the stretch-limiting pass after the refinement (0 = off): weights of the current "

@@ -84,3 +84,17 @@ def test_the_paper_preset_is_flip_free_and_trades_angle_for_area():
     start = rep["stages"]["hemisphere_map"]
     assert d["area"] < 0.7 * start["area"]
     assert d["angle"] > start["angle"]
+
+
+def test_isotropic_free_seam_stays_on_the_equator_in_order():
+    m, sp, hm = _ellipsoid_halves()
+    seam = sp["seam"]
+    r = quasi_harmonic_refine(m.vertices, m.faces, disk_uv=hm["disk_uv"], face_half=sp["face_half"], seam=seam,
+                              iterations=3, mode="isotropic", seam_gamma=0.5)
+    loop = hm["seam_loop"]
+    uv = r["disk_uv"][loop]
+    assert np.allclose(np.linalg.norm(uv, axis=1), 1.0)
+    assert np.abs(uv - hm["disk_uv"][loop]).max() > 1e-3  # the seam angles did move
+    turn = np.mod(np.diff(np.unwrap(np.arctan2(uv[:, 1], uv[:, 0]))), 2 * np.pi)
+    assert (turn > 0).all() and (turn < np.pi).all()  # still in loop order: a convex boundary
+    assert distortion(m.vertices, m.faces, r["sphere"])["flips"] == 0
