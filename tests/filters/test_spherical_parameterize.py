@@ -170,7 +170,7 @@ def test_balance_is_monotone_on_shared_meshes(name):
     assert all(d["flips"] == 0 for d in ends)
 
 
-def test_the_paper_method_runs_the_literal_pipeline():
+def test_the_paper_method_runs_the_paper_pipeline():
     e = ellipsoid((2.0, 1.0, 0.6), level=3)
     S, rep = spherical_parameterize(e.vertices, e.faces, method="paper", balance=0.8)
     assert set(rep["stages"]) == {"hemisphere_map", "quasi_harmonic_refine", "seam_stitch"}
