@@ -24,6 +24,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+import scipy.sparse as sp
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
@@ -55,6 +56,8 @@ READINGS = {
     "closed form, tau of the initial map, one solve": ({"mode": "recompute", "iterations": 1}, {}, "arc"),
     "A of the initial map, C on the current triangles, x4": ("initial_A", {}, "arc"),
     "C as a metric (C^1/2 maps each triangle), x4": ("metric", {}, "arc"),
+    "C as an FEM conductivity, div(C grad f) = 0, x4": ("fem", {}, "arc"),
+    "C^-1 as an FEM conductivity, x4": ("fem_inverse", {}, "arc"),
     "cumulative rho^1/2 on 3D weights, clamp 4, x4": ({"mode": "cumulative", "iterations": 4, "gamma": 0.5,
                                                        "clamp": 4.0}, {}, "arc"),
     "isotropic x3 (method = paper)": ({"mode": "isotropic", "iterations": 3}, {}, "arc"),
@@ -76,30 +79,49 @@ def _sqrtm(M):
     return np.einsum("fij,fj,fkj->fik", U, np.sqrt(np.maximum(w, 0.0)), U)
 
 
+def _fem_matrix(uv, F, K):
+    """``W`` with ``Σ_j W_ij (u_j - u_i) = 0`` the linear finite elements of ``div(K grad u) = 0`` on the disk map."""
+    q = uv[F]
+    d2 = disk_dets(uv, F)  # twice the signed area
+    grad = np.empty((len(F), 3, 2))
+    for k in range(3):
+        e = q[:, (k + 2) % 3] - q[:, (k + 1) % 3]
+        grad[:, k] = np.stack([-e[:, 1], e[:, 0]], axis=1) / d2[:, None]
+    pairs = [(i, j) for i in range(3) for j in range(3) if i != j]
+    vals = [-0.5 * np.abs(d2) * np.einsum("fa,fab,fb->f", grad[:, i], K, grad[:, j]) for i, j in pairs]
+    rows = np.concatenate([F[:, i] for i, _ in pairs])
+    cols = np.concatenate([F[:, j] for _, j in pairs])
+    return sp.csr_matrix((np.concatenate(vals), (rows, cols)), shape=(len(uv), len(uv)))
+
+
 def _tensor_reading(V, F, split, hm, kind, iterations=4):
-    """Re-solves with the mean value weights of the current disk triangles mapped by a per-face tensor."""
+    """Re-solves with weights built from a per-face tensor on the current disk triangles."""
     seam, south = split["seam"], hm["south"]
     uv0 = hm["disk_uv"]
     uv, S = uv0, hm["sphere"]
     A0 = quasi_harmonic_tensors(uv0, V, F, np.ones(len(F)), exponent=0.5)
     solver = DirichletSolver(seam)
-    for _ in range(iterations):
+    for k in range(iterations):
         tau = triangle_areas(S, F) / (0.5 * np.abs(disk_dets(uv, F)))
-        if kind == "initial_A":
-            T = A0 / np.sqrt(tau)[:, None, None]
+        C = quasi_harmonic_tensors(uv, V, F, tau, exponent=0.5)
+        if kind == "fem":
+            W = _fem_matrix(uv, F, C)
+        elif kind == "fem_inverse":
+            W = _fem_matrix(uv, F, np.linalg.inv(C))
         else:
-            T = _sqrtm(quasi_harmonic_tensors(uv, V, F, tau, exponent=0.5))
-        new = solver.solve(tensor_mean_value_matrix(uv, V, F, T), uv)
+            T = A0 / np.sqrt(tau)[:, None, None] if kind == "initial_A" else _sqrtm(C)
+            W = tensor_mean_value_matrix(uv, V, F, T)
+        new = solver.solve(W, uv)
         S_new = lift_halves(new, south, seam)
         dets = sphere_dets(S_new, F)
         if not (dets > 0).all():
             S_new, left = repair_flips(S_new, F, fixed=seam, dets=dets)
             if left:
-                break
+                return S, f"solve {k + 1} folds {left} faces beyond repair: kept solve {k}"
             new = stereo_project(S_new, south)
             new[seam] = uv[seam]
         uv, S = new, S_new
-    return S, None
+    return S, ""
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -122,25 +144,27 @@ def main(argv: list[str] | None = None) -> int:
             hm = maps[angles]
             t = time.perf_counter()
             if isinstance(refine, str):
-                S, scale = _tensor_reading(V, F, split, hm, refine)
+                (S, note), scale = _tensor_reading(V, F, split, hm, refine), None
             else:
                 r = quasi_harmonic_refine(V, F, disk_uv=hm["disk_uv"], face_half=split["face_half"],
                                           seam=split["seam"], system=hm["system"], **refine)
                 S, scale = r["sphere"], (None if refine["mode"] == "isotropic" else r["face_scale"])
+                note = f"stopped after {r['iterations_done']} solves" if r["stopped_early"] else ""
             if stitch.get("sweeps", 5):
                 S = seam_stitch(V, F, sphere=S, seam=split["seam"], face_scale=scale, **stitch)["sphere"]
             d = distortion(V, F, S)
-            results[label][model] = d | {"seconds": time.perf_counter() - t}
+            results[label][model] = d | {"seconds": time.perf_counter() - t, "note": note}
             print(f"{model:9s} {label:55s} angle {d['angle']:.3f} area {d['area']:.3f} flips {d['flips']} "
-                  f"(paper {pa:.2f} / {pr:.2f})", flush=True)
+                  f"(paper {pa:.2f} / {pr:.2f}) {note}", flush=True)
     print()
     print("| reading | " + " | ".join(f"{m} ({p[1]:.2f} / {p[2]:.2f})" for m, p in MODELS.items())
-          + " | largest distance | flips |")
-    print("|---|" + "---|" * (len(MODELS) + 2))
+          + " | largest distance | flips | notes |")
+    print("|---|" + "---|" * (len(MODELS) + 3))
     for label, per in results.items():
         gap = max(max(abs(per[m]["angle"] - p[1]), abs(per[m]["area"] - p[2])) for m, p in MODELS.items())
         cells = " | ".join(f"{per[m]['angle']:.3f} / {per[m]['area']:.3f}" for m in MODELS)
-        print(f"| {label} | {cells} | {gap:.3f} | {sum(per[m]['flips'] for m in MODELS)} |")
+        notes = "; ".join(f"{m}: {per[m]['note']}" for m in MODELS if per[m]["note"])
+        print(f"| {label} | {cells} | {gap:.3f} | {sum(per[m]['flips'] for m in MODELS)} | {notes} |")
     return 0
 
 
