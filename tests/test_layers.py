@@ -5,7 +5,7 @@ from pathlib import Path
 import grimp
 
 REPO = Path(__file__).resolve().parents[1]
-PACKAGES = ("toolkit", "filters", "remesh", "geometryimage")
+PACKAGES = ("toolkit", "filters", "remesh", "geometryimage", "symsphere")
 
 
 def test_layers_contracts_hold(monkeypatch):
