@@ -2,11 +2,12 @@
 
 :func:`view` shows, side by side, the model, its sphere and (when given) a remesh and the mesh
 rebuilt from a geometry image. Model and sphere carry the same quantities so a defect can be
-found on one and located on the other: the (θ, φ) chessboard of the sphere, the per-face log
-area ratio and angle distortion (from :mod:`toolkit.measures`, as in the report), the halves
-and the seam curve. With ``screenshot`` it draws one frame without a window through polyscope's
-EGL backend, so the viewer is testable headless; where EGL cannot start, the same layout is
-drawn by :mod:`toolkit.pictures` (Open3D or the software rasterizer) instead.
+found on one and located on the other: the (θ, φ) chessboard of the sphere, the log area ratio
+and the angle distortion as smooth per-vertex quantities (and the angle error per corner; from
+:mod:`toolkit.measures`, as in the report), the halves and the seam curve. With ``screenshot``
+it draws one frame without a window through polyscope's EGL backend, so the viewer is testable
+headless; where EGL cannot start, the same layout is drawn by :mod:`toolkit.pictures` (Open3D or
+the software rasterizer) instead.
 
 polyscope is an optional dependency (``pip install "symsphere[view]"``), imported only here.
 """
@@ -23,7 +24,8 @@ from numpy.typing import NDArray
 from toolkit.errors import MissingDependencyError, ParamError, SymsphereError
 from toolkit.mesh import Mesh
 
-__all__ = ["view", "load_view_meshes", "corner_sphere_coords", "SHOW", "layout_offsets", "front_camera"]
+__all__ = ["view", "load_view_meshes", "corner_sphere_coords", "distortion_quantities", "SHOW", "layout_offsets",
+           "front_camera"]
 
 #: Quantities shown on the model and the sphere; the first one is enabled by default.
 SHOW = ("checker", "area", "angle", "halves")
@@ -169,13 +171,41 @@ def _placed(meshes: dict[str, Mesh]) -> list[tuple[str, Mesh, NDArray[np.float64
     return out
 
 
-def _measures(model: Mesh) -> dict[str, NDArray[np.float64]]:
-    from toolkit.pictures import face_angle_distortion, face_log_area_ratio
+def distortion_quantities(model: Mesh) -> dict[str, NDArray[np.float64]]:
+    """The area and angle distortion of ``model``'s ``sphere`` as quantities polyscope draws smoothly.
 
-    s = model.vertex_attrs["sphere"]
-    area = face_log_area_ratio(model.vertices, model.faces, s)
-    return {"area": np.nan_to_num(area, nan=0.0, posinf=0.0, neginf=0.0),
-            "angle": face_angle_distortion(model.vertices, model.faces, s)}
+    Per face the measures jump from face to face; spread onto the vertices (and kept per corner)
+    polyscope interpolates them across the surface, so a region of distortion reads as one
+    shape on the model and on the sphere. The measures are those of the report:
+    :func:`toolkit.measures.corner_angles` and the normalised area ratio of
+    :func:`toolkit.measures.face_area_ratio`, here of each vertex's share of the area.
+
+    Returns
+    -------
+    dict
+        ``area`` (n_vertices,) float64: ``log2((A*_v/ΣA*) / (A_v/ΣA))`` with ``A_v`` a third of the
+        area of the faces around vertex v (model) and ``A*_v`` the same on the chord triangles
+        of the sphere (0 where the map keeps relative area, 0 for a vertex in no face);
+        ``angle`` (n_vertices,) float64: the mean ``|θ - θ*|`` of the corners at each vertex, in
+        degrees; ``angle_corners`` (n_faces · 3,) float64: ``|θ - θ*|`` of every corner in degrees,
+        in face order (polyscope's ``defined_on="corners"``).
+    """
+    from toolkit.measures import corner_angles
+    from toolkit.triangles import triangle_areas
+
+    v = np.asarray(model.vertices, np.float64)
+    s = np.asarray(model.vertex_attrs["sphere"], np.float64)
+    faces = np.asarray(model.faces, np.int64)
+    n = len(v)
+    corners = faces.reshape(-1)
+    share = np.bincount(corners, weights=np.repeat(triangle_areas(v, faces), 3), minlength=n) / 3.0
+    share_s = np.bincount(corners, weights=np.repeat(triangle_areas(s, faces), 3), minlength=n) / 3.0
+    with np.errstate(divide="ignore", invalid="ignore"):
+        area = np.log2((share_s / share_s.sum()) / (share / share.sum()))
+    error = np.degrees(np.abs(corner_angles(v, faces) - corner_angles(s, faces))).reshape(-1)
+    count = np.bincount(corners, minlength=n)
+    angle = np.bincount(corners, weights=error, minlength=n) / np.maximum(count, 1)
+    return {"area": np.nan_to_num(area, nan=0.0, posinf=0.0, neginf=0.0), "angle": angle, "angle_corners": error}
 
 
 def _show_polyscope(ps: Any, meshes: dict[str, Mesh], show: str, checker_count: int, aspect: float) -> None:
@@ -183,7 +213,7 @@ def _show_polyscope(ps: Any, meshes: dict[str, Mesh], show: str, checker_count: 
     ps.remove_all_structures()
     ps.set_ground_plane_mode("none")
     model = meshes["model"]
-    q = _measures(model)
+    q = distortion_quantities(model)
     amax = float(np.percentile(np.abs(q["area"]), 98)) or 1.0
     uv = corner_sphere_coords(model.vertex_attrs["sphere"], model.faces, checker_count)
     half = _half_faces(model)
@@ -198,10 +228,12 @@ def _show_polyscope(ps: Any, meshes: dict[str, Mesh], show: str, checker_count: 
             continue
         sm.add_parameterization_quantity("checker (θ, φ)", uv, defined_on="corners", coords_type="world",
                                          viz_style="checker", checker_size=1.0, enabled=show == "checker")
-        sm.add_scalar_quantity("log2 area ratio", q["area"], defined_on="faces", cmap="coolwarm",
+        sm.add_scalar_quantity("log2 area ratio", q["area"], defined_on="vertices", cmap="coolwarm",
                                vminmax=(-amax, amax), enabled=show == "area")
-        sm.add_scalar_quantity("angle distortion (degrees)", q["angle"], defined_on="faces", cmap="viridis",
+        sm.add_scalar_quantity("angle distortion (degrees)", q["angle"], defined_on="vertices", cmap="viridis",
                                enabled=show == "angle")
+        sm.add_scalar_quantity("angle distortion per corner (degrees)", q["angle_corners"], defined_on="corners",
+                               cmap="viridis", enabled=False)
         if half is not None:
             sm.add_scalar_quantity("half", half, defined_on="faces", datatype="categorical",
                                    enabled=show == "halves")

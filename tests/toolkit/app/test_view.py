@@ -110,3 +110,59 @@ def test_window_without_a_display_is_one_line(meshes, monkeypatch, capsys):
     assert main(["view", str(meshes / "ell.ply"), "--sphere", str(meshes / "ell_sphere.ply")]) == 1
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "no display" in err[0] and "--screenshot" in err[0]
+
+
+def _loop_quantities(model):
+    """Per-vertex area share and mean corner-angle error, recomputed face by face (arccos of dot products)."""
+    v, s, faces = np.asarray(model.vertices), np.asarray(model.vertex_attrs["sphere"]), np.asarray(model.faces)
+    n = len(v)
+    share, share_s, error_sum, count = np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n)
+    for f in faces:
+        for pts, acc in ((v, share), (s, share_s)):
+            a, b, c = pts[f]
+            acc[f] += 0.5 * np.linalg.norm(np.cross(b - a, c - a)) / 3.0
+        for k in range(3):
+            angles = []
+            for pts in (v, s):
+                p, q, r = pts[f[k]], pts[f[(k + 1) % 3]], pts[f[(k + 2) % 3]]
+                u, w = q - p, r - p
+                angles.append(np.arccos(np.clip(u @ w / np.linalg.norm(u) / np.linalg.norm(w), -1, 1)))
+            error_sum[f[k]] += np.degrees(abs(angles[0] - angles[1]))
+            count[f[k]] += 1
+    return np.log2((share_s / share_s.sum()) / (share / share.sum())), error_sum / count
+
+
+def test_distortion_is_per_vertex_and_recomputes_face_by_face():
+    from toolkit.app.view import distortion_quantities
+
+    m = ellipsoid((1.0, 0.6, 0.4), 2)
+    v = np.asarray(m.vertices)
+    model = m.with_attrs(vertex={"sphere": v / np.linalg.norm(v, axis=1, keepdims=True)})
+    q = distortion_quantities(model)
+    assert q["area"].shape == q["angle"].shape == (m.n_vertices,) and q["angle_corners"].shape == (3 * m.n_faces,)
+    area, angle = _loop_quantities(model)
+    assert np.allclose(q["area"], area, atol=1e-9) and np.allclose(q["angle"], angle, atol=1e-6)
+    assert np.ptp(q["area"]) > 0.5 and q["angle"].max() > 5  # a squashed ellipsoid is distorted on its sphere
+    same = distortion_quantities(model.replace(vertices=3.0 * v))  # relative areas: the scale does not matter
+    assert np.allclose(same["area"], q["area"]) and np.allclose(same["angle"], q["angle"])
+    ico = icosphere(2)
+    exact = distortion_quantities(ico.with_attrs(vertex={"sphere": ico.vertices}))  # the sphere is its own map
+    assert np.allclose(exact["area"], 0, atol=1e-12) and np.allclose(exact["angle_corners"], 0, atol=1e-9)
+
+
+def test_screenshots_of_area_and_angle_draw_with_polyscope(meshes, tmp_path):
+    pytest.importorskip("polyscope")
+    code = ("import sys; from toolkit.app.view import view\n"
+            "for show in ('area', 'angle'):\n"
+            "    info = view(sys.argv[1], sys.argv[2], screenshot=f'{sys.argv[3]}/{show}.png', show=show, width=320,\n"
+            "                height=160, backend='polyscope')\n"
+            "    print(show, info['backend'])\n")
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(REPO), os.environ.get("PYTHONPATH", "")]))
+    proc = subprocess.run([sys.executable, "-c", code, str(meshes / "ell.ply"), str(meshes / "ell_sphere.ply"),
+                           str(tmp_path)], capture_output=True, text=True, timeout=120, cwd=tmp_path, env=env)
+    assert proc.returncode == 0, proc.stderr
+    ours = [line for line in proc.stdout.splitlines() if not line.startswith("[polyscope]")]
+    assert ours == ["area polyscope (openGL3_egl)", "angle polyscope (openGL3_egl)"]
+    for show in ("area", "angle"):
+        img = read_png(str(tmp_path / f"{show}.png"))
+        assert img.shape == (160, 320, 3) and _drawn_fraction(tmp_path / f"{show}.png") > 0.05
