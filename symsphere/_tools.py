@@ -81,7 +81,7 @@ def compare(mesh: Any, methods: str | Sequence[str] = DEFAULT_METHODS, *,
 def report(mesh: Any, out_dir: str | os.PathLike, *, force: bool = False, sphere: str | os.PathLike | None = None,
            remesh_level: int = 4, geometry_image: bool = True, width: int = 640, height: int = 480,
            embed: bool = False, backend: str = "auto", sweep: Sequence[float] | None = None,
-           name: str = "mesh", log: Callable[[str], None] | None = None) -> dict[str, Any]:
+           name: str | None = None, log: Callable[[str], None] | None = None) -> dict[str, Any]:
     """Parameterize, remesh, geometry image, pictures and ``out_dir/report.html`` (``symsphere report``).
 
     Parameters
@@ -89,6 +89,7 @@ def report(mesh: Any, out_dir: str | os.PathLike, *, force: bool = False, sphere
     mesh : path, SphereMap, (V, F) arrays or any supported mesh object
         A SphereMap's parameterization is used as it is; an object in memory is written to a
         temporary PLY named ``name`` first, so the outputs are named ``<name>_sphere.ply``, ...
+        (default: the stem of the file a SphereMap came from, else ``mesh``).
     out_dir : path
         The folder to write (replaced only with ``force``; never one holding the input).
     sphere : path, optional
@@ -119,6 +120,9 @@ def report(mesh: Any, out_dir: str | os.PathLike, *, force: bool = False, sphere
     check_output_folder("-o", out_dir, [path, sphere_path], force=force)
     if path is not None:
         return make_report(path, out_dir, **options)
+    if name is None:
+        origin = mesh.source.path if isinstance(mesh, SphereMap) else None
+        name = os.path.splitext(os.path.basename(origin))[0] if origin else "mesh"
     if os.sep in name or not name:
         raise ParamError(f"name = {name!r}: must be a file name without a folder")
     with tempfile.TemporaryDirectory(prefix="symsphere-report-") as tmp:

@@ -163,6 +163,11 @@ def test_report_matches_the_cli(small, tmp_path):
     memory = symsphere.report((m.vertices, m.faces), tmp_path / "mem", name="ell", remesh_level=2,
                               geometry_image=False, width=64, height=48)
     same_mesh(read_mesh(os.path.join(memory["folder"], "ell_remesh2.ply")), read_mesh(str(tmp_path / "cli" / "ell_remesh2.ply")))
+    s = symsphere.parameterize(small, balance=0.6)
+    mapped = symsphere.report(s, tmp_path / "map", remesh_level=1, geometry_image=False, width=64, height=48)
+    assert any("already carries a 'sphere'" in note for note in mapped["notes"])  # the map is used, not recomputed
+    kept = read_mesh(os.path.join(mapped["folder"], "ell_sphere.ply")).vertex_attrs["sphere"]
+    assert np.array_equal(kept, s.sphere)
 
 
 def _graph(folder: Path, mesh: Path) -> Path:
