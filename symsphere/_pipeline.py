@@ -276,7 +276,11 @@ def _with_sphere(mesh_or_map: Any, sphere: Any = None, *, compute: bool = True, 
         elif isinstance(sphere, SphereMap):
             other, where = sphere.mesh, "sphere"
         else:
-            other, where = Mesh(np.asarray(sphere, np.float64), surface.faces), "sphere"
+            positions, where = np.asarray(sphere, np.float64), "sphere"
+            if positions.ndim != 2 or positions.shape != surface.vertices.shape:
+                raise MeshValidationError(f"sphere: positions of shape {positions.shape}, but the mesh has "
+                                          f"{surface.n_vertices} vertices; the sphere must come from this mesh")
+            other = Mesh(positions, surface.faces)
         return attach_sphere(surface, other, where), source, None
     if "sphere" in surface.vertex_attrs:
         if require:

@@ -294,7 +294,8 @@ def filters(*, meshlab: bool = False) -> list[Any]:
     Parameters
     ----------
     meshlab : bool
-        Also MeshLab's filters (``meshlab.<name>``; about 280, built from pymeshlab's list).
+        Also MeshLab's filters that can be graph nodes (``meshlab.<name>``, built from pymeshlab's
+        list; those that write files themselves cannot).
 
     Returns
     -------
@@ -317,7 +318,12 @@ def filters(*, meshlab: bool = False) -> list[Any]:
             warnings.warn(str(exc), stacklevel=2)
     specs.sort(key=lambda s: (s.category, s.id))
     if meshlab:
-        specs += [registry.get(fid) for fid in registry.ids(include_meshlab=True) if fid.startswith("meshlab.")]
+        for fid in registry.ids(include_meshlab=True):
+            if fid.startswith("meshlab."):
+                try:
+                    specs.append(registry.get(fid))
+                except GraphError:  # a MeshLab filter that writes files itself cannot be a node
+                    continue
     return specs
 
 

@@ -238,3 +238,21 @@ def test_view_screenshot_matches_the_cli(small, tmp_path):
         t = torus()
         symsphere.view((t.vertices, t.faces), screenshot=tmp_path / "t.png", backend="pictures")
     assert not (tmp_path / "t.png").exists()
+
+
+@pytest.mark.parametrize("argv, call", [
+    (["gim", "{m}", "--error", "0.01%", "--max-size", "9", "-q"],
+     lambda m: symsphere.geometry_image(m, error="0.01%", max_size=9)),  # the retry at balance 0.6 too
+    (["remesh", "{m}", "--error", "0.01%", "--max-level", "2"], lambda m: symsphere.remesh(m, error="0.01%", max_level=2)),
+    (["param", "{m}", "--balance", "1.5"], lambda m: symsphere.parameterize(m, balance=1.5)),
+    (["remesh", "{m}", "--level", "99"], lambda m: symsphere.remesh(m, level=99)),
+])
+def test_failures_raise_the_cli_line(small, tmp_path, capsys, argv, call):
+    out = tmp_path / ("o.exr" if argv[0] == "gim" else "o.ply")
+    assert main([a.format(m=small) for a in argv] + ["-o", str(out)]) in (1, 2)
+    err = [ln for ln in capsys.readouterr().err.splitlines() if ln.strip()]
+    with pytest.raises(SymsphereError) as exc:
+        call(str(small))
+    name = type(exc.value).__name__
+    assert err == [f"{'error' if name == 'SymsphereError' else name}: {exc.value}"]  # the command's one line
+    assert not out.exists()
