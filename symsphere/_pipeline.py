@@ -8,8 +8,9 @@ writing a file. Results come back in the input's kind (:mod:`symsphere._convert`
 
 from __future__ import annotations
 
+import contextlib
 import os
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from typing import Any
 
 import numpy as np
@@ -32,6 +33,18 @@ Progress = Callable[[float, str], None]
 
 _TRIMESH_HINT = ("; trimesh.load() splits the vertices at UV seams and merges others by default: load with "
                  "process=False, maintain_order=True to keep the file's vertices")
+
+
+@contextlib.contextmanager
+def _progress(progress: Progress | bool | None, label: str) -> Iterator[Progress | None]:
+    """``progress`` as a filter callback: ``True`` shows the command's progress on stderr under ``label``."""
+    if progress is True:
+        from toolkit.app.progress import StageProgress
+
+        with StageProgress(label) as bar:
+            yield bar
+    else:
+        yield progress or None
 
 
 def _given(**params: Any) -> dict[str, Any]:
@@ -205,7 +218,7 @@ class GeometryImage:
 
 # ------------------------------------------------------------------------- functions
 def parameterize(mesh: Any, *, balance: float | None = None, method: str | None = None,
-                 progress: Progress | None = None, **params: Any) -> SphereMap:
+                 progress: Progress | bool | None = None, **params: Any) -> SphereMap:
     """Map a closed genus-0 mesh bijectively onto the unit sphere (``symsphere param``).
 
     Parameters
@@ -216,8 +229,8 @@ def parameterize(mesh: Any, *, balance: float | None = None, method: str | None 
         0 the conformal end, 1 the area-preserving end (default: the filter's).
     method : {'symsphere', 'paper'}, optional
         ``'paper'`` runs the paper's literal pipeline (default: the filter's).
-    progress : callable, optional
-        ``progress(fraction, stage)`` per stage.
+    progress : callable or bool, optional
+        ``progress(fraction, stage)`` per stage; ``True`` shows the command's progress on stderr.
     **params
         Other parameters of ``spherical_parameterize`` (``split_mode``, ``relax_iterations``, ...).
 
@@ -245,7 +258,9 @@ def parameterize(mesh: Any, *, balance: float | None = None, method: str | None 
     written = _given(balance=balance, method=method, **params)
     registry.get(PARAMETERIZE).check_params(dict(written), "param")
     _check_trimesh(surface, source, f"{source.where}: input 'mesh'")
-    out, report = run_filter(registry.get(PARAMETERIZE), [surface], written, where=source.where, progress=progress)
+    with _progress(progress, f"{source.where}: param") as callback:
+        out, report = run_filter(registry.get(PARAMETERIZE), [surface], written, where=source.where,
+                                 progress=callback)
     return SphereMap(out, report, source)
 
 
@@ -444,7 +459,7 @@ def remesh(mesh_or_map: Any, *, level: int | None = None, error: float | str | N
 def geometry_image(mesh_or_map: Any, *, size: int | None = None, error: float | str | None = None,
                    sphere: Any = None, balance: float | None = None, max_size: int | None = None,
                    octahedral_map: str | None = None, pixel_type: str | None = None, equalize: str | None = None,
-                   compression: str | None = None, progress: Progress | None = None) -> GeometryImage:
+                   compression: str | None = None, progress: Progress | bool | None = None) -> GeometryImage:
     """An octahedral geometry image, its size fixed or picked by a measured error bound (``symsphere gim``).
 
     Parameters
@@ -463,8 +478,8 @@ def geometry_image(mesh_or_map: Any, *, size: int | None = None, error: float | 
         Balance of the parameterization computed here (not with a map or ``sphere``).
     max_size, octahedral_map, pixel_type, equalize, compression : optional
         The ``geometry_image`` filter's parameters.
-    progress : callable, optional
-        ``progress(fraction, stage)``.
+    progress : callable or bool, optional
+        ``progress(fraction, stage)``; ``True`` shows the command's progress on stderr.
 
     Returns
     -------
@@ -494,15 +509,21 @@ def geometry_image(mesh_or_map: Any, *, size: int | None = None, error: float | 
         if mapped:
             raise ParamError("--balance applies to the parameterization gim runs itself; not with --sphere")
         registry.get(PARAMETERIZE).check_params({"balance": balance}, "gim")
-    surface, source, param_report = _with_sphere(mesh_or_map, sphere, progress=progress, balance=balance)
+    label = (mesh_or_map.source.where if isinstance(mesh_or_map, SphereMap) else
+             os.path.basename(os.fspath(mesh_or_map)) if isinstance(mesh_or_map, (str, os.PathLike)) else "mesh")
+    with _progress(progress if not mapped else None, f"{label}: param") as callback:
+        surface, source, param_report = _with_sphere(mesh_or_map, sphere, progress=callback, balance=balance)
     computed = param_report is not None and not isinstance(mesh_or_map, SphereMap)
     where = f"{source.where}: gim"
-    out, report = run_filter(spec, [surface], params, where=where, progress=progress)
+    with _progress(progress, f"{source.where}: gim") as callback:
+        out, report = run_filter(spec, [surface], params, where=where, progress=callback)
     if report.get("error_met") is False and computed and "size" not in params and balance is None:
         default = registry.get(PARAMETERIZE).param("balance").default
         first = {"balance": default, "size": report["size"], "error_pct": report["error_pct"]}
-        surface2, _, param_report2 = _with_sphere(as_mesh(mesh_or_map)[0], progress=progress, balance=RETRY_BALANCE)
-        out2, report2 = run_filter(spec, [surface2], params, where=where, progress=progress)
+        with _progress(progress, f"{source.where}: param (balance {RETRY_BALANCE})") as callback:
+            surface2, _, param_report2 = _with_sphere(mesh_or_map, progress=callback, balance=RETRY_BALANCE)
+        with _progress(progress, f"{source.where}: gim (balance {RETRY_BALANCE})") as callback:
+            out2, report2 = run_filter(spec, [surface2], params, where=where, progress=callback)
         better = report2["error_met"] or report2["error"] < report["error"]
         if better:
             out, report, param_report, surface = out2, report2, param_report2, surface2

@@ -256,3 +256,12 @@ def test_failures_raise_the_cli_line(small, tmp_path, capsys, argv, call):
     name = type(exc.value).__name__
     assert err == [f"{'error' if name == 'SymsphereError' else name}: {exc.value}"]  # the command's one line
     assert not out.exists()
+
+
+def test_progress_lines_as_the_command_prints_them(small, capsys):
+    symsphere.parameterize(small, progress=True)
+    lines = capsys.readouterr().err.splitlines()
+    assert lines[0].startswith("ell.ply: param:") and lines[-1].startswith("ell.ply: param: done in")
+    seen = []
+    symsphere.parameterize(small, progress=lambda fraction, stage: seen.append((fraction, stage)))
+    assert seen and all(0.0 <= f <= 1.0 for f, _ in seen) and [f for f, _ in seen] == sorted(f for f, _ in seen)
