@@ -206,6 +206,7 @@ class GeometryImage:
         path = os.path.abspath(os.fspath(path))
         check_outputs({"path": path, "preview": preview}, [self.source.path], force=force)
         _, written = registry.get("geometry_image_write").run(self._rebuilt, path=path, force=force)
+        self.report["path"] = written["path"]  # as `symsphere gim --report` records it; view(gim=...) draws it
         if preview:
             from geometryimage.preview import write_normal_preview
 

@@ -84,6 +84,11 @@ def test_gim_and_gim_mesh_match_the_cli(work, spot_map, cli_sphere):
     b, cb, _ = read_exr(str(work / "api.exr"))
     assert ca == cb == g.channels and np.array_equal(a, b) and np.array_equal(b, g.image)
     assert read_png(str(work / "api.png")).shape[:2] == (65, 65)
+    assert g.report["path"] == str(work / "api.exr")
+    info = symsphere.view(spot_map, gim=g, screenshot=work / "gim_view.png", backend="pictures", width=600, height=200)
+    assert info["structures"] == ["model", "sphere", "gim"]
+    with pytest.raises(ParamError, match="was not saved"):
+        symsphere.view(spot_map, gim=symsphere.geometry_image(spot_map, size=9), screenshot=work / "x.png")
     cli("gim-mesh", work / "cli.exr", "-o", work / "gim_mesh.ply")
     rebuilt = read_mesh(str(work / "gim_mesh.ply"))
     same_mesh(symsphere.mesh_from_image(work / "cli.exr"), rebuilt)
