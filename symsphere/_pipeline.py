@@ -17,6 +17,10 @@ import numpy as np
 
 from symsphere._convert import KINDS, Source, as_mesh, to_kind
 from toolkit import registry
+from toolkit.app.commands.gim import FILTER as GIM
+from toolkit.app.commands.gim import RETRY_BALANCE  # the balance of gim's one retry, written once
+from toolkit.app.commands.remesh import ADAPTIVE, UNIFORM
+from toolkit.app.inputs import PARAMETERIZE
 from toolkit.errors import MeshValidationError, ParamError, SymsphereError
 from toolkit.execute import run_filter
 from toolkit.mesh import Mesh
@@ -24,11 +28,6 @@ from toolkit.mesh import Mesh
 __all__ = ["SphereMap", "GeometryImage", "parameterize", "check", "repair", "remesh", "geometry_image",
            "mesh_from_image", "render"]
 
-PARAMETERIZE = "spherical_parameterize"
-UNIFORM, ADAPTIVE = "remesh_uniform", "remesh_adaptive"
-GIM = "geometry_image"
-# Balance of the one retry when the default parameterization's image misses the bound (as `symsphere gim`).
-RETRY_BALANCE = 0.6
 Progress = Callable[[float, str], None]
 
 _TRIMESH_HINT = ("; trimesh.load() splits the vertices at UV seams and merges others by default: load with "
