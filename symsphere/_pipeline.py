@@ -18,10 +18,10 @@ import numpy as np
 from symsphere._convert import KINDS, Source, as_mesh, to_kind
 from toolkit import registry
 from toolkit.app.commands.gim import FILTER as GIM
-from toolkit.app.commands.gim import RETRY_BALANCE  # the balance of gim's one retry, written once
-from toolkit.app.commands.remesh import ADAPTIVE, UNIFORM
+from toolkit.app.commands.gim import RETRY_BALANCE, keep_better, no_size_meets
+from toolkit.app.commands.remesh import ADAPTIVE, UNIFORM, unmet_bound
 from toolkit.app.inputs import PARAMETERIZE
-from toolkit.errors import MeshValidationError, ParamError, SymsphereError
+from toolkit.errors import MeshValidationError, ParamError
 from toolkit.execute import run_filter
 from toolkit.mesh import Mesh
 
@@ -447,11 +447,7 @@ def remesh(mesh_or_map: Any, *, level: int | None = None, error: float | str | N
     where = f"{source.where}: remesh"
     out, report = run_filter(spec, [surface], params, where=where)
     if report.get("error_met") is False:
-        raise SymsphereError(
-            f"{where}: measured Hausdorff {report['hausdorff']:.6g} ({report['hausdorff_pct']:.3f}% of diagonal) "
-            f"exceeds the bound {report['resolved']['error']:.6g} with refinement up to level "
-            f"{report['resolved']['max_level']}; the parameterization compresses parts of this surface too much "
-            "for that depth (nothing written)")
+        raise unmet_bound(where, report)
     result = to_kind(out, source.kind)
     return (result, report) if return_report else result
 
@@ -518,22 +514,16 @@ def geometry_image(mesh_or_map: Any, *, size: int | None = None, error: float | 
     with _progress(progress, f"{source.where}: gim") as callback:
         out, report = run_filter(spec, [surface], params, where=where, progress=callback)
     if report.get("error_met") is False and computed and "size" not in params and balance is None:
-        default = registry.get(PARAMETERIZE).param("balance").default
-        first = {"balance": default, "size": report["size"], "error_pct": report["error_pct"]}
-        with _progress(progress, f"{source.where}: param (balance {RETRY_BALANCE})") as callback:
-            surface2, _, param_report2 = _with_sphere(mesh_or_map, progress=callback, balance=RETRY_BALANCE)
-        with _progress(progress, f"{source.where}: gim (balance {RETRY_BALANCE})") as callback:
-            out2, report2 = run_filter(spec, [surface2], params, where=where, progress=callback)
-        better = report2["error_met"] or report2["error"] < report["error"]
-        if better:
-            out, report, param_report, surface = out2, report2, param_report2, surface2
-        report["retry"] = {"balance": RETRY_BALANCE, "first_attempt": first, "kept": "retry" if better else "first"}
+        def again() -> tuple[Mesh, dict[str, Any], dict[str, Any] | None]:
+            with _progress(progress, f"{source.where}: param (balance {RETRY_BALANCE})") as callback:
+                surface2, _, param_report2 = _with_sphere(mesh_or_map, progress=callback, balance=RETRY_BALANCE)
+            with _progress(progress, f"{source.where}: gim (balance {RETRY_BALANCE})") as callback:
+                out2, report2 = run_filter(spec, [surface2], params, where=where, progress=callback)
+            return out2, report2, param_report2
+
+        out, report, param_report = keep_better((out, report, param_report), again)
     if report.get("error_met") is False and "size" not in params:
-        raise SymsphereError(
-            f"{where}: no size up to max_size = {report['resolved']['max_size']} meets the bound "
-            f"{report['error_bound']:.6g} ({100 * report['error_bound'] / surface.bbox_diagonal:.3f}% of diagonal); "
-            f"best error reached {report['error']:.6g} ({report['error_pct']:.3f}%) at {report['size']}x{report['size']}"
-            "; raise --max-size or the bound (nothing written)")
+        raise no_size_meets(where, report, surface.bbox_diagonal)
     return GeometryImage(out, report, source, param_report)
 
 

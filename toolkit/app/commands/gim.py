@@ -13,6 +13,8 @@ from __future__ import annotations
 
 import argparse
 import os
+from collections.abc import Callable
+from typing import Any
 
 NAME = "gim"
 HELP = "octahedral geometry image (EXR), size fixed or picked by an error bound"
@@ -43,12 +45,45 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("-q", "--quiet", action="store_true", help="no progress on stderr")
 
 
+def keep_better(first: tuple[Any, dict[str, Any], dict[str, Any] | None],
+                again: Callable[[], tuple[Any, dict[str, Any], dict[str, Any] | None]]
+                ) -> tuple[Any, dict[str, Any], dict[str, Any] | None]:
+    """The retry of an image that missed its bound: ``again()`` at :data:`RETRY_BALANCE`, the better one kept.
+
+    ``first`` and ``again()`` are ``(image mesh, geometry_image report, parameterization report)``;
+    the kept report says what happened under ``retry``.
+    """
+    from toolkit import registry
+    from toolkit.app.inputs import PARAMETERIZE
+
+    out, report, param_report = first
+    default = registry.get(PARAMETERIZE).param("balance").default
+    attempt = {"balance": default, "size": report["size"], "error_pct": report["error_pct"]}
+    out2, report2, param_report2 = again()
+    better = report2["error_met"] or report2["error"] < report["error"]
+    if better:
+        out, report, param_report = out2, report2, param_report2
+    report["retry"] = {"balance": RETRY_BALANCE, "first_attempt": attempt, "kept": "retry" if better else "first"}
+    return out, report, param_report
+
+
+def no_size_meets(where: str, report: dict[str, Any], diagonal: float) -> Exception:
+    """The error of a size search that found no size within the bound (nothing is written)."""
+    from toolkit.errors import SymsphereError
+
+    return SymsphereError(
+        f"{where}: no size up to max_size = {report['resolved']['max_size']} meets the bound "
+        f"{report['error_bound']:.6g} ({100 * report['error_bound'] / diagonal:.3f}% of diagonal); "
+        f"best error reached {report['error']:.6g} ({report['error_pct']:.3f}%) at {report['size']}x{report['size']}"
+        "; raise --max-size or the bound (nothing written)")
+
+
 def run(args: argparse.Namespace) -> int:
     from toolkit import registry
     from toolkit.app.inputs import PARAMETERIZE, mesh_with_sphere
     from toolkit.app.options import filter_params
     from toolkit.app.progress import StageProgress
-    from toolkit.errors import ParamError, SymsphereError
+    from toolkit.errors import ParamError
     from toolkit.execute import run_filter
     from toolkit.io.jsonfile import write_json
     from toolkit.io.paths import check_outputs
@@ -69,22 +104,16 @@ def run(args: argparse.Namespace) -> int:
     with StageProgress(f"{name}: gim", quiet=args.quiet) as progress:
         out, report = run_filter(spec, [mesh], params, where=where, progress=progress)
     if report.get("error_met") is False and not (args.sphere or "size" in params or balance is not None):
-        default = registry.get(PARAMETERIZE).param("balance").default
-        first = {"balance": default, "size": report["size"], "error_pct": report["error_pct"]}
-        with StageProgress(f"{name}: param (balance {RETRY_BALANCE})", quiet=args.quiet) as progress:
-            mesh2, param_report2 = mesh_with_sphere(args.mesh, None, progress, balance=RETRY_BALANCE)
-        with StageProgress(f"{name}: gim (balance {RETRY_BALANCE})", quiet=args.quiet) as progress:
-            out2, report2 = run_filter(spec, [mesh2], params, where=where, progress=progress)
-        better = report2["error_met"] or report2["error"] < report["error"]
-        if better:
-            out, report, param_report = out2, report2, param_report2
-        report["retry"] = {"balance": RETRY_BALANCE, "first_attempt": first, "kept": "retry" if better else "first"}
+        def again() -> tuple[Any, dict[str, Any], dict[str, Any] | None]:
+            with StageProgress(f"{name}: param (balance {RETRY_BALANCE})", quiet=args.quiet) as progress:
+                mesh2, param_report2 = mesh_with_sphere(args.mesh, None, progress, balance=RETRY_BALANCE)
+            with StageProgress(f"{name}: gim (balance {RETRY_BALANCE})", quiet=args.quiet) as progress:
+                out2, report2 = run_filter(spec, [mesh2], params, where=where, progress=progress)
+            return out2, report2, param_report2
+
+        out, report, param_report = keep_better((out, report, param_report), again)
     if report.get("error_met") is False and "size" not in params:
-        raise SymsphereError(
-            f"{where}: no size up to max_size = {report['resolved']['max_size']} meets the bound "
-            f"{report['error_bound']:.6g} ({100 * report['error_bound'] / mesh.bbox_diagonal:.3f}% of diagonal); "
-            f"best error reached {report['error']:.6g} ({report['error_pct']:.3f}%) at {report['size']}x{report['size']}"
-            "; raise --max-size or the bound (nothing written)")
+        raise no_size_meets(where, report, mesh.bbox_diagonal)
     out, written = registry.get("geometry_image_write").run(out, path=os.path.abspath(args.output), force=args.force)
     report["path"] = written["path"]
     if args.preview:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import os
+from typing import Any
 
 NAME = "remesh"
 HELP = "icosahedral remesh: uniform level K, or adaptive within an error bound"
@@ -25,11 +26,21 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("--force", action="store_true")
 
 
+def unmet_bound(where: str, report: dict[str, Any]) -> Exception:
+    """The error of an adaptive remesh whose measured distance exceeds its bound (nothing is written)."""
+    from toolkit.errors import SymsphereError
+
+    return SymsphereError(
+        f"{where}: measured Hausdorff {report['hausdorff']:.6g} ({report['hausdorff_pct']:.3f}% of diagonal) "
+        f"exceeds the bound {report['resolved']['error']:.6g} with refinement up to level "
+        f"{report['resolved']['max_level']}; the parameterization compresses parts of this surface too much "
+        "for that depth (nothing written)")
+
+
 def run(args: argparse.Namespace) -> int:
     from toolkit import registry
     from toolkit.app.inputs import mesh_with_sphere
     from toolkit.app.options import filter_params
-    from toolkit.errors import SymsphereError
     from toolkit.execute import run_filter
     from toolkit.io import write_mesh
     from toolkit.io.jsonfile import write_json
@@ -49,11 +60,7 @@ def run(args: argparse.Namespace) -> int:
     mesh, param_report = mesh_with_sphere(args.mesh, args.sphere)
     out, report = run_filter(spec, [mesh], params, where=where)
     if report.get("error_met") is False:
-        raise SymsphereError(
-            f"{where}: measured Hausdorff {report['hausdorff']:.6g} ({report['hausdorff_pct']:.3f}% of diagonal) "
-            f"exceeds the bound {report['resolved']['error']:.6g} with refinement up to level "
-            f"{report['resolved']['max_level']}; the parameterization compresses parts of this surface too much "
-            "for that depth (nothing written)")
+        raise unmet_bound(where, report)
     write_mesh(out, args.output, force=args.force)
     if args.report:
         write_json(args.report, {"input": os.path.abspath(args.mesh), "output": os.path.abspath(args.output),
