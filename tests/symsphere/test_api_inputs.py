@@ -110,12 +110,15 @@ def test_the_issue_one_liner_prints_trimesh_5120_0():
     assert proc.stdout.strip() == "Trimesh (5120, 3) 0"
 
 
-def test_a_remesh_of_a_trimesh_carries_its_sphere(reference):
+def test_a_remesh_of_a_trimesh_carries_its_sphere(spot, reference):
     trimesh = pytest.importorskip("trimesh")
     s = symsphere.parameterize(trimesh.load(SPOT, process=False, maintain_order=True))
     r = s.remesh(level=2)
     sphere = np.asarray(r.vertex_attributes["sphere"])
     assert sphere.shape == (162, 3) and (_orientation(sphere, np.asarray(r.faces)) > 0).all()
+    on_sphere = s.sphere_mesh()  # the sphere as a trimesh, the surface positions carried along
+    assert isinstance(on_sphere, trimesh.Trimesh) and np.array_equal(on_sphere.vertices, s.sphere)
+    assert np.array_equal(on_sphere.vertex_attributes["surface"], spot[0])
 
 
 def test_default_trimesh_processing_is_an_open_boundary_error():
