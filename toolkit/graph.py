@@ -17,6 +17,7 @@ import json
 import os
 import re
 import sys
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -24,6 +25,7 @@ from toolkit import __version__, registry
 from toolkit.errors import GraphError, did_you_mean
 from toolkit.execute import Progress, run_filter
 from toolkit.filterspec import FilterSpec
+from toolkit.io.atomic import output_run
 from toolkit.io.jsonfile import write_json
 from toolkit.io.paths import check_outputs
 from toolkit.mesh import Mesh
@@ -37,6 +39,13 @@ except ModuleNotFoundError:  # Python 3.10
 
 # ----------------------------------------------------------------------------- graph
 SCHEMA = 1
+PROVENANCE_SUFFIX = ".provenance.json"
+
+
+def provenance_path(path: str) -> str:
+    """The provenance sidecar written beside the graph output ``path``."""
+    return f"{path}{PROVENANCE_SUFFIX}"
+
 _ID = re.compile(r"^[A-Za-z_][A-Za-z0-9_\-]*$")
 _NODE_KEYS = {"id", "type", "inputs", "params"}
 
@@ -194,14 +203,21 @@ class Graph:
                 available[nid] = set(spec.produces)
             else:
                 available[nid] = None if upstream is None else upstream | set(spec.produces)
-        self._check_files(checked, force=True)
+        self._check_files(checked, force=True, claim=False)
         return checked
 
-    def _check_files(self, checked: dict[str, dict[str, Any]], force: bool) -> None:
-        """No write replaces a file the graph reads (or the graph file); none exists unless ``force``."""
+    def _check_files(self, checked: dict[str, dict[str, Any]], force: bool,
+                     owned: Callable[[str], bool] | None = None, claim: bool = True) -> None:
+        """No write (nor its provenance sidecar) replaces a file the graph reads or the graph file; none
+        exists unless ``force`` (or ``owned`` says symsphere wrote it); inside an output run each is locked."""
         reads, writes = self.files(checked)
-        check_outputs({f"{self._where(self.nodes[nid])}{name} =": path for nid, name, path in writes},
-                      [path for _, _, path in reads] + ([self.path] if self.path else []), force=force)
+        outputs: dict[str, str] = {}
+        for nid, name, path in writes:
+            label = f"{self._where(self.nodes[nid])}{name} ="
+            outputs[label] = path
+            outputs[f"{label} {os.path.basename(path)}, its provenance"] = provenance_path(path)
+        check_outputs(outputs, [path for _, _, path in reads] + ([self.path] if self.path else []), force=force,
+                      owned=owned, claim=claim)
 
     def base_dir(self) -> str:
         """The folder relative paths are resolved against: the graph file's, else the working directory."""
@@ -238,15 +254,22 @@ class Graph:
 
     # ------------------------------------------------------------------- running
     def run(self, targets: list[str] | None = None, *, progress: bool | Progress = False,
-            force: bool = False, cache: Any = None) -> GraphResult:
+            force: bool = False, cache: Any = None, owned: Callable[[str], bool] | None = None) -> GraphResult:
         """Validate, then run the targets' ancestors in order; write provenance beside written files.
 
-        ``force`` lets writer nodes replace existing files; ``cache`` (a :class:`toolkit.cache.Cache`)
-        reuses results of nodes whose filter, version, params and inputs are unchanged.
+        ``force`` lets writer nodes replace existing files; ``owned(path)`` names existing files
+        symsphere wrote that may be replaced without it; ``cache`` (a :class:`toolkit.cache.Cache`)
+        reuses results of nodes whose filter, version, params and inputs are unchanged. All or
+        nothing: every file is renamed into place only when the whole graph succeeded.
         """
+        with output_run():
+            return self._run(targets, progress, force, cache, owned)
+
+    def _run(self, targets: list[str] | None, progress: bool | Progress, force: bool, cache: Any,
+             owned: Callable[[str], bool] | None) -> GraphResult:
         checked = self.validate()
         order = self.order(targets)
-        self._check_files({nid: checked[nid] for nid in order}, force)
+        self._check_files({nid: checked[nid] for nid in order}, force, owned)
         base_dir = self.base_dir()
         outputs: dict[str, dict[str, Mesh]] = {}
         reports: dict[str, dict[str, Any]] = {}
@@ -286,7 +309,7 @@ class Graph:
             "graph_file": os.path.abspath(self.path) if self.path else None,
             "graph": self.to_toml(),
         }
-        write_json(f"{target}.provenance.json", record)
+        write_json(provenance_path(target), record)
 
     # ---------------------------------------------------------------------- TOML
     @classmethod

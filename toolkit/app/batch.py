@@ -55,6 +55,7 @@ from typing import Any
 from toolkit.errors import GraphError, SymsphereError
 from toolkit.graph import Graph
 from toolkit.io.jsonfile import write_json
+from toolkit.io.locks import LOCK_SUFFIX, OutputLock
 
 __all__ = [
     "BatchSummary",
@@ -139,7 +140,11 @@ def _names(inputs: Sequence[str]) -> list[str]:
             stem = f"{stem}_{os.path.splitext(path)[1].lstrip('.').lower()}"
         names.append(stem)
     seen: dict[str, str] = {}
+    reserved = {f"{SUMMARY_NAME}.csv", f"{SUMMARY_NAME}.json"}
     for path, name in zip(inputs, names):
+        if name in reserved or name.endswith(LOCK_SUFFIX):
+            raise SymsphereError(f"batch: input {path} would write to folder '{name}', which is the batch summary's "
+                                 "name; rename it")
         if name in seen:
             raise SymsphereError(f"batch: inputs {seen[name]} and {path} would both write to folder '{name}'; "
                                  "rename one")
@@ -344,7 +349,6 @@ def run_one(task: BatchTask) -> dict[str, Any]:
         digest = sha256_file(task.input)
         record["input_sha256"] = digest
         bound_text = bound.to_toml()
-        os.makedirs(task.folder, exist_ok=True)
         side = is_up_to_date(task.folder, input_sha256=digest, graph_text=task.graph_text,
                              bound_text=bound_text, outputs=outputs)
         if side is not None and task.batch_id and side.get("batch_id") == task.batch_id:
@@ -357,10 +361,11 @@ def run_one(task: BatchTask) -> dict[str, Any]:
                           measures=side.get("measures", {}))
             return record
         sidecar = os.path.join(task.folder, SIDECAR)
-        if os.path.exists(sidecar):
-            os.unlink(sidecar)  # from here until the new sidecar lands, the input counts as not done
-        _clean_temps(task.folder)
-        result = bound.run(force=True)
+        if os.path.isdir(task.folder):
+            if os.path.exists(sidecar):
+                os.unlink(sidecar)  # from here until the new sidecar lands, the input counts as not done
+            _clean_temps(task.folder)
+        result = bound.run(force=True)  # the driver checked up front that what exists is symsphere's or --force
         record["measures"] = measures(result.reports)
         record.update(status="done", outputs=outputs, seconds=time.perf_counter() - t0)
         write_json(sidecar, {
@@ -372,6 +377,75 @@ def run_one(task: BatchTask) -> dict[str, Any]:
     except Exception as exc:  # one input's failure is its record, never the batch's
         record.update(status="failed", message=_one_line(exc), seconds=time.perf_counter() - t0)
     return record
+
+
+def _finished_meanwhile(task: BatchTask) -> dict[str, Any] | None:
+    """The record of an input whose worker finished it (its sidecar from this very batch) before its result arrived."""
+    side = _read_json(os.path.join(task.folder, SIDECAR))
+    if not (isinstance(side, dict) and task.batch_id and side.get("batch_id") == task.batch_id
+            and side.get("status") == "done"):
+        return None
+    record = _crash_record(task, "", side.get("seconds", 0.0))
+    record.update(status="done", outputs=side.get("outputs", {}), measures=side.get("measures", {}),
+                  input_sha256=side.get("input_sha256", ""))
+    return record
+
+
+def _tidy(folder: str) -> None:
+    """After a failed input: remove what a stopped worker left (temporary files, its locks) and the folder if
+    that leaves it empty; outputs of an earlier run stay."""
+    if not os.path.isdir(folder):
+        return
+    _clean_temps(folder)
+    OutputLock.remove_stale(folder)
+    with contextlib.suppress(OSError):
+        os.rmdir(folder)
+
+
+def written_by_symsphere(path: str) -> bool:
+    """True for an existing file a symsphere batch or graph wrote at ``path``: a batch sidecar or summary, a
+    provenance record naming its output, or an output beside such a record."""
+    from toolkit.graph import PROVENANCE_SUFFIX, provenance_path
+
+    name = os.path.basename(path)
+    if name == SIDECAR or name == f"{SUMMARY_NAME}.json":
+        data = _read_json(path)
+        return isinstance(data, dict) and data.get("schema") == BATCH_SCHEMA and "symsphere" in data
+    if name == f"{SUMMARY_NAME}.csv":
+        try:
+            with open(path, encoding="utf-8", newline="") as fh:
+                return fh.readline().startswith("input,name,status,message,seconds")
+        except (OSError, ValueError):
+            return False
+    if path.endswith(PROVENANCE_SUFFIX):
+        data = _read_json(path)
+        return isinstance(data, dict) and data.get("output") == path[: -len(PROVENANCE_SUFFIX)]
+    data = _read_json(provenance_path(path))
+    return isinstance(data, dict) and data.get("output") == path
+
+
+def check_tasks(graph, tasks: Sequence[BatchTask], outdir: str, force: bool) -> None:
+    """Everything the batch will write, checked before any input runs (one line, nothing written).
+
+    No output (nor its provenance, nor a sidecar or the summary) may be an input or the graph
+    file; an existing one must be a regular file that a symsphere batch wrote, unless ``force``;
+    every input's folder must be a folder (or absent); names must fit the file system.
+    """
+    from toolkit.graph import provenance_path
+    from toolkit.io.paths import check_outputs
+
+    inputs = [t.input for t in tasks] + ([graph.path] if graph.path else [])
+    outputs: dict[str, str] = {"summary": os.path.join(outdir, f"{SUMMARY_NAME}.json"),
+                               "summary CSV": os.path.join(outdir, f"{SUMMARY_NAME}.csv")}
+    for t in tasks:
+        if os.path.lexists(t.folder) and not os.path.isdir(t.folder):
+            raise SymsphereError(f"batch: {t.folder} (the folder of input {t.input}) exists and is not a folder")
+        _, written = bind_graph(graph, t.input, t.folder, t.input_node)
+        outputs[f"{t.name}: sidecar"] = os.path.join(t.folder, SIDECAR)
+        for key, path in written.items():
+            outputs[f"{t.name}: {key} ="] = path
+            outputs[f"{t.name}: {key} = {os.path.basename(path)}, its provenance"] = provenance_path(path)
+    check_outputs(outputs, inputs, force=force, owned=written_by_symsphere, claim=False)
 
 
 # ----------------------------------------------------------------------------- summary
@@ -484,6 +558,9 @@ def _run_isolated(fn, task: BatchTask, ctx, threads: int) -> dict[str, Any]:
             record = parent.recv()
     except (EOFError, OSError):
         record = None
+    except BaseException:  # the batch is stopping: so does this input, before it writes anything more
+        proc.kill()
+        raise
     finally:
         proc.join()
         parent.close()
@@ -509,6 +586,23 @@ def _timeout_record(task: BatchTask, timeout: float) -> dict[str, Any]:
     return _crash_record(task, f"Timeout: no result after {timeout:g} s (--timeout); the worker was stopped", timeout)
 
 
+def _kill_workers(pool) -> None:
+    for proc in list(getattr(pool, "_processes", {}).values()):  # no public way to stop a task
+        proc.kill()
+
+
+@contextlib.contextmanager
+def _stopped_on_interrupt(pool):
+    """SIGTERM or Ctrl-C of the driver stops the pool's workers at once: no input goes on to finish
+    (and to be skipped by a rerun) after the summary called it interrupted."""
+    try:
+        yield
+    except BaseException:
+        _kill_workers(pool)
+        pool.shutdown(wait=False, cancel_futures=True)
+        raise
+
+
 def _run_pool(tasks: list[BatchTask], workers: int, fn, emit: Callable[[dict[str, Any]], None],
               timeout: float | None = None) -> None:
     """Run on a ProcessPoolExecutor with at most ``workers`` inputs in flight.
@@ -525,7 +619,7 @@ def _run_pool(tasks: list[BatchTask], workers: int, fn, emit: Callable[[dict[str
     while pending:
         suspects: list[BatchTask] = []
         with ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_limit_threads,
-                                 initargs=(threads,)) as pool:
+                                 initargs=(threads,)) as pool, _stopped_on_interrupt(pool):
             inflight: dict[Any, BatchTask] = {}
             started: dict[Any, float] = {}
             while (pending or inflight) and not suspects:
@@ -542,8 +636,7 @@ def _run_pool(tasks: list[BatchTask], workers: int, fn, emit: Callable[[dict[str
                         emit(_timeout_record(inflight.pop(fut), timeout))
                     pending.extendleft(sorted(inflight.values(), key=lambda t: -t.index))
                     inflight.clear()
-                    for proc in list(getattr(pool, "_processes", {}).values()):  # no public way to stop a task
-                        proc.kill()
+                    _kill_workers(pool)
                     pool.shutdown(wait=False, cancel_futures=True)
                     break
                 for fut in done:
@@ -782,12 +875,35 @@ def run_batch(graph, inputs, outdir, *, workers: int | None = None, dask: Any = 
 def _run(graph, files, outdir, n_workers, client, force, input_node, progress, timeout, task_fn, t0
          ) -> BatchSummary:
     """:func:`run_batch` once its inputs are known and its Dask client (if any) connected."""
-    os.makedirs(outdir, exist_ok=True)
+    from toolkit.io.atomic import make_folders, remove_folders
+
     text = graph.to_toml()
     gpath = os.path.abspath(graph.path) if graph.path else None
     batch_id = uuid.uuid4().hex
     tasks = [BatchTask(i, path, name, os.path.join(outdir, name), text, gpath, input_node, force, batch_id)
              for i, (path, name) in enumerate(zip(files, _names(files)))]
+    try:
+        created = make_folders(outdir)
+    except OSError as exc:
+        raise SymsphereError(f"{outdir}: cannot make the output folder: {exc.strerror or exc}") from None
+    lock = OutputLock(os.path.join(outdir, SUMMARY_NAME), "batch -o")
+    try:
+        lock.acquire(wait=False)  # one batch at a time per output folder
+        try:
+            check_tasks(graph, tasks, outdir, force)
+        except BaseException:
+            lock.release()
+            raise
+    except BaseException:
+        remove_folders(created)
+        raise
+    try:
+        return _run_locked(graph, tasks, outdir, n_workers, client, progress, timeout, task_fn, t0)
+    finally:
+        lock.release()
+
+
+def _run_locked(graph, tasks, outdir, n_workers, client, progress, timeout, task_fn, t0) -> BatchSummary:
     fn = task_fn or run_one
     if progress is True:
         from toolkit.app.progress import BatchProgress
@@ -810,7 +926,10 @@ def _run(graph, files, outdir, n_workers, client, force, input_node, progress, t
     finally:
         for t in tasks:
             if t.index not in records:
-                records[t.index] = _crash_record(t, "Interrupted: the batch stopped before this input finished")
+                records[t.index] = (_finished_meanwhile(t)
+                                    or _crash_record(t, "Interrupted: the batch stopped before this input finished"))
+            if records[t.index]["status"] == "failed":
+                _tidy(t.folder)
         summary = BatchSummary([records[t.index] for t in tasks], outdir, time.perf_counter() - t0,
                                "dask" if client is not None else "local", n_workers)
         summary.write()

@@ -3,9 +3,10 @@
 Every subcommand is a module of :mod:`toolkit.app.commands` with ``NAME``, ``HELP``,
 ``configure(parser)`` and ``run(args) -> int``. Only the chosen command's options are built
 (they are generated from filter declarations, which imports the filter), so ``symsphere --help``
-stays quick. Every user error ends as one line ``<ErrorType>: <message>`` on stderr and exit 1
-(2 for bad usage); anything else is our bug: one line and exit 3. ``SYMSPHERE_DEBUG=1`` shows
-tracebacks.
+stays quick. A command runs inside one :func:`toolkit.io.atomic.output_run`: the outputs it
+checks are locked, and they are all renamed into place when it returns, or none when it fails.
+Every user error ends as one line ``<ErrorType>: <message>`` on stderr and exit 1 (2 for bad
+usage); anything else is our bug: one line and exit 3. ``SYMSPHERE_DEBUG=1`` shows tracebacks.
 """
 
 from __future__ import annotations
@@ -74,7 +75,10 @@ def _main(argv: list[str]) -> int:
     try:
         parser, mods = build_parser(_selected(argv) or "")
         args = parser.parse_args(argv)
-        return mods[args.command].run(args)
+        from toolkit.io.atomic import output_run
+
+        with output_run():  # the command's outputs: locked when checked, all written or none
+            return mods[args.command].run(args)
     except SymsphereError as exc:
         if os.environ.get("SYMSPHERE_DEBUG"):
             raise

@@ -23,7 +23,7 @@ import numpy as np
 
 from toolkit import registry
 from toolkit.app.inputs import sphere_mesh
-from toolkit.app.report import PAGE_CSS, format_value
+from toolkit.app.report import PAGE_CSS, file_url, format_value
 from toolkit.errors import GraphError, MeshIOError, SymsphereError
 from toolkit.execute import run_filter
 from toolkit.io.atomic import atomic_folder
@@ -283,7 +283,7 @@ def build_compare_html(*, title: str, label: str, n_vertices: int, n_faces: int,
         for key, _, fmt in COLUMNS[1:]:
             cells.append(f'<td class="num">{e(format_value(row.get(key), fmt))}</td>')
         note = row.get("error") or row.get("note") or ""
-        link = f' <a href="{e(row["file"], quote=True)}">sphere PLY</a>' if row.get("file") else ""
+        link = f' <a href="{e(file_url(row["file"]), quote=True)}">sphere PLY</a>' if row.get("file") else ""
         cells.append(f"<td><code>{e(row['filter'])}</code></td><td>{e(note)}{link}</td>")
         out.append("<tr>" + "".join(cells) + "</tr>")
     out.append("</table>")
@@ -295,7 +295,7 @@ def build_compare_html(*, title: str, label: str, n_vertices: int, n_faces: int,
             if not shots:
                 continue
             out.append(f"<tr><td>{e(row['method'])}</td>" + "".join(
-                f'<td><img src="{e(f, quote=True)}" alt="{e(c, quote=True)}" style="max-width:100%"></td>'
+                f'<td><img src="{e(file_url(f), quote=True)}" alt="{e(c, quote=True)}" style="max-width:100%"></td>'
                 for c, f in shots) + "</tr>")
         out.append("</table>")
     params = {row["method"]: (row.get("report") or {}).get("params") for row in rows}

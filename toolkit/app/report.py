@@ -17,6 +17,7 @@ import json
 import math
 import os
 import time
+import urllib.parse
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
@@ -27,7 +28,7 @@ from toolkit.app.inputs import PARAMETERIZE
 from toolkit.io.atomic import atomic_folder
 from toolkit.validate import attach_sphere
 
-__all__ = ["build_html", "make_report", "MEASURE_ROWS"]
+__all__ = ["build_html", "make_report", "MEASURE_ROWS", "file_url"]
 
 #: (key in toolkit.measures.distortion, label, format, ideal)
 MEASURE_ROWS = (
@@ -71,7 +72,12 @@ def _src(image: Any, folder: str | None, embed: bool) -> str:
     if embed and folder is not None:
         with open(os.path.join(folder, image), "rb") as fh:
             return "data:image/png;base64," + base64.b64encode(fh.read()).decode("ascii")
-    return html.escape(str(image), quote=True)
+    return html.escape(file_url(str(image)), quote=True)
+
+
+def file_url(name: str) -> str:
+    """A relative URL for the file ``name`` (``#``, ``%``, ``?``, spaces and the rest percent-encoded)."""
+    return urllib.parse.quote(name, safe="/")
 
 
 def build_html(
@@ -140,7 +146,7 @@ def build_html(
     if files:
         out.append("<h2>Files</h2><ul>")
         for desc, name in files:
-            out.append(f'<li>{e(desc)}: <a href="{e(name, quote=True)}">{e(name)}</a></li>')
+            out.append(f'<li>{e(desc)}: <a href="{e(file_url(name), quote=True)}">{e(name)}</a></li>')
         out.append("</ul>")
     out.append("<h2>Parameters</h2><table><tr><th>stage</th><th>parameters</th></tr>")
     for stage, value in params.items():

@@ -356,5 +356,7 @@ def view(
         img = _fallback_frame(meshes, show, width, height, checker_count, "auto")
         write_png(os.fspath(screenshot), img, force=True)
         drew = "toolkit.pictures"
-    read_png(os.fspath(screenshot))  # what was written decodes
+    from toolkit.io.atomic import staged_path
+
+    read_png(staged_path(os.fspath(screenshot)))  # what was written decodes (still under its temporary name)
     return {"backend": drew, "structures": names, "screenshot": os.fspath(screenshot), "note": note}

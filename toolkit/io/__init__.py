@@ -27,7 +27,10 @@ from toolkit.io.ply import read_ply, write_ply
 from toolkit.io.text import nonfinite_rows
 from toolkit.mesh import Mesh
 
-__all__ = ["read_mesh", "write_mesh", "readable_extensions", "writable_extensions"]
+__all__ = ["read_mesh", "write_mesh", "readable_extensions", "writable_extensions", "UV_EXTENSIONS"]
+
+#: Formats that keep per-corner UVs (the face attribute ``wedge_uv`` of a UV atlas).
+UV_EXTENSIONS = (".ply", ".obj")
 
 
 def readable_extensions() -> tuple[str, ...]:

@@ -144,11 +144,34 @@ def write_meshlab(mesh: Mesh, path: str) -> None:
         if c.shape[1] == 3:
             c = np.hstack([c, np.ones((len(c), 1))])
         kwargs["v_color_matrix"] = c
+    obj = path.lower().endswith(".obj")
+    uv = obj and "wedge_uv" in mesh.face_attrs
+    if uv:  # per-corner UVs (a UV atlas), as OBJ vt records
+        kwargs["w_tex_coords_matrix"] = np.asarray(mesh.face_attrs["wedge_uv"], np.float64).reshape(-1, 2)
     m = pymeshlab.Mesh(vertex_matrix=mesh.vertices, face_matrix=mesh.faces.astype(np.int32), **kwargs)
     ms = pymeshlab.MeshSet()
     ms.add_mesh(m)
     try:
-        ms.save_current_mesh(path, save_vertex_color="color" in mesh.vertex_attrs) \
-            if path.lower().endswith((".obj", ".off", ".ply")) else ms.save_current_mesh(path)
+        if uv:
+            ms.save_current_mesh(path, save_vertex_color="color" in mesh.vertex_attrs, save_wedge_texcoord=True)
+        elif path.lower().endswith((".obj", ".off", ".ply")):
+            ms.save_current_mesh(path, save_vertex_color="color" in mesh.vertex_attrs)
+        else:
+            ms.save_current_mesh(path)
     except Exception as exc:
         raise MeshIOError(f"{path}: cannot write: {exc}") from None
+    finally:
+        if obj and os.path.lexists(path + ".mtl"):
+            os.unlink(path + ".mtl")  # MeshLab's default material, named after the temporary file
+    if uv:
+        _drop_material(path)
+
+
+def _drop_material(path: str) -> None:
+    """Remove the reference to the material file MeshLab writes with texture coordinates (we do not keep it)."""
+    with open(path, "rb") as fh:
+        text = fh.read()
+    name = os.path.basename(path).encode()
+    text = text.replace(b"mtllib ./" + name + b".mtl\n", b"", 1).replace(b"usemtl material_0\n", b"", 1)
+    with open(path, "wb") as fh:
+        fh.write(text)

@@ -222,6 +222,9 @@ def read_ply(path: str, raw: bytes | None = None) -> Mesh:
         faces = _triangulate(lists)
         if len(faces) == len(lists):
             face_attrs = _group({k: v for k, v in fv.items() if k != key})
+            uv = face_attrs.get("wedge_uv")
+            if uv is not None and uv.ndim == 2 and uv.shape[1] == 6:
+                face_attrs["wedge_uv"] = uv.reshape(-1, 3, 2)  # per-corner UVs, written flat
     vertex_attrs = _group({k: v for k, v in vert.items() if k not in "xyz"})
     return Mesh(vertices, faces, vertex_attrs, face_attrs)
 
@@ -281,6 +284,8 @@ def _columns(attrs) -> list[tuple[str, np.ndarray]]:
         arr = np.asarray(attrs[name])
         if arr.dtype == bool:
             arr = arr.astype(np.uint8)
+        if arr.ndim == 3 and name == "wedge_uv":
+            arr = arr.reshape(len(arr), -1)  # per-corner UVs as wedge_uv_0..5 (corner k: u = 2k, v = 2k + 1)
         if arr.dtype.kind not in "uif" or arr.ndim > 2:
             continue
         if arr.dtype.str[1:] not in _NAMES:

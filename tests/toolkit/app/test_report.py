@@ -106,7 +106,7 @@ def test_report_measures_of_the_exact_parameterization(report_dir):
     assert m["flips"] == 0 and abs(m["solid_angle_ratio"] - 1) < 1e-6
 
 
-def test_existing_folder_needs_force_and_is_replaced_whole(meshes, tmp_path):
+def test_existing_folder_needs_force_and_only_a_written_one_is_replaced_whole(meshes, tmp_path):
     out = tmp_path / "rep"
     out.mkdir()
     (out / "old.txt").write_text("x")
@@ -114,9 +114,15 @@ def test_existing_folder_needs_force_and_is_replaced_whole(meshes, tmp_path):
                 geometry_image=False)
     with pytest.raises(MeshIOError, match="exists"):
         make_report(str(meshes / "ell.ply"), str(out), **args)
-    assert (out / "old.txt").exists()
-    make_report(str(meshes / "ell.ply"), str(out), force=True, embed=True, **args)
-    assert not (out / "old.txt").exists() and (out / "report.html").exists()
+    with pytest.raises(MeshIOError, match="holds files symsphere did not write"):
+        make_report(str(meshes / "ell.ply"), str(out), force=True, **args)
+    assert sorted(os.listdir(out)) == ["old.txt"] and sorted(os.listdir(tmp_path)) == ["rep"]
+    (out / "old.txt").unlink()
+    out.rmdir()
+    make_report(str(meshes / "ell.ply"), str(out), **args)
+    first = set(os.listdir(out))
+    make_report(str(meshes / "ell.ply"), str(out), force=True, embed=True, **args)  # what it wrote: replaced
+    assert set(os.listdir(out)) == first and (out / "report.html").exists()
     p = Images()
     p.feed((out / "report.html").read_text(encoding="utf-8"))
     assert p.srcs and all(s.startswith("data:image/png;base64,") for s in p.srcs)

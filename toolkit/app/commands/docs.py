@@ -1,4 +1,8 @@
-"""``symsphere docs build [--check]``: the filter reference generated from the declarations."""
+"""``symsphere docs build [--check] [--force]``: the filter reference generated from the declarations.
+
+Pages it generated (they start with a generated-by line) are replaced; any other existing file
+in their place only with ``--force``. All pages are written or none.
+"""
 
 from __future__ import annotations
 
@@ -14,6 +18,7 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("action", choices=["build"])
     p.add_argument("--folder", default="docs/filters")
     p.add_argument("--check", action="store_true", help="fail if the pages are stale instead of writing")
+    p.add_argument("--force", action="store_true", help="also replace files that are not pages it generated")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -26,6 +31,6 @@ def run(args: argparse.Namespace) -> int:
                                  "run: symsphere docs build")
         print(f"{args.folder}: filter reference is up to date")
         return 0
-    written = docs.build(args.folder)
+    written = docs.build(args.folder, force=args.force)
     print(f"wrote {len(written)} pages to {args.folder}")
     return 0

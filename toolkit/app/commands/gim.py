@@ -60,7 +60,7 @@ def run(args: argparse.Namespace) -> int:
     if balance is not None and args.sphere:
         raise ParamError("--balance applies to the parameterization gim runs itself; not with --sphere")
     check_outputs({"-o": args.output, "--preview": args.preview, "--report": args.report},
-                  [args.mesh, args.sphere], force=args.force)
+                  [args.mesh, args.sphere], force=args.force, extensions={"-o": (".exr",), "--preview": (".png",)})
     where = f"{os.path.basename(args.mesh)}: gim"
     spec = registry.get(FILTER)
     name = os.path.basename(args.mesh)

@@ -17,10 +17,10 @@ def configure(p: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from toolkit import registry
-    from toolkit.io import write_mesh
+    from toolkit.io import writable_extensions, write_mesh
     from toolkit.io.paths import check_outputs
 
-    check_outputs({"-o": args.output}, [args.image], force=args.force)
+    check_outputs({"-o": args.output}, [args.image], force=args.force, extensions={"-o": writable_extensions()})
     mesh, _ = registry.get("geometry_image_read").run(path=os.path.abspath(args.image))
     mesh = mesh.replace(meta={k: v for k, v in mesh.meta.items() if k != "geometry_image"})
     write_mesh(mesh, args.output, force=args.force)

@@ -37,7 +37,10 @@ def run(args: argparse.Namespace) -> int:
     from toolkit.io.paths import check_outputs
 
     params = filter_params(args, FILTER, where=NAME)
-    check_outputs({"-o": args.output, "--report": args.report}, [args.mesh], force=args.force)
+    from toolkit.io import writable_extensions
+
+    check_outputs({"-o": args.output, "--report": args.report}, [args.mesh], force=args.force,
+                  extensions={"-o": writable_extensions()})
     with StageProgress(f"{os.path.basename(args.mesh)}: param", quiet=args.quiet) as progress:
         out, report, read_seconds = parameterize_file(args.mesh, progress, **params)
     write_mesh(sphere_mesh(out), args.output, force=args.force)

@@ -44,7 +44,14 @@ def run(args: argparse.Namespace) -> int:
         if "uv_atlas" in uniform:
             params["uv_atlas"] = uniform["uv_atlas"]
     spec.check_params(dict(params), NAME)
-    check_outputs({"-o": args.output, "--report": args.report}, [args.mesh, args.sphere], force=args.force)
+    from toolkit.errors import ParamError
+    from toolkit.io import UV_EXTENSIONS, writable_extensions
+
+    if params.get("uv_atlas") and os.path.splitext(args.output)[1].lower() not in UV_EXTENSIONS:
+        raise ParamError(f"-o {args.output}: --uv-atlas needs a format that stores per-corner UVs: "
+                         f"{' or '.join(UV_EXTENSIONS)}")
+    check_outputs({"-o": args.output, "--report": args.report}, [args.mesh, args.sphere], force=args.force,
+                  extensions={"-o": writable_extensions()})
     where = f"{os.path.basename(args.mesh)}: remesh"
     mesh, param_report = mesh_with_sphere(args.mesh, args.sphere)
     out, report = run_filter(spec, [mesh], params, where=where)

@@ -26,7 +26,9 @@ def run(args: argparse.Namespace) -> int:
     from toolkit.io.paths import check_outputs
 
     params = filter_params(args, FILTER, where=NAME)
-    check_outputs({"-o": args.output}, [args.mesh], force=args.force)
+    from toolkit.io import writable_extensions
+
+    check_outputs({"-o": args.output}, [args.mesh], force=args.force, extensions={"-o": writable_extensions()})
     mesh = read_mesh(args.mesh)
     out, report = registry.get(FILTER).run(mesh, **params)
     write_mesh(out, args.output, force=args.force)

@@ -29,7 +29,12 @@ def run(args: argparse.Namespace) -> int:
     for item in args.set or []:
         graph.set_from_text(item)
     reads, writes = graph.files()
-    check_outputs({"--report": args.report}, [args.graph] + [p for *_, p in reads + writes], force=args.force)
+    from toolkit.graph import provenance_path
+
+    written = [p for *_, p in writes]
+    check_outputs({"--report": args.report},
+                  [args.graph] + [p for *_, p in reads] + written + [provenance_path(p) for p in written],
+                  force=args.force)
     cache = Cache(args.cache) if args.cache else None
     result = graph.run(args.target or None, progress=not args.quiet, force=args.force, cache=cache)
     total = sum(r["seconds"] for r in result.reports.values())
