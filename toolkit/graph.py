@@ -215,7 +215,7 @@ class Graph:
         for nid, name, path in writes:
             label = f"{self._where(self.nodes[nid])}{name} ="
             outputs[label] = path
-            outputs[f"{label} {os.path.basename(path)}, its provenance"] = provenance_path(path)
+            outputs[f"{self._where(self.nodes[nid])}{name}'s provenance"] = provenance_path(path)
         check_outputs(outputs, [path for _, _, path in reads] + ([self.path] if self.path else []), force=force,
                       owned=owned, claim=claim)
 

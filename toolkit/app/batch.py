@@ -444,7 +444,7 @@ def check_tasks(graph, tasks: Sequence[BatchTask], outdir: str, force: bool) -> 
         outputs[f"{t.name}: sidecar"] = os.path.join(t.folder, SIDECAR)
         for key, path in written.items():
             outputs[f"{t.name}: {key} ="] = path
-            outputs[f"{t.name}: {key} = {os.path.basename(path)}, its provenance"] = provenance_path(path)
+            outputs[f"{t.name}: {key}'s provenance"] = provenance_path(path)
     check_outputs(outputs, inputs, force=force, owned=written_by_symsphere, claim=False)
 
 
@@ -587,8 +587,12 @@ def _timeout_record(task: BatchTask, timeout: float) -> dict[str, Any]:
 
 
 def _kill_workers(pool) -> None:
-    for proc in list(getattr(pool, "_processes", {}).values()):  # no public way to stop a task
+    """Kill the pool's worker processes and wait until they are gone (their locks with them)."""
+    procs = list(getattr(pool, "_processes", {}).values())  # no public way to stop a task
+    for proc in procs:
         proc.kill()
+    for proc in procs:
+        proc.join(10)
 
 
 @contextlib.contextmanager

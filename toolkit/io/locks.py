@@ -88,9 +88,12 @@ class OutputLock:
                     os.close(fd)  # the previous holder removed it as we waited: take the new one
                     fd = -1
                     continue
-                os.ftruncate(fd, 0)
-                os.pwrite(fd, f"{_HEADER.decode()} {os.getpid()} {time.time():.0f}\n".encode(), 0)
                 self._fd = fd
+                try:  # who holds it, for the message of a run that finds it held (a full disk leaves it empty)
+                    os.ftruncate(fd, 0)
+                    os.pwrite(fd, f"{_HEADER.decode()} {os.getpid()} {time.time():.0f}\n".encode(), 0)
+                except OSError:
+                    pass
                 return
             except BaseException:
                 if fd >= 0:

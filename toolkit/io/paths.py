@@ -118,8 +118,8 @@ def check_outputs(outputs: Mapping[str, str | None], inputs: Iterable[str | None
         if allowed and os.path.splitext(path)[1].lower() not in allowed:
             raise MeshIOError(f"{label} {path}: cannot write format '{os.path.splitext(path)[1]}' here; "
                               f"give one of {', '.join(allowed)}")
-        refuse_special(path, label)
         check_name_length(label, path)
+        refuse_special(path, label)
         parent = _existing_parent(path)
         if not os.path.isdir(parent):
             raise MeshIOError(f"{label} {path}: {parent} is a file, not a folder")
