@@ -18,7 +18,7 @@ FILTER = FilterSpec(
     id="geometry_image_write", version=1, category="io",
     summary="Write the geometry image of a geometry_image output to an EXR file (temp file, then rename).",
     params=(
-        Path("path", default="out.exr", doc="EXR file to write; relative to the graph file."),
+        Path("path", default="out.exr", extensions=(".exr",), doc="EXR file to write; relative to the graph file."),
         Bool("force", default=False, doc="Replace an existing file."),
     ),
     requires=("geometry_image",),

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from toolkit.io import write_mesh
+from toolkit.io import writable_extensions, write_mesh
 from toolkit.params import Bool, Path
 from toolkit.registry import FilterSpec
 
@@ -12,7 +12,8 @@ FILTER = FilterSpec(
     id="write", version=1, category="io",
     summary="Write the mesh to a file (temp file, then rename); provenance JSON is written beside it.",
     params=(
-        Path("path", default="out.ply", doc="File to write; relative to the graph file. The extension picks the format."),
+        Path("path", default="out.ply", extensions=writable_extensions(),
+             doc="File to write; relative to the graph file. The extension picks the format."),
         Bool("force", default=False, doc="Replace an existing file."),
         Bool("binary", default=True, doc="Binary PLY (ASCII when false); ignored by other formats."),
     ),

@@ -190,12 +190,15 @@ class Choice(Param):
 class Path(Param):
     """A file path; relative paths are resolved against the graph file's folder.
 
-    With ``allow_empty``, ``""`` means "no file" and resolves to ``""``.
+    With ``allow_empty``, ``""`` means "no file" and resolves to ``""``. ``extensions`` (lower
+    case, with the dot) are the only file types accepted, checked with the other parameters,
+    before anything runs.
     """
 
     kind = "path"
     must_exist: bool = False
     allow_empty: bool = False
+    extensions: tuple[str, ...] = ()
 
     def _check(self, value: Any, where: str) -> str:
         if isinstance(value, os.PathLike):
@@ -204,7 +207,15 @@ class Path(Param):
             return ""
         if not isinstance(value, str) or not value:
             raise self.fail(where, value, "must be a non-empty path string")
+        if self.extensions and os.path.splitext(value)[1].lower() not in self.extensions:
+            raise self.fail(where, value, f"must end in {', '.join(self.extensions)}")
         return value
+
+    def describe(self) -> dict[str, str]:
+        d = super().describe()
+        if self.extensions:
+            d["range"] = ", ".join(self.extensions)
+        return d
 
     def resolve(self, written: Any, context: dict[str, Any]) -> str:
         if written == "" and self.allow_empty:

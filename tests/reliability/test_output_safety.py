@@ -432,3 +432,51 @@ def test_report_links_are_url_encoded(work):
         assert not parsed.query and not parsed.fragment
         assert (out / urllib.parse.unquote(parsed.path)).is_file(), url
     assert any(urllib.parse.unquote(u).startswith(name) for u in hrefs)
+
+
+def test_a_graph_that_fails_after_a_write_leaves_nothing(work, capsys):
+    from toolkit.shapes import torus
+
+    write_mesh(torus(), str(work / "t.ply"))
+    (work / "two.toml").write_text(
+        'schema = 1\n[[node]]\nid = "scan"\ntype = "read"\nparams = { path = "t.ply" }\n'
+        '[[node]]\nid = "raw"\ntype = "write"\ninputs = ["scan"]\nparams = { path = "raw.ply" }\n'
+        '[[node]]\nid = "check"\ntype = "mesh_check"\ninputs = ["raw"]\n'
+        '[[node]]\nid = "save"\ntype = "write"\ninputs = ["check"]\nparams = { path = "checked.ply" }\n')
+    before = _snapshot(work)
+    _fails(["run", "two.toml", "-q", "--report", "r.json"], capsys, "genus 1")
+    assert _snapshot(work) == before  # raw.ply was written first, and is gone with the rest
+
+
+def test_a_second_batch_into_one_folder_is_refused(work, capsys):
+    from toolkit.io.locks import OutputLock
+
+    graph = _batch_graph(work)
+    (work / "o").mkdir()
+    held = OutputLock(str(work / "o" / "batch_summary"))
+    held.acquire(wait=False)  # a batch that is still running
+    try:
+        before = _snapshot(work)
+        _fails(["batch", graph, work / "a.ply", "-o", "o", "-q", "--force"], capsys, "another symsphere run")
+        assert _snapshot(work) == before
+    finally:
+        held.release()
+
+
+def test_a_report_folder_with_a_file_added_by_the_user_is_not_replaced(work, capsys):
+    args = ["report", "a.ply", "--sphere", "s.ply", "--level", "0", "--no-geometry-image", "--width", "32",
+            "--height", "32", "-q", "-o", "rep"]
+    assert main(args) == 0
+    assert main(args + ["--force"]) == 0  # all of it symsphere's: replaced
+    (work / "rep" / "mine.txt").write_text("the user's")
+    capsys.readouterr()
+    before = _snapshot(work)
+    _fails(args + ["--force"], capsys, "holds files symsphere did not write ('mine.txt' first)")
+    assert _snapshot(work) == before
+
+
+def test_a_graph_writing_an_unknown_format_is_refused_before_it_runs(work, capsys):
+    (work / "xyz.toml").write_text(GRAPH.format(src="a.ply", dst="out.xyz"))
+    before = _snapshot(work)
+    _fails(["run", "xyz.toml", "-q"], capsys, 'path = "out.xyz": must end in .ply, .obj')
+    assert _snapshot(work) == before

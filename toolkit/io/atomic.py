@@ -288,8 +288,7 @@ def atomic_path(path: str, force: bool = False) -> Iterator[str]:
 
 
 # ----------------------------------------------------------------------------- folders
-def written_folder(folder: str) -> list[str] | None:
-    """The files symsphere wrote into ``folder`` when that is all it holds (its manifest), else None."""
+def _listed(folder: str) -> list[str] | None:
     try:
         with open(os.path.join(folder, FOLDER_MANIFEST), encoding="utf-8") as fh:
             listed = json.load(fh).get("files")
@@ -297,18 +296,25 @@ def written_folder(folder: str) -> list[str] | None:
         return None
     if not isinstance(listed, list) or not all(isinstance(n, str) for n in listed):
         return None
+    return listed
+
+
+def _foreign(folder: str, listed: list[str] | None) -> list[str]:
+    """What ``folder`` holds that is not in its manifest ``listed`` (everything when there is none)."""
     found = []
     for root, dirs, files in os.walk(folder):
         for name in files + [d for d in dirs if os.path.islink(os.path.join(root, d))]:
             found.append(os.path.relpath(os.path.join(root, name), folder))
-    if set(found) - set(listed) - {FOLDER_MANIFEST}:
+    keep = set(listed or ()) | ({FOLDER_MANIFEST} if listed is not None else set())
+    return sorted(set(found) - keep)
+
+
+def written_folder(folder: str) -> list[str] | None:
+    """The files symsphere wrote into ``folder`` when that is all it holds (its manifest), else None."""
+    listed = _listed(folder)
+    if listed is None or _foreign(folder, listed):
         return None
     return listed
-
-
-def _foreign(folder: str) -> str:
-    names = sorted(os.listdir(folder))
-    return names[0] if names else ""
 
 
 def check_output_folder_state(folder: str, force: bool, label: str = "") -> None:
@@ -323,9 +329,10 @@ def check_output_folder_state(folder: str, force: bool, label: str = "") -> None
         return
     if not force:
         raise MeshIOError(f"{where}: output exists; pass --force to replace it")
-    if written_folder(folder) is None:
-        first = _foreign(folder)
-        raise MeshIOError(f"{where}: holds files symsphere did not write ({first!r} first); --force replaces only "
+    if os.listdir(folder) and written_folder(folder) is None:  # an empty folder holds nothing to lose
+        foreign = _foreign(folder, _listed(folder))
+        first = f" ({foreign[0]!r} first)" if foreign else ""
+        raise MeshIOError(f"{where}: holds files symsphere did not write{first}; --force replaces only "
                           "a folder symsphere wrote: remove them or choose another folder")
 
 

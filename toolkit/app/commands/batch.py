@@ -25,7 +25,8 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("--workers", type=int, metavar="N", help="parallel workers (default: CPU cores)")
     p.add_argument("--dask", metavar="ADDRESS", help="run on Dask: 'local' for a loopback LocalCluster of N "
                                                       "worker processes, or a scheduler address tcp://host:port")
-    p.add_argument("--force", action="store_true", help="redo inputs whose outputs are up to date")
+    p.add_argument("--force", action="store_true", help="redo inputs whose outputs are up to date, and replace existing "
+                   "files a batch did not write")
     p.add_argument("--input-node", metavar="ID", help="node that reads each input (default: the one 'read' node)")
     p.add_argument("--set", action="append", metavar="NODE.PARAM=VALUE", help="override a parameter")
     from toolkit.app.batch import DEFAULT_TIMEOUT

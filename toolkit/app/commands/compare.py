@@ -28,7 +28,7 @@ def configure(p: argparse.ArgumentParser) -> None:
                    help="comma-separated methods (" + ", ".join(f"{k} = {v}" for k, v in METHODS.items())
                    + ", or any filter id producing 'sphere'); default %(default)s")
     p.add_argument("-o", "--output", metavar="DIR", help="write the spheres (PLY), compare.json and compare.html here")
-    p.add_argument("--force", action="store_true", help="replace DIR if it exists")
+    p.add_argument("--force", action="store_true", help="replace DIR if it exists and holds only what symsphere wrote there")
     p.add_argument("--allow-flips", action="store_true", help="also write spheres that have flipped faces")
     p.add_argument("--no-pictures", action="store_true", help="skip the pictures of compare.html")
     add_filter_options(p, "saba_embedding", ("max_seconds", "iterations"),

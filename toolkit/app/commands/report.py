@@ -17,7 +17,7 @@ def configure(p: argparse.ArgumentParser) -> None:
 
     p.add_argument("mesh", metavar="MESH")
     p.add_argument("-o", "--output", required=True, metavar="DIR")
-    p.add_argument("--force", action="store_true", help="replace DIR if it exists")
+    p.add_argument("--force", action="store_true", help="replace DIR if it exists and holds only what symsphere wrote there")
     p.add_argument("--sphere", metavar="S.ply", help="use this parameterization instead of computing one")
     add_filter_options(p, "remesh_uniform", ("level",), prefix="remesh: ", defaults={"level": 4})
     p.add_argument("--no-geometry-image", action="store_true", help="skip the geometry image")
