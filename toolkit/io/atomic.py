@@ -142,9 +142,6 @@ class OutputRun:
         self.locks[key], self.labels[key], self.replace[key] = lock, label, force or owned
         return True
 
-    def temp_for(self, key: str) -> str:
-        return _temp_file(key)
-
     def stage(self, key: str, tmp: str) -> None:
         old = self.staged.pop(key, None)
         if old and old != tmp:
@@ -248,7 +245,7 @@ def atomic_path(path: str, force: bool = False) -> Iterator[str]:
     key = os.path.abspath(path)
     if run is not None and key in run.locks:
         refuse_special(path, run.labels[key])
-        tmp = run.temp_for(key)
+        tmp = _temp_file(key)
         try:
             yield tmp
             _finish_temp(tmp, path)
