@@ -480,3 +480,17 @@ def test_a_graph_writing_an_unknown_format_is_refused_before_it_runs(work, capsy
     before = _snapshot(work)
     _fails(["run", "xyz.toml", "-q"], capsys, 'path = "out.xyz": must end in .ply, .obj')
     assert _snapshot(work) == before
+
+
+def test_ctrl_c_after_the_first_output_leaves_nothing(work, capsys, monkeypatch):
+    import toolkit.io.jsonfile as jf
+
+    def interrupted(*args, **kwargs):
+        assert [p.name for p in work.iterdir() if p.name.startswith(".x.")], "-o is staged by now"
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(jf.json, "dump", interrupted)
+    before = _snapshot(work)
+    assert main(["param", "a.ply", "-o", "x.ply", "--report", "new/r.json", "-q"]) == 130
+    assert capsys.readouterr().err.strip() == "interrupted"
+    assert _snapshot(work) == before  # no x.ply, no temporary file, no lock, no folder new/
