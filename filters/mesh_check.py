@@ -5,7 +5,7 @@ from __future__ import annotations
 from toolkit.errors import MeshValidationError
 from toolkit.params import Bool
 from toolkit.registry import FilterSpec
-from toolkit.validate import problems, topology
+from toolkit.validate import mesh_problems
 
 __all__ = ["FILTER"]
 
@@ -21,8 +21,7 @@ FILTER = FilterSpec(
 
 @FILTER.apply
 def _apply(mesh, p, progress):
-    t = topology(mesh)
-    found = problems(t)
+    t, found = mesh_problems(mesh)
     if found and p.strict:
         raise MeshValidationError("; ".join(found))
-    return mesh, {"topology": t.as_dict(), "problems": found}
+    return mesh, {"topology": None if t is None else t.as_dict(), "problems": found}

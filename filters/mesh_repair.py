@@ -20,7 +20,7 @@ from toolkit.mesh import Mesh
 from toolkit.params import Bool, Int
 from toolkit.registry import FilterSpec
 from toolkit.triangles import triangle_areas
-from toolkit.validate import ZERO_AREA, as_faces, as_vertices, duplicate_face_mask, problems, topology
+from toolkit.validate import ZERO_AREA, as_faces, as_vertices, duplicate_face_mask, mesh_problems, topology
 
 __all__ = ["mesh_repair", "FILTER"]
 
@@ -166,7 +166,7 @@ def _apply(mesh, p, progress):
         mesh.vertices, mesh.faces, merge_vertices=p.merge_vertices, drop_degenerate=p.drop_degenerate,
         drop_duplicates=p.drop_duplicates, reorient=p.reorient, max_hole_edges=p.max_hole_edges)
     out = Mesh(V, F, meta=mesh.meta)
-    found = problems(topology(out))
+    found = mesh_problems(out)[1]
     if found and p.strict:
         raise MeshValidationError(f"cannot repair into a closed genus-0 mesh: {found[0]}")
     return out, {"changes": changes, "problems": found}

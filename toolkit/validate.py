@@ -6,7 +6,7 @@ duplicate faces, non-finite coordinates) in linear time. :func:`problems` turns 
 into one-line messages; :func:`require_closed_genus0` is the precondition of every filter
 that needs a closed genus-0 surface. :func:`check_parameterization` and
 :func:`attach_sphere` check a spherical parameterization (unit points, the mesh's faces,
-no flipped face) before it is used or reused from a file.
+no flipped face, total solid angle 4π) before it is used or reused from a file.
 :func:`open3d_topology` cross-checks with Open3D's cheap legacy checks (its
 ``is_watertight`` / ``is_self_intersecting`` are quadratic and are not used).
 """
@@ -22,11 +22,12 @@ from numpy.typing import NDArray
 from scipy.sparse.csgraph import connected_components
 
 from toolkit.errors import MeshValidationError, PreconditionError
+from toolkit.measures import solid_angle_ratio
 from toolkit.mesh import Mesh
 from toolkit.triangles import flipped_faces
 
 __all__ = ["Topology", "topology", "problems", "require_closed_genus0", "as_vertices", "as_faces",
-           "open3d_topology", "degenerate_face_mask", "duplicate_face_mask", "check_scale", "MAX_DIAGONAL",
+           "open3d_topology", "mesh_problems", "degenerate_face_mask", "duplicate_face_mask", "check_scale", "MAX_DIAGONAL",
            "attach_sphere", "check_parameterization", "validated_sphere"]
 
 # A face whose area is below this fraction of bbox_diagonal² counts as zero-area.
@@ -36,23 +37,32 @@ ZERO_AREA = 1e-14
 MAX_DIAGONAL = 1e50
 
 
-def check_scale(vertices: NDArray[np.float64], where: str = "") -> float:
-    """Raise :class:`MeshValidationError` unless the bounding-box diagonal of finite ``vertices`` is
-    0 or within ``[1 / MAX_DIAGONAL, MAX_DIAGONAL]``; return the diagonal."""
+def _scale_problem(vertices: NDArray[np.float64]) -> tuple[float, str | None]:
+    """The bounding-box diagonal of finite ``vertices`` and, unless it is 0 or within
+    ``[1 / MAX_DIAGONAL, MAX_DIAGONAL]``, the one-line problem naming it."""
     if len(vertices) == 0:
-        return 0.0
+        return 0.0, None
     with np.errstate(over="ignore", invalid="ignore"):
         extent = vertices.max(axis=0) - vertices.min(axis=0)
         biggest = float(np.abs(extent).max())
         diagonal = biggest * float(np.linalg.norm(extent / biggest)) if 0 < biggest < np.inf else biggest
     if diagonal == 0 or 1 / MAX_DIAGONAL <= diagonal <= MAX_DIAGONAL:
-        return diagonal
-    prefix = f"{where}: " if where else ""
+        return diagonal, None
     size = float(np.abs(vertices).max())
-    raise MeshValidationError(
-        f"{prefix}bounding-box diagonal = {diagonal:.3g}: must be within [{1 / MAX_DIAGONAL:g}, {MAX_DIAGONAL:g}] "
+    return diagonal, (
+        f"bounding-box diagonal = {diagonal:.3g}: must be within [{1 / MAX_DIAGONAL:g}, {MAX_DIAGONAL:g}] "
         f"mesh units; coordinates reach {size:.3g}, where areas and angles {'overflow' if diagonal > 1 else 'underflow'}"
         ". Rescale the mesh")
+
+
+def check_scale(vertices: NDArray[np.float64], where: str = "") -> float:
+    """Raise :class:`MeshValidationError` unless the bounding-box diagonal of finite ``vertices`` is
+    0 or within ``[1 / MAX_DIAGONAL, MAX_DIAGONAL]``; return the diagonal."""
+    diagonal, problem = _scale_problem(vertices)
+    if problem:
+        prefix = f"{where}: " if where else ""
+        raise MeshValidationError(prefix + problem)
+    return diagonal
 
 
 def as_vertices(vertices: Any) -> NDArray[np.float64]:
@@ -95,6 +105,7 @@ class Topology:
     signed_volume: float
     first_boundary_edge: tuple[int, int] | None = None
     first_nonmanifold_edge: tuple[int, int] | None = None
+    first_unreferenced_vertex: int | None = None
 
     @property
     def closed(self) -> bool:
@@ -227,6 +238,7 @@ def topology(mesh: Mesh) -> Topology:
         n_components=n_components, euler_characteristic=chi, genus=genus,
         signed_volume=mesh.signed_volume if nonfinite == 0 else float("nan"),
         first_boundary_edge=first_boundary, first_nonmanifold_edge=first_nonmanifold,
+        first_unreferenced_vertex=int(np.argmin(used)) if n and not used.all() else None,
     )
 
 
@@ -234,8 +246,13 @@ def _plural(count: int, word: str) -> str:
     return f"{count} {word}" + ("" if count == 1 else "s")
 
 
-def problems(t: Topology, *, allow_unreferenced: bool = True) -> list[str]:
-    """One-line descriptions of what keeps ``t`` from being a closed, outward genus-0 mesh."""
+def problems(t: Topology, *, allow_unreferenced: bool = False) -> list[str]:
+    """One-line descriptions of what keeps ``t`` from being a closed, outward genus-0 mesh.
+
+    A vertex in no face is a problem: no face places it on the sphere, and the vertex order
+    every per-vertex output keeps leaves no way to drop it silently (``allow_unreferenced``
+    tolerates it, for counting only).
+    """
     out: list[str] = []
     if t.n_faces == 0:
         return ["no faces"]
@@ -266,20 +283,35 @@ def problems(t: Topology, *, allow_unreferenced: bool = True) -> list[str]:
     if t.genus == 0 and not out and not t.outward:
         out.append(f"faces point inward: signed volume {t.signed_volume:.6g} < 0; run repair to reorient")
     if not allow_unreferenced and t.n_unreferenced_vertices:
-        out.append(f"unreferenced vertices: {t.n_unreferenced_vertices}")
+        out.append(f"{t.n_unreferenced_vertices} of {t.n_vertices} vertices belong to no face "
+                   f"(first {t.first_unreferenced_vertex}); they have no place on the sphere. "
+                   "symsphere repair removes them")
     return out
+
+
+def mesh_problems(mesh: Mesh) -> tuple[Topology | None, list[str]]:
+    """``(topology, problems)`` of ``mesh``: the one test of "closed, outward genus 0" that
+    ``symsphere check``, ``mesh_check``, ``mesh_repair`` and every filter's precondition share.
+
+    An unsupported scale is the only problem reported for a mesh of finite coordinates beyond
+    :data:`MAX_DIAGONAL` (its topology is then None: areas and volumes would overflow).
+    """
+    if np.isfinite(mesh.vertices).all():  # non-finite ones are reported by problems()
+        _, scale = _scale_problem(mesh.vertices)
+        if scale:
+            return None, [scale]
+    t = topology(mesh)
+    return t, problems(t)
 
 
 def require_closed_genus0(mesh: Mesh, where: str = "") -> Topology:
     """Raise :class:`MeshValidationError` naming the first defect unless ``mesh`` is closed genus 0."""
-    if np.isfinite(mesh.vertices).all():  # non-finite ones are reported by problems() below
-        check_scale(mesh.vertices, where)
-    t = topology(mesh)
-    found = problems(t)
+    t, found = mesh_problems(mesh)
     if found:
         prefix = f"{where}: " if where else ""
         more = f" (and {len(found) - 1} more problem{'s' if len(found) > 2 else ''})" if len(found) > 1 else ""
         raise MeshValidationError(f"{prefix}{found[0]}{more}")
+    assert t is not None
     return t
 
 
@@ -306,6 +338,9 @@ def open3d_topology(mesh: Mesh) -> dict[str, Any]:
 
 # ------------------------------------------------------------- sphere maps
 UNIT_TOLERANCE = 1e-6
+# With no face flipped the signed solid angles add up to 4π times the map's degree, an integer up
+# to rounding; degree 1 (and no flip) is what makes the map a bijection.
+COVER_TOLERANCE = 1e-6
 
 
 def validated_sphere(sphere: Any, faces: np.ndarray, where: str, error: type[Exception] = PreconditionError
@@ -313,7 +348,9 @@ def validated_sphere(sphere: Any, faces: np.ndarray, where: str, error: type[Exc
     """``sphere`` as unit float64 vectors, after checking it is a bijective parameterization of ``faces``.
 
     Raises ``error`` (one line, with counts) for a wrong shape, non-finite values, points off
-    the unit sphere (beyond ``UNIT_TOLERANCE``) or flipped / degenerate faces.
+    the unit sphere (beyond ``UNIT_TOLERANCE``), flipped / degenerate faces, or faces that
+    cover the sphere other than once (total signed solid angle not 4π: a degree-2 cover has
+    no local flip and 8π).
     """
     s = np.asarray(sphere, np.float64)
     if s.ndim != 2 or s.shape[1] != 3 or not np.isfinite(s).all():
@@ -327,6 +364,10 @@ def validated_sphere(sphere: Any, faces: np.ndarray, where: str, error: type[Exc
     if flips:
         raise error(f"{where}: {flips} of {len(faces)} faces flipped or degenerate on the sphere; "
                     "not a bijective parameterization")
+    cover = solid_angle_ratio(s, faces)
+    if not abs(cover - 1.0) <= COVER_TOLERANCE:
+        raise error(f"{where}: the faces' solid angles add up to {cover:.6g} x 4π, not 4π: with no face flipped "
+                    f"they cover the sphere {cover:.3g} times; not a bijective parameterization")
     return s
 
 
@@ -342,7 +383,8 @@ def attach_sphere(mesh: Mesh, other: Mesh, where: str = "--sphere") -> Mesh:
 
     ``other`` gives its ``sphere`` vertex attribute if it has one, else its vertex positions;
     its ``seam`` / ``half`` attributes come along. It must have the mesh's faces, unit-length
-    positions and no flipped face; each violation is a one-line :class:`MeshValidationError`.
+    positions, no flipped face and a total solid angle of 4π (it covers the sphere once); each
+    violation is a one-line :class:`MeshValidationError`.
     """
     if other.n_vertices != mesh.n_vertices or other.n_faces != mesh.n_faces:
         raise MeshValidationError(

@@ -27,7 +27,7 @@ def _strip(message: str, path: str, name: str) -> str:
 
 def run(args: argparse.Namespace) -> int:
     from toolkit.io import read_mesh
-    from toolkit.validate import open3d_topology, problems, topology
+    from toolkit.validate import mesh_problems, open3d_topology
 
     failed = 0
     results = []
@@ -40,9 +40,9 @@ def run(args: argparse.Namespace) -> int:
             results.append({"file": path, "ok": False, "problems": [str(exc)]})
             failed += 1
             continue
-        t = topology(mesh)
-        found = problems(t)
-        record: dict[str, Any] = {"file": path, "ok": not found, "problems": found, "topology": t.as_dict()}
+        t, found = mesh_problems(mesh)  # what every filter's precondition tests
+        record: dict[str, Any] = {"file": path, "ok": not found, "problems": found,
+                                  "topology": None if t is None else t.as_dict()}
         if args.open3d:
             record["open3d"] = open3d_topology(mesh)
         results.append(record)
