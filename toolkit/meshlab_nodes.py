@@ -8,6 +8,11 @@ matrices, mesh indices) is passed through as written. A parameter left unset kee
 MeshLab's default, computed by MeshLab on the node's input mesh. The node carries the
 mesh through: the output is MeshLab's current mesh after the filter, and the dict
 pymeshlab returns (for measuring filters) becomes the node's report.
+
+MeshLab's selection flows between nodes as the boolean ``selected`` vertex and face attributes
+(:data:`SELECTED`): a node whose output has a selection carries it, and the next MeshLab node
+starts with it selected, so a select node followed by a ``meshing_remove_selected_*`` node
+removes what MeshLab would remove in one session.
 """
 
 from __future__ import annotations
@@ -27,7 +32,12 @@ from toolkit.mesh import Mesh
 from toolkit.native import captured_fds
 from toolkit.params import Bool, Float, Int, Length, Param
 
-__all__ = ["filter_names", "spec_for", "parameter_list"]
+__all__ = ["filter_names", "spec_for", "parameter_list", "SELECTED"]
+
+# The attribute (vertex and face) holding MeshLab's selection between nodes.
+SELECTED = "selected"
+# The scalar attribute a node's input selection is handed to MeshLab in (selected where > 0.5).
+_HANDOVER = "symsphere_selected"
 
 
 @dataclass(frozen=True)
@@ -135,6 +145,20 @@ def _to_meshlab(value: Any, param: Param) -> Any:
     return value
 
 
+def _select(ms: Any, mesh: Mesh) -> None:
+    """Select in MeshLab's current mesh what ``mesh``'s ``selected`` attributes mark (vertices first:
+    MeshLab's conditional vertex selection leaves faces alone, the face one leaves vertices)."""
+    for attrs, add, kind in ((mesh.vertex_attrs, "add_vertex_custom_scalar_attribute", "vertex"),
+                             (mesh.face_attrs, "add_face_custom_scalar_attribute", "face")):
+        if SELECTED not in attrs:
+            continue
+        chosen = np.asarray(attrs[SELECTED]).reshape(len(attrs[SELECTED]), -1)[:, 0] != 0
+        if not chosen.any():
+            continue
+        getattr(ms.current_mesh(), add)(chosen.astype(np.float64), _HANDOVER)
+        ms.apply_filter(f"compute_selection_by_condition_per_{kind}", condselect=f"{_HANDOVER} > 0.5")
+
+
 def _run(name: str, mesh: Mesh, p: Any) -> tuple[Mesh, dict[str, Any]]:
 
     pymeshlab = _pymeshlab()
@@ -144,6 +168,7 @@ def _run(name: str, mesh: Mesh, p: Any) -> tuple[Mesh, dict[str, Any]]:
         c = np.asarray(mesh.vertex_attrs["color"], np.float64)
         kwargs["v_color_matrix"] = np.hstack([c, np.ones((len(c), 1))]) if c.shape[1] == 3 else c
     ms.add_mesh(pymeshlab.Mesh(vertex_matrix=mesh.vertices, face_matrix=mesh.faces.astype(np.int32), **kwargs))
+    _select(ms, mesh)
     spec = spec_for(name)
     args = {}
     for param in spec.params:
@@ -157,7 +182,12 @@ def _run(name: str, mesh: Mesh, p: Any) -> tuple[Mesh, dict[str, Any]]:
     m = ms.current_mesh()
     colors = vertex_colors(m)
     vattrs = {} if colors is None else {"color": colors}
-    out = Mesh(np.asarray(m.vertex_matrix()), np.asarray(m.face_matrix()), vattrs, meta=mesh.meta)
+    fattrs = {}
+    if m.selected_vertex_number():
+        vattrs[SELECTED] = np.asarray(m.vertex_selection_array(), bool)
+    if m.selected_face_number():
+        fattrs[SELECTED] = np.asarray(m.face_selection_array(), bool)
+    out = Mesh(np.asarray(m.vertex_matrix()), np.asarray(m.face_matrix()), vattrs, fattrs, meta=mesh.meta)
     report = {k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in (result or {}).items()
               if isinstance(v, (int, float, str, bool, list, np.ndarray))}
     return out, report

@@ -115,3 +115,41 @@ def test_check_refuses_what_param_refuses(tmp_path, capsys, monkeypatch, name):
     _fails(["check", "m.obj"], capsys, phrase)
     _fails(["param", "m.obj", "-o", "s.ply"], capsys, phrase)
     assert _snapshot(tmp_path) == before
+
+
+# ------------------------------------------------------------- MeshLab selection
+def _meshlab_session(mesh, steps):
+    """The same MeshLab filters run one after the other in one pymeshlab MeshSet."""
+    import pymeshlab
+
+    ms = pymeshlab.MeshSet()
+    ms.add_mesh(pymeshlab.Mesh(vertex_matrix=mesh.vertices, face_matrix=mesh.faces.astype(np.int32)))
+    for name, params in steps:
+        ms.apply_filter(name, **params)
+    m = ms.current_mesh()
+    return np.asarray(m.vertex_matrix()), np.asarray(m.face_matrix())
+
+
+@pytest.mark.parametrize("steps", [
+    [("compute_selection_by_condition_per_face", {"condselect": "(x0 > 0) && (x1 > 0) && (x2 > 0)"}),
+     ("meshing_remove_selected_faces", {})],
+    [("compute_selection_by_condition_per_vertex", {"condselect": "z > 0.5"}),
+     ("meshing_remove_selected_vertices", {})],
+    [("compute_selection_by_condition_per_face", {"condselect": "y0 > 0.3"}),
+     ("compute_selection_by_condition_per_vertex", {"condselect": "x > 0"}),
+     ("meshing_remove_selected_vertices", {})],
+])
+def test_a_meshlab_selection_reaches_the_next_meshlab_node(tmp_path, steps):
+    pytest.importorskip("pymeshlab")
+    from toolkit.graph import Graph
+
+    ball = shapes.icosphere(2)
+    write_mesh(ball, str(tmp_path / "ball.ply"))
+    g = Graph().add("n0", "read", path=str(tmp_path / "ball.ply"))
+    for i, (name, params) in enumerate(steps, start=1):
+        g.add(f"n{i}", f"meshlab.{name}", [f"n{i - 1}"], **params)
+    out = g.run().mesh(f"n{len(steps)}")
+    v, f = _meshlab_session(ball, steps)
+    assert 0 < len(f) < ball.n_faces  # the premise: MeshLab removed some, not all
+    np.testing.assert_array_equal(out.vertices, v)
+    np.testing.assert_array_equal(out.faces, f)
