@@ -17,6 +17,13 @@ a value JSON cannot hold exactly is a small tagged object ``{"__cache__": tag, .
 in ``arrays.npz``, a NumPy scalar, a tuple, a percentage, a dict with non-string keys). A read
 checks the recorded key and both hashes before decoding, so a corrupt, truncated, foreign or
 tampered entry is ignored with a :class:`CacheWarning` and the node is recomputed.
+
+Hashes only show that the files agree with the manifest, which whoever rewrote them may have
+rewritten too; so before anything is decompressed the arrays' declared sizes (the zip's and
+each ``.npy`` header's) are checked against the file, and a decoded result is checked again
+where it is trusted (:func:`check_result`: a sphere map must have the flips its report
+claims and cover the sphere once, a filter that keeps the mesh must return the input's
+vertices and faces, a remesh must be the closed genus-0 mesh its report describes).
 """
 
 from __future__ import annotations
@@ -29,7 +36,9 @@ import shutil
 import tempfile
 import uuid
 import warnings
+import zipfile
 from collections import OrderedDict
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -39,7 +48,7 @@ from toolkit.io.jsonfile import json_value
 from toolkit.mesh import Mesh
 from toolkit.params import Pct
 
-__all__ = ["Cache", "CacheWarning", "cache_key", "cacheable"]
+__all__ = ["Cache", "CacheWarning", "cache_key", "cacheable", "check_result"]
 
 FORMAT = "symsphere-cache"
 VERSION = 1
@@ -69,7 +78,7 @@ class _Unstorable(Exception):
     """A value has no exact plain-data form; its node is then kept in memory only."""
 
 
-class _BadEntry(Exception):
+class _BadEntry(ValueError):
     """An entry on disk failed a check; the message says which."""
 
 
@@ -193,7 +202,45 @@ class _Decoder:
         return Mesh(vertices, faces, vattrs, fattrs, meta)
 
 
+def _check_arrays(npz_bytes: bytes) -> None:
+    """Refuse an ``arrays.npz`` whose arrays declare more bytes than the file holds, before decompressing.
+
+    The cache writes its arrays uncompressed (``np.savez``), so the members' declared sizes
+    add up to less than the file; a member that declares more (a small deflated entry of a
+    huge array) is refused here, from the zip directory and the ``.npy`` headers alone, as is
+    a header whose shape does not fill its member exactly (numpy allocates the header's shape
+    before reading). Reading a header decompresses only its first bytes.
+    """
+    try:
+        zf = zipfile.ZipFile(io.BytesIO(npz_bytes))
+    except (zipfile.BadZipFile, ValueError) as exc:
+        raise _BadEntry(f"{ARRAYS} is not an npz archive ({exc})") from None
+    with zf:
+        members = zf.infolist()
+        declared = sum(m.file_size for m in members)
+        if declared > len(npz_bytes):
+            raise _BadEntry(f"{ARRAYS} declares {declared} bytes of arrays in a {len(npz_bytes)}-byte file; "
+                            "this cache writes arrays uncompressed")
+        for m in members:
+            try:
+                with zf.open(m) as fh:
+                    version = np.lib.format.read_magic(fh)
+                    read_header = (np.lib.format.read_array_header_1_0 if version == (1, 0)
+                                   else np.lib.format.read_array_header_2_0)
+                    shape, _, dtype = read_header(fh, max_header_size=10_000)
+                    offset = fh.tell()
+            except (zipfile.BadZipFile, ValueError, NotImplementedError, EOFError) as exc:
+                raise _BadEntry(f"{ARRAYS}: {m.filename} is not a .npy array ({exc})") from None
+            if dtype.hasobject:
+                raise _BadEntry(f"{ARRAYS}: {m.filename} holds Python objects ({dtype})")
+            size = int(np.prod(shape, dtype=object)) * dtype.itemsize
+            if offset + size != m.file_size:
+                raise _BadEntry(f"{ARRAYS}: {m.filename} declares shape {tuple(shape)} of {dtype} = {size} bytes, "
+                                f"its member holds {m.file_size - offset}")
+
+
 def _decode(text: bytes, npz_bytes: bytes) -> tuple[Any, dict[str, Any]]:
+    _check_arrays(npz_bytes)
     data = json.loads(text.decode("utf-8"))
     with np.load(io.BytesIO(npz_bytes), allow_pickle=False) as npz:
         dec = _Decoder(npz)
@@ -210,6 +257,81 @@ def _decode(text: bytes, npz_bytes: bytes) -> tuple[Any, dict[str, Any]]:
     if len(ports) != len(meshes) or not all(type(p) is str for p in ports):
         raise _BadEntry(f"{DATA}: output ports are not distinct names")
     return ports, report
+
+
+# ------------------------------------------------------------ result checks
+# Categories whose filters add attributes to their input and keep its vertices and faces.
+KEEPS_MESH = ("parameterization", "symmetry", "validation")
+# How far a sphere map's recomputed solid-angle ratio may be from the one its report states.
+RATIO_TOLERANCE = 1e-9
+
+
+def _claimed(report: dict[str, Any], name: str) -> Any:
+    """``report[name]``, else ``report["final"][name]`` (where a pipeline states its final map), else None."""
+    if name in report:
+        return report[name]
+    final = report.get("final")
+    return final.get(name) if type(final) is dict else None
+
+
+def _check_sphere(sphere: np.ndarray, m: Mesh, report: dict[str, Any], port: str) -> None:
+    from toolkit.measures import solid_angle_ratio
+    from toolkit.triangles import flipped_faces
+    from toolkit.validate import COVER_TOLERANCE, UNIT_TOLERANCE
+
+    s = np.asarray(sphere)
+    if s.shape != (m.n_vertices, 3) or s.dtype != np.float64 or not np.isfinite(s).all():
+        raise _BadEntry(f"{port}: sphere is not a finite ({m.n_vertices}, 3) float64 array")
+    off = int((~(np.abs(np.linalg.norm(s, axis=1) - 1.0) <= UNIT_TOLERANCE)).sum())
+    if off:
+        raise _BadEntry(f"{port}: {off} sphere points are off the unit sphere")
+    flips = int(flipped_faces(s, m.faces).sum())
+    claimed = _claimed(report, "flips")
+    expected = claimed if type(claimed) is int else 0
+    if flips != expected:
+        raise _BadEntry(f"{port}: {flips} of {m.n_faces} faces flipped on the sphere, the report says {expected}")
+    ratio = solid_angle_ratio(s, m.faces)
+    if flips == 0 and not abs(ratio - 1.0) <= COVER_TOLERANCE:
+        raise _BadEntry(f"{port}: the sphere's solid angles add up to {ratio:.6g} x 4π, not 4π")
+    stated = _claimed(report, "solid_angle_ratio")
+    if type(stated) is float and not abs(stated - ratio) <= RATIO_TOLERANCE:
+        raise _BadEntry(f"{port}: solid angle ratio {ratio:.12g}, the report says {stated:.12g}")
+
+
+def check_result(spec: Any, inputs: list[Mesh], value: Any) -> None:
+    """Raise ValueError unless ``value = (outputs, report)`` read back for ``spec`` on ``inputs`` holds
+    what the filter guarantees and its report states.
+
+    Cheap checks of what a consumer trusts without looking: finite positions; a ``sphere``
+    attribute on the unit sphere with exactly the flipped faces the report states (0 when it
+    states none) and, flip-free, a total solid angle of 4π (and the ratio the report states);
+    for a filter that keeps its input mesh (:data:`KEEPS_MESH`), the input's vertices and
+    faces; for a remesh, the face and vertex counts of its report and, when its report
+    says it is closed genus 0, no problem :func:`toolkit.validate.mesh_problems` finds.
+    """
+    from toolkit.validate import mesh_problems
+
+    out, report = value
+    meshes = out if type(out) is dict else {spec.outputs[0].name: out}
+    if sorted(meshes) != sorted(port.name for port in spec.outputs):
+        raise _BadEntry(f"output ports {sorted(meshes)}, the filter declares {[p.name for p in spec.outputs]}")
+    for port, m in meshes.items():
+        if not np.isfinite(m.vertices).all():
+            raise _BadEntry(f"{port}: non-finite vertex positions")
+        if "sphere" in m.vertex_attrs:
+            _check_sphere(m.vertex_attrs["sphere"], m, report, port)
+        if spec.category in KEEPS_MESH and inputs:
+            if not (np.array_equal(m.vertices, inputs[0].vertices) and np.array_equal(m.faces, inputs[0].faces)):
+                raise _BadEntry(f"{port}: vertices or faces differ from the input's, which this filter keeps")
+        if spec.category == "remeshing":
+            for name, have in (("faces", m.n_faces), ("vertices", m.n_vertices)):
+                if type(report.get(name)) is int and report[name] != have:
+                    raise _BadEntry(f"{port}: {have} {name}, the report says {report[name]}")
+            validation = report.get("validation")
+            if type(validation) is dict and validation.get("closed_genus0") is True:
+                found = mesh_problems(Mesh(m.vertices, m.faces))[1]
+                if found:
+                    raise _BadEntry(f"{port}: the report says closed genus 0, the mesh has {found[0]}")
 
 
 def _sha256(data: bytes) -> str:
@@ -253,13 +375,19 @@ class Cache:
     def _entry(self, key: str) -> str:
         return os.path.join(self.folder or "", key[:2], key)
 
-    def get(self, key: str) -> Any | None:
+    def get(self, key: str, verify: Callable[[Any], None] | None = None) -> Any | None:
+        """The result stored under ``key``, or None.
+
+        A result read from disk must also pass ``verify(value)`` (which raises on a result that
+        is not what the filter would have returned); one that fails is ignored with a
+        :class:`CacheWarning` saying why, like any other bad entry.
+        """
         if key in self._memory:
             self._memory.move_to_end(key)
             self.hits += 1
             return self._memory[key]
         if self.folder:
-            value = self._read(key)
+            value = self._read(key, verify)
             if value is not None:
                 self._remember(key, value)
                 self.hits += 1
@@ -287,13 +415,16 @@ class Cache:
         why = why.replace(".;", ";")
         warnings.warn(f"cache entry {path}: {why}", CacheWarning, stacklevel=stacklevel + 1)
 
-    def _read(self, key: str) -> Any | None:
+    def _read(self, key: str, verify: Callable[[Any], None] | None = None) -> Any | None:
         """The verified entry of ``key``, or None (with a warning when one exists but is bad)."""
         path = self._entry(key)
         if not os.path.lexists(path):
             return None
         try:
-            return self._load(path, key)
+            value = self._load(path, key)
+            if verify is not None:
+                verify(value)
+            return value
         except Exception as exc:  # a bad entry is a miss, whatever is wrong with it
             why = str(exc) if isinstance(exc, _BadEntry) else f"{type(exc).__name__}: {exc}"
             self._warn(path, f"{why}; ignored, recomputing", 3)

@@ -10,7 +10,7 @@ import time
 from collections.abc import Callable
 from typing import Any
 
-from toolkit.cache import cache_key, cacheable
+from toolkit.cache import cache_key, cacheable, check_result
 from toolkit.errors import FilterRuntimeError, PreconditionError, SymsphereError
 from toolkit.mesh import Mesh
 from toolkit.validate import require_closed_genus0
@@ -59,7 +59,7 @@ def run_filter(
     if cache is not None:
         if cacheable(spec):
             key = cache_key(spec, p.values, inputs)
-            hit = cache.get(key)
+            hit = cache.get(key, verify=lambda value: check_result(spec, inputs, value))
             if hit is not None:
                 out, report = hit
                 return out, {**report, "cached": True, "seconds": 0.0}

@@ -153,3 +153,223 @@ def test_a_meshlab_selection_reaches_the_next_meshlab_node(tmp_path, steps):
     assert 0 < len(f) < ball.n_faces  # the premise: MeshLab removed some, not all
     np.testing.assert_array_equal(out.vertices, v)
     np.testing.assert_array_equal(out.faces, f)
+
+
+# ------------------------------------------------------------- cache entries
+PARAM_GRAPH = ('schema = 1\n[[node]]\nid = "scan"\ntype = "read"\nparams = { path = "e.ply" }\n'
+               '[[node]]\nid = "param"\ntype = "spherical_parameterize"\ninputs = ["scan"]\n'
+               '[[node]]\nid = "save"\ntype = "write"\ninputs = ["param"]\nparams = { path = "s.ply" }\n')
+
+
+@pytest.fixture()
+def cached(tmp_path):
+    """A folder whose cache holds the parameterization of an ellipsoid, and that parameterization."""
+    e = shapes.ellipsoid((1.0, 0.7, 0.5), 2)
+    write_mesh(e.replace(vertex_attrs={}), str(tmp_path / "e.ply"))
+    (tmp_path / "g.toml").write_text(PARAM_GRAPH)
+    assert main(["run", str(tmp_path / "g.toml"), "--cache", str(tmp_path / "cache"), "-q"]) == 0
+    good = read_mesh(tmp_path / "s.ply")
+    (tmp_path / "s.ply").unlink()
+    (tmp_path / "s.ply.provenance.json").unlink()
+    return tmp_path, good
+
+
+def _entry(cache_dir):
+    (entry,) = [p.parent for p in cache_dir.rglob("entry.json")]
+    return entry
+
+
+def _rewrite(entry, change_arrays=None, change_data=None):
+    """Rewrite an entry as a forger would: new contents, consistent hashes in its manifest."""
+    import hashlib
+    import io
+    import json
+
+    data = json.loads((entry / "data.json").read_text())
+    mesh = data["outputs"]["meshes"][0]
+    names = {"vertices": mesh["vertices"], "faces": mesh["faces"], **dict(mesh["vertex_attrs"])}
+    if change_arrays:
+        with np.load(entry / "arrays.npz") as npz:
+            arrays = {k: npz[k] for k in npz.files}
+        change_arrays(arrays, names)
+        buf = io.BytesIO()
+        np.savez(buf, **arrays)
+        (entry / "arrays.npz").write_bytes(buf.getvalue())
+    if change_data:
+        change_data(data)
+        (entry / "data.json").write_text(json.dumps(data))
+    manifest = json.loads((entry / "entry.json").read_text())
+    for name in ("arrays.npz", "data.json"):
+        manifest["files"][name] = hashlib.sha256((entry / name).read_bytes()).hexdigest()
+    (entry / "entry.json").write_text(json.dumps(manifest))
+
+
+def _reversed_faces(arrays, names):
+    arrays[names["faces"]] = arrays[names["faces"]][:, ::-1].copy()
+
+
+def _mirrored_sphere(arrays, names):
+    arrays[names["sphere"]] = arrays[names["sphere"]] * [1.0, 1.0, -1.0]
+
+
+def _sphere_twice(arrays, names):
+    arrays[names["sphere"]] = _squared(arrays[names["sphere"]])
+
+
+def _moved_vertex(arrays, names):
+    v = arrays[names["vertices"]].copy()
+    v[7] += 0.25
+    arrays[names["vertices"]] = v
+
+
+FORGERIES = {
+    "every_face_flipped": (_reversed_faces, "320 of 320 faces flipped on the sphere, the report says 0"),
+    "sphere_mirrored": (_mirrored_sphere, "faces flipped on the sphere, the report says 0"),
+    "sphere_covering_twice": (_sphere_twice, "solid angles add up to 2 x 4π, not 4π"),
+    "surface_moved": (_moved_vertex, "vertices or faces differ from the input's"),
+}
+
+
+@pytest.mark.parametrize("name", sorted(FORGERIES))
+def test_a_forged_cache_entry_is_ignored_and_recomputed(cached, name):
+    from toolkit.cache import CacheWarning
+
+    work, good = cached
+    change, why = FORGERIES[name]
+    _rewrite(_entry(work / "cache"), change)
+    with pytest.warns(CacheWarning, match=why):
+        assert main(["run", str(work / "g.toml"), "--cache", str(work / "cache"), "-q"]) == 0
+    out = read_mesh(work / "s.ply")
+    np.testing.assert_array_equal(out.faces, good.faces)
+    np.testing.assert_array_equal(out.vertices, good.vertices)
+    assert not flipped_faces(out.vertices, out.faces).any()
+    assert solid_angle_ratio(out.vertices, out.faces) == pytest.approx(1.0, abs=1e-9)
+
+
+def test_a_forged_report_is_caught_by_its_own_numbers(cached):
+    from toolkit.cache import CacheWarning
+
+    work, _ = cached
+
+    def claim(data):
+        data["report"]["final"]["solid_angle_ratio"] = 1.25
+
+    _rewrite(_entry(work / "cache"), change_data=claim)
+    with pytest.warns(CacheWarning, match="the report says 1.25"):
+        assert main(["run", str(work / "g.toml"), "--cache", str(work / "cache"), "-q"]) == 0
+
+
+def test_an_intact_entry_is_used_without_a_warning(cached):
+    import warnings
+
+    work, good = cached
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert main(["run", str(work / "g.toml"), "--cache", str(work / "cache"), "-q",
+                     "--report", str(work / "r.json")]) == 0
+    import json
+
+    assert json.loads((work / "r.json").read_text())["nodes"]["param"]["cached"] is True
+    np.testing.assert_array_equal(read_mesh(work / "s.ply").vertices, good.vertices)
+
+
+def _deflated_npz(arrays):
+    import io
+    import zipfile
+
+    buf = io.BytesIO()
+    with zipfile.ZipFile(buf, "w", compression=zipfile.ZIP_DEFLATED) as zf:
+        for name, arr in arrays.items():
+            member = io.BytesIO()
+            np.lib.format.write_array(member, arr)
+            zf.writestr(name + ".npy", member.getvalue())
+    return buf.getvalue()
+
+
+def test_a_small_entry_declaring_a_huge_array_is_refused_before_decompressing(cached):
+    import tracemalloc
+
+    from toolkit.cache import CacheWarning
+
+    work, _ = cached
+    entry = _entry(work / "cache")
+    with np.load(entry / "arrays.npz") as npz:
+        arrays = {k: npz[k] for k in npz.files}
+    arrays["a0"] = np.zeros((4_000_000, 3))  # 96 MB of zeros deflate to about 100 kB
+    blob = _deflated_npz(arrays)
+    del arrays
+    assert len(blob) < 1_000_000  # the premise: a small file
+    (entry / "arrays.npz").write_bytes(blob)
+    _rewrite(entry)  # the hashes of the new file
+    tracemalloc.start()
+    with pytest.warns(CacheWarning, match="declares 960[0-9]{5} bytes of arrays in a [0-9]+-byte file"):
+        assert main(["run", str(work / "g.toml"), "--cache", str(work / "cache"), "-q"]) == 0
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    assert peak < 30_000_000
+
+
+def test_an_npy_header_declaring_more_than_its_member_holds_is_refused(cached):
+    import io
+    import zipfile
+
+    from toolkit.cache import CacheWarning
+
+    work, _ = cached
+    entry = _entry(work / "cache")
+    with np.load(entry / "arrays.npz") as npz:
+        arrays = {k: npz[k] for k in npz.files}
+    buf = io.BytesIO()
+    with zipfile.ZipFile(buf, "w", compression=zipfile.ZIP_STORED) as zf:
+        for name, arr in arrays.items():
+            member = io.BytesIO()
+            if name == "a0":  # a header of 24 GB before 8 bytes of data: numpy would allocate the header's shape
+                np.lib.format.write_array_header_1_0(
+                    member, {"descr": "<f8", "fortran_order": False, "shape": (10 ** 9, 3)})
+                member.write(b"\0" * 8)
+            else:
+                np.lib.format.write_array(member, arr)
+            zf.writestr(name + ".npy", member.getvalue())
+    (entry / "arrays.npz").write_bytes(buf.getvalue())
+    _rewrite(entry)
+    with pytest.warns(CacheWarning, match=r"a0.npy declares shape \(1000000000, 3\) of float64 = 24000000000 bytes"):
+        assert main(["run", str(work / "g.toml"), "--cache", str(work / "cache"), "-q"]) == 0
+
+
+REMESH_GRAPH = ('schema = 1\n[[node]]\nid = "scan"\ntype = "read"\nparams = { path = "e.ply" }\n'
+                '[[node]]\nid = "remeshed"\ntype = "remesh_uniform"\ninputs = ["scan"]\nparams = { level = 2 }\n'
+                '[[node]]\nid = "save"\ntype = "write"\ninputs = ["remeshed"]\nparams = { path = "r.ply" }\n')
+
+
+def _dropped_face(arrays, names):
+    arrays[names["faces"]] = arrays[names["faces"]][:-1].copy()
+
+
+def _sphere_of_a_rotated_copy(arrays, names):
+    s = arrays[names["sphere"]]
+    arrays[names["sphere"]] = s[:, [1, 2, 0]] * [1.0, 1.0, -1.0]  # a reflection: every face flips
+
+
+@pytest.mark.parametrize("change, why", [
+    (_dropped_face, "solid angles add up to 0.996"),
+    (_sphere_of_a_rotated_copy, "320 of 320 faces flipped on the sphere"),
+])
+def test_a_forged_remesh_entry_is_ignored(tmp_path, change, why):
+    import warnings
+
+    from toolkit.cache import CacheWarning
+
+    write_mesh(shapes.ellipsoid((1.0, 0.7, 0.5), 2), str(tmp_path / "e.ply"))  # carries its sphere
+    (tmp_path / "g.toml").write_text(REMESH_GRAPH)
+    argv = ["run", str(tmp_path / "g.toml"), "--cache", str(tmp_path / "cache"), "-q", "--force"]
+    assert main(argv) == 0
+    good = read_mesh(tmp_path / "r.ply")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert main(argv) == 0  # an intact remesh entry passes its checks
+    _rewrite(_entry(tmp_path / "cache"), change)
+    with pytest.warns(CacheWarning, match=why):
+        assert main(argv) == 0
+    again = read_mesh(tmp_path / "r.ply")
+    np.testing.assert_array_equal(again.faces, good.faces)
+    np.testing.assert_array_equal(again.vertices, good.vertices)
