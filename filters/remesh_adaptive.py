@@ -9,9 +9,10 @@ vertex, triangles with two or more are split red, and those with one are split i
 (green). The output is closed, manifold, genus 0, outward and has no T-junctions
 (:func:`remesh.icosahedral.adaptive_icosahedral`).
 
-The deviation is an estimate; the two-sided sampled Hausdorff distance between the
-remesh and the input (:func:`toolkit.distance.hausdorff`: all vertices, all edge midpoints
-and 100k area-uniform samples per side, seeded) is *measured* and reported as
+The deviation is an estimate; the two-sided Hausdorff distance between the remesh and
+the input is *bounded from above* (:func:`toolkit.distance.hausdorff`: exact distances of all
+vertices, all edge midpoints and 100k area-uniform samples per side, seeded, plus a bound
+over every face between them, so it can only over-estimate) and reported as
 ``hausdorff`` (mesh units) and ``hausdorff_pct`` (percent of the input's bbox
 diagonal), with ``error_met`` telling whether it is <= ``error``. While the measurement
 exceeds ``error`` (and ``verify_rounds`` remain), the leaves holding the offending

@@ -169,7 +169,7 @@ class AdaptiveResult:
     rounds : int
         Refinement rounds run.
     hausdorff : dict
-        Measured two-sided sampled Hausdorff distance to the input
+        Two-sided Hausdorff distance to the input, an upper bound
         (:func:`toolkit.distance.hausdorff`; empty until measured).
     verify_rounds : int
         Verification rounds that refined something.
@@ -427,10 +427,10 @@ def adaptive_icosahedral(
         The per-triangle sample grid has ``samples`` intervals per edge
         (``(samples+1)(samples+2)/2 - 3`` points) on top of the overlay vertices. Default 4.
     verify_rounds : int, optional
-        After refinement the two-sided sampled Hausdorff distance to the input is
-        measured (:func:`toolkit.distance.hausdorff`); while it exceeds ``error`` and
-        rounds remain, the leaves holding the offending samples (located through the
-        sphere) are split once more, refined by deviation again and measured again.
+        After refinement the two-sided Hausdorff distance to the input is bounded from
+        above (:func:`toolkit.distance.hausdorff`); while the bound exceeds ``error`` and
+        rounds remain, the leaves holding the offending samples and bound cells (located
+        through the sphere) are split once more, refined by deviation again and measured again.
         0 measures once and refines nothing. Default 3.
     hausdorff_samples : int, optional
         Area-uniform samples per side of each measurement (plus vertices and edge midpoints).
@@ -471,15 +471,20 @@ def adaptive_icosahedral(
 
 
 def _verify(R, res, v, f0, U, error, max_level, min_level, verify_rounds, hausdorff_samples, seed) -> AdaptiveResult:
-    """Measure; while the Hausdorff distance exceeds ``error``, split the leaves at fault and measure again."""
+    """Measure; while the Hausdorff bound exceeds ``error``, split the leaves at fault and measure again.
+
+    At fault are the leaves holding a sample farther than ``error`` from the other surface or
+    a cell of the bound (:func:`toolkit.distance.hausdorff`) bounded above it: on the input
+    (``a``) they are located through the sphere, on the remesh (``b``) they are their faces.
+    """
     rounds = 0
     while True:
         h, det = hausdorff(v, f0, res.positions, res.faces, samples=hausdorff_samples, seed=seed,
-                           return_samples=True)
+                           return_samples=True, cells_above=error)
         if h["hausdorff"] <= error or rounds >= verify_rounds:
             break
-        fa, ba, da = det["a"]
-        fb, bb, db = det["b"]
+        fa, ba, da = (np.concatenate(x) for x in zip(det["a"], det["cells_a"]))
+        fb, _, db = (np.concatenate(x) for x in zip(det["b"], det["cells_b"]))
         far_a = da > error
         pts = unit(np.einsum("kc,kcd->kd", ba[far_a], U[f0[fa[far_a]]]))
         leaves = [res.face_leaf[SphereLocator(res.sphere, res.faces).locate(pts)[0]]] if len(pts) else []

@@ -1,9 +1,14 @@
-"""Two-sided surface distances between triangle meshes (sampled Hausdorff).
+"""Two-sided surface distances between triangle meshes: a Hausdorff distance that can only over-estimate.
 
 :func:`hausdorff` samples each mesh (all vertices, all edge midpoints and
 area-uniform random points from a seeded generator) and measures the distance of
 every sample to the *other* mesh with Open3D's ``RaycastingScene``
-(``compute_closest_points``: exact point-triangle distance over a BVH).
+(``compute_closest_points``: exact point-triangle distance over a BVH). A sampled maximum is
+below the true one wherever the worst point lies between samples, so the distances it reports
+are bounds instead: each face is a cell whose largest distance is bounded from its corners
+(the distance to a surface is 1-Lipschitz, and the distance to one triangle is convex), and
+cells whose bound exceeds the largest measured distance by more than ``BOUND_RTOL`` are split
+and measured again (:func:`_upper_bound`).
 
 Why Open3D and not pymeshlab's ``get_hausdorff_distance``: both compute exact
 point-to-triangle distances and their maxima agree to float32 precision, but pymeshlab needs
@@ -11,8 +16,9 @@ one call per direction, each copying both meshes into a MeshSet, and is the slow
 two (README.md, "Measured"). Open3D works in float32, so the points and the target mesh
 are moved to the target's bounding-box centre and scaled to a unit diagonal first (the
 answer is then the same at any scale), and the distance to the triangle Open3D returns is
-re-measured in float64 in mesh units. Sampling is ours (numpy, seeded), so the result is
-deterministic and independent of pymeshlab's sampler.
+re-measured in float64 in mesh units: a distance to one triangle of the surface, so never
+below the distance to the surface, which is what the bound needs. Sampling is ours (numpy,
+seeded), so the result is deterministic and independent of pymeshlab's sampler.
 """
 
 from __future__ import annotations
@@ -28,7 +34,8 @@ from toolkit.triangles import triangle_areas
 # Samples per query when a measurement may stop early (:func:`measure`).
 _STOP_CHUNK = 32_768
 
-__all__ = ["hausdorff", "measure", "sample_surface", "point_mesh_distance", "ClosestPoints", "SampledSurface"]
+__all__ = ["hausdorff", "measure", "sample_surface", "point_mesh_distance", "ClosestPoints", "SampledSurface",
+           "covering_radius", "BOUND_RTOL"]
 
 
 def sample_surface(
@@ -226,6 +233,165 @@ def point_mesh_distance(points: Any, vertices: Any, faces: Any) -> tuple[NDArray
     return ClosestPoints(vertices, faces).query(points)
 
 
+def covering_radius(a: NDArray, b: NDArray, c: NDArray) -> NDArray:
+    """Largest distance from a point of triangle (a, b, c) to its nearest corner, row-wise.
+
+    The circumradius when the circumcentre lies in the triangle (no obtuse angle); else the
+    larger of the two points of the longest edge equidistant from one of its ends and the
+    obtuse corner. A degenerate row gets its longest edge, which still bounds it.
+    """
+    la2 = np.einsum("ij,ij->i", b - c, b - c)  # opposite a
+    lb2 = np.einsum("ij,ij->i", c - a, c - a)
+    lc2 = np.einsum("ij,ij->i", a - b, a - b)
+    sq = np.stack([la2, lb2, lc2], axis=1)
+    longest = np.sqrt(sq.max(axis=1))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        cross2 = np.einsum("ij,ij->i", *(2 * [np.cross(b - a, c - a)]))  # (2 area)^2
+        circum = np.sqrt(la2 * lb2 * lc2 / (4.0 * cross2))
+        # obtuse at corner k: the longest edge is opposite k, of squared length L2
+        k = np.argmax(sq, axis=1)
+        rows = np.arange(len(sq))
+        L2 = sq[rows, k]
+        e1 = sq[rows, (k + 1) % 3]  # the two shorter sides
+        e2 = sq[rows, (k + 2) % 3]
+        obtuse = L2 > e1 + e2
+        L = np.sqrt(L2)
+        far = np.maximum(e1 * L / (e1 + L2 - e2), e2 * L / (e2 + L2 - e1))
+        r = np.where(obtuse, far, circum)
+    return np.where(np.isfinite(r) & (r <= longest), r, longest)
+
+
+def _corner_bound(P: NDArray, D: NDArray, C: NDArray, target: ClosestPoints) -> NDArray:
+    """Upper bound of the distance to ``target`` over each cell (triangle) with corners ``P`` (n, 3, 3).
+
+    ``D`` (n, 3) are the corners' distances to ``target`` and ``C`` (n, k) faces of ``target``
+    (candidates). The distance to a surface is 1-Lipschitz, so over a cell it is at most the
+    largest corner distance plus the cell's covering radius; and it is at most the distance to
+    any one triangle of the surface, which is convex, so over a cell it is at most the largest
+    of the corners' distances to that triangle. The smaller bound is kept.
+    """
+    lip = D.max(axis=1) + covering_radius(P[:, 0], P[:, 1], P[:, 2])
+    n, k = C.shape
+    if n == 0:
+        return lip
+    Cs = np.sort(C, axis=1)
+    first = np.ones((n, k), bool)  # each distinct candidate of a cell once
+    first[:, 1:] = Cs[:, 1:] != Cs[:, :-1]
+    cell, col = np.nonzero(first)
+    tri = target.vertices[target.faces[Cs[cell, col]]]  # (pairs, 3, 3)
+    worst = np.zeros(len(cell))
+    for j in range(3):
+        p = P[cell, j]
+        q = _closest_on_triangles(p, tri[:, 0], tri[:, 1], tri[:, 2])
+        worst = np.maximum(worst, np.linalg.norm(p - q, axis=1))
+    best = np.full((n, k), np.inf)
+    best[cell, col] = worst
+    return np.minimum(lip, best.min(axis=1))
+
+
+# Subdivision levels and cells of one bound (beyond them the bound stays valid, only looser).
+BOUND_LEVELS = 12
+BOUND_CELLS = 2_000_000
+# A cell is settled when its bound is within this fraction of the largest measured distance,
+# or below BOUND_ATOL times the larger bounding-box diagonal.
+BOUND_RTOL = 0.005
+BOUND_ATOL = 1e-9
+
+
+def _worst_corner(face: NDArray, B: NDArray, D: NDArray, bound: NDArray, rows: NDArray) -> tuple:
+    """``(face, barycentrics of the farthest corner, bound)`` of the cells ``rows``."""
+    idx = np.flatnonzero(rows)
+    k = np.argmax(D[idx], axis=1)
+    return face[idx], B[idx, k], bound[idx]
+
+
+def _upper_bound(source: SampledSurface, target: SampledSurface, corner_d: NDArray, corner_f: NDArray,
+                 lower: float, *, rtol: float, atol: float, stop_above: float | None,
+                 keep_above: float | None) -> dict[str, Any]:
+    """An upper bound of ``max over source of distance to target`` by subdividing source's faces.
+
+    Every face of ``source`` is a cell; a cell whose :func:`_corner_bound` exceeds
+    ``max(lower (1 + rtol), atol)`` is split into four at its edge midpoints, which are
+    measured (raising ``lower``, the largest measured distance) along with each new cell's
+    centroid (on the first level; its descendants inherit it), whose closest face joins the
+    candidates. The bound is the largest bound over
+    the final cells: every point of ``source`` lies in one, so it can only over-estimate.
+    ``corner_d`` / ``corner_f`` are the distances and closest faces of ``source``'s vertices.
+    Stops early (``stopped``) once a measured distance exceeds ``stop_above``. With
+    ``keep_above``, a cell bounded above it is also split until it is bounded below it or a
+    corner is measured above it, and the final cells bounded above it are returned as
+    ``kept`` (face, barycentrics of the farthest corner, bound).
+    """
+    F = source.faces
+    V = source.vertices
+    P = V[F]  # (m, 3, 3) corner positions
+    B = np.broadcast_to(np.eye(3), (len(F), 3, 3)).copy()  # corner barycentrics in the source face
+    face = np.arange(len(F))
+    D = corner_d[F]
+    C = corner_f[F[:, [0, 1, 2, 0]]]  # candidates: the corners' closest faces, then the centre's
+    settled = 0.0
+    kept: list[tuple[NDArray, NDArray, NDArray]] = []
+    cells = 0
+    converged = True
+    for level in range(BOUND_LEVELS + 1):
+        cells += len(P)
+        goal = max(lower * (1.0 + rtol), atol)
+        lip = D.max(axis=1) + covering_radius(P[:, 0], P[:, 1], P[:, 2])
+        open_ = lip > goal
+        if open_.any():
+            idx = np.flatnonzero(open_)
+            if level == 0:
+                # a candidate near each face's middle: its centroid's closest face, which the
+                # middle child of every split (same centroid) and so all descendants inherit
+                dc, fc = target.closest.query(P[idx].mean(axis=1))
+                lower = max(lower, float(dc.max(initial=0.0)))
+                C[idx, 3] = fc
+            lip[idx] = _corner_bound(P[idx], D[idx], C[idx], target.closest)
+            goal = max(lower * (1.0 + rtol), atol)
+        bound = lip
+        if stop_above is not None and lower > stop_above:
+            return {"stopped": True, "lower": lower}
+        done = bound <= goal
+        if keep_above is not None:
+            # a cell bounded above keep_above is kept once one of its corners is measured above it
+            done &= ~((bound > keep_above) & (D.max(axis=1) <= keep_above))
+        if done.any():
+            settled = max(settled, float(bound[done].max()))
+            if keep_above is not None:
+                kept.append(_worst_corner(face, B, D, bound, done & (bound > keep_above)))
+        P, B, face, D, C, bound = P[~done], B[~done], face[~done], D[~done], C[~done], bound[~done]
+        if len(P) == 0:
+            break
+        if level == BOUND_LEVELS or 4 * len(P) > BOUND_CELLS:
+            converged = False
+            break
+        # split every open cell at its edge midpoints and measure them
+        mid_p = np.stack([P[:, [0, 1]].mean(axis=1), P[:, [1, 2]].mean(axis=1), P[:, [2, 0]].mean(axis=1)], axis=1)
+        mid_b = np.stack([B[:, [0, 1]].mean(axis=1), B[:, [1, 2]].mean(axis=1), B[:, [2, 0]].mean(axis=1)], axis=1)
+        dm, fm = target.closest.query(mid_p.reshape(-1, 3))
+        dm, fm = dm.reshape(-1, 3), fm.reshape(-1, 3)
+        lower = max(lower, float(dm.max(initial=0.0)))
+        # children: (0, 01, 20), (01, 1, 12), (20, 12, 2), (01, 12, 20); 3..5 index the midpoints
+        allP = np.concatenate([P, mid_p], axis=1)
+        allB = np.concatenate([B, mid_b], axis=1)
+        allD = np.concatenate([D, dm], axis=1)
+        allF = np.concatenate([C[:, :3], fm], axis=1)
+        kids = np.array([[0, 3, 5], [3, 1, 4], [5, 4, 2], [3, 4, 5]])
+        P = allP[:, kids].reshape(-1, 3, 3)
+        B = allB[:, kids].reshape(-1, 3, 3)
+        D = allD[:, kids].reshape(-1, 3)
+        C = np.concatenate([allF[:, kids], np.repeat(C[:, 3:], 4, axis=1)[:, :, None]], axis=2).reshape(-1, 4)
+        face = np.repeat(face, 4)
+    upper = max(settled, float(bound.max(initial=0.0)), lower)
+    if keep_above is not None and len(P):
+        kept.append(_worst_corner(face, B, D, bound, bound > keep_above))
+    out: dict[str, Any] = {"upper": upper, "lower": lower, "cells": cells, "converged": converged}
+    if keep_above is not None:
+        out["kept"] = tuple(np.concatenate([k[i] for k in kept]) if kept else np.zeros((0, 3) if i == 1 else 0)
+                            for i in range(3))
+    return out
+
+
 class SampledSurface:
     """One mesh prepared for repeated :func:`measure` calls: its samples and its BVH, each made once.
 
@@ -250,7 +416,8 @@ class SampledSurface:
     def __init__(self, vertices: Any, faces: Any, *, samples: int = 100_000, seed: int = 0) -> None:
         self.vertices = np.asarray(vertices, np.float64)
         self.faces = np.asarray(faces, np.int64)
-        self.n_vertex_samples = int(np.count_nonzero(np.bincount(self.faces.ravel()))) if len(self.faces) else 0
+        self.vertex_ids = np.unique(self.faces) if len(self.faces) else np.zeros(0, np.int64)  # sample order
+        self.n_vertex_samples = int(len(self.vertex_ids))
         self._samples, self._seed = samples, seed
         self._closest: ClosestPoints | None = None
 
@@ -281,16 +448,17 @@ class SampledSurface:
 
 def measure(
     a: SampledSurface, b: SampledSurface, *, stop_above: float | None = None, return_samples: bool = False,
+    cells_above: float | None = None, rtol: float = BOUND_RTOL,
 ) -> dict[str, Any] | tuple[dict[str, Any], dict[str, tuple]]:
     """:func:`hausdorff` of two prepared meshes, optionally stopping as soon as it exceeds a bound.
 
     The samples are measured in four blocks: A's vertices (to B), B's samples other than its
     vertices (to A), A's other samples (to B), B's vertices (to A). With ``stop_above`` set, the
-    first block whose largest distance exceeds it ends the measurement: the sampled Hausdorff
-    distance is then certainly larger (it is the maximum over all blocks). The order puts the
-    blocks that most often hold the largest distance first when B is rebuilt from samples of A
-    (B's vertices, on A, come last). A complete measurement gives exactly :func:`hausdorff`'s
-    numbers.
+    first block whose largest distance exceeds it ends the measurement: the Hausdorff distance
+    is then certainly larger. The order puts the blocks that most often hold the largest
+    distance first when B is rebuilt from samples of A (B's vertices, on A, come last). Then
+    each direction's upper bound is computed (:func:`_upper_bound`, which may stop the same
+    way). A complete measurement gives exactly :func:`hausdorff`'s numbers.
 
     Parameters
     ----------
@@ -299,6 +467,8 @@ def measure(
         Stop once a distance above this is found. Default: measure everything.
     return_samples : bool, optional
         As in :func:`hausdorff` (complete measurements only).
+    cells_above, rtol : float, optional
+        As in :func:`hausdorff`.
 
     Returns
     -------
@@ -306,7 +476,7 @@ def measure(
         :func:`hausdorff`'s dict; a stopped measurement gives ``{"stopped": True,
         "lower_bound": ..., "vertex_bound": ...}`` instead (``lower_bound``: the largest distance
         found, ``vertex_bound``: the largest distance of A's vertices to B; both are lower bounds
-        of the sampled Hausdorff distance).
+        of the Hausdorff distance up to Open3D's choice of the closest triangle).
     """
     a.closest, b.closest  # noqa: B018 (an empty mesh is refused before any work)
     na, nb = a.n_vertex_samples, b.n_vertex_samples
@@ -314,15 +484,17 @@ def measure(
     blocks = ((0, a, slice(0, na), b), (3, b, slice(nb, None), a), (1, a, slice(na, None), b),
               (2, b, slice(0, nb), a))
     dist: dict[int, list[NDArray[np.float64]]] = {}
+    prim: dict[int, list[NDArray[np.int64]]] = {}
     worst = 0.0
     for block, source, part, target in blocks:
         points = source.points[part]
         # in chunks when a stop is possible: the first chunk past the bound ends it
         step = _STOP_CHUNK if stop_above is not None else max(len(points), 1)
-        dist[block] = []
+        dist[block], prim[block] = [], []
         for i in range(0, len(points), step):
-            d = target.closest.query(points[i:i + step])[0]
+            d, f = target.closest.query(points[i:i + step])
             dist[block].append(d)
+            prim[block].append(f)
             worst = max(worst, float(d.max(initial=0.0)))
             if stop_above is not None and worst > stop_above:
                 vertex = float(max((x.max(initial=0.0) for x in dist[0]), default=0.0))
@@ -330,25 +502,61 @@ def measure(
     dab = np.concatenate(dist[0] + dist[1] or [np.zeros(0)])
     dba = np.concatenate(dist[2] + dist[3] or [np.zeros(0)])
     both = np.concatenate([dab, dba])
+    scale = max(a.closest._scale, b.closest._scale)
+    atol = BOUND_ATOL * scale
+    bounds = {}
+    for name, source, target, block, sampled in (("ab", a, b, 0, dab), ("ba", b, a, 2, dba)):
+        d_vertex = np.zeros(len(source.vertices))
+        f_vertex = np.zeros(len(source.vertices), np.int64)
+        ids = source.vertex_ids
+        d_vertex[ids] = np.concatenate(dist[block] or [np.zeros(0)])
+        f_vertex[ids] = np.concatenate(prim[block] or [np.zeros(0, np.int64)])
+        keep = (np.inf if cells_above is None else cells_above) if return_samples else None
+        r = _upper_bound(source, target, d_vertex, f_vertex, float(sampled.max(initial=0.0)), rtol=rtol,
+                         atol=atol, stop_above=stop_above, keep_above=keep)
+        if r.get("stopped"):
+            vertex = float(max((x.max(initial=0.0) for x in dist[0]), default=0.0))
+            return {"stopped": True, "lower_bound": r["lower"], "vertex_bound": vertex}
+        bounds[name] = r
+    # the bounds are float64 arithmetic on coordinates of size ~scale: a few ulps of it cover the rounding
+    slack = 16 * np.finfo(np.float64).eps * scale
+    upper_ab, upper_ba = float(bounds["ab"]["upper"] + slack), float(bounds["ba"]["upper"] + slack)
     out = {
-        "max_ab": float(dab.max()) if len(dab) else 0.0,
-        "max_ba": float(dba.max()) if len(dba) else 0.0,
-        "hausdorff": float(max(dab.max(initial=0.0), dba.max(initial=0.0))),
+        "max_ab": upper_ab,
+        "max_ba": upper_ba,
+        "hausdorff": max(upper_ab, upper_ba),
+        "sampled_ab": float(dab.max(initial=0.0)),
+        "sampled_ba": float(dba.max(initial=0.0)),
+        "measured": float(max(bounds["ab"]["lower"], bounds["ba"]["lower"])),
         "mean": float(both.mean()) if len(both) else 0.0,
         "rms": float(np.sqrt(np.mean(both ** 2))) if len(both) else 0.0,
         "n_samples_a": int(len(a.points)),
         "n_samples_b": int(len(b.points)),
+        "bound_cells": int(bounds["ab"]["cells"] + bounds["ba"]["cells"]),
+        "bound_converged": bool(bounds["ab"]["converged"] and bounds["ba"]["converged"]),
     }
     if return_samples:
-        return out, {"a": (a.face_index, a.bary, dab), "b": (b.face_index, b.bary, dba)}
+        ka, kb = bounds["ab"]["kept"], bounds["ba"]["kept"]
+        return out, {"a": (a.face_index, a.bary, dab), "b": (b.face_index, b.bary, dba),
+                     "cells_a": ka, "cells_b": kb}
     return out
 
 
 def hausdorff(
     vertices_a: Any, faces_a: Any, vertices_b: Any, faces_b: Any, *, samples: int = 100_000, seed: int = 0,
-    return_samples: bool = False,
+    return_samples: bool = False, cells_above: float | None = None, rtol: float = BOUND_RTOL,
 ) -> dict[str, float] | tuple[dict[str, float], dict[str, tuple]]:
-    """Two-sided sampled Hausdorff distance between two triangle meshes, in mesh units.
+    """Two-sided Hausdorff distance between two triangle meshes, in mesh units, as an upper bound.
+
+    Each mesh is sampled (all vertices, all edge midpoints, ``samples`` area-uniform random
+    points) and the samples' exact point-to-triangle distances to the other mesh measured.
+    The reported distances are upper bounds, not samples: every face is a cell whose largest
+    distance to the other surface is bounded from its corners (:func:`_corner_bound`), and
+    cells whose bound exceeds ``(1 + rtol)`` times the largest distance measured are split
+    and measured again (:func:`_upper_bound`). So the reported Hausdorff distance can only
+    over-estimate the true one, and it exceeds the largest distance measured by at most the
+    factor ``1 + rtol`` (``bound_converged``; when the subdivision budget runs out first it is
+    still an upper bound, only a looser one).
 
     Parameters
     ----------
@@ -363,16 +571,25 @@ def hausdorff(
         Seed of the sampling (the result is deterministic). Default 0.
     return_samples : bool, optional
         Also return the samples: ``{"a": (face_index, bary, distance), "b": (...)}``
-        with the sample locations on their own mesh and their distances to the other.
+        with the sample locations on their own mesh and their distances to the other, and
+        ``"cells_a"`` / ``"cells_b"``: ``(face_index, bary, bound)`` of the final cells whose
+        bound exceeds ``cells_above`` (at their farthest corner; empty when ``cells_above`` is
+        None). Such a cell is split until a corner is measured above ``cells_above`` or the
+        cell is bounded below it, so each one returned holds a point measured above it.
+    cells_above : float, optional
+        Which cells ``return_samples`` returns.
+    rtol : float, optional
+        How far above the largest measured distance the bound may stay. Default ``BOUND_RTOL``.
 
     Returns
     -------
     dict
-        ``max_ab`` (largest distance of a sample of A to B), ``max_ba``,
-        ``hausdorff = max(max_ab, max_ba)``, ``mean`` and ``rms`` over the samples of
-        both sides, ``n_samples_a``, ``n_samples_b``. A sampled Hausdorff distance is a
-        lower bound of the true one; with vertices and edge midpoints included it is
-        exact for the vertex-to-surface part.
+        ``max_ab`` (upper bound of the distance of a point of A to B), ``max_ba``,
+        ``hausdorff = max(max_ab, max_ba)``; ``sampled_ab``, ``sampled_ba`` (largest
+        distance of a sample) and ``measured`` (largest distance measured, refinement points
+        included: a lower bound of the true distance up to Open3D's choice of the closest
+        triangle); ``mean`` and ``rms`` over the samples of both sides; ``n_samples_a``,
+        ``n_samples_b``; ``bound_cells`` (cells evaluated), ``bound_converged``.
 
     See Also
     --------
@@ -380,4 +597,4 @@ def hausdorff(
     """
     return measure(SampledSurface(vertices_a, faces_a, samples=samples, seed=seed),
                    SampledSurface(vertices_b, faces_b, samples=samples, seed=seed + 1),
-                   return_samples=return_samples)
+                   return_samples=return_samples, cells_above=cells_above, rtol=rtol)

@@ -373,3 +373,33 @@ def test_a_forged_remesh_entry_is_ignored(tmp_path, change, why):
     again = read_mesh(tmp_path / "r.ply")
     np.testing.assert_array_equal(again.faces, good.faces)
     np.testing.assert_array_equal(again.vertices, good.vertices)
+
+
+# ------------------------------------------------------------- error bounds
+def _dense_max(src, dst, g):
+    """Largest exact point-to-triangle distance from a dense barycentric grid on ``src`` to ``dst``."""
+    from toolkit.distance import ClosestPoints
+
+    i, j = np.meshgrid(np.arange(g + 1), np.arange(g + 1))
+    keep = i + j <= g
+    bary = np.stack([i[keep], j[keep], g - i[keep] - j[keep]], axis=1) / g
+    pts = np.einsum("kc,mcd->mkd", bary, src.vertices[src.faces]).reshape(-1, 3)
+    return float(ClosestPoints(dst.vertices, dst.faces).query(pts)[0].max())
+
+
+@pytest.mark.parametrize("pct", ["0.25%", "0.5%"])
+def test_the_adaptive_remesh_reports_an_error_no_dense_measurement_exceeds(tmp_path, capsys, pct):
+    import json
+    from pathlib import Path
+
+    spot = Path(__file__).resolve().parents[2] / "examples" / "spot.obj"
+    assert main(["param", str(spot), "-o", str(tmp_path / "s.ply")]) == 0
+    assert main(["remesh", str(spot), "--sphere", str(tmp_path / "s.ply"), "--error", pct,
+                 "-o", str(tmp_path / "r.ply"), "--report", str(tmp_path / "r.json")]) == 0
+    rep = json.loads((tmp_path / "r.json").read_text())["remesh"]
+    src, out = read_mesh(spot), read_mesh(tmp_path / "r.ply")
+    dense = max(_dense_max(src, out, 6), _dense_max(out, src, 6))
+    assert dense <= rep["hausdorff"]  # the reported distance is an upper bound of measured ones
+    assert rep["error_met"] == (rep["hausdorff"] <= rep["error"])
+    if rep["error_met"]:
+        assert dense <= rep["error"]

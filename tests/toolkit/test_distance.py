@@ -74,3 +74,92 @@ def test_point_mesh_distance_to_a_cube():
     pts = np.array([[0.5, 0.5, 2.0], [2.0, 2.0, 2.0], [0.5, 0.5, 0.5], [0.5, 0.5, 0.9]])
     d, _ = point_mesh_distance(pts, c.vertices, c.faces)
     np.testing.assert_allclose(d, [1.0, np.sqrt(3.0), 0.5, 0.1], atol=1e-7)
+
+
+# ------------------------------------------------------------- the upper bound
+def _grid(g):
+    """Barycentric coordinates of the regular grid with ``g`` intervals per edge."""
+    i, j = np.meshgrid(np.arange(g + 1), np.arange(g + 1))
+    keep = i + j <= g
+    return np.stack([i[keep], j[keep], g - i[keep] - j[keep]], axis=1) / g
+
+
+def _brute_distance(points, vertices, faces):
+    """Exact distance of every point to the mesh: every triangle tried (small meshes only)."""
+    tri = vertices[faces]
+    best = np.full(len(points), np.inf)
+    for t in tri:  # one triangle at a time against all points: exhaustive, no BVH
+        n = len(points)
+        q = _closest_on_triangles(points, *(np.broadcast_to(t[k], (n, 3)) for k in range(3)))
+        best = np.minimum(best, np.linalg.norm(points - q, axis=1))
+    return best
+
+
+def _dense_directed(va, fa, vb, fb, g):
+    """(max over a dense grid on A of the exact distance to B, the grid's covering radius)."""
+    from toolkit.distance import covering_radius
+
+    bary = _grid(g)
+    pts = np.einsum("kc,mcd->mkd", bary, va[fa]).reshape(-1, 3)
+    tri = va[fa]
+    return float(_brute_distance(pts, vb, fb).max()), float(covering_radius(tri[:, 0], tri[:, 1], tri[:, 2]).max() / g)
+
+
+def test_covering_radius_matches_a_brute_force_on_acute_obtuse_and_thin_triangles():
+    from toolkit.distance import covering_radius
+
+    rng = np.random.default_rng(3)
+    tri = rng.normal(size=(60, 3, 3))
+    tri[0] = [[0, 0, 0], [1, 0, 0], [0.5, 1e-4, 0]]  # a sliver
+    tri[1] = [[0, 0, 0], [1, 0, 0], [0.5, np.sqrt(3) / 2, 0]]  # equilateral: circumradius 1/sqrt(3)
+    r = covering_radius(tri[:, 0], tri[:, 1], tri[:, 2])
+    assert r[1] == pytest.approx(1 / np.sqrt(3), rel=1e-12)
+    bary = _grid(120)
+    for t, rt in zip(tri, r):
+        p = bary @ t
+        brute = np.linalg.norm(p[:, None] - t[None], axis=2).min(axis=1).max()
+        spacing = np.linalg.norm(t[1] - t[0]) + np.linalg.norm(t[2] - t[0])
+        assert brute <= rt * (1 + 1e-12)
+        assert rt <= brute + spacing / 120
+
+
+def test_the_bound_finds_the_circumcentre_that_samples_miss():
+    # A is one acute triangle; B is three small triangles at its corners, each in A's normal cone
+    # there, so every point of A is nearest to a corner: the distance A -> B peaks at the
+    # circumcentre, at the circumradius, a point no sample lands on.
+    A = np.array([[0, 0, 0], [2.0, 0, 0], [0.8, 1.7, 0]])
+    eps = 1e-3
+    vb = []
+    for v in A:
+        o = (v - A.mean(axis=0)) / np.linalg.norm(v - A.mean(axis=0))
+        vb += [v, v + eps * (o + [0, 0, 1]), v + eps * (o - [0, 0, 1])]
+    a, b, c = A
+    la, lb, lc = np.linalg.norm(b - c), np.linalg.norm(c - a), np.linalg.norm(a - b)
+    circumradius = la * lb * lc / (2 * np.linalg.norm(np.cross(b - a, c - a)))
+    from toolkit.distance import BOUND_RTOL
+
+    h = hausdorff(A, [[0, 1, 2]], np.array(vb), np.arange(9).reshape(3, 3), samples=5000)
+    assert h["sampled_ab"] < circumradius * (1 - 1e-4)  # the premise: sampling underestimates
+    assert circumradius <= h["max_ab"] <= circumradius * (1 + BOUND_RTOL)
+    assert h["measured"] <= circumradius * (1 + 1e-12)  # every measured distance is a true one
+    assert h["max_ba"] == pytest.approx(eps * np.sqrt(2), rel=1e-6)
+    assert h["hausdorff"] == h["max_ab"] and h["bound_converged"]
+
+
+def test_the_bound_is_above_a_dense_exact_distance_and_close_to_it():
+    from toolkit.distance import BOUND_RTOL
+
+    coarse = shapes.icosphere(1)
+    rng = np.random.default_rng(5)
+    bumpy = shapes.icosphere(2)
+    vb = bumpy.vertices * (1 + 0.04 * rng.standard_normal((len(bumpy.vertices), 1)))
+    va = coarse.vertices * 0.97
+    h = hausdorff(va, coarse.faces, vb, bumpy.faces, samples=2000)
+    exact_ab, gap_ab = _dense_directed(va, coarse.faces, vb, bumpy.faces, 24)
+    exact_ba, gap_ba = _dense_directed(vb, bumpy.faces, va, coarse.faces, 12)
+    # the grids' maxima are below the exact distances and at most their covering radius under
+    for reported, dense, gap in ((h["max_ab"], exact_ab, gap_ab), (h["max_ba"], exact_ba, gap_ba)):
+        assert reported >= dense
+        assert reported <= (dense + gap) * (1 + BOUND_RTOL) + 1e-12
+    assert h["hausdorff"] == max(h["max_ab"], h["max_ba"])
+    assert h["sampled_ab"] <= h["max_ab"] and h["sampled_ba"] <= h["max_ba"]
