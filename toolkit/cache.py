@@ -307,7 +307,8 @@ def check_result(spec: Any, inputs: list[Mesh], value: Any) -> None:
     states none) and, flip-free, a total solid angle of 4π (and the ratio the report states);
     for a filter that keeps its input mesh (:data:`KEEPS_MESH`), the input's vertices and
     faces; for a remesh, the face and vertex counts of its report and, when its report
-    says it is closed genus 0, no problem :func:`toolkit.validate.mesh_problems` finds.
+    says it is closed genus 0, no problem :func:`toolkit.validate.mesh_problems` finds (nor
+    any when a report lists no ``problems``, as ``mesh_check`` and ``mesh_repair`` do).
     """
     from toolkit.validate import mesh_problems
 
@@ -323,6 +324,10 @@ def check_result(spec: Any, inputs: list[Mesh], value: Any) -> None:
         if spec.category in KEEPS_MESH and inputs:
             if not (np.array_equal(m.vertices, inputs[0].vertices) and np.array_equal(m.faces, inputs[0].faces)):
                 raise _BadEntry(f"{port}: vertices or faces differ from the input's, which this filter keeps")
+        if report.get("problems") == [] and mesh_problems(Mesh(m.vertices, m.faces))[1]:
+            # mesh_check and mesh_repair state the problems they found; none must mean none
+            raise _BadEntry(f"{port}: the report finds no problem, the mesh has "
+                            f"{mesh_problems(Mesh(m.vertices, m.faces))[1][0]}")
         if spec.category == "remeshing":
             for name, have in (("faces", m.n_faces), ("vertices", m.n_vertices)):
                 if type(report.get(name)) is int and report[name] != have:

@@ -403,3 +403,21 @@ def test_the_adaptive_remesh_reports_an_error_no_dense_measurement_exceeds(tmp_p
     assert rep["error_met"] == (rep["hausdorff"] <= rep["error"])
     if rep["error_met"]:
         assert dense <= rep["error"]
+
+
+def test_a_forged_repair_entry_is_ignored(tmp_path):
+    from toolkit.cache import CacheWarning
+
+    ball = shapes.icosphere(2)
+    write_mesh(Mesh(ball.vertices, ball.faces[:, ::-1]), str(tmp_path / "e.ply"))  # inward: repair flips it
+    (tmp_path / "g.toml").write_text(
+        'schema = 1\n[[node]]\nid = "scan"\ntype = "read"\nparams = { path = "e.ply" }\n'
+        '[[node]]\nid = "fixed"\ntype = "mesh_repair"\ninputs = ["scan"]\n'
+        '[[node]]\nid = "save"\ntype = "write"\ninputs = ["fixed"]\nparams = { path = "r.ply" }\n')
+    argv = ["run", str(tmp_path / "g.toml"), "--cache", str(tmp_path / "cache"), "-q", "--force"]
+    assert main(argv) == 0
+    good = read_mesh(tmp_path / "r.ply")
+    _rewrite(_entry(tmp_path / "cache"), _reversed_faces)  # back to inward, "no problems" kept
+    with pytest.warns(CacheWarning, match="the report finds no problem, the mesh has faces point inward"):
+        assert main(argv) == 0
+    np.testing.assert_array_equal(read_mesh(tmp_path / "r.ply").faces, good.faces)
