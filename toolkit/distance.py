@@ -298,6 +298,19 @@ BOUND_RTOL = 0.005
 BOUND_ATOL = 1e-9
 
 
+def _query_distinct(closest: ClosestPoints, points: NDArray) -> tuple[NDArray, NDArray]:
+    """``closest.query(points)`` with each distinct point measured once (neighbouring cells share
+    their edge midpoints, computed to the same bits from either side)."""
+    order = np.lexsort(points.T)
+    sorted_pts = points[order]
+    new = np.ones(len(points), bool)
+    new[1:] = (sorted_pts[1:] != sorted_pts[:-1]).any(axis=1)
+    d, f = closest.query(sorted_pts[new])
+    slot = np.empty(len(points), np.int64)
+    slot[order] = np.cumsum(new) - 1
+    return d[slot], f[slot]
+
+
 def _worst_corner(face: NDArray, B: NDArray, D: NDArray, bound: NDArray, rows: NDArray) -> tuple:
     """``(face, barycentrics of the farthest corner, bound)`` of the cells ``rows``."""
     idx = np.flatnonzero(rows)
@@ -337,7 +350,8 @@ def _upper_bound(source: SampledSurface, target: SampledSurface, corner_d: NDArr
         cells += len(P)
         goal = max(lower * (1.0 + rtol), atol)
         lip = D.max(axis=1) + covering_radius(P[:, 0], P[:, 1], P[:, 2])
-        open_ = lip > goal
+        # a cell with a corner beyond the goal cannot settle: split it without the convex bound
+        open_ = (lip > goal) & (D.max(axis=1) <= goal)
         if open_.any():
             idx = np.flatnonzero(open_)
             if level == 0:
@@ -368,7 +382,7 @@ def _upper_bound(source: SampledSurface, target: SampledSurface, corner_d: NDArr
         # split every open cell at its edge midpoints and measure them
         mid_p = np.stack([P[:, [0, 1]].mean(axis=1), P[:, [1, 2]].mean(axis=1), P[:, [2, 0]].mean(axis=1)], axis=1)
         mid_b = np.stack([B[:, [0, 1]].mean(axis=1), B[:, [1, 2]].mean(axis=1), B[:, [2, 0]].mean(axis=1)], axis=1)
-        dm, fm = target.closest.query(mid_p.reshape(-1, 3))
+        dm, fm = _query_distinct(target.closest, mid_p.reshape(-1, 3))
         dm, fm = dm.reshape(-1, 3), fm.reshape(-1, 3)
         lower = max(lower, float(dm.max(initial=0.0)))
         # children: (0, 01, 20), (01, 1, 12), (20, 12, 2), (01, 12, 20); 3..5 index the midpoints

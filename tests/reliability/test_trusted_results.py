@@ -421,3 +421,18 @@ def test_a_forged_repair_entry_is_ignored(tmp_path):
     with pytest.warns(CacheWarning, match="the report finds no problem, the mesh has faces point inward"):
         assert main(argv) == 0
     np.testing.assert_array_equal(read_mesh(tmp_path / "r.ply").faces, good.faces)
+
+
+def test_the_geometry_image_size_is_chosen_by_an_error_no_dense_measurement_exceeds(tmp_path):
+    import json
+    from pathlib import Path
+
+    spot = Path(__file__).resolve().parents[2] / "examples" / "spot.obj"
+    assert main(["param", str(spot), "-o", str(tmp_path / "s.ply")]) == 0
+    assert main(["gim", str(spot), "--sphere", str(tmp_path / "s.ply"), "--error", "0.5%",
+                 "-o", str(tmp_path / "g.exr"), "--report", str(tmp_path / "g.json")]) == 0
+    assert main(["gim-mesh", str(tmp_path / "g.exr"), "-o", str(tmp_path / "m.ply")]) == 0
+    rep = json.loads((tmp_path / "g.json").read_text())["geometry_image"]
+    src, rebuilt = read_mesh(spot), read_mesh(tmp_path / "m.ply")
+    dense = max(_dense_max(src, rebuilt, 6), _dense_max(rebuilt, src, 3))
+    assert rep["error_met"] and dense <= rep["error"] <= rep["error_bound"]
