@@ -1,7 +1,7 @@
 """Content-addressed cache of node results (Hamilton's key, with an explicit filter version).
 
 Key = sha256 of (filter id, filter version, symsphere version, canonical resolved params,
-input mesh fingerprints). Readers, writers and filters that write files are never cached.
+input mesh fingerprints and metadata). Readers, writers and filters that write files are never cached.
 Results live in memory (a small LRU) and, when a folder is given, on disk as plain data only,
 so reading a cache folder can never run code (a pickle would run whatever it was given).
 
@@ -67,9 +67,11 @@ def cacheable(spec: Any) -> bool:
 
 
 def cache_key(spec: Any, resolved: dict[str, Any], inputs: list[Mesh]) -> str:
+    """The key of a node's result: its filter, versions, resolved params and every input's arrays
+    *and* metadata (filters read metadata too: a symmetry plane, a seam loop)."""
     payload = json.dumps({
         "filter": spec.id, "version": spec.version, "symsphere": __version__,
-        "params": resolved, "inputs": [m.fingerprint for m in inputs],
+        "params": resolved, "inputs": [[m.fingerprint, m.meta] for m in inputs],
     }, sort_keys=True, default=json_value)
     return hashlib.sha256(payload.encode()).hexdigest()
 

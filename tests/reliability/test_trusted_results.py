@@ -436,3 +436,23 @@ def test_the_geometry_image_size_is_chosen_by_an_error_no_dense_measurement_exce
     src, rebuilt = read_mesh(spot), read_mesh(tmp_path / "m.ply")
     dense = max(_dense_max(src, rebuilt, 6), _dense_max(rebuilt, src, 3))
     assert rep["error_met"] and dense <= rep["error"] <= rep["error_bound"]
+
+
+def test_inputs_that_differ_only_in_metadata_do_not_share_a_cache_entry(tmp_path):
+    # symmetry_split reads the plane from its input's metadata: another plane, another split
+    from toolkit import registry
+    from toolkit.cache import Cache
+    from toolkit.execute import run_filter
+
+    spec = registry.get("symmetry_split")
+    e = shapes.ellipsoid((1.0, 0.7, 0.5), 3).replace(vertex_attrs={})
+    planes = [e.with_attrs(meta={"symmetry_plane": {"point": [0.0, 0.0, 0.0], "normal": n, "asymmetry": 0.0}})
+              for n in ([1.0, 0.0, 0.0], [0.0, 0.0, 1.0])]
+    fresh = [run_filter(spec, [m], {})[0] for m in planes]
+    assert not np.array_equal(fresh[0].vertex_attrs["seam"], fresh[1].vertex_attrs["seam"])  # the premise
+    for folder in (None, str(tmp_path / "cache")):
+        cache = Cache(folder)
+        for m, want in zip(planes, fresh):
+            out, rep = run_filter(spec, [m], {}, cache=cache)
+            assert not rep.get("cached")
+            np.testing.assert_array_equal(out.vertex_attrs["seam"], want.vertex_attrs["seam"])
