@@ -304,13 +304,15 @@ def check_result(spec: Any, inputs: list[Mesh], value: Any) -> None:
     """Raise ValueError unless ``value = (outputs, report)`` read back for ``spec`` on ``inputs`` holds
     what the filter guarantees and its report states.
 
-    Cheap checks of what a consumer trusts without looking: finite positions; a ``sphere``
-    attribute on the unit sphere with exactly the flipped faces the report states (0 when it
-    states none) and, flip-free, a total solid angle of 4π (and the ratio the report states);
-    for a filter that keeps its input mesh (:data:`KEEPS_MESH`), the input's vertices and
-    faces; for a remesh, the face and vertex counts of its report and, when its report
-    says it is closed genus 0, no problem :func:`toolkit.validate.mesh_problems` finds (nor
-    any when a report lists no ``problems``, as ``mesh_check`` and ``mesh_repair`` do).
+    Checks of what a consumer trusts without looking, each cheaper than the filter: finite
+    positions; a ``sphere`` attribute on the unit sphere with exactly the flipped faces the
+    report states (0 when it states none) and, flip-free, a total solid angle of 4π (and the
+    ratio the report states); for a filter that keeps its input mesh (:data:`KEEPS_MESH`),
+    the input's vertices and faces; for a remesh, the face and vertex counts, the Hausdorff
+    distance to the input (measured again) and ``error_met`` of its report and, when its
+    report says it is closed genus 0, no problem :func:`toolkit.validate.mesh_problems`
+    finds (nor any when a report lists no ``problems``, as ``mesh_check`` and
+    ``mesh_repair`` do).
     """
     from toolkit.validate import mesh_problems
 
@@ -334,6 +336,18 @@ def check_result(spec: Any, inputs: list[Mesh], value: Any) -> None:
             for name, have in (("faces", m.n_faces), ("vertices", m.n_vertices)):
                 if type(report.get(name)) is int and report[name] != have:
                     raise _BadEntry(f"{port}: {have} {name}, the report says {report[name]}")
+            claimed = report.get("hausdorff")
+            if type(claimed) is float and inputs:
+                # the remesh filters measure with hausdorff's defaults: the same call gives the same bits
+                from toolkit.distance import hausdorff
+
+                again = hausdorff(inputs[0].vertices, inputs[0].faces, m.vertices, m.faces)["hausdorff"]
+                if not abs(again - claimed) <= 1e-9 * max(abs(claimed), 1e-300):
+                    raise _BadEntry(f"{port}: Hausdorff distance {again:.9g} to the input, the report says {claimed:.9g}")
+                error = report.get("error")
+                if type(error) is float and report.get("error_met") is not (claimed <= error):
+                    raise _BadEntry(f"{port}: error_met = {report.get('error_met')} for Hausdorff {claimed:.6g} "
+                                    f"and error {error:.6g}")
             validation = report.get("validation")
             if type(validation) is dict and validation.get("closed_genus0") is True:
                 found = mesh_problems(Mesh(m.vertices, m.faces))[1]

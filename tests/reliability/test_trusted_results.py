@@ -456,3 +456,25 @@ def test_inputs_that_differ_only_in_metadata_do_not_share_a_cache_entry(tmp_path
             out, rep = run_filter(spec, [m], {}, cache=cache)
             assert not rep.get("cached")
             np.testing.assert_array_equal(out.vertex_attrs["seam"], want.vertex_attrs["seam"])
+
+
+def test_a_remesh_entry_claiming_a_smaller_error_is_ignored(tmp_path):
+    from toolkit.cache import CacheWarning
+
+    write_mesh(shapes.ellipsoid((1.0, 0.7, 0.5), 2), str(tmp_path / "e.ply"))
+    (tmp_path / "g.toml").write_text(REMESH_GRAPH.replace("params = { level = 2 }",
+                                                          "params = { level = 2, measure = true }"))
+    argv = ["run", str(tmp_path / "g.toml"), "--cache", str(tmp_path / "cache"), "-q", "--force",
+            "--report", str(tmp_path / "r.json")]
+    assert main(argv) == 0
+    import json
+
+    truth = json.loads((tmp_path / "r.json").read_text())["nodes"]["remeshed"]["hausdorff"]
+
+    def smaller(data):
+        data["report"]["hausdorff"] = truth / 2
+
+    _rewrite(_entry(tmp_path / "cache"), change_data=smaller)
+    with pytest.warns(CacheWarning, match="the report says"):
+        assert main(argv) == 0
+    assert json.loads((tmp_path / "r.json").read_text())["nodes"]["remeshed"]["hausdorff"] == truth
