@@ -270,6 +270,9 @@ def _corner_bound(P: NDArray, D: NDArray, C: NDArray, target: ClosestPoints) -> 
     any one triangle of the surface, which is convex, so over a cell it is at most the largest
     of the corners' distances to that triangle. The smaller bound is kept.
     """
+    if len(P) > BOUND_CHUNK:  # bounded temporaries
+        return np.concatenate([_corner_bound(P[i:i + BOUND_CHUNK], D[i:i + BOUND_CHUNK], C[i:i + BOUND_CHUNK],
+                                             target) for i in range(0, len(P), BOUND_CHUNK)])
     lip = D.max(axis=1) + covering_radius(P[:, 0], P[:, 1], P[:, 2])
     n, k = C.shape
     if n == 0:
@@ -291,7 +294,9 @@ def _corner_bound(P: NDArray, D: NDArray, C: NDArray, target: ClosestPoints) -> 
 
 # Subdivision levels and cells of one bound (beyond them the bound stays valid, only looser).
 BOUND_LEVELS = 12
-BOUND_CELLS = 2_000_000
+BOUND_CELLS = 1_000_000
+# Faces of one mesh refined together.
+BOUND_CHUNK = 100_000
 # A cell is settled when its bound is within this fraction of the largest measured distance,
 # or below BOUND_ATOL times the larger bounding-box diagonal.
 BOUND_RTOL = 0.005
@@ -325,85 +330,91 @@ def _upper_bound(source: SampledSurface, target: SampledSurface, corner_d: NDArr
 
     Every face of ``source`` is a cell; a cell whose :func:`_corner_bound` exceeds
     ``max(lower (1 + rtol), atol)`` is split into four at its edge midpoints, which are
-    measured (raising ``lower``, the largest measured distance) along with each new cell's
-    centroid (on the first level; its descendants inherit it), whose closest face joins the
-    candidates. The bound is the largest bound over
-    the final cells: every point of ``source`` lies in one, so it can only over-estimate.
+    measured (raising ``lower``, the largest measured distance) along with each face's
+    centroid (its descendants inherit the centroid's closest face as a candidate). The bound
+    is the largest bound over the final cells: every point of ``source`` lies in one, so it
+    can only over-estimate. Faces are refined ``BOUND_CHUNK`` at a time (bounded memory).
     ``corner_d`` / ``corner_f`` are the distances and closest faces of ``source``'s vertices.
     Stops early (``stopped``) once a measured distance exceeds ``stop_above``. With
     ``keep_above``, a cell bounded above it is also split until it is bounded below it or a
     corner is measured above it, and the final cells bounded above it are returned as
     ``kept`` (face, barycentrics of the farthest corner, bound).
     """
-    F = source.faces
-    V = source.vertices
-    P = V[F]  # (m, 3, 3) corner positions
-    B = np.broadcast_to(np.eye(3), (len(F), 3, 3)).copy()  # corner barycentrics in the source face
-    face = np.arange(len(F))
+    state = {"lower": lower, "settled": 0.0, "cells": 0, "converged": True}
+    kept: list[tuple[NDArray, NDArray, NDArray]] = []
+    for first in range(0, len(source.faces), BOUND_CHUNK):
+        faces = np.arange(first, min(first + BOUND_CHUNK, len(source.faces)))
+        if _refine_cells(source, target, faces, corner_d, corner_f, state, kept, rtol=rtol, atol=atol,
+                         stop_above=stop_above, keep_above=keep_above):
+            return {"stopped": True, "lower": state["lower"]}
+    out: dict[str, Any] = {"upper": max(state["settled"], state["lower"]), "lower": state["lower"],
+                           "cells": state["cells"], "converged": state["converged"]}
+    if keep_above is not None:
+        out["kept"] = tuple(np.concatenate([k[i] for k in kept]) if kept else np.zeros((0, 3) if i == 1 else 0)
+                            for i in range(3))
+    return out
+
+
+def _refine_cells(source, target, face, corner_d, corner_f, state, kept, *, rtol, atol, stop_above,
+                  keep_above) -> bool:
+    """:func:`_upper_bound` on the faces ``face`` of ``source``, updating ``state`` and ``kept``; True if stopped."""
+    F = source.faces[face]
+    P = source.vertices[F]  # (m, 3, 3) corner positions
+    B = np.broadcast_to(np.eye(3), (len(F), 3, 3)).copy() if keep_above is not None else None
     D = corner_d[F]
     C = corner_f[F[:, [0, 1, 2, 0]]]  # candidates: the corners' closest faces, then the centre's
-    settled = 0.0
-    kept: list[tuple[NDArray, NDArray, NDArray]] = []
-    cells = 0
-    converged = True
+    kids = np.array([[0, 3, 5], [3, 1, 4], [5, 4, 2], [3, 4, 5]])
     for level in range(BOUND_LEVELS + 1):
-        cells += len(P)
-        goal = max(lower * (1.0 + rtol), atol)
-        lip = D.max(axis=1) + covering_radius(P[:, 0], P[:, 1], P[:, 2])
+        state["cells"] += len(P)
+        goal = max(state["lower"] * (1.0 + rtol), atol)
+        bound = D.max(axis=1) + covering_radius(P[:, 0], P[:, 1], P[:, 2])
         # a cell with a corner beyond the goal cannot settle: split it without the convex bound
-        open_ = (lip > goal) & (D.max(axis=1) <= goal)
+        open_ = (bound > goal) & (D.max(axis=1) <= goal)
         if open_.any():
             idx = np.flatnonzero(open_)
             if level == 0:
                 # a candidate near each face's middle: its centroid's closest face, which the
                 # middle child of every split (same centroid) and so all descendants inherit
                 dc, fc = target.closest.query(P[idx].mean(axis=1))
-                lower = max(lower, float(dc.max(initial=0.0)))
+                state["lower"] = max(state["lower"], float(dc.max(initial=0.0)))
                 C[idx, 3] = fc
-            lip[idx] = _corner_bound(P[idx], D[idx], C[idx], target.closest)
-            goal = max(lower * (1.0 + rtol), atol)
-        bound = lip
-        if stop_above is not None and lower > stop_above:
-            return {"stopped": True, "lower": lower}
+            bound[idx] = _corner_bound(P[idx], D[idx], C[idx], target.closest)
+            goal = max(state["lower"] * (1.0 + rtol), atol)
+        if stop_above is not None and state["lower"] > stop_above:
+            return True
         done = bound <= goal
         if keep_above is not None:
             # a cell bounded above keep_above is kept once one of its corners is measured above it
             done &= ~((bound > keep_above) & (D.max(axis=1) <= keep_above))
+        last = level == BOUND_LEVELS or 4 * int((~done).sum()) > BOUND_CELLS
+        if last and not done.all():
+            state["converged"] = False
+            done[:] = True  # what is left keeps the bound it has: valid, only looser
         if done.any():
-            settled = max(settled, float(bound[done].max()))
+            state["settled"] = max(state["settled"], float(bound[done].max()))
             if keep_above is not None:
                 kept.append(_worst_corner(face, B, D, bound, done & (bound > keep_above)))
-        P, B, face, D, C, bound = P[~done], B[~done], face[~done], D[~done], C[~done], bound[~done]
+        keep = ~done
+        P, face, D, C = P[keep], face[keep], D[keep], C[keep]
         if len(P) == 0:
-            break
-        if level == BOUND_LEVELS or 4 * len(P) > BOUND_CELLS:
-            converged = False
-            break
+            return False
         # split every open cell at its edge midpoints and measure them
         mid_p = np.stack([P[:, [0, 1]].mean(axis=1), P[:, [1, 2]].mean(axis=1), P[:, [2, 0]].mean(axis=1)], axis=1)
-        mid_b = np.stack([B[:, [0, 1]].mean(axis=1), B[:, [1, 2]].mean(axis=1), B[:, [2, 0]].mean(axis=1)], axis=1)
         dm, fm = _query_distinct(target.closest, mid_p.reshape(-1, 3))
         dm, fm = dm.reshape(-1, 3), fm.reshape(-1, 3)
-        lower = max(lower, float(dm.max(initial=0.0)))
+        state["lower"] = max(state["lower"], float(dm.max(initial=0.0)))
         # children: (0, 01, 20), (01, 1, 12), (20, 12, 2), (01, 12, 20); 3..5 index the midpoints
-        allP = np.concatenate([P, mid_p], axis=1)
-        allB = np.concatenate([B, mid_b], axis=1)
-        allD = np.concatenate([D, dm], axis=1)
-        allF = np.concatenate([C[:, :3], fm], axis=1)
-        kids = np.array([[0, 3, 5], [3, 1, 4], [5, 4, 2], [3, 4, 5]])
-        P = allP[:, kids].reshape(-1, 3, 3)
-        B = allB[:, kids].reshape(-1, 3, 3)
-        D = allD[:, kids].reshape(-1, 3)
-        C = np.concatenate([allF[:, kids], np.repeat(C[:, 3:], 4, axis=1)[:, :, None]], axis=2).reshape(-1, 4)
+        P = np.concatenate([P, mid_p], axis=1)[:, kids].reshape(-1, 3, 3)
+        if B is not None:
+            B = B[keep]
+            mid_b = np.stack([B[:, [0, 1]].mean(axis=1), B[:, [1, 2]].mean(axis=1), B[:, [2, 0]].mean(axis=1)],
+                             axis=1)
+            B = np.concatenate([B, mid_b], axis=1)[:, kids].reshape(-1, 3, 3)
+        D = np.concatenate([D, dm], axis=1)[:, kids].reshape(-1, 3)
+        C = np.concatenate([np.concatenate([C[:, :3], fm], axis=1)[:, kids],
+                            np.repeat(C[:, 3:], 4, axis=1)[:, :, None]], axis=2).reshape(-1, 4)
         face = np.repeat(face, 4)
-    upper = max(settled, float(bound.max(initial=0.0)), lower)
-    if keep_above is not None and len(P):
-        kept.append(_worst_corner(face, B, D, bound, bound > keep_above))
-    out: dict[str, Any] = {"upper": upper, "lower": lower, "cells": cells, "converged": converged}
-    if keep_above is not None:
-        out["kept"] = tuple(np.concatenate([k[i] for k in kept]) if kept else np.zeros((0, 3) if i == 1 else 0)
-                            for i in range(3))
-    return out
+    return False
 
 
 class SampledSurface:
