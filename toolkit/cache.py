@@ -338,13 +338,16 @@ def check_result(spec: Any, inputs: list[Mesh], value: Any) -> None:
                     raise _BadEntry(f"{port}: {have} {name}, the report says {report[name]}")
             claimed = report.get("hausdorff")
             if type(claimed) is float and inputs:
-                # the remesh filters measure with hausdorff's defaults: the same call gives the same bits
+                # the remesh filters measure with hausdorff's defaults, the adaptive one keeping the
+                # cells above its error: the same call gives the same bits
                 from toolkit.distance import hausdorff
 
-                again = hausdorff(inputs[0].vertices, inputs[0].faces, m.vertices, m.faces)["hausdorff"]
+                error = report.get("error")
+                kw = {"return_samples": True, "cells_above": error} if type(error) is float else {}
+                again = hausdorff(inputs[0].vertices, inputs[0].faces, m.vertices, m.faces, **kw)
+                again = (again[0] if kw else again)["hausdorff"]
                 if not abs(again - claimed) <= 1e-9 * max(abs(claimed), 1e-300):
                     raise _BadEntry(f"{port}: Hausdorff distance {again:.9g} to the input, the report says {claimed:.9g}")
-                error = report.get("error")
                 if type(error) is float and report.get("error_met") is not (claimed <= error):
                     raise _BadEntry(f"{port}: error_met = {report.get('error_met')} for Hausdorff {claimed:.6g} "
                                     f"and error {error:.6g}")

@@ -478,3 +478,20 @@ def test_a_remesh_entry_claiming_a_smaller_error_is_ignored(tmp_path):
     with pytest.warns(CacheWarning, match="the report says"):
         assert main(argv) == 0
     assert json.loads((tmp_path / "r.json").read_text())["nodes"]["remeshed"]["hausdorff"] == truth
+
+
+def test_an_intact_adaptive_remesh_entry_passes_its_checks(tmp_path):
+    import warnings
+
+    write_mesh(shapes.ellipsoid((1.0, 0.7, 0.5), 3), str(tmp_path / "e.ply"))
+    (tmp_path / "g.toml").write_text(REMESH_GRAPH.replace('type = "remesh_uniform"', 'type = "remesh_adaptive"')
+                                     .replace("params = { level = 2 }", 'params = { error = "0.5%" }'))
+    argv = ["run", str(tmp_path / "g.toml"), "--cache", str(tmp_path / "cache"), "-q", "--force",
+            "--report", str(tmp_path / "r.json")]
+    assert main(argv) == 0
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert main(argv) == 0
+    import json
+
+    assert json.loads((tmp_path / "r.json").read_text())["nodes"]["remeshed"]["cached"] is True
