@@ -300,6 +300,25 @@ def _check_sphere(sphere: np.ndarray, m: Mesh, report: dict[str, Any], port: str
         raise _BadEntry(f"{port}: solid angle ratio {ratio:.12g}, the report says {stated:.12g}")
 
 
+def _check_halves(m: Mesh, port: str) -> None:
+    """A split's attributes agree: a vertex is on the ``seam`` exactly when its faces lie in both
+    ``half`` values, and any other vertex has its faces' half."""
+    face_half = np.asarray(m.face_attrs["half"]).reshape(m.n_faces)
+    seam = np.asarray(m.vertex_attrs["seam"]).reshape(m.n_vertices)
+    if not (np.isin(face_half, (0, 1)).all() and np.isin(seam, (0, 1)).all()):
+        raise _BadEntry(f"{port}: 'half' or 'seam' holds values other than 0 and 1")
+    corners = m.faces.ravel()
+    total = np.bincount(corners, minlength=m.n_vertices)
+    ones = np.bincount(corners, weights=np.repeat(face_half == 1, 3), minlength=m.n_vertices)
+    both = (ones > 0) & (ones < total)
+    wrong = int((both != (seam != 0)).sum())
+    if "half" in m.vertex_attrs:
+        vertex_half = np.asarray(m.vertex_attrs["half"]).reshape(m.n_vertices)
+        wrong += int((~both & (total > 0) & (vertex_half != (ones == total))).sum())
+    if wrong:
+        raise _BadEntry(f"{port}: {wrong} vertices whose 'seam' or 'half' disagrees with their faces' halves")
+
+
 def check_result(spec: Any, inputs: list[Mesh], value: Any) -> None:
     """Raise ValueError unless ``value = (outputs, report)`` read back for ``spec`` on ``inputs`` holds
     what the filter guarantees and its report states.
@@ -307,7 +326,8 @@ def check_result(spec: Any, inputs: list[Mesh], value: Any) -> None:
     Checks of what a consumer trusts without looking, each cheaper than the filter: finite
     positions; a ``sphere`` attribute on the unit sphere with exactly the flipped faces the
     report states (0 when it states none) and, flip-free, a total solid angle of 4π (and the
-    ratio the report states); for a filter that keeps its input mesh (:data:`KEEPS_MESH`),
+    ratio the report states); a split's ``seam`` and ``half`` attributes that agree with each
+    other; for a filter that keeps its input mesh (:data:`KEEPS_MESH`),
     the input's vertices and faces; for a remesh, the face and vertex counts, the Hausdorff
     distance to the input (measured again) and ``error_met`` of its report and, when its
     report says it is closed genus 0, no problem :func:`toolkit.validate.mesh_problems`
@@ -325,6 +345,8 @@ def check_result(spec: Any, inputs: list[Mesh], value: Any) -> None:
             raise _BadEntry(f"{port}: non-finite vertex positions")
         if "sphere" in m.vertex_attrs:
             _check_sphere(m.vertex_attrs["sphere"], m, report, port)
+        if "half" in m.face_attrs and "seam" in m.vertex_attrs:
+            _check_halves(m, port)
         if spec.category in KEEPS_MESH and inputs:
             if not (np.array_equal(m.vertices, inputs[0].vertices) and np.array_equal(m.faces, inputs[0].faces)):
                 raise _BadEntry(f"{port}: vertices or faces differ from the input's, which this filter keeps")

@@ -495,3 +495,20 @@ def test_an_intact_adaptive_remesh_entry_passes_its_checks(tmp_path):
     import json
 
     assert json.loads((tmp_path / "r.json").read_text())["nodes"]["remeshed"]["cached"] is True
+
+
+def test_a_forged_seam_is_ignored(cached):
+    from toolkit.cache import CacheWarning
+
+    work, good = cached
+
+    def move_seam(arrays, names):
+        seam = arrays[names["seam"]].copy()
+        first = int(np.flatnonzero(seam)[0])
+        seam[first] = 0  # one vertex off the seam, its faces still in both halves
+        arrays[names["seam"]] = seam
+
+    _rewrite(_entry(work / "cache"), move_seam)
+    with pytest.warns(CacheWarning, match="1 vertices whose 'seam' or 'half' disagrees"):
+        assert main(["run", str(work / "g.toml"), "--cache", str(work / "cache"), "-q"]) == 0
+    np.testing.assert_array_equal(read_mesh(work / "s.ply").vertex_attrs["seam"], good.vertex_attrs["seam"])
