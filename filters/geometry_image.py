@@ -44,7 +44,7 @@ from numpy.typing import NDArray
 
 from geometryimage.exr import write_geometry_image
 from geometryimage.octahedral import MAPS, is_valid_size
-from geometryimage.reconstruct import mesh_from_image, reconstruct
+from geometryimage.reconstruct import DIAGONALS, mesh_from_image, reconstruct
 from geometryimage.sample import sample
 from toolkit import __version__
 from toolkit.errors import ParamError
@@ -129,6 +129,7 @@ def geometry_image(
     equalize: str = "auto",
     equalize_size: int = 129,
     equalize_sweeps: int = 15,
+    diagonal: str = "shorter",
     progress: Callable[[float, str], None] | None = None,
 ) -> GeometryImage:
     """Sample an octahedral geometry image, choosing its size by a measured error bound.
@@ -168,6 +169,8 @@ def geometry_image(
         Size ``2^k + 1`` of the coarse grid that is warped. Default 129.
     equalize_sweeps : int, optional
         Relaxation sweeps per coarse level. Default 15.
+    diagonal : {'shorter', 'fixed'}, optional
+        How the rebuilt mesh splits each cell (:mod:`geometryimage.reconstruct`). Default 'shorter'.
     progress : callable, optional
         ``progress(fraction, message)`` before each size is tried.
 
@@ -197,6 +200,8 @@ def geometry_image(
     _valid_size_or_raise("equalize_size", equalize_size)
     if isinstance(equalize_sweeps, bool) or not isinstance(equalize_sweeps, (int, np.integer)) or equalize_sweeps < 1:
         raise ValueError(f"`equalize_sweeps` must be an integer >= 1, got {equalize_sweeps!r}")
+    if diagonal not in DIAGONALS:
+        raise ValueError(f"`diagonal` must be one of {', '.join(DIAGONALS)}, got {diagonal!r}")
     if pixel_type not in PIXEL_DTYPES:
         raise ValueError(f"`pixel_type` must be 'float' or 'half', got {pixel_type!r}")
     if error is not None and (not math.isfinite(error) or error <= 0):
@@ -211,7 +216,7 @@ def geometry_image(
         sizes = [size]
     if normals is None:
         normals = Mesh(V, F).vertex_normals
-    diagonal = float(np.linalg.norm(V.max(axis=0) - V.min(axis=0)))
+    bbox_diagonal = float(np.linalg.norm(V.max(axis=0) - V.min(axis=0)))
     locator = SphereLocator(S, F)
     dtype = PIXEL_DTYPES[pixel_type]
     warp, warp_info = _warp(V, F, locator, equalize, equalize_size, equalize_sweeps)
@@ -225,7 +230,7 @@ def geometry_image(
         raw, channels = sample(V, F, S, size=n, mapping=mapping, normals=normals, attributes=attributes,
                                locator=locator, warp=warp)
         image = raw.astype(dtype).astype(np.float32)      # what is stored
-        v_rec, f_rec, vertex_node = reconstruct(image[:, :, :3])
+        v_rec, f_rec, vertex_node = reconstruct(image[:, :, :3], diagonal=diagonal)
         entry: dict[str, Any] = {"size": n, "vertex_bound": None, "hausdorff": None}
         # A size below the largest is rejected as soon as part of the measurement exceeds the
         # bound, cheapest part first (the input's vertices' distance to the rebuilt surface).
@@ -243,7 +248,7 @@ def geometry_image(
             break
     n, image, channels, v_rec, f_rec, vertex_node, measured = best
     rms = measured["rms"]
-    psnr = float(20.0 * math.log10(diagonal / rms)) if rms > 0 else float("inf")
+    psnr = float(20.0 * math.log10(bbox_diagonal / rms)) if rms > 0 else float("inf")
     met = None if error is None else bool(measured["hausdorff"] <= error)
     sphere_out = None if warp is None else warp.points(n)
     return GeometryImage(image=image, channels=channels, size=n, vertices=v_rec, faces=f_rec,
@@ -284,6 +289,10 @@ FILTER = FilterSpec(
         Length("error", default=Pct(0.5), relative_to="bbox_diagonal", min=0, max=Pct(100),
                doc="Bound on the measured two-sided Hausdorff distance between input and rebuilt mesh: "
                    "mesh units, or percent of the input bounding-box diagonal."),
+        Choice("diagonal", default="shorter", choices=DIAGONALS,
+               doc="How the rebuilt mesh splits each image cell: 'shorter' (the shorter 3D diagonal, recomputed "
+                   "from the pixels; recorded as symsphere:diagonal in the EXR) or 'fixed' (parallel to the "
+                   "octahedron edge of its quadrant, the pattern of images without that key)."),
         Choice("octahedral_map", default="equal_area", choices=MAPS,
                doc="Octahedron to sphere map: equal_area (Clarberg; every pixel covers the same sphere area) "
                    "or radial (central projection)."),
@@ -345,12 +354,13 @@ def _apply(mesh, p, progress):
                          error=p.error if p.error > 0 else None, mapping=p.octahedral_map,
                          max_size=p.max_size, normals=normals, attributes=attributes,
                          pixel_type=p.pixel_type, samples=p.samples, equalize=p.equalize,
-                         equalize_size=p.equalize_size, equalize_sweeps=p.equalize_sweeps, progress=progress)
-    diagonal = mesh.bbox_diagonal
+                         equalize_size=p.equalize_size, equalize_sweeps=p.equalize_sweeps, diagonal=p.diagonal,
+                         progress=progress)
+    bbox_diagonal = mesh.bbox_diagonal
     measured = dict(gim.measured)
     error_info = {
         "hausdorff": measured["hausdorff"],
-        "hausdorff_pct": 100.0 * measured["hausdorff"] / diagonal if diagonal > 0 else 0.0,
+        "hausdorff_pct": 100.0 * measured["hausdorff"] / bbox_diagonal if bbox_diagonal > 0 else 0.0,
         "max_ab": measured["max_ab"], "max_ba": measured["max_ba"],
         "mean": measured["mean"], "rms": measured["rms"], "psnr": gim.psnr,
         "bound": p.error, "met": gim.error_met, "samples": p.samples,
@@ -359,6 +369,7 @@ def _apply(mesh, p, progress):
     header = {
         "layout": "octahedral",
         "octahedral_map": p.octahedral_map,
+        "diagonal": p.diagonal,
         "size": gim.size,
         "bbox": [float(x) for x in (*lo, *hi)],
         "source_fingerprint": mesh.fingerprint,
@@ -373,7 +384,8 @@ def _apply(mesh, p, progress):
     if p.path:
         progress(0.9, "writing EXR")
         record["path"] = write_geometry_image(p.path, record, force=p.force)
-    out = mesh_from_image(gim.image, gim.channels, mapping=p.octahedral_map, meta=meta, sphere=gim.sphere)
+    out = mesh_from_image(gim.image, gim.channels, mapping=p.octahedral_map, meta=meta, sphere=gim.sphere,
+                          diagonal=p.diagonal)
     path = record["path"]
     report = {
         "size": gim.size, "n_vertices": out.n_vertices, "n_faces": out.n_faces,

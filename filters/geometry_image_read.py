@@ -1,8 +1,9 @@
 """Read an octahedral geometry image (EXR) and rebuild its mesh.
 
 The inverse of ``geometry_image``'s EXR export: channels are put back in their written order
-(EXR sorts them by name), the mesh is rebuilt by splitting every cell along the diagonal parallel
-to its quadrant's octahedron edge and welding the glued border nodes (``(n - 1)² + 2`` vertices,
+(EXR sorts them by name), the mesh is rebuilt by splitting every cell along the diagonal the
+header's ``diagonal`` names (``shorter``: the shorter 3D diagonal; absent: ``fixed``, parallel to
+its quadrant's octahedron edge) and welding the glued border nodes (``(n - 1)² + 2`` vertices,
 closed genus 0, outward; :mod:`geometryimage.reconstruct`). The vertices get ``sphere`` (their
 node's sphere point under the map named in the header, ``equal_area`` when absent), ``normal``
 from the ``N`` channels and one attribute per other channel group (``color``). The image and the
@@ -15,7 +16,7 @@ import numpy as np
 
 from geometryimage.exr import read_exr
 from geometryimage.octahedral import MAPS, is_valid_size
-from geometryimage.reconstruct import mesh_from_image
+from geometryimage.reconstruct import DIAGONALS, mesh_from_image
 from toolkit.errors import MeshIOError
 from toolkit.params import Path
 from toolkit.registry import FilterSpec
@@ -53,10 +54,13 @@ def geometry_image_read(path: str):
     mapping = header.get("octahedral_map", "equal_area")
     if mapping not in MAPS:
         raise MeshIOError(f"{path}: octahedral_map = {mapping!r}: must be one of {', '.join(MAPS)}")
+    diagonal = header.get("diagonal", "fixed")
+    if diagonal not in DIAGONALS:
+        raise MeshIOError(f"{path}: diagonal = {diagonal!r}: must be one of {', '.join(DIAGONALS)}")
     if not np.isfinite(array).all():
         raise MeshIOError(f"{path}: {int((~np.isfinite(array)).sum())} non-finite pixel values")
     meta = {"source": str(path), "geometry_image": {"array": array, "channels": channels, **header}}
-    return mesh_from_image(array, channels, mapping=mapping, meta=meta)
+    return mesh_from_image(array, channels, mapping=mapping, meta=meta, diagonal=diagonal)
 
 
 FILTER = FilterSpec(

@@ -1,9 +1,22 @@
 """Geometry image → closed genus-0 triangle mesh (Praun & Hoppe 2003, octahedral layout).
 
-Each cell of the ``n × n`` node grid is split along the diagonal parallel to the octahedron edge
-of its quadrant (the ``(1, -1)`` diagonal in the quadrants ``u v > 0``, ``(1, 1)`` in the others),
-so the triangulation contains the octahedron's twelve edges and is symmetric under the border
-folds. The glued border nodes are welded (:func:`geometryimage.octahedral.fold_index`): the result
+Each cell of the ``n × n`` node grid is split in two triangles along one of its diagonals:
+
+* ``"shorter"`` (the default, recorded as ``diagonal = "shorter"`` in an EXR's metadata): the
+  diagonal whose two node positions are closer in 3D (squared lengths in float64 of the stored
+  values); on a tie, in the four cells at the square's corners (the south pole) and in the eight
+  cells beside the midpoints of its edges (fixed points of the folds: the two cells there are each
+  other's fold image with a whole triangle's welded nodes in common), the fixed pattern's. A reader
+  recomputes it from the pixels alone. Where the map stretches a cell across a ridge or valley the
+  shorter diagonal follows it instead of cutting across it: the rebuilt mesh is closer to the
+  surface. The rule reads only node values and glued nodes hold equal values, so the border folds
+  stay seamless;
+* ``"fixed"`` (images without the key): the diagonal parallel to the octahedron edge of its
+  quadrant (the ``(1, -1)`` diagonal in the quadrants ``u v > 0``, ``(1, 1)`` in the others), so
+  the triangulation contains the octahedron's twelve edges and is symmetric under the border folds.
+
+Either way every cell is a disk of the folded square (a sphere), so the mesh is closed genus 0.
+The glued border nodes are welded (:func:`geometryimage.octahedral.fold_index`): the result
 has ``(n - 1)² + 2`` vertices and ``2 (n - 1)²`` faces, counter-clockwise seen from outside (the
 octahedral unfolding preserves orientation, so counter-clockwise in (u, v) is outward).
 
@@ -23,11 +36,14 @@ from geometryimage.octahedral import _require_size, fold_index, grid_sphere
 from toolkit.mesh import Mesh
 from toolkit.triangles import unit
 
-__all__ = ["grid_topology", "reconstruct", "mesh_from_image"]
+__all__ = ["DIAGONALS", "grid_topology", "cell_diagonals", "reconstruct", "mesh_from_image"]
+
+DIAGONALS = ("shorter", "fixed")
 
 
 @lru_cache(maxsize=8)
-def _grid_topology(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _cells(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Corner nodes ``(A, B, C, D)`` of every cell, its fixed-pattern diagonal, its corner-cell flag."""
     h = (n - 1) // 2
     i = np.arange(n - 1, dtype=np.int64)[:, None]
     j = np.arange(n - 1, dtype=np.int64)[None, :]
@@ -38,6 +54,22 @@ def _grid_topology(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     A = D + n
     B = A + 1
     anti = np.broadcast_to((j >= h) == (i < h), (n - 1, n - 1)).ravel()  # quadrants I, III: D-B
+    # cells on a node that a border fold maps to itself or to a corner (the four edge midpoints and
+    # the south pole): the two cells beside an edge midpoint are fold images sharing all three welded
+    # nodes of a triangle, so only a fold-symmetric choice (the fixed one) keeps them from doubling it
+    on_border = (i % (n - 2) == 0) | (j % (n - 2) == 0)
+    special = ((i % (n - 2) == 0) & ((j % (n - 2) == 0) | (j == h - 1) | (j == h))) | \
+        ((j % (n - 2) == 0) & ((i == h - 1) | (i == h)))
+    corner = np.broadcast_to(special & on_border, (n - 1, n - 1)).ravel()
+    corners = np.stack([A, B, C, D])
+    for a in (corners, anti, corner):
+        a.setflags(write=False)
+    return corners, anti, corner
+
+
+def _cell_faces(n: int, anti: np.ndarray) -> np.ndarray:
+    """Node triangles of every cell, split along B-D where ``anti`` and along A-C elsewhere."""
+    (A, B, C, D), _, _ = _cells(n)
     node_faces = np.empty(((n - 1) * (n - 1), 2, 3), np.int64)
     node_faces[:, 0, 0] = A
     node_faces[:, 0, 1] = B
@@ -45,7 +77,12 @@ def _grid_topology(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     node_faces[:, 1, 0] = np.where(anti, B, A)
     node_faces[:, 1, 1] = C
     node_faces[:, 1, 2] = D
-    node_faces = node_faces.reshape(-1, 3)
+    return node_faces.reshape(-1, 3)
+
+
+@lru_cache(maxsize=8)
+def _grid_topology(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    node_faces = _cell_faces(n, _cells(n)[1])
     canon = fold_index(n).ravel()
     vertex_node = np.flatnonzero(canon == np.arange(n * n))
     node_to_vertex = np.empty(n * n, np.int64)
@@ -77,8 +114,42 @@ def grid_topology(n: int) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray
     return _grid_topology(_require_size(n))
 
 
+def cell_diagonals(positions: NDArray[np.floating], diagonal: str = "shorter") -> NDArray[np.bool_]:
+    """Which diagonal splits each cell: True for B-D (the ``(1, -1)`` direction), False for A-C.
+
+    Parameters
+    ----------
+    positions : (n, n, 3) float
+        Node positions; the canonical node's value of each glued border node is used.
+    diagonal : {'shorter', 'fixed'}, optional
+        The rule (module docstring). Default 'shorter'.
+
+    Returns
+    -------
+    ((n - 1)², ) bool
+        Cells in row-major order (cell ``(i, j)`` has nodes ``(i, j)`` to ``(i + 1, j + 1)``).
+    """
+    if diagonal not in DIAGONALS:
+        raise ValueError(f"`diagonal` must be one of {', '.join(DIAGONALS)}, got {diagonal!r}")
+    P = np.asarray(positions)
+    n = P.shape[0]
+    (A, B, C, D), anti, corner = _cells(n)
+    if diagonal == "fixed":
+        return anti.copy()
+    canon = fold_index(n).ravel()
+    X = P.reshape(n * n, 3)[canon].astype(np.float64)
+    ac = X[A] - X[C]
+    bd = X[B] - X[D]
+    ac2 = np.einsum("ij,ij->i", ac, ac)
+    bd2 = np.einsum("ij,ij->i", bd, bd)
+    out = np.where(bd2 < ac2, True, np.where(ac2 < bd2, False, anti))
+    out[corner] = anti[corner]
+    return out
+
+
 def reconstruct(
     positions: NDArray[np.floating],
+    diagonal: str = "shorter",
 ) -> tuple[NDArray[np.float64], NDArray[np.int64], NDArray[np.int64]]:
     """Rebuild the triangle mesh of a geometry image.
 
@@ -87,6 +158,8 @@ def reconstruct(
     positions : (n, n, 3) float
         Node positions (the ``P`` channels), ``n = 2^k + 1``. Glued border nodes should hold
         equal values; the canonical node's value (:func:`fold_index`) is used.
+    diagonal : {'shorter', 'fixed'}, optional
+        How each cell is split (module docstring). Default 'shorter'.
 
     Returns
     -------
@@ -105,12 +178,17 @@ def reconstruct(
     P = np.asarray(positions)
     if P.ndim != 3 or P.shape[0] != P.shape[1] or P.shape[2] != 3:
         raise ValueError(f"`positions` must have shape (n, n, 3), got {P.shape}")
+    if diagonal not in DIAGONALS:
+        raise ValueError(f"`diagonal` must be one of {', '.join(DIAGONALS)}, got {diagonal!r}")
     n = P.shape[0]
-    faces, _, vertex_node = grid_topology(n)
+    faces, node_to_vertex, vertex_node = grid_topology(n)
     vertices = P.reshape(n * n, 3)[vertex_node].astype(np.float64)
     if not np.isfinite(vertices).all():
         raise ValueError(f"`positions` has {int((~np.isfinite(vertices)).any(axis=1).sum())} non-finite nodes")
-    return vertices, faces.copy(), vertex_node.copy()
+    if diagonal == "fixed":
+        return vertices, faces.copy(), vertex_node.copy()
+    faces = node_to_vertex[_cell_faces(n, cell_diagonals(P, diagonal))]
+    return vertices, faces, vertex_node.copy()
 
 
 def mesh_from_image(
@@ -120,6 +198,7 @@ def mesh_from_image(
     mapping: str = "equal_area",
     meta: dict | None = None,
     sphere: NDArray[np.floating] | None = None,
+    diagonal: str = "shorter",
 ):
     """A :class:`toolkit.mesh.Mesh` from an image array with named channels.
 
@@ -137,6 +216,8 @@ def mesh_from_image(
         The sphere point of each welded vertex when the image was sampled at warped points
         (:mod:`geometryimage.equalize`); default the octahedral map's points (also a valid
         parameterization of the rebuilt mesh, just not the one it was sampled with).
+    diagonal : {'shorter', 'fixed'}, optional
+        How each cell is split (module docstring). Default 'shorter'.
 
     Returns
     -------
@@ -147,7 +228,7 @@ def mesh_from_image(
     groups = split_channels(array, channels)
     if "position" not in groups:
         raise ValueError(f"image has no P.X P.Y P.Z channels (channels: {', '.join(channels)})")
-    vertices, faces, vertex_node = reconstruct(groups.pop("position"))
+    vertices, faces, vertex_node = reconstruct(groups.pop("position"), diagonal=diagonal)
     n = array.shape[0]
     if sphere is None:
         sphere = grid_sphere(n, mapping=mapping).reshape(n * n, 3)[vertex_node]

@@ -85,6 +85,31 @@ def test_exr_export_and_read_back(tmp_path, egg):
     assert info["params"]["size"] == 17 and info["octahedral_map"] == "equal_area"
 
 
+def test_the_diagonal_rule_is_recorded_and_the_fixed_pattern_stays_readable(tmp_path, egg):
+    from geometryimage.exr import read_exr, write_exr
+    from geometryimage.reconstruct import grid_topology, reconstruct
+
+    out, rep = FILTER.run(egg, size=17, path=str(tmp_path / "s.exr"), samples=SAMPLES)
+    array, channels, header = read_exr(str(tmp_path / "s.exr"))
+    assert header["diagonal"] == "shorter" and out.meta["geometry_image"]["diagonal"] == "shorter"
+    # the output mesh, the measured one and a reader's rebuild from the pixels alone are the same mesh
+    assert np.array_equal(out.faces, reconstruct(array[:, :, :3], diagonal="shorter")[1])
+    back, _ = READ.run(path=str(tmp_path / "s.exr"))
+    assert np.array_equal(back.faces, out.faces)
+    # the fixed pattern on request, and for an image without the key (written before the rule existed)
+    fixed, _ = FILTER.run(egg, size=17, diagonal="fixed", samples=SAMPLES)
+    assert fixed.meta["geometry_image"]["diagonal"] == "fixed"
+    assert np.array_equal(fixed.faces, grid_topology(17)[0]) and not np.array_equal(fixed.faces, out.faces)
+    old = {k: v for k, v in header.items() if k != "diagonal"}
+    write_exr(tmp_path / "old.exr", array, channels, metadata={k: v for k, v in old.items() if k != "channels"})
+    back, _ = READ.run(path=str(tmp_path / "old.exr"))
+    assert np.array_equal(back.faces, grid_topology(17)[0])
+    assert topology(back).is_closed_genus0 and topology(out).is_closed_genus0
+    write_exr(tmp_path / "bad.exr", array, channels, metadata={**old, "diagonal": "longest"})
+    with pytest.raises(Exception, match="diagonal"):
+        READ.run(path=str(tmp_path / "bad.exr"))
+
+
 def test_half_pixels_are_measured_as_stored(tmp_path, egg):
     out, rep = FILTER.run(egg, size=17, pixel_type="half", path=str(tmp_path / "h.exr"), samples=SAMPLES)
     a = out.meta["geometry_image"]["array"]

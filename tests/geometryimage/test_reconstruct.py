@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from geometryimage.octahedral import MAPS, fold_index, grid_uv, square_to_sphere
-from geometryimage.reconstruct import grid_topology, mesh_from_image, reconstruct
+from geometryimage.reconstruct import cell_diagonals, grid_topology, mesh_from_image, reconstruct
 from geometryimage.sample import sample
 from toolkit.mesh import Mesh
 from toolkit.shapes import ellipsoid
@@ -33,13 +33,87 @@ def test_three_by_three_is_the_octahedron():
 
 @pytest.mark.parametrize("n", [5, 17])
 def test_diagonals_follow_the_octahedron_edges(n):
-    # With the right diagonal no face crosses an octahedron edge: on every face each sphere
+    # With the fixed pattern no face crosses an octahedron edge: on every face each sphere
     # coordinate keeps one sign (the faces of the octahedron are the eight octants).
-    v, f, _ = reconstruct(square_to_sphere(grid_uv(n)))
+    v, f, _ = reconstruct(square_to_sphere(grid_uv(n)), diagonal="fixed")
     c = v[f]                                                   # (m, 3 corners, 3 coords)
     tol = 1e-12
     mixed = ((c > tol).any(axis=1) & (c < -tol).any(axis=1)).any(axis=1)
     assert not mixed.any()
+
+
+def _bumpy_image(n, seed=0):
+    """Node positions of a rough star-shaped surface over the sphere grid, glued nodes equal.
+
+    The radius jitters node by node, so the shorter 3D diagonal of a cell is often not the fixed
+    pattern's (on the round sphere the fixed diagonal is the shorter one everywhere).
+    """
+    s = square_to_sphere(grid_uv(n)).reshape(-1, 3)
+    canon = fold_index(n).ravel()
+    r = 1.0 + 0.6 * np.random.default_rng(seed).uniform(-1.0, 1.0, size=n * n)[canon]
+    return (s * r[:, None]).reshape(n, n, 3)
+
+
+def _faces_as_sets(f):
+    return {frozenset(t) for t in map(tuple, f)}
+
+
+@pytest.mark.parametrize("n", [3, 5, 9, 17, 33])
+@pytest.mark.parametrize("diagonal", ["shorter", "fixed"])
+@pytest.mark.parametrize("seed", range(4))
+def test_both_diagonal_rules_give_a_closed_genus0_outward_mesh(n, diagonal, seed):
+    img = _bumpy_image(n, seed)
+    v, f, _ = reconstruct(img, diagonal=diagonal)
+    t = topology(Mesh(v, f))
+    assert problems(t) == [] and t.is_closed_genus0 and t.outward and t.n_unreferenced_vertices == 0
+    assert len(_faces_as_sets(f)) == len(f)                  # no face twice after welding
+    assert (np.sort(f, axis=1)[:, :-1] != np.sort(f, axis=1)[:, 1:]).all()  # no face with a repeated vertex
+    # the surface is star-shaped about the origin (radial jitter): every face seen from there is counter-clockwise
+    det = np.einsum("ij,ij->i", v[f[:, 0]], np.cross(v[f[:, 1]], v[f[:, 2]]))
+    assert (det > 0).all()
+
+
+def test_the_shorter_diagonal_rule_recomputed_from_the_pixels():
+    n = 17
+    img = _bumpy_image(n, seed=3).astype(np.float32)
+    _, f, _ = reconstruct(img)
+    weld = grid_topology(n)[1]  # node -> welded vertex (tested on its own below)
+    faces = _faces_as_sets(f)
+    flat = img.reshape(n * n, 3).astype(np.float64)
+    used_bd = 0
+    for i in range(n - 1):
+        for j in range(n - 1):
+            d, c, a, b = i * n + j, i * n + j + 1, (i + 1) * n + j, (i + 1) * n + j + 1
+            ac = float(((flat[a] - flat[c]) ** 2).sum())
+            bd = float(((flat[b] - flat[d]) ** 2).sum())
+            h = (n - 1) // 2
+            at_corner = (i in (0, n - 2) and j in (0, n - 2, h - 1, h)) or (j in (0, n - 2) and i in (h - 1, h))
+            fixed_bd = (j >= (n - 1) // 2) == (i < (n - 1) // 2)
+            want_bd = fixed_bd if (at_corner or ac == bd) else bd < ac
+            # the cell's two triangles, in welded vertices, must be the ones along the chosen diagonal
+            w = {x: int(weld[x]) for x in (a, b, c, d)}
+            tris = ({frozenset((w[a], w[b], w[d])), frozenset((w[b], w[c], w[d]))} if want_bd
+                    else {frozenset((w[a], w[b], w[c])), frozenset((w[a], w[c], w[d]))})
+            assert tris <= faces, (i, j)
+            used_bd += want_bd != fixed_bd
+    assert used_bd > 0                                     # the rule differs from the fixed pattern somewhere
+    assert np.array_equal(cell_diagonals(img, "fixed"), cell_diagonals(_bumpy_image(n, seed=4), "fixed"))
+
+
+@pytest.mark.parametrize("n", [9, 33])
+def test_the_shorter_rule_keeps_the_fold_symmetry(n):
+    # Rotating the square by 180° about its centre is a symmetry of the octahedral layout and of its
+    # border folds ((x, y, z) -> (-x, -y, z)): the image of the turned surface must rebuild the same
+    # mesh, cell for cell, so the rule cannot depend on where a cell sits across a fold.
+    img = _bumpy_image(n, seed=1)
+    turned = img[::-1, ::-1] * np.array([-1.0, -1.0, 1.0])
+    v0, f0, _ = reconstruct(img)
+    v1, f1, _ = reconstruct(turned)
+    back = v1 * np.array([-1.0, -1.0, 1.0])
+    order = {tuple(np.round(x, 12)): k for k, x in enumerate(v0)}
+    relabel = np.array([order[tuple(np.round(x, 12))] for x in back])
+    assert _faces_as_sets(relabel[f1]) == _faces_as_sets(f0)
+    assert (cell_diagonals(img) != cell_diagonals(img, "fixed")).sum() > (n - 1) ** 2 // 10  # the rule was used
 
 
 def test_glued_nodes_weld_to_one_vertex():
@@ -92,3 +166,5 @@ def test_bad_input():
         reconstruct(bad)
     with pytest.raises(ValueError, match="P.X"):
         mesh_from_image(np.zeros((5, 5, 3)), ["N.X", "N.Y", "N.Z"])
+    with pytest.raises(ValueError, match="diagonal"):
+        reconstruct(square_to_sphere(grid_uv(5)), diagonal="longer")
