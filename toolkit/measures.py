@@ -13,7 +13,10 @@ the three sphere points), as in the paper:
 * L2 / L∞ stretch of the map sphere → surface (Sander et al. 2001), surface-area
   weighted and normalised by the total areas as in Praun & Hoppe 2003 so 1 is ideal;
 * conformal dilatation ``σ1 / σ2`` of the same map (1 ideal) and statistics of the
-  per-face log area ratio ``log((A*/ΣA*) / (A/ΣA))``.
+  per-face log area ratio ``log((A*/ΣA*) / (A/ΣA))``;
+* :func:`sampling_estimate`: an estimate of what a uniform sampling of the sphere pays when the
+  surface is rebuilt piecewise linearly (stretch weighted by the variation of the normals,
+  after Sander et al. 2002's signal-specialized stretch).
 """
 
 from __future__ import annotations
@@ -23,9 +26,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from toolkit.triangles import flipped_faces
+from toolkit.triangles import flipped_faces, vertex_normals
 
-__all__ = ["distortion", "corner_angles", "face_area_ratio", "solid_angle_ratio"]
+__all__ = ["distortion", "corner_angles", "face_area_ratio", "solid_angle_ratio", "sampling_estimate"]
 
 
 def corner_angles(points: NDArray[np.float64], faces: NDArray[np.int64]) -> NDArray[np.float64]:
@@ -196,3 +199,44 @@ def distortion(vertices: NDArray[np.float64], faces: NDArray[np.int64],
         "log_area_min": float(lr.min()),
         "log_area_max": float(lr.max()),
     }
+
+
+def sampling_estimate(vertices: NDArray[np.float64], faces: NDArray[np.int64], sphere: NDArray[np.float64],
+                      normals: NDArray[np.float64] | None = None) -> float:
+    """Estimate of the reconstruction error of a uniformly sampled map, relative to the round sphere.
+
+    A piecewise-linear rebuild from samples a parameter distance ``δ`` apart deviates from
+    the surface by about ``|dN| |dX| δ²``: the sample spacing on the surface (the map's
+    stretch ``|dX|``) times how fast the normals turn over it (``|dN|``). Per face, with the
+    RMS singular values of the chord triangle → surface map (``ℓ_X``, area-normalised as the
+    L2 stretch) and of the chord triangle → linearly interpolated vertex normals (``ℓ_N``,
+    normalised to the unit sphere's area), the estimate is ``sqrt(Σ A ℓ_X² ℓ_N² / Σ A)`` over
+    surface areas ``A``: 1 for the round sphere's identity map, lower is better. It weighs
+    stretch where the surface bends (Sander et al. 2002's signal-specialized stretch with the
+    normals as the signal), which mean stretch alone does not.
+
+    Parameters
+    ----------
+    vertices, faces, sphere : arrays
+        As for :func:`distortion`.
+    normals : (n_vertices, 3) float64, optional
+        Unit vertex normals; default the area-weighted ones.
+
+    Returns
+    -------
+    float
+        ``inf`` when a chord triangle is degenerate.
+    """
+    V = np.asarray(vertices, np.float64)
+    F = np.asarray(faces, np.int64)
+    S = np.asarray(sphere, np.float64)
+    N = vertex_normals(V, F) if normals is None else np.asarray(normals, np.float64)
+    bx, sx, param_area = _singular_values(S, V, F)
+    bn, sn, _ = _singular_values(S, N, F)
+    area_v = 0.5 * _angles_and_double_areas(V, F)[1]
+    total_param, total_surf = param_area.sum(), area_v.sum()
+    with np.errstate(over="ignore", invalid="ignore"):
+        lx2 = (bx ** 2 + sx ** 2) / 2.0 * (total_param / total_surf)
+        ln2 = (bn ** 2 + sn ** 2) / 2.0 * (total_param / (4.0 * np.pi))
+        value = np.sqrt((area_v * lx2 * ln2).sum() / total_surf)
+    return float(value) if np.isfinite(value) else float("inf")

@@ -4,7 +4,8 @@ A hemisphere map puts each half of a surface in the unit disk; :func:`lift_halve
 half 0 to the north and half 1 to the south hemisphere by inverse stereographic projection,
 so that the shared seam lands on the equator. :func:`stereo_project` is the inverse chart,
 :func:`mobius_boost` the sphere automorphisms that the area normalisation searches, and
-:func:`seam_arc_angles` the equator angles of a seam loop.
+:func:`seam_arc_angles` the equator angles of a seam loop, :func:`normal_alignment` the rotation that
+turns a finished map so its sphere points follow the surface normals (Praun & Hoppe's orientation).
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ from numpy.typing import NDArray
 
 from toolkit.triangles import unit
 
-__all__ = ["stereo_lift", "stereo_project", "lift_halves", "mobius_boost", "seam_arc_angles"]
+__all__ = ["stereo_lift", "stereo_project", "lift_halves", "mobius_boost", "seam_arc_angles", "normal_alignment"]
 
 
 def stereo_lift(uv: NDArray[np.float64], south: NDArray[np.bool_]) -> NDArray[np.float64]:
@@ -129,3 +130,44 @@ def seam_arc_angles(vertices: NDArray[np.float64], loop: NDArray[np.int64]) -> N
     seg = np.maximum(seg, 1e-12 * max(seg.max(), 1e-300))
     cum = np.concatenate([[0.0], np.cumsum(seg)[:-1]])
     return 2.0 * np.pi * cum / seg.sum()
+
+
+def normal_alignment(sphere: NDArray[np.float64], normals: NDArray[np.float64],
+                     weights: NDArray[np.float64]) -> tuple[NDArray[np.float64], float, float]:
+    """The rotation ``R`` maximising the weighted mean of ``normals[i] · (R sphere[i])``.
+
+    A weighted Kabsch fit (orthogonal Procrustes with ``det R = +1``) of the sphere points
+    to the unit vertex normals. Praun & Hoppe turn their finished spherical map this way:
+    the sampling domains (octahedron, icosahedron) then meet the surface with their faces
+    roughly facing where the surface faces. A rotation changes no distortion measure and
+    flips no face.
+
+    Parameters
+    ----------
+    sphere : (n, 3) float64
+        Unit sphere points.
+    normals : (n, 3) float64
+        Unit vertex normals.
+    weights : (n,) float64
+        Non-negative weights (vertex areas).
+
+    Returns
+    -------
+    rotation : (3, 3) float64
+        Proper rotation; apply as ``sphere @ rotation.T``.
+    score_before, score_after : float
+        Weighted mean of ``normals · sphere`` before and after the rotation (1 ideal).
+    """
+    S = np.asarray(sphere, np.float64)
+    N = np.asarray(normals, np.float64)
+    w = np.asarray(weights, np.float64)
+    total = float(w.sum())
+    if not total > 0:
+        return np.eye(3), 0.0, 0.0
+    H = (S * w[:, None]).T @ N  # Σ w s nᵀ
+    U, _, Vt = np.linalg.svd(H)
+    d = np.sign(np.linalg.det(Vt.T @ U.T)) or 1.0
+    R = Vt.T @ np.diag([1.0, 1.0, d]) @ U.T
+    before = float(np.einsum("ij,ij,i->", S, N, w) / total)
+    after = float(np.einsum("ij,ij,i->", S @ R.T, N, w) / total)
+    return R, before, after

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from toolkit.measures import corner_angles, distortion, face_area_ratio, solid_angle_ratio
+from toolkit.measures import corner_angles, distortion, face_area_ratio, sampling_estimate, solid_angle_ratio
 from toolkit.shapes import ellipsoid, icosphere
 from toolkit.triangles import flipped_faces
 
@@ -94,3 +94,47 @@ def test_face_area_ratio_is_one_for_a_similarity_and_averages_to_one():
     assert r.shape == (len(e.faces),) and np.isclose((a * r).sum(), 1.0) and r.std() > 0.05
     d = distortion(e.vertices, e.faces, e.vertex_attrs["sphere"])
     assert d["log_area_max"] == np.log(r).max()  # the same per-face values as distortion()
+
+
+def test_sampling_estimate_is_one_for_the_round_sphere_and_similarity_free():
+    s = icosphere(4)
+    assert sampling_estimate(s.vertices, s.faces, s.vertices) == pytest.approx(1.0, abs=0.01)
+    R = _rotation()
+    moved = 3.7 * s.vertices @ R.T + 1.0
+    assert sampling_estimate(moved, s.faces, s.vertices) == pytest.approx(
+        sampling_estimate(s.vertices, s.faces, s.vertices), rel=1e-9)
+
+
+def test_sampling_estimate_grows_when_a_boost_crowds_the_samples():
+    # on the sphere the estimate is the area mean of λ⁻⁴ (λ the conformal factor of the map) with
+    # the mean of λ² fixed at 1: by Jensen any non-rotation raises it
+    from toolkit.spheremaps import mobius_boost
+
+    s = icosphere(4)
+    base = sampling_estimate(s.vertices, s.faces, s.vertices)
+    boosted = [sampling_estimate(s.vertices, s.faces, mobius_boost(s.vertices, np.array([0.0, 0.0, a])))
+               for a in (0.2, 0.4)]
+    assert base < boosted[0] < boosted[1]
+
+
+def test_sampling_estimate_matches_an_independent_recomputation():
+    e = ellipsoid((2.0, 1.0, 0.5), level=2)
+    V, F, S = e.vertices, e.faces, e.vertex_attrs["sphere"]
+    from toolkit.triangles import vertex_normals
+    N = vertex_normals(V, F)
+    sq_x, sq_n, area, chord = [], [], [], []
+    for f in F:
+        p = S[f]
+        e1 = (p[1] - p[0]) / np.linalg.norm(p[1] - p[0])
+        nrm = np.cross(p[1] - p[0], p[2] - p[0])
+        e2 = np.cross(nrm / np.linalg.norm(nrm), e1)
+        D = np.array([[(p[1] - p[0]) @ e1, (p[2] - p[0]) @ e1], [(p[1] - p[0]) @ e2, (p[2] - p[0]) @ e2]])
+        Jx = np.column_stack([V[f[1]] - V[f[0]], V[f[2]] - V[f[0]]]) @ np.linalg.inv(D)
+        Jn = np.column_stack([N[f[1]] - N[f[0]], N[f[2]] - N[f[0]]]) @ np.linalg.inv(D)
+        sq_x.append((Jx ** 2).sum() / 2)
+        sq_n.append((Jn ** 2).sum() / 2)
+        area.append(np.linalg.norm(np.cross(V[f[1]] - V[f[0]], V[f[2]] - V[f[0]])) / 2)
+        chord.append(np.linalg.norm(nrm) / 2)
+    sq_x, sq_n, area, chord = map(np.array, (sq_x, sq_n, area, chord))
+    want = np.sqrt((area * sq_x * chord.sum() / area.sum() * sq_n * chord.sum() / (4 * np.pi)).sum() / area.sum())
+    assert sampling_estimate(V, F, S) == pytest.approx(want, rel=1e-9)

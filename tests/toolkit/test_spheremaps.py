@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from toolkit.shapes import icosphere
-from toolkit.spheremaps import lift_halves, mobius_boost, seam_arc_angles, stereo_lift, stereo_project
+from toolkit.spheremaps import lift_halves, mobius_boost, normal_alignment, seam_arc_angles, stereo_lift, stereo_project
 from toolkit.triangles import flipped_faces
 
 
@@ -45,3 +45,26 @@ def test_seam_arc_angles_follow_the_arc_length():
     seg = np.linalg.norm(np.roll(pts, -1, axis=0) - pts, axis=1)
     assert th[0] == 0 and (np.diff(th) > 0).all() and th[-1] < 2 * np.pi
     assert th[1] == pytest.approx(2 * np.pi * seg[0] / seg.sum())
+
+
+def test_normal_alignment_recovers_a_known_rotation():
+    from scipy.spatial.transform import Rotation
+
+    rng = np.random.default_rng(1)
+    normals = rng.normal(size=(200, 3))
+    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+    R0 = Rotation.from_rotvec([0.4, -1.1, 2.0]).as_matrix()
+    sphere = normals @ R0  # sphere = R0ᵀ n: the best rotation turns it back by R0
+    w = rng.uniform(0.5, 2.0, size=200)
+    R, before, after = normal_alignment(sphere, normals, w)
+    np.testing.assert_allclose(R, R0, atol=1e-12)
+    assert after == pytest.approx(1.0) and before < 0.9
+    # noisy normals: still a proper rotation, and no other rotation scores higher
+    noisy = normals + 0.3 * rng.normal(size=normals.shape)
+    R, _, after = normal_alignment(sphere, noisy, w)
+    assert np.linalg.det(R) == pytest.approx(1.0) and np.allclose(R @ R.T, np.eye(3))
+    for Q in Rotation.random(50, random_state=2).as_matrix():
+        assert np.einsum("ij,ij,i->", sphere @ (Q @ R).T, noisy, w) / w.sum() <= after + 1e-12
+    # a reflection would score higher on mirrored data, but only rotations are returned
+    R, _, _ = normal_alignment(sphere, -normals, w)
+    assert np.linalg.det(R) == pytest.approx(1.0)
