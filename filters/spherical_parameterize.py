@@ -17,6 +17,13 @@ Stages (method §1-5, each its own filter as well):
    reweighting round toward the paper's mean absolute measures (kept only where it lowers
    the sum of the two measures). It is kept only when it lowers its energy (else the report's ``notes``
    say so).
+8. Orientation (``orient``): the finished map is turned once by the rotation under which
+   its coarse icosahedral remesh and geometry image are closest to the surface
+   (:func:`orient_for_sampling`; candidates: the map as made, its alignment of sphere points
+   with vertex normals as Praun & Hoppe do, and a few seeded random rotations), or by the
+   normal alignment alone (``orient = "normals"``). A rotation changes no distortion measure;
+   it decides where the sampling domains' corners and cut edges land. The report's
+   ``orientation`` records the rotation and its scores.
 
 ``method = "paper"`` runs the paper's pipeline literally (stages 1-5 with the τ^½
 refinement recomputed 4 times, no stretch limiting, no Möbius, no relaxation; ``balance``
@@ -39,6 +46,9 @@ last step raised the area). Without the relaxation (``relax_iterations = 0``, or
 than ``relax_max_faces``) b sets the refinement instead: round(10 b)
 cumulative corrections and, past 0.5, seam angles that follow the area
 (seam_gamma = b - ½).
+A balance below ``SMALL_BALANCE`` is also compared with the conformal end: when its relaxed map
+has more area distortion than the balance-0 map, the balance-0 map is kept (and ``notes`` say
+so), so the two routes join without a step back on both measures.
 Every stage keeps all face determinants positive (or repairs them locally and reports
 it); the result is checked at the end.
 A mesh of a few faces the symmetry path cannot cut into two disks (the tetrahedron: every
@@ -67,8 +77,8 @@ from toolkit.errors import FilterRuntimeError, PreconditionError
 from toolkit.measures import distortion
 from toolkit.params import Bool, Choice, Float, Int
 from toolkit.registry import FilterSpec
-from toolkit.spheremaps import mobius_boost
-from toolkit.triangles import flipped_faces, triangle_areas, unit
+from toolkit.spheremaps import mobius_boost, normal_alignment
+from toolkit.triangles import flipped_faces, triangle_areas, unit, vertex_normals
 from toolkit.validate import as_faces, as_vertices
 
 __all__ = ["spherical_parameterize", "balance_settings", "relax_weight", "mobius_area_normalize", "FILTER"]
@@ -86,6 +96,9 @@ RELAX_REWEIGHT = 1
 # balances above this one relax through its map (continuation waypoint)
 RELAX_WAYPOINT = 0.6
 RELAX_MAX_FACES = 300_000
+# balances below this one are compared with the conformal end (balance 0), whose map is kept
+# when the relaxation's has more area distortion: the front stays monotone at its low end
+SMALL_BALANCE = 0.05
 
 
 def relax_weight(balance: float) -> float:
@@ -394,6 +407,126 @@ def _symmetry_path(
     return S, report
 
 
+ORIENTS = ("sampling", "normals", "none")
+# the orientation search: random rotations tried besides the map as made and its normal
+# alignment, and the coarse outputs whose measured error scores each candidate
+ORIENT_CANDIDATES = 10
+ORIENT_LEVEL = 5
+ORIENT_SIZE = 65
+ORIENT_SAMPLES = 20_000
+
+
+def orient_for_sampling(vertices: NDArray[np.float64], faces: NDArray[np.int64], sphere: NDArray[np.float64],
+                        *, candidates: int = ORIENT_CANDIDATES, seed: int = 0) -> tuple[NDArray[np.float64], dict]:
+    """Rotate a finished map to the candidate rotation whose coarse outputs are closest to the surface.
+
+    Where the sampling domains' corners and cut edges land on the surface changes the error of
+    the geometry images and remeshes by several percent, and the octahedron and the
+    icosahedron prefer different rotations. Candidates: the map as made, its normal alignment
+    (:func:`orient_to_normals`, Praun & Hoppe's rule) and ``candidates`` random rotations
+    (seeded). Each is scored by the two-sided RMS distance (area-uniform samples, exact
+    point-to-triangle) of a level-``ORIENT_LEVEL`` icosahedral remesh and of an
+    ``ORIENT_SIZE``² geometry image (shorter diagonals) to the surface, each relative to the
+    map as made; the lowest sum wins. Both outputs are sampled through one point locator of
+    the unrotated map (a rotated map is queried at counter-rotated points). The coarse
+    outputs' errors rank the candidates as the finer ones do; a rotation changes no
+    distortion measure, and a candidate that rounding would flip is skipped.
+
+    Returns
+    -------
+    sphere : (n_vertices, 3) float64
+    info : dict
+        ``rule`` ("sampling"), ``rotation`` (3×3 list, ``sphere @ R.T``), ``chosen``
+        ("as made", "normals" or "random k"), ``score`` (the chosen candidate's sum; 2 for the
+        map as made), ``errors`` (its remesh and image RMS relative to the bbox diagonal, and
+        the map as made's), ``candidates``, ``score_before`` / ``score_after`` (normal
+        alignment scores as in :func:`orient_to_normals`), ``applied``.
+    """
+    from scipy.spatial.transform import Rotation
+
+    from geometryimage.octahedral import grid_sphere
+    from geometryimage.reconstruct import grid_topology, reconstruct
+    from remesh.icosahedral import uniform_sphere
+    from remesh.locate import SphereLocator, transfer
+    from toolkit.distance import ClosestPoints, sample_surface
+
+    V, F, S = vertices, faces, sphere
+    normals = vertex_normals(V, F)
+    area = triangle_areas(V, F)
+    weights = np.bincount(F.ravel(), weights=np.repeat(area / 3.0, 3), minlength=len(V))
+    R_n, before, _ = normal_alignment(S, normals, weights)
+    rotations = [("as made", np.eye(3)), ("normals", R_n)]
+    rotations += [(f"random {k}", R) for k, R in
+                  enumerate(Rotation.random(candidates, random_state=seed).as_matrix())] if candidates else []
+    locator = SphereLocator(S, F)
+    surface = ClosestPoints(V, F)
+    probes = sample_surface(V, F, ORIENT_SAMPLES, seed=seed, include_vertices=False, include_edges=False)[0]
+    ico, ico_faces = uniform_sphere(ORIENT_LEVEL)
+    n = ORIENT_SIZE
+    _, node_to_vertex, vertex_node = grid_topology(n)
+    grid = grid_sphere(n).reshape(n * n, 3)[vertex_node]
+    diag = float(np.linalg.norm(V.max(axis=0) - V.min(axis=0))) or 1.0
+
+    def rms(points, faces_out):
+        there = ClosestPoints(points, faces_out).query(probes)[0]
+        back = surface.query(sample_surface(points, faces_out, ORIENT_SAMPLES, seed=seed + 1,
+                                            include_vertices=False, include_edges=False)[0])[0]
+        return max(float(np.sqrt(np.mean(there ** 2))), float(np.sqrt(np.mean(back ** 2)))) / diag
+
+    scored = []
+    for name, R in rotations:
+        # the map S @ R.T holds the sphere point q where S holds R.T q: locate R.T q in S
+        remesh = transfer(V, F, *locator.locate(ico @ R))
+        nodes = transfer(V, F, *locator.locate(grid @ R))
+        image = nodes[node_to_vertex].reshape(n, n, 3)
+        img_v, img_f, _ = reconstruct(image)
+        scored.append((name, R, rms(remesh, ico_faces), rms(img_v, img_f)))
+    base = scored[0]
+    ranked = sorted(scored, key=lambda c: c[2] / base[2] + c[3] / base[3])
+    for choice in ranked:
+        out = unit(S @ choice[1].T)
+        if choice[0] == "as made" or not flipped_faces(out, F).any():
+            break
+    name, R, e_rem, e_img = choice
+    if name == "as made":
+        out = S
+    after = float(np.einsum("ij,ij,i->", out, normals, weights) / weights.sum()) if weights.sum() > 0 else 0.0
+    return out, {"rule": "sampling", "rotation": R.tolist(), "chosen": name,
+                 "score": e_rem / base[2] + e_img / base[3],
+                 "errors": {"remesh_level": ORIENT_LEVEL, "image_size": n, "remesh": e_rem, "image": e_img,
+                            "remesh_as_made": base[2], "image_as_made": base[3]},
+                 "candidates": len(rotations), "score_before": before, "score_after": after,
+                 "applied": name != "as made"}
+
+
+def orient_to_normals(vertices: NDArray[np.float64], faces: NDArray[np.int64],
+                      sphere: NDArray[np.float64]) -> tuple[NDArray[np.float64], dict]:
+    """Rotate a finished map so its sphere points follow the vertex normals (Praun & Hoppe's orientation).
+
+    The rotation (:func:`toolkit.spheremaps.normal_alignment`, vertex-area weighted) decides
+    where the sampling domains' corners and cut edges land on the surface, and so the error of
+    the geometry images and remeshes made from the map; it changes no distortion measure. It is
+    not applied if rounding would flip a face.
+
+    Returns
+    -------
+    sphere : (n_vertices, 3) float64
+    info : dict
+        ``rule`` ("normals"), ``rotation`` (3×3 list, applied as ``sphere @ R.T``),
+        ``score_before`` / ``score_after`` (vertex-area weighted mean of normal · sphere point),
+        ``applied``.
+    """
+    area = triangle_areas(vertices, faces)
+    weights = np.bincount(faces.ravel(), weights=np.repeat(area / 3.0, 3), minlength=len(vertices))
+    R, before, after = normal_alignment(sphere, vertex_normals(vertices, faces), weights)
+    out = unit(sphere @ R.T)
+    applied = after > before and not flipped_faces(out, faces).any()
+    if not applied:
+        R, out, after = np.eye(3), sphere, before
+    return out, {"rule": "normals", "rotation": R.tolist(), "score_before": before, "score_after": after,
+                 "applied": bool(applied)}
+
+
 TINY_FACES = 100
 """Largest mesh the seamless fallback maps when the symmetry path fails.
 
@@ -420,6 +553,7 @@ def spherical_parameterize(
     relax_seconds: float = 0.0,
     relax_max_faces: int = RELAX_MAX_FACES,
     measure_stages: bool = True,
+    orient: str = "sampling",
     progress: Callable[[float, str], None] | None = None,
 ) -> tuple[NDArray[np.float64], dict]:
     """Bijective map of a closed genus-0 surface onto the unit sphere.
@@ -450,6 +584,11 @@ def spherical_parameterize(
         factors a 2n×2n sparse matrix, whose fill grows faster than the mesh.
     measure_stages : bool, optional
         Measure the distortion after every stage (else only at the end).
+    orient : {'sampling', 'normals', 'none'}, optional
+        The map's final rotation (not with ``method='paper'``): 'sampling' (default) the
+        candidate whose coarse remesh and geometry image are closest to the surface
+        (:func:`orient_for_sampling`), 'normals' the alignment of sphere points with vertex
+        normals (:func:`orient_to_normals`), 'none' the map as made.
     progress : callable, optional
         ``progress(fraction, stage)`` as each stage starts (fraction: stages started / planned).
 
@@ -464,8 +603,10 @@ def spherical_parameterize(
         and ``total``), ``plane``, ``split``, ``refine`` (None when the conformal refinement
         ran), ``conformal`` (its rounds; None otherwise), ``mobius``, ``relax`` (``rounds``:
         area weight, energies, iterations, convergence of each relaxation; None when it did not
-        run), ``notes`` (repairs, skipped or stopped stages), ``halves`` (arrays ``seam``,
-        ``face_half``, ``seam_loop``).
+        run), ``notes`` (repairs, skipped or stopped stages), ``orientation`` (the final
+        rotation and its scores, :func:`orient_to_normals`; None when not oriented),
+        ``estimate`` (the reconstruction-error estimate of :func:`toolkit.measures.sampling_estimate`),
+        ``halves`` (arrays ``seam``, ``face_half``, ``seam_loop``).
 
     Notes
     -----
@@ -495,11 +636,14 @@ def spherical_parameterize(
                                 f"(first {int(unused[0])}); they have no place on the sphere. "
                                 "symsphere repair removes them")
     t_all = time.perf_counter()
+    path_args = {"split_mode": split_mode, "stitch": stitch, "mobius": mobius, "method": method,
+                 "relax_iterations": relax_iterations, "relax_seconds": relax_seconds,
+                 "relax_max_faces": relax_max_faces, "measure_stages": measure_stages}
     try:
-        S, report = _symmetry_path(V, F, balance=balance, split_mode=split_mode, stitch=stitch, mobius=mobius,
-                                   method=method, relax_iterations=relax_iterations, relax_seconds=relax_seconds,
-                                   relax_max_faces=relax_max_faces, measure_stages=measure_stages,
-                                   progress=progress)
+        S, report = _symmetry_path(V, F, balance=balance, progress=progress, **path_args)
+        report = {"path": "symmetry", **report}
+        if method != "paper" and 0.0 < balance < SMALL_BALANCE:
+            S, report = _keep_conformal_end(V, F, S, report, path_args)
     except (NoDiskSplitError, _FlippedMap) as exc:
         if len(F) > TINY_FACES:
             raise
@@ -507,9 +651,44 @@ def spherical_parameterize(
                else "the symmetry path's map has flipped faces")
         params = {"balance": float(balance), "split_mode": split_mode, "stitch": stitch, "mobius": mobius,
                   "refine": None}
-        return _seamless_map(V, F, why=why, params=params, mobius=mobius, measure_stages=measure_stages,
-                             t_all=t_all)
-    return S, {"path": "symmetry", **report}
+        S, report = _seamless_map(V, F, why=why, params=params, mobius=mobius, measure_stages=measure_stages,
+                                  t_all=t_all)
+    if orient not in ORIENTS:
+        raise ValueError(f"`orient` must be one of {ORIENTS}, got {orient!r}")
+    report["orientation"] = None
+    if orient != "none" and method != "paper":
+        t = time.perf_counter()
+        S, report["orientation"] = (orient_for_sampling if orient == "sampling" else orient_to_normals)(V, F, S)
+        if report["orientation"]["applied"]:  # the same measures up to rounding: those of the returned map
+            report["final"] = distortion(V, F, S)
+        report["seconds"]["orientation"] = time.perf_counter() - t
+        report["seconds"]["total"] = time.perf_counter() - t_all
+    return S, report
+
+
+def _keep_conformal_end(V: NDArray[np.float64], F: NDArray[np.int64], S: NDArray[np.float64], report: dict,
+                        path_args: dict) -> tuple[NDArray[np.float64], dict]:
+    """Keep the balance-0 map instead of a small balance's map that has more area distortion.
+
+    Balance 0 takes the conformal route and a balance above it the relaxation from the
+    default refinement: two different starts, so without this check the smallest balances
+    could land above the conformal end on both measures, against the monotone front.
+    """
+    t = time.perf_counter()
+    try:
+        S0, r0 = _symmetry_path(V, F, balance=0.0, **path_args)
+    except _FlippedMap:
+        return S, report
+    report["seconds"]["conformal_end"] = time.perf_counter() - t
+    d, d0 = report["final"], r0["final"]
+    if d0["area"] < d["area"]:
+        report["notes"].append(f"balance {report['params']['balance']:g}: the relaxed map (angle / area "
+                               f"{d['angle']:.3f} / {d['area']:.3f}) has more area distortion than the conformal end "
+                               f"({d0['angle']:.3f} / {d0['area']:.3f}); the conformal end's map is kept")
+        report["final"] = d0
+        report["stages"]["conformal_end"] = d0
+        S = S0
+    return S, report
 
 
 def _seamless_map(V: NDArray[np.float64], F: NDArray[np.int64], *, why: str, params: dict, mobius: bool,
@@ -606,9 +785,14 @@ FILTER = FilterSpec(
               doc="Time budget of the global relaxation in seconds (0 = none): trades map quality for time."),
         Int("relax_max_faces", default=RELAX_MAX_FACES, min=0, max=100_000_000,
             doc="Skip the global relaxation (with a note) on meshes with more faces than this."),
+        Choice("orient", default="sampling", choices=ORIENTS,
+               doc="The map's final rotation (no distortion measure changes; it decides where the sampling "
+                   "domains' corners land): 'sampling' = the candidate whose coarse remesh and geometry image "
+                   "are closest to the surface, 'normals' = sphere points aligned with vertex normals "
+                   "(Praun-Hoppe), 'none' = as made."),
     ),
     produces=("sphere", "half", "seam", "seam_loop", "symmetry_plane"),
-    report=("path", "final", "stages", "seconds", "params", "notes"),
+    report=("path", "final", "stages", "seconds", "params", "notes", "orientation"),
     preconditions=("closed_genus0",),
     references=(
         "'A spherical parameterization approach based on symmetry analysis of triangular meshes'.",
@@ -627,7 +811,7 @@ def _apply(mesh, p, progress):
     S, rep = spherical_parameterize(mesh.vertices, mesh.faces, balance=p.balance, split_mode=p.split_mode,
                                     stitch=p.stitch, mobius=p.mobius, method=p.method,
                                     relax_iterations=p.relax_iterations, relax_seconds=p.relax_seconds,
-                                    relax_max_faces=p.relax_max_faces, progress=progress)
+                                    relax_max_faces=p.relax_max_faces, orient=p.orient, progress=progress)
     halves = rep.pop("halves")
     vh = np.zeros(mesh.n_vertices, np.int8)
     vh[mesh.faces[halves["face_half"] == 1].ravel()] = 1

@@ -187,3 +187,46 @@ def test_the_relaxation_is_skipped_above_the_face_limit_and_said_so():
     S, rep = spherical_parameterize(e.vertices, e.faces, relax_max_faces=10)
     assert "sphere_relax" not in rep["stages"] and rep["relax"] is None
     assert any("sphere_relax: skipped" in n for n in rep["notes"]) and rep["final"]["flips"] == 0
+
+
+def test_the_final_rotation_changes_no_measure_and_is_recorded():
+    e = ellipsoid((2.0, 1.0, 0.6), level=3)
+    S0, rep0 = spherical_parameterize(e.vertices, e.faces, orient="none", measure_stages=False)
+    assert rep0["orientation"] is None
+    for rule in ("normals", "sampling"):
+        S, rep = spherical_parameterize(e.vertices, e.faces, orient=rule, measure_stages=False)
+        o = rep["orientation"]
+        R = np.array(o["rotation"])
+        assert o["rule"] == rule
+        np.testing.assert_allclose(R @ R.T, np.eye(3), atol=1e-12)
+        assert np.linalg.det(R) == pytest.approx(1.0)
+        np.testing.assert_allclose(S, S0 @ R.T, atol=1e-12)  # the map as made, turned once
+        d0, d = rep0["final"], rep["final"]
+        assert d["flips"] == 0 and d == distortion(e.vertices, e.faces, S)
+        for k in ("angle", "area", "stretch_l2", "stretch_linf"):
+            assert d[k] == pytest.approx(d0[k], rel=1e-9), k
+    # the normal alignment's score is the vertex-area weighted mean of normal · sphere point, recomputed here
+    _, rep = spherical_parameterize(e.vertices, e.faces, orient="normals", measure_stages=False)
+    mesh = Mesh(e.vertices, e.faces)
+    w = np.zeros(len(e.vertices))
+    np.add.at(w, e.faces.ravel(), np.repeat(mesh.face_areas / 3, 3))
+    score = lambda X: float((np.einsum("ij,ij->i", X, mesh.vertex_normals) * w).sum() / w.sum())  # noqa: E731
+    assert rep["orientation"]["score_before"] == pytest.approx(score(S0))
+    assert rep["orientation"]["score_after"] == pytest.approx(score(S0 @ np.array(rep["orientation"]["rotation"]).T))
+    from scipy.spatial.transform import Rotation
+    turned = S0 @ np.array(rep["orientation"]["rotation"]).T
+    assert all(score(turned @ Q.T) <= rep["orientation"]["score_after"] + 1e-12
+               for Q in Rotation.random(30, random_state=5).as_matrix())  # no other rotation scores higher
+    # the sampling rule keeps the candidate with the lowest coarse-output error, the map as made scoring 2
+    _, rep = spherical_parameterize(e.vertices, e.faces, measure_stages=False)
+    o = rep["orientation"]
+    assert o["rule"] == "sampling" and o["candidates"] == 12 and o["score"] <= 2.0
+    err = o["errors"]
+    assert o["score"] == pytest.approx(err["remesh"] / err["remesh_as_made"] + err["image"] / err["image_as_made"])
+
+
+def test_the_paper_method_and_bad_orient_values():
+    e = ellipsoid((2.0, 1.0, 0.6), level=2)
+    assert spherical_parameterize(e.vertices, e.faces, method="paper")[1]["orientation"] is None
+    with pytest.raises(ValueError, match="orient"):
+        spherical_parameterize(e.vertices, e.faces, orient="up")
