@@ -74,7 +74,7 @@ from filters.symmetry_plane import symmetry_plane
 from filters.symmetry_split import NoDiskSplitError, symmetry_split
 from toolkit.central_projection import central_projection, convex_realization, star_center
 from toolkit.errors import FilterRuntimeError, PreconditionError
-from toolkit.measures import distortion
+from toolkit.measures import distortion, sampling_estimate
 from toolkit.params import Bool, Choice, Float, Int
 from toolkit.registry import FilterSpec
 from toolkit.spheremaps import mobius_boost, normal_alignment
@@ -605,7 +605,8 @@ def spherical_parameterize(
         area weight, energies, iterations, convergence of each relaxation; None when it did not
         run), ``notes`` (repairs, skipped or stopped stages), ``orientation`` (the final
         rotation and its scores, :func:`orient_to_normals`; None when not oriented),
-        ``estimate`` (the reconstruction-error estimate of :func:`toolkit.measures.sampling_estimate`),
+        ``estimate`` (the returned map's reconstruction-error estimate,
+        :func:`toolkit.measures.sampling_estimate`; L2 and L∞ stretch are in ``final``),
         ``halves`` (arrays ``seam``, ``face_half``, ``seam_loop``).
 
     Notes
@@ -662,7 +663,8 @@ def spherical_parameterize(
         if report["orientation"]["applied"]:  # the same measures up to rounding: those of the returned map
             report["final"] = distortion(V, F, S)
         report["seconds"]["orientation"] = time.perf_counter() - t
-        report["seconds"]["total"] = time.perf_counter() - t_all
+    report["estimate"] = sampling_estimate(V, F, S)
+    report["seconds"]["total"] = time.perf_counter() - t_all
     return S, report
 
 
@@ -792,7 +794,7 @@ FILTER = FilterSpec(
                    "(Praun-Hoppe), 'none' = as made."),
     ),
     produces=("sphere", "half", "seam", "seam_loop", "symmetry_plane"),
-    report=("path", "final", "stages", "seconds", "params", "notes", "orientation"),
+    report=("path", "final", "stages", "seconds", "params", "notes", "orientation", "estimate"),
     preconditions=("closed_genus0",),
     references=(
         "'A spherical parameterization approach based on symmetry analysis of triangular meshes'.",

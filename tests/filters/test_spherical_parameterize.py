@@ -203,6 +203,7 @@ def test_the_final_rotation_changes_no_measure_and_is_recorded():
         np.testing.assert_allclose(S, S0 @ R.T, atol=1e-12)  # the map as made, turned once
         d0, d = rep0["final"], rep["final"]
         assert d["flips"] == 0 and d == distortion(e.vertices, e.faces, S)
+        assert rep["estimate"] == pytest.approx(rep0["estimate"], rel=1e-9) and rep["estimate"] > 1
         for k in ("angle", "area", "stretch_l2", "stretch_linf"):
             assert d[k] == pytest.approx(d0[k], rel=1e-9), k
     # the normal alignment's score is the vertex-area weighted mean of normal · sphere point, recomputed here
