@@ -35,7 +35,6 @@ sys.path[:] = [os.path.dirname(_HERE)] + [p for p in sys.path if os.path.abspath
 from filters.geometry_image import geometry_image  # noqa: E402
 from filters.remesh_uniform import remesh_uniform  # noqa: E402
 from filters.spherical_parameterize import orient_for_sampling, orient_to_normals, spherical_parameterize  # noqa: E402
-from geometryimage.reconstruct import reconstruct  # noqa: E402
 from geometryimage.sample import sample  # noqa: E402
 from remesh.locate import SphereLocator  # noqa: E402
 from toolkit.io import read_mesh  # noqa: E402
@@ -120,8 +119,8 @@ def ph_map(name: str) -> np.ndarray:
 
 
 def rebuilt_image(V, F, S, size: int, diagonal: str):
-    gim = geometry_image(V, F, S, size=size, samples=1000)
-    return reconstruct(gim.image[:, :, :3], diagonal=diagonal)[:2]
+    gim = geometry_image(V, F, S, size=size, samples=1000, diagonal=diagonal)
+    return gim.vertices, gim.faces
 
 
 def main(argv=None) -> int:

@@ -51,6 +51,7 @@ from toolkit.errors import ParamError
 from toolkit.io.atomic import check_output_path
 from toolkit.params import Bool, Choice, Int, Length, Path, Pct
 from toolkit.registry import FilterSpec
+from toolkit.triangles import flipped_faces
 from toolkit.validate import as_faces, as_vertices, check_parameterization
 
 __all__ = ["geometry_image", "GeometryImage", "FILTER"]
@@ -86,6 +87,10 @@ class GeometryImage:
         before (``area_cv_before``) and after (``area_cv_after``) the warp.
     sphere : ((n - 1)² + 2, 3) float64 or None
         Warped sphere point of each rebuilt vertex (None: the octahedral map's).
+    diagonal : str
+        The diagonal rule the rebuilt mesh used: the one asked for, or 'fixed' when the
+        shorter diagonals would flip a face of the warped sphere points (the warp keeps the
+        fixed pattern's triangles positive; the octahedral map's points keep either).
     tried : list of dict
         Every size tried: ``size``, ``hausdorff`` (None if rejected early) and, for a size rejected
         early, ``vertex_bound`` (the input's vertices' largest distance to the rebuilt mesh) and
@@ -105,6 +110,7 @@ class GeometryImage:
     tried: list[dict[str, Any]] = field(default_factory=list)
     equalize: dict[str, Any] = field(default_factory=dict)
     sphere: NDArray[np.float64] | None = None
+    diagonal: str = "shorter"
 
 
 def _valid_size_or_raise(name: str, n: int) -> None:
@@ -230,7 +236,11 @@ def geometry_image(
         raw, channels = sample(V, F, S, size=n, mapping=mapping, normals=normals, attributes=attributes,
                                locator=locator, warp=warp)
         image = raw.astype(dtype).astype(np.float32)      # what is stored
-        v_rec, f_rec, vertex_node = reconstruct(image[:, :, :3], diagonal=diagonal)
+        rule = diagonal
+        v_rec, f_rec, vertex_node = reconstruct(image[:, :, :3], diagonal=rule)
+        if rule != "fixed" and warp is not None and flipped_faces(warp.points(n), f_rec).any():
+            rule = "fixed"
+            v_rec, f_rec, vertex_node = reconstruct(image[:, :, :3], diagonal=rule)
         entry: dict[str, Any] = {"size": n, "vertex_bound": None, "hausdorff": None}
         # A size below the largest is rejected as soon as part of the measurement exceeds the
         # bound, cheapest part first (the input's vertices' distance to the rebuilt surface).
@@ -243,17 +253,17 @@ def geometry_image(
             continue
         entry["hausdorff"] = measured["hausdorff"]
         tried.append(entry)
-        best = (n, image, channels, v_rec, f_rec, vertex_node, measured)
+        best = (n, image, channels, v_rec, f_rec, vertex_node, measured, rule)
         if error is None or measured["hausdorff"] <= error:
             break
-    n, image, channels, v_rec, f_rec, vertex_node, measured = best
+    n, image, channels, v_rec, f_rec, vertex_node, measured, rule = best
     rms = measured["rms"]
     psnr = float(20.0 * math.log10(bbox_diagonal / rms)) if rms > 0 else float("inf")
     met = None if error is None else bool(measured["hausdorff"] <= error)
     sphere_out = None if warp is None else warp.points(n)
     return GeometryImage(image=image, channels=channels, size=n, vertices=v_rec, faces=f_rec,
                          vertex_node=vertex_node, measured=measured, psnr=psnr, error_met=met, tried=tried,
-                         equalize=warp_info, sphere=sphere_out)
+                         equalize=warp_info, sphere=sphere_out, diagonal=rule)
 
 
 def _warp(V, F, locator, mode: str, size: int, sweeps: int):
@@ -369,7 +379,7 @@ def _apply(mesh, p, progress):
     header = {
         "layout": "octahedral",
         "octahedral_map": p.octahedral_map,
-        "diagonal": p.diagonal,
+        "diagonal": gim.diagonal,
         "size": gim.size,
         "bbox": [float(x) for x in (*lo, *hi)],
         "source_fingerprint": mesh.fingerprint,
@@ -385,12 +395,13 @@ def _apply(mesh, p, progress):
         progress(0.9, "writing EXR")
         record["path"] = write_geometry_image(p.path, record, force=p.force)
     out = mesh_from_image(gim.image, gim.channels, mapping=p.octahedral_map, meta=meta, sphere=gim.sphere,
-                          diagonal=p.diagonal)
+                          diagonal=gim.diagonal)
     path = record["path"]
     report = {
         "size": gim.size, "n_vertices": out.n_vertices, "n_faces": out.n_faces,
         "error": measured["hausdorff"], "error_pct": error_info["hausdorff_pct"],
         "error_bound": p.error, "error_met": gim.error_met, "rms": measured["rms"], "psnr": gim.psnr,
         "tried_sizes": [t["size"] for t in gim.tried], "equalize": gim.equalize, "path": path,
+        "diagonal": gim.diagonal,
     }
     return out, report

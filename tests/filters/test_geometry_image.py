@@ -110,6 +110,24 @@ def test_the_diagonal_rule_is_recorded_and_the_fixed_pattern_stays_readable(tmp_
         READ.run(path=str(tmp_path / "bad.exr"))
 
 
+def test_a_warped_image_whose_shorter_diagonals_would_flip_falls_back_to_the_fixed_pattern(monkeypatch):
+    from conftest import squeezed_cap_mesh
+
+    import filters.geometry_image as gi
+    from geometryimage.reconstruct import grid_topology
+    from toolkit.triangles import flipped_faces
+
+    m = squeezed_cap_mesh(level=4, squeeze=8.0)
+    out, rep = FILTER.run(m, size=33, equalize="on", equalize_size=17, samples=SAMPLES)
+    assert rep["equalize"]["used"] and flipped_faces(out.vertex_attrs["sphere"], out.faces).sum() == 0
+    assert rep["diagonal"] == out.meta["geometry_image"]["diagonal"]
+    # pretend the warped points flip a shorter-diagonal face: the fixed pattern is used, and recorded
+    monkeypatch.setattr(gi, "flipped_faces", lambda S, F: np.ones(len(F), bool))
+    out, rep = FILTER.run(m, size=33, equalize="on", equalize_size=17, samples=SAMPLES)
+    assert rep["diagonal"] == "fixed" == out.meta["geometry_image"]["diagonal"]
+    assert np.array_equal(out.faces, grid_topology(33)[0])
+
+
 def test_half_pixels_are_measured_as_stored(tmp_path, egg):
     out, rep = FILTER.run(egg, size=17, pixel_type="half", path=str(tmp_path / "h.exr"), samples=SAMPLES)
     a = out.meta["geometry_image"]["array"]
