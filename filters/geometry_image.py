@@ -11,9 +11,12 @@ Sample-grid warp (``equalize``): where the parameterization squeezes part of the
 (``equalize_size``², default 129²) on the sphere, never folding a triangle, until its triangles
 cover nearly equal surface areas, and the image's nodes follow by barycentric interpolation
 (:mod:`geometryimage.equalize`). The layout, the border folds and the way back are unchanged;
-the output's ``sphere`` holds the warped node points. 'auto' warps when the unwarped coarse
-triangles' areas vary (coefficient of variation > 0.33). On shapes with limbs the warp lets a
-smaller image meet the same error bound.
+the output's ``sphere`` holds the warped node points, unless the rebuilt mesh's shorter
+diagonals (``diagonal``) would flip a face of them: the warp keeps only the fixed pattern's
+triangles positive, so the output then gets the octahedral map's node points (flip-free under
+either diagonal, and what a reader of the EXR gets), and the report's ``sphere`` says which.
+'auto' warps when the unwarped coarse triangles' areas vary (coefficient of variation > 0.33).
+On shapes with limbs the warp lets a smaller image meet the same error bound.
 
 Size: ``size = 2^k + 1`` fixed, or ``size = 0``: the smallest ``k`` (``n = 3, 5, 9, ...`` up to
 ``max_size``) whose rebuilt mesh is within ``error`` of the input, measured as the two-sided
@@ -88,9 +91,13 @@ class GeometryImage:
     sphere : ((n - 1)² + 2, 3) float64 or None
         Warped sphere point of each rebuilt vertex (None: the octahedral map's).
     diagonal : str
-        The diagonal rule the rebuilt mesh used: the one asked for, or 'fixed' when the
-        shorter diagonals would flip a face of the warped sphere points (the warp keeps the
-        fixed pattern's triangles positive; the octahedral map's points keep either).
+        The diagonal rule of the rebuilt mesh (:mod:`geometryimage.reconstruct`).
+    sphere_source : str
+        'warped' (``sphere`` holds the warped node points), or 'octahedral' (``sphere`` is None:
+        the octahedral map's node points, what a reader of the EXR gets). A warped image whose
+        shorter diagonals would flip a face of the warped points gets the octahedral points:
+        the warp keeps only the fixed pattern's triangles positive, while the octahedral map's
+        points keep every cell positive under either diagonal.
     tried : list of dict
         Every size tried: ``size``, ``hausdorff`` (None if rejected early) and, for a size rejected
         early, ``vertex_bound`` (the input's vertices' largest distance to the rebuilt mesh) and
@@ -111,6 +118,7 @@ class GeometryImage:
     equalize: dict[str, Any] = field(default_factory=dict)
     sphere: NDArray[np.float64] | None = None
     diagonal: str = "shorter"
+    sphere_source: str = "octahedral"
 
 
 def _valid_size_or_raise(name: str, n: int) -> None:
@@ -236,11 +244,7 @@ def geometry_image(
         raw, channels = sample(V, F, S, size=n, mapping=mapping, normals=normals, attributes=attributes,
                                locator=locator, warp=warp)
         image = raw.astype(dtype).astype(np.float32)      # what is stored
-        rule = diagonal
-        v_rec, f_rec, vertex_node = reconstruct(image[:, :, :3], diagonal=rule)
-        if rule != "fixed" and warp is not None and flipped_faces(warp.points(n), f_rec).any():
-            rule = "fixed"
-            v_rec, f_rec, vertex_node = reconstruct(image[:, :, :3], diagonal=rule)
+        v_rec, f_rec, vertex_node = reconstruct(image[:, :, :3], diagonal=diagonal)
         entry: dict[str, Any] = {"size": n, "vertex_bound": None, "hausdorff": None}
         # A size below the largest is rejected as soon as part of the measurement exceeds the
         # bound, cheapest part first (the input's vertices' distance to the rebuilt surface).
@@ -253,17 +257,20 @@ def geometry_image(
             continue
         entry["hausdorff"] = measured["hausdorff"]
         tried.append(entry)
-        best = (n, image, channels, v_rec, f_rec, vertex_node, measured, rule)
+        best = (n, image, channels, v_rec, f_rec, vertex_node, measured)
         if error is None or measured["hausdorff"] <= error:
             break
-    n, image, channels, v_rec, f_rec, vertex_node, measured, rule = best
+    n, image, channels, v_rec, f_rec, vertex_node, measured = best
     rms = measured["rms"]
     psnr = float(20.0 * math.log10(bbox_diagonal / rms)) if rms > 0 else float("inf")
     met = None if error is None else bool(measured["hausdorff"] <= error)
     sphere_out = None if warp is None else warp.points(n)
+    if sphere_out is not None and diagonal != "fixed" and flipped_faces(sphere_out, f_rec).any():
+        sphere_out = None
     return GeometryImage(image=image, channels=channels, size=n, vertices=v_rec, faces=f_rec,
                          vertex_node=vertex_node, measured=measured, psnr=psnr, error_met=met, tried=tried,
-                         equalize=warp_info, sphere=sphere_out, diagonal=rule)
+                         equalize=warp_info, sphere=sphere_out, diagonal=diagonal,
+                         sphere_source="octahedral" if sphere_out is None else "warped")
 
 
 def _warp(V, F, locator, mode: str, size: int, sweeps: int):
@@ -402,6 +409,6 @@ def _apply(mesh, p, progress):
         "error": measured["hausdorff"], "error_pct": error_info["hausdorff_pct"],
         "error_bound": p.error, "error_met": gim.error_met, "rms": measured["rms"], "psnr": gim.psnr,
         "tried_sizes": [t["size"] for t in gim.tried], "equalize": gim.equalize, "path": path,
-        "diagonal": gim.diagonal,
+        "diagonal": gim.diagonal, "sphere": gim.sphere_source,
     }
     return out, report

@@ -414,6 +414,7 @@ ORIENT_CANDIDATES = 10
 ORIENT_LEVEL = 5
 ORIENT_SIZE = 65
 ORIENT_SAMPLES = 20_000
+ORIENT_SWEEPS = 15
 
 
 def orient_for_sampling(vertices: NDArray[np.float64], faces: NDArray[np.int64], sphere: NDArray[np.float64],
@@ -427,10 +428,13 @@ def orient_for_sampling(vertices: NDArray[np.float64], faces: NDArray[np.int64],
     (seeded). Each is scored by the two-sided RMS distance (area-uniform samples, exact
     point-to-triangle) of a level-``ORIENT_LEVEL`` icosahedral remesh and of an
     ``ORIENT_SIZE``² geometry image (shorter diagonals) to the surface, each relative to the
-    map as made; the lowest sum wins. Both outputs are sampled through one point locator of
-    the unrotated map (a rotated map is queried at counter-rotated points). The coarse
-    outputs' errors rank the candidates as the finer ones do; a rotation changes no
-    distortion measure, and a candidate that rounding would flip is skipped.
+    map as made; the lowest sum wins. Where ``geometry_image`` would warp its sample grid (the
+    map as made's coarse area variation above its ``AUTO_CV``), the scored image is warped too
+    (an ``ORIENT_SIZE``² warp grid), since the warp changes which rotation samples best. Both
+    outputs are sampled through one point locator of the unrotated map (a rotated map is
+    queried at counter-rotated points). The coarse outputs' errors rank the candidates as the
+    finer ones do; a rotation changes no distortion measure, and a candidate that rounding
+    would flip is skipped.
 
     Returns
     -------
@@ -444,6 +448,8 @@ def orient_for_sampling(vertices: NDArray[np.float64], faces: NDArray[np.int64],
     """
     from scipy.spatial.transform import Rotation
 
+    from filters.geometry_image import AUTO_CV
+    from geometryimage.equalize import coarse_area_cv, equalize_grid
     from geometryimage.octahedral import grid_sphere
     from geometryimage.reconstruct import grid_topology, reconstruct
     from remesh.icosahedral import uniform_sphere
@@ -465,6 +471,7 @@ def orient_for_sampling(vertices: NDArray[np.float64], faces: NDArray[np.int64],
     n = ORIENT_SIZE
     _, node_to_vertex, vertex_node = grid_topology(n)
     grid = grid_sphere(n).reshape(n * n, 3)[vertex_node]
+    warped = coarse_area_cv(V, F, locator) > AUTO_CV
     diag = float(np.linalg.norm(V.max(axis=0) - V.min(axis=0))) or 1.0
 
     def rms(points, faces_out):
@@ -477,7 +484,9 @@ def orient_for_sampling(vertices: NDArray[np.float64], faces: NDArray[np.int64],
     for name, R in rotations:
         # the map S @ R.T holds the sphere point q where S holds R.T q: locate R.T q in S
         remesh = transfer(V, F, *locator.locate(ico @ R))
-        nodes = transfer(V, F, *locator.locate(grid @ R))
+        turned = _TurnedLocator(locator, R)
+        points = equalize_grid(V, F, turned, size=n, iterations=ORIENT_SWEEPS).points(n) if warped else grid
+        nodes = transfer(V, F, *turned.locate(points))
         image = nodes[node_to_vertex].reshape(n, n, 3)
         img_v, img_f, _ = reconstruct(image)
         scored.append((name, R, rms(remesh, ico_faces), rms(img_v, img_f)))
@@ -493,10 +502,22 @@ def orient_for_sampling(vertices: NDArray[np.float64], faces: NDArray[np.int64],
     after = float(np.einsum("ij,ij,i->", out, normals, weights) / weights.sum()) if weights.sum() > 0 else 0.0
     return out, {"rule": "sampling", "rotation": R.tolist(), "chosen": name,
                  "score": e_rem / base[2] + e_img / base[3],
-                 "errors": {"remesh_level": ORIENT_LEVEL, "image_size": n, "remesh": e_rem, "image": e_img,
+                 "errors": {"remesh_level": ORIENT_LEVEL, "image_size": n, "image_warped": bool(warped),
+                            "remesh": e_rem, "image": e_img,
                             "remesh_as_made": base[2], "image_as_made": base[3]},
                  "candidates": len(rotations), "score_before": before, "score_after": after,
                  "applied": name != "as made"}
+
+
+class _TurnedLocator:
+    """The point locator of ``sphere @ R.T`` from that of ``sphere``: it locates ``R.T q`` for ``q``."""
+
+    def __init__(self, locator, rotation: NDArray[np.float64]) -> None:
+        self._locator = locator
+        self._rotation = rotation
+
+    def locate(self, points: NDArray[np.float64], hint: NDArray[np.int64] | None = None):
+        return self._locator.locate(np.asarray(points) @ self._rotation, hint=hint)
 
 
 def orient_to_normals(vertices: NDArray[np.float64], faces: NDArray[np.int64],

@@ -110,22 +110,26 @@ def test_the_diagonal_rule_is_recorded_and_the_fixed_pattern_stays_readable(tmp_
         READ.run(path=str(tmp_path / "bad.exr"))
 
 
-def test_a_warped_image_whose_shorter_diagonals_would_flip_falls_back_to_the_fixed_pattern(monkeypatch):
+def test_a_warped_image_whose_shorter_diagonals_would_flip_gets_the_octahedral_sphere(monkeypatch):
     from conftest import squeezed_cap_mesh
 
     import filters.geometry_image as gi
-    from geometryimage.reconstruct import grid_topology
+    from geometryimage.octahedral import grid_sphere
     from toolkit.triangles import flipped_faces
 
     m = squeezed_cap_mesh(level=4, squeeze=8.0)
     out, rep = FILTER.run(m, size=33, equalize="on", equalize_size=17, samples=SAMPLES)
     assert rep["equalize"]["used"] and flipped_faces(out.vertex_attrs["sphere"], out.faces).sum() == 0
-    assert rep["diagonal"] == out.meta["geometry_image"]["diagonal"]
-    # pretend the warped points flip a shorter-diagonal face: the fixed pattern is used, and recorded
+    assert rep["diagonal"] == "shorter" and rep["sphere"] in ("warped", "octahedral")
+    # pretend the warped points flip a shorter-diagonal face: the mesh keeps its diagonals and gets the
+    # octahedral map's points as its sphere (what a reader of the EXR gets), which no diagonal flips
     monkeypatch.setattr(gi, "flipped_faces", lambda S, F: np.ones(len(F), bool))
-    out, rep = FILTER.run(m, size=33, equalize="on", equalize_size=17, samples=SAMPLES)
-    assert rep["diagonal"] == "fixed" == out.meta["geometry_image"]["diagonal"]
-    assert np.array_equal(out.faces, grid_topology(33)[0])
+    again, rep = FILTER.run(m, size=33, equalize="on", equalize_size=17, samples=SAMPLES)
+    assert rep["diagonal"] == "shorter" and rep["sphere"] == "octahedral"
+    assert np.array_equal(again.faces, out.faces)
+    from geometryimage.reconstruct import grid_topology
+    np.testing.assert_array_equal(again.vertex_attrs["sphere"], grid_sphere(33).reshape(-1, 3)[grid_topology(33)[2]])
+    assert flipped_faces(again.vertex_attrs["sphere"], again.faces).sum() == 0
 
 
 def test_half_pixels_are_measured_as_stored(tmp_path, egg):
