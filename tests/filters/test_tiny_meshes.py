@@ -82,11 +82,12 @@ def test_the_tetrahedron_has_no_two_disk_split():
 
 
 def test_central_projection_keeps_vertex_order():
-    # without the Möbius step the map is the radial projection from the centroid, vertex by vertex
+    # without the Möbius step and the final rotation the map is the radial projection from the
+    # centroid, vertex by vertex
     perm = np.array([2, 0, 3, 1])
     inverse = np.argsort(perm)
     for V, F in ((TET, TET_F), (TET[perm], inverse[TET_F])):
-        S, rep = spherical_parameterize(V, F, mobius=False)
+        S, rep = spherical_parameterize(V, F, mobius=False, orient="none")
         d = V - V.mean(axis=0)
         np.testing.assert_allclose(S, d / np.linalg.norm(d, axis=1, keepdims=True), atol=1e-15)
         assert rep["mobius"] is None and set(rep["stages"]) == {"central_projection"}
