@@ -11,9 +11,12 @@ Sample-grid warp (``equalize``): where the parameterization squeezes part of the
 (``equalize_size``², default 129²) on the sphere, never folding a triangle, until its triangles
 cover nearly equal surface areas, and the image's nodes follow by barycentric interpolation
 (:mod:`geometryimage.equalize`). The layout, the border folds and the way back are unchanged;
-the output's ``sphere`` holds the warped node points. 'auto' warps when the unwarped coarse
-triangles' areas vary (coefficient of variation > 0.33). On shapes with limbs the warp lets a
-smaller image meet the same error bound.
+the output's ``sphere`` holds the warped node points, unless the rebuilt mesh's shorter
+diagonals (``diagonal``) would flip a face of them: the warp keeps only the fixed pattern's
+triangles positive, so the output then gets the octahedral map's node points (flip-free under
+either diagonal, and what a reader of the EXR gets), and the report's ``sphere`` says which.
+'auto' warps when the unwarped coarse triangles' areas vary (coefficient of variation > 0.33).
+On shapes with limbs the warp lets a smaller image meet the same error bound.
 
 Size: ``size = 2^k + 1`` fixed, or ``size = 0``: the smallest ``k`` (``n = 3, 5, 9, ...`` up to
 ``max_size``) whose rebuilt mesh is within ``error`` of the input, measured as the two-sided
@@ -44,13 +47,14 @@ from numpy.typing import NDArray
 
 from geometryimage.exr import write_geometry_image
 from geometryimage.octahedral import MAPS, is_valid_size
-from geometryimage.reconstruct import mesh_from_image, reconstruct
+from geometryimage.reconstruct import DIAGONALS, mesh_from_image, reconstruct
 from geometryimage.sample import sample
 from toolkit import __version__
 from toolkit.errors import ParamError
 from toolkit.io.atomic import check_output_path
 from toolkit.params import Bool, Choice, Int, Length, Path, Pct
 from toolkit.registry import FilterSpec
+from toolkit.triangles import flipped_faces
 from toolkit.validate import as_faces, as_vertices, check_parameterization
 
 __all__ = ["geometry_image", "GeometryImage", "FILTER"]
@@ -86,6 +90,14 @@ class GeometryImage:
         before (``area_cv_before``) and after (``area_cv_after``) the warp.
     sphere : ((n - 1)² + 2, 3) float64 or None
         Warped sphere point of each rebuilt vertex (None: the octahedral map's).
+    diagonal : str
+        The diagonal rule of the rebuilt mesh (:mod:`geometryimage.reconstruct`).
+    sphere_source : str
+        'warped' (``sphere`` holds the warped node points), or 'octahedral' (``sphere`` is None:
+        the octahedral map's node points, what a reader of the EXR gets). A warped image whose
+        shorter diagonals would flip a face of the warped points gets the octahedral points:
+        the warp keeps only the fixed pattern's triangles positive, while the octahedral map's
+        points keep every cell positive under either diagonal.
     tried : list of dict
         Every size tried: ``size``, ``hausdorff`` (None if rejected early) and, for a size rejected
         early, ``vertex_bound`` (the input's vertices' largest distance to the rebuilt mesh) and
@@ -105,6 +117,8 @@ class GeometryImage:
     tried: list[dict[str, Any]] = field(default_factory=list)
     equalize: dict[str, Any] = field(default_factory=dict)
     sphere: NDArray[np.float64] | None = None
+    diagonal: str = "shorter"
+    sphere_source: str = "octahedral"
 
 
 def _valid_size_or_raise(name: str, n: int) -> None:
@@ -129,6 +143,7 @@ def geometry_image(
     equalize: str = "auto",
     equalize_size: int = 129,
     equalize_sweeps: int = 15,
+    diagonal: str = "shorter",
     progress: Callable[[float, str], None] | None = None,
 ) -> GeometryImage:
     """Sample an octahedral geometry image, choosing its size by a measured error bound.
@@ -168,6 +183,8 @@ def geometry_image(
         Size ``2^k + 1`` of the coarse grid that is warped. Default 129.
     equalize_sweeps : int, optional
         Relaxation sweeps per coarse level. Default 15.
+    diagonal : {'shorter', 'fixed'}, optional
+        How the rebuilt mesh splits each cell (:mod:`geometryimage.reconstruct`). Default 'shorter'.
     progress : callable, optional
         ``progress(fraction, message)`` before each size is tried.
 
@@ -197,6 +214,8 @@ def geometry_image(
     _valid_size_or_raise("equalize_size", equalize_size)
     if isinstance(equalize_sweeps, bool) or not isinstance(equalize_sweeps, (int, np.integer)) or equalize_sweeps < 1:
         raise ValueError(f"`equalize_sweeps` must be an integer >= 1, got {equalize_sweeps!r}")
+    if diagonal not in DIAGONALS:
+        raise ValueError(f"`diagonal` must be one of {', '.join(DIAGONALS)}, got {diagonal!r}")
     if pixel_type not in PIXEL_DTYPES:
         raise ValueError(f"`pixel_type` must be 'float' or 'half', got {pixel_type!r}")
     if error is not None and (not math.isfinite(error) or error <= 0):
@@ -211,7 +230,7 @@ def geometry_image(
         sizes = [size]
     if normals is None:
         normals = Mesh(V, F).vertex_normals
-    diagonal = float(np.linalg.norm(V.max(axis=0) - V.min(axis=0)))
+    bbox_diagonal = float(np.linalg.norm(V.max(axis=0) - V.min(axis=0)))
     locator = SphereLocator(S, F)
     dtype = PIXEL_DTYPES[pixel_type]
     warp, warp_info = _warp(V, F, locator, equalize, equalize_size, equalize_sweeps)
@@ -225,7 +244,7 @@ def geometry_image(
         raw, channels = sample(V, F, S, size=n, mapping=mapping, normals=normals, attributes=attributes,
                                locator=locator, warp=warp)
         image = raw.astype(dtype).astype(np.float32)      # what is stored
-        v_rec, f_rec, vertex_node = reconstruct(image[:, :, :3])
+        v_rec, f_rec, vertex_node = reconstruct(image[:, :, :3], diagonal=diagonal)
         entry: dict[str, Any] = {"size": n, "vertex_bound": None, "hausdorff": None}
         # A size below the largest is rejected as soon as part of the measurement exceeds the
         # bound, cheapest part first (the input's vertices' distance to the rebuilt surface).
@@ -243,12 +262,15 @@ def geometry_image(
             break
     n, image, channels, v_rec, f_rec, vertex_node, measured = best
     rms = measured["rms"]
-    psnr = float(20.0 * math.log10(diagonal / rms)) if rms > 0 else float("inf")
+    psnr = float(20.0 * math.log10(bbox_diagonal / rms)) if rms > 0 else float("inf")
     met = None if error is None else bool(measured["hausdorff"] <= error)
     sphere_out = None if warp is None else warp.points(n)
+    if sphere_out is not None and diagonal != "fixed" and flipped_faces(sphere_out, f_rec).any():
+        sphere_out = None
     return GeometryImage(image=image, channels=channels, size=n, vertices=v_rec, faces=f_rec,
                          vertex_node=vertex_node, measured=measured, psnr=psnr, error_met=met, tried=tried,
-                         equalize=warp_info, sphere=sphere_out)
+                         equalize=warp_info, sphere=sphere_out, diagonal=diagonal,
+                         sphere_source="octahedral" if sphere_out is None else "warped")
 
 
 def _warp(V, F, locator, mode: str, size: int, sweeps: int):
@@ -284,6 +306,10 @@ FILTER = FilterSpec(
         Length("error", default=Pct(0.5), relative_to="bbox_diagonal", min=0, max=Pct(100),
                doc="Bound on the measured two-sided Hausdorff distance between input and rebuilt mesh: "
                    "mesh units, or percent of the input bounding-box diagonal."),
+        Choice("diagonal", default="shorter", choices=DIAGONALS,
+               doc="How the rebuilt mesh splits each image cell: 'shorter' (the shorter 3D diagonal, recomputed "
+                   "from the pixels; recorded as symsphere:diagonal in the EXR) or 'fixed' (parallel to the "
+                   "octahedron edge of its quadrant, the pattern of images without that key)."),
         Choice("octahedral_map", default="equal_area", choices=MAPS,
                doc="Octahedron to sphere map: equal_area (Clarberg; every pixel covers the same sphere area) "
                    "or radial (central projection)."),
@@ -346,12 +372,13 @@ def _apply(mesh, p, progress):
                          error=p.error if p.error > 0 else None, mapping=p.octahedral_map,
                          max_size=p.max_size, normals=normals, attributes=attributes,
                          pixel_type=p.pixel_type, samples=p.samples, equalize=p.equalize,
-                         equalize_size=p.equalize_size, equalize_sweeps=p.equalize_sweeps, progress=progress)
-    diagonal = mesh.bbox_diagonal
+                         equalize_size=p.equalize_size, equalize_sweeps=p.equalize_sweeps, diagonal=p.diagonal,
+                         progress=progress)
+    bbox_diagonal = mesh.bbox_diagonal
     measured = dict(gim.measured)
     error_info = {
         "hausdorff": measured["hausdorff"],
-        "hausdorff_pct": 100.0 * measured["hausdorff"] / diagonal if diagonal > 0 else 0.0,
+        "hausdorff_pct": 100.0 * measured["hausdorff"] / bbox_diagonal if bbox_diagonal > 0 else 0.0,
         "max_ab": measured["max_ab"], "max_ba": measured["max_ba"],
         "mean": measured["mean"], "rms": measured["rms"], "psnr": gim.psnr,
         "bound": p.error, "met": gim.error_met, "samples": p.samples,
@@ -360,6 +387,7 @@ def _apply(mesh, p, progress):
     header = {
         "layout": "octahedral",
         "octahedral_map": p.octahedral_map,
+        "diagonal": gim.diagonal,
         "size": gim.size,
         "bbox": [float(x) for x in (*lo, *hi)],
         "source_fingerprint": mesh.fingerprint,
@@ -374,12 +402,14 @@ def _apply(mesh, p, progress):
     if p.path:
         progress(0.9, "writing EXR")
         record["path"] = write_geometry_image(p.path, record, force=p.force)
-    out = mesh_from_image(gim.image, gim.channels, mapping=p.octahedral_map, meta=meta, sphere=gim.sphere)
+    out = mesh_from_image(gim.image, gim.channels, mapping=p.octahedral_map, meta=meta, sphere=gim.sphere,
+                          diagonal=gim.diagonal)
     path = record["path"]
     report = {
         "size": gim.size, "n_vertices": out.n_vertices, "n_faces": out.n_faces,
         "error": measured["hausdorff"], "error_pct": error_info["hausdorff_pct"],
         "error_bound": p.error, "error_met": gim.error_met, "rms": measured["rms"], "psnr": gim.psnr,
         "tried_sizes": [t["size"] for t in gim.tried], "equalize": gim.equalize, "path": path,
+        "diagonal": gim.diagonal, "sphere": gim.sphere_source,
     }
     return out, report
