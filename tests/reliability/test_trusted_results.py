@@ -212,8 +212,34 @@ def _mirrored_sphere(arrays, names):
     arrays[names["sphere"]] = arrays[names["sphere"]] * [1.0, 1.0, -1.0]
 
 
+def _squared_about(points, a, b):
+    """A degree-2 branched cover of the sphere with its branch points at vertices ``a`` and ``b``.
+
+    Stereographic coordinate from ``points[a]`` (so ``a`` goes to ∞), translated so ``b`` sits at 0,
+    then ``w -> w²``: conformal away from two vertices, so no face flips wherever the map is turned.
+    """
+    n = points[a] / np.linalg.norm(points[a])
+    e1 = np.cross(n, [1.0, 0.0, 0.0] if abs(n[0]) < 0.9 else [0.0, 1.0, 0.0])
+    e1 /= np.linalg.norm(e1)
+    frame = np.stack([e1, np.cross(n, e1), n])  # rows: x, y, and the old point a as the north pole
+    p = points @ frame.T
+    with np.errstate(divide="ignore", invalid="ignore"):
+        w = (p[:, 0] + 1j * p[:, 1]) / (1.0 - p[:, 2])
+    w = (w - w[b]) ** 2
+    r2 = np.abs(w) ** 2
+    q = np.column_stack([2 * w.real, 2 * w.imag, r2 - 1.0]) / (r2 + 1.0)[:, None]
+    q[a] = (0.0, 0.0, 1.0)
+    return q @ frame
+
+
 def _sphere_twice(arrays, names):
-    arrays[names["sphere"]] = _squared(arrays[names["sphere"]])
+    sphere, faces = arrays[names["sphere"]], arrays[names["faces"]]
+    a, b = faces[0, 0], faces[-1, 0]
+    cover = _squared_about(sphere, a, b)
+    # the premise: locally every face is fine, globally the map wraps the sphere twice
+    assert not flipped_faces(cover, faces).any()
+    assert solid_angle_ratio(cover, faces) == pytest.approx(2.0, abs=1e-9)
+    arrays[names["sphere"]] = cover
 
 
 def _moved_vertex(arrays, names):
