@@ -225,9 +225,9 @@ def _squared_about(points, a, b):
     p = points @ frame.T
     with np.errstate(divide="ignore", invalid="ignore"):
         w = (p[:, 0] + 1j * p[:, 1]) / (1.0 - p[:, 2])
-    w = (w - w[b]) ** 2
-    r2 = np.abs(w) ** 2
-    q = np.column_stack([2 * w.real, 2 * w.imag, r2 - 1.0]) / (r2 + 1.0)[:, None]
+        w = (w - w[b]) ** 2
+        r2 = np.abs(w) ** 2
+        q = np.column_stack([2 * w.real, 2 * w.imag, r2 - 1.0]) / (r2 + 1.0)[:, None]
     q[a] = (0.0, 0.0, 1.0)
     return q @ frame
 
