@@ -43,6 +43,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from geometryimage.exr import write_geometry_image
+from geometryimage.memory import check_image_memory
 from geometryimage.octahedral import MAPS, is_valid_size
 from geometryimage.reconstruct import mesh_from_image, reconstruct
 from geometryimage.sample import sample
@@ -109,7 +110,8 @@ class GeometryImage:
 
 def _valid_size_or_raise(name: str, n: int) -> None:
     if not is_valid_size(n):
-        raise ValueError(f"`{name}` must be 2^k + 1 (3, 5, 9, ..., 1025), got {n}")
+        raise ValueError(f"`{name}` must be 2^k + 1 (3, 5, 9, ..., 1025, ...), got {n}")
+
 
 
 def geometry_image(
@@ -212,6 +214,7 @@ def geometry_image(
     if normals is None:
         normals = Mesh(V, F).vertex_normals
     diagonal = float(np.linalg.norm(V.max(axis=0) - V.min(axis=0)))
+    check_image_memory(sizes[0], samples, equalize_size if equalize != "off" else 0)  # before any work
     locator = SphereLocator(S, F)
     dtype = PIXEL_DTYPES[pixel_type]
     warp, warp_info = _warp(V, F, locator, equalize, equalize_size, equalize_sweeps)
@@ -220,6 +223,7 @@ def geometry_image(
     best = None
     reference = SampledSurface(V, F, samples=samples, seed=seed)  # sampled and its BVH built once
     for k, n in enumerate(sizes):
+        check_image_memory(n, samples, equalize_size if equalize != "off" else 0)
         if progress is not None:  # the share of candidate sizes reached; a search that meets the bound ends early
             progress(0.9 * k / len(sizes), f"size {n}x{n}")
         raw, channels = sample(V, F, S, size=n, mapping=mapping, normals=normals, attributes=attributes,
@@ -268,7 +272,7 @@ def _warp(V, F, locator, mode: str, size: int, sweeps: int):
 
 
 # ------------------------------------------------------------------------------- filter
-SIZES = "2^k + 1 (3, 5, 9, 17, ..., 1025)"
+SIZES = "2^k + 1 (3, 5, 9, 17, ..., 8193; the memory budget refuses sizes too large for it)"
 
 
 def _size_or_zero(n: int) -> bool:
@@ -280,7 +284,8 @@ FILTER = FilterSpec(
     summary="Octahedral geometry image (positions, normals, colours) with error-bound size control and EXR export.",
     params=(
         Int("size", default=0, min=0, max=8193, rule=_size_or_zero, rule_doc=f"{SIZES}, or 0 to choose by error",
-            doc="Image size 2^k + 1 (3, 5, 9, ..., 1025); 0 = the smallest size whose rebuilt mesh is within `error`."),
+            doc="Image size 2^k + 1 (3, 5, 9, ..., 8193, within the memory budget); "
+                "0 = the smallest size whose rebuilt mesh is within `error`."),
         Length("error", default=Pct(0.5), relative_to="bbox_diagonal", min=0, max=Pct(100),
                doc="Bound on the measured two-sided Hausdorff distance between input and rebuilt mesh: "
                    "mesh units, or percent of the input bounding-box diagonal."),

@@ -22,6 +22,9 @@ from toolkit.registry import FilterSpec
 
 __all__ = ["geometry_image_read", "FILTER"]
 
+# A rebuilt face whose area is below this share of the squared diagonal counts as degenerate.
+DEGENERATE_AREA = 1e-12
+
 
 def geometry_image_read(path: str):
     """Read a geometry image EXR and rebuild its mesh.
@@ -40,7 +43,9 @@ def geometry_image_read(path: str):
     Raises
     ------
     MeshIOError
-        Unreadable file, not square ``2^k + 1``, no ``P`` channels, unknown octahedral map.
+        Unreadable file, not square ``2^k + 1``, no ``P`` channels, unknown octahedral map, a size
+        past the memory budget (checked on the header, before the pixels are read), or positions
+        whose rebuilt mesh is all degenerate (one point, or a line).
     """
     array, channels, header = read_exr(path)
     h, w = array.shape[:2]
@@ -55,8 +60,17 @@ def geometry_image_read(path: str):
         raise MeshIOError(f"{path}: octahedral_map = {mapping!r}: must be one of {', '.join(MAPS)}")
     if not np.isfinite(array).all():
         raise MeshIOError(f"{path}: {int((~np.isfinite(array)).sum())} non-finite pixel values")
+    positions = array[:, :, [channels.index(c) for c in ("P.X", "P.Y", "P.Z")]]
+    if not (positions.max(axis=(0, 1)) > positions.min(axis=(0, 1))).any():
+        raise MeshIOError(f"{path}: all {h * w} pixels hold the same position: the rebuilt mesh would be a point "
+                          "(not a geometry image)")
     meta = {"source": str(path), "geometry_image": {"array": array, "channels": channels, **header}}
-    return mesh_from_image(array, channels, mapping=mapping, meta=meta)
+    mesh = mesh_from_image(array, channels, mapping=mapping, meta=meta)
+    flat = mesh.face_areas <= DEGENERATE_AREA * mesh.bbox_diagonal ** 2
+    if flat.all():
+        raise MeshIOError(f"{path}: all {len(flat)} rebuilt faces have zero area (the positions lie on a line): "
+                          "not a geometry image")
+    return mesh
 
 
 FILTER = FilterSpec(

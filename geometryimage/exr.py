@@ -24,6 +24,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from geometryimage.channels import canonical_channel_order
+from geometryimage.memory import check_read_memory
 from toolkit.errors import MeshIOError, MissingDependencyError
 from toolkit.io.jsonfile import json_value
 
@@ -255,6 +256,7 @@ def _read_oiio(path: str):
         raise MeshIOError(f"{path}: cannot read: {oiio.geterror()}")
     try:
         spec = inp.spec()
+        check_read_memory(path, spec.width, spec.height, spec.nchannels)  # the header's size, before the pixels
         data = inp.read_image(format="float")
         if data is None:
             raise MeshIOError(f"{path}: reading pixels failed: {inp.geterror()}")
@@ -273,6 +275,14 @@ def _read_openexr(path: str):
         import OpenEXR
     except ImportError as exc:
         raise MissingDependencyError(f"reading EXR with backend 'openexr' needs OpenEXR: pip install OpenEXR ({exc})") from None
+    try:
+        with OpenEXR.File(path, header_only=True) as f:  # the declared size, before the pixels
+            head = f.header()
+            lo, hi = (np.asarray(c, np.int64) for c in head["dataWindow"])
+            n_channels = len(head.get("channels") or ())
+    except (OSError, RuntimeError, KeyError, ValueError) as exc:
+        raise MeshIOError(f"{path}: cannot read with OpenEXR: {exc}") from None
+    check_read_memory(path, int(hi[0] - lo[0] + 1), int(hi[1] - lo[1] + 1), n_channels)
     try:
         with OpenEXR.File(path, separate_channels=True) as f:
             header = dict(f.header())

@@ -20,6 +20,7 @@ __all__ = [
     "GraphError",
     "FilterRuntimeError",
     "MissingDependencyError",
+    "ResourceLimitError",
     "did_you_mean",
 ]
 
@@ -54,6 +55,10 @@ class FilterRuntimeError(SymsphereError, RuntimeError):
 
 class MissingDependencyError(SymsphereError, ImportError):
     """An optional dependency needed by a feature is not installed or unusable."""
+
+
+class ResourceLimitError(SymsphereError, MemoryError):
+    """A request would take more memory than the budget allows (:mod:`toolkit.budget`); refused before it runs."""
 
 
 def did_you_mean(name: str, known: Iterable[str]) -> str:

@@ -63,6 +63,10 @@ def run(args: argparse.Namespace) -> int:
                   [args.mesh, args.sphere], force=args.force)
     where = f"{os.path.basename(args.mesh)}: gim"
     spec = registry.get(FILTER)
+    if params.get("size"):  # refuse a size past the memory budget before parameterizing
+        from geometryimage.memory import check_image_memory
+
+        check_image_memory(int(params["size"]), spec.param("samples").default)
     name = os.path.basename(args.mesh)
     with StageProgress(f"{name}: param", quiet=args.quiet) as progress:
         mesh, param_report = mesh_with_sphere(args.mesh, args.sphere, progress, balance=balance)

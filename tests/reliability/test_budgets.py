@@ -1,0 +1,124 @@
+"""Small hostile inputs and requests cannot take unbounded memory: sizes are checked before allocation.
+
+Each case runs the command in a child process under an address-space limit (``RLIMIT_AS``,
+as ``ulimit -v`` sets it) or with a small ``SYMSPHERE_MEMORY_BUDGET`` and asserts exit 1, one
+line on stderr naming the size and the estimate, nothing written and the inputs unchanged.
+"""
+
+import os
+import re
+import resource
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from toolkit.io import write_mesh
+from toolkit.shapes import ellipsoid
+
+REPO = Path(__file__).resolve().parents[2]
+GB = 2**30
+PROGRESS = re.compile(r"^\S+: [^:]+: (\s*\d+% |done in )")  # progress lines on a non-terminal
+
+
+@pytest.fixture()
+def work(tmp_path):
+    m = ellipsoid((1.0, 0.7, 0.5), 2)
+    write_mesh(m.replace(vertex_attrs={}), str(tmp_path / "a.ply"))
+    write_mesh(m, str(tmp_path / "s.ply"))  # carries its exact parameterization
+    return tmp_path
+
+
+def _snapshot(folder):
+    return {p.name: p.read_bytes() for p in folder.iterdir() if p.is_file()}
+
+
+def symsphere(args, cwd, *, limit=None, budget=None, env=None):
+    """Run ``symsphere args`` in a child (address space ``limit`` bytes); return (code, stderr lines)."""
+    environ = {**os.environ, "PYTHONPATH": str(REPO), **(env or {})}
+    environ.pop("SYMSPHERE_MEMORY_BUDGET", None)
+    if budget is not None:
+        environ["SYMSPHERE_MEMORY_BUDGET"] = budget
+
+    def bound():
+        if limit is not None:
+            resource.setrlimit(resource.RLIMIT_AS, (limit, limit))
+
+    proc = subprocess.run([sys.executable, "-m", "toolkit.app.cli", *map(str, args)], cwd=cwd, env=environ,
+                          preexec_fn=bound, capture_output=True, text=True, timeout=600)
+    lines = [line for line in proc.stderr.splitlines() if line.strip() and not PROGRESS.match(line)]
+    return proc.returncode, lines
+
+
+def refused(args, cwd, match, **kw):
+    """Assert ``args`` fails with exit 1, one line holding every phrase of ``match``, nothing written."""
+    before = _snapshot(cwd)
+    code, lines = symsphere(args, cwd, **kw)
+    assert code == 1 and len(lines) == 1, lines
+    for phrase in match:
+        assert phrase in lines[0], lines
+    assert _snapshot(cwd) == before
+    return lines[0]
+
+
+def write_exr(path, array):
+    import OpenImageIO as oiio
+
+    spec = oiio.ImageSpec(array.shape[1], array.shape[0], 3, oiio.HALF)
+    spec.channelnames = ("P.X", "P.Y", "P.Z")
+    spec.attribute("compression", "zip")
+    out = oiio.ImageOutput.create(str(path))
+    assert out.open(str(path), spec) and out.write_image(np.ascontiguousarray(array, np.float16))
+    out.close()
+
+
+# ------------------------------------------------------------------ geometry images
+@pytest.mark.parametrize("sphere", [True, False])
+def test_a_geometry_image_size_past_the_budget_is_refused_before_allocation(work, sphere):
+    with_sphere = ["--sphere", "s.ply"] if sphere else []
+    refused(["gim", "a.ply", *with_sphere, "--size", 4097, "-o", "g.exr"], work,
+            ["geometry image 4097x4097 needs an estimated", "over the memory budget", "address-space limit"],
+            limit=3 * GB)
+
+
+def test_the_size_search_stops_at_the_budget_naming_the_size(work):
+    refused(["gim", "a.ply", "--sphere", "s.ply", "--error", "1e-9%", "--max-size", 8193, "-o", "g.exr"], work,
+            ["geometry image 513x513 needs an estimated", "SYMSPHERE_MEMORY_BUDGET"], budget="300M")
+
+
+def test_the_budget_variable_is_checked(work):
+    refused(["gim", "a.ply", "--sphere", "s.ply", "--size", 9, "-o", "g.exr"], work,
+            ["SYMSPHERE_MEMORY_BUDGET = 'lots'", "must be a number of bytes"], budget="lots")
+
+
+def test_the_image_memory_estimate_bounds_the_measured_peak(work):
+    """The model behind the check is an upper bound: the peak growth of a 513² image stays below it."""
+    from geometryimage.memory import image_memory
+
+    script = ("import resource, sys\nfrom toolkit.io import read_mesh\nfrom filters.geometry_image import geometry_image\n"
+              "m = read_mesh('s.ply')\nr0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss\n"
+              "geometry_image(m.vertices, m.faces, m.vertex_attrs['sphere'], size=513)\n"
+              "print((resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - r0) * 1024)\n")
+    out = subprocess.run([sys.executable, "-c", script], cwd=work, env={**os.environ, "PYTHONPATH": str(REPO)},
+                         capture_output=True, text=True, check=True).stdout
+    grown = int(out.split()[-1])
+    assert 0 < grown <= image_memory(513, 100_000, 129)
+
+
+def test_an_exr_declaring_a_huge_image_is_refused_from_its_header(work):
+    write_exr(work / "c.exr", np.zeros((8193, 8193, 3)))  # under 2 MB on disk, 8193² pixels declared
+    refused(["gim-mesh", "c.exr", "-o", "c.ply"], work,
+            ["c.exr: image 8193x8193 with 3 channels needs an estimated", "over the memory budget"],
+            limit=3 * GB)
+
+
+@pytest.mark.parametrize("kind, phrase", [("point", "hold the same position"),
+                                          ("line", "rebuilt faces have zero area")])
+def test_a_degenerate_geometry_image_is_refused(work, kind, phrase):
+    a = np.zeros((65, 65, 3))
+    if kind == "line":
+        a[:, :, 0] = a[:, :, 1] = np.linspace(0.0, 1.0, 65)[None, :]
+    write_exr(work / "d.exr", a)
+    refused(["gim-mesh", "d.exr", "-o", "d.ply"], work, ["d.exr: ", phrase])
