@@ -155,10 +155,12 @@ def _apply(mesh, p, progress):
                             verify_rounds=p.verify_rounds, max_faces=p.max_faces)
     except FaceBudgetError as exc:
         diag = mesh.bbox_diagonal
+        limit, fix = ((f"the {exc.max_faces} leaf faces the memory budget {exc.memory} allows", "the memory budget")
+                      if exc.memory else (f"max_faces = {p.max_faces} faces", "max_faces"))
         raise FilterRuntimeError(
             f"remesh_adaptive: error = {p.error:.6g} ({100 * p.error / diag:.4g}% of diagonal) needs more than "
-            f"max_faces = {p.max_faces} faces; best error reached {exc.hausdorff:.6g} "
-            f"({100 * exc.hausdorff / diag:.4g}%) with {exc.faces} faces; raise max_faces or the bound") from None
+            f"{limit}; best error reached {exc.hausdorff:.6g} "
+            f"({100 * exc.hausdorff / diag:.4g}%) with {exc.faces} faces; raise {fix} or the bound") from None
     progress(0.8, "remeshed and measured")
     diag = mesh.bbox_diagonal
     h = r["hausdorff"]

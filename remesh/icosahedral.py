@@ -41,6 +41,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from remesh.locate import SphereLocator, projective_bary, transfer
+from toolkit.budget import format_bytes, memory_budget
 from toolkit.distance import hausdorff
 from toolkit.shapes import icosahedron, subdivide_sphere
 from toolkit.triangles import unit
@@ -62,6 +63,12 @@ ADAPTIVE_DEFAULT_LEVEL = 16
 # verify rounds). Without this cap, raising max_level made the estimate alone split far more
 # leaves than the bound needs.
 DEVIATION_LEVEL = 10
+# Sample points located per chunk of the deviation estimate, so its memory does not grow with
+# the number of leaves evaluated at once.
+DEVIATION_CHUNK = 1 << 18
+# Peak bytes per leaf of a refinement and of its measurement (green closure included), with a
+# margin: the memory budget caps the leaves at budget / LEAF_BYTES, checked before each split.
+LEAF_BYTES = 2400
 
 
 def uniform_counts(level: int) -> tuple[int, int]:
@@ -197,9 +204,10 @@ class _OverBudget(Exception):
 class FaceBudgetError(ValueError):
     """The error bound needs more faces than the budget allows; carries the best error reached."""
 
-    def __init__(self, max_faces: int | None, faces: int, hausdorff: float) -> None:
-        self.max_faces, self.faces, self.hausdorff = max_faces, faces, hausdorff
-        super().__init__(f"the bound needs more than max_faces = {max_faces} faces; best measured error "
+    def __init__(self, max_faces: int | None, faces: int, hausdorff: float, memory: str = "") -> None:
+        self.max_faces, self.faces, self.hausdorff, self.memory = max_faces, faces, hausdorff, memory
+        limit = f"the {max_faces} leaves the memory budget {memory} allows" if memory else f"max_faces = {max_faces}"
+        super().__init__(f"the bound needs more than {limit} faces; best measured error "
                          f"{hausdorff:.6g} with {faces} faces")
 
 
@@ -321,24 +329,26 @@ class _Refiner:
         out = np.zeros(k)
         if k == 0:
             return out
-        tri = self.F[leaves]
-        sc = self.S[tri]  # (k, 3, 3)
-        xc = self.X[tri]
         B = self.pattern
-        if len(B):
+        step = max(1, DEVIATION_CHUNK // max(len(B), 1))  # leaves per chunk: memory bounded whatever k is
+        for lo in range(0, k if len(B) else 0, step):
+            tri = self.F[leaves[lo:lo + step]]
+            sc = self.S[tri]  # (chunk, 3, 3)
             pts = unit(np.einsum("pc,kcd->kpd", B, sc)).reshape(-1, 3)
             fi, b = self.loc.locate(pts)
-            truth = transfer(self.V, self.F0, fi, b).reshape(k, len(B), 3)
-            interp = np.einsum("pc,kcd->kpd", B, xc)
-            out = np.linalg.norm(interp - truth, axis=2).max(axis=1)
+            truth = transfer(self.V, self.F0, fi, b).reshape(len(tri), len(B), 3)
+            interp = np.einsum("pc,kcd->kpd", B, self.X[tri])
+            out[lo:lo + step] = np.linalg.norm(interp - truth, axis=2).max(axis=1)
         pos = np.full(len(self.F), -1, np.int64)
         pos[leaves] = np.arange(k)
         mine = np.flatnonzero(pos[self.owner] >= 0)
         if len(mine):
             q = pos[self.owner[mine]]
-            lam = projective_bary(self.U[mine], sc[q, 0], sc[q, 1], sc[q, 2])
+            tri = self.F[leaves[q]]
+            sc = self.S[tri]
+            lam = projective_bary(self.U[mine], sc[:, 0], sc[:, 1], sc[:, 2])
             lam = np.nan_to_num(lam, nan=1.0 / 3.0)
-            interp = np.einsum("kc,kcd->kd", lam, xc[q])
+            interp = np.einsum("kc,kcd->kd", lam, self.X[tri])
             np.maximum.at(out, q, np.linalg.norm(interp - self.V[mine], axis=1))
         return out
 
@@ -459,7 +469,10 @@ def adaptive_icosahedral(
     loc = locator if locator is not None else SphereLocator(sphere, f0)
     U = loc.sphere
     R = _Refiner(loc, v, samples)
-    R.max_leaves = max_faces
+    budget, source = memory_budget()
+    memory_leaves = max(budget // LEAF_BYTES, 20)
+    by_memory = max_faces is None or max_faces > memory_leaves
+    R.max_leaves = memory_leaves if by_memory else max_faces
     try:
         _refine_by_deviation(R, np.arange(len(R.F)), error, min(max_level, DEVIATION_LEVEL), min_level)
         res = _result(R)
@@ -467,7 +480,8 @@ def adaptive_icosahedral(
     except _OverBudget:
         res = _result(R)
         h = hausdorff(v, f0, res.positions, res.faces, samples=hausdorff_samples, seed=seed)
-        raise FaceBudgetError(max_faces, len(res.faces), h["hausdorff"]) from None
+        memory = f"{format_bytes(budget)} ({source})" if by_memory else ""
+        raise FaceBudgetError(R.max_leaves, len(res.faces), h["hausdorff"], memory) from None
 
 
 def _verify(R, res, v, f0, U, error, max_level, min_level, verify_rounds, hausdorff_samples, seed) -> AdaptiveResult:

@@ -8,6 +8,7 @@ line on stderr naming the size and the estimate, nothing written and the inputs 
 import os
 import re
 import resource
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -122,3 +123,12 @@ def test_a_degenerate_geometry_image_is_refused(work, kind, phrase):
         a[:, :, 0] = a[:, :, 1] = np.linspace(0.0, 1.0, 65)[None, :]
     write_exr(work / "d.exr", a)
     refused(["gim-mesh", "d.exr", "-o", "d.ply"], work, ["d.exr: ", phrase])
+
+
+# ------------------------------------------------------------------ adaptive remesh
+def test_an_unreachable_remesh_bound_stops_at_the_memory_budget(work):
+    """Under a 2 GB address space the refinement stops before the split the budget cannot hold."""
+    shutil.copy(REPO / "examples" / "spot.obj", work / "spot.obj")
+    refused(["remesh", "spot.obj", "--error", "1e-9%", "-o", "r.ply"], work,
+            ["needs more than the", "leaf faces the memory budget", "address-space limit", "best error reached"],
+            limit=2 * GB)
