@@ -19,6 +19,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.ndimage import distance_transform_edt, map_coordinates
 
+from toolkit.budget import check_memory
 from toolkit.params import Int
 from toolkit.registry import FilterSpec
 from toolkit.triangles import triangle_areas
@@ -31,35 +32,53 @@ __all__ = ["symmetry_plane", "FILTER"]
 _WIDTH = 0.06
 
 
-def _shell_samples(V: NDArray[np.float64], F: NDArray[np.int64], h: float) -> NDArray[np.float64]:
-    """Deterministic surface samples, about two per voxel face along every triangle."""
+# Surface samples generated (and their voxels marked) per chunk: memory stays bounded
+# whatever the triangles' count and shapes (long needles get up to 64 subdivisions per edge).
+_SAMPLE_CHUNK = 1 << 20
+# Peak bytes per voxel of the fine grid (distance transform, descriptor, reflected samples),
+# with a margin: the model behind the memory check of ``resolution``.
+_VOXEL_BYTES = 160
+
+
+def _shell_voxels(V: NDArray[np.float64], F: NDArray[np.int64], origin: NDArray[np.float64], h: float,
+                  n: int) -> NDArray[np.bool_]:
+    """The ``n³`` voxels of spacing ``h`` from ``origin`` that no surface sample falls in (True = empty).
+
+    Deterministic samples, about two per voxel face along every triangle, are generated and
+    marked in chunks of at most ``_SAMPLE_CHUNK`` points.
+    """
+    occ = np.ones((n, n, n), bool)
+
+    def mark(pts):
+        idx = np.clip(np.rint((pts - origin) / h).astype(np.int64), 0, n - 1)
+        occ[idx[:, 0], idx[:, 1], idx[:, 2]] = False
+
+    mark(V)
     p0, p1, p2 = (np.take(V, F[:, k], axis=0) for k in range(3))
     longest = np.maximum(np.linalg.norm(p1 - p0, axis=1),
                          np.maximum(np.linalg.norm(p2 - p1, axis=1), np.linalg.norm(p0 - p2, axis=1)))
     k = np.clip(np.ceil(longest / (0.5 * h)).astype(np.int64), 1, 64)  # subdivisions per edge
-    pts = [V]
     for kk in np.unique(k):
         if kk == 1:
             continue
-        sel = np.flatnonzero(k == kk)
         i, j = np.meshgrid(np.arange(kk + 1), np.arange(kk + 1), indexing="ij")
         keep = (i + j) <= kk
         a = (i[keep] / kk)[None, :, None]
         b = (j[keep] / kk)[None, :, None]
-        q = p0[sel, None] + a * (p1[sel] - p0[sel])[:, None] + b * (p2[sel] - p0[sel])[:, None]
-        pts.append(q.reshape(-1, 3))
-    return np.concatenate(pts)
+        faces = np.flatnonzero(k == kk)
+        per = max(1, _SAMPLE_CHUNK // a.shape[1])
+        for lo in range(0, len(faces), per):
+            sel = faces[lo:lo + per]
+            q = p0[sel, None] + a * (p1[sel] - p0[sel])[:, None] + b * (p2[sel] - p0[sel])[:, None]
+            mark(q.reshape(-1, 3))
+    return occ
 
 
 def _descriptor(V, F, c, radius, n):
     """Grid function f on an n³ grid covering the ball of ``radius`` around ``c``."""
     half = 1.08 * radius
     h = 2 * half / (n - 1)
-    pts = _shell_samples(V, F, h)
-    idx = np.rint((pts - (c - half)) / h).astype(np.int64)
-    idx = np.clip(idx, 0, n - 1)
-    occ = np.ones((n, n, n), bool)
-    occ[idx[:, 0], idx[:, 1], idx[:, 2]] = False
+    occ = _shell_voxels(V, F, c - half, h, n)
     D = distance_transform_edt(occ) * h
     f = np.exp(-(D / (_WIDTH * radius)) ** 2)
     mask = f > 0.05  # the correlation weight f(x) is negligible below
@@ -141,6 +160,9 @@ def symmetry_plane(
         raise ValueError(f"`resolution` and `coarse_resolution` must be >= 8, got {resolution}, {coarse_resolution}")
     if candidates < 1:
         raise ValueError(f"`candidates` must be >= 1, got {candidates}")
+    grid = max(resolution, coarse_resolution)
+    check_memory(f"symmetry plane on a {grid}³ voxel grid", _VOXEL_BYTES * grid ** 3 + 64 * len(F),
+                 "choose a smaller resolution")
     p = np.take(V, F, axis=0)
     area = triangle_areas(V, F)
     c = (p.mean(axis=1) * area[:, None]).sum(axis=0) / max(area.sum(), 1e-300)

@@ -132,3 +132,42 @@ def test_an_unreachable_remesh_bound_stops_at_the_memory_budget(work):
     refused(["remesh", "spot.obj", "--error", "1e-9%", "-o", "r.ply"], work,
             ["needs more than the", "leaf faces the memory budget", "address-space limit", "best error reached"],
             limit=2 * GB)
+
+
+# ------------------------------------------------------------------ symmetry plane
+def needle_bipyramid(n_faces):
+    """A bipyramid over a tiny ring: every face a needle as long as the shape, mirror symmetric in z = 0."""
+    m = n_faces // 2
+    t = 2 * np.pi * np.arange(m) / m
+    V = np.vstack([np.column_stack([1e-3 * np.cos(t), 1e-3 * np.sin(t), np.zeros(m)]), [[0, 0, 1.0], [0, 0, -1.0]]])
+    i = np.arange(m)
+    j = (i + 1) % m
+    F = np.vstack([np.column_stack([i, j, np.full(m, m)]), np.column_stack([j, i, np.full(m, m + 1)])])
+    return V, F
+
+
+def test_the_symmetry_sampling_of_needles_stays_small(work):
+    """80k needle faces (each sampled at the 64-subdivision cap) fit a 1.5 GB address space; the plane is found."""
+    V, F = needle_bipyramid(80_000)
+    np.save(work / "v.npy", V)
+    np.save(work / "f.npy", F)
+    script = ("import numpy as np, resource\nfrom filters.symmetry_plane import symmetry_plane\n"
+              "r = symmetry_plane(np.load('v.npy'), np.load('f.npy'))\nprint(r['asymmetry'], *r['normal'])\n")
+    proc = subprocess.run([sys.executable, "-c", script], cwd=work, env={**os.environ, "PYTHONPATH": str(REPO)},
+                          preexec_fn=lambda: resource.setrlimit(resource.RLIMIT_AS, (3 * GB // 2, 3 * GB // 2)),
+                          capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-500:]
+    asymmetry, *normal = map(float, proc.stdout.split())
+    assert asymmetry < 0.05
+    # every plane through the axis and the plane z = 0 are mirror planes of the bipyramid
+    assert abs(normal[2]) > 0.99 or abs(normal[2]) < 0.05
+
+
+def test_a_symmetry_grid_past_the_budget_is_refused(monkeypatch):
+    from filters.symmetry_plane import symmetry_plane
+    from toolkit.errors import ResourceLimitError
+
+    V, F = needle_bipyramid(64)
+    monkeypatch.setenv("SYMSPHERE_MEMORY_BUDGET", "64M")
+    with pytest.raises(ResourceLimitError, match="symmetry plane on a 256³ voxel grid needs an estimated"):
+        symmetry_plane(V, F, resolution=256)
