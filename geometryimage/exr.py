@@ -27,6 +27,7 @@ from geometryimage.channels import canonical_channel_order
 from geometryimage.memory import check_read_memory
 from toolkit.errors import MeshIOError, MissingDependencyError
 from toolkit.io.jsonfile import json_value
+from toolkit.native import native_path
 
 __all__ = ["write_exr", "write_geometry_image", "read_exr", "COMPRESSIONS", "PREFIX"]
 
@@ -171,11 +172,11 @@ def write_image(path: str | os.PathLike, spec: Any, pixels: np.ndarray, what: st
 
     oiio = _oiio()
     path = os.path.abspath(os.fspath(path))
-    with atomic_path(path, force=True) as tmp:
-        out = oiio.ImageOutput.create(tmp)
+    with atomic_path(path, force=True) as tmp, native_path(tmp, write=True) as name:
+        out = oiio.ImageOutput.create(what.lower() if name != tmp else tmp)  # a /proc name has no extension
         if out is None:
             raise MeshIOError(f"{path}: OpenImageIO cannot create a {what} writer: {oiio.geterror()}")
-        if not out.open(tmp, spec):
+        if not out.open(name, spec):
             raise MeshIOError(f"{path}: cannot open for writing: {out.geterror()}")
         ok = out.write_image(pixels)
         err = out.geterror()
@@ -227,9 +228,9 @@ def read_exr(
     MeshIOError
         Missing or unreadable file.
     """
-    path = os.fspath(path)
-    if not os.path.isfile(path):
-        raise MeshIOError(f"{path}: file not found")
+    from toolkit.io import regular_file
+
+    path = regular_file(os.fspath(path))  # a pipe or device is never opened
     if backend == "oiio":
         names, planes, header, pixel, compression = _read_oiio(path)
     elif backend == "openexr":
@@ -250,8 +251,13 @@ def read_exr(
 
 
 def _read_oiio(path: str):
+    with native_path(path) as name:
+        return _read_oiio_name(path, name)
+
+
+def _read_oiio_name(path: str, name: str):
     oiio = _oiio()
-    inp = oiio.ImageInput.open(path)
+    inp = oiio.ImageInput.open(name)
     if inp is None:
         raise MeshIOError(f"{path}: cannot read: {oiio.geterror()}")
     try:
@@ -275,8 +281,13 @@ def _read_openexr(path: str):
         import OpenEXR
     except ImportError as exc:
         raise MissingDependencyError(f"reading EXR with backend 'openexr' needs OpenEXR: pip install OpenEXR ({exc})") from None
+    with native_path(path) as name:
+        return _read_openexr_name(path, name, OpenEXR)
+
+
+def _read_openexr_name(path: str, name: str, OpenEXR):
     try:
-        with OpenEXR.File(path, header_only=True) as f:  # the declared size, before the pixels
+        with OpenEXR.File(name, header_only=True) as f:  # the declared size, before the pixels
             head = f.header()
             lo, hi = (np.asarray(c, np.int64) for c in head["dataWindow"])
             n_channels = len(head.get("channels") or ())
@@ -284,7 +295,7 @@ def _read_openexr(path: str):
         raise MeshIOError(f"{path}: cannot read with OpenEXR: {exc}") from None
     check_read_memory(path, int(hi[0] - lo[0] + 1), int(hi[1] - lo[1] + 1), n_channels)
     try:
-        with OpenEXR.File(path, separate_channels=True) as f:
+        with OpenEXR.File(name, separate_channels=True) as f:
             header = dict(f.header())
             chans = f.channels()
             names = list(chans)

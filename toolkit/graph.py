@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from toolkit import __version__, registry
-from toolkit.errors import GraphError, did_you_mean
+from toolkit.errors import GraphError, MeshIOError, did_you_mean
 from toolkit.execute import Progress, run_filter
 from toolkit.filterspec import FilterSpec
 from toolkit.io.jsonfile import write_json
@@ -260,8 +260,13 @@ class Graph:
             if progress is True:
                 print(f"[{k + 1}/{len(order)}] {nid} ({node.type}) ...", file=sys.stderr, end="", flush=True)
             callback = progress if callable(progress) else None
-            out, report = run_filter(spec, inputs, params, where=self.where(node), base_dir=base_dir,
-                                     progress=callback, checked=True, cache=cache)
+            try:
+                out, report = run_filter(spec, inputs, params, where=self.where(node), base_dir=base_dir,
+                                         progress=callback, checked=True, cache=cache)
+            except BaseException:
+                if progress is True:  # end the progress line, so the error is a line of its own
+                    print(" failed", file=sys.stderr, flush=True)
+                raise
             if progress is True:
                 print(" cached" if report.get("cached") else f" {report['seconds']:.2f} s", file=sys.stderr, flush=True)
             outputs[nid] = out if isinstance(out, dict) else {spec.outputs[0].name: out}
@@ -333,9 +338,13 @@ class Graph:
 
     @classmethod
     def load(cls, path: str) -> Graph:
+        from toolkit.io import regular_file
+
         try:
-            with open(path, encoding="utf-8") as fh:
+            with open(regular_file(path), encoding="utf-8") as fh:
                 text = fh.read()
+        except MeshIOError as exc:  # not a regular file: never opened
+            raise GraphError(str(exc)) from None
         except OSError as exc:
             raise GraphError(f"{path}: cannot read graph file: {exc.strerror}") from None
         except UnicodeDecodeError as exc:

@@ -17,7 +17,7 @@ import time
 from collections.abc import Iterator
 from typing import Any
 
-__all__ = ["captured_fds", "run_isolated", "ChildError"]
+__all__ = ["captured_fds", "native_path", "run_isolated", "ChildError"]
 
 
 @contextlib.contextmanager
@@ -44,6 +44,34 @@ def captured_fds(fds: tuple[int, ...] = (1,)) -> Iterator[list[str]]:
                 os.close(keep)
             tmp.seek(0)
             out.append(tmp.read())
+
+
+@contextlib.contextmanager
+def native_path(path: str, *, write: bool = False) -> Iterator[str]:
+    """A name for the existing file ``path`` that a native library's UTF-8 string argument accepts.
+
+    A file name that is not valid UTF-8 (bytes kept as surrogates by Python) cannot cross into
+    such a binding; the file is then opened here and its ``/proc/self/fd`` name yielded, which
+    names the same file. Without ``/proc`` such a name is refused in one line.
+    """
+    try:
+        os.fspath(path).encode("utf-8")
+        utf8 = True
+    except UnicodeEncodeError:
+        utf8 = False
+    if utf8:
+        yield os.fspath(path)
+        return
+    if not os.path.isdir("/proc/self/fd"):
+        from toolkit.errors import MeshIOError
+
+        raise MeshIOError(f"{os.fsencode(path)!r}: the file name is not UTF-8, which this system's image "
+                          "library cannot open; rename the file")
+    fd = os.open(path, os.O_RDWR if write else os.O_RDONLY)
+    try:
+        yield f"/proc/self/fd/{fd}"
+    finally:
+        os.close(fd)
 
 
 # ---------------------------------------------------------------- isolated calls

@@ -6,22 +6,17 @@ line on stderr naming the size and the estimate, nothing written and the inputs 
 """
 
 import os
-import re
 import resource
 import shutil
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
+from clirun import GB, REPO, refused
 
 from toolkit.io import write_mesh
 from toolkit.shapes import ellipsoid
-
-REPO = Path(__file__).resolve().parents[2]
-GB = 2**30
-PROGRESS = re.compile(r"^\S+: [^:]+: (\s*\d+% |done in )")  # progress lines on a non-terminal
 
 
 @pytest.fixture()
@@ -30,38 +25,6 @@ def work(tmp_path):
     write_mesh(m.replace(vertex_attrs={}), str(tmp_path / "a.ply"))
     write_mesh(m, str(tmp_path / "s.ply"))  # carries its exact parameterization
     return tmp_path
-
-
-def _snapshot(folder):
-    return {p.name: p.read_bytes() for p in folder.iterdir() if p.is_file()}
-
-
-def symsphere(args, cwd, *, limit=None, budget=None, env=None):
-    """Run ``symsphere args`` in a child (address space ``limit`` bytes); return (code, stderr lines)."""
-    environ = {**os.environ, "PYTHONPATH": str(REPO), **(env or {})}
-    environ.pop("SYMSPHERE_MEMORY_BUDGET", None)
-    if budget is not None:
-        environ["SYMSPHERE_MEMORY_BUDGET"] = budget
-
-    def bound():
-        if limit is not None:
-            resource.setrlimit(resource.RLIMIT_AS, (limit, limit))
-
-    proc = subprocess.run([sys.executable, "-m", "toolkit.app.cli", *map(str, args)], cwd=cwd, env=environ,
-                          preexec_fn=bound, capture_output=True, text=True, timeout=600)
-    lines = [line for line in proc.stderr.splitlines() if line.strip() and not PROGRESS.match(line)]
-    return proc.returncode, lines
-
-
-def refused(args, cwd, match, **kw):
-    """Assert ``args`` fails with exit 1, one line holding every phrase of ``match``, nothing written."""
-    before = _snapshot(cwd)
-    code, lines = symsphere(args, cwd, **kw)
-    assert code == 1 and len(lines) == 1, lines
-    for phrase in match:
-        assert phrase in lines[0], lines
-    assert _snapshot(cwd) == before
-    return lines[0]
 
 
 def write_exr(path, array):

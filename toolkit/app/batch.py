@@ -95,7 +95,7 @@ def expand_inputs(items: str | os.PathLike | Iterable[str | os.PathLike]) -> lis
     what it matches (folders among the matches expand the same way). An item that names
     nothing raises :class:`SymsphereError`.
     """
-    from toolkit.io import readable_extensions
+    from toolkit.io import readable_extensions, regular_file
 
     if isinstance(items, (str, os.PathLike)):
         items = [items]
@@ -113,12 +113,12 @@ def expand_inputs(items: str | os.PathLike | Iterable[str | os.PathLike]) -> lis
             found = from_folder(item)
             if not found:
                 raise SymsphereError(f"{item}: folder holds no mesh files ({', '.join(exts)})")
-        elif os.path.isfile(item):
-            found = [item]
+        elif os.path.exists(item) and not glob.has_magic(item):
+            found = [regular_file(item)]
         elif glob.has_magic(item):
             found = []
             for match in sorted(glob.glob(item)):
-                found += from_folder(match) if os.path.isdir(match) else [match]
+                found += from_folder(match) if os.path.isdir(match) else [regular_file(match)]
             if not found:
                 raise SymsphereError(f"{item}: the pattern matches no files")
         else:
@@ -421,7 +421,7 @@ class BatchSummary:
             w.writerow([r["input"], r["name"], r["status"], r["message"], f"{r['seconds']:.3f}",
                         *[r["measures"].get(k, "") for k in keys], ";".join(r["outputs"].values())])
         with atomic_path(csv_path, force=True) as tmp:
-            with open(tmp, "w", encoding="utf-8", newline="") as fh:
+            with open(tmp, "w", encoding="utf-8", errors="surrogateescape", newline="") as fh:
                 fh.write(buf.getvalue())
         self.paths = {"json": json_path, "csv": csv_path}
         return self.paths

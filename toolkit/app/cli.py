@@ -5,7 +5,10 @@ Every subcommand is a module of :mod:`toolkit.app.commands` with ``NAME``, ``HEL
 (they are generated from filter declarations, which imports the filter), so ``symsphere --help``
 stays quick. Every user error ends as one line ``<ErrorType>: <message>`` on stderr and exit 1
 (2 for bad usage); anything else is our bug: one line and exit 3. ``SYMSPHERE_DEBUG=1`` shows
-tracebacks.
+tracebacks. The environment's failures are the user's too (exit 1): a full disk or a missing
+permission (``OSError``), memory running out (``MemoryError``; requests past the memory budget are
+refused before they allocate, :mod:`toolkit.budget`), a file name that is not UTF-8 where a
+library needs text. Messages are folded onto one line whatever a library put in them.
 """
 
 from __future__ import annotations
@@ -59,8 +62,15 @@ def _terminate(signum: int, frame: object) -> None:
     raise Terminated()
 
 
+def _say(text: str) -> None:
+    """Print an error as one line: a library's multi-line message is joined with '; '."""
+    print("; ".join(line.strip() for line in str(text).splitlines() if line.strip()), file=sys.stderr)
+
+
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
+    if getattr(sys.stdout, "errors", None) == "strict" and hasattr(sys.stdout, "reconfigure"):
+        sys.stdout.reconfigure(errors="surrogateescape")  # file names that are not UTF-8 print as their bytes
     in_main = threading.current_thread() is threading.main_thread()
     previous = signal.signal(signal.SIGTERM, _terminate) if in_main else None
     try:
@@ -79,7 +89,7 @@ def _main(argv: list[str]) -> int:
         if os.environ.get("SYMSPHERE_DEBUG"):
             raise
         name = type(exc).__name__ if type(exc).__name__ != "SymsphereError" else "error"
-        print(f"{name}: {exc}", file=sys.stderr)
+        _say(f"{name}: {exc}")
         return 1
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
@@ -91,16 +101,32 @@ def _main(argv: list[str]) -> int:
         if os.environ.get("SYMSPHERE_DEBUG"):
             raise
         where = f"{exc.filename}: " if exc.filename else ""
-        print(f"error: {where}{exc.strerror or exc}", file=sys.stderr)
+        _say(f"error: {where}{exc.strerror or exc}")
+        return 1
+    except MemoryError as exc:  # past what the budget checks foresee: the machine's limit, not our logic
+        if os.environ.get("SYMSPHERE_DEBUG"):
+            raise
+        _say(f"error: out of memory ({exc or 'an allocation failed'}); try a smaller size, or raise ulimit -v")
+        return 1
+    except UnicodeError as exc:
+        if os.environ.get("SYMSPHERE_DEBUG") or "surrogates" not in str(exc):
+            return _internal(exc)
+        text = exc.object[max(exc.start - 20, 0):exc.end + 20] if isinstance(exc, UnicodeEncodeError) else ""
+        _say(f"error: a file name is not valid UTF-8 ({os.fsencode(text)!r}), which this step cannot "
+             "handle; rename the file")
         return 1
     except SystemExit as exc:  # argparse: --help (0) and bad usage (2)
         return int(exc.code or 0) if isinstance(exc.code, int) or exc.code is None else 2
-    except Exception as exc:  # a bug: still one line, with a hint for reporting it
-        if os.environ.get("SYMSPHERE_DEBUG"):
-            raise
-        print(f"internal error: {type(exc).__name__}: {exc} (set SYMSPHERE_DEBUG=1 for a traceback)",
-              file=sys.stderr)
-        return 3
+    except Exception as exc:
+        return _internal(exc)
+
+
+def _internal(exc: Exception) -> int:
+    """A bug: still one line, with a hint for reporting it (re-raised under ``SYMSPHERE_DEBUG``)."""
+    if os.environ.get("SYMSPHERE_DEBUG"):
+        raise exc
+    _say(f"internal error: {type(exc).__name__}: {exc} (set SYMSPHERE_DEBUG=1 for a traceback)")
+    return 3
 
 
 if __name__ == "__main__":

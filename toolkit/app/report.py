@@ -361,7 +361,7 @@ def make_report(
                                          f"{format_value(measures.get('gim_error_pct'), '{:.3f}')}% of the bbox diagonal")
         page = build_html(title=f"symsphere report: {name}", summary=summary, measures=measures, stages=stages,
                           images=images, params=params, notes=notes, files=files, folder=tmp, embed=embed)
-        with open(os.path.join(tmp, "report.html"), "w", encoding="utf-8") as fh:
+        with open(os.path.join(tmp, "report.html"), "w", encoding="utf-8", errors="surrogateescape") as fh:
             fh.write(page)
     return {"folder": out_dir, "html": os.path.join(out_dir, "report.html"),
             "files": [f for _, f in files] + [f for _, f in images], "stages": stages, "measures": measures,

@@ -52,6 +52,19 @@ def _init(ps: Any, headless: bool) -> str:
     return _PS_BACKEND
 
 
+def _quiet_failed_polyscope() -> None:
+    """After a failed polyscope start its exit hook raises "has not been initialized" at interpreter
+    exit, a second line after our one-line error; that report is dropped (any other still shows)."""
+    previous = sys.unraisablehook
+
+    def hook(unraisable: Any) -> None:
+        if not (isinstance(unraisable.exc_value, RuntimeError)
+                and "has not been initialized" in str(unraisable.exc_value)):
+            previous(unraisable)
+
+    sys.unraisablehook = hook
+
+
 def corner_sphere_coords(sphere: NDArray[np.float64], faces: NDArray[np.int64], count: int
                          ) -> NDArray[np.float64]:
     """Per-corner (φ, θ) in checker cells, for polyscope's ``checker`` parameterization.
@@ -315,6 +328,11 @@ def view(
         if not os.fspath(screenshot).lower().endswith(".png"):
             raise ParamError(f"{screenshot}: the screenshot must be a .png file")
         check_output_path(os.fspath(screenshot), force)
+        from toolkit.pictures.renderer import check_frame
+
+        pictures = backend == "pictures"  # polyscope draws one pixel per pixel, the fallback supersamples
+        check_frame(width, height, supersample=2 if pictures else 1, backend="open3d" if pictures else "polyscope",
+                    what="view")
     ps = _polyscope() if backend != "pictures" else None
     meshes = load_view_meshes(mesh, sphere, remesh=remesh, gim=gim)
     names = [name for name, *_ in _placed(meshes)]
@@ -330,7 +348,10 @@ def view(
         try:
             _init(ps, headless=False)
         except Exception as exc:  # no display: polyscope raises a plain RuntimeError
-            raise SymsphereError(f"view: cannot open a window ({' '.join(str(exc).split())}); "
+            _quiet_failed_polyscope()
+            why = " ".join(str(exc).replace("[polyscope]", "").replace("[EXCEPTION]", "").split()).split(".")[0]
+            where = os.environ.get("WAYLAND_DISPLAY") or os.environ.get("DISPLAY") or ""
+            raise SymsphereError(f"view: cannot open a window on display {where!r} ({why}); "
                                  "pass --screenshot OUT.png to draw without one") from None
         _show_polyscope(ps, meshes, show, checker_count, 2.0)
         ps.show()

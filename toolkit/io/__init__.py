@@ -27,7 +27,7 @@ from toolkit.io.ply import read_ply, write_ply
 from toolkit.io.text import nonfinite_rows
 from toolkit.mesh import Mesh
 
-__all__ = ["read_mesh", "write_mesh", "readable_extensions", "writable_extensions"]
+__all__ = ["read_mesh", "write_mesh", "readable_extensions", "writable_extensions", "regular_file"]
 
 
 def readable_extensions() -> tuple[str, ...]:
@@ -61,6 +61,22 @@ def read_mesh(path: str | os.PathLike) -> Mesh:
     _check_finite(mesh.vertices, path)
     check_scale(mesh.vertices, path)
     return mesh.with_attrs(meta={"source": os.path.abspath(path)})
+
+
+def regular_file(path: str) -> str:
+    """``path`` when it names a regular file; a pipe, socket or device raises :class:`MeshIOError`, unopened
+    (opening a pipe blocks until something writes into it). Every input file passes here first."""
+    try:
+        mode = os.stat(path).st_mode
+    except FileNotFoundError:
+        raise MeshIOError(f"{path}: file not found") from None
+    except OSError as exc:
+        raise MeshIOError(f"{path}: cannot read: {exc.strerror or exc}") from None
+    if stat.S_ISDIR(mode):
+        raise MeshIOError(f"{path}: is a folder, not a file")
+    if not stat.S_ISREG(mode):
+        raise MeshIOError(f"{path}: not a regular file (a pipe, socket or device); only files are read")
+    return path
 
 
 def _check_file(path: str, ext: str) -> None:

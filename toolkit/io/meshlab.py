@@ -36,6 +36,9 @@ TIME_LIMIT_ENV = "SYMSPHERE_READ_TIME_LIMIT"
 # The native reader gets this many seconds, plus some per megabyte of file.
 _BASE_SECONDS = 30.0
 _SECONDS_PER_MB = 2.0
+# A longer SYMSPHERE_READ_TIME_LIMIT is taken as this (a week: no limit in practice, and within
+# what the child's alarm and the parent's wait accept).
+MAX_TIME_LIMIT = 7 * 24 * 3600.0
 
 
 def _pymeshlab() -> Any:
@@ -57,8 +60,8 @@ def vertex_colors(m: Any) -> np.ndarray | None:
 
 
 def read_time_limit(size_bytes: int) -> float:
-    """Seconds the native reader may take on a file of ``size_bytes``: ``SYMSPHERE_READ_TIME_LIMIT`` or a
-    base plus a per-megabyte allowance, generous for a good file on a busy machine."""
+    """Seconds the native reader may take on a file of ``size_bytes``: ``SYMSPHERE_READ_TIME_LIMIT`` (at most
+    ``MAX_TIME_LIMIT``) or a base plus a per-megabyte allowance, generous for a good file on a busy machine."""
     text = os.environ.get(TIME_LIMIT_ENV, "").strip()
     if text:
         try:
@@ -67,8 +70,8 @@ def read_time_limit(size_bytes: int) -> float:
                 raise ValueError
         except ValueError:
             raise ParamError(f"{TIME_LIMIT_ENV} = '{text}': must be a positive number of seconds") from None
-        return value
-    return _BASE_SECONDS + _SECONDS_PER_MB * size_bytes / 1e6
+        return min(value, MAX_TIME_LIMIT)
+    return min(_BASE_SECONDS + _SECONDS_PER_MB * size_bytes / 1e6, MAX_TIME_LIMIT)
 
 
 def _load(path: str) -> dict[str, Any]:

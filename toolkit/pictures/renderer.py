@@ -25,7 +25,30 @@ from toolkit.pictures.scenes import Scene
 from toolkit.pictures.software_backend import SoftwareBackend
 from toolkit.pictures.vectors import unit
 
-__all__ = ["Renderer", "get_renderer", "render_scene", "render_views"]
+__all__ = ["Renderer", "get_renderer", "render_scene", "render_views", "check_frame", "MAX_SIDE"]
+
+# Largest framebuffer side (pixels, after supersampling) a frame is drawn at: the texture and
+# renderbuffer limit of common OpenGL / EGL drivers; past it the native renderers abort.
+MAX_SIDE = 16384
+# Peak bytes per framebuffer pixel of each backend (colour, depth, the float copy that is
+# box-filtered), with a margin: the model behind the memory check.
+PIXEL_BYTES = {"open3d": 32, "software": 96, "polyscope": 32}
+
+
+def check_frame(width: int, height: int, *, supersample: int = 2, backend: str = "software",
+                what: str = "render") -> None:
+    """Refuse a frame the renderer cannot draw (a side past :data:`MAX_SIDE`) or whose memory passes the
+    budget, before any native call: one line naming the size (exit 1)."""
+    from toolkit.budget import check_memory
+
+    ss = max(1, int(supersample))
+    w, h = int(width) * ss, int(height) * ss
+    size = f"{what}: image {width}x{height}" + (f" (drawn at {w}x{h})" if ss > 1 else "")
+    if w > MAX_SIDE or h > MAX_SIDE:
+        raise PreconditionError(f"{size}: the renderer draws at most {MAX_SIDE} pixels a side; "
+                                "choose a smaller width or height")
+    check_memory(size, w * h * PIXEL_BYTES.get(backend, max(PIXEL_BYTES.values())),
+                 "choose a smaller width or height")
 
 
 def _downsample(img: NDArray[np.float64], ss: int) -> NDArray[np.float64]:
@@ -99,6 +122,7 @@ class Renderer:
         """One frame: (height, width, 3) uint8, supersampled ``supersample``² times and box-filtered."""
         t0 = time.perf_counter()
         ss = max(1, int(supersample))
+        check_frame(width, height, supersample=ss, backend=self.name)
         colors = np.asarray(scene.colors, np.float64)
         if shading and scene.normals is not None:
             colors = shade(colors, scene.normals, camera)
@@ -136,6 +160,7 @@ def render_scene(scene: Scene, *, view: str = "front", width: int = 800, height:
     if width < 16 or height < 16:
         raise PreconditionError(f"render: image size {width}x{height}: must be at least 16x16")
     renderer = renderer or get_renderer()
+    check_frame(width, height, supersample=supersample, backend=renderer.name)  # before any frame is drawn
     has_bar = colorbar and scene.colorbar is not None
     bar_w = max(40, width // 7) if has_bar else 0
     if view == "all":

@@ -38,12 +38,15 @@ def run(args: argparse.Namespace) -> int:
     from toolkit.io import read_mesh
     from toolkit.io.paths import check_outputs
     from toolkit.pictures import NEEDS_SPHERE
+    from toolkit.pictures.renderer import check_frame
     from toolkit.validate import attach_sphere
 
     params = filter_params(args, FILTER, where=NAME)
     if not args.output.lower().endswith(".png"):
         raise ParamError(f"-o {args.output}: the output must be a .png file")
     check_outputs({"-o": args.output}, [args.mesh, args.sphere], force=args.force)
+    width, height = (params.get(k, registry.get(FILTER).param(k).default) for k in ("width", "height"))
+    check_frame(width, height, backend="software" if params.get("backend") == "software" else "open3d")
     mesh = read_mesh(args.mesh)
     kind = params["kind"]
     on_sphere = kind == "normals" if args.on_sphere is None else args.on_sphere
