@@ -91,7 +91,7 @@ def _check_file(path: str, ext: str) -> None:
     if ext not in readable_extensions():
         raise MeshIOError(f"{path}: unknown mesh format '{ext}'; readable: {', '.join(readable_extensions())}")
     if not stat.S_ISREG(st.st_mode):
-        raise MeshIOError(f"{path}: not a regular file (a pipe or device?); give a mesh file")
+        raise MeshIOError(f"{path}: not a regular file (a pipe, socket or device); only files are read")
     if st.st_size == 0:
         raise MeshIOError(f"{path}: file is empty")
 
