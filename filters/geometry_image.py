@@ -29,7 +29,10 @@ The output mesh is the rebuilt one (``(n - 1)² + 2`` vertices, closed genus 0, 
 ``sphere`` (its node's sphere point), ``normal`` and ``color``; the image itself is in
 ``meta["geometry_image"]`` = ``{"array": (n, n, C) float32, "channels": [...], ...}``. With
 ``path`` set the image is also written as an EXR file (atomically), with the layout, map, bbox,
-source fingerprint, params and measured error in its header.
+source fingerprint, params and measured error in its header. Half images store positions relative
+to the input's bounding box (:mod:`geometryimage.precision`), so the size and the relative error
+do not depend on the shape's scale or place. Each size is checked against the memory budget
+(:mod:`geometryimage.memory`) before it is sampled.
 """
 
 from __future__ import annotations
@@ -45,6 +48,7 @@ from numpy.typing import NDArray
 from geometryimage.exr import write_geometry_image
 from geometryimage.memory import check_image_memory
 from geometryimage.octahedral import MAPS, is_valid_size
+from geometryimage.precision import decode_positions, encode_positions, position_frame
 from geometryimage.reconstruct import mesh_from_image, reconstruct
 from geometryimage.sample import sample
 from toolkit import __version__
@@ -87,6 +91,11 @@ class GeometryImage:
         before (``area_cv_before``) and after (``area_cv_after``) the warp.
     sphere : ((n - 1)² + 2, 3) float64 or None
         Warped sphere point of each rebuilt vertex (None: the octahedral map's).
+    position_frame : (offset (3,), scale) or None
+        For half images: positions are stored as ``(P - offset) / scale``
+        (:mod:`geometryimage.precision`); None for float.
+    stored_positions : (n, n, 3) float16 or None
+        For half images: the stored ``P`` channels, exactly as the EXR file holds them.
     tried : list of dict
         Every size tried: ``size``, ``hausdorff`` (None if rejected early) and, for a size rejected
         early, ``vertex_bound`` (the input's vertices' largest distance to the rebuilt mesh) and
@@ -106,6 +115,8 @@ class GeometryImage:
     tried: list[dict[str, Any]] = field(default_factory=list)
     equalize: dict[str, Any] = field(default_factory=dict)
     sphere: NDArray[np.float64] | None = None
+    position_frame: tuple[NDArray[np.float64], float] | None = None
+    stored_positions: NDArray[np.float16] | None = None
 
 
 def _valid_size_or_raise(name: str, n: int) -> None:
@@ -217,6 +228,7 @@ def geometry_image(
     check_image_memory(sizes[0], samples, equalize_size if equalize != "off" else 0)  # before any work
     locator = SphereLocator(S, F)
     dtype = PIXEL_DTYPES[pixel_type]
+    frame = position_frame(V) if pixel_type == "half" else None  # half: relative to the bbox, at any scale
     warp, warp_info = _warp(V, F, locator, equalize, equalize_size, equalize_sweeps)
 
     tried: list[dict[str, Any]] = []
@@ -228,7 +240,14 @@ def geometry_image(
             progress(0.9 * k / len(sizes), f"size {n}x{n}")
         raw, channels = sample(V, F, S, size=n, mapping=mapping, normals=normals, attributes=attributes,
                                locator=locator, warp=warp)
-        image = raw.astype(dtype).astype(np.float32)      # what is stored
+        stored = None
+        if frame is None:
+            image = raw.astype(dtype).astype(np.float32)  # what is stored
+        else:  # half: positions relative to the bbox, the other channels as they are
+            stored = encode_positions(raw[:, :, :3], *frame)
+            image = np.empty(raw.shape, np.float32)
+            image[:, :, :3] = decode_positions(stored, *frame)
+            image[:, :, 3:] = raw[:, :, 3:].astype(np.float16)
         v_rec, f_rec, vertex_node = reconstruct(image[:, :, :3])
         entry: dict[str, Any] = {"size": n, "vertex_bound": None, "hausdorff": None}
         # A size below the largest is rejected as soon as part of the measurement exceeds the
@@ -242,17 +261,17 @@ def geometry_image(
             continue
         entry["hausdorff"] = measured["hausdorff"]
         tried.append(entry)
-        best = (n, image, channels, v_rec, f_rec, vertex_node, measured)
+        best = (n, image, channels, v_rec, f_rec, vertex_node, measured, stored)
         if error is None or measured["hausdorff"] <= error:
             break
-    n, image, channels, v_rec, f_rec, vertex_node, measured = best
+    n, image, channels, v_rec, f_rec, vertex_node, measured, stored = best
     rms = measured["rms"]
     psnr = float(20.0 * math.log10(diagonal / rms)) if rms > 0 else float("inf")
     met = None if error is None else bool(measured["hausdorff"] <= error)
     sphere_out = None if warp is None else warp.points(n)
     return GeometryImage(image=image, channels=channels, size=n, vertices=v_rec, faces=f_rec,
                          vertex_node=vertex_node, measured=measured, psnr=psnr, error_met=met, tried=tried,
-                         equalize=warp_info, sphere=sphere_out)
+                         equalize=warp_info, sphere=sphere_out, position_frame=frame, stored_positions=stored)
 
 
 def _warp(V, F, locator, mode: str, size: int, sweeps: int):
@@ -373,8 +392,13 @@ def _apply(mesh, p, progress):
         "filter": f"{FILTER.id}@{FILTER.version}",
     }
     header["software"] = f"symsphere {__version__}"
+    if gim.position_frame is not None:
+        header["position_offset"] = [float(x) for x in gim.position_frame[0]]
+        header["position_scale"] = gim.position_frame[1]
     meta = dict(mesh.meta)
     meta["geometry_image"] = record = {"array": gim.image, "channels": list(gim.channels), **header, "path": ""}
+    if gim.stored_positions is not None:
+        record["stored_positions"] = gim.stored_positions
     if p.path:
         progress(0.9, "writing EXR")
         record["path"] = write_geometry_image(p.path, record, force=p.force)

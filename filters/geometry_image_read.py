@@ -15,6 +15,7 @@ import numpy as np
 
 from geometryimage.exr import read_exr
 from geometryimage.octahedral import MAPS, is_valid_size
+from geometryimage.precision import decode_positions
 from geometryimage.reconstruct import mesh_from_image
 from toolkit.errors import MeshIOError
 from toolkit.params import Path
@@ -60,17 +61,38 @@ def geometry_image_read(path: str):
         raise MeshIOError(f"{path}: octahedral_map = {mapping!r}: must be one of {', '.join(MAPS)}")
     if not np.isfinite(array).all():
         raise MeshIOError(f"{path}: {int((~np.isfinite(array)).sum())} non-finite pixel values")
-    positions = array[:, :, [channels.index(c) for c in ("P.X", "P.Y", "P.Z")]]
+    p_idx = [channels.index(c) for c in ("P.X", "P.Y", "P.Z")]
+    stored = None
+    if "position_scale" in header:  # half images store positions relative to the bbox
+        stored = array[:, :, p_idx].astype(np.float16)
+        array[:, :, p_idx] = decode_positions(stored, _vector(path, header, "position_offset"),
+                                              float(header["position_scale"]))
+    positions = array[:, :, p_idx]
     if not (positions.max(axis=(0, 1)) > positions.min(axis=(0, 1))).any():
         raise MeshIOError(f"{path}: all {h * w} pixels hold the same position: the rebuilt mesh would be a point "
                           "(not a geometry image)")
     meta = {"source": str(path), "geometry_image": {"array": array, "channels": channels, **header}}
+    if stored is not None:
+        meta["geometry_image"]["stored_positions"] = stored
     mesh = mesh_from_image(array, channels, mapping=mapping, meta=meta)
     flat = mesh.face_areas <= DEGENERATE_AREA * mesh.bbox_diagonal ** 2
     if flat.all():
         raise MeshIOError(f"{path}: all {len(flat)} rebuilt faces have zero area (the positions lie on a line): "
                           "not a geometry image")
     return mesh
+
+
+def _vector(path: str, header: dict, key: str) -> np.ndarray:
+    """The header's position offset, checked with its scale: three finite numbers and one positive."""
+    try:
+        value = np.asarray(header.get(key), dtype=np.float64).reshape(-1)
+        scale = float(header["position_scale"])
+    except (TypeError, ValueError):
+        value, scale = np.zeros(0), float("nan")
+    if value.shape != (3,) or not np.isfinite(value).all() or not (np.isfinite(scale) and scale > 0):
+        raise MeshIOError(f"{path}: header {key} = {header.get(key)!r}, position_scale = "
+                          f"{header.get('position_scale')!r}: must be three finite numbers and a positive one")
+    return value
 
 
 FILTER = FilterSpec(

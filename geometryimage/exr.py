@@ -10,7 +10,14 @@ Metadata goes into header attributes named ``symsphere:<key>``: strings stay str
 numbers, sequences of numbers float vectors (``bbox``), anything else (dicts: ``params``,
 ``error``) a JSON string. :func:`read_exr` returns them decoded again.
 
-Writes are atomic: a temporary file in the target folder, then ``os.replace``.
+Half images store positions relative to the bounding box (``P.X P.Y P.Z`` hold
+``(P - position_offset) / position_scale``, both in the header; :mod:`geometryimage.precision`),
+so their precision does not depend on the shape's scale or place; :func:`read_exr` returns the
+stored values and ``geometry_image_read`` decodes them. Float images hold positions as they are.
+
+Writes are atomic: a temporary file in the target folder, then ``os.replace``. File names that
+are not UTF-8 reach OpenImageIO through ``/proc/self/fd`` (:func:`toolkit.native.native_path`).
+The header's declared size is checked against the memory budget before pixels are read.
 """
 
 from __future__ import annotations
@@ -196,11 +203,23 @@ def write_geometry_image(path: str, image: Mapping[str, Any], *, force: bool = F
     from toolkit.io.atomic import check_output_path
 
     check_output_path(os.fspath(path), force)
-    header = {k: v for k, v in image.items() if k not in ("array", "channels", "path")}
+    header = {k: v for k, v in image.items() if k not in ("array", "channels", "path", "stored_positions")}
     params = dict(header.get("params", {}), path=os.fspath(path))
     header["params"] = params
-    return write_exr(path, image["array"], image["channels"], metadata=header,
-                     dtype=params.get("pixel_type", "float"), compression=params.get("compression", "zip"))
+    dtype = params.get("pixel_type", "float")
+    array = image["array"]
+    if dtype == "half" and "position_scale" in header:  # P channels as stored: relative to the bbox
+        from geometryimage.precision import encode_positions
+
+        channels = list(image["channels"])
+        p_idx = [channels.index(c) for c in ("P.X", "P.Y", "P.Z")]
+        stored = image.get("stored_positions")
+        if stored is None:
+            stored = encode_positions(array[:, :, p_idx], header["position_offset"], header["position_scale"])
+        array = np.array(array, np.float32)
+        array[:, :, p_idx] = stored
+    return write_exr(path, array, image["channels"], metadata=header,
+                     dtype=dtype, compression=params.get("compression", "zip"))
 
 def read_exr(
     path: str | os.PathLike, *, backend: str = "oiio"

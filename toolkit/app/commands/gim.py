@@ -34,9 +34,10 @@ def configure(p: argparse.ArgumentParser) -> None:
     add_filter_options(p, PARAMETERIZE, ("balance",),
                        prefix=f"parameterization run without --sphere (retried once at {RETRY_BALANCE} when "
                               "no size meets the bound unless given): ")
-    add_filter_options(p, FILTER, ("octahedral_map", "pixel_type", "equalize", "compression"),
-                       flags={"octahedral_map": "--map"})
-    p.add_argument("--half", action="store_true", help="shorthand for --pixel-type half")
+    add_filter_options(p, FILTER, ("octahedral_map", "equalize", "compression"), flags={"octahedral_map": "--map"})
+    pixel = p.add_mutually_exclusive_group()  # --half --pixel-type float is a contradiction: a usage error
+    add_filter_options(pixel, FILTER, ("pixel_type",))
+    pixel.add_argument("--half", action="store_true", help="shorthand for --pixel-type half")
     p.add_argument("--preview", metavar="P.png", help="also write a PNG of the normals")
     p.add_argument("--report", metavar="R.json")
     p.add_argument("--force", action="store_true")
