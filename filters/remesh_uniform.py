@@ -30,12 +30,17 @@ from numpy.typing import NDArray
 from remesh.icosahedral import UNIFORM_MAX_LEVEL, uniform_sphere
 from remesh.locate import SphereLocator, transfer
 from remesh.output import remesh_output
+from toolkit.budget import check_memory
 from toolkit.distance import hausdorff
 from toolkit.params import Bool, Int
 from toolkit.registry import FilterSpec
 from toolkit.validate import as_faces, as_vertices, check_parameterization
 
 __all__ = ["remesh_uniform", "FILTER"]
+
+# Peak bytes per face of a uniform remesh and its measurement, with a margin: the model behind
+# the memory check of ``level``.
+FACE_BYTES = 1600
 
 
 def remesh_uniform(
@@ -115,6 +120,8 @@ FILTER = FilterSpec(
 @FILTER.apply
 def _apply(mesh, p, progress):
     sphere = check_parameterization(mesh, "remesh_uniform")
+    faces = 20 * 4 ** p.level
+    check_memory(f"remesh_uniform: level {p.level} ({faces} faces)", FACE_BYTES * faces, "choose a lower level")
     r = remesh_uniform(mesh.vertices, mesh.faces, sphere=sphere, level=p.level)
     progress(0.5, "remeshed")
     report: dict[str, Any] = {"faces": int(len(r["faces"])), "vertices": int(len(r["vertices"])), "level": p.level}

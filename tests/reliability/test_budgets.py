@@ -134,3 +134,8 @@ def test_a_symmetry_grid_past_the_budget_is_refused(monkeypatch):
     monkeypatch.setenv("SYMSPHERE_MEMORY_BUDGET", "64M")
     with pytest.raises(ResourceLimitError, match="symmetry plane on a 256³ voxel grid needs an estimated"):
         symmetry_plane(V, F, resolution=256)
+
+
+def test_a_uniform_level_past_the_budget_is_refused_before_remeshing(work):
+    refused(["remesh", "a.ply", "--sphere", "s.ply", "--level", 8, "-o", "r.ply"], work,
+            ["remesh_uniform: level 8 (1310720 faces) needs an estimated", "SYMSPHERE_MEMORY_BUDGET"], budget="500M")

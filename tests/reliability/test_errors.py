@@ -154,3 +154,11 @@ def test_nothing_is_left_by_refused_runs(work):
                              "--report", "r.json", "--preview", "p.png"], work)
     assert code == 1 and len(lines) == 1 and "8193x8193" in lines[0], lines
     assert snapshot(work) == before
+
+
+@pytest.mark.parametrize("value", ["1e400", "nan", "0"])
+def test_a_batch_timeout_that_is_not_a_finite_positive_number_is_a_usage_error(work, value):
+    before = snapshot(work)
+    code, lines = symsphere(["batch", GRAPH, "a.ply", "-o", "out", "--timeout", value], work)
+    assert code == 2 and "argument --timeout" in lines[-1], lines
+    assert snapshot(work) == before

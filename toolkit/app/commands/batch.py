@@ -18,6 +18,21 @@ DESCRIPTION = ("Run GRAPH once per input mesh: the graph's read node (or --input
                "are up to date (same graph, parameters, input sha256 and symsphere version) are skipped.")
 
 
+def seconds(text: str) -> float:
+    """A positive, finite number of seconds; past ``MAX_TIME_LIMIT`` (a week) it is taken as that."""
+    import math
+
+    from toolkit.io.meshlab import MAX_TIME_LIMIT
+
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: must be a number of seconds") from None
+    if not (value > 0 and math.isfinite(value)):
+        raise argparse.ArgumentTypeError(f"{text!r}: must be a finite number of seconds > 0")
+    return min(value, MAX_TIME_LIMIT)
+
+
 def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("graph", metavar="GRAPH.toml")
     p.add_argument("inputs", nargs="+", metavar="INPUT", help="mesh files, globs (quote them) or folders")
@@ -30,8 +45,9 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("--set", action="append", metavar="NODE.PARAM=VALUE", help="override a parameter")
     from toolkit.app.batch import DEFAULT_TIMEOUT
 
-    p.add_argument("--timeout", type=float, default=DEFAULT_TIMEOUT, metavar="SECONDS",
-                   help=f"an input still running after this long fails (default {DEFAULT_TIMEOUT:g})")
+    p.add_argument("--timeout", type=seconds, default=DEFAULT_TIMEOUT, metavar="SECONDS",
+                   help=f"an input still running after this long fails (default {DEFAULT_TIMEOUT:g}; "
+                        "longer than a week counts as a week)")
     p.add_argument("-q", "--quiet", action="store_true", help="no per-input progress lines")
 
 
