@@ -16,7 +16,7 @@ so their precision does not depend on the shape's scale or place; :func:`read_ex
 stored values and ``geometry_image_read`` decodes them. Float images hold positions as they are.
 
 Writes are atomic: a temporary file in the target folder, then ``os.replace``. File names that
-are not UTF-8 reach OpenImageIO through ``/proc/self/fd`` (:func:`toolkit.native.native_path`).
+are not UTF-8 reach OpenImageIO through a link (:func:`toolkit.native.native_path`).
 The header's declared size is checked against the memory budget before pixels are read.
 """
 
@@ -179,8 +179,8 @@ def write_image(path: str | os.PathLike, spec: Any, pixels: np.ndarray, what: st
 
     oiio = _oiio()
     path = os.path.abspath(os.fspath(path))
-    with atomic_path(path, force=True) as tmp, native_path(tmp, write=True) as name:
-        out = oiio.ImageOutput.create(what.lower() if name != tmp else tmp)  # a /proc name has no extension
+    with atomic_path(path, force=True) as tmp, native_path(tmp) as name:
+        out = oiio.ImageOutput.create(name)
         if out is None:
             raise MeshIOError(f"{path}: OpenImageIO cannot create a {what} writer: {oiio.geterror()}")
         if not out.open(name, spec):

@@ -47,31 +47,30 @@ def captured_fds(fds: tuple[int, ...] = (1,)) -> Iterator[list[str]]:
 
 
 @contextlib.contextmanager
-def native_path(path: str, *, write: bool = False) -> Iterator[str]:
-    """A name for the existing file ``path`` that a native library's UTF-8 string argument accepts.
+def native_path(path: str) -> Iterator[str]:
+    """A name for ``path`` that a native library's UTF-8 string argument accepts, with the same extension.
 
     A file name that is not valid UTF-8 (bytes kept as surrogates by Python) cannot cross into
-    such a binding; the file is then opened here and its ``/proc/self/fd`` name yielded, which
-    names the same file. Without ``/proc`` such a name is refused in one line.
+    such a binding: the file is then reached through a symbolic link with a plain name in a
+    private temporary folder (readers and writers follow it; the extension still picks the
+    format), removed afterwards.
     """
+    path = os.fspath(path)
     try:
-        os.fspath(path).encode("utf-8")
-        utf8 = True
-    except UnicodeEncodeError:
-        utf8 = False
-    if utf8:
-        yield os.fspath(path)
+        path.encode("utf-8")
+        yield path
         return
-    if not os.path.isdir("/proc/self/fd"):
-        from toolkit.errors import MeshIOError
-
-        raise MeshIOError(f"{os.fsencode(path)!r}: the file name is not UTF-8, which this system's image "
-                          "library cannot open; rename the file")
-    fd = os.open(path, os.O_RDWR if write else os.O_RDONLY)
+    except UnicodeEncodeError:
+        pass
+    ext = os.path.splitext(path)[1]
     try:
-        yield f"/proc/self/fd/{fd}"
-    finally:
-        os.close(fd)
+        ext.encode("utf-8")
+    except UnicodeEncodeError:
+        ext = ""
+    with tempfile.TemporaryDirectory(prefix="symsphere-name-") as folder:
+        link = os.path.join(folder, "file" + ext)
+        os.symlink(os.path.abspath(path), link)
+        yield link
 
 
 # ---------------------------------------------------------------- isolated calls

@@ -66,23 +66,31 @@ def test_render_sizes_are_checked_in_the_library_too(monkeypatch):
 NAME = b"sp\xffot"  # not UTF-8
 
 
-@pytest.mark.parametrize("command", ["gim", "report", "batch"])
+@pytest.mark.parametrize("command", ["gim", "report", "batch", "remesh", "compare", "native"])
 def test_file_names_that_are_not_utf8_work(work, command):
     folder = os.fsencode(work)
     shutil.copy(REPO / "examples" / "spot.obj", os.path.join(folder, NAME + b".obj"))
+    write_mesh(icosphere(1), os.fsdecode(os.path.join(folder, NAME + b".3ds")))  # read by MeshLab
     inp = NAME + b".obj"
-    args = {"gim": ["gim", inp, "--size", 9, "-o", NAME + b".exr"],
+    args = {"gim": ["gim", inp, "--size", 9, "-o", NAME + b".exr", "-q"],
             "report": ["report", inp, "-o", NAME + b"_report"],
-            "batch": ["batch", GRAPH, inp, "-o", b"out"]}[command]
-    code, lines = symsphere([*args, "-q"] if command != "report" else args, work)
+            "batch": ["batch", GRAPH, inp, "-o", b"out", "-q"],
+            "remesh": ["remesh", inp, "--level", 1, "-o", NAME + b"_r.obj"],  # written by MeshLab
+            "compare": ["compare", inp, "--methods", "symmetry", "-o", NAME + b"_c"],
+            "native": ["check", NAME + b".3ds"]}[command]
+    code, lines = symsphere(args, work)
     assert code == 0, lines
-    if command == "gim":
+    if command == "remesh":
+        assert read_mesh(os.fsdecode(os.path.join(folder, NAME + b"_r.obj"))).n_faces == 80
+    elif command == "compare":
+        assert os.path.getsize(os.path.join(folder, NAME + b"_c", b"compare.html")) > 0
+    elif command == "gim":
         code, lines = symsphere(["gim-mesh", NAME + b".exr", "-o", NAME + b".ply"], work)
         assert code == 0, lines
         assert read_mesh(os.fsdecode(os.path.join(folder, NAME + b".ply"))).n_faces == 2 * 8 * 8
     elif command == "report":
         assert os.path.getsize(os.path.join(folder, NAME + b"_report", b"report.html")) > 0
-    else:
+    elif command == "batch":
         assert os.path.exists(os.path.join(folder, b"out", NAME, b"sphere.ply"))
         assert NAME in open(os.path.join(folder, b"out", b"batch_summary.csv"), "rb").read()
 
@@ -129,7 +137,7 @@ def test_view_on_a_dead_display_is_one_line(work):
 @pytest.mark.parametrize("exc, code, phrase", [
     (MemoryError("Unable to allocate 8 GiB"), 1, "error: out of memory (Unable to allocate 8 GiB)"),
     ("multi-line", 1, "FilterRuntimeError: first; second"),
-    (UnicodeEncodeError("utf-8", "a\udcffb.obj", 1, 2, "surrogates not allowed"), 1, "is not valid UTF-8"),
+    (UnicodeEncodeError("utf-8", "a\udcffb.obj", 1, 2, "surrogates not allowed"), 1, "holds bytes that are not UTF-8 (b'\\xff')"),
     (KeyError("bug"), 3, "internal error: KeyError"),
 ])
 def test_the_cli_turns_every_failure_into_one_line(monkeypatch, capsys, exc, code, phrase):

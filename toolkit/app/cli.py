@@ -111,9 +111,9 @@ def _main(argv: list[str]) -> int:
     except UnicodeError as exc:
         if os.environ.get("SYMSPHERE_DEBUG") or "surrogates" not in str(exc):
             return _internal(exc)
-        text = exc.object[max(exc.start - 20, 0):exc.end + 20] if isinstance(exc, UnicodeEncodeError) else ""
-        _say(f"error: a file name is not valid UTF-8 ({os.fsencode(text)!r}), which this step cannot "
-             "handle; rename the file")
+        raw = os.fsencode(exc.object[exc.start:exc.end]) if isinstance(exc, UnicodeEncodeError) else b""
+        _say(f"error: a file name holds bytes that are not UTF-8 ({raw!r}), which this step cannot write "
+             "as text; rename the file")
         return 1
     except SystemExit as exc:  # argparse: --help (0) and bad usage (2)
         return int(exc.code or 0) if isinstance(exc.code, int) or exc.code is None else 2

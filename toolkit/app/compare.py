@@ -242,7 +242,7 @@ def _write_outputs(surface: Mesh, label: str, rows: list[dict[str, Any]], sphere
                 say(f"{name}: pictures")
         page = build_compare_html(title=f"symsphere compare: {stem}", label=label, n_vertices=surface.n_vertices,
                                   n_faces=surface.n_faces, rows=rows, images=images)
-        with open(os.path.join(tmp, "compare.html"), "w", encoding="utf-8") as fh:
+        with open(os.path.join(tmp, "compare.html"), "w", encoding="utf-8", errors="surrogateescape") as fh:
             fh.write(page)
         table = [{k: v for k, v in row.items() if k not in ("report", "measures")} for row in rows]
         with open(os.path.join(tmp, "compare.json"), "w", encoding="utf-8") as fh:

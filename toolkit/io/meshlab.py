@@ -21,6 +21,7 @@ import numpy as np
 
 from toolkit.errors import MeshIOError, MissingDependencyError, ParamError
 from toolkit.mesh import Mesh
+from toolkit.native import native_path
 
 if TYPE_CHECKING:
     from toolkit.io.text import Scan
@@ -99,13 +100,14 @@ def read_meshlab(path: str, expect: Scan | None = None) -> Mesh:
     reader's vertex and triangle counts must match it. Crashes, time-outs, reader errors and
     mismatches raise :class:`MeshIOError`.
     """
-    from toolkit.native import ChildError, run_isolated
+    from toolkit.native import ChildError, native_path, run_isolated
 
     if importlib.util.find_spec("pymeshlab") is None:
         raise MissingDependencyError(f"{path}: reading this format needs pymeshlab: pip install pymeshlab")
     limit = read_time_limit(os.path.getsize(path))
     try:
-        result = run_isolated("toolkit.io.meshlab:_load", path, time_limit=limit)
+        with native_path(path) as name:  # a file name that is not UTF-8 reaches MeshLab through a link
+            result = run_isolated("toolkit.io.meshlab:_load", name, time_limit=limit)
     except ChildError as exc:
         if exc.kind == "timeout":
             raise MeshIOError(f"{path}: cannot read: the MeshLab reader {exc} (the limit grows with the file "
@@ -151,7 +153,8 @@ def write_meshlab(mesh: Mesh, path: str) -> None:
     ms = pymeshlab.MeshSet()
     ms.add_mesh(m)
     try:
-        ms.save_current_mesh(path, save_vertex_color="color" in mesh.vertex_attrs) \
-            if path.lower().endswith((".obj", ".off", ".ply")) else ms.save_current_mesh(path)
+        with native_path(path) as name:  # a file name that is not UTF-8 reaches MeshLab through a link
+            ms.save_current_mesh(name, save_vertex_color="color" in mesh.vertex_attrs) \
+                if path.lower().endswith((".obj", ".off", ".ply")) else ms.save_current_mesh(name)
     except Exception as exc:
         raise MeshIOError(f"{path}: cannot write: {exc}") from None
