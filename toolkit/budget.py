@@ -21,7 +21,7 @@ import resource
 
 from toolkit.errors import ParamError, ResourceLimitError
 
-__all__ = ["BUDGET_ENV", "memory_budget", "check_memory", "format_bytes", "parse_bytes"]
+__all__ = ["BUDGET_ENV", "memory_budget", "check_memory", "format_bytes", "parse_bytes", "vm_size"]
 
 BUDGET_ENV = "SYMSPHERE_MEMORY_BUDGET"
 # Without SYMSPHERE_MEMORY_BUDGET one step may plan at most this share of the physical memory.
@@ -56,7 +56,7 @@ def _meminfo() -> dict[str, int]:
         return {}
 
 
-def _vm_size() -> int:
+def vm_size() -> int:
     """Bytes of address space this process holds now (``VmSize``)."""
     try:
         with open("/proc/self/status") as f:
@@ -99,7 +99,7 @@ def memory_budget() -> tuple[int, str]:
         limits.append((info["MemAvailable"], "the memory available"))
     soft, _ = resource.getrlimit(resource.RLIMIT_AS)
     if soft != resource.RLIM_INFINITY:
-        limits.append((max(soft - _vm_size(), 0), "the room under the address-space limit (ulimit -v)"))
+        limits.append((max(soft - vm_size(), 0), "the room under the address-space limit (ulimit -v)"))
     room = _cgroup_room()
     if room is not None:
         limits.append((room, "the room under the control group's memory.max"))

@@ -74,6 +74,10 @@ def native_path(path: str) -> Iterator[str]:
 
 
 # ---------------------------------------------------------------- isolated calls
+# Address space an isolated call may map for the libraries it imports (code, not data), on top
+# of its memory limit.
+CHILD_LIBRARY_ROOM = 2 << 30
+
 class ChildError(Exception):
     """An isolated call failed: the child raised, crashed or ran out of time (``str`` says which).
 
@@ -87,7 +91,7 @@ class ChildError(Exception):
         self.exc_type = exc_type
 
 
-def run_isolated(func: str, *args: Any, time_limit: float) -> Any:
+def run_isolated(func: str, *args: Any, time_limit: float, memory_limit: int | None = None) -> Any:
     """Call ``func`` (``"module:function"``) with ``args`` in a fresh Python process; return its result.
 
     For native code that may crash or hang on hostile input. The child is a new interpreter
@@ -95,7 +99,9 @@ def run_isolated(func: str, *args: Any, time_limit: float) -> Any:
     ``time_limit`` seconds, also kills itself after that time (``alarm``) and dies with its
     parent (``PR_SET_PDEATHSIG`` on Linux). Arguments and the result travel pickled over pipes;
     the child's stdout is discarded and the tail of its stderr is kept for error messages.
-    Raises :class:`ChildError`.
+    With ``memory_limit`` (bytes) the call may grow the child's address space by at most that
+    much (plus ``CHILD_LIBRARY_ROOM`` for the libraries it loads): an allocation past it fails in
+    the child, not in the machine. Raises :class:`ChildError`.
     """
     import pickle
     import subprocess
@@ -104,7 +110,7 @@ def run_isolated(func: str, *args: Any, time_limit: float) -> Any:
     try:
         proc = subprocess.Popen(
             [sys.executable, "-c", "from toolkit.native import _child_main; _child_main()",
-             str(os.getpid()), str(write_fd), repr(float(time_limit))],
+             str(os.getpid()), str(write_fd), repr(float(time_limit)), str(int(memory_limit or 0))],
             stdin=subprocess.PIPE, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
             pass_fds=(write_fd,), env=_child_env())
     except OSError as exc:
@@ -219,6 +225,20 @@ def _die_with_parent(parent_pid: int) -> None:
         os._exit(1)
 
 
+def _limit_address_space(room: int) -> None:
+    """Let this process's address space grow by at most ``room`` bytes from now (``RLIMIT_AS``)."""
+    import resource
+
+    from toolkit.budget import vm_size
+
+    soft, hard = resource.getrlimit(resource.RLIMIT_AS)
+    limit = vm_size() + room
+    if hard != resource.RLIM_INFINITY:
+        limit = min(limit, hard)
+    if soft == resource.RLIM_INFINITY or limit < soft:
+        resource.setrlimit(resource.RLIMIT_AS, (limit, hard))
+
+
 def _child_main() -> None:
     """Entry point of :func:`run_isolated`'s child: ``argv = [parent pid, result fd, time limit]``."""
     import faulthandler
@@ -226,6 +246,7 @@ def _child_main() -> None:
     import pickle
 
     parent_pid, result_fd, time_limit = int(sys.argv[1]), int(sys.argv[2]), float(sys.argv[3])
+    memory_limit = int(sys.argv[4]) if len(sys.argv) > 4 else 0
     _die_with_parent(parent_pid)
     faulthandler.disable()  # a crash is reported by the parent, in one line
     if hasattr(signal, "alarm"):  # a backstop that needs no parent: the default SIGALRM action kills
@@ -234,6 +255,8 @@ def _child_main() -> None:
     with os.fdopen(result_fd, "wb") as out:
         try:
             func, args = pickle.load(sys.stdin.buffer)
+            if memory_limit > 0:
+                _limit_address_space(memory_limit + CHILD_LIBRARY_ROOM)
             module, _, name = func.partition(":")
             result: tuple = ("ok", getattr(importlib.import_module(module), name)(*args))
         except BaseException as exc:  # report every failure to the parent

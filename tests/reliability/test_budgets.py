@@ -139,3 +139,13 @@ def test_a_symmetry_grid_past_the_budget_is_refused(monkeypatch):
 def test_a_uniform_level_past_the_budget_is_refused_before_remeshing(work):
     refused(["remesh", "a.ply", "--sphere", "s.ply", "--level", 8, "-o", "r.ply"], work,
             ["remesh_uniform: level 8 (1310720 faces) needs an estimated", "SYMSPHERE_MEMORY_BUDGET"], budget="500M")
+
+
+# ------------------------------------------------------------------ native readers
+def test_an_isolated_native_call_cannot_allocate_past_its_memory_limit():
+    """The child that runs a native reader gets the memory budget as an address-space limit."""
+    from toolkit.native import ChildError, run_isolated
+
+    with pytest.raises(ChildError, match="MemoryError"):
+        run_isolated("numpy:empty", (2**30,), time_limit=60, memory_limit=2**30)  # 8 GiB asked, 1 GiB allowed
+    assert run_isolated("numpy:zeros", (1000,), time_limit=60, memory_limit=2**30).shape == (1000,)

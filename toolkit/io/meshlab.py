@@ -19,6 +19,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from toolkit.budget import memory_budget
 from toolkit.errors import MeshIOError, MissingDependencyError, ParamError
 from toolkit.mesh import Mesh
 from toolkit.native import native_path
@@ -107,7 +108,7 @@ def read_meshlab(path: str, expect: Scan | None = None) -> Mesh:
     limit = read_time_limit(os.path.getsize(path))
     try:
         with native_path(path) as name:  # a file name that is not UTF-8 reaches MeshLab through a link
-            result = run_isolated("toolkit.io.meshlab:_load", name, time_limit=limit)
+            result = run_isolated("toolkit.io.meshlab:_load", name, time_limit=limit, memory_limit=memory_budget()[0])
     except ChildError as exc:
         if exc.kind == "timeout":
             raise MeshIOError(f"{path}: cannot read: the MeshLab reader {exc} (the limit grows with the file "
