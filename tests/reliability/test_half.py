@@ -62,3 +62,18 @@ def test_a_hostile_position_frame_is_refused(shape, tmp_path, scale):
 
     write_geometry_image(str(tmp_path / "h.exr"), record)
     refused(["gim-mesh", "h.exr", "-o", "m.ply"], tmp_path, ["h.exr: header position_offset", "position_scale"])
+
+
+@pytest.mark.parametrize("args, phrase", [
+    (["gim", "s.ply", "--sphere", "s.ply", "--size", 17, "--max-size", 9, "-o", "g.exr"],
+     "--max-size applies only when --error picks the size"),
+    (["remesh", "s.ply", "--sphere", "s.ply", "--level", 2, "--max-faces", 100, "-o", "r.ply"],
+     "--max-faces applies only to the adaptive remesh"),
+    (["remesh", "s.ply", "--sphere", "s.ply", "--level", 2, "--max-level", 3, "-o", "r.ply"],
+     "--max-level applies only to the adaptive remesh"),
+])
+def test_options_the_chosen_mode_would_ignore_are_usage_errors(tmp_path, args, phrase):
+    write_mesh(ellipsoid((1.0, 0.7, 0.5), 2), str(tmp_path / "s.ply"))
+    code, lines = symsphere(args, tmp_path)
+    assert code == 2 and len(lines) == 1 and phrase in lines[0], lines
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["s.ply"]

@@ -15,7 +15,7 @@ from typing import Any
 from toolkit import registry
 from toolkit.params import Bool, Choice, parse_cli_value
 
-__all__ = ["add_filter_options", "filter_params", "flag_for"]
+__all__ = ["add_filter_options", "filter_params", "flag_for", "refuse_unused"]
 
 _DEST = "_filter_option__"
 
@@ -68,3 +68,13 @@ def filter_params(args: argparse.Namespace, filter_id: str, *, where: str = "") 
     spec.check_params(dict(given), where or filter_id)
     return given
 
+
+def refuse_unused(command: str, given: Iterable[str], why: str) -> None:
+    """A usage error (exit 2) naming options given that the chosen mode would ignore, instead of ignoring them."""
+    import sys
+
+    flags = [flag_for(name) for name in given]
+    if flags:
+        print(f"symsphere {command}: error: {' '.join(flags)} {'applies' if len(flags) == 1 else 'apply'} "
+              f"only {why}", file=sys.stderr)
+        raise SystemExit(2)

@@ -47,7 +47,7 @@ def configure(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from toolkit import registry
     from toolkit.app.inputs import PARAMETERIZE, mesh_with_sphere
-    from toolkit.app.options import filter_params
+    from toolkit.app.options import filter_params, refuse_unused
     from toolkit.app.progress import StageProgress
     from toolkit.errors import ParamError, SymsphereError
     from toolkit.execute import run_filter
@@ -55,6 +55,8 @@ def run(args: argparse.Namespace) -> int:
     from toolkit.io.paths import check_outputs
 
     params = filter_params(args, FILTER, where=NAME)
+    if "size" in params:
+        refuse_unused(NAME, [k for k in ("max_size",) if k in params], "when --error picks the size")
     balance = filter_params(args, PARAMETERIZE, where=NAME).get("balance")
     if args.half:
         params["pixel_type"] = "half"

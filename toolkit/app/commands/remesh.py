@@ -28,7 +28,7 @@ def configure(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from toolkit import registry
     from toolkit.app.inputs import mesh_with_sphere
-    from toolkit.app.options import filter_params
+    from toolkit.app.options import filter_params, refuse_unused
     from toolkit.errors import SymsphereError
     from toolkit.execute import run_filter
     from toolkit.io import write_mesh
@@ -38,6 +38,7 @@ def run(args: argparse.Namespace) -> int:
     uniform = filter_params(args, UNIFORM, where=NAME)
     adaptive = filter_params(args, ADAPTIVE, where=NAME)
     if "level" in uniform:
+        refuse_unused(NAME, [k for k in ("max_level", "max_faces") if k in adaptive], "to the adaptive remesh (--error)")
         spec, params = registry.get(UNIFORM), dict(uniform, measure=True)
     else:
         spec, params = registry.get(ADAPTIVE), adaptive
