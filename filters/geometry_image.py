@@ -31,7 +31,7 @@ The output mesh is the rebuilt one (``(n - 1)² + 2`` vertices, closed genus 0, 
 ``path`` set the image is also written as an EXR file (atomically), with the layout, map, bbox,
 source fingerprint, params and measured error in its header. Half images store positions relative
 to the input's bounding box (:mod:`geometryimage.precision`), so the size and the relative error
-do not depend on the shape's scale or place. Each size is checked against the memory budget
+do not depend on the shape's scale or position (within float32's reach). Each size is checked against the memory budget
 (:mod:`geometryimage.memory`) before it is sampled.
 """
 

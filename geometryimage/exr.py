@@ -12,7 +12,7 @@ numbers, sequences of numbers float vectors (``bbox``), anything else (dicts: ``
 
 Half images store positions relative to the bounding box (``P.X P.Y P.Z`` hold
 ``(P - position_offset) / position_scale``, both in the header; :mod:`geometryimage.precision`),
-so their precision does not depend on the shape's scale or place; :func:`read_exr` returns the
+so their precision does not depend on the shape's scale or position; :func:`read_exr` returns the
 stored values and ``geometry_image_read`` decodes them. Float images hold positions as they are.
 
 Writes are atomic: a temporary file in the target folder, then ``os.replace``. File names that

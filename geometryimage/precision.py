@@ -7,6 +7,9 @@ the bounding-box centre and ``scale`` its largest half-extent, so ``Q`` lies in 
 every scale; ``offset`` and ``scale`` are rounded to float32 (as the EXR header holds them) and
 travel in the header as ``position_offset`` and ``position_scale``. Decoding is
 ``P = Q · scale + offset`` in float64, rounded to float32 (the image "as stored").
+
+The image in memory holds float32 positions, as a float image does: a shape farther from the
+origin than about a thousand times its size keeps fewer bits there, whatever the pixel type.
 """
 
 from __future__ import annotations
