@@ -32,7 +32,7 @@ __all__ = ["Renderer", "get_renderer", "render_scene", "render_views", "check_fr
 MAX_SIDE = 16384
 # Peak bytes per framebuffer pixel of each backend (colour, depth, the float copy that is
 # box-filtered), with a margin: the model behind the memory check.
-PIXEL_BYTES = {"open3d": 32, "software": 96, "polyscope": 32}
+PIXEL_BYTES = {"open3d": 32, "software": 96, "polyscope": 96}
 
 
 def check_frame(width: int, height: int, *, supersample: int = 2, backend: str = "software",
