@@ -24,6 +24,8 @@ def symsphere(args, cwd, *, limit=None, budget=None, env=None, timeout=600):
     environ.pop("SYMSPHERE_MEMORY_BUDGET", None)
     if budget is not None:
         environ["SYMSPHERE_MEMORY_BUDGET"] = budget
+    if limit is not None:  # thread pools reserve address space per core; keep the child's start-up small
+        environ.setdefault("OPENBLAS_NUM_THREADS", "2")
 
     def bound():
         if limit is not None:
