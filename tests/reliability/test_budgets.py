@@ -116,7 +116,8 @@ def test_the_symmetry_sampling_of_needles_stays_small(work):
     np.save(work / "f.npy", F)
     script = ("import numpy as np, resource\nfrom filters.symmetry_plane import symmetry_plane\n"
               "r = symmetry_plane(np.load('v.npy'), np.load('f.npy'))\nprint(r['asymmetry'], *r['normal'])\n")
-    proc = subprocess.run([sys.executable, "-c", script], cwd=work, env={**os.environ, "PYTHONPATH": str(REPO)},
+    env = {**os.environ, "PYTHONPATH": str(REPO), "OPENBLAS_NUM_THREADS": "2"}
+    proc = subprocess.run([sys.executable, "-c", script], cwd=work, env=env,
                           preexec_fn=lambda: resource.setrlimit(resource.RLIMIT_AS, (3 * GB // 2, 3 * GB // 2)),
                           capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr[-500:]
