@@ -32,7 +32,10 @@ The output mesh is the rebuilt one (``(n - 1)² + 2`` vertices, closed genus 0, 
 ``sphere`` (its node's sphere point), ``normal`` and ``color``; the image itself is in
 ``meta["geometry_image"]`` = ``{"array": (n, n, C) float32, "channels": [...], ...}``. With
 ``path`` set the image is also written as an EXR file (atomically), with the layout, map, bbox,
-source fingerprint, params and measured error in its header.
+source fingerprint, params and measured error in its header. Half images store positions relative
+to the input's bounding box (:mod:`geometryimage.precision`), so the size and the relative error
+do not depend on the shape's scale or position (within float32's reach). Each size is checked against the memory budget
+(:mod:`geometryimage.memory`) before it is sampled.
 """
 
 from __future__ import annotations
@@ -46,7 +49,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from geometryimage.exr import write_geometry_image
+from geometryimage.memory import check_image_memory
 from geometryimage.octahedral import MAPS, is_valid_size
+from geometryimage.precision import decode_positions, encode_positions, position_frame
 from geometryimage.reconstruct import DIAGONALS, mesh_from_image, reconstruct
 from geometryimage.sample import sample
 from toolkit import __version__
@@ -98,6 +103,11 @@ class GeometryImage:
         shorter diagonals would flip a face of the warped points gets the octahedral points:
         the warp keeps only the fixed pattern's triangles positive, while the octahedral map's
         points keep every cell positive under either diagonal.
+    position_frame : (offset (3,), scale) or None
+        For half images: positions are stored as ``(P - offset) / scale``
+        (:mod:`geometryimage.precision`); None for float.
+    stored_positions : (n, n, 3) float16 or None
+        For half images: the stored ``P`` channels, exactly as the EXR file holds them.
     tried : list of dict
         Every size tried: ``size``, ``hausdorff`` (None if rejected early) and, for a size rejected
         early, ``vertex_bound`` (the input's vertices' largest distance to the rebuilt mesh) and
@@ -119,11 +129,14 @@ class GeometryImage:
     sphere: NDArray[np.float64] | None = None
     diagonal: str = "shorter"
     sphere_source: str = "octahedral"
+    position_frame: tuple[NDArray[np.float64], float] | None = None
+    stored_positions: NDArray[np.float16] | None = None
 
 
 def _valid_size_or_raise(name: str, n: int) -> None:
     if not is_valid_size(n):
-        raise ValueError(f"`{name}` must be 2^k + 1 (3, 5, 9, ..., 1025), got {n}")
+        raise ValueError(f"`{name}` must be 2^k + 1 (3, 5, 9, ..., 1025, ...), got {n}")
+
 
 
 def geometry_image(
@@ -231,19 +244,29 @@ def geometry_image(
     if normals is None:
         normals = Mesh(V, F).vertex_normals
     bbox_diagonal = float(np.linalg.norm(V.max(axis=0) - V.min(axis=0)))
+    check_image_memory(sizes[0], samples, equalize_size if equalize != "off" else 0)  # before any work
     locator = SphereLocator(S, F)
     dtype = PIXEL_DTYPES[pixel_type]
+    frame = position_frame(V) if pixel_type == "half" else None  # half: relative to the bbox, at any scale
     warp, warp_info = _warp(V, F, locator, equalize, equalize_size, equalize_sweeps)
 
     tried: list[dict[str, Any]] = []
     best = None
     reference = SampledSurface(V, F, samples=samples, seed=seed)  # sampled and its BVH built once
     for k, n in enumerate(sizes):
+        check_image_memory(n, samples, equalize_size if equalize != "off" else 0)
         if progress is not None:  # the share of candidate sizes reached; a search that meets the bound ends early
             progress(0.9 * k / len(sizes), f"size {n}x{n}")
         raw, channels = sample(V, F, S, size=n, mapping=mapping, normals=normals, attributes=attributes,
                                locator=locator, warp=warp)
-        image = raw.astype(dtype).astype(np.float32)      # what is stored
+        stored = None
+        if frame is None:
+            image = raw.astype(dtype).astype(np.float32)  # what is stored
+        else:  # half: positions relative to the bbox, the other channels as they are
+            stored = encode_positions(raw[:, :, :3], *frame)
+            image = np.empty(raw.shape, np.float32)
+            image[:, :, :3] = decode_positions(stored, *frame)
+            image[:, :, 3:] = raw[:, :, 3:].astype(np.float16)
         v_rec, f_rec, vertex_node = reconstruct(image[:, :, :3], diagonal=diagonal)
         entry: dict[str, Any] = {"size": n, "vertex_bound": None, "hausdorff": None}
         # A size below the largest is rejected as soon as part of the measurement exceeds the
@@ -257,10 +280,10 @@ def geometry_image(
             continue
         entry["hausdorff"] = measured["hausdorff"]
         tried.append(entry)
-        best = (n, image, channels, v_rec, f_rec, vertex_node, measured)
+        best = (n, image, channels, v_rec, f_rec, vertex_node, measured, stored)
         if error is None or measured["hausdorff"] <= error:
             break
-    n, image, channels, v_rec, f_rec, vertex_node, measured = best
+    n, image, channels, v_rec, f_rec, vertex_node, measured, stored = best
     rms = measured["rms"]
     psnr = float(20.0 * math.log10(bbox_diagonal / rms)) if rms > 0 else float("inf")
     met = None if error is None else bool(measured["hausdorff"] <= error)
@@ -270,7 +293,8 @@ def geometry_image(
     return GeometryImage(image=image, channels=channels, size=n, vertices=v_rec, faces=f_rec,
                          vertex_node=vertex_node, measured=measured, psnr=psnr, error_met=met, tried=tried,
                          equalize=warp_info, sphere=sphere_out, diagonal=diagonal,
-                         sphere_source="octahedral" if sphere_out is None else "warped")
+                         sphere_source="octahedral" if sphere_out is None else "warped",
+                         position_frame=frame, stored_positions=stored)
 
 
 def _warp(V, F, locator, mode: str, size: int, sweeps: int):
@@ -290,7 +314,7 @@ def _warp(V, F, locator, mode: str, size: int, sweeps: int):
 
 
 # ------------------------------------------------------------------------------- filter
-SIZES = "2^k + 1 (3, 5, 9, 17, ..., 1025)"
+SIZES = "2^k + 1 (3, 5, 9, 17, ..., 8193; the memory budget refuses sizes too large for it)"
 
 
 def _size_or_zero(n: int) -> bool:
@@ -302,7 +326,8 @@ FILTER = FilterSpec(
     summary="Octahedral geometry image (positions, normals, colours) with error-bound size control and EXR export.",
     params=(
         Int("size", default=0, min=0, max=8193, rule=_size_or_zero, rule_doc=f"{SIZES}, or 0 to choose by error",
-            doc="Image size 2^k + 1 (3, 5, 9, ..., 1025); 0 = the smallest size whose rebuilt mesh is within `error`."),
+            doc="Image size 2^k + 1 (3, 5, 9, ..., 8193, within the memory budget); "
+                "0 = the smallest size whose rebuilt mesh is within `error`."),
         Length("error", default=Pct(0.5), relative_to="bbox_diagonal", min=0, max=Pct(100),
                doc="Bound on the measured two-sided Hausdorff distance between input and rebuilt mesh: "
                    "mesh units, or percent of the input bounding-box diagonal."),
@@ -397,8 +422,13 @@ def _apply(mesh, p, progress):
         "filter": f"{FILTER.id}@{FILTER.version}",
     }
     header["software"] = f"symsphere {__version__}"
+    if gim.position_frame is not None:
+        header["position_offset"] = [float(x) for x in gim.position_frame[0]]
+        header["position_scale"] = gim.position_frame[1]
     meta = dict(mesh.meta)
     meta["geometry_image"] = record = {"array": gim.image, "channels": list(gim.channels), **header, "path": ""}
+    if gim.stored_positions is not None:
+        record["stored_positions"] = gim.stored_positions
     if p.path:
         progress(0.9, "writing EXR")
         record["path"] = write_geometry_image(p.path, record, force=p.force)

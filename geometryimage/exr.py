@@ -10,7 +10,14 @@ Metadata goes into header attributes named ``symsphere:<key>``: strings stay str
 numbers, sequences of numbers float vectors (``bbox``), anything else (dicts: ``params``,
 ``error``) a JSON string. :func:`read_exr` returns them decoded again.
 
-Writes are atomic: a temporary file in the target folder, then ``os.replace``.
+Half images store positions relative to the bounding box (``P.X P.Y P.Z`` hold
+``(P - position_offset) / position_scale``, both in the header; :mod:`geometryimage.precision`),
+so their precision does not depend on the shape's scale or position; :func:`read_exr` returns the
+stored values and ``geometry_image_read`` decodes them. Float images hold positions as they are.
+
+Writes are atomic: a temporary file in the target folder, then ``os.replace``. File names that
+are not UTF-8 reach OpenImageIO through a link (:func:`toolkit.native.native_path`).
+The header's declared size is checked against the memory budget before pixels are read.
 """
 
 from __future__ import annotations
@@ -24,8 +31,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from geometryimage.channels import canonical_channel_order
+from geometryimage.memory import check_read_memory
 from toolkit.errors import MeshIOError, MissingDependencyError
 from toolkit.io.jsonfile import json_value
+from toolkit.native import native_path
 
 __all__ = ["write_exr", "write_geometry_image", "read_exr", "COMPRESSIONS", "PREFIX"]
 
@@ -170,11 +179,11 @@ def write_image(path: str | os.PathLike, spec: Any, pixels: np.ndarray, what: st
 
     oiio = _oiio()
     path = os.path.abspath(os.fspath(path))
-    with atomic_path(path, force=True) as tmp:
-        out = oiio.ImageOutput.create(tmp)
+    with atomic_path(path, force=True) as tmp, native_path(tmp) as name:
+        out = oiio.ImageOutput.create(name)
         if out is None:
             raise MeshIOError(f"{path}: OpenImageIO cannot create a {what} writer: {oiio.geterror()}")
-        if not out.open(tmp, spec):
+        if not out.open(name, spec):
             raise MeshIOError(f"{path}: cannot open for writing: {out.geterror()}")
         ok = out.write_image(pixels)
         err = out.geterror()
@@ -194,11 +203,23 @@ def write_geometry_image(path: str, image: Mapping[str, Any], *, force: bool = F
     from toolkit.io.atomic import check_output_path
 
     check_output_path(os.fspath(path), force)
-    header = {k: v for k, v in image.items() if k not in ("array", "channels", "path")}
+    header = {k: v for k, v in image.items() if k not in ("array", "channels", "path", "stored_positions")}
     params = dict(header.get("params", {}), path=os.fspath(path))
     header["params"] = params
-    return write_exr(path, image["array"], image["channels"], metadata=header,
-                     dtype=params.get("pixel_type", "float"), compression=params.get("compression", "zip"))
+    dtype = params.get("pixel_type", "float")
+    array = image["array"]
+    if dtype == "half" and "position_scale" in header:  # P channels as stored: relative to the bbox
+        from geometryimage.precision import encode_positions
+
+        channels = list(image["channels"])
+        p_idx = [channels.index(c) for c in ("P.X", "P.Y", "P.Z")]
+        stored = image.get("stored_positions")
+        if stored is None:
+            stored = encode_positions(array[:, :, p_idx], header["position_offset"], header["position_scale"])
+        array = np.array(array, np.float32)
+        array[:, :, p_idx] = stored
+    return write_exr(path, array, image["channels"], metadata=header,
+                     dtype=dtype, compression=params.get("compression", "zip"))
 
 def read_exr(
     path: str | os.PathLike, *, backend: str = "oiio"
@@ -226,9 +247,9 @@ def read_exr(
     MeshIOError
         Missing or unreadable file.
     """
-    path = os.fspath(path)
-    if not os.path.isfile(path):
-        raise MeshIOError(f"{path}: file not found")
+    from toolkit.io import regular_file
+
+    path = regular_file(os.fspath(path))  # a pipe or device is never opened
     if backend == "oiio":
         names, planes, header, pixel, compression = _read_oiio(path)
     elif backend == "openexr":
@@ -249,12 +270,18 @@ def read_exr(
 
 
 def _read_oiio(path: str):
+    with native_path(path) as name:
+        return _read_oiio_name(path, name)
+
+
+def _read_oiio_name(path: str, name: str):
     oiio = _oiio()
-    inp = oiio.ImageInput.open(path)
+    inp = oiio.ImageInput.open(name)
     if inp is None:
         raise MeshIOError(f"{path}: cannot read: {oiio.geterror()}")
     try:
         spec = inp.spec()
+        check_read_memory(path, spec.width, spec.height, spec.nchannels)  # the header's size, before the pixels
         data = inp.read_image(format="float")
         if data is None:
             raise MeshIOError(f"{path}: reading pixels failed: {inp.geterror()}")
@@ -273,8 +300,21 @@ def _read_openexr(path: str):
         import OpenEXR
     except ImportError as exc:
         raise MissingDependencyError(f"reading EXR with backend 'openexr' needs OpenEXR: pip install OpenEXR ({exc})") from None
+    with native_path(path) as name:
+        return _read_openexr_name(path, name, OpenEXR)
+
+
+def _read_openexr_name(path: str, name: str, OpenEXR):
     try:
-        with OpenEXR.File(path, separate_channels=True) as f:
+        with OpenEXR.File(name, header_only=True) as f:  # the declared size, before the pixels
+            head = f.header()
+            lo, hi = (np.asarray(c, np.int64) for c in head["dataWindow"])
+            n_channels = len(head.get("channels") or ())
+    except (OSError, RuntimeError, KeyError, ValueError) as exc:
+        raise MeshIOError(f"{path}: cannot read with OpenEXR: {exc}") from None
+    check_read_memory(path, int(hi[0] - lo[0] + 1), int(hi[1] - lo[1] + 1), n_channels)
+    try:
+        with OpenEXR.File(name, separate_channels=True) as f:
             header = dict(f.header())
             chans = f.channels()
             names = list(chans)

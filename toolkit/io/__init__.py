@@ -27,7 +27,8 @@ from toolkit.io.ply import read_ply, write_ply
 from toolkit.io.text import nonfinite_rows
 from toolkit.mesh import Mesh
 
-__all__ = ["read_mesh", "write_mesh", "readable_extensions", "writable_extensions", "UV_EXTENSIONS"]
+__all__ = ["read_mesh", "write_mesh", "readable_extensions", "writable_extensions", "UV_EXTENSIONS",
+           "regular_file"]
 
 #: Formats that keep per-corner UVs (the face attribute ``wedge_uv`` of a UV atlas).
 UV_EXTENSIONS = (".ply", ".obj")
@@ -66,6 +67,22 @@ def read_mesh(path: str | os.PathLike) -> Mesh:
     return mesh.with_attrs(meta={"source": os.path.abspath(path)})
 
 
+def regular_file(path: str) -> str:
+    """``path`` when it names a regular file; a pipe, socket or device raises :class:`MeshIOError`, unopened
+    (opening a pipe blocks until something writes into it). Every input file passes here first."""
+    try:
+        mode = os.stat(path).st_mode
+    except FileNotFoundError:
+        raise MeshIOError(f"{path}: file not found") from None
+    except OSError as exc:
+        raise MeshIOError(f"{path}: cannot read: {exc.strerror or exc}") from None
+    if stat.S_ISDIR(mode):
+        raise MeshIOError(f"{path}: is a folder, not a file")
+    if not stat.S_ISREG(mode):
+        raise MeshIOError(f"{path}: not a regular file (a pipe, socket or device); only files are read")
+    return path
+
+
 def _check_file(path: str, ext: str) -> None:
     try:
         st = os.stat(path)
@@ -78,7 +95,7 @@ def _check_file(path: str, ext: str) -> None:
     if ext not in readable_extensions():
         raise MeshIOError(f"{path}: unknown mesh format '{ext}'; readable: {', '.join(readable_extensions())}")
     if not stat.S_ISREG(st.st_mode):
-        raise MeshIOError(f"{path}: not a regular file (a pipe or device?); give a mesh file")
+        raise MeshIOError(f"{path}: not a regular file (a pipe, socket or device); only files are read")
     if st.st_size == 0:
         raise MeshIOError(f"{path}: file is empty")
 

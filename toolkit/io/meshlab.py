@@ -19,8 +19,10 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from toolkit.budget import memory_budget
 from toolkit.errors import MeshIOError, MissingDependencyError, ParamError
 from toolkit.mesh import Mesh
+from toolkit.native import native_path
 
 if TYPE_CHECKING:
     from toolkit.io.text import Scan
@@ -36,6 +38,9 @@ TIME_LIMIT_ENV = "SYMSPHERE_READ_TIME_LIMIT"
 # The native reader gets this many seconds, plus some per megabyte of file.
 _BASE_SECONDS = 30.0
 _SECONDS_PER_MB = 2.0
+# A longer SYMSPHERE_READ_TIME_LIMIT is taken as this (a week: no limit in practice, and within
+# what the child's alarm and the parent's wait accept).
+MAX_TIME_LIMIT = 7 * 24 * 3600.0
 
 
 def _pymeshlab() -> Any:
@@ -57,8 +62,8 @@ def vertex_colors(m: Any) -> np.ndarray | None:
 
 
 def read_time_limit(size_bytes: int) -> float:
-    """Seconds the native reader may take on a file of ``size_bytes``: ``SYMSPHERE_READ_TIME_LIMIT`` or a
-    base plus a per-megabyte allowance, generous for a good file on a busy machine."""
+    """Seconds the native reader may take on a file of ``size_bytes``: ``SYMSPHERE_READ_TIME_LIMIT`` (at most
+    ``MAX_TIME_LIMIT``) or a base plus a per-megabyte allowance, generous for a good file on a busy machine."""
     text = os.environ.get(TIME_LIMIT_ENV, "").strip()
     if text:
         try:
@@ -67,8 +72,8 @@ def read_time_limit(size_bytes: int) -> float:
                 raise ValueError
         except ValueError:
             raise ParamError(f"{TIME_LIMIT_ENV} = '{text}': must be a positive number of seconds") from None
-        return value
-    return _BASE_SECONDS + _SECONDS_PER_MB * size_bytes / 1e6
+        return min(value, MAX_TIME_LIMIT)
+    return min(_BASE_SECONDS + _SECONDS_PER_MB * size_bytes / 1e6, MAX_TIME_LIMIT)
 
 
 def _load(path: str) -> dict[str, Any]:
@@ -96,13 +101,14 @@ def read_meshlab(path: str, expect: Scan | None = None) -> Mesh:
     reader's vertex and triangle counts must match it. Crashes, time-outs, reader errors and
     mismatches raise :class:`MeshIOError`.
     """
-    from toolkit.native import ChildError, run_isolated
+    from toolkit.native import ChildError, native_path, run_isolated
 
     if importlib.util.find_spec("pymeshlab") is None:
         raise MissingDependencyError(f"{path}: reading this format needs pymeshlab: pip install pymeshlab")
     limit = read_time_limit(os.path.getsize(path))
     try:
-        result = run_isolated("toolkit.io.meshlab:_load", path, time_limit=limit)
+        with native_path(path) as name:  # a file name that is not UTF-8 reaches MeshLab through a link
+            result = run_isolated("toolkit.io.meshlab:_load", name, time_limit=limit, memory_limit=memory_budget()[0])
     except ChildError as exc:
         if exc.kind == "timeout":
             raise MeshIOError(f"{path}: cannot read: the MeshLab reader {exc} (the limit grows with the file "
@@ -152,12 +158,13 @@ def write_meshlab(mesh: Mesh, path: str) -> None:
     ms = pymeshlab.MeshSet()
     ms.add_mesh(m)
     try:
-        if uv:
-            ms.save_current_mesh(path, save_vertex_color="color" in mesh.vertex_attrs, save_wedge_texcoord=True)
-        elif path.lower().endswith((".obj", ".off", ".ply")):
-            ms.save_current_mesh(path, save_vertex_color="color" in mesh.vertex_attrs)
-        else:
-            ms.save_current_mesh(path)
+        with native_path(path) as name:  # a file name that is not UTF-8 reaches MeshLab through a link
+            if uv:
+                ms.save_current_mesh(name, save_vertex_color="color" in mesh.vertex_attrs, save_wedge_texcoord=True)
+            elif path.lower().endswith((".obj", ".off", ".ply")):
+                ms.save_current_mesh(name, save_vertex_color="color" in mesh.vertex_attrs)
+            else:
+                ms.save_current_mesh(name)
     except Exception as exc:
         raise MeshIOError(f"{path}: cannot write: {exc}") from None
     finally:

@@ -36,9 +36,10 @@ def configure(p: argparse.ArgumentParser) -> None:
     add_filter_options(p, PARAMETERIZE, ("balance",),
                        prefix=f"parameterization run without --sphere (retried once at {RETRY_BALANCE} when "
                               "no size meets the bound unless given): ")
-    add_filter_options(p, FILTER, ("octahedral_map", "pixel_type", "equalize", "compression"),
-                       flags={"octahedral_map": "--map"})
-    p.add_argument("--half", action="store_true", help="shorthand for --pixel-type half")
+    add_filter_options(p, FILTER, ("octahedral_map", "equalize", "compression"), flags={"octahedral_map": "--map"})
+    pixel = p.add_mutually_exclusive_group()  # --half --pixel-type float is a contradiction: a usage error
+    add_filter_options(pixel, FILTER, ("pixel_type",))
+    pixel.add_argument("--half", action="store_true", help="shorthand for --pixel-type half")
     p.add_argument("--preview", metavar="P.png", help="also write a PNG of the normals")
     p.add_argument("--report", metavar="R.json")
     p.add_argument("--force", action="store_true")
@@ -81,7 +82,7 @@ def no_size_meets(where: str, report: dict[str, Any], diagonal: float) -> Except
 def run(args: argparse.Namespace) -> int:
     from toolkit import registry
     from toolkit.app.inputs import PARAMETERIZE, mesh_with_sphere
-    from toolkit.app.options import filter_params
+    from toolkit.app.options import filter_params, refuse_unused
     from toolkit.app.progress import StageProgress
     from toolkit.errors import ParamError
     from toolkit.execute import run_filter
@@ -89,6 +90,8 @@ def run(args: argparse.Namespace) -> int:
     from toolkit.io.paths import check_outputs
 
     params = filter_params(args, FILTER, where=NAME)
+    if "size" in params:
+        refuse_unused(NAME, [k for k in ("max_size",) if k in params], "when --error picks the size")
     balance = filter_params(args, PARAMETERIZE, where=NAME).get("balance")
     if args.half:
         params["pixel_type"] = "half"
@@ -98,6 +101,10 @@ def run(args: argparse.Namespace) -> int:
                   [args.mesh, args.sphere], force=args.force, extensions={"-o": (".exr",), "--preview": (".png",)})
     where = f"{os.path.basename(args.mesh)}: gim"
     spec = registry.get(FILTER)
+    if params.get("size"):  # refuse a size past the memory budget before parameterizing
+        from geometryimage.memory import check_image_memory
+
+        check_image_memory(int(params["size"]), spec.param("samples").default)
     name = os.path.basename(args.mesh)
     with StageProgress(f"{name}: param", quiet=args.quiet) as progress:
         mesh, param_report = mesh_with_sphere(args.mesh, args.sphere, progress, balance=balance)

@@ -40,7 +40,7 @@ def unmet_bound(where: str, report: dict[str, Any]) -> Exception:
 def run(args: argparse.Namespace) -> int:
     from toolkit import registry
     from toolkit.app.inputs import mesh_with_sphere
-    from toolkit.app.options import filter_params
+    from toolkit.app.options import filter_params, refuse_unused
     from toolkit.execute import run_filter
     from toolkit.io import write_mesh
     from toolkit.io.jsonfile import write_json
@@ -49,6 +49,7 @@ def run(args: argparse.Namespace) -> int:
     uniform = filter_params(args, UNIFORM, where=NAME)
     adaptive = filter_params(args, ADAPTIVE, where=NAME)
     if "level" in uniform:
+        refuse_unused(NAME, [k for k in ("max_level", "max_faces") if k in adaptive], "to the adaptive remesh (--error)")
         spec, params = registry.get(UNIFORM), dict(uniform, measure=True)
     else:
         spec, params = registry.get(ADAPTIVE), adaptive
