@@ -49,19 +49,22 @@ from __future__ import annotations
 import functools
 import importlib
 import time
+from collections.abc import Callable
 
 import numpy as np
 import scipy.sparse as sp
 from numpy.typing import NDArray
 
-from toolkit.errors import ParamError, PreconditionError
+from toolkit.errors import FilterRuntimeError, ParamError, PreconditionError
+from toolkit.hierarchy import Hierarchy, build_hierarchy, compact, insert_vertices
+from toolkit.mover import KernelMover
 from toolkit.params import Choice, Float, Int
 from toolkit.registry import FilterSpec
 from toolkit.sparse import SymmetricFactor
-from toolkit.triangles import sphere_dets, triangle_areas
+from toolkit.triangles import sphere_dets, triangle_areas, unit
 from toolkit.validate import as_faces, as_vertices
 
-__all__ = ["sphere_relax", "relax_energy", "RelaxWorkspace", "FILTER"]
+__all__ = ["sphere_relax", "multilevel_relax", "relax_energy", "RelaxWorkspace", "FILTER"]
 
 UNIT_TOLERANCE = 1e-6
 ENERGIES = ("conformal", "stretch")
@@ -82,6 +85,15 @@ REST_FLOOR = 0.02
 # decreases below this fraction of the energy's lower bound do not count as progress (the
 # tangent-plane projection keeps even an exact map that far above the bound)
 FLOOR_TOL = 1e-6
+# multilevel_relax: the coarsest level's size, Newton iterations per intermediate level, and the
+# growth of the face count between two intermediate relaxations
+MULTILEVEL_COARSE_FACES = 200
+MULTILEVEL_LEVEL_ITERATIONS = 4
+MULTILEVEL_GROWTH = 1.6
+# levels up to this many faces are relaxed to convergence (the cheap ones, where the limbs open)
+MULTILEVEL_FULL_FACES = 20_000
+# Newton steps of the re-inserted vertices alone after each level's insertion
+MULTILEVEL_LOCAL_SWEEPS = 2
 
 
 def _rest_frames(V: NDArray[np.float64], F: NDArray[np.int64], floor: float):
@@ -442,6 +454,183 @@ def sphere_relax(
                "rounds": [{k: r[k] for k in ("energy_before", "energy_after", "iterations_done", "converged")}
                           for r in rounds],
                "notes": notes}
+
+
+def _local_newton(V, F, S, movers, *, sweeps: int, energy: str = "conformal", area_weight: float = 1.5,
+                  rest_floor: float = REST_FLOOR, max_step: float = 0.5, **_):
+    """Newton steps of the vertices ``movers`` alone (no two share a face), the others fixed.
+
+    With the others fixed the energy splits into one term per mover (its star), so each mover
+    takes its own 2×2 Newton step (its block of the projected Hessian), halved until its
+    star's energy decreases, which keeps every face of the star positive (the energy is
+    infinite on a flipped face). ``S`` is the level's map, updated in place.
+    """
+    n = len(V)
+    Dinv, Ws, Wa, pw = _weights(V, F, S, energy=energy, area_weight=area_weight, rest_floor=rest_floor)
+    faces, corner, counts = KernelMover(F, n).pairs(movers)
+    owner = np.repeat(np.arange(len(movers)), counts)
+    starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    Fs, Ds, ws, wa = F[faces], Dinv[faces], Ws[faces], Wa[faces]
+    # ∂vec(M)/∂u_c for the mover's corner c: M = Σ_k u_k C_kᵀ, C = corner coefficients of D⁻¹
+    C = np.stack([-(Ds[:, 0] + Ds[:, 1]), Ds[:, 0], Ds[:, 1]], axis=1)[np.arange(len(faces)), corner]  # (m, 2)
+    Bc = np.zeros((len(faces), 4, 2))
+    Bc[:, 0:2, 0], Bc[:, 2:4, 1] = C, C
+
+    def star_energy(X, sel):
+        _, P = _face_frames(X, Fs[sel])
+        return _face_energy(P @ Ds[sel], ws[sel], wa[sel], pw)
+
+    for _ in range(sweeps):
+        T = _vertex_frames(S[movers])
+        Ef, P = _face_frames(S, Fs)
+        chain = Bc @ (Ef @ T[owner])  # (m, 4, 2)
+        gM, HM = _grad_hess(P @ Ds, ws, wa, pw)
+        gb = np.zeros((len(movers), 2))
+        Hb = np.zeros((len(movers), 2, 2))
+        np.add.at(gb, owner, (gM[:, None, :] @ chain)[:, 0])
+        np.add.at(Hb, owner, chain.transpose(0, 2, 1) @ HM @ chain)
+        tr = np.maximum(Hb[:, 0, 0] + Hb[:, 1, 1], 1e-300)
+        Hb[:, 0, 0] += 1e-8 * tr
+        Hb[:, 1, 1] += 1e-8 * tr
+        d = -np.linalg.solve(Hb, gb[:, :, None])[:, :, 0]
+        step = np.einsum("nij,nj->ni", T, d)
+        big = np.linalg.norm(step, axis=1)
+        step *= np.minimum(1.0, max_step / np.maximum(big, 1e-300))[:, None]
+        e_now = np.add.reduceat(star_energy(S, slice(None)), starts)
+        alpha = np.ones(len(movers))
+        todo = np.isfinite(step).all(axis=1)
+        done = np.zeros(len(movers), bool)
+        X = S.copy()
+        for _ls in range(12):
+            if not todo.any():
+                break
+            X[movers[todo]] = unit(S[movers[todo]] + alpha[todo, None] * step[todo])
+            pair = todo[owner]
+            e = np.full(len(faces), np.inf)
+            e[pair] = star_energy(X, pair)
+            ok = todo & (np.add.reduceat(e, starts) < e_now)
+            done |= ok
+            todo &= ~ok
+            alpha[todo] *= 0.5
+        S[movers[done]] = X[movers[done]]
+    return S
+
+def multilevel_relax(
+    vertices: NDArray[np.float64],
+    faces: NDArray[np.int64],
+    coarse_map: Callable[[NDArray[np.float64], NDArray[np.int64]], NDArray[np.float64]],
+    *,
+    start: NDArray[np.float64] | None = None,
+    coarse_faces: int = MULTILEVEL_COARSE_FACES,
+    level_iterations: int = MULTILEVEL_LEVEL_ITERATIONS,
+    growth: float = MULTILEVEL_GROWTH,
+    full_faces: int = MULTILEVEL_FULL_FACES,
+    local_sweeps: int = MULTILEVEL_LOCAL_SWEEPS,
+    hierarchy: Hierarchy | None = None,
+    **relax,
+) -> tuple[NDArray[np.float64], dict]:
+    """Coarse-to-fine :func:`sphere_relax`: map a progressive mesh's coarsest level, then undo its levels.
+
+    The mesh is collapsed to about ``coarse_faces`` faces (:func:`toolkit.hierarchy.build_hierarchy`),
+    the coarse mesh (its vertices a subset of the input's, in the input's order) is mapped by
+    ``coarse_map(vertices, faces)``, and its levels are undone one by one: every re-inserted
+    vertex goes strictly inside the kernel of its spherical one-ring
+    (:func:`toolkit.hierarchy.insert_vertices`), so each level's map is flip-free by
+    construction, and once the mesh has grown ``growth`` times since the last relaxation,
+    ``level_iterations`` Newton iterations of the same energy relax it. A squeezed limb opens
+    on the coarse levels, where few faces span it, instead of crawling open over the fine
+    mesh's iterations. The finest level then runs :func:`sphere_relax` with ``relax`` (its
+    keyword options: energy, weights, iterations, reweighting, workspace).
+
+    Parameters
+    ----------
+    vertices : (n_vertices, 3) float64
+    faces : (n_faces, 3) int64
+        Closed genus 0, counter-clockwise.
+    coarse_map : callable
+        ``(vertices, faces) -> sphere``: a flip-free unit map of the coarsest level.
+    start : (n_vertices, 3) float64, optional
+        A flip-free map of the input (the single-level start): the result is checked against
+        it, and where the coarse-to-fine path fails (a vertex with no kernel step) it is
+        relaxed single-level instead.
+    coarse_faces, level_iterations, growth, full_faces
+        The coarsest level's size, the Newton iterations per intermediate relaxation, the
+        growth of the face count between them, and the largest level relaxed to convergence
+        (with ``relax``'s iterations) instead.
+    hierarchy : Hierarchy, optional
+        A hierarchy of ``faces`` built before.
+
+    Returns
+    -------
+    sphere, report
+        As :func:`sphere_relax`; the report adds ``levels`` (per relaxed level: faces,
+        iterations, seconds) and ``multilevel`` (False where the single-level fall-back ran).
+        ``energy_before`` is the energy of ``start`` when given.
+    """
+    t0 = time.perf_counter()
+    V = as_vertices(vertices)
+    F = as_faces(faces, len(V))
+    n = len(V)
+    h = build_hierarchy(V, F, coarse_faces=coarse_faces) if hierarchy is None else hierarchy
+    t_build = time.perf_counter() - t0
+    if not h.levels:
+        if start is None:
+            raise ParamError("multilevel_relax: the mesh has no coarser level and no `start` was given")
+        S, rep = sphere_relax(V, F, start, **relax)
+        return S, rep | {"levels": [], "multilevel": False}
+    depth = len(h.levels)
+    Fc, ids = compact(h.coarse_faces, h.active(depth))
+    S = np.zeros((n, 3))
+    t = time.perf_counter()
+    try:
+        S[ids] = _check_sphere(np.asarray(coarse_map(V[ids], Fc), np.float64), Fc, len(ids))
+    except (FilterRuntimeError, PreconditionError) as exc:
+        if start is None:
+            raise
+        S, rep = sphere_relax(V, F, start, **relax)
+        rep["notes"] = [f"coarse-to-fine: the coarsest level was not mapped ({exc}); relaxed single-level"] + rep["notes"]
+        return S, rep | {"levels": [], "multilevel": False}
+    levels = [{"faces": len(Fc), "iterations": None, "seconds": time.perf_counter() - t}]
+    level_relax = {k: relax[k] for k in ("energy", "area_weight", "rest_floor", "max_step", "tol") if k in relax}
+    fine = h.coarse_faces
+    relaxed_at = len(fine)
+    notes: list[str] = []
+    for d in range(depth, 0, -1):
+        level = h.levels[d - 1]
+        fine = level.undo(fine)
+        failed = insert_vertices(S, fine, level)
+        alive = h.active(d - 1)
+        if local_sweeps and not failed.size:
+            Fl, ids = compact(fine, alive)
+            local = np.full(n, -1, np.int64)
+            local[ids] = np.arange(len(ids))
+            S[ids] = _local_newton(V[ids], Fl, S[ids], local[level.removed], sweeps=local_sweeps, **level_relax)
+        if failed.size or not (sphere_dets(S, fine) > 0).all():
+            notes.append(f"coarse-to-fine: {failed.size} re-inserted vertices found no kernel step at level {d}; "
+                         "relaxed single-level instead")
+            if start is None:
+                raise FilterRuntimeError(notes[-1])
+            S, rep = sphere_relax(V, F, start, **relax)
+            rep["notes"] = notes + rep["notes"]
+            return S, rep | {"levels": levels, "multilevel": False}
+        if d > 1 and len(fine) >= growth * relaxed_at and level_iterations > 0:
+            t = time.perf_counter()
+            Fl, ids = compact(fine, alive)
+            its = relax.get("iterations", 50) if len(fine) <= full_faces else level_iterations
+            Sl, r = sphere_relax(V[ids], Fl, S[ids], iterations=its, **level_relax)
+            S[ids] = Sl
+            relaxed_at = len(fine)
+            levels.append({"faces": len(fine), "iterations": r["iterations_done"], "energy_before": r["energy_before"],
+                           "energy_after": r["energy_after"], "seconds": time.perf_counter() - t})
+    t = time.perf_counter()
+    S, rep = sphere_relax(V, F, S, **relax)
+    levels.append({"faces": len(F), "iterations": rep["iterations_done"], "seconds": time.perf_counter() - t})
+    if start is not None:
+        kw = {k: relax[k] for k in ("energy", "area_weight", "rest_floor") if k in relax}
+        rep["energy_before"] = relax_energy(V, F, start, **kw)
+    rep["notes"] = notes + rep["notes"]
+    rep["seconds"] = time.perf_counter() - t0
+    return S, rep | {"levels": levels, "multilevel": True, "hierarchy_seconds": t_build}
 
 
 def _reweighted(newton: _Newton, S: NDArray[np.float64], Ws: NDArray[np.float64], Wa: NDArray[np.float64]):

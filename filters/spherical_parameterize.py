@@ -59,7 +59,7 @@ from filters.conformal_refine import conformal_refine
 from filters.hemisphere_map import hemisphere_map
 from filters.quasi_harmonic_refine import STRETCH_LIMITING, quasi_harmonic_refine
 from filters.seam_stitch import seam_stitch
-from filters.sphere_relax import RelaxWorkspace, sphere_relax
+from filters.sphere_relax import RelaxWorkspace, multilevel_relax, sphere_relax
 from filters.symmetry_plane import symmetry_plane
 from filters.symmetry_split import NoDiskSplitError, symmetry_split
 from toolkit.central_projection import central_projection, convex_realization, star_center
@@ -86,6 +86,8 @@ RELAX_REWEIGHT = 1
 # balances above this one relax through its map (continuation waypoint)
 RELAX_WAYPOINT = 0.6
 RELAX_MAX_FACES = 300_000
+# from this many faces on, the first relaxation runs coarse to fine (sphere_relax.multilevel_relax)
+RELAX_MULTILEVEL_FACES = 0
 
 
 def relax_weight(balance: float) -> float:
@@ -185,6 +187,7 @@ def _symmetry_path(
     relax_iterations: int = 50,
     relax_seconds: float = 0.0,
     relax_max_faces: int = RELAX_MAX_FACES,
+    relax_multilevel: int = RELAX_MULTILEVEL_FACES,
     measure_stages: bool = True,
     progress: Callable[[float, str], None] | None = None,
 ) -> tuple[NDArray[np.float64], dict]:
@@ -339,8 +342,17 @@ def _symmetry_path(
                 relax["notes"].append(f"time budget spent before area weight {w:g}")
                 break
             last = i == len(weights) - 1
-            T, r = sphere_relax(V, F, S, area_weight=w, iterations=relax_iterations, time_budget=left,
-                                reweight=RELAX_REWEIGHT if last or i == 1 else 0, workspace=workspace)
+            options = {"area_weight": w, "iterations": relax_iterations, "time_budget": left,
+                       "reweight": RELAX_REWEIGHT if last or i == 1 else 0, "workspace": workspace}
+            if i == 0 and relax_multilevel and len(F) >= relax_multilevel:
+                # the coarsest level gets the whole default pipeline at the balance of this weight
+                b0 = balance if 0.0 < balance <= DEFAULT_BALANCE else DEFAULT_BALANCE
+                T, r = multilevel_relax(V, F, lambda Vc, Fc, b0=b0: _symmetry_path(
+                    Vc, Fc, balance=b0, split_mode=split_mode, stitch=stitch, mobius=mobius,
+                    relax_iterations=relax_iterations, relax_multilevel=0, measure_stages=False)[0],
+                    start=S, **options)
+            else:
+                T, r = sphere_relax(V, F, S, **options)
             relax["notes"].extend(r["notes"])
             relax["rounds"].append({"area_weight": w} | {k: r[k] for k in ("energy_before", "energy_after",
                                                                            "iterations_done", "converged")})
@@ -419,6 +431,7 @@ def spherical_parameterize(
     relax_iterations: int = 50,
     relax_seconds: float = 0.0,
     relax_max_faces: int = RELAX_MAX_FACES,
+    relax_multilevel: int = RELAX_MULTILEVEL_FACES,
     measure_stages: bool = True,
     progress: Callable[[float, str], None] | None = None,
 ) -> tuple[NDArray[np.float64], dict]:
@@ -448,6 +461,10 @@ def spherical_parameterize(
     relax_max_faces : int, optional
         Skip the relaxation (with a note) on meshes with more faces: each Newton iteration
         factors a 2n×2n sparse matrix, whose fill grows faster than the mesh.
+    relax_multilevel : int, optional
+        Relax meshes of at least this many faces coarse to fine
+        (:func:`filters.sphere_relax.multilevel_relax`; the coarsest level mapped by this
+        pipeline). Default ``RELAX_MULTILEVEL_FACES``; 0 never.
     measure_stages : bool, optional
         Measure the distortion after every stage (else only at the end).
     progress : callable, optional
@@ -498,7 +515,8 @@ def spherical_parameterize(
     try:
         S, report = _symmetry_path(V, F, balance=balance, split_mode=split_mode, stitch=stitch, mobius=mobius,
                                    method=method, relax_iterations=relax_iterations, relax_seconds=relax_seconds,
-                                   relax_max_faces=relax_max_faces, measure_stages=measure_stages,
+                                   relax_max_faces=relax_max_faces, relax_multilevel=relax_multilevel,
+                                   measure_stages=measure_stages,
                                    progress=progress)
     except (NoDiskSplitError, _FlippedMap) as exc:
         if len(F) > TINY_FACES:
@@ -606,6 +624,9 @@ FILTER = FilterSpec(
               doc="Time budget of the global relaxation in seconds (0 = none): trades map quality for time."),
         Int("relax_max_faces", default=RELAX_MAX_FACES, min=0, max=100_000_000,
             doc="Skip the global relaxation (with a note) on meshes with more faces than this."),
+        Int("relax_multilevel", default=RELAX_MULTILEVEL_FACES, min=0, max=100_000_000,
+            doc="Relax meshes of at least this many faces coarse to fine (a progressive mesh's coarsest level "
+                "mapped first, its collapses undone level by level); 0 = never."),
     ),
     produces=("sphere", "half", "seam", "seam_loop", "symmetry_plane"),
     report=("path", "final", "stages", "seconds", "params", "notes"),
@@ -627,7 +648,8 @@ def _apply(mesh, p, progress):
     S, rep = spherical_parameterize(mesh.vertices, mesh.faces, balance=p.balance, split_mode=p.split_mode,
                                     stitch=p.stitch, mobius=p.mobius, method=p.method,
                                     relax_iterations=p.relax_iterations, relax_seconds=p.relax_seconds,
-                                    relax_max_faces=p.relax_max_faces, progress=progress)
+                                    relax_max_faces=p.relax_max_faces, relax_multilevel=p.relax_multilevel,
+                                    progress=progress)
     halves = rep.pop("halves")
     vh = np.zeros(mesh.n_vertices, np.int8)
     vh[mesh.faces[halves["face_half"] == 1].ravel()] = 1

@@ -3,8 +3,18 @@
 import numpy as np
 import pytest
 
-from filters.sphere_relax import FILTER, RelaxWorkspace, _face_energy, _grad_hess, _Pattern, relax_energy, sphere_relax
-from toolkit.errors import ParamError, PreconditionError
+from filters.sphere_relax import (
+    FILTER,
+    RelaxWorkspace,
+    _face_energy,
+    _grad_hess,
+    _local_newton,
+    _Pattern,
+    multilevel_relax,
+    relax_energy,
+    sphere_relax,
+)
+from toolkit.errors import FilterRuntimeError, ParamError, PreconditionError
 from toolkit.measures import distortion
 from toolkit.mesh import Mesh
 from toolkit.shapes import ellipsoid, icosphere
@@ -248,3 +258,66 @@ def test_without_loadable_kernels_the_numpy_path_runs(monkeypatch, error):
     assert sr._compiled_kernels() is None
     slow, _ = sphere_relax(V, F, S0, iterations=5)
     np.testing.assert_allclose(slow, fast, rtol=0, atol=1e-9)
+
+
+def _spot_start():
+    """Spot and the paper stages' map of it (the relaxation's start in the default pipeline)."""
+    from filters.spherical_parameterize import spherical_parameterize
+    from toolkit.io import read_mesh
+
+    m = read_mesh("examples/spot.obj")
+    V, F = np.asarray(m.vertices), np.asarray(m.faces)
+    S0, _ = spherical_parameterize(V, F, relax_iterations=0)
+    return V, F, S0
+
+
+def _coarse_default(Vc, Fc):
+    from filters.spherical_parameterize import spherical_parameterize
+
+    return spherical_parameterize(Vc, Fc, measure_stages=False)[0]
+
+
+def test_the_multilevel_relaxation_is_flip_free_and_reaches_the_single_level_minimiser():
+    V, F, S0 = _spot_start()
+    S1, r1 = sphere_relax(V, F, S0, area_weight=3.0)
+    levels_seen = []
+
+    def coarse(Vc, Fc):
+        levels_seen.append(len(Fc))
+        return _coarse_default(Vc, Fc)
+
+    S2, r2 = multilevel_relax(V, F, coarse, start=S0, area_weight=3.0, coarse_faces=300, full_faces=2000)
+    assert r2["multilevel"] and levels_seen and levels_seen[0] <= 300
+    assert len(r2["levels"]) > 3 and r2["levels"][-1]["faces"] == len(F)
+    assert not flipped_faces(S2, F).any() and np.allclose(np.linalg.norm(S2, axis=1), 1.0)
+    assert r2["energy_before"] == pytest.approx(relax_energy(V, F, S0, area_weight=3.0))
+    e1, e2 = relax_energy(V, F, S1, area_weight=3.0), relax_energy(V, F, S2, area_weight=3.0)
+    assert e2 < r2["energy_before"] and abs(e2 - e1) < 2e-3 * e1
+    d1, d2 = distortion(V, F, S1), distortion(V, F, S2)
+    assert abs(d1["angle"] - d2["angle"]) < 0.01 and abs(d1["area"] - d2["area"]) < 0.01
+
+
+def test_the_multilevel_relaxation_falls_back_to_single_level_when_the_coarse_map_fails():
+    V, F, S0 = _spot_start()
+
+    def failing(Vc, Fc):
+        raise FilterRuntimeError("no map")
+
+    S, rep = multilevel_relax(V, F, failing, start=S0, area_weight=3.0, iterations=3, coarse_faces=300)
+    S1, _ = sphere_relax(V, F, S0, area_weight=3.0, iterations=3)
+    assert not rep["multilevel"] and np.array_equal(S, S1)
+    assert any("coarsest level was not mapped" in n for n in rep["notes"])
+    with pytest.raises(FilterRuntimeError):
+        multilevel_relax(V, F, failing, area_weight=3.0, coarse_faces=300)
+
+
+def test_local_newton_steps_lower_each_star_and_flip_nothing():
+    V, F, S0 = _radial_ellipsoid(level=4)
+    from toolkit.topology import independent_sets, vertex_adjacency
+
+    movers = independent_sets(vertex_adjacency(F, len(V)), np.ones(len(V), bool))[0]
+    e0 = relax_energy(V, F, S0, area_weight=1.0)
+    S = _local_newton(V, F, S0.copy(), movers, sweeps=2, area_weight=1.0)
+    others = np.setdiff1d(np.arange(len(V)), movers)
+    assert np.array_equal(S[others], S0[others]) and not np.array_equal(S[movers], S0[movers])
+    assert relax_energy(V, F, S, area_weight=1.0) < e0 and not flipped_faces(S, F).any()

@@ -187,3 +187,16 @@ def test_the_relaxation_is_skipped_above_the_face_limit_and_said_so():
     S, rep = spherical_parameterize(e.vertices, e.faces, relax_max_faces=10)
     assert "sphere_relax" not in rep["stages"] and rep["relax"] is None
     assert any("sphere_relax: skipped" in n for n in rep["notes"]) and rep["final"]["flips"] == 0
+
+
+def test_the_multilevel_relaxation_keeps_the_single_level_map_quality():
+    m = read_mesh("examples/spot.obj")
+    V, F = np.asarray(m.vertices), np.asarray(m.faces)
+    _, one = spherical_parameterize(V, F, relax_multilevel=0, measure_stages=False)
+    _, multi = spherical_parameterize(V, F, relax_multilevel=1, measure_stages=False)
+    assert multi["final"]["flips"] == 0
+    assert abs(multi["final"]["angle"] - one["final"]["angle"]) <= 0.005
+    assert abs(multi["final"]["area"] - one["final"]["area"]) <= 0.005
+    assert multi["final"] != one["final"]  # the coarse-to-fine path really ran
+    paper = [spherical_parameterize(V, F, method="paper", relax_multilevel=k, measure_stages=False)[0] for k in (0, 1)]
+    assert np.array_equal(*paper)
