@@ -4,9 +4,12 @@ Prints per mesh: angle / area distortion, flips, L2 stretch and seconds of
 ``spherical_parameterize``, beside the peer numbers where known (Praun-Hoppe angle/area
 between the ends, Choi's conformal map at balance 0, Yueh's area-preserving map at 1),
 and the ratio of the run time to one scipy ``splu`` factorization + solve of the same
-mesh's cotangent Laplacian (one vertex pinned), and issue 16's speed targets for the Bunny
-(default <= 1 s and <= 3x that LU, balance 0 <= 0.9 s) and, with ``--big``, for the
-million-face row (<= 30 s, <= 4 GB, 0 flips).
+mesh's cotangent Laplacian (one vertex pinned), and the targets met / not met: the Bunny's
+speed (default <= 1 s and <= 3x that LU, balance 0 <= 0.9 s), the scale targets (the Bunny
+at the default <= 6x LU, within 0.005 of the single-level relaxation where the coarse-to-fine
+one ran; the scorpion's area <= 0.8, L2 stretch <= 3, 0 flips) and, with ``--big``, the
+million-face row's (<= 30 s and <= 4x LU, <= 4 GB, 0 flips, angle / area / L2 within 0.01 of
+the 69,666-face Bunny's) and the growth (the largest us/face within 1.5x of the smallest).
 
 Usage::
 
@@ -14,6 +17,7 @@ Usage::
     python benchmarks/param.py --meshes bunny,spot   # names containing any of these
     python benchmarks/param.py --balance 0,0.5,1     # several trade-off settings
     python benchmarks/param.py --big                 # + growth from 10k to 1.1M faces (time, peak memory)
+    python benchmarks/param.py --multilevel 1        # relax coarse to fine from this many faces on (0 never)
 """
 
 from __future__ import annotations
@@ -31,7 +35,7 @@ from scipy.sparse.linalg import splu
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-from filters.spherical_parameterize import DEFAULT_BALANCE, spherical_parameterize  # noqa: E402
+from filters.spherical_parameterize import DEFAULT_BALANCE, RELAX_MULTILEVEL_FACES, spherical_parameterize  # noqa: E402
 from toolkit.io import read_mesh  # noqa: E402
 from toolkit.operators import cotan_laplacian  # noqa: E402
 from toolkit.shapes import subdivide_sphere  # noqa: E402
@@ -55,12 +59,18 @@ AREA_PEERS = {"matthew__bunny": (0.482, 0.036, 14), "odedstein__armadillo": (Non
 # the issue's factors: balance 0 within 1.2 x Choi's angle, balance 1 at or below Yueh's area
 CHOI_FACTOR = 1.2
 MONOTONE_TOL = 0.005
-# issue 16's speed targets on the bunny: (seconds, ratio to one cotangent LU of the same mesh in
-# the same run) per balance, None where the issue sets none; and the million-face row's size,
+# the speed targets on the bunny: (seconds, ratio to one cotangent LU of the same mesh in
+# the same run) per balance, None where none is set; and the million-face row's size,
 # seconds and peak memory
 SPEED_MESH = "matthew__bunny"
 SPEED_TARGETS = {DEFAULT_BALANCE: (1.0, 3.0), 0.0: (0.9, None)}
 BIG_TARGET_FACES, BIG_TARGET_SECONDS, BIG_TARGET_MB = 1_000_000, 30.0, 4096.0
+# the scale targets: the Bunny at the default within this many LUs and within SINGLE_TOL of the
+# single-level relaxation on angle and area; the million-face row within BIG_TOL of the Bunny's
+# angle, area and L2 stretch and within BIG_TARGET_XLU LUs; the largest us/face of the growth
+# within GROWTH_SPREAD of the smallest; the scorpion's area and L2 stretch at the default
+SCALE_XLU, SINGLE_TOL, BIG_TOL, BIG_TARGET_XLU, GROWTH_SPREAD = 6.0, 0.005, 0.01, 4.0, 1.5
+LIMB_MESH, LIMB_AREA, LIMB_L2 = "odedstein__scorpion", 0.8, 3.0
 
 
 def cpu_ticks() -> tuple[int, int] | None:
@@ -124,8 +134,12 @@ def cotan_splu_seconds(V: np.ndarray, F: np.ndarray, repeats: int = 2) -> float:
     return best
 
 
-def run(name: str, V: np.ndarray, F: np.ndarray, balance: float) -> dict:
-    S, rep = spherical_parameterize(V, F, balance=balance, measure_stages=False)
+def run(name: str, V: np.ndarray, F: np.ndarray, balance: float, multilevel: int | None = None,
+        max_faces: int | None = None) -> dict:
+    kw = {} if multilevel is None else {"relax_multilevel": multilevel}
+    if max_faces is not None:
+        kw["relax_max_faces"] = max_faces
+    S, rep = spherical_parameterize(V, F, balance=balance, measure_stages=False, **kw)
     d = rep["final"]
     return {"name": name, "faces": len(F), "angle": d["angle"], "area": d["area"], "flips": d["flips"],
             "sar": d["solid_angle_ratio"], "l2": d["stretch_l2"], "seconds": rep["seconds"]["total"],
@@ -138,6 +152,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--balance", default=str(DEFAULT_BALANCE), help="comma-separated balance values")
     ap.add_argument("--big", action="store_true", help="also print the growth over the Bunny from ~10k to ~1.1M faces")
     ap.add_argument("--stages", action="store_true", help="print the seconds of every stage")
+    ap.add_argument("--multilevel", type=int, default=None,
+                    help="spherical_parameterize's relax_multilevel (default: its own)")
+    ap.add_argument("--relax-max-faces", type=int, default=None,
+                    help="spherical_parameterize's relax_max_faces (default: its own)")
     args = ap.parse_args(argv)
     if not CORPUS.is_dir():
         print(f"shared corpus not found at {CORPUS}")
@@ -158,7 +176,7 @@ def main(argv: list[str] | None = None) -> int:
         V, F = np.asarray(mesh.vertices), np.asarray(mesh.faces)
         lu = cotan_splu_seconds(V, F)
         for b in balances:
-            r = run(path.stem, V, F, b)
+            r = run(path.stem, V, F, b, args.multilevel, args.relax_max_faces)
             peer_s = peer_column(path.stem, b)
             met = beats_peer(r, b)
             if met is not None:
@@ -169,6 +187,12 @@ def main(argv: list[str] | None = None) -> int:
             fronts.setdefault(path.stem, []).append((b, r["angle"], r["area"]))
             if path.stem == SPEED_MESH and b in SPEED_TARGETS:
                 speed.append(speed_line(b, r["seconds"], r["seconds"] / lu))
+            if path.stem == SPEED_MESH and b == DEFAULT_BALANCE:
+                speed.append(scale_line(r, r["seconds"] / lu, V, F, b, args))
+            if path.stem == LIMB_MESH and b == DEFAULT_BALANCE:
+                speed.append(f"limb target, {LIMB_MESH} at the default: area {r['area']:.3f} (<= {LIMB_AREA:g}: "
+                             f"{verdict(r['area'] <= LIMB_AREA)}), L2 {r['l2']:.2f} (<= {LIMB_L2:g}: "
+                             f"{verdict(r['l2'] <= LIMB_L2)}), flips {r['flips']} ({verdict(r['flips'] == 0)})")
             if args.stages:
                 print("    " + ", ".join(f"{k} {v:.2f}" for k, v in r["stage_seconds"].items()))
             if r["notes"]:
@@ -188,7 +212,7 @@ def main(argv: list[str] | None = None) -> int:
         print("balance monotone on every mesh" if not bad else "balance NOT monotone: " + ", ".join(bad))
     print(f"CPU time taken by the hypervisor (steal) during the table: {steal_share(ticks)}")
     if args.big:
-        growth(balances[0], args.stages)
+        growth(balances[0], args.stages, args.multilevel, args.relax_max_faces)
     return 0
 
 
@@ -202,6 +226,18 @@ def speed_line(balance: float, seconds: float, xlu: float) -> str:
     out = f"speed target, {SPEED_MESH} at balance {balance:g}: {seconds:.2f} s (<= {limit:g} s: {verdict(seconds <= limit)})"
     if ratio is not None:
         out += f", {xlu:.1f}x LU (<= {ratio:g}: {verdict(xlu <= ratio)})"
+    return out
+
+
+def scale_line(r: dict, xlu: float, V: np.ndarray, F: np.ndarray, balance: float, args) -> str:
+    """The Bunny's scale target: its LU ratio, and where it ran coarse to fine, its distance to the single-level map."""
+    out = f"scale target, {SPEED_MESH} at the default: {xlu:.1f}x LU (<= {SCALE_XLU:g}: {verdict(xlu <= SCALE_XLU)})"
+    multilevel = args.multilevel if args.multilevel is not None else RELAX_MULTILEVEL_FACES
+    if multilevel and len(F) >= multilevel:
+        one = run(SPEED_MESH, V, F, balance, 0, args.relax_max_faces)
+        da, dr = abs(r["angle"] - one["angle"]), abs(r["area"] - one["area"])
+        out += (f"; single-level {one['angle']:.4f} / {one['area']:.4f} in {one['seconds']:.2f} s, differences "
+                f"{da:.4f} / {dr:.4f} (<= {SINGLE_TOL:g}: {verdict(max(da, dr) <= SINGLE_TOL)})")
     return out
 
 
@@ -223,39 +259,53 @@ def bunny_sizes():
         yield "bunny subdivided", V, F
 
 
-def growth(balance: float, stages: bool) -> None:
+def growth(balance: float, stages: bool, multilevel: int | None = None, max_faces: int | None = None) -> None:
     """Seconds per face from ~10k to ~1.1M faces (the n log n claim), each beside one cotangent LU.
 
-    The relaxation runs up to ``relax_max_faces`` (300k) faces, so the curve has a step there;
-    the last row also prints the peak memory of this process.
+    Where the relaxation stops at ``relax_max_faces`` the curve has a step there; the last
+    row also prints the peak memory of this process and the million-face targets, its
+    measures against the Bunny's own row.
     """
     print(f"\ngrowth at balance {balance:g} (us/face: microseconds per face; exponent: d log t / d log n "
           "from the row above; xLU: one COLAMD LU + solve of the same cotangent Laplacian)")
-    head = f"{'mesh':18s} {'faces':>8s} {'angle':>6s} {'area':>6s} {'flips':>5s} {'sec':>7s} {'us/face':>8s} " \
-           f"{'exponent':>8s} {'xLU':>6s}"
+    head = f"{'mesh':18s} {'faces':>8s} {'angle':>6s} {'area':>6s} {'L2':>6s} {'flips':>5s} {'sec':>7s} " \
+           f"{'us/face':>8s} {'exponent':>8s} {'xLU':>6s}"
     print(head)
     print("-" * len(head))
-    prev, last_flips, last_xlu = None, 0, float("nan")
+    prev, last, last_xlu, base = None, None, float("nan"), None
+    per_face = []
     for name, V, F in bunny_sizes():
         ticks = cpu_ticks()
         lu = cotan_splu_seconds(V, F, repeats=1)
         t = time.perf_counter()
-        r = run(name, V, F, balance)
+        r = run(name, V, F, balance, multilevel, max_faces)
         sec = time.perf_counter() - t
         slope = f"{np.log(sec / prev[1]) / np.log(len(F) / prev[0]):8.2f}" if prev else f"{'':8s}"
-        print(f"{name:18s} {len(F):8d} {r['angle']:6.3f} {r['area']:6.3f} {r['flips']:5d} {sec:7.2f} "
+        print(f"{name:18s} {len(F):8d} {r['angle']:6.3f} {r['area']:6.3f} {r['l2']:6.3f} {r['flips']:5d} {sec:7.2f} "
               f"{1e6 * sec / len(F):8.1f} {slope} {sec / lu:6.1f}  (steal {steal_share(ticks)})", flush=True)
         if stages:
             print("    " + ", ".join(f"{k} {v:.2f}" for k, v in r["stage_seconds"].items()))
-        prev, last_flips, last_xlu = (len(F), sec), r["flips"], sec / lu
+        if name == "bunny":
+            base = r
+        per_face.append(1e6 * sec / len(F))
+        prev, last, last_xlu = (len(F), sec), r, sec / lu
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
     print(f"peak RSS {peak:.0f} MB")
+    if per_face:
+        spread = per_face[-1] / min(per_face)
+        print(f"growth target: the largest mesh's us/face {per_face[-1]:.1f} = {spread:.2f}x the smallest's "
+              f"(<= {GROWTH_SPREAD:g}: {verdict(spread <= GROWTH_SPREAD)})")
     if prev is not None and prev[0] >= BIG_TARGET_FACES:
         # the LU ratio beside the seconds: this machine's speed varies up to 2x from hour to hour
         print(f"speed target, {prev[0]} faces: {prev[1]:.1f} s = {last_xlu:.2f}x LU (<= {BIG_TARGET_SECONDS:g} s: "
-              f"{verdict(prev[1] <= BIG_TARGET_SECONDS)}), peak RSS (<= {BIG_TARGET_MB / 1024:g} GB: "
-              f"{verdict(peak <= BIG_TARGET_MB)}), flips {last_flips} ({verdict(last_flips == 0)})")
-
+              f"{verdict(prev[1] <= BIG_TARGET_SECONDS)}; <= {BIG_TARGET_XLU:g}x LU: "
+              f"{verdict(last_xlu <= BIG_TARGET_XLU)}), peak RSS (<= {BIG_TARGET_MB / 1024:g} GB: "
+              f"{verdict(peak <= BIG_TARGET_MB)}), flips {last['flips']} ({verdict(last['flips'] == 0)})")
+        if base is not None:
+            gaps = {k: last[k] - base[k] for k in ("angle", "area", "l2")}
+            print(f"scale target, {prev[0]} faces against the {base['faces']}-face Bunny: "
+                  + ", ".join(f"{k} {last[k]:.3f} ({gaps[k]:+.3f})" for k in gaps)
+                  + f" (each within {BIG_TOL:g}: {verdict(all(g <= BIG_TOL for g in gaps.values()))})")
 
 if __name__ == "__main__":
     raise SystemExit(main())

@@ -42,6 +42,13 @@ lowers their sum: docs/concepts/balance.md).
 
 A map the stage cannot improve (the energy goes down by less than ``tol``) is returned
 unchanged, with a note.
+
+Coarse to fine (:func:`multilevel_relax`, Praun–Hoppe's order): a progressive mesh of the
+surface (:mod:`toolkit.hierarchy`) is mapped at its coarsest level, then its collapses are
+undone level by level, each re-inserted vertex placed strictly inside the kernel of its
+spherical one-ring and moved by its own Newton steps, with Newton iterations of the same
+energy as the mesh grows. Limbs that the single-level iteration opens only over hundreds of
+barrier-limited steps are a few faces wide on the coarse levels, where they open at once.
 """
 
 from __future__ import annotations
@@ -93,7 +100,7 @@ MULTILEVEL_GROWTH = 1.6
 # levels up to this many faces are relaxed to convergence (the cheap ones, where the limbs open)
 MULTILEVEL_FULL_FACES = 20_000
 # Newton steps of the re-inserted vertices alone after each level's insertion
-MULTILEVEL_LOCAL_SWEEPS = 2
+MULTILEVEL_LOCAL_SWEEPS = 4
 
 
 def _rest_frames(V: NDArray[np.float64], F: NDArray[np.int64], floor: float):

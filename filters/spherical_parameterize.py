@@ -16,7 +16,8 @@ Stages (method §1-5, each its own filter as well):
    area weight grows with ``balance`` (:func:`relax_weight`), and the last weight gets one
    reweighting round toward the paper's mean absolute measures (kept only where it lowers
    the sum of the two measures). It is kept only when it lowers its energy (else the report's ``notes``
-   say so).
+   say so). Where it does not converge on a large mesh (squeezed limbs), it is run again coarse
+   to fine (``sphere_relax.multilevel_relax``) and the lower energy kept.
 
 ``method = "paper"`` runs the paper's pipeline literally (stages 1-5 with the τ^½
 refinement recomputed 4 times, no stretch limiting, no Möbius, no relaxation; ``balance``
@@ -86,8 +87,12 @@ RELAX_REWEIGHT = 1
 # balances above this one relax through its map (continuation waypoint)
 RELAX_WAYPOINT = 0.6
 RELAX_MAX_FACES = 300_000
-# from this many faces on, the first relaxation runs coarse to fine (sphere_relax.multilevel_relax)
+# from this many faces on, the first relaxation runs coarse to fine (sphere_relax.multilevel_relax);
+# 0: only as the retry below
 RELAX_MULTILEVEL_FACES = 0
+# from this many faces on, a first relaxation (balance > 0) that did not converge is run again
+# coarse to fine, and the lower energy kept
+MULTILEVEL_RETRY_FACES = 90_000
 
 
 def relax_weight(balance: float) -> float:
@@ -345,14 +350,21 @@ def _symmetry_path(
             options = {"area_weight": w, "iterations": relax_iterations, "time_budget": left,
                        "reweight": RELAX_REWEIGHT if last or i == 1 else 0, "workspace": workspace}
             if i == 0 and relax_multilevel and len(F) >= relax_multilevel:
-                # the coarsest level gets the whole default pipeline at the balance of this weight
-                b0 = balance if 0.0 < balance <= DEFAULT_BALANCE else DEFAULT_BALANCE
-                T, r = multilevel_relax(V, F, lambda Vc, Fc, b0=b0: _symmetry_path(
-                    Vc, Fc, balance=b0, split_mode=split_mode, stitch=stitch, mobius=mobius,
-                    relax_iterations=relax_iterations, relax_multilevel=0, measure_stages=False)[0],
-                    start=S, **options)
+                T, r = _coarse_to_fine(V, F, S, balance, options, split_mode=split_mode, stitch=stitch,
+                                       mobius=mobius)
             else:
                 T, r = sphere_relax(V, F, S, **options)
+                left = relax_seconds - (time.perf_counter() - t) if relax_seconds else 0.0
+                if (i == 0 and balance > 0.0 and len(F) >= MULTILEVEL_RETRY_FACES and not r["rounds"][0]["converged"]
+                        and r["iterations_done"] and not (relax_seconds and left <= 0)):
+                    # a relaxation that did not converge (squeezed limbs crawl open) is tried
+                    # coarse to fine from the same start; the lower energy is kept
+                    T2, r2 = _coarse_to_fine(V, F, S, balance, options | {"time_budget": left},
+                                             split_mode=split_mode, stitch=stitch, mobius=mobius)
+                    if r2["multilevel"] and r2["energy_after"] < r["energy_after"]:
+                        relax["notes"].append(f"the relaxation did not converge (energy {r['energy_after']:.6g}); "
+                                              f"the coarse-to-fine one reached {r2['energy_after']:.6g} and is kept")
+                        T, r = T2, r2
             relax["notes"].extend(r["notes"])
             relax["rounds"].append({"area_weight": w} | {k: r[k] for k in ("energy_before", "energy_after",
                                                                            "iterations_done", "converged")})
@@ -404,6 +416,15 @@ def _symmetry_path(
     }
     report["halves"] = {"seam": split["seam"], "face_half": split["face_half"], "seam_loop": split["seam_loop"]}
     return S, report
+
+
+def _coarse_to_fine(V, F, S, balance: float, options: dict, **pipeline) -> tuple[NDArray[np.float64], dict]:
+    """:func:`filters.sphere_relax.multilevel_relax` from ``S``, its coarsest level mapped by this
+    pipeline at the balance of the first area weight (the default's, or ``balance`` below it)."""
+    b0 = balance if 0.0 < balance <= DEFAULT_BALANCE else DEFAULT_BALANCE
+    return multilevel_relax(V, F, lambda Vc, Fc: _symmetry_path(
+        Vc, Fc, balance=b0, relax_iterations=options["iterations"], relax_multilevel=0, measure_stages=False,
+        **pipeline)[0], start=S, **options)
 
 
 TINY_FACES = 100
@@ -464,7 +485,9 @@ def spherical_parameterize(
     relax_multilevel : int, optional
         Relax meshes of at least this many faces coarse to fine
         (:func:`filters.sphere_relax.multilevel_relax`; the coarsest level mapped by this
-        pipeline). Default ``RELAX_MULTILEVEL_FACES``; 0 never.
+        pipeline). Default ``RELAX_MULTILEVEL_FACES`` (0): only as a retry, on meshes of at
+        least ``MULTILEVEL_RETRY_FACES`` faces whose relaxation (balance > 0) did not
+        converge, kept where it reaches a lower energy.
     measure_stages : bool, optional
         Measure the distortion after every stage (else only at the end).
     progress : callable, optional
@@ -626,7 +649,8 @@ FILTER = FilterSpec(
             doc="Skip the global relaxation (with a note) on meshes with more faces than this."),
         Int("relax_multilevel", default=RELAX_MULTILEVEL_FACES, min=0, max=100_000_000,
             doc="Relax meshes of at least this many faces coarse to fine (a progressive mesh's coarsest level "
-                "mapped first, its collapses undone level by level); 0 = never."),
+                "mapped first, its collapses undone level by level); 0 = only where the relaxation of a mesh of "
+                "90,000 faces or more does not converge (kept where it reaches a lower energy)."),
     ),
     produces=("sphere", "half", "seam", "seam_loop", "symmetry_plane"),
     report=("path", "final", "stages", "seconds", "params", "notes"),

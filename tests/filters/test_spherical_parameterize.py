@@ -200,3 +200,19 @@ def test_the_multilevel_relaxation_keeps_the_single_level_map_quality():
     assert multi["final"] != one["final"]  # the coarse-to-fine path really ran
     paper = [spherical_parameterize(V, F, method="paper", relax_multilevel=k, measure_stages=False)[0] for k in (0, 1)]
     assert np.array_equal(*paper)
+
+
+def test_a_relaxation_that_does_not_converge_is_retried_coarse_to_fine(monkeypatch):
+    import filters.spherical_parameterize as spz
+
+    m = read_mesh("examples/spot.obj")
+    V, F = np.asarray(m.vertices), np.asarray(m.faces)
+    _, one = spherical_parameterize(V, F, relax_iterations=3, measure_stages=False)
+    assert not one["relax"]["rounds"][0]["converged"]
+    monkeypatch.setattr(spz, "MULTILEVEL_RETRY_FACES", len(F))
+    _, retried = spherical_parameterize(V, F, relax_iterations=3, measure_stages=False)
+    kept = [n for n in retried["notes"] if "coarse-to-fine one reached" in n]
+    assert len(kept) == 1 and retried["final"]["flips"] == 0
+    assert retried["relax"]["rounds"][0]["energy_after"] < one["relax"]["rounds"][0]["energy_after"]
+    _, zero = spherical_parameterize(V, F, balance=0.0, relax_iterations=3, measure_stages=False)
+    assert not any("coarse-to-fine" in n for n in zero["notes"])
