@@ -570,7 +570,8 @@ def multilevel_relax(
     Returns
     -------
     sphere, report
-        As :func:`sphere_relax`; the report adds ``levels`` (per relaxed level: faces,
+        As :func:`sphere_relax` (its ``time_budget`` counts from this call's start, across the
+        levels); the report adds ``levels`` (per relaxed level: faces,
         iterations, seconds) and ``multilevel`` (False where the single-level fall-back ran).
         ``energy_before`` is the energy of ``start`` when given.
     """
@@ -599,6 +600,12 @@ def multilevel_relax(
         return S, rep | {"levels": [], "multilevel": False}
     levels = [{"faces": len(Fc), "iterations": None, "seconds": time.perf_counter() - t}]
     level_relax = {k: relax[k] for k in ("energy", "area_weight", "rest_floor", "max_step", "tol") if k in relax}
+    budget = float(relax.get("time_budget", 0.0) or 0.0)
+
+    def left() -> float:
+        """What is left of ``relax``'s time budget for the next relaxation (0: no budget; spent: a
+        sliver, so it stops before its first iteration)."""
+        return max(budget - (time.perf_counter() - t0), 1e-9) if budget else 0.0
     fine = h.coarse_faces
     relaxed_at = len(fine)
     notes: list[str] = []
@@ -624,13 +631,13 @@ def multilevel_relax(
             t = time.perf_counter()
             Fl, ids = compact(fine, alive)
             its = relax.get("iterations", 50) if len(fine) <= full_faces else level_iterations
-            Sl, r = sphere_relax(V[ids], Fl, S[ids], iterations=its, **level_relax)
+            Sl, r = sphere_relax(V[ids], Fl, S[ids], iterations=its, time_budget=left(), **level_relax)
             S[ids] = Sl
             relaxed_at = len(fine)
             levels.append({"faces": len(fine), "iterations": r["iterations_done"], "energy_before": r["energy_before"],
                            "energy_after": r["energy_after"], "seconds": time.perf_counter() - t})
     t = time.perf_counter()
-    S, rep = sphere_relax(V, F, S, **relax)
+    S, rep = sphere_relax(V, F, S, **(relax | {"time_budget": left()}))
     levels.append({"faces": len(F), "iterations": rep["iterations_done"], "seconds": time.perf_counter() - t})
     if start is not None:
         kw = {k: relax[k] for k in ("energy", "area_weight", "rest_floor") if k in relax}

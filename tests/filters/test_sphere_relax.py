@@ -321,3 +321,12 @@ def test_local_newton_steps_lower_each_star_and_flip_nothing():
     others = np.setdiff1d(np.arange(len(V)), movers)
     assert np.array_equal(S[others], S0[others]) and not np.array_equal(S[movers], S0[movers])
     assert relax_energy(V, F, S, area_weight=1.0) < e0 and not flipped_faces(S, F).any()
+
+
+def test_the_multilevel_time_budget_counts_across_the_levels():
+    V, F, S0 = _spot_start()
+    S, rep = multilevel_relax(V, F, _coarse_default, start=S0, area_weight=3.0, coarse_faces=300, time_budget=1e-6)
+    assert rep["multilevel"] and not flipped_faces(S, F).any()
+    # the budget was spent before any level's first Newton iteration
+    assert all(lv["iterations"] in (None, 0) for lv in rep["levels"])
+    assert any("time budget" in n for n in rep["notes"])
