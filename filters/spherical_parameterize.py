@@ -16,7 +16,8 @@ Stages (method §1-5, each its own filter as well):
    area weight grows with ``balance`` (:func:`relax_weight`), and the last weight gets one
    reweighting round toward the paper's mean absolute measures (kept only where it lowers
    the sum of the two measures). It is kept only when it lowers its energy (else the report's ``notes``
-   say so).
+   say so). Where it does not converge on a large mesh (squeezed limbs), it is run again coarse
+   to fine (``sphere_relax.multilevel_relax``) and the lower energy kept.
 8. Orientation (``orient``): the finished map is turned once by the rotation under which
    its coarse icosahedral remesh and geometry image are closest to the surface
    (:func:`orient_for_sampling`; candidates: the map as made, its alignment of sphere points
@@ -71,7 +72,7 @@ from filters.conformal_refine import conformal_refine
 from filters.hemisphere_map import hemisphere_map
 from filters.quasi_harmonic_refine import STRETCH_LIMITING, quasi_harmonic_refine
 from filters.seam_stitch import seam_stitch
-from filters.sphere_relax import RelaxWorkspace, sphere_relax
+from filters.sphere_relax import RelaxWorkspace, multilevel_relax, sphere_relax
 from filters.symmetry_plane import symmetry_plane
 from filters.symmetry_split import NoDiskSplitError, symmetry_split
 from toolkit.central_projection import central_projection, convex_realization, star_center
@@ -102,6 +103,12 @@ RELAX_MAX_FACES = 300_000
 # balances below this one are compared with the conformal end (balance 0), whose map is kept
 # when the relaxation's has more area distortion: the front stays monotone at its low end
 SMALL_BALANCE = 0.05
+# from this many faces on, the first relaxation runs coarse to fine (sphere_relax.multilevel_relax);
+# 0: only as the retry below
+RELAX_MULTILEVEL_FACES = 0
+# from this many faces on, a first relaxation (balance > 0) that did not converge is run again
+# coarse to fine, and the lower energy kept
+MULTILEVEL_RETRY_FACES = 90_000
 
 
 def relax_weight(balance: float) -> float:
@@ -201,6 +208,7 @@ def _symmetry_path(
     relax_iterations: int = 50,
     relax_seconds: float = 0.0,
     relax_max_faces: int = RELAX_MAX_FACES,
+    relax_multilevel: int = RELAX_MULTILEVEL_FACES,
     measure_stages: bool = True,
     progress: Callable[[float, str], None] | None = None,
 ) -> tuple[NDArray[np.float64], dict]:
@@ -357,8 +365,24 @@ def _symmetry_path(
                 relax["notes"].append(f"time budget spent before area weight {w:g}")
                 break
             last = i == len(weights) - 1
-            T, r = sphere_relax(V, F, S, area_weight=w, iterations=relax_iterations, time_budget=left,
-                                reweight=RELAX_REWEIGHT if last or i == 1 else 0, workspace=workspace)
+            options = {"area_weight": w, "iterations": relax_iterations, "time_budget": left,
+                       "reweight": RELAX_REWEIGHT if last or i == 1 else 0, "workspace": workspace}
+            if i == 0 and relax_multilevel and len(F) >= relax_multilevel:
+                T, r = _coarse_to_fine(V, F, S, balance, options, split_mode=split_mode, stitch=stitch,
+                                       mobius=mobius)
+            else:
+                T, r = sphere_relax(V, F, S, **options)
+                left = relax_seconds - (time.perf_counter() - t) if relax_seconds else 0.0
+                if (i == 0 and balance > 0.0 and len(F) >= MULTILEVEL_RETRY_FACES and not r["rounds"][0]["converged"]
+                        and r["iterations_done"] and not (relax_seconds and left <= 0)):
+                    # a relaxation that did not converge (squeezed limbs crawl open) is tried
+                    # coarse to fine from the same start; the lower energy is kept
+                    T2, r2 = _coarse_to_fine(V, F, S, balance, options | {"time_budget": left},
+                                             split_mode=split_mode, stitch=stitch, mobius=mobius)
+                    if r2["multilevel"] and r2["energy_after"] < r["energy_after"]:
+                        relax["notes"].append(f"the relaxation did not converge (energy {r['energy_after']:.6g}); "
+                                              f"the coarse-to-fine one reached {r2['energy_after']:.6g} and is kept")
+                        T, r = T2, r2
             relax["notes"].extend(r["notes"])
             relax["rounds"].append({"area_weight": w} | {k: r[k] for k in ("energy_before", "energy_after",
                                                                            "iterations_done", "converged")})
@@ -553,6 +577,15 @@ def orient_to_normals(vertices: NDArray[np.float64], faces: NDArray[np.int64],
                  "applied": bool(applied)}
 
 
+def _coarse_to_fine(V, F, S, balance: float, options: dict, **pipeline) -> tuple[NDArray[np.float64], dict]:
+    """:func:`filters.sphere_relax.multilevel_relax` from ``S``, its coarsest level mapped by this
+    pipeline at the balance of the first area weight (the default's, or ``balance`` below it)."""
+    b0 = balance if 0.0 < balance <= DEFAULT_BALANCE else DEFAULT_BALANCE
+    return multilevel_relax(V, F, lambda Vc, Fc: _symmetry_path(
+        Vc, Fc, balance=b0, relax_iterations=options["iterations"], relax_multilevel=0, measure_stages=False,
+        **pipeline)[0], start=S, **options)
+
+
 TINY_FACES = 100
 """Largest mesh the seamless fallback maps when the symmetry path fails.
 
@@ -578,6 +611,7 @@ def spherical_parameterize(
     relax_iterations: int = 50,
     relax_seconds: float = 0.0,
     relax_max_faces: int = RELAX_MAX_FACES,
+    relax_multilevel: int = RELAX_MULTILEVEL_FACES,
     measure_stages: bool = True,
     orient: str = "sampling",
     progress: Callable[[float, str], None] | None = None,
@@ -609,6 +643,12 @@ def spherical_parameterize(
     relax_max_faces : int, optional
         Skip the relaxation (with a note) on meshes with more faces: each Newton iteration
         factors a 2n×2n sparse matrix, whose fill grows faster than the mesh.
+    relax_multilevel : int, optional
+        Relax meshes of at least this many faces coarse to fine
+        (:func:`filters.sphere_relax.multilevel_relax`; the coarsest level mapped by this
+        pipeline). Default ``RELAX_MULTILEVEL_FACES`` (0): only as a retry, on meshes of at
+        least ``MULTILEVEL_RETRY_FACES`` faces whose relaxation (balance > 0) did not
+        converge, kept where it reaches a lower energy.
     measure_stages : bool, optional
         Measure the distortion after every stage (else only at the end).
     orient : {'sampling', 'normals', 'none'}, optional
@@ -666,7 +706,8 @@ def spherical_parameterize(
     t_all = time.perf_counter()
     path_args = {"split_mode": split_mode, "stitch": stitch, "mobius": mobius, "method": method,
                  "relax_iterations": relax_iterations, "relax_seconds": relax_seconds,
-                 "relax_max_faces": relax_max_faces, "measure_stages": measure_stages}
+                 "relax_max_faces": relax_max_faces, "relax_multilevel": relax_multilevel,
+                 "measure_stages": measure_stages}
     try:
         S, report = _symmetry_path(V, F, balance=balance, progress=progress, **path_args)
         report = {"path": "symmetry", **report}
@@ -820,6 +861,10 @@ FILTER = FilterSpec(
                    "domains' corners land): 'sampling' = the candidate whose coarse remesh and geometry image "
                    "are closest to the surface, 'normals' = sphere points aligned with vertex normals "
                    "(Praun-Hoppe), 'none' = as made."),
+        Int("relax_multilevel", default=RELAX_MULTILEVEL_FACES, min=0, max=100_000_000,
+            doc="Relax meshes of at least this many faces coarse to fine (a progressive mesh's coarsest level "
+                "mapped first, its collapses undone level by level); 0 = only where the relaxation of a mesh of "
+                "90,000 faces or more does not converge (kept where it reaches a lower energy)."),
     ),
     produces=("sphere", "half", "seam", "seam_loop", "symmetry_plane"),
     report=("path", "final", "stages", "seconds", "params", "notes", "orientation", "estimate"),
@@ -841,7 +886,8 @@ def _apply(mesh, p, progress):
     S, rep = spherical_parameterize(mesh.vertices, mesh.faces, balance=p.balance, split_mode=p.split_mode,
                                     stitch=p.stitch, mobius=p.mobius, method=p.method,
                                     relax_iterations=p.relax_iterations, relax_seconds=p.relax_seconds,
-                                    relax_max_faces=p.relax_max_faces, orient=p.orient, progress=progress)
+                                    relax_max_faces=p.relax_max_faces, relax_multilevel=p.relax_multilevel,
+                                    orient=p.orient, progress=progress)
     halves = rep.pop("halves")
     vh = np.zeros(mesh.n_vertices, np.int8)
     vh[mesh.faces[halves["face_half"] == 1].ravel()] = 1
