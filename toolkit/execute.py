@@ -15,13 +15,22 @@ from toolkit.errors import FilterRuntimeError, PreconditionError, SymsphereError
 from toolkit.mesh import Mesh
 from toolkit.validate import require_closed_genus0
 
-__all__ = ["run_filter", "Progress"]
+__all__ = ["run_filter", "Progress", "ENGINE_KEYS", "shown_params"]
+
+#: The keys the engine adds to a filter's report (a filter's own keys are kept as it returned them).
+ENGINE_KEYS = ("written_params", "resolved_params", "seconds", "cached")
 
 Progress = Callable[[float, str], None]
 
 
 def _no_progress(fraction: float, message: str = "") -> None:
     return None
+
+
+def shown_params(report: dict[str, Any]) -> dict[str, Any]:
+    """The parameters to show for a run: as written, with the filter's own ``params`` (its settings) over them."""
+    own = report.get("params")
+    return {**report.get("written_params", {}), **(own if isinstance(own, dict) else {})}
 
 
 def run_filter(
@@ -37,8 +46,10 @@ def run_filter(
 ) -> tuple[Any, dict[str, Any]]:
     """Run ``spec`` on ``inputs`` with ``params`` as written; return ``(outputs, report)``.
 
-    ``outputs`` is a :class:`Mesh` for a one-port filter, else ``{port: Mesh}``. The report
-    always carries ``params`` (as written), ``resolved`` (absolute values) and ``seconds``.
+    ``outputs`` is a :class:`Mesh` for a one-port filter, else ``{port: Mesh}``. The report is
+    the filter's own (its keys untouched, ``params`` included) plus the engine's keys
+    :data:`ENGINE_KEYS`: ``written_params`` (the run's parameters as written), ``resolved_params``
+    (their absolute values) and ``seconds`` (the whole run).
     """
     where = where or f"filter '{spec.id}'"
     if len(inputs) != len(spec.inputs):
@@ -94,8 +105,8 @@ def run_filter(
         if absent:
             raise FilterRuntimeError(f"{where}: declares it produces {', '.join(absent)} but did not")
     report["seconds"] = seconds
-    report["params"] = dict(p.written)
-    report["resolved"] = dict(p.values)
+    report["written_params"] = dict(p.written)
+    report["resolved_params"] = dict(p.values)
     out: Any = outs[spec.outputs[0].name] if len(spec.outputs) == 1 else outs
     if key is not None:
         cache.put(key, (out, dict(report)))  # a copy: callers add keys to the report they get

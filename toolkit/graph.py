@@ -292,7 +292,7 @@ class Graph:
             report["input_fingerprints"] = [m.fingerprint for m in inputs]
             reports[nid] = report
             for pname in spec.writes:
-                target = report["resolved"].get(pname)
+                target = report["resolved_params"].get(pname)
                 if target:
                     self._write_provenance(target, node, spec, report)
         return GraphResult(outputs, reports, order)
@@ -303,8 +303,8 @@ class Graph:
             "node": node.id,
             "type": f"{spec.id}@{spec.version}",
             "symsphere": __version__,
-            "params": report["params"],
-            "resolved": report["resolved"],
+            "params": report["written_params"],
+            "resolved": report["resolved_params"],
             "input_fingerprints": report["input_fingerprints"],
             "graph_file": os.path.abspath(self.path) if self.path else None,
             "graph": self.to_toml(),

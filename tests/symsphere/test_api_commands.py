@@ -188,7 +188,7 @@ def test_run_with_overrides_matches_the_cli(small, tmp_path):
     cli("run", g_cli, "--set", "param.balance=0.8", "-q")
     res = symsphere.run(g_api, param={"balance": 0.8})
     assert (tmp_path / "cli" / "sphere.ply").read_bytes() == (tmp_path / "api" / "sphere.ply").read_bytes()
-    assert res.reports["param"]["params"]["balance"] == 0.8
+    assert res.reports["param"]["written_params"]["balance"] == 0.8
     same = symsphere.run(g_api, force=True, **{"param.balance": 0.8})
     assert np.array_equal(same.mesh("param").vertex_attrs["sphere"], res.mesh("param").vertex_attrs["sphere"])
     with pytest.raises(SymsphereError, match="unknown node 'parm'; did you mean 'param'"):

@@ -163,8 +163,8 @@ def test_percent_param_in_meshlab_node_resolves_per_mesh(sphere_file):
     g.add("remeshed", "meshlab.meshing_isotropic_explicit_remeshing", ["scan"], iterations=1, targetlen="10%")
     result = g.run()
     rep = result.reports["remeshed"]
-    assert rep["params"]["targetlen"] == "10%"
-    assert rep["resolved"]["targetlen"] == pytest.approx(0.1 * shapes.icosphere(2).bbox_diagonal)
+    assert rep["written_params"]["targetlen"] == "10%"
+    assert rep["resolved_params"]["targetlen"] == pytest.approx(0.1 * shapes.icosphere(2).bbox_diagonal)
     assert result.mesh("remeshed").n_faces > 0
 
 
@@ -198,3 +198,22 @@ def test_declared_validity_rules_fail_in_validate(sphere_file):
     g.add("scan", "read", path=str(sphere_file))
     g.add("out", "geometry_image", ["scan"], size=17)
     g.validate()
+
+
+def test_the_engine_keeps_a_filters_own_report_keys():
+    from toolkit.execute import run_filter, shown_params
+    from toolkit.filterspec import FilterSpec
+    from toolkit.params import Float, Int
+
+    spec = FilterSpec(id="own_params", version=1, category="other", summary="reports its own settings",
+                      params=(Float("weight", default=0.5, min=0.0, max=1.0), Int("rounds", default=2)))
+
+    @spec.apply
+    def _apply(mesh, p, progress):
+        return mesh, {"params": {"weight": p.weight, "preset": {"gamma": 1.0, "clamp": 10}}, "rounds_done": p.rounds}
+
+    _, rep = run_filter(spec, [shapes.icosphere(1)], {"weight": 0.25})
+    assert rep["params"] == {"weight": 0.25, "preset": {"gamma": 1.0, "clamp": 10}}  # the filter's, untouched
+    assert rep["written_params"] == {"weight": 0.25, "rounds": 2} == rep["resolved_params"]
+    assert rep["rounds_done"] == 2 and rep["seconds"] >= 0
+    assert shown_params(rep) == {"weight": 0.25, "rounds": 2, "preset": {"gamma": 1.0, "clamp": 10}}

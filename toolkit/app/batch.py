@@ -83,7 +83,7 @@ BATCH_SCHEMA = 1
 # (".batch.json.tmp..."), still cleaned out of folders such a version left.
 _TEMP = re.compile(r"^\..*\.tmp[^/]*$|\.provenance\.json\.tmp\d+$|^\.batch\.json\.tmp")
 # Report entries that are bookkeeping, not measures.
-_NOT_MEASURES = {"seconds", "params", "resolved", "type", "input_fingerprints", "path"}
+_NOT_MEASURES = {"seconds", "params", "written_params", "resolved_params", "type", "input_fingerprints", "path"}
 
 Progress = Callable[[dict[str, Any], int, int], None]
 

@@ -25,7 +25,7 @@ from toolkit import registry
 from toolkit.app.inputs import sphere_mesh
 from toolkit.app.report import PAGE_CSS, file_url, format_value
 from toolkit.errors import GraphError, MeshIOError, SymsphereError
-from toolkit.execute import run_filter
+from toolkit.execute import run_filter, shown_params
 from toolkit.io.atomic import atomic_folder
 from toolkit.measures import distortion
 from toolkit.mesh import Mesh
@@ -298,7 +298,7 @@ def build_compare_html(*, title: str, label: str, n_vertices: int, n_faces: int,
                 f'<td><img src="{e(file_url(f), quote=True)}" alt="{e(c, quote=True)}" style="max-width:100%"></td>'
                 for c, f in shots) + "</tr>")
         out.append("</table>")
-    params = {row["method"]: (row.get("report") or {}).get("params") for row in rows}
+    params = {row["method"]: shown_params(row["report"]) if row.get("report") else None for row in rows}
     out.append("<h2>Parameters</h2><table><tr><th>method</th><th>parameters</th></tr>")
     for name, value in params.items():
         out.append(f"<tr><td>{e(name)}</td><td><code>{e(json.dumps(value, default=str, sort_keys=True))}</code></td></tr>")

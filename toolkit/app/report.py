@@ -25,6 +25,7 @@ import numpy as np
 
 from toolkit import registry
 from toolkit.app.inputs import PARAMETERIZE
+from toolkit.execute import shown_params
 from toolkit.io.atomic import atomic_folder
 from toolkit.validate import attach_sphere
 
@@ -280,8 +281,8 @@ def make_report(
             notes.append("The input already carries a 'sphere' attribute; it is used as the parameterization.")
         else:
             mesh, prep = timed(PARAMETERIZE, lambda: registry.get(PARAMETERIZE).run(mesh))
-            params[PARAMETERIZE] = prep["params"]
-            this_balance = prep["params"].get("balance")
+            params[PARAMETERIZE] = shown_params(prep)
+            this_balance = prep["written_params"].get("balance")
             stages += [(f"  {PARAMETERIZE} / {key}", sec) for key, sec in prep["stage_seconds"].items()
                        if key != "total"]
         measures = timed("measures", lambda: _measures(mesh))
@@ -291,7 +292,7 @@ def make_report(
 
         remesh, rrep = timed(f"remesh_uniform (level {remesh_level})",
                              lambda: registry.get("remesh_uniform").run(mesh, level=remesh_level))
-        params["remesh_uniform"] = rrep["params"]
+        params["remesh_uniform"] = shown_params(rrep)
         rfile = f"{name}_remesh{remesh_level}.ply"
         write_mesh(remesh, os.path.join(tmp, rfile), force=True)
         files.append((f"uniform icosahedral remesh, level {remesh_level} ({remesh.n_faces} faces)", rfile))
@@ -303,7 +304,7 @@ def make_report(
             efile = f"{name}_gim.exr"
             gim_out, grep = timed("geometry_image",
                                   lambda: registry.get("geometry_image").run(mesh, path=os.path.join(tmp, efile)))
-            params["geometry_image"] = {k: v for k, v in grep.get("params", {}).items() if k != "path"}
+            params["geometry_image"] = {k: v for k, v in shown_params(grep).items() if k != "path"}
             files.append((f"geometry image {grep.get('size', '')}² (EXR)", efile))
             measures = {**measures, "gim_size": grep.get("size"), "gim_error_pct": grep.get("error_pct")}
 

@@ -60,7 +60,7 @@ def test_remesh_uniform_and_adaptive_reuse_the_sphere(files, tmp_path):
     assert main(["remesh", str(files / "ell.off"), "--sphere", str(files / "ell_sphere.ply"), "--error", "2%",
                  "-o", str(tmp_path / "a.ply"), "--report", str(tmp_path / "a.json")]) == 0
     rep = json.loads((tmp_path / "a.json").read_text())["remesh"]
-    assert rep["error_met"] and rep["hausdorff"] <= rep["resolved"]["error"]
+    assert rep["error_met"] and rep["hausdorff"] <= rep["resolved_params"]["error"]
     assert topology(read_mesh(tmp_path / "a.ply")).is_closed_genus0
 
 

@@ -72,7 +72,7 @@ def no_size_meets(where: str, report: dict[str, Any], diagonal: float) -> Except
     from toolkit.errors import SymsphereError
 
     return SymsphereError(
-        f"{where}: no size up to max_size = {report['resolved']['max_size']} meets the bound "
+        f"{where}: no size up to max_size = {report['resolved_params']['max_size']} meets the bound "
         f"{report['error_bound']:.6g} ({100 * report['error_bound'] / diagonal:.3f}% of diagonal); "
         f"best error reached {report['error']:.6g} ({report['error_pct']:.3f}%) at {report['size']}x{report['size']}"
         "; raise --max-size or the bound (nothing written)")

@@ -32,6 +32,7 @@ def run(args: argparse.Namespace) -> int:
     from toolkit.app.inputs import parameterize_file, sphere_mesh
     from toolkit.app.options import filter_params
     from toolkit.app.progress import StageProgress
+    from toolkit.execute import shown_params
     from toolkit.io import write_mesh
     from toolkit.io.jsonfile import write_json
     from toolkit.io.paths import check_outputs
@@ -50,7 +51,7 @@ def run(args: argparse.Namespace) -> int:
         write_json(args.report, {
             "input": os.path.abspath(args.mesh), "output": os.path.abspath(args.output),
             "n_vertices": out.n_vertices, "n_faces": out.n_faces, "path": report.get("path"),
-            "params": report["params"], "resolved": report["resolved"],
+            "params": shown_params(report), "resolved": report["resolved_params"],
             "measures": {"final": final, **{f"stage:{k}": v for k, v in report.get("stages", {}).items()}},
             "stages": report.get("stages", {}), "final": final,
             "seconds": {**stages, "read": read_seconds, "total": stages.get("total", report["seconds"])},

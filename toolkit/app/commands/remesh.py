@@ -32,8 +32,8 @@ def unmet_bound(where: str, report: dict[str, Any]) -> Exception:
 
     return SymsphereError(
         f"{where}: measured Hausdorff {report['hausdorff']:.6g} ({report['hausdorff_pct']:.3f}% of diagonal) "
-        f"exceeds the bound {report['resolved']['error']:.6g} with refinement up to level "
-        f"{report['resolved']['max_level']}; the parameterization compresses parts of this surface too much "
+        f"exceeds the bound {report['resolved_params']['error']:.6g} with refinement up to level "
+        f"{report['resolved_params']['max_level']}; the parameterization compresses parts of this surface too much "
         "for that depth (nothing written)")
 
 
