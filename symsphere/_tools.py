@@ -81,7 +81,8 @@ def compare(mesh: Any, methods: str | Sequence[str] = DEFAULT_METHODS, *,
 def report(mesh: Any, out_dir: str | os.PathLike, *, force: bool = False, sphere: str | os.PathLike | None = None,
            remesh_level: int = 4, geometry_image: bool = True, width: int = 640, height: int = 480,
            embed: bool = False, backend: str = "auto", sweep: Sequence[float] | None = None,
-           name: str | None = None, log: Callable[[str], None] | None = None) -> dict[str, Any]:
+           name: str | None = None, cache: str | os.PathLike | None = None,
+           log: Callable[[str], None] | None = None) -> dict[str, Any]:
     """Parameterize, remesh, geometry image, pictures and ``out_dir/report.html`` (``symsphere report``).
 
     Parameters
@@ -97,6 +98,8 @@ def report(mesh: Any, out_dir: str | os.PathLike, *, force: bool = False, sphere
     remesh_level, geometry_image, width, height, embed, backend, sweep
         As the command's ``--level``, ``--no-geometry-image``, ``--width``, ``--height``,
         ``--embed``, ``--backend``, ``--sweep``.
+    cache : path, optional
+        A folder of cached node results (``--cache``): an unchanged parameterization is reused.
 
     Returns
     -------
@@ -115,7 +118,8 @@ def report(mesh: Any, out_dir: str | os.PathLike, *, force: bool = False, sphere
     out_dir = os.fspath(out_dir)
     sphere_path = os.fspath(sphere) if sphere is not None else None
     options = dict(force=force, sphere_path=sphere_path, width=width, height=height, remesh_level=remesh_level,
-                   geometry_image=geometry_image, embed=embed, backend=backend, sweep=sweep, log=log)
+                   geometry_image=geometry_image, embed=embed, backend=backend, sweep=sweep,
+                   cache=os.fspath(cache) if cache is not None else None, log=log)
     path = _path_of(mesh)
     check_output_folder("-o", out_dir, [path, sphere_path], force=force)
     if path is not None:

@@ -1,9 +1,11 @@
 """A one-page HTML report of a parameterization run: measures, seconds per stage, pictures, params.
 
-:func:`build_html` is a pure function (data in, HTML text out). :func:`make_report` runs the
-pipeline on a mesh (spherical parameterization, distortion measures, ``remesh_uniform`` and
-``geometry_image``, each reached through the registry by id), writes every output into a temporary folder
-beside the target and renames it into place at the end, so a failed run leaves nothing behind.
+:func:`build_html` is a pure function (data in, HTML text out). :func:`make_report` builds the
+report's graph (:func:`report_graph`: the nodes of ``examples/spot.toml`` — read,
+``spherical_parameterize``, ``remesh_uniform``, ``geometry_image``, writers — plus ``render``
+nodes) and runs it with :meth:`toolkit.graph.Graph.run`, so every output has its provenance
+beside it and a cache can answer unchanged nodes. Everything is written into a temporary folder
+beside the target and renamed into place at the end, so a failed run leaves nothing behind.
 Pictures are PNG files in the same folder, referenced by relative ``<img src>`` (or embedded
 as base64 data URIs with ``embed=True``), so the folder is self-contained.
 """
@@ -23,13 +25,15 @@ from typing import Any
 
 import numpy as np
 
-from toolkit import registry
+from toolkit import __version__, registry
 from toolkit.app.inputs import PARAMETERIZE
 from toolkit.execute import shown_params
-from toolkit.io.atomic import atomic_folder
+from toolkit.graph import PROVENANCE_SUFFIX, Graph
+from toolkit.io.atomic import atomic_folder, output_run
+from toolkit.io.jsonfile import write_json
 from toolkit.validate import attach_sphere
 
-__all__ = ["build_html", "make_report", "MEASURE_ROWS", "file_url"]
+__all__ = ["build_html", "make_report", "report_graph", "MEASURE_ROWS", "file_url"]
 
 #: (key in toolkit.measures.distortion, label, format, ideal)
 MEASURE_ROWS = (
@@ -183,22 +187,6 @@ def _histograms(mesh: Any, width: int) -> list[tuple[str, str, np.ndarray]]:
              histogram(angle, xlabel="angle error (degrees)", title="corners", width=w, height=h, marker=0.0))]
 
 
-def _sweep(mesh: Any, balances: Sequence[float], this_balance: float | None, this: Mapping[str, Any],
-           say: Callable[[str], None]) -> list[dict[str, Any]]:
-    """The distortion of the parameterization at every balance (the report's own map is reused)."""
-    rows = []
-    for b in balances:
-        if this_balance is not None and abs(b - this_balance) < 1e-12:
-            m = this
-        else:
-            out, _ = registry.get(PARAMETERIZE).run(mesh, balance=b)
-            m = _measures(out)
-        rows.append({"balance": float(b), "angle_deg": float(m["angle_deg"]), "area": float(m["area"]),
-                     "flips": int(m["flips"])})
-        say(f"  balance {b:g}: angle {m['angle_deg']:.3f}°, area {m['area']:.4f}")
-    return rows
-
-
 def _sweep_chart(rows: Sequence[Mapping[str, Any]], this: Mapping[str, Any], this_balance: float | None,
                  width: int) -> np.ndarray:
     from toolkit.pictures import scatter
@@ -218,6 +206,87 @@ def _sweep_chart(rows: Sequence[Mapping[str, Any]], this: Mapping[str, Any], thi
                    height=max(240, width // 2))
 
 
+# ------------------------------------------------------------------ the report's graph
+#: (file, render kind, view, on_sphere, caption) of the pictures of the mapped mesh, one render node each.
+SHOTS = (
+    ("chessboard_all.png", "chessboard", "all", False,
+     "chessboard in (θ, φ) of the sphere on the model: front, right, back, top"),
+    ("chessboard_sphere.png", "chessboard", "iso", True, "the same checker on the sphere"),
+    ("normals_sphere.png", "normals", "front", True, "model normals as colours, drawn on the sphere"),
+    ("area.png", "area", "front", False, "per-face log2 area ratio sphere/model"),
+    ("angle.png", "angle", "front", False, "per-face angle distortion (degrees)"),
+)
+SEAM_SHOT = ("seam.png", "seam", "front", False, "the cut: faces by half, seam in red")
+WIREFRAME = "remesh_wireframe.png"
+#: The graph the report ran, saved in its folder (``symsphere run`` reruns it).
+GRAPH_FILE = "report.toml"
+
+
+def _picture_node(fname: str) -> str:
+    return "picture_" + os.path.splitext(fname)[0]
+
+
+def report_graph(folder: str, mesh_path: str, source: str, *, name: str, remesh_level: int, geometry_image: bool,
+                 width: int, height: int, backend: str, seam: bool, sweep: Sequence[float] = ()) -> Graph:
+    """The report's graph: the nodes of ``examples/spot.toml`` plus render nodes, writing into ``folder``.
+
+    ``source`` says where the sphere comes from: ``"compute"`` (``spherical_parameterize`` on
+    the mesh read), ``"carried"`` (the mesh file carries a ``sphere`` attribute) or ``"stored"``
+    (the report already wrote ``<name>_sphere.ply`` with the given sphere into ``folder``).
+    Each balance of ``sweep`` gets a ``spherical_parameterize`` node of its own. Outputs are
+    named relative to the graph file ``folder/report.toml``, so its TOML holds across a move.
+    """
+    g = Graph(os.path.join(folder, GRAPH_FILE))
+    sphere_file = f"{name}_sphere.ply"
+    if source == "stored":
+        g.add("scan", "read", path=sphere_file)
+        mapped = model = "scan"
+        if sweep:
+            g.add("model", "read", path=os.path.abspath(mesh_path))
+            model = "model"
+    else:
+        g.add("scan", "read", path=os.path.abspath(mesh_path))
+        mapped = model = "scan"
+        if source == "compute":
+            g.add("sphere", PARAMETERIZE, ["scan"])
+            mapped = "sphere"
+        g.add("save_sphere", "write", [mapped], path=sphere_file)
+    g.add("remeshed", "remesh_uniform", [mapped], level=remesh_level)
+    g.add("save_remesh", "write", ["remeshed"], path=f"{name}_remesh{remesh_level}.ply")
+    if geometry_image:
+        g.add("gim", "geometry_image", [mapped], path=f"{name}_gim.exr")
+    look = {"width": width, "height": height, "backend": backend}
+    for fname, kind, view, on_sphere, _ in SHOTS + ((SEAM_SHOT,) if seam else ()):
+        g.add(_picture_node(fname), "render", [mapped], kind=kind, view=view, on_sphere=on_sphere, path=fname, **look)
+    g.add(_picture_node(WIREFRAME), "render", ["remeshed"], kind="wireframe", view="front", path=WIREFRAME, **look)
+    for k, b in enumerate(sweep):
+        g.add(f"sweep_{k}", PARAMETERIZE, [model], balance=float(b))
+    return g
+
+
+def _relocate_provenance(tmp: str, out_dir: str) -> list[str]:
+    """Point the provenance files written in the temporary folder at the folder they end up in; their names."""
+    names = []
+    for fname in sorted(os.listdir(tmp)):
+        if not fname.endswith(PROVENANCE_SUFFIX):
+            continue
+        path = os.path.join(tmp, fname)
+        with open(path, encoding="utf-8") as fh:
+            record = json.load(fh)
+        def moved(value: Any) -> Any:
+            if isinstance(value, str) and os.path.dirname(value) == tmp:
+                return os.path.join(out_dir, os.path.basename(value))
+            return value
+
+        for key in ("output", "graph_file"):
+            record[key] = moved(record.get(key))
+        if isinstance(record.get("resolved"), dict):
+            record["resolved"] = {k: moved(v) for k, v in record["resolved"].items()}
+        write_json(path, record, force=True)
+        names.append(fname)
+    return names
+
+
 def make_report(
     mesh_path: str,
     out_dir: str,
@@ -231,36 +300,43 @@ def make_report(
     embed: bool = False,
     backend: str = "auto",
     sweep: Sequence[float] | None = None,
+    cache: Any = None,
     log: Callable[[str], None] | None = None,
 ) -> dict[str, Any]:
-    """Run the pipeline on ``mesh_path`` and write ``out_dir`` (``report.html``, PLYs, EXR, PNGs).
+    """Run the report's graph on ``mesh_path`` and write ``out_dir`` (``report.html``, PLYs, EXR, PNGs).
 
-    Stages: read; parameterize (skipped when ``sphere_path`` is given or the mesh already
-    carries ``sphere``); distortion measures; ``remesh_uniform`` at ``remesh_level``;
-    ``geometry_image`` (unless ``geometry_image=False``); pictures, with histograms of the
-    per-face log area ratio and the per-corner angle error. With ``sweep`` (balance values),
-    the mesh is also parameterized at each balance and a chart places this map's (angle, area)
-    distortion among theirs, to show where it sits on the trade-off.
-    Everything goes into a temporary folder beside ``out_dir`` that is renamed into place
-    last; an existing ``out_dir`` is replaced only with ``force``.
+    The graph (:func:`report_graph`, saved as ``report.toml``) reads the mesh, parameterizes it
+    (unless ``sphere_path`` is given or the mesh already carries ``sphere``), writes the sphere
+    PLY, runs ``remesh_uniform`` at ``remesh_level`` and ``geometry_image`` (unless
+    ``geometry_image=False``) and renders the pictures; :meth:`toolkit.graph.Graph.run` runs it,
+    so every file it writes has its provenance beside it and ``cache`` (a
+    :class:`toolkit.cache.Cache` or a folder) reuses unchanged nodes. The report adds histograms
+    of the per-face log area ratio and the per-corner angle error; with ``sweep`` (balance
+    values) the mesh is also parameterized at each balance and a chart places this map's
+    (angle, area) distortion among theirs. Everything goes into a temporary folder beside
+    ``out_dir`` that is renamed into place last; an existing ``out_dir`` is replaced only with
+    ``force``.
 
     Returns
     -------
     dict
         ``folder``, ``html`` (path), ``files`` (names), ``stages`` [(name, seconds)],
         ``measures``, ``notes``, ``renderer``, ``frames``, ``seconds_per_frame``, ``sweep``
-        ([{balance, angle_deg, area, flips}], empty without ``sweep``).
+        ([{balance, angle_deg, area, flips}], empty without ``sweep``), ``provenance`` (the
+        provenance files), ``cached`` (the nodes the cache answered).
     """
     from toolkit import pictures as R
+    from toolkit.cache import Cache
     from toolkit.io import read_mesh, write_mesh
 
     say = log or (lambda _msg: None)
     out_dir = os.path.abspath(out_dir)
     name = os.path.splitext(os.path.basename(mesh_path))[0]
+    if isinstance(cache, (str, os.PathLike)):
+        cache = Cache(os.fspath(cache))
     stages: list[tuple[str, float]] = []
     notes: list[str] = []
     params: dict[str, Any] = {}
-    files: list[tuple[str, str]] = []
     images: list[tuple[str, str]] = []
 
     def timed(stage: str, fn: Callable[[], Any]) -> Any:
@@ -272,69 +348,78 @@ def make_report(
 
     with atomic_folder(out_dir, force) as tmp:
         mesh = timed("read", lambda: read_mesh(mesh_path))
-        plain = mesh
-        this_balance = None
+        sphere_file = f"{name}_sphere.ply"
         if sphere_path:
-            mesh = timed("read sphere", lambda: attach_sphere(mesh, read_mesh(sphere_path)))
+            given = read_mesh(sphere_path)
+            mesh = timed("read sphere", lambda: attach_sphere(mesh, given))
             notes.append(f"Parameterization read from {os.path.basename(sphere_path)}.")
+            source = "stored"
+            timed("write sphere PLY", lambda: write_mesh(mesh, os.path.join(tmp, sphere_file), force=True))
+            write_json(os.path.join(tmp, sphere_file + PROVENANCE_SUFFIX), {
+                "output": os.path.join(out_dir, sphere_file), "made_by": "symsphere report --sphere",
+                "symsphere": __version__, "inputs": [os.path.abspath(mesh_path), os.path.abspath(sphere_path)],
+                "input_fingerprints": [mesh.fingerprint, given.fingerprint]}, force=True)
         elif "sphere" in mesh.vertex_attrs:
             notes.append("The input already carries a 'sphere' attribute; it is used as the parameterization.")
+            source = "carried"
         else:
-            mesh, prep = timed(PARAMETERIZE, lambda: registry.get(PARAMETERIZE).run(mesh))
+            source = "compute"
+        this_balance = (registry.get(PARAMETERIZE).check_params({}, PARAMETERIZE)["balance"]
+                        if source == "compute" else None)
+        others = [b for b in sweep or () if this_balance is None or abs(b - this_balance) >= 1e-12]
+        va, fa = mesh.vertex_attrs, mesh.face_attrs
+        seam = source == "compute" or "seam" in va or "half" in va or "half" in fa
+        graph = report_graph(tmp, mesh_path, source, name=name, remesh_level=remesh_level,
+                             geometry_image=geometry_image, width=width, height=height, backend=backend,
+                             seam=seam, sweep=others)
+        renderer = R.get_renderer(backend)
+        frames0, secs0 = renderer.frames, renderer.seconds
+        with output_run(own=True):  # the graph's files land in the temporary folder, which moves as one
+            result = graph.run(progress=log is not None, cache=cache)
+        reports = result.reports
+        cached = [nid for nid in result.order if reports[nid].get("cached")]
+        mapped = "sphere" if source == "compute" else "scan"
+        mesh = result.mesh(mapped)
+
+        def node_stage(nid: str, label: str) -> None:
+            rep = reports[nid]
+            stages.append((f"{label} (cached)" if rep.get("cached") else label, rep["seconds"]))
+
+        node_stage("scan", "read back sphere PLY" if source == "stored" else "read (graph)")
+        if source == "compute":
+            prep = reports["sphere"]
+            node_stage("sphere", PARAMETERIZE)
             params[PARAMETERIZE] = shown_params(prep)
-            this_balance = prep["written_params"].get("balance")
-            stages += [(f"  {PARAMETERIZE} / {key}", sec) for key, sec in prep["stage_seconds"].items()
-                       if key != "total"]
-        measures = timed("measures", lambda: _measures(mesh))
-        sphere_file = f"{name}_sphere.ply"
-        timed("write sphere PLY", lambda: write_mesh(mesh, os.path.join(tmp, sphere_file), force=True))
-        files.append(("model with the 'sphere' vertex attribute (PLY)", sphere_file))
+            if not prep.get("cached"):
+                stages.extend((f"  {PARAMETERIZE} / {key}", sec) for key, sec in prep["stage_seconds"].items()
+                              if key != "total")
+            measures = {**prep["final"], "angle_deg": math.degrees(prep["final"]["angle"])}
+        else:
+            measures = timed("measures", lambda: _measures(mesh))
+        if "save_sphere" in reports:
+            node_stage("save_sphere", "write sphere PLY")
+        files = [("model with the 'sphere' vertex attribute (PLY)", sphere_file)]
 
-        remesh, rrep = timed(f"remesh_uniform (level {remesh_level})",
-                             lambda: registry.get("remesh_uniform").run(mesh, level=remesh_level))
-        params["remesh_uniform"] = shown_params(rrep)
-        rfile = f"{name}_remesh{remesh_level}.ply"
-        write_mesh(remesh, os.path.join(tmp, rfile), force=True)
-        files.append((f"uniform icosahedral remesh, level {remesh_level} ({remesh.n_faces} faces)", rfile))
-
-        gim_out = None
+        remesh = result.mesh("remeshed")
+        node_stage("remeshed", f"remesh_uniform (level {remesh_level})")
+        node_stage("save_remesh", "write remesh PLY")
+        params["remesh_uniform"] = shown_params(reports["remeshed"])
+        files.append((f"uniform icosahedral remesh, level {remesh_level} ({remesh.n_faces} faces)",
+                      f"{name}_remesh{remesh_level}.ply"))
         if not geometry_image:
             notes.append("Geometry image not requested.")
         else:
-            efile = f"{name}_gim.exr"
-            gim_out, grep = timed("geometry_image",
-                                  lambda: registry.get("geometry_image").run(mesh, path=os.path.join(tmp, efile)))
+            grep = reports["gim"]
+            node_stage("gim", "geometry_image")
             params["geometry_image"] = {k: v for k, v in shown_params(grep).items() if k != "path"}
-            files.append((f"geometry image {grep.get('size', '')}² (EXR)", efile))
+            files.append((f"geometry image {grep.get('size', '')}² (EXR)", f"{name}_gim.exr"))
             measures = {**measures, "gim_size": grep.get("size"), "gim_error_pct": grep.get("error_pct")}
 
-        renderer = R.get_renderer(backend)
-        frames0, secs0 = renderer.frames, renderer.seconds
-        va, fa = mesh.vertex_attrs, mesh.face_attrs
-        shots: list[tuple[str, str, dict[str, Any], str]] = [
-            ("chessboard_all.png", "chessboard", {"view": "all", "on_sphere": False},
-             "chessboard in (θ, φ) of the sphere on the model: front, right, back, top"),
-            ("chessboard_sphere.png", "chessboard", {"view": "iso", "on_sphere": True}, "the same checker on the sphere"),
-            ("normals_sphere.png", "normals", {"view": "front", "on_sphere": True},
-             "model normals as colours, drawn on the sphere"),
-            ("area.png", "area", {"view": "front", "on_sphere": False}, "per-face log2 area ratio sphere/model"),
-            ("angle.png", "angle", {"view": "front", "on_sphere": False}, "per-face angle distortion (degrees)"),
-        ]
-        if "seam" in va or "half" in va or "half" in fa:
-            shots.append(("seam.png", "seam", {"view": "front", "on_sphere": False},
-                          "the cut: faces by half, seam in red"))
         t0 = time.perf_counter()
-        for fname, kind, kw, caption in shots:
-            img = R.render_scene(R.scene_for(kind, mesh.vertices, mesh.faces, vertex_attrs=va, face_attrs=fa,
-                                             on_sphere=kw["on_sphere"]),
-                                 view=kw["view"], width=width, height=height, renderer=renderer,
-                                 shading=kind != "normals")
-            R.write_png(os.path.join(tmp, fname), img)
+        for fname, _kind, _view, _on_sphere, caption in SHOTS + ((SEAM_SHOT,) if seam else ()):
             images.append((caption, fname))
-        img = R.render_scene(R.scene_for("wireframe", remesh.vertices, remesh.faces),
-                             view="front", width=width, height=height, renderer=renderer)
-        R.write_png(os.path.join(tmp, "remesh_wireframe.png"), img)
-        images.append((f"uniform remesh, level {remesh_level} ({remesh.n_faces} faces)", "remesh_wireframe.png"))
+        images.append((f"uniform remesh, level {remesh_level} ({remesh.n_faces} faces)", WIREFRAME))
+        gim_out = result.mesh("gim") if geometry_image else None
         if gim_out is not None and "geometry_image" in gim_out.meta:
             try:
                 from geometryimage.preview import normal_preview
@@ -346,11 +431,22 @@ def make_report(
         for fname, caption, img in _histograms(mesh, width):
             R.write_png(os.path.join(tmp, fname), img)
             images.append((caption, fname))
-        stages.append(("pictures", time.perf_counter() - t0))
+        rendered = sum(reports[nid]["seconds"] for nid in result.order if reports[nid]["type"].startswith("render@"))
+        stages.append(("pictures", rendered + time.perf_counter() - t0))
         sweep_rows: list[dict[str, Any]] = []
         if sweep:
-            sweep_rows = timed(f"balance sweep ({', '.join(f'{b:g}' for b in sweep)})",
-                               lambda: _sweep(plain, sweep, this_balance, measures, say))
+            swept = iter(f"sweep_{k}" for k in range(len(others)))
+            for b in sweep:
+                if this_balance is not None and abs(b - this_balance) < 1e-12:
+                    m = measures
+                else:
+                    m = reports[next(swept)]["final"]
+                    m = {**m, "angle_deg": math.degrees(m["angle"])}
+                sweep_rows.append({"balance": float(b), "angle_deg": float(m["angle_deg"]), "area": float(m["area"]),
+                                   "flips": int(m["flips"])})
+                say(f"  balance {b:g}: angle {m['angle_deg']:.3f}°, area {m['area']:.4f}")
+            stages.append((f"balance sweep ({', '.join(f'{b:g}' for b in sweep)})",
+                           sum(reports[f"sweep_{k}"]["seconds"] for k in range(len(others)))))
             R.write_png(os.path.join(tmp, "balance_sweep.png"), _sweep_chart(sweep_rows, measures, this_balance,
                                                                              width))
             images.append(("angle and area distortion of this map (red) and of the other balance values",
@@ -359,10 +455,16 @@ def make_report(
         frames = renderer.frames - frames0
         per_frame = (renderer.seconds - secs0) / frames if frames else 0.0
         params["render"] = {"width": width, "height": height, "backend": renderer.name, "supersample": 2}
+        provenance = _relocate_provenance(tmp, out_dir)
+        with open(os.path.join(tmp, GRAPH_FILE), "w", encoding="utf-8") as fh:
+            fh.write("# The graph `symsphere report` ran; output paths are relative to this file.\n" + graph.to_toml())
+        files.append(("the graph this report ran (symsphere run)", GRAPH_FILE))
         summary = {
             "input": os.path.basename(mesh_path), "vertices": mesh.n_vertices, "faces": mesh.n_faces,
             "renderer": f"{renderer.name} ({frames} frames, {per_frame:.3f} s per frame)",
         }
+        if cached:
+            summary["cache"] = f"{len(cached)} node(s) reused: {', '.join(cached)}"
         if "gim_size" in measures:
             summary["geometry image"] = (f"{measures['gim_size']}² pixels, Hausdorff "
                                          f"{format_value(measures.get('gim_error_pct'), '{:.3f}')}% of the bbox diagonal")
@@ -373,4 +475,4 @@ def make_report(
     return {"folder": out_dir, "html": os.path.join(out_dir, "report.html"),
             "files": [f for _, f in files] + [f for _, f in images], "stages": stages, "measures": measures,
             "notes": notes, "renderer": renderer.name, "frames": frames, "seconds_per_frame": per_frame,
-            "sweep": sweep_rows}
+            "sweep": sweep_rows, "provenance": provenance, "cached": cached}

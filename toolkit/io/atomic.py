@@ -209,10 +209,14 @@ def current_run() -> OutputRun | None:
 
 
 @contextlib.contextmanager
-def output_run() -> Iterator[OutputRun]:
-    """Make the outputs written inside all or nothing (joins the run already open, if any)."""
+def output_run(own: bool = False) -> Iterator[OutputRun]:
+    """Make the outputs written inside all or nothing (joins the run already open, if any).
+
+    ``own=True`` opens a run of its own even inside another: for the files of a folder output
+    (``report``), which are renamed into the temporary folder first and moved with it as one.
+    """
     run = _RUN.get()
-    if run is not None:
+    if run is not None and not own:
         yield run
         return
     run = OutputRun()

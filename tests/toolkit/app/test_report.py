@@ -1,6 +1,7 @@
 """toolkit.app.report and the render/report CLI commands: a real report folder whose every <img> resolves."""
 
 import base64
+import html
 import json
 import os
 import select
@@ -52,6 +53,16 @@ def report_dir(meshes, tmp_path_factory):
     result = make_report(str(meshes / "ell.ply"), str(out), sphere_path=str(meshes / "ell_sphere.ply"),
                          width=160, height=120, remesh_level=1, sweep=(0.0, 1.0))
     return out, result
+
+
+REPORT_ARGS = dict(width=64, height=48, remesh_level=1, geometry_image=False)
+
+
+@pytest.fixture(scope="module")
+def computed(meshes, tmp_path_factory):
+    """A report that parameterizes the mesh itself."""
+    out = tmp_path_factory.mktemp("computed") / "rep"
+    return out, make_report(str(meshes / "ell.ply"), str(out), **REPORT_ARGS)
 
 
 def test_report_html_references_every_picture(report_dir):
@@ -313,3 +324,48 @@ def test_report_times_the_parameterization_stages(meshes, tmp_path):
     assert "spherical_parameterize / hemisphere_map" in page
     total = sum(v for k, v in result["stages"] if not k.startswith(" "))
     assert f"{total:.3f}" in page  # the page's total counts each second once
+
+
+def _outputs(folder):
+    """The files of a report folder that a graph node or the report wrote (all but the page, charts and graph)."""
+    own = {"report.html", "report.toml", ".symsphere-files.json", "area_histogram.png", "angle_histogram.png",
+           "balance_sweep.png", "gim_normals.png"}
+    return sorted(n for n in os.listdir(folder) if n not in own and not n.endswith(".provenance.json"))
+
+
+def test_a_provenance_file_beside_every_output(report_dir, computed):
+    for out in (report_dir[0], computed[0]):
+        outputs = _outputs(out)
+        assert {"ell_sphere.ply", "ell_remesh1.ply", "seam.png", "chessboard_all.png"} <= set(outputs)
+        for name in outputs:
+            prov = json.loads((out / f"{name}.provenance.json").read_text())
+            assert prov["output"] == str(out / name)  # where the file is now, not the temporary folder
+            assert all(not isinstance(v, str) or ".tmp." not in v for v in prov.get("resolved", {}).values())
+    prov = json.loads((computed[0] / "ell_sphere.ply.provenance.json").read_text())
+    assert prov["node"] == "save_sphere" and prov["type"] == "write@1" and len(prov["input_fingerprints"]) == 1
+    assert prov["graph_file"] == str(computed[0] / "report.toml") and (computed[0] / "report.toml").is_file()
+
+
+def test_report_html_shows_the_composites_own_parameters(computed):
+    page = (computed[0] / "report.html").read_text(encoding="utf-8")
+    params = page[page.index("<h2>Parameters"):]
+    row = params[params.index("<td>spherical_parameterize</td>"):].split("</tr>")[0]
+    shown = json.loads(html.unescape(row.split("<code>")[1].split("</code>")[0]))
+    from filters.spherical_parameterize import relax_weight
+
+    assert shown["relax_weight"] == relax_weight(shown["balance"]) and shown["refine"]["iterations"] >= 1
+    assert shown["relax_iterations"] == 50  # the run's parameters as written are there too
+
+
+def test_a_second_report_with_the_cache_reuses_the_parameterization(computed, meshes, tmp_path):
+    cache = str(tmp_path / "cache")
+    first = make_report(str(meshes / "ell.ply"), str(tmp_path / "first"), cache=cache, **REPORT_ARGS)
+    second = make_report(str(meshes / "ell.ply"), str(tmp_path / "second"), cache=cache, **REPORT_ARGS)
+    assert first["cached"] == [] and "sphere" in second["cached"]
+    sphere = (computed[0] / "ell_sphere.ply").read_bytes()  # the same sphere with or without the cache
+    assert (tmp_path / "first" / "ell_sphere.ply").read_bytes() == sphere
+    assert (tmp_path / "second" / "ell_sphere.ply").read_bytes() == sphere
+    assert "spherical_parameterize (cached)" in dict(second["stages"])
+    rc = main(["report", str(meshes / "ell.ply"), "-o", str(tmp_path / "cli"), "--level", "1", "--no-geometry-image",
+               "--width", "64", "--height", "48", "-q", "--cache", cache])
+    assert rc == 0 and (tmp_path / "cli" / "ell_sphere.ply").read_bytes() == sphere

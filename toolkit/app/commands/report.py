@@ -27,6 +27,7 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("--sweep", nargs="?", const="0,0.3,0.6,1", metavar="B,B,...",
                    help="also parameterize at these balance values (default 0,0.3,0.6,1) and chart this map's "
                         "angle/area distortion among theirs")
+    p.add_argument("--cache", metavar="DIR", help="reuse unchanged node results (the parameterization) stored in DIR")
     p.add_argument("-q", "--quiet", action="store_true")
 
 
@@ -55,11 +56,13 @@ def run(args: argparse.Namespace) -> int:
     result = make_report(args.mesh, args.output, force=args.force, sphere_path=args.sphere,
                          width=pictures["width"], height=pictures["height"],
                          remesh_level=remesh["level"], geometry_image=not args.no_geometry_image,
-                         embed=args.embed, backend=pictures.get("backend", "auto"), sweep=sweep, log=log)
+                         embed=args.embed, backend=pictures.get("backend", "auto"), sweep=sweep,
+                         cache=args.cache, log=log)
     total = sum(s for name, s in result["stages"] if not name.startswith(" "))
     for note in result["notes"]:
         print(f"note: {note}", file=sys.stderr)
     print(f"{os.path.basename(args.mesh)}: report in {total:.1f} s ({len(result['files'])} files, "
-          f"{result['frames']} frames at {result['seconds_per_frame']:.2f} s with {result['renderer']}) "
+          f"{result['frames']} frames at {result['seconds_per_frame']:.2f} s with {result['renderer']}"
+          f"{', cached: ' + ', '.join(result['cached']) if result['cached'] else ''}) "
           f"-> {result['html']}")
     return 0
