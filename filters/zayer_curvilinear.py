@@ -421,7 +421,7 @@ FILTER = FilterSpec(
 
 @FILTER.apply
 def _apply(mesh, p, progress):
-    plane = mesh.meta.get("symmetry_plane") if hasattr(mesh, "meta") else None
+    plane = mesh.meta.get("symmetry_plane")
     S, rep = zayer_curvilinear(mesh.vertices, mesh.faces, poles=p.poles, north=p.north, south=p.south,
                                iterations=p.iterations, gamma=p.gamma, clamp=p.clamp, plane=plane,
                                allow_flips=p.allow_flips)

@@ -1,4 +1,4 @@
-"""spherical_parameterize on the smallest closed genus-0 meshes (issue 15, item 7).
+"""spherical_parameterize on the smallest closed genus-0 meshes.
 
 The tetrahedron has no seam that splits it into two disks; it and the other meshes the
 symmetry path cannot split are mapped by a checked central projection instead, while the

@@ -106,8 +106,7 @@ def test_required_attribute_checked_statically():
     from toolkit import registry
 
     needing = [s for s in registry.all_specs() if s.requires]
-    if not needing:
-        pytest.skip("no filter requires attributes yet")
+    assert needing, "a filter that requires attributes (remesh_uniform requires 'sphere')"
     spec = needing[0]
     g = Graph().add("a", "read", path="x.ply").add("r", "mesh_repair", ["a"]).add("n", spec.id, ["r"])
     with pytest.raises(GraphError, match="requires attribute"):

@@ -85,8 +85,7 @@ def test_gim_equalize_and_compression_options(files, tmp_path, capsys):
     from geometryimage.exr import read_exr
 
     exr = tmp_path / "w.exr"
-    # a fixed size must still meet the default bound (0.5 %): 17² did with the paper's stages
-    # alone, the relaxed default map of this ellipsoid reaches 0.77 % there (measured)
+    # a fixed size must still meet the default bound (0.5 %): 33² does for this ellipsoid's map, 17² does not
     assert main(["gim", str(files / "ell.off"), "--sphere", str(files / "ell_sphere.ply"), "--size", "33",
                  "--equalize", "on", "--compression", "zstd", "-o", str(exr)]) == 0
     assert "sample grid equalized" in capsys.readouterr().out
