@@ -161,8 +161,12 @@ def render_scene(scene: Scene, *, view: str = "front", width: int = 800, height:
         raise PreconditionError(f"render: image size {width}x{height}: must be at least 16x16")
     renderer = renderer or get_renderer()
     check_frame(width, height, supersample=supersample, backend=renderer.name)  # before any frame is drawn
-    has_bar = colorbar and scene.colorbar is not None
-    bar_w = max(40, width // 7) if has_bar else 0
+    bar_w = max(40, width // 7)
+    # the bar and its margin take two bar widths per tile row (four for the 2 x 2 views); a picture
+    # too narrow to keep a quarter of its width for the object is drawn without one
+    has_bar = (colorbar and scene.colorbar is not None
+               and width - (4 if view == "all" else 2) * bar_w >= width / 4)
+    bar_w = bar_w if has_bar else 0
     if view == "all":
         tw, th = width // 2, height // 2
         out = np.empty((height, width, 3), np.uint8)

@@ -96,6 +96,18 @@ def test_colorbar_is_drawn(renderer, ell):
         assert (np.abs(strip - c).max(axis=2) <= 8).sum() > 20
 
 
+@pytest.mark.parametrize("view, width", [("front", 80), ("front", 100), ("all", 160), ("all", 200)])
+def test_a_picture_too_narrow_for_its_colour_bar_is_drawn_without_it(renderer, ell, view, width):
+    sc = R.scene_for("angle", ell.vertices, ell.faces, vertex_attrs=ell.vertex_attrs)
+    img = R.render_scene(sc, view=view, width=width, height=64, renderer=renderer)
+    assert img.shape == (64, width, 3)
+    top = np.rint(R.sequential(np.array([1.0]))[0] * 255)
+    # no bar: the right-most columns hold no run of the colour map's top colour
+    strip = img[:, -max(4, width // 7):].astype(int)
+    assert (np.abs(strip - top).max(axis=2) <= 8).sum() < 10
+    assert object_mask(img).sum() > 0.05 * img.shape[0] * img.shape[1]
+
+
 def test_normals_on_sphere_front_centre_is_plus_z(renderer):
     m = perfect(3)
     sc = R.scene_for("normals", m.vertices, m.faces, vertex_attrs=m.vertex_attrs, on_sphere=True)
