@@ -81,8 +81,11 @@ def _src(image: Any, folder: str | None, embed: bool) -> str:
 
 
 def file_url(name: str) -> str:
-    """A relative URL for the file ``name`` (``#``, ``%``, ``?``, spaces and the rest percent-encoded)."""
-    return urllib.parse.quote(name, safe="/")
+    """A relative URL for the file ``name`` (``#``, ``%``, ``?``, spaces and the rest percent-encoded).
+
+    The name's own bytes are encoded (``os.fsencode``), so a file name that is not UTF-8 links to itself.
+    """
+    return urllib.parse.quote(os.fsencode(name), safe="/")
 
 
 def build_html(
