@@ -61,10 +61,14 @@ def test_the_image_memory_estimate_bounds_the_measured_peak(work):
     """The model behind the check is an upper bound: the peak growth of a 513² image stays below it."""
     from geometryimage.memory import image_memory
 
-    script = ("import resource, sys\nfrom toolkit.io import read_mesh\nfrom filters.geometry_image import geometry_image\n"
-              "m = read_mesh('s.ply')\nr0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss\n"
+    # the peak of this process's own memory (VmHWM; ru_maxrss would start at the parent's size, which
+    # Linux keeps across exec)
+    script = ("from toolkit.io import read_mesh\nfrom filters.geometry_image import geometry_image\n"
+              "def peak():\n    for line in open('/proc/self/status'):\n"
+              "        if line.startswith('VmHWM:'):\n            return int(line.split()[1]) * 1024\n"
+              "m = read_mesh('s.ply')\nr0 = peak()\n"
               "geometry_image(m.vertices, m.faces, m.vertex_attrs['sphere'], size=513)\n"
-              "print((resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - r0) * 1024)\n")
+              "print(peak() - r0)\n")
     out = subprocess.run([sys.executable, "-c", script], cwd=work, env={**os.environ, "PYTHONPATH": str(REPO)},
                          capture_output=True, text=True, check=True).stdout
     grown = int(out.split()[-1])
