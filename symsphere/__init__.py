@@ -31,6 +31,7 @@ _WHERE = {
     "symsphere._pipeline": ("SphereMap", "GeometryImage", "parameterize", "check", "repair", "remesh",
                             "geometry_image", "mesh_from_image", "render"),
     "symsphere._tools": ("compare", "report", "view", "run", "batch", "filters", "filter_help", "docs"),
+    "symsphere._correspond": ("align",),
     "symsphere._convert": ("as_mesh", "to_kind", "KINDS"),
     "toolkit.errors": ("SymsphereError", "ParamError", "MeshValidationError", "MeshIOError", "PreconditionError",
                        "GraphError", "FilterRuntimeError", "MissingDependencyError"),

@@ -1,0 +1,101 @@
+"""sphere_align, `symsphere align`, `symsphere morph` and symsphere.align on spot against known rotations."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+import filters.sphere_align
+import symsphere
+from toolkit import registry
+from toolkit.app.cli import main
+from toolkit.app.inputs import sphere_mesh
+from toolkit.io import read_mesh, write_mesh
+from toolkit.validate import attach_sphere, problems, topology
+
+REPO = Path(__file__).resolve().parents[2]
+SPOT = str(REPO / "examples" / "spot.obj")
+# An installed package finds the filter by its entry point; a source checkout installed before the
+# filter existed does not, so the test registers the declaration itself.
+if "sphere_align" not in registry.ids():
+    registry.register(filters.sphere_align.FILTER)
+
+
+def angles(a, b):
+    return np.degrees(np.arccos(np.clip(np.einsum("ij,ij->i", a, b), -1.0, 1.0)))
+
+
+@pytest.fixture(scope="module")
+def spot(tmp_path_factory):
+    """Spot, its sphere file, and a file of its sphere under a known random rotation."""
+    folder = tmp_path_factory.mktemp("align")
+    mesh = symsphere.parameterize(SPOT).mesh
+    R0 = Rotation.random(random_state=11).as_matrix()
+    rotated = mesh.with_attrs(vertex={"sphere": mesh.vertex_attrs["sphere"] @ R0.T})
+    write_mesh(sphere_mesh(mesh), str(folder / "sa.ply"))
+    write_mesh(sphere_mesh(rotated), str(folder / "sb.ply"))
+    return folder, mesh, rotated
+
+
+def test_filter_recovers_a_random_rotation(spot):
+    _, mesh, rotated = spot
+    out, report = registry.get("sphere_align").run(mesh, rotated)
+    err = angles(out.vertex_attrs["sphere"], mesh.vertex_attrs["sphere"])
+    assert np.median(err) <= 2.0 and np.percentile(err, 95) <= 2.0
+    assert report["score"] < 1e-2 and report["score"] <= report["coarse_score"]
+    assert np.array_equal(out.vertices, rotated.vertices)  # B's surface and vertex order are kept
+    attach_sphere(out, out)  # flip-free, unit, covers the sphere once
+
+
+def test_cli_align_writes_the_aligned_sphere(spot):
+    folder, mesh, _ = spot
+    out = folder / "sb_aligned.ply"
+    assert main(["align", SPOT, SPOT, "--sphere-a", str(folder / "sa.ply"), "--sphere-b", str(folder / "sb.ply"),
+                 "-o", str(out), "--rotations", "1024"]) == 0
+    aligned = attach_sphere(mesh, read_mesh(str(out)))
+    assert np.median(angles(aligned.vertex_attrs["sphere"], mesh.vertex_attrs["sphere"])) <= 2.0
+
+
+def test_cli_align_refuses_bad_inputs(spot, capsys):
+    folder, _, _ = spot
+    sb = folder / "sb.ply"
+    before = sb.read_bytes()
+    assert main(["align", SPOT, SPOT, "--sphere-a", str(folder / "sa.ply"), "--sphere-b", str(sb), "-o", str(sb)]) == 1
+    assert "input" in capsys.readouterr().err and sb.read_bytes() == before
+    cube = folder / "cube.ply"
+    from toolkit.shapes import icosphere
+    write_mesh(icosphere(1), str(cube))
+    assert main(["align", SPOT, SPOT, "--sphere-a", str(folder / "sa.ply"), "--sphere-b", str(cube),
+                 "-o", str(folder / "never.ply")]) == 1
+    assert "vertices" in capsys.readouterr().err and not (folder / "never.ply").exists()
+
+
+def test_python_align_matches_the_rotation(spot):
+    folder, mesh, _ = spot
+    m = symsphere.align(SPOT, SPOT, sphere_a=str(folder / "sa.ply"), sphere_b=str(folder / "sb.ply"), rotations=1024)
+    assert np.median(angles(m.sphere, mesh.vertex_attrs["sphere"])) <= 2.0
+    R = np.asarray(m.report["rotation"])
+    assert np.allclose(R @ R.T, np.eye(3), atol=1e-9)
+
+
+def test_cli_morph_frames_share_faces_and_blend(spot, tmp_path):
+    folder, mesh, _ = spot
+    # B: spot stretched along x, with A's sphere (the correspondence is the identity).
+    stretched = mesh.replace(vertices=mesh.vertices * [1.5, 1.0, 1.0])
+    write_mesh(stretched.with_attrs(drop=("sphere",)), str(tmp_path / "b.ply"))
+    out = tmp_path / "morph"
+    assert main(["morph", SPOT, str(tmp_path / "b.ply"), "--sphere-a", str(folder / "sa.ply"),
+                 "--sphere-b", str(folder / "sa.ply"), "-o", str(out), "--frames", "3", "--level", "3",
+                 "--width", "96", "--height", "72", "--backend", "software"]) == 0
+    frames = [read_mesh(str(out / f"frame_{k:03d}.ply")) for k in range(3)]
+    for f in frames:
+        assert np.array_equal(f.faces, frames[0].faces)
+        assert problems(topology(f)) == []
+    # The middle frame is the average of the ends; the last is the first stretched along x.
+    assert np.allclose(frames[1].vertices, 0.5 * (frames[0].vertices + frames[2].vertices))
+    assert np.allclose(frames[2].vertices, frames[0].vertices * [1.5, 1.0, 1.0], atol=1e-9)
+    from PIL import Image
+    with Image.open(out / "morph.gif") as gif:
+        assert gif.n_frames == 4 and gif.size == (96, 72)
+    assert (out / "strip.png").exists()
