@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["blend", "frame_times"]
+__all__ = ["blend", "frame_times", "matched_scale"]
 
 
 def frame_times(frames: int) -> NDArray[np.float64]:
@@ -34,3 +34,19 @@ def blend(vertices_a: Any, vertices_b: Any, frames: int) -> NDArray[np.float64]:
         raise ValueError(f"the two meshes must have the same (n, 3) vertices, got {A.shape} and {B.shape}")
     t = frame_times(frames)[:, None, None]
     return (1.0 - t) * A[None] + t * B[None]
+
+
+def matched_scale(vertices: Any, reference: Any) -> NDArray[np.float64]:
+    """``vertices`` moved and scaled uniformly to the centroid and RMS radius of ``reference``.
+
+    The alignment compares shapes normalised this way, so a morph between shapes of different
+    size and place blends the normalised shapes rather than a shrinking and sliding one.
+    """
+    V = np.asarray(vertices, np.float64)
+    R = np.asarray(reference, np.float64)
+    cv, cr = V.mean(axis=0), R.mean(axis=0)
+    sv = np.sqrt(np.mean(np.einsum("ij,ij->i", V - cv, V - cv)))
+    sr = np.sqrt(np.mean(np.einsum("ij,ij->i", R - cr, R - cr)))
+    if not sv > 0:
+        raise ValueError("the mesh has no extent (all vertices coincide)")
+    return cr + (V - cv) * (sr / sv)

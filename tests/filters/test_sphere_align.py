@@ -87,7 +87,7 @@ def test_cli_morph_frames_share_faces_and_blend(spot, tmp_path):
     out = tmp_path / "morph"
     assert main(["morph", SPOT, str(tmp_path / "b.ply"), "--sphere-a", str(folder / "sa.ply"),
                  "--sphere-b", str(folder / "sa.ply"), "-o", str(out), "--frames", "3", "--level", "3",
-                 "--width", "96", "--height", "72", "--backend", "software"]) == 0
+                 "--width", "96", "--height", "72", "--backend", "software", "--keep-scale"]) == 0
     frames = [read_mesh(str(out / f"frame_{k:03d}.ply")) for k in range(3)]
     for f in frames:
         assert np.array_equal(f.faces, frames[0].faces)
@@ -99,3 +99,16 @@ def test_cli_morph_frames_share_faces_and_blend(spot, tmp_path):
     with Image.open(out / "morph.gif") as gif:
         assert gif.n_frames == 4 and gif.size == (96, 72)
     assert (out / "strip.png").exists()
+
+
+def test_cli_morph_matches_b_to_a_scale_by_default(spot, tmp_path):
+    folder, mesh, _ = spot
+    big = mesh.replace(vertices=mesh.vertices * 4.0 + 10.0)
+    write_mesh(big.with_attrs(drop=("sphere",)), str(tmp_path / "big.ply"))
+    out = tmp_path / "morph"
+    assert main(["morph", SPOT, str(tmp_path / "big.ply"), "--sphere-a", str(folder / "sa.ply"),
+                 "--sphere-b", str(folder / "sa.ply"), "-o", str(out), "--frames", "2", "--level", "2",
+                 "--width", "64", "--height", "48", "--backend", "software"]) == 0
+    first, last = (read_mesh(str(out / f"frame_{k:03d}.ply")) for k in (0, 1))
+    # The same shape, moved and scaled: after matching, the two ends coincide.
+    assert np.allclose(first.vertices, last.vertices, atol=1e-9)

@@ -5,7 +5,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from remesh.align import align_spheres, rotation_grid, spherical_signal
-from remesh.morph import blend, frame_times
+from remesh.morph import blend, frame_times, matched_scale
 from toolkit import shapes
 
 
@@ -82,3 +82,16 @@ def test_blend_endpoints_and_midpoint():
         blend(A, B[:5], 3)
     with pytest.raises(ValueError):
         frame_times(1)
+
+
+def test_matched_scale_gives_the_reference_centroid_and_rms_radius():
+    rng = np.random.default_rng(1)
+    R = rng.normal(size=(50, 3))
+    V = rng.normal(size=(80, 3)) * 5.0 + 2.0
+    M = matched_scale(V, R)
+    assert np.allclose(M.mean(axis=0), R.mean(axis=0))
+    rms = lambda X: np.sqrt(np.mean(np.sum((X - X.mean(axis=0)) ** 2, axis=1)))  # noqa: E731
+    assert np.isclose(rms(M), rms(R))
+    # Only moved and uniformly scaled: the shape (ratios of distances) is kept.
+    d = lambda X: np.linalg.norm(X[1:] - X[:-1], axis=1)  # noqa: E731
+    assert np.allclose(d(M) / d(V), d(M)[0] / d(V)[0])

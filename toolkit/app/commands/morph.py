@@ -3,7 +3,8 @@
 The two shapes are remeshed at one icosahedral level from their (aligned) spheres (the
 ``remesh_uniform`` filter); the remeshes share their faces, vertex ``i`` of one corresponding
 to vertex ``i`` of the other. DIR receives the ``N`` blended meshes ``frame_000.ply`` ...
-(``t = k / (N - 1)``, A to B, each carrying the icosphere as its ``sphere``), the animation
+(``t = k / (N - 1)``, A to B, each carrying the icosphere as its ``sphere``; B is first moved and
+scaled to A's centroid and RMS radius unless ``--keep-scale``), the animation
 ``morph.gif`` and the picture strip ``strip.png`` (chessboard of the shared sphere on each
 frame). Give B's sphere as written by ``symsphere align`` for a meaningful correspondence.
 DIR is written whole or not at all.
@@ -18,6 +19,7 @@ import time
 NAME = "morph"
 HELP = "in-between meshes (shared connectivity) of two aligned shapes, with a GIF"
 REMESH = "remesh_uniform"
+FRAME = (320, 240)  # default picture size of one frame: ten of them side by side make the strip
 
 
 def configure(p: argparse.ArgumentParser) -> None:
@@ -31,13 +33,15 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("--frames", type=int, default=10, metavar="N", help="meshes written, A and B included (default 10)")
     add_filter_options(p, REMESH, ("level",))
     add_filter_options(p, "render", ("width", "height", "backend"), prefix="pictures: ")
+    p.add_argument("--keep-scale", action="store_true",
+                   help="blend B as it is, not moved and scaled to A's centroid and RMS radius")
     p.add_argument("--force", action="store_true", help="replace DIR if symsphere wrote it")
 
 
 def run(args: argparse.Namespace) -> int:
     import numpy as np
 
-    from remesh.morph import blend, frame_times
+    from remesh.morph import blend, frame_times, matched_scale
     from toolkit import registry
     from toolkit.app.inputs import mesh_with_sphere
     from toolkit.app.options import filter_params
@@ -57,8 +61,7 @@ def run(args: argparse.Namespace) -> int:
         raise ParamError(f"--frames {args.frames}: must be in [2, 1000]")
     remesh = filter_params(args, REMESH, where=NAME)
     pictures = filter_params(args, "render", where=NAME)
-    render_spec = registry.get("render")
-    width, height = (pictures.get(k, render_spec.param(k).default) for k in ("width", "height"))
+    width, height = pictures.get("width", FRAME[0]), pictures.get("height", FRAME[1])
     backend = pictures.get("backend", "auto")
     check_frame(width, height, backend="software" if backend == "software" else "open3d")
     check_output_folder("-o", args.output, [args.mesh_a, args.mesh_b, args.sphere_a, args.sphere_b], force=args.force)
@@ -77,7 +80,8 @@ def run(args: argparse.Namespace) -> int:
     if found:
         raise FilterRuntimeError(f"morph: the shared connectivity is not closed genus 0: {found[0]}")
     sphere = ra.vertex_attrs["sphere"]
-    positions = blend(ra.vertices, rb.vertices, args.frames)
+    vb = rb.vertices if args.keep_scale else matched_scale(rb.vertices, ra.vertices)
+    positions = blend(ra.vertices, vb, args.frames)
     renderer = get_renderer(backend)
     with atomic_folder(args.output, args.force) as tmp:
         pictures_out = []

@@ -1,0 +1,139 @@
+"""Benchmark of correspondence through aligned spheres, against known answers.
+
+Run: ``python benchmarks/correspondence.py [--cache /tmp/corr] [--seeds 3] [--quick] [--deformed]``
+
+1. Rotation recovery: for every shared closed genus-0 mesh (``../shared/meshes/genus0``), its
+   sphere (``symsphere param``, cached as ``CACHE/<name>.sphere.ply``) is rotated by random
+   rotations; :func:`remesh.align.align_spheres` aligns the rotated copy to the original (same
+   vertex order). Printed per mesh: the median and 95th-percentile angle between the aligned
+   sphere point of vertex i and the original sphere point of vertex i (worst over the seeds),
+   the final score, and the seconds of one alignment. Target: median <= 2 degrees.
+2. ``--deformed``: spot against a copy re-triangulated by pymeshlab's isotropic remeshing (1 %
+   target length) and deformed smoothly: beyond the bounding box's middle plane across its
+   longest axis, points are scaled (up to 1.2) and bent (up to 30 degrees) about an axis in
+   that plane, both ramping linearly from 0 at the plane to full at the far end. The true
+   partner of a copy's vertex is the closest point of spot to the vertex before deformation;
+   the estimate is the point of spot over the copy's aligned sphere point. Printed: mean and
+   95th-percentile distance between the two, in % of spot's bounding-box diagonal.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import subprocess
+import sys
+import time
+
+import numpy as np
+
+_HERE = os.path.dirname(os.path.abspath(__file__))
+REPO = os.path.dirname(_HERE)
+sys.path[:] = [REPO] + [p for p in sys.path if os.path.abspath(p or ".") != _HERE]
+
+from scipy.spatial.transform import Rotation  # noqa: E402
+
+from remesh.align import align_spheres  # noqa: E402
+from remesh.locate import SphereLocator, transfer  # noqa: E402
+from toolkit.io import read_mesh  # noqa: E402
+from toolkit.validate import attach_sphere  # noqa: E402
+
+SHARED = os.path.join(os.path.dirname(REPO), "shared", "meshes", "genus0")
+
+
+def cached_sphere(path: str, cache: str) -> str:
+    """The sphere file of ``path`` in ``cache``, made by ``symsphere param`` when absent."""
+    name = os.path.splitext(os.path.basename(path))[0]
+    out = os.path.join(cache, f"{name}.sphere.ply")
+    if not os.path.exists(out):
+        env = dict(os.environ, PYTHONPATH=REPO)
+        subprocess.run([sys.executable, "-m", "toolkit.app.cli", "param", path, "-o", out, "-q"], check=True, env=env)
+    return out
+
+
+def angles(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return np.degrees(np.arccos(np.clip(np.einsum("ij,ij->i", a, b), -1.0, 1.0)))
+
+
+def rotation_table(paths: list[str], cache: str, seeds: int, rotations: int) -> None:
+    print(f"{'mesh':34s} {'V':>7s} {'median deg':>10s} {'p95 deg':>9s} {'score':>9s} {'seconds':>8s}")
+    for path in paths:
+        name = os.path.splitext(os.path.basename(path))[0]
+        mesh = attach_sphere(read_mesh(path), read_mesh(cached_sphere(path, cache)))
+        S = mesh.vertex_attrs["sphere"]
+        med = p95 = score = 0.0
+        secs = []
+        for seed in range(seeds):
+            R0 = Rotation.random(random_state=seed).as_matrix()
+            t = time.perf_counter()
+            a = align_spheres(mesh.vertices, mesh.faces, S, mesh.vertices, mesh.faces, S @ R0.T, rotations=rotations)
+            secs.append(time.perf_counter() - t)
+            err = angles((S @ R0.T) @ a.rotation.T, S)
+            med, p95 = max(med, float(np.median(err))), max(p95, float(np.percentile(err, 95)))
+            score = max(score, a.score)
+        print(f"{name:34s} {mesh.n_vertices:7d} {med:10.4f} {p95:9.4f} {score:9.2e} {np.median(secs):8.2f}", flush=True)
+
+
+def deform(V: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """Smooth bend (up to 30 degrees) and scale (up to 1.2) of the half beyond the bbox's middle plane."""
+    axis = int(np.argmax(hi - lo))
+    other = (axis + 1) % 3  # bend about this direction, in the middle plane
+    mid = 0.5 * (lo + hi)
+    t = np.clip((V[:, axis] - mid[axis]) / (hi[axis] - mid[axis]), 0.0, 1.0)
+    d = V - mid
+    d *= (1.0 + 0.2 * t)[:, None]
+    turn = np.zeros((len(V), 3))
+    turn[:, other] = np.radians(30.0) * t
+    return mid + Rotation.from_rotvec(turn).apply(d)
+
+
+def deformed_table(spot_path: str, cache: str, rotations: int) -> None:
+    import pymeshlab
+
+    from toolkit import registry
+    from toolkit.mesh import Mesh
+
+    a = attach_sphere(read_mesh(spot_path), read_mesh(cached_sphere(spot_path, cache)))
+    ms = pymeshlab.MeshSet()
+    ms.add_mesh(pymeshlab.Mesh(a.vertices, a.faces))
+    ms.meshing_isotropic_explicit_remeshing(targetlen=pymeshlab.PercentageValue(1.0))
+    m = ms.current_mesh()
+    Vr, Fr = m.vertex_matrix().astype(np.float64), m.face_matrix().astype(np.int64)
+    from toolkit.distance import _closest_on_triangles, point_mesh_distance
+
+    _, face = point_mesh_distance(Vr, a.vertices, a.faces)
+    truth = _closest_on_triangles(Vr, *(a.vertices[a.faces[face, k]] for k in range(3)))
+    lo, hi = a.vertices.min(axis=0), a.vertices.max(axis=0)
+    diag = float(np.linalg.norm(hi - lo))
+    b, _ = registry.get("spherical_parameterize").run(Mesh(deform(Vr, lo, hi), Fr))
+    t = time.perf_counter()
+    al = align_spheres(a.vertices, a.faces, a.vertex_attrs["sphere"], b.vertices, b.faces, b.vertex_attrs["sphere"],
+                       rotations=rotations)
+    seconds = time.perf_counter() - t
+    sb = b.vertex_attrs["sphere"] @ al.rotation.T
+    fi, bary = SphereLocator(a.vertex_attrs["sphere"], a.faces).locate(sb)
+    est = transfer(a.vertices, a.faces, fi, bary)
+    err = 100.0 * np.linalg.norm(est - truth, axis=1) / diag
+    print(f"spot re-triangulated ({len(Vr)} vertices) and deformed: mean {err.mean():.2f} %, "
+          f"p95 {np.percentile(err, 95):.2f} % of the diagonal, score {al.score:.3g}, align {seconds:.2f} s")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("meshes", nargs="*", help="meshes (default: every shared genus-0 mesh)")
+    ap.add_argument("--cache", default="/tmp/corr")
+    ap.add_argument("--seeds", type=int, default=3)
+    ap.add_argument("--rotations", type=int, default=4096)
+    ap.add_argument("--quick", action="store_true", help="spot only, one seed")
+    ap.add_argument("--deformed", action="store_true", help="also the re-triangulated, deformed spot")
+    args = ap.parse_args()
+    os.makedirs(args.cache, exist_ok=True)
+    spot = os.path.join(REPO, "examples", "spot.obj")
+    paths = [spot] if args.quick else (args.meshes or sorted(os.path.join(SHARED, f) for f in os.listdir(SHARED)))
+    rotation_table(paths, args.cache, 1 if args.quick else args.seeds, args.rotations)
+    if args.deformed:
+        deformed_table(spot, args.cache, args.rotations)
+
+
+if __name__ == "__main__":
+    main()
