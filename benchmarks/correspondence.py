@@ -14,7 +14,10 @@ Run: ``python benchmarks/correspondence.py [--cache /tmp/corr] [--seeds 3] [--qu
    that plane, both ramping linearly from 0 at the plane to full at the far end. The true
    partner of a copy's vertex is the closest point of spot to the vertex before deformation;
    the estimate is the point of spot over the copy's aligned sphere point. Printed: mean and
-   95th-percentile distance between the two, in % of spot's bounding-box diagonal.
+   95th-percentile distance between the two, in % of spot's bounding-box diagonal, for the
+   copy only re-triangulated and also deformed, with each signal, next to the floor of any
+   rotation (the rotation fitted to the true sphere points): what is left there comes from
+   the two parameterizations differing, not from the alignment.
 """
 
 from __future__ import annotations
@@ -91,31 +94,50 @@ def deformed_table(spot_path: str, cache: str, rotations: int) -> None:
     import pymeshlab
 
     from toolkit import registry
+    from toolkit.distance import _closest_on_triangles, point_mesh_distance
     from toolkit.mesh import Mesh
 
     a = attach_sphere(read_mesh(spot_path), read_mesh(cached_sphere(spot_path, cache)))
+    SA = a.vertex_attrs["sphere"]
     ms = pymeshlab.MeshSet()
     ms.add_mesh(pymeshlab.Mesh(a.vertices, a.faces))
     ms.meshing_isotropic_explicit_remeshing(targetlen=pymeshlab.PercentageValue(1.0))
     m = ms.current_mesh()
     Vr, Fr = m.vertex_matrix().astype(np.float64), m.face_matrix().astype(np.int64)
-    from toolkit.distance import _closest_on_triangles, point_mesh_distance
-
     _, face = point_mesh_distance(Vr, a.vertices, a.faces)
-    truth = _closest_on_triangles(Vr, *(a.vertices[a.faces[face, k]] for k in range(3)))
+    corners = [a.vertices[a.faces[face, k]] for k in range(3)]
+    truth = _closest_on_triangles(Vr, *corners)
+    # The truth's sphere point on A (barycentric coordinates in its face), for the best-rotation floor.
+    e0, e1, e2 = corners[1] - corners[0], corners[2] - corners[0], truth - corners[0]
+    d00, d01, d11 = (np.einsum("ij,ij->i", x, y) for x, y in ((e0, e0), (e0, e1), (e1, e1)))
+    d20, d21 = np.einsum("ij,ij->i", e2, e0), np.einsum("ij,ij->i", e2, e1)
+    den = d00 * d11 - d01 * d01
+    v, w = (d11 * d20 - d01 * d21) / den, (d00 * d21 - d01 * d20) / den
+    truth_sphere = transfer(SA, a.faces, face, np.stack([1 - v - w, v, w], axis=1))
+    truth_sphere /= np.linalg.norm(truth_sphere, axis=1, keepdims=True)
     lo, hi = a.vertices.min(axis=0), a.vertices.max(axis=0)
     diag = float(np.linalg.norm(hi - lo))
-    b, _ = registry.get("spherical_parameterize").run(Mesh(deform(Vr, lo, hi), Fr))
-    t = time.perf_counter()
-    al = align_spheres(a.vertices, a.faces, a.vertex_attrs["sphere"], b.vertices, b.faces, b.vertex_attrs["sphere"],
-                       rotations=rotations)
-    seconds = time.perf_counter() - t
-    sb = b.vertex_attrs["sphere"] @ al.rotation.T
-    fi, bary = SphereLocator(a.vertex_attrs["sphere"], a.faces).locate(sb)
-    est = transfer(a.vertices, a.faces, fi, bary)
-    err = 100.0 * np.linalg.norm(est - truth, axis=1) / diag
-    print(f"spot re-triangulated ({len(Vr)} vertices) and deformed: mean {err.mean():.2f} %, "
-          f"p95 {np.percentile(err, 95):.2f} % of the diagonal, score {al.score:.3g}, align {seconds:.2f} s")
+    loc = SphereLocator(SA, a.faces)
+
+    def error(sphere_b: np.ndarray) -> tuple[float, float]:
+        fi, bary = loc.locate(sphere_b)
+        err = 100.0 * np.linalg.norm(transfer(a.vertices, a.faces, fi, bary) - truth, axis=1) / diag
+        return float(err.mean()), float(np.percentile(err, 95))
+
+    print(f"spot re-triangulated by isotropic remeshing at 1 %: {len(Vr)} vertices; error in % of the diagonal")
+    print(f"{'copy':16s} {'rotation from':26s} {'mean %':>7s} {'p95 %':>7s} {'score':>7s} {'seconds':>8s}")
+    for label, V in (("re-triangulated", Vr), ("+ deformed", deform(Vr, lo, hi))):
+        b, _ = registry.get("spherical_parameterize").run(Mesh(V, Fr))
+        SB = b.vertex_attrs["sphere"]
+        for signal in ("position", "radius"):
+            t = time.perf_counter()
+            al = align_spheres(a.vertices, a.faces, SA, V, Fr, SB, signal=signal, rotations=rotations)
+            seconds = time.perf_counter() - t
+            mean, p95 = error(SB @ al.rotation.T)
+            print(f"{label:16s} {'align, ' + signal:26s} {mean:7.2f} {p95:7.2f} {al.score:7.3f} {seconds:8.2f}")
+        best, _ = Rotation.align_vectors(truth_sphere, SB)
+        mean, p95 = error(SB @ best.as_matrix().T)
+        print(f"{label:16s} {'best rotation (truth)':26s} {mean:7.2f} {p95:7.2f} {'':>7s} {'':>8s}", flush=True)
 
 
 def main() -> None:
