@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
+import filters.morph_blend
 import filters.sphere_align
 import symsphere
 from toolkit import registry
@@ -20,6 +21,8 @@ SPOT = str(REPO / "examples" / "spot.obj")
 # filter existed does not, so the test registers the declaration itself.
 if "sphere_align" not in registry.ids():
     registry.register(filters.sphere_align.FILTER)
+if "morph_blend" not in registry.ids():
+    registry.register(filters.morph_blend.FILTER)
 
 
 def angles(a, b):

@@ -1,13 +1,13 @@
 """``symsphere morph A B [--sphere-a SA.ply] [--sphere-b SB_aligned.ply] -o DIR [--frames N] [--level K]``.
 
 The two shapes are remeshed at one icosahedral level from their (aligned) spheres (the
-``remesh_uniform`` filter); the remeshes share their faces, vertex ``i`` of one corresponding
-to vertex ``i`` of the other. DIR receives the ``N`` blended meshes ``frame_000.ply`` ...
-(``t = k / (N - 1)``, A to B, each carrying the icosphere as its ``sphere``; B is first moved and
-scaled to A's centroid and RMS radius unless ``--keep-scale``), the animation
-``morph.gif`` and the picture strip ``strip.png`` (chessboard of the shared sphere on each
-frame). Give B's sphere as written by ``symsphere align`` for a meaningful correspondence.
-DIR is written whole or not at all.
+``remesh_uniform`` filter) and blended (the ``morph_blend`` filter); the remeshes share their
+faces, vertex ``i`` of one corresponding to vertex ``i`` of the other. DIR receives the ``N``
+blended meshes ``frame_000.ply`` ... (``t = k / (N - 1)``, A to B, each carrying the icosphere
+as its ``sphere``; B is first moved and scaled to A's centroid and RMS radius unless
+``--keep-scale``), the animation ``morph.gif`` and the picture strip ``strip.png``
+(chessboard of the shared sphere on each frame). Give B's sphere as written by
+``symsphere align`` for a meaningful correspondence. DIR is written whole or not at all.
 """
 
 from __future__ import annotations
@@ -19,6 +19,7 @@ import time
 NAME = "morph"
 HELP = "in-between meshes (shared connectivity) of two aligned shapes, with a GIF"
 REMESH = "remesh_uniform"
+BLEND = "morph_blend"
 FRAME = (320, 240)  # default picture size of one frame: ten of them side by side make the strip
 
 
@@ -41,7 +42,7 @@ def configure(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     import numpy as np
 
-    from remesh.morph import blend, frame_times, matched_scale
+    from remesh.morph import frame_times
     from toolkit import registry
     from toolkit.app.inputs import mesh_with_sphere
     from toolkit.app.options import filter_params
@@ -50,7 +51,6 @@ def run(args: argparse.Namespace) -> int:
     from toolkit.io import write_mesh
     from toolkit.io.atomic import atomic_folder
     from toolkit.io.paths import check_output_folder
-    from toolkit.mesh import Mesh
     from toolkit.pictures.gif import strip, write_gif
     from toolkit.pictures.png import write_png
     from toolkit.pictures.renderer import check_frame, get_renderer, render_scene
@@ -80,15 +80,15 @@ def run(args: argparse.Namespace) -> int:
     if found:
         raise FilterRuntimeError(f"morph: the shared connectivity is not closed genus 0: {found[0]}")
     sphere = ra.vertex_attrs["sphere"]
-    vb = rb.vertices if args.keep_scale else matched_scale(rb.vertices, ra.vertices)
-    positions = blend(ra.vertices, vb, args.frames)
+    blend_spec = registry.get(BLEND)
     renderer = get_renderer(backend)
     with atomic_folder(args.output, args.force) as tmp:
         pictures_out = []
-        for k, V in enumerate(positions):
-            write_mesh(Mesh(V, ra.faces, vertex_attrs={"sphere": sphere}),
-                       os.path.join(tmp, f"frame_{k:03d}.ply"), force=True)
-            scene = scene_for("chessboard", V, ra.faces, sphere=sphere)
+        for k, t in enumerate(frame_times(args.frames)):
+            frame, _ = run_filter(blend_spec, [ra, rb], {"t": float(t), "match_scale": not args.keep_scale},
+                                  where=f"{NAME}: frame {k}")
+            write_mesh(frame, os.path.join(tmp, f"frame_{k:03d}.ply"), force=True)
+            scene = scene_for("chessboard", frame.vertices, ra.faces, sphere=sphere)
             pictures_out.append(render_scene(scene, width=width, height=height, renderer=renderer))
         write_gif(os.path.join(tmp, "morph.gif"), pictures_out + pictures_out[-2:0:-1])
         shown = np.unique(np.rint(np.linspace(0, args.frames - 1, min(args.frames, 10))).astype(int))
