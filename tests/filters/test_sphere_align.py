@@ -115,3 +115,11 @@ def test_cli_morph_matches_b_to_a_scale_by_default(spot, tmp_path):
     first, last = (read_mesh(str(out / f"frame_{k:03d}.ply")) for k in (0, 1))
     # The same shape, moved and scaled: after matching, the two ends coincide.
     assert np.allclose(first.vertices, last.vertices, atol=1e-9)
+
+
+def test_cli_morph_refuses_bad_frames_and_writes_nothing(spot, tmp_path, capsys):
+    folder, _, _ = spot
+    out = tmp_path / "never"
+    code = main(["morph", SPOT, SPOT, "--sphere-a", str(folder / "sa.ply"), "--sphere-b", str(folder / "sa.ply"),
+                 "-o", str(out), "--frames", "1"])
+    assert code in (1, 2) and "--frames" in capsys.readouterr().err and not out.exists()
