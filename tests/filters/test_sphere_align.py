@@ -123,3 +123,24 @@ def test_cli_morph_refuses_bad_frames_and_writes_nothing(spot, tmp_path, capsys)
     code = main(["morph", SPOT, SPOT, "--sphere-a", str(folder / "sa.ply"), "--sphere-b", str(folder / "sa.ply"),
                  "-o", str(out), "--frames", "1"])
     assert code in (1, 2) and "--frames" in capsys.readouterr().err and not out.exists()
+
+
+def test_graph_of_align_remesh_and_blend(tmp_path):
+    """param -> sphere_align -> two remeshes -> morph_blend as one graph; spot against itself gives spot's remesh."""
+    import shutil
+
+    shutil.copy(SPOT, tmp_path / "spot.obj")
+    nodes = [("scan", "read", [], 'path = "spot.obj"'), ("param", "spherical_parameterize", ["scan"], ""),
+             ("aligned", "sphere_align", ["param", "param"], "rotations = 512"),
+             ("ico_a", "remesh_uniform", ["param"], "level = 3"), ("ico_b", "remesh_uniform", ["aligned"], "level = 3"),
+             ("halfway", "morph_blend", ["ico_a", "ico_b"], ""), ("ico_out", "write", ["ico_a"], 'path = "a.ply"'),
+             ("out", "write", ["halfway"], 'path = "halfway.ply"')]
+    text = "schema = 1\n" + "".join(
+        f'\n[[node]]\nid = "{i}"\ntype = "{t}"\ninputs = {inputs!r}\nparams = {{ {p} }}\n'.replace("'", '"')
+        for i, t, inputs, p in nodes)
+    (tmp_path / "g.toml").write_text(text)
+    assert main(["run", str(tmp_path / "g.toml")]) == 0
+    a, half = read_mesh(str(tmp_path / "a.ply")), read_mesh(str(tmp_path / "halfway.ply"))
+    assert np.array_equal(a.faces, half.faces)
+    diag = np.linalg.norm(a.vertices.max(axis=0) - a.vertices.min(axis=0))
+    assert np.abs(half.vertices - a.vertices).max() < 1e-4 * diag
