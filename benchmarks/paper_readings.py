@@ -147,7 +147,8 @@ def main(argv: list[str] | None = None) -> int:
                 (S, note), scale = _tensor_reading(V, F, split, hm, refine), None
             else:
                 r = quasi_harmonic_refine(V, F, disk_uv=hm["disk_uv"], face_half=split["face_half"],
-                                          seam=split["seam"], system=hm["system"], **refine)
+                                          seam=split["seam"], system=hm["system"],
+                                          **({"expand_iterations": 0} | refine))
                 S, scale = r["sphere"], (None if refine["mode"] == "isotropic" else r["face_scale"])
                 note = f"stopped after {r['iterations_done']} solves" if r["stopped_early"] else ""
             if stitch.get("sweeps", 5):

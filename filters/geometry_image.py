@@ -48,6 +48,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from geometryimage.equalize import AUTO_CV
 from geometryimage.exr import write_geometry_image
 from geometryimage.memory import check_image_memory
 from geometryimage.octahedral import MAPS, is_valid_size
@@ -66,10 +67,8 @@ __all__ = ["geometry_image", "GeometryImage", "FILTER"]
 
 PIXEL_DTYPES = {"float": np.float32, "half": np.float16}
 EQUALIZE = ("auto", "on", "off")
-# 'auto' warps the sample grid when the unwarped coarse triangles' surface areas have a
-# coefficient of variation above this: below it the warp costs time without shrinking the
-# image the error bound chooses.
-AUTO_CV = 0.33
+# the error bound a caller gets without naming one: a share of the input's bounding-box diagonal
+DEFAULT_ERROR = Pct(0.5)
 
 
 @dataclass
@@ -145,7 +144,7 @@ def geometry_image(
     sphere: NDArray[np.float64],
     *,
     size: int = 0,
-    error: float | None = None,
+    error: float | Pct | None = DEFAULT_ERROR,
     mapping: str = "equal_area",
     max_size: int = 1025,
     normals: NDArray[np.float64] | None = None,
@@ -171,9 +170,10 @@ def geometry_image(
         Flip-free spherical parameterization (unit vectors).
     size : int, optional
         ``2^k + 1``: that size; 0 (default): the smallest size meeting ``error``.
-    error : float, optional
-        Bound on the two-sided Hausdorff distance in mesh units (absolute; the wrapper resolves
-        percentages). Required when ``size == 0``; with a fixed size it only sets ``error_met``.
+    error : float or Pct or None, optional
+        Bound on the two-sided Hausdorff distance: mesh units, or a :class:`~toolkit.params.Pct`
+        of the input's bounding-box diagonal (default ``DEFAULT_ERROR``, the declared default).
+        None: no bound (only with a fixed size; ``error_met`` is then None).
     mapping : {'equal_area', 'radial'}, optional
         Octahedron → sphere map. Default 'equal_area'.
     max_size : int, optional
@@ -231,6 +231,8 @@ def geometry_image(
         raise ValueError(f"`diagonal` must be one of {', '.join(DIAGONALS)}, got {diagonal!r}")
     if pixel_type not in PIXEL_DTYPES:
         raise ValueError(f"`pixel_type` must be 'float' or 'half', got {pixel_type!r}")
+    if isinstance(error, Pct):
+        error = error.of(float(np.linalg.norm(V.max(axis=0) - V.min(axis=0))))
     if error is not None and (not math.isfinite(error) or error <= 0):
         raise ValueError(f"`error` must be a finite number > 0, got {error!r}")
     if size == 0:
@@ -328,7 +330,7 @@ FILTER = FilterSpec(
         Int("size", default=0, min=0, max=8193, rule=_size_or_zero, rule_doc=f"{SIZES}, or 0 to choose by error",
             doc="Image size 2^k + 1 (3, 5, 9, ..., 8193, within the memory budget); "
                 "0 = the smallest size whose rebuilt mesh is within `error`."),
-        Length("error", default=Pct(0.5), relative_to="bbox_diagonal", min=0, max=Pct(100),
+        Length("error", default=DEFAULT_ERROR, relative_to="bbox_diagonal", min=0, max=Pct(100),
                doc="Bound on the measured two-sided Hausdorff distance between input and rebuilt mesh: "
                    "mesh units, or percent of the input bounding-box diagonal."),
         Choice("diagonal", default="shorter", choices=DIAGONALS,

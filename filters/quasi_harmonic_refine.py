@@ -56,7 +56,7 @@ from toolkit.topology import vertex_adjacency
 from toolkit.triangles import disk_dets, flipped_faces, log_area_min, sphere_dets, triangle_areas
 from toolkit.validate import as_faces, as_vertices
 
-__all__ = ["quasi_harmonic_refine", "MODES", "STRETCH_LIMITING", "FILTER"]
+__all__ = ["quasi_harmonic_refine", "MODES", "STRETCH_LIMITING", "PARAMS", "DEFAULTS", "FILTER"]
 
 MODES = ("recompute", "cumulative", "isotropic")
 
@@ -67,6 +67,31 @@ COLLAPSE_LOG = -20.0
 # limbs that the refinement squeezes
 STRETCH_LIMITING = {"expand_iterations": 6, "expand_below": -2.0, "expand_gamma": 1.0}
 
+# the declaration is the one source of the defaults: the core function below takes them
+PARAMS = (
+    Int("iterations", default=4, min=0, max=100, doc="Number of re-solves (the map settles after a few)."),
+    Float("tau_exponent", default=0.5, min=0.0, max=2.0,
+          doc="Exponent e of the stereographic area factor τ in the weights (0.5 is the paper's C = B⁻¹A)."),
+    Choice("mode", default="recompute", choices=MODES,
+           doc="recompute: s_T = τ_T^e from the current map; cumulative: s_T ← s_T·ρ_T^γ with ρ_T the "
+               "sphere/surface area ratio (more area-preserving, less conformal); isotropic: the current disk "
+               "map's weights scaled by (det C_T)^-½ (the reading that reproduces the paper's Table 1)."),
+    Float("gamma", default=0.5, min=0.0, max=2.0, doc="Exponent γ of the cumulative area correction."),
+    Float("clamp", default=4.0, min=1.0, max=1e3,
+          doc="The cumulative factor of one iteration is clamped to [1/clamp, clamp] (damping)."),
+    Float("seam_gamma", default=0.0, min=0.0, max=2.0,
+          doc="Cumulative and isotropic modes: seam angles follow the area, each seam edge's span scaled by "
+              "ρ^(-seam_gamma) per iteration (0 keeps the arc-length angles)."),
+    Int("expand_iterations", default=STRETCH_LIMITING["expand_iterations"], min=0, max=100,
+        doc="Re-solves of the stretch-limiting pass after the refinement (0 = off): weights of the current "
+            "disk map, scaled down on faces squeezed below e^expand_below."),
+    Float("expand_below", default=STRETCH_LIMITING["expand_below"], min=-30.0, max=0.0,
+          doc="Natural log of the sphere/surface area ratio below which the stretch-limiting pass opens faces up."),
+    Float("expand_gamma", default=STRETCH_LIMITING["expand_gamma"], min=0.0, max=2.0,
+          doc="Exponent of the stretch-limiting factor."),
+)
+DEFAULTS = {p.name: p.default for p in PARAMS}
+
 
 def quasi_harmonic_refine(
     vertices: NDArray[np.float64],
@@ -75,16 +100,16 @@ def quasi_harmonic_refine(
     disk_uv: NDArray[np.float64],
     face_half: NDArray[np.int8],
     seam: NDArray[np.bool_],
-    iterations: int = 4,
-    tau_exponent: float = 0.5,
-    mode: str = "recompute",
-    gamma: float = 0.5,
-    clamp: float = 4.0,
+    iterations: int = DEFAULTS["iterations"],
+    tau_exponent: float = DEFAULTS["tau_exponent"],
+    mode: str = DEFAULTS["mode"],
+    gamma: float = DEFAULTS["gamma"],
+    clamp: float = DEFAULTS["clamp"],
     face_scale: NDArray[np.float64] | None = None,
-    seam_gamma: float = 0.0,
-    expand_iterations: int = 0,
-    expand_below: float = -2.0,
-    expand_gamma: float = 1.0,
+    seam_gamma: float = DEFAULTS["seam_gamma"],
+    expand_iterations: int = DEFAULTS["expand_iterations"],
+    expand_below: float = DEFAULTS["expand_below"],
+    expand_gamma: float = DEFAULTS["expand_gamma"],
     system: MeanValueSystem | None = None,
 ) -> dict:
     """Re-solve the disk maps with per-triangle scaled mean value weights.
@@ -122,7 +147,8 @@ def quasi_harmonic_refine(
         A result that still squeezes a face below ``e^COLLAPSE_LOG`` (-20) of its area share
         is redone with ``seam_gamma = 0`` and the better one kept (``seam_redone``).
     expand_iterations : int, optional
-        Re-solves of the stretch-limiting pass run after the refinement (default 0). Each
+        Re-solves of the stretch-limiting pass run after the refinement (default 6, as
+        declared; 0 turns it off). Each
         takes the mean value weights of the *current disk map* (whose fixed point is the
         map itself, by linear precision) and scales them by ``(ρ_T / e^expand_below)^expand_gamma``
         on the faces whose normalised sphere / surface area ratio ``ρ_T`` is below
@@ -294,28 +320,7 @@ FILTER = FilterSpec(
     version=1,
     category="parameterization",
     summary="Quasi-harmonic refinement: re-solve the disk maps with mean value weights scaled by √τ per triangle.",
-    params=(
-        Int("iterations", default=4, min=0, max=100, doc="Number of re-solves (the map settles after a few)."),
-        Float("tau_exponent", default=0.5, min=0.0, max=2.0,
-              doc="Exponent e of the stereographic area factor τ in the weights (0.5 is the paper's C = B⁻¹A)."),
-        Choice("mode", default="recompute", choices=MODES,
-               doc="recompute: s_T = τ_T^e from the current map; cumulative: s_T ← s_T·ρ_T^γ with ρ_T the "
-                   "sphere/surface area ratio (more area-preserving, less conformal); isotropic: the current disk "
-                   "map's weights scaled by (det C_T)^-½ (the reading that reproduces the paper's Table 1)."),
-        Float("gamma", default=0.5, min=0.0, max=2.0, doc="Exponent γ of the cumulative area correction."),
-        Float("clamp", default=4.0, min=1.0, max=1e3,
-              doc="The cumulative factor of one iteration is clamped to [1/clamp, clamp] (damping)."),
-        Float("seam_gamma", default=0.0, min=0.0, max=2.0,
-              doc="Cumulative and isotropic modes: seam angles follow the area, each seam edge's span scaled by "
-                  "ρ^(-seam_gamma) per iteration (0 keeps the arc-length angles)."),
-        Int("expand_iterations", default=STRETCH_LIMITING["expand_iterations"], min=0, max=100,
-            doc="Re-solves of the stretch-limiting pass after the refinement (0 = off): weights of the current "
-                "disk map, scaled down on faces squeezed below e^expand_below."),
-        Float("expand_below", default=STRETCH_LIMITING["expand_below"], min=-30.0, max=0.0,
-              doc="Natural log of the sphere/surface area ratio below which the stretch-limiting pass opens faces up."),
-        Float("expand_gamma", default=STRETCH_LIMITING["expand_gamma"], min=0.0, max=2.0,
-              doc="Exponent of the stretch-limiting factor."),
-    ),
+    params=PARAMS,
     requires=("half", "seam", "disk_uv"),
     produces=("disk_uv", "sphere"),
     report=("iterations_done", "expand_done", "stopped_early", "repaired", "flips", "seam_redone"),
@@ -333,9 +338,6 @@ FILTER = FilterSpec(
 def _apply(mesh, p, progress):
     r = quasi_harmonic_refine(mesh.vertices, mesh.faces, disk_uv=mesh.vertex_attrs["disk_uv"],
                               face_half=mesh.face_attrs["half"], seam=mesh.vertex_attrs["seam"],
-                              iterations=p.iterations, tau_exponent=p.tau_exponent, mode=p.mode,
-                              gamma=p.gamma, clamp=p.clamp, seam_gamma=p.seam_gamma,
-                              expand_iterations=p.expand_iterations, expand_below=p.expand_below,
-                              expand_gamma=p.expand_gamma)
+                              **{name: p.values[name] for name in DEFAULTS})
     out = mesh.with_attrs(vertex={"disk_uv": r["disk_uv"], "sphere": r["sphere"]})
     return out, {k: r[k] for k in FILTER.report}

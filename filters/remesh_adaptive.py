@@ -41,7 +41,10 @@ from toolkit.params import Bool, Int, Length, Pct
 from toolkit.registry import FilterSpec
 from toolkit.validate import as_faces, as_vertices, check_parameterization
 
-__all__ = ["remesh_adaptive", "FILTER"]
+__all__ = ["remesh_adaptive", "MAX_FACES", "FILTER"]
+
+# the largest remesh a caller gets without asking for more
+MAX_FACES = 2_000_000
 
 
 def remesh_adaptive(
@@ -56,7 +59,7 @@ def remesh_adaptive(
     hausdorff_samples: int = 100_000,
     seed: int = 0,
     locator: SphereLocator | None = None,
-    max_faces: int | None = None,
+    max_faces: int | None = MAX_FACES,
 ) -> dict[str, Any]:
     """Adaptive crack-free icosahedral remesh within a deviation ``error``, with its measured Hausdorff.
 
@@ -83,6 +86,9 @@ def remesh_adaptive(
         Seed of the measurement's sampling. Default 0.
     locator : SphereLocator, optional
         Prebuilt locator of ``(sphere, faces)``.
+    max_faces : int or None, optional
+        Most leaf faces the refinement may make (default ``MAX_FACES``, the declared default);
+        None: no limit besides the memory budget.
 
     Returns
     -------
@@ -123,7 +129,7 @@ FILTER = FilterSpec(
                 "local, so deep levels appear only where the error needs them."),
         Int("verify_rounds", default=3, min=0, max=10,
             doc="Measure-and-refine rounds: while the measured Hausdorff exceeds ε, split the leaves at fault."),
-        Int("max_faces", default=2_000_000, min=20, max=100_000_000,
+        Int("max_faces", default=MAX_FACES, min=20, max=100_000_000,
             doc="Budget: stop with an error naming the best error reached when the bound needs more leaf faces."),
         Bool("uv_atlas", default=False,
              doc="Also compute an xatlas UV atlas of the remesh (face attribute wedge_uv, (n_faces, 3, 2))."),

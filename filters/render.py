@@ -45,7 +45,7 @@ def render(
     view: str = "front",
     width: int = 800,
     height: int = 600,
-    on_sphere: bool | None = None,
+    on_sphere: bool | None = False,
     checker_count: int = 8,
     shading: str = "auto",
     backend: str = "auto",
@@ -69,8 +69,8 @@ def render(
     width, height : int
         Image size in pixels (>= 16).
     on_sphere : bool or None
-        Draw on the unit sphere instead of the model; None = the kind's default (sphere for
-        ``normals``, model otherwise).
+        Draw on the unit sphere instead of the model (default False, as declared); None = the
+        kind's default (sphere for ``normals``, model otherwise).
     checker_count : int
         Chessboard cells along θ ∈ [0, π]; φ gets twice as many.
     shading : {'auto', 'lit', 'flat'}

@@ -45,7 +45,12 @@ from toolkit.mover import KernelMover
 from toolkit.topology import independent_sets, vertex_adjacency
 from toolkit.triangles import area3, unit
 
-__all__ = ["GridWarp", "equalize_grid", "identity_warp", "coarse_area_cv"]
+__all__ = ["GridWarp", "equalize_grid", "identity_warp", "coarse_area_cv", "AUTO_CV"]
+
+# 'auto' warps the sample grid when the unwarped coarse triangles' surface areas have a
+# coefficient of variation above this: below it the warp costs time without shrinking the
+# image the error bound chooses.
+AUTO_CV = 0.33
 
 
 @dataclass

@@ -61,8 +61,9 @@ def test_output_is_the_rebuilt_mesh(egg):
 
 def test_filter_matches_core(egg):
     out, rep = FILTER.run(egg, size=33, octahedral_map="radial", samples=SAMPLES)
+    # the core's default error bound is the declared one, 0.5 % of the bounding-box diagonal
     core = geometry_image(egg.vertices, egg.faces, egg.vertex_attrs["sphere"], size=33, mapping="radial",
-                          error=0.005 * egg.bbox_diagonal, samples=SAMPLES)
+                          samples=SAMPLES)
     assert np.array_equal(out.meta["geometry_image"]["array"], core.image)
     assert np.array_equal(out.vertices, core.vertices) and np.array_equal(out.faces, core.faces)
     assert rep["error"] == core.measured["hausdorff"] and rep["error_met"] == core.error_met
@@ -184,7 +185,7 @@ def test_unreachable_bound_is_reported_not_claimed(egg):
 def test_core_argument_checks(egg):
     v, f, s = egg.vertices, egg.faces, egg.vertex_attrs["sphere"]
     with pytest.raises(ValueError, match="error"):
-        geometry_image(v, f, s, size=0)
+        geometry_image(v, f, s, size=0, error=None)
     with pytest.raises(ValueError, match="size"):
         geometry_image(v, f, s, size=12, error=0.1)
     with pytest.raises(ValueError, match="pixel_type"):

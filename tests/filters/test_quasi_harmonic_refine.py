@@ -92,7 +92,7 @@ def test_cumulative_correction_lowers_area_distortion():
 def test_zero_iterations_is_the_identity():
     m, sp, hm = _setup(2)
     r = quasi_harmonic_refine(m.vertices, m.faces, disk_uv=hm["disk_uv"], face_half=sp["face_half"],
-                              seam=sp["seam"], iterations=0)
+                              seam=sp["seam"], iterations=0, expand_iterations=0)
     assert np.allclose(r["sphere"], hm["sphere"])
 
 
@@ -134,7 +134,7 @@ def test_stretch_limiting_opens_a_squeezed_spike_without_flips():
     sp = symmetry_split(m.vertices, m.faces, point=np.zeros(3), normal=np.array([0, 0, 1.0]), mode="plane")
     hm = hemisphere_map(m.vertices, m.faces, face_half=sp["face_half"], seam_loop=sp["seam_loop"])
     kw = dict(disk_uv=hm["disk_uv"], face_half=sp["face_half"], seam=sp["seam"], iterations=0)
-    plain = quasi_harmonic_refine(m.vertices, m.faces, **kw)
+    plain = quasi_harmonic_refine(m.vertices, m.faces, expand_iterations=0, **kw)
     opened = quasi_harmonic_refine(m.vertices, m.faces, expand_iterations=6, expand_below=-2.0, **kw)
     before = distortion(m.vertices, m.faces, plain["sphere"])
     after = distortion(m.vertices, m.faces, opened["sphere"])
