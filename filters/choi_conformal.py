@@ -38,109 +38,20 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 from numpy.typing import NDArray
-from scipy.sparse.linalg import splu
 
-from filters.spherical_parameterize import mobius_area_normalize
 from toolkit.errors import FilterRuntimeError
 from toolkit.measures import distortion
 from toolkit.mover import repair_flips
-from toolkit.operators import cotan_laplacian
 from toolkit.params import Bool, Int
 from toolkit.registry import FilterSpec
+from toolkit.spheremaps import dirichlet_complex, mobius_area_normalize, puncture_map
 from toolkit.triangles import flipped_faces, unit
 from toolkit.validate import as_faces, as_vertices
 
-__all__ = ["choi_conformal", "puncture_map", "most_regular_face", "FILTER"]
+__all__ = ["choi_conformal", "FILTER"]
 
 MU_MAX = 1.0 - 1e-6
 """Largest Beltrami coefficient modulus passed to the linear Beltrami solver."""
-
-
-def most_regular_face(vertices: NDArray[np.float64], faces: NDArray[np.int64]) -> int:
-    """Index of the face whose edge lengths are closest to equal (Choi's "big triangle")."""
-    p = vertices[faces]
-    e = np.stack([np.linalg.norm(p[:, 1] - p[:, 2], axis=1), np.linalg.norm(p[:, 0] - p[:, 2], axis=1),
-                  np.linalg.norm(p[:, 0] - p[:, 1], axis=1)], axis=1)
-    s = e.sum(axis=1, keepdims=True)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        reg = np.abs(e / s - 1.0 / 3.0).sum(axis=1)
-    reg = np.where(np.isfinite(reg), reg, np.inf)
-    return int(np.argmin(reg))
-
-
-def _dirichlet_complex(L: sp.csr_matrix, fixed: NDArray[np.int64], values: NDArray[np.complex128]) -> NDArray:
-    n = L.shape[0]
-    free = np.ones(n, bool)
-    free[fixed] = False
-    fr = np.flatnonzero(free)
-    A = L[fr][:, fr].tocsc()
-    rhs = -(L[fr][:, fixed] @ values)
-    lu = splu(A)
-    z = np.zeros(n, np.complex128)
-    z[fixed] = values
-    with np.errstate(invalid="ignore", over="ignore"):  # a non-finite solve is caught by the callers
-        z[fr] = lu.solve(rhs.real) + 1j * lu.solve(rhs.imag)
-    return z
-
-
-def _lift(z: NDArray[np.complex128]) -> NDArray[np.float64]:
-    """Inverse stereographic projection with the origin at the south pole (Choi's convention)."""
-    r2 = np.abs(z) ** 2
-    return np.column_stack([2 * z.real, 2 * z.imag, r2 - 1.0]) / (1.0 + r2)[:, None]
-
-
-def puncture_map(vertices: NDArray[np.float64], faces: NDArray[np.int64], *, weights: str = "cotan",
-                 face: int | None = None) -> tuple[NDArray[np.float64], int]:
-    """Steps 1-2: the punctured-disk harmonic map lifted to the sphere (removed face at the north).
-
-    Parameters
-    ----------
-    vertices : (n_vertices, 3) float64
-    faces : (n_faces, 3) int64
-    weights : {'cotan', 'uniform'}
-        Cotangent (conformal, Choi) or uniform spring weights (Tutte: every face keeps its
-        orientation in the plane, the start of ``saba_embedding``).
-    face : int, optional
-        The removed face; default :func:`most_regular_face`.
-
-    Returns
-    -------
-    sphere : (n_vertices, 3) float64
-        Unit vectors (not checked for flips).
-    face : int
-        The removed face.
-    """
-    V, F = vertices, faces
-    n = len(V)
-    big = most_regular_face(V, F) if face is None else int(face)
-    p1, p2, p3 = (int(x) for x in F[big])
-    if weights == "cotan":
-        L = cotan_laplacian(V, F)
-    else:
-        i = np.concatenate([F[:, 0], F[:, 1], F[:, 2]])
-        j = np.concatenate([F[:, 1], F[:, 2], F[:, 0]])
-        W = sp.csr_matrix((np.ones(len(i)), (i, j)), shape=(n, n))
-        W = ((W + W.T) > 0).astype(np.float64)
-        L = (sp.diags(np.asarray(W.sum(axis=1)).ravel()) - W).tocsr()
-    a, b = V[p2] - V[p1], V[p3] - V[p1]
-    la, lb = np.linalg.norm(a), np.linalg.norm(b)
-    sin1 = np.linalg.norm(np.cross(a, b)) / (la * lb)
-    ratio = 1.0 / la
-    y3 = lb * sin1 * ratio
-    x3 = np.sqrt(max((lb * ratio) ** 2 - y3 ** 2, 0.0)) * (1.0 if a @ b >= 0 else -1.0)
-    fixed = np.array([p1, p2, p3])
-    z = _dirichlet_complex(L, fixed, np.array([0.0, 1.0, x3 + 1j * y3]))
-    z = z - z.mean()
-    S = _lift(z)
-    # the code's "optimal big triangle size": balance the removed (north) face and the southernmost one
-    w = (S[:, 0] + 1j * S[:, 1]) / (1.0 + S[:, 2])
-    order = np.argsort(np.abs(z[F]).sum(axis=1))
-    inner = int(order[0] if order[0] != big else order[1])
-    north = np.abs(z[F[big]] - z[np.roll(F[big], -1)]).mean()
-    south = np.abs(w[F[inner]] - w[np.roll(F[inner], -1)]).mean()
-    if north > 0 and np.isfinite(south) and south > 0:
-        z = z * np.sqrt(north * south) / north
-    return _lift(z), big
 
 
 def _beltrami(P: NDArray[np.float64], F: NDArray[np.int64], X: NDArray[np.float64]) -> NDArray[np.complex128]:
@@ -189,7 +100,7 @@ def _linear_beltrami_solver(P, F, mu, landmark, target) -> NDArray[np.float64]:
     Vv = np.concatenate([v00, v11, v22, v01, v01, v12, v12, v20, v20]) / 2
     A = sp.csr_matrix((-Vv, (I, J)), shape=(n, n))
     tc = target[:, 0] + 1j * target[:, 1]
-    z = _dirichlet_complex(A, landmark, tc)
+    z = dirichlet_complex(A, landmark, tc)
     return np.column_stack([z.real, z.imag])
 
 

@@ -11,7 +11,7 @@ What is settled here where the paper leaves room, so the baseline is reproducibl
 always bijective:
 
 * **start**: a Tutte embedding (uniform weights) of the mesh punctured at its most
-  regular face, lifted stereographically (``choi_conformal.puncture_map``): bijective in
+  regular face, lifted stereographically (``toolkit.spheremaps.puncture_map``): bijective in
   the plane; the few chord triangles the lift bends over are untangled locally;
 * **Gauss-Seidel** over independent vertex sets (no two movers share a face, so a set
   moves at once exactly as sequential Gauss-Seidel would), each move restricted to the
@@ -40,13 +40,12 @@ import numpy as np
 import scipy.sparse as sp
 from numpy.typing import NDArray
 
-from filters.choi_conformal import puncture_map
 from toolkit.errors import FilterRuntimeError
 from toolkit.mover import KernelMover, repair_flips
 from toolkit.operators import cotan_laplacian
 from toolkit.params import Choice, Float, Int
 from toolkit.registry import FilterSpec
-from toolkit.spheremaps import mobius_boost
+from toolkit.spheremaps import mobius_boost, puncture_map
 from toolkit.topology import independent_sets, vertex_adjacency
 from toolkit.triangles import flipped_faces, triangle_areas, unit
 from toolkit.validate import as_faces, as_vertices

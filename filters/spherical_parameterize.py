@@ -63,14 +63,15 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
+from contextlib import contextmanager
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.optimize import minimize
 
 from filters.conformal_refine import conformal_refine
 from filters.hemisphere_map import hemisphere_map
-from filters.quasi_harmonic_refine import STRETCH_LIMITING, quasi_harmonic_refine
+from filters.quasi_harmonic_refine import quasi_harmonic_refine
 from filters.seam_stitch import seam_stitch
 from filters.sphere_relax import RelaxWorkspace, multilevel_relax, sphere_relax
 from filters.symmetry_plane import symmetry_plane
@@ -80,18 +81,32 @@ from toolkit.errors import FilterRuntimeError, PreconditionError
 from toolkit.measures import distortion, sampling_estimate
 from toolkit.params import Bool, Choice, Float, Int
 from toolkit.registry import FilterSpec
-from toolkit.spheremaps import mobius_boost, normal_alignment
+from toolkit.spheremaps import mobius_area_normalize, normal_alignment
 from toolkit.triangles import flipped_faces, triangle_areas, unit, vertex_normals
 from toolkit.validate import as_faces, as_vertices
 
-__all__ = ["spherical_parameterize", "balance_settings", "relax_weight", "mobius_area_normalize", "FILTER"]
+__all__ = ["spherical_parameterize", "balance_settings", "relax_weight", "FILTER"]
 
 DEFAULT_BALANCE = 0.3
 METHODS = ("symsphere", "paper")
+# the stretch-limiting pass of the composite's refinements: up to 6 re-solves that open faces
+# squeezed below e^-2 of their area share
+STRETCH_LIMITING = {"expand_iterations": 6, "expand_below": -2.0, "expand_gamma": 1.0}
 # the paper's refinement as its Table 1 was made (docs/concepts/paper_method.md): the
 # isotropic part of C = B⁻¹A (B = √τ I) on the current disk map, 3 re-solves, nothing else
 PAPER_SETTINGS = {"mode": "isotropic", "iterations": 3, "tau_exponent": 0.5, "gamma": 1.0, "clamp": 10.0,
-                  "seam_gamma": 0.0, "expand_iterations": 0}
+                  "seam_gamma": 0.0, "expand_iterations": 0, "expand_below": STRETCH_LIMITING["expand_below"],
+                  "expand_gamma": STRETCH_LIMITING["expand_gamma"]}
+# the composite's refinement for a balance b > 0 (its `iterations` and `seam_gamma` follow b,
+# balance_settings): a stronger, less damped area correction than quasi_harmonic_refine's
+# declared γ = ½, clamp 4, so that 3 solves open what the declared settings need about 6 for,
+# then the stretch-limiting pass
+BALANCE_REFINE = {"mode": "cumulative", "iterations": 3, "tau_exponent": 0.5, "gamma": 1.0, "clamp": 10.0,
+                  "seam_gamma": 0.0, **STRETCH_LIMITING}
+# the refinement at balance 0 where no relaxation follows a folded conformal map: the paper's
+# recomputed τ^½ weights, then the stretch-limiting pass
+CONFORMAL_END_REFINE = {"mode": "recompute", "iterations": 4, "tau_exponent": 0.5, "gamma": 1.0, "clamp": 10.0,
+                        "seam_gamma": 0.0, **STRETCH_LIMITING}
 # relax_weight: w(b) = RELAX_K · b / (1 + RELAX_EPS - b), so w(0.3) = 3 and w(1) = 150
 RELAX_EPS = 0.05
 RELAX_K = 7.5
@@ -123,305 +138,129 @@ def relax_weight(balance: float) -> float:
 
 
 def balance_settings(balance: float) -> dict:
-    """Refinement settings for a ``balance`` in [0, 1] (0 angle-preserving, 1 area-preserving)."""
+    """Refinement settings for a ``balance`` in [0, 1] (0 angle-preserving, 1 area-preserving).
+
+    Every setting of :func:`filters.quasi_harmonic_refine.quasi_harmonic_refine` is named, so
+    the composite runs its own presets (``CONFORMAL_END_REFINE``, ``BALANCE_REFINE``) whatever
+    that filter's declared defaults are.
+    """
     if not 0.0 <= balance <= 1.0:
         raise ValueError(f"`balance` must be in [0, 1], got {balance!r}")
     if balance == 0.0:
-        return {"mode": "recompute", "iterations": 4, "tau_exponent": 0.5, "gamma": 1.0, "clamp": 10.0,
-                "seam_gamma": 0.0, **STRETCH_LIMITING}
-    # measured on the Bunny: γ = 1 with clamp 10 reaches in 3 solves what γ = ½, clamp 4 needs 6 for;
-    # past 0.5 the seam angles also follow the area (trades more angle for area)
-    return {"mode": "cumulative", "iterations": max(1, int(round(10 * balance))), "tau_exponent": 0.5,
-            "gamma": 1.0, "clamp": 10.0, "seam_gamma": max(0.0, balance - 0.5), **STRETCH_LIMITING}
+        return dict(CONFORMAL_END_REFINE)
+    # round(10 b) cumulative corrections; past 0.5 the seam angles also follow the area
+    # (trades more angle for area)
+    return BALANCE_REFINE | {"iterations": max(1, int(round(10 * balance))), "seam_gamma": max(0.0, balance - 0.5)}
 
 
-def mobius_area_normalize(vertices: NDArray[np.float64], faces: NDArray[np.int64],
-                          sphere: NDArray[np.float64], *, max_evaluations: int = 30,
-                          sample_faces: int = 5000) -> tuple[NDArray, dict]:
-    """Apply the Möbius boost of the sphere that minimises the area distortion.
+@dataclass(frozen=True)
+class PathOptions:
+    """The symmetry path's settings besides ``balance``: the filter's parameters of the same names."""
 
-    Nelder-Mead over the boost vector ``a`` (``|a| < 0.9``) of
-    :func:`toolkit.spheremaps.mobius_boost`. The energy is evaluated on a fixed
-    strided sample of at most about ``sample_faces`` faces (deterministic; the boost is a
-    smooth 3-parameter map, so the sample's optimum is the full mesh's to within the
-    measuring noise). Chord triangles are not exactly preserved by a Möbius map, so if
-    the best boost flips a face it is halved until none does.
+    split_mode: str
+    stitch: bool
+    mobius: bool
+    method: str
+    relax_iterations: int
+    relax_seconds: float
+    relax_max_faces: int
+    relax_multilevel: int
+    measure_stages: bool
 
-    Returns
-    -------
-    sphere : (n_vertices, 3) float64
-    info : dict
-        ``boost`` (3,) list, ``area_before``, ``area_after`` (on all faces).
+    def can_relax(self, n_faces: int) -> bool:
+        """Whether the relaxation runs on a mesh of ``n_faces`` faces."""
+        return self.relax_iterations > 0 and n_faces <= self.relax_max_faces
+
+
+@dataclass
+class _Run:
+    """One run of the symmetry path: its planned stages and what each stage records.
+
+    Progress is the share of the planned stages started (not of the time), so a bar moves at
+    each stage; every stage adds its seconds, its measures (when ``measure_stages``) and its notes.
     """
-    step = max(1, int(np.ceil(len(faces) / max(sample_faces, 1))))
-    Fs = faces[::step]
-    used, Fl = np.unique(Fs, return_inverse=True)
-    Fl = Fl.reshape(Fs.shape)
-    Ss = sphere[used]
 
-    a3 = triangle_areas(vertices, faces)
+    V: NDArray[np.float64]
+    F: NDArray[np.int64]
+    plan: list[str]
+    progress: Callable[[float, str], None] | None
+    measure_stages: bool
+    seconds: dict[str, float] = field(default_factory=dict)
+    stages: dict[str, dict] = field(default_factory=dict)
+    notes: list[str] = field(default_factory=list)
 
-    def full_energy(S):
-        s = triangle_areas(S, faces)
-        return float(np.abs(a3 / a3.sum() - s / s.sum()).sum())
+    def begin(self, stage: str, message: str | None = None) -> None:
+        if self.progress is not None:
+            self.progress(self.plan.index(stage) / len(self.plan), message or stage)
 
-    A = triangle_areas(vertices, Fs)
-    A = A / A.sum()
+    @contextmanager
+    def timed(self, stage: str):
+        t = time.perf_counter()
+        yield
+        self.seconds[stage] = self.seconds.get(stage, 0.0) + time.perf_counter() - t
 
-    def energy(a):
-        a = np.asarray(a)
-        if a @ a >= 0.81:
-            return 10.0 + float(a @ a)
-        s = triangle_areas(mobius_boost(Ss, a), Fl)
-        return float(np.abs(A - s / s.sum()).sum())
-
-    e0 = energy(np.zeros(3))
-    res = minimize(energy, np.zeros(3), method="Nelder-Mead",
-                   options={"maxfev": max_evaluations, "xatol": 1e-4, "fatol": 1e-6,
-                            "initial_simplex": np.vstack([np.zeros(3), 0.05 * np.eye(3)])})
-    a = np.asarray(res.x) if res.fun < e0 else np.zeros(3)
-    out = sphere
-    for _ in range(30):
-        if not a.any():
-            break
-        out = mobius_boost(sphere, a)
-        if not flipped_faces(out, faces).any():
-            break
-        a = 0.5 * a
-        out = sphere
-    else:
-        a, out = np.zeros(3), sphere
-    before = full_energy(sphere)
-    after = full_energy(out) if a.any() else before
-    return out, {"boost": [float(x) for x in a], "area_before": before, "area_after": after}
+    def measure(self, stage: str, S: NDArray[np.float64], known: dict | None = None) -> None:
+        if self.measure_stages:
+            self.stages[stage] = distortion(self.V, self.F, S) if known is None else known
 
 
-def _symmetry_path(
-    vertices: NDArray[np.float64],
-    faces: NDArray[np.int64],
-    *,
-    balance: float = DEFAULT_BALANCE,
-    split_mode: str = "auto",
-    stitch: bool = True,
-    mobius: bool = True,
-    method: str = "symsphere",
-    relax_iterations: int = 50,
-    relax_seconds: float = 0.0,
-    relax_max_faces: int = RELAX_MAX_FACES,
-    relax_multilevel: int = RELAX_MULTILEVEL_FACES,
-    measure_stages: bool = True,
-    progress: Callable[[float, str], None] | None = None,
-) -> tuple[NDArray[np.float64], dict]:
-    """The symmetry pipeline (stages 1-7 above) behind :func:`spherical_parameterize`."""
+def _symmetry_path(vertices: NDArray[np.float64], faces: NDArray[np.int64], balance: float, options: PathOptions,
+                   progress: Callable[[float, str], None] | None = None) -> tuple[NDArray[np.float64], dict]:
+    """The symmetry pipeline (stages 1-7 above) behind :func:`spherical_parameterize`, one named stage per step."""
     V = as_vertices(vertices)
     F = as_faces(faces, len(V))
-    if method not in METHODS:
-        raise ValueError(f"`method` must be one of {METHODS}, got {method!r}")
-    paper = method == "paper"
+    if options.method not in METHODS:
+        raise ValueError(f"`method` must be one of {METHODS}, got {options.method!r}")
+    paper = options.method == "paper"
     balance = float(balance)
     balance_settings(balance)  # validates the range
-    relaxing = not paper and balance > 0.0 and relax_iterations > 0 and len(F) <= relax_max_faces
+    relaxing = not paper and balance > 0.0 and options.can_relax(len(F))
     # with the relaxation, `balance` sets its area weight and the paper's stages give it one
     # start (the default refinement): the minimiser then moves monotonically with `balance`
     settings = PAPER_SETTINGS if paper else balance_settings(DEFAULT_BALANCE if relaxing else balance)
-    if paper:
-        mobius = False
-    # Progress is the share of this run's stages started (not of its time): a bar moves at each stage.
-    plan = ["symmetry_plane", "symmetry_split", "hemisphere_map", "refine"] + ["seam_stitch"] * stitch + \
+    mobius = options.mobius and not paper
+    plan = ["symmetry_plane", "symmetry_split", "hemisphere_map", "refine"] + ["seam_stitch"] * options.stitch + \
         ["mobius"] * mobius + ["sphere_relax"] * relaxing
-
-    def begin(stage: str, message: str | None = None) -> None:
-        if progress is not None:
-            progress(plan.index(stage) / len(plan), message or stage)
-    seconds: dict[str, float] = {}
-    stages: dict[str, dict] = {}
-    notes: list[str] = []
+    run = _Run(V, F, plan, progress, options.measure_stages)
     t_all = time.perf_counter()
 
-    def measure(name, S, known=None):
-        if measure_stages:
-            stages[name] = distortion(V, F, S) if known is None else known
-
-    begin("symmetry_plane")
-    t = time.perf_counter()
-    plane = symmetry_plane(V, F)
-    seconds["symmetry_plane"] = time.perf_counter() - t
-
-    # Split + hemisphere map. Straight disk edges become arcs on the sphere, which can
-    # bend long thin triangles along the seam over; when the local repair cannot fix
-    # that, the next split is tried: the other candidate planes, then geodesic Voronoi.
-    tries = [(split_mode, np.asarray(plane["normal"]))]
-    if split_mode != "voronoi":
-        tries += [("plane", np.asarray(c["normal"])) for c in sorted(plane["candidates"], key=lambda c: c["asymmetry"])
-                  if not np.allclose(c["normal"], plane["normal"])]
-        tries.append(("voronoi", np.asarray(plane["normal"])))
-    seconds["symmetry_split"] = seconds["hemisphere_map"] = 0.0
-    best = None
-    for mode, normal in tries:
-        begin("symmetry_split", f"symmetry_split ({mode})")
-        t = time.perf_counter()
-        split = symmetry_split(V, F, point=plane["point"], normal=normal, mode=mode)
-        seconds["symmetry_split"] += time.perf_counter() - t
-        begin("hemisphere_map")
-        t = time.perf_counter()
-        # the conformal end solves the disk maps once (its fall-back builds its own system)
-        hm = hemisphere_map(V, F, face_half=split["face_half"], seam_loop=split["seam_loop"],
-                            reuse=paper or balance != 0.0)
-        seconds["hemisphere_map"] += time.perf_counter() - t
-        if hm["flips_lifted"]:
-            notes.append(f"hemisphere_map ({split['mode_used']}): {hm['flips_lifted']} faces bent over by the lift, "
-                         f"{hm['flips']} left after the local repair")
-        if best is None or hm["flips"] < best[1]["flips"]:
-            best = (split, hm)
-        if hm["flips"] == 0:
-            break
-    split, hm = best
+    plane = _plane_stage(run)
+    split, hm = _split_stage(run, plane, options.split_mode, reuse=paper or balance != 0.0)
     S = hm["sphere"]
-    measure("hemisphere_map", S)
-
-    cr = None
+    cr = rf = None
     if balance == 0.0 and not paper:
-        # the angle-preserving end: the conformal map; limbed shapes it cannot keep
-        # bijective fall back to the paper's literal refinement below
-        begin("refine", "conformal_refine")
-        t = time.perf_counter()
-        cr = conformal_refine(V, F, sphere=S)
-        seconds["conformal_refine"] = time.perf_counter() - t
-        if cr["repaired"]:
-            notes.append(f"conformal_refine: {cr['repaired']} faces untangled over the rounds")
-        if cr["rounds"]:
+        cr = _conformal_stage(run, S)
+        if cr is not None:
             S = cr["sphere"]
-            measure("conformal_refine", S)
         else:
-            cr = None
             # the conformal end is then reached by the relaxation: the default refinement and
             # weight, then the shape term alone (area weight 0), flip-free at every step
-            relaxing = relax_iterations > 0 and len(F) <= relax_max_faces
-            plan += ["sphere_relax"] * relaxing
+            relaxing = options.can_relax(len(F))
+            run.plan += ["sphere_relax"] * relaxing
             if relaxing:
                 settings = balance_settings(DEFAULT_BALANCE)
-            notes.append("conformal_refine: the first round folded faces beyond repair; fell back to "
-                         "quasi_harmonic_refine" + (", then sphere_relax with area weight 0" if relaxing else ""))
-    rf = None
+            run.notes.append("conformal_refine: the first round folded faces beyond repair; fell back to "
+                             "quasi_harmonic_refine" + (", then sphere_relax with area weight 0" if relaxing else ""))
     if cr is None:
-        begin("refine", "quasi_harmonic_refine")
-        t = time.perf_counter()
-        rf = quasi_harmonic_refine(V, F, disk_uv=hm["disk_uv"], face_half=split["face_half"], seam=split["seam"],
-                                   system=hm["system"] if hm["system"].ordered else None, **settings)
-        if rf["seam_redone"] is not None:
-            notes.append(f"quasi_harmonic_refine: the moving seam squeezed faces to e^{rf['seam_redone']:.0f} of "
-                         "their area share; refined again with the arc-length seam (seam_gamma 0)")
-        seconds["quasi_harmonic_refine"] = time.perf_counter() - t
-        if rf["repaired"]:
-            notes.append(f"quasi_harmonic_refine: {rf['repaired']} faces untangled over the iterations")
-        if rf["stopped_early"]:
-            notes.append(f"quasi_harmonic_refine: stepped back to iterate {rf['iterations_done']} "
-                         "(flip not repairable)")
-        S = rf["sphere"]
-        measure("quasi_harmonic_refine", S)
-
-        if stitch:
-            begin("seam_stitch")
-            t = time.perf_counter()
-            # the isotropic factors scale the disk map's weights, not the 3D ones the stitching uses
-            st = seam_stitch(V, F, sphere=S, seam=split["seam"],
-                             face_scale=None if settings["mode"] == "isotropic" else rf["face_scale"])
-            seconds["seam_stitch"] = time.perf_counter() - t
-            S = st["sphere"]
-            measure("seam_stitch", S)
-
-    mob_info = None
-    if mobius:
-        begin("mobius")
-        t = time.perf_counter()
-        S, mob_info = mobius_area_normalize(V, F, S)
-        seconds["mobius"] = time.perf_counter() - t
-    S = unit(S)
-    if mobius:
-        measure("mobius", S)
-    relax = None
-    d_S = None  # the distortion of S, where the relaxation's guards measured it
-    if not paper and balance > 0.0 and relax_iterations > 0 and not relaxing:
-        notes.append(f"sphere_relax: skipped ({len(F)} faces > relax_max_faces {relax_max_faces}); "
-                     "the refinement followed `balance` instead")
+        S, rf = _refine_stage(run, split, hm, settings, options.stitch)
+    S, mob_info = _mobius_stage(run, S) if mobius else (unit(S), None)
+    relax = d_S = None  # d_S: the distortion of S, where the relaxation's guards measured it
+    if not paper and balance > 0.0 and options.relax_iterations > 0 and not relaxing:
+        run.notes.append(f"sphere_relax: skipped ({len(F)} faces > relax_max_faces {options.relax_max_faces}); "
+                         "the refinement followed `balance` instead")
     elif relaxing:
-        begin("sphere_relax")
-        t = time.perf_counter()
-        # continuation: a large area weight (and the conformal fallback's weight 0) is reached
-        # from the default weight's minimiser (straight from the start, Newton crawls while
-        # squeezed limbs open under the strong area barrier); it also keeps the front monotone
-        target = relax_weight(balance)
-        weights = [target] if 0.0 < target <= relax_weight(DEFAULT_BALANCE) else [relax_weight(DEFAULT_BALANCE), target]
-        if balance > RELAX_WAYPOINT:
-            # past the waypoint the chain runs through its exact map (same weights, same
-            # reweighting), and a last step that raises the area is not kept: the front stays
-            # monotone where a relaxation does not converge (the scorpion)
-            weights.insert(1, relax_weight(RELAX_WAYPOINT))
-        relax = {"iterations_done": 0, "notes": [], "rounds": []}
-        workspace = RelaxWorkspace(F, len(V))  # one pattern and symbolic factorization for the chain
-        for i, w in enumerate(weights):
-            left = relax_seconds - (time.perf_counter() - t) if relax_seconds else 0.0
-            if relax_seconds and left <= 0:
-                relax["notes"].append(f"time budget spent before area weight {w:g}")
-                break
-            last = i == len(weights) - 1
-            options = {"area_weight": w, "iterations": relax_iterations, "time_budget": left,
-                       "reweight": RELAX_REWEIGHT if last or i == 1 else 0, "workspace": workspace}
-            if i == 0 and relax_multilevel and len(F) >= relax_multilevel:
-                T, r = _coarse_to_fine(V, F, S, balance, options, split_mode=split_mode, stitch=stitch,
-                                       mobius=mobius)
-            else:
-                T, r = sphere_relax(V, F, S, **options)
-                left = relax_seconds - (time.perf_counter() - t) if relax_seconds else 0.0
-                if (i == 0 and balance > 0.0 and len(F) >= MULTILEVEL_RETRY_FACES and not r["rounds"][0]["converged"]
-                        and r["iterations_done"] and not (relax_seconds and left <= 0)):
-                    # a relaxation that did not converge (squeezed limbs crawl open) is tried
-                    # coarse to fine from the same start; the lower energy is kept
-                    T2, r2 = _coarse_to_fine(V, F, S, balance, options | {"time_budget": left},
-                                             split_mode=split_mode, stitch=stitch, mobius=mobius)
-                    if r2["multilevel"] and r2["energy_after"] < r["energy_after"]:
-                        relax["notes"].append(f"the relaxation did not converge (energy {r['energy_after']:.6g}); "
-                                              f"the coarse-to-fine one reached {r2['energy_after']:.6g} and is kept")
-                        T, r = T2, r2
-            relax["notes"].extend(r["notes"])
-            relax["rounds"].append({"area_weight": w} | {k: r[k] for k in ("energy_before", "energy_after",
-                                                                           "iterations_done", "converged")})
-            relax["iterations_done"] += r["iterations_done"]
-            d_T = None
-            if len(r["rounds"]) > 1:
-                # a reweighting round is kept only where it lowers the sum of the paper's two
-                # measures (on limbed shapes whose relaxation did not converge it can trade a
-                # little angle for much more area)
-                d1, d_T = distortion(V, F, r["first_round"]), distortion(V, F, T)
-                if not d_T["angle"] + d_T["area"] <= d1["angle"] + d1["area"]:
-                    relax["notes"].append(
-                        f"the reweighting round was not kept: angle / area {d1['angle']:.3f} / {d1['area']:.3f} "
-                        f"-> {d_T['angle']:.3f} / {d_T['area']:.3f}")
-                    T, d_T = r["first_round"], d1
-            if last and i == 2 and r["iterations_done"]:
-                d_S = distortion(V, F, S) if d_S is None else d_S
-                d_T = distortion(V, F, T) if d_T is None else d_T
-                if d_T["area"] > d_S["area"]:
-                    relax["notes"].append(f"area weight {w:g} raised the area distortion ({d_S['area']:.3f} -> "
-                                          f"{d_T['area']:.3f}) from the weight {weights[1]:g} map; that map is kept")
-                    T, d_T = S, d_S
-            if r["iterations_done"]:
-                S, d_S = T, d_T
-        seconds["sphere_relax"] = time.perf_counter() - t
-        notes.extend(f"sphere_relax: {n}" for n in relax["notes"])
-        if relax["iterations_done"]:
-            measure("sphere_relax", S, d_S)
-    final = stages[list(stages)[-1]] if stages else d_S if d_S is not None else distortion(V, F, S)
-    seconds["total"] = time.perf_counter() - t_all
+        S, relax, d_S = _relax_stage(run, S, balance, options)
+    final = run.stages[list(run.stages)[-1]] if run.stages else d_S if d_S is not None else distortion(V, F, S)
+    run.seconds["total"] = time.perf_counter() - t_all
     if final["flips"]:
         raise _FlippedMap(f"spherical_parameterize: {final['flips']} flipped faces in the final map")
     report = {
-        "params": {"balance": float(balance), "split_mode": split_mode, "stitch": stitch, "mobius": mobius,
-                   "method": method, "refine": settings if rf is not None else None,
-                   "relax_weight": relax_weight(float(balance)) if relax is not None else None},
-        "stages": stages,
+        "params": {"balance": balance, "split_mode": options.split_mode, "stitch": options.stitch, "mobius": mobius,
+                   "method": options.method, "refine": settings if rf is not None else None,
+                   "relax_weight": relax_weight(balance) if relax is not None else None},
+        "stages": run.stages,
         "final": final,
-        "seconds": seconds,
+        "seconds": run.seconds,
         "plane": {k: plane[k] for k in ("point", "normal", "asymmetry")},
         "split": {k: split[k] for k in ("mode_used", "seam_length", "area_balance", "attempts")}
         | {"seam_vertices": int(len(split["seam_loop"]))},
@@ -430,10 +269,227 @@ def _symmetry_path(
         "conformal": ({k: cr[k] for k in ("rounds", "change", "converged", "repaired")} if cr is not None else None),
         "mobius": mob_info,
         "relax": ({k: relax[k] for k in ("rounds", "iterations_done")} if relax is not None else None),
-        "notes": notes,
+        "notes": run.notes,
     }
     report["halves"] = {"seam": split["seam"], "face_half": split["face_half"], "seam_loop": split["seam_loop"]}
     return S, report
+
+
+def _plane_stage(run: _Run) -> dict:
+    """Stage 1: the reflective symmetry plane."""
+    run.begin("symmetry_plane")
+    with run.timed("symmetry_plane"):
+        return symmetry_plane(run.V, run.F)
+
+
+def _split_stage(run: _Run, plane: dict, split_mode: str, *, reuse: bool) -> tuple[dict, dict]:
+    """Stages 2-3: split and hemisphere maps, the next split tried while the lift bends faces over.
+
+    Straight disk edges become arcs on the sphere, which can bend long thin triangles along
+    the seam over; when the local repair cannot fix that, the next split is tried: the other
+    candidate planes, then geodesic Voronoi. The split with the fewest flips is kept.
+    ``reuse``: keep the disk maps' system for the refinement (the conformal end solves the
+    disk maps once; its fall-back builds its own system).
+    """
+    tries = [(split_mode, np.asarray(plane["normal"]))]
+    if split_mode != "voronoi":
+        tries += [("plane", np.asarray(c["normal"])) for c in sorted(plane["candidates"], key=lambda c: c["asymmetry"])
+                  if not np.allclose(c["normal"], plane["normal"])]
+        tries.append(("voronoi", np.asarray(plane["normal"])))
+    best = None
+    for mode, normal in tries:
+        run.begin("symmetry_split", f"symmetry_split ({mode})")
+        with run.timed("symmetry_split"):
+            split = symmetry_split(run.V, run.F, point=plane["point"], normal=normal, mode=mode)
+        run.begin("hemisphere_map")
+        with run.timed("hemisphere_map"):
+            hm = hemisphere_map(run.V, run.F, face_half=split["face_half"], seam_loop=split["seam_loop"], reuse=reuse)
+        if hm["flips_lifted"]:
+            run.notes.append(f"hemisphere_map ({split['mode_used']}): {hm['flips_lifted']} faces bent over by the "
+                             f"lift, {hm['flips']} left after the local repair")
+        if best is None or hm["flips"] < best[1]["flips"]:
+            best = (split, hm)
+        if hm["flips"] == 0:
+            break
+    split, hm = best
+    run.measure("hemisphere_map", hm["sphere"])
+    return split, hm
+
+
+def _conformal_stage(run: _Run, S: NDArray[np.float64]) -> dict | None:
+    """Stage 4 at balance 0: the conformal map, or None where its first round folds beyond repair.
+
+    Limbed shapes the conformal map cannot keep bijective then take the default refinement.
+    """
+    run.begin("refine", "conformal_refine")
+    with run.timed("conformal_refine"):
+        cr = conformal_refine(run.V, run.F, sphere=S)
+    if cr["repaired"]:
+        run.notes.append(f"conformal_refine: {cr['repaired']} faces untangled over the rounds")
+    if not cr["rounds"]:
+        return None
+    run.measure("conformal_refine", cr["sphere"])
+    return cr
+
+
+def _refine_stage(run: _Run, split: dict, hm: dict, settings: dict,
+                  stitch: bool) -> tuple[NDArray[np.float64], dict]:
+    """Stages 4-5: the quasi-harmonic refinement with the preset ``settings``, then the seam stitching."""
+    V, F = run.V, run.F
+    run.begin("refine", "quasi_harmonic_refine")
+    with run.timed("quasi_harmonic_refine"):
+        rf = quasi_harmonic_refine(V, F, disk_uv=hm["disk_uv"], face_half=split["face_half"], seam=split["seam"],
+                                   system=hm["system"] if hm["system"].ordered else None, **settings)
+        if rf["seam_redone"] is not None:
+            run.notes.append(f"quasi_harmonic_refine: the moving seam squeezed faces to e^{rf['seam_redone']:.0f} "
+                             "of their area share; refined again with the arc-length seam (seam_gamma 0)")
+    if rf["repaired"]:
+        run.notes.append(f"quasi_harmonic_refine: {rf['repaired']} faces untangled over the iterations")
+    if rf["stopped_early"]:
+        run.notes.append(f"quasi_harmonic_refine: stepped back to iterate {rf['iterations_done']} "
+                         "(flip not repairable)")
+    S = rf["sphere"]
+    run.measure("quasi_harmonic_refine", S)
+    if stitch:
+        run.begin("seam_stitch")
+        with run.timed("seam_stitch"):
+            # the isotropic factors scale the disk map's weights, not the 3D ones the stitching uses
+            S = seam_stitch(V, F, sphere=S, seam=split["seam"],
+                            face_scale=None if settings["mode"] == "isotropic" else rf["face_scale"])["sphere"]
+        run.measure("seam_stitch", S)
+    return S, rf
+
+
+def _mobius_stage(run: _Run, S: NDArray[np.float64]) -> tuple[NDArray[np.float64], dict]:
+    """Stage 6: the area-minimising Möbius normalisation."""
+    run.begin("mobius")
+    with run.timed("mobius"):
+        S, info = mobius_area_normalize(run.V, run.F, S)
+    S = unit(S)
+    run.measure("mobius", S)
+    return S, info
+
+
+@dataclass(frozen=True)
+class _RelaxStep:
+    """One relaxation of the continuation chain.
+
+    ``reweight``: run the reweighting round toward the paper's measures; ``guard_from``: the
+    area weight of the previous step, whose map is kept when this step raises the area.
+    """
+
+    weight: float
+    reweight: bool
+    guard_from: float | None = None
+
+
+def _relax_chain(balance: float) -> list[_RelaxStep]:
+    """The area weights the relaxation runs through to reach ``relax_weight(balance)``.
+
+    A large area weight (and the conformal fallback's weight 0) is reached from the default
+    weight's minimiser (straight from the start, Newton crawls while squeezed limbs open under
+    the strong area barrier); it also keeps the front monotone. Past ``RELAX_WAYPOINT`` the
+    chain runs through that balance's exact map (same weights, same reweighting), and a last
+    step that raises the area is not kept: the front stays monotone where a relaxation does
+    not converge.
+    """
+    target, default = relax_weight(balance), relax_weight(DEFAULT_BALANCE)
+    if 0.0 < target <= default:
+        return [_RelaxStep(target, reweight=True)]
+    if balance <= RELAX_WAYPOINT:
+        return [_RelaxStep(default, reweight=False), _RelaxStep(target, reweight=True)]
+    waypoint = relax_weight(RELAX_WAYPOINT)
+    return [_RelaxStep(default, reweight=False), _RelaxStep(waypoint, reweight=True),
+            _RelaxStep(target, reweight=True, guard_from=waypoint)]
+
+
+def _relax_stage(run: _Run, S: NDArray[np.float64], balance: float,
+                 options: PathOptions) -> tuple[NDArray[np.float64], dict, dict | None]:
+    """Stage 7: ``sphere_relax`` along :func:`_relax_chain`; a step that did not move the map is not kept.
+
+    Returns the map, the relaxation's record (``rounds``, ``iterations_done``, ``notes``) and
+    the map's distortion where a guard measured it (else None).
+    """
+    V, F = run.V, run.F
+    run.begin("sphere_relax")
+    started = time.perf_counter()
+    relax = {"iterations_done": 0, "notes": [], "rounds": []}
+    workspace = RelaxWorkspace(F, len(V))  # one pattern and symbolic factorization for the chain
+    d_S = None
+    for i, step in enumerate(_relax_chain(balance)):
+        left = _seconds_left(options, started)
+        if options.relax_seconds and left <= 0:
+            relax["notes"].append(f"time budget spent before area weight {step.weight:g}")
+            break
+        relax_options = {"area_weight": step.weight, "iterations": options.relax_iterations, "time_budget": left,
+                         "reweight": RELAX_REWEIGHT if step.reweight else 0, "workspace": workspace}
+        T, r = _relax_step(V, F, S, balance, options, relax_options, first=i == 0, started=started,
+                           notes=relax["notes"])
+        relax["notes"].extend(r["notes"])
+        relax["rounds"].append({"area_weight": step.weight} | {k: r[k] for k in ("energy_before", "energy_after",
+                                                                                 "iterations_done", "converged")})
+        relax["iterations_done"] += r["iterations_done"]
+        T, d_T = _keep_reweighting(V, F, T, r, relax["notes"])
+        if step.guard_from is not None and r["iterations_done"]:
+            d_S = distortion(V, F, S) if d_S is None else d_S
+            d_T = distortion(V, F, T) if d_T is None else d_T
+            if d_T["area"] > d_S["area"]:
+                relax["notes"].append(f"area weight {step.weight:g} raised the area distortion ({d_S['area']:.3f} -> "
+                                      f"{d_T['area']:.3f}) from the weight {step.guard_from:g} map; that map is kept")
+                T, d_T = S, d_S
+        if r["iterations_done"]:
+            S, d_S = T, d_T
+    run.seconds["sphere_relax"] = time.perf_counter() - started
+    run.notes.extend(f"sphere_relax: {n}" for n in relax["notes"])
+    if relax["iterations_done"]:
+        run.measure("sphere_relax", S, d_S)
+    return S, relax, d_S
+
+
+def _seconds_left(options: PathOptions, started: float) -> float:
+    """What is left of the relaxation's time budget (0: no budget)."""
+    return options.relax_seconds - (time.perf_counter() - started) if options.relax_seconds else 0.0
+
+
+def _relax_step(V: NDArray[np.float64], F: NDArray[np.int64], S: NDArray[np.float64], balance: float,
+                options: PathOptions, relax_options: dict, *, first: bool, started: float,
+                notes: list[str]) -> tuple[NDArray[np.float64], dict]:
+    """One relaxation of the chain; the first runs coarse to fine on large meshes, or retries so.
+
+    A first relaxation (balance > 0) of a mesh of at least ``MULTILEVEL_RETRY_FACES`` faces
+    that did not converge (squeezed limbs crawl open) is tried coarse to fine from the same
+    start, and the lower energy kept.
+    """
+    if first and options.relax_multilevel and len(F) >= options.relax_multilevel:
+        return _coarse_to_fine(V, F, S, balance, relax_options, options)
+    T, r = sphere_relax(V, F, S, **relax_options)
+    left = _seconds_left(options, started)
+    if not (first and balance > 0.0 and len(F) >= MULTILEVEL_RETRY_FACES and not r["rounds"][0]["converged"]
+            and r["iterations_done"] and not (options.relax_seconds and left <= 0)):
+        return T, r
+    T2, r2 = _coarse_to_fine(V, F, S, balance, relax_options | {"time_budget": left}, options)
+    if r2["multilevel"] and r2["energy_after"] < r["energy_after"]:
+        notes.append(f"the relaxation did not converge (energy {r['energy_after']:.6g}); "
+                     f"the coarse-to-fine one reached {r2['energy_after']:.6g} and is kept")
+        return T2, r2
+    return T, r
+
+
+def _keep_reweighting(V: NDArray[np.float64], F: NDArray[np.int64], T: NDArray[np.float64], r: dict,
+                      notes: list[str]) -> tuple[NDArray[np.float64], dict | None]:
+    """Keep a relaxation's reweighting round only where it lowers the sum of the paper's two measures.
+
+    On limbed shapes whose relaxation did not converge it can trade a little angle for much
+    more area. Returns the map kept and its distortion (None when no reweighting round ran).
+    """
+    if len(r["rounds"]) <= 1:
+        return T, None
+    d1, d_T = distortion(V, F, r["first_round"]), distortion(V, F, T)
+    if not d_T["angle"] + d_T["area"] <= d1["angle"] + d1["area"]:
+        notes.append(f"the reweighting round was not kept: angle / area {d1['angle']:.3f} / {d1['area']:.3f} "
+                     f"-> {d_T['angle']:.3f} / {d_T['area']:.3f}")
+        return r["first_round"], d1
+    return T, d_T
 
 
 ORIENTS = ("sampling", "normals", "none")
@@ -477,8 +533,7 @@ def orient_for_sampling(vertices: NDArray[np.float64], faces: NDArray[np.int64],
     """
     from scipy.spatial.transform import Rotation
 
-    from filters.geometry_image import AUTO_CV
-    from geometryimage.equalize import coarse_area_cv, equalize_grid
+    from geometryimage.equalize import AUTO_CV, coarse_area_cv, equalize_grid
     from geometryimage.octahedral import grid_sphere
     from geometryimage.reconstruct import grid_topology, reconstruct
     from remesh.icosahedral import uniform_sphere
@@ -577,13 +632,14 @@ def orient_to_normals(vertices: NDArray[np.float64], faces: NDArray[np.int64],
                  "applied": bool(applied)}
 
 
-def _coarse_to_fine(V, F, S, balance: float, options: dict, **pipeline) -> tuple[NDArray[np.float64], dict]:
+def _coarse_to_fine(V: NDArray[np.float64], F: NDArray[np.int64], S: NDArray[np.float64], balance: float,
+                    relax_options: dict, options: PathOptions) -> tuple[NDArray[np.float64], dict]:
     """:func:`filters.sphere_relax.multilevel_relax` from ``S``, its coarsest level mapped by this
     pipeline at the balance of the first area weight (the default's, or ``balance`` below it)."""
     b0 = balance if 0.0 < balance <= DEFAULT_BALANCE else DEFAULT_BALANCE
-    return multilevel_relax(V, F, lambda Vc, Fc: _symmetry_path(
-        Vc, Fc, balance=b0, relax_iterations=options["iterations"], relax_multilevel=0, measure_stages=False,
-        **pipeline)[0], start=S, **options)
+    coarse = replace(options, method="symsphere", relax_iterations=relax_options["iterations"], relax_seconds=0.0,
+                     relax_max_faces=RELAX_MAX_FACES, relax_multilevel=0, measure_stages=False)
+    return multilevel_relax(V, F, lambda Vc, Fc: _symmetry_path(Vc, Fc, b0, coarse)[0], start=S, **relax_options)
 
 
 TINY_FACES = 100
@@ -704,15 +760,15 @@ def spherical_parameterize(
                                 f"(first {int(unused[0])}); they have no place on the sphere. "
                                 "symsphere repair removes them")
     t_all = time.perf_counter()
-    path_args = {"split_mode": split_mode, "stitch": stitch, "mobius": mobius, "method": method,
-                 "relax_iterations": relax_iterations, "relax_seconds": relax_seconds,
-                 "relax_max_faces": relax_max_faces, "relax_multilevel": relax_multilevel,
-                 "measure_stages": measure_stages}
+    options = PathOptions(split_mode=split_mode, stitch=stitch, mobius=mobius, method=method,
+                          relax_iterations=relax_iterations, relax_seconds=relax_seconds,
+                          relax_max_faces=relax_max_faces, relax_multilevel=relax_multilevel,
+                          measure_stages=measure_stages)
     try:
-        S, report = _symmetry_path(V, F, balance=balance, progress=progress, **path_args)
+        S, report = _symmetry_path(V, F, balance, options, progress)
         report = {"path": "symmetry", **report}
         if method != "paper" and 0.0 < balance < SMALL_BALANCE:
-            S, report = _keep_conformal_end(V, F, S, report, path_args)
+            S, report = _keep_conformal_end(V, F, S, report, options)
     except (NoDiskSplitError, _FlippedMap) as exc:
         if len(F) > TINY_FACES:
             raise
@@ -737,7 +793,7 @@ def spherical_parameterize(
 
 
 def _keep_conformal_end(V: NDArray[np.float64], F: NDArray[np.int64], S: NDArray[np.float64], report: dict,
-                        path_args: dict) -> tuple[NDArray[np.float64], dict]:
+                        options: PathOptions) -> tuple[NDArray[np.float64], dict]:
     """Keep the balance-0 map instead of a small balance's map that has more area distortion.
 
     Balance 0 takes the conformal route and a balance above it the relaxation from the
@@ -746,7 +802,7 @@ def _keep_conformal_end(V: NDArray[np.float64], F: NDArray[np.int64], S: NDArray
     """
     t = time.perf_counter()
     try:
-        S0, r0 = _symmetry_path(V, F, balance=0.0, **path_args)
+        S0, r0 = _symmetry_path(V, F, 0.0, options)
     except _FlippedMap:
         return S, report
     report["seconds"]["conformal_end"] = time.perf_counter() - t
@@ -883,11 +939,8 @@ FILTER = FilterSpec(
 
 @FILTER.apply
 def _apply(mesh, p, progress):
-    S, rep = spherical_parameterize(mesh.vertices, mesh.faces, balance=p.balance, split_mode=p.split_mode,
-                                    stitch=p.stitch, mobius=p.mobius, method=p.method,
-                                    relax_iterations=p.relax_iterations, relax_seconds=p.relax_seconds,
-                                    relax_max_faces=p.relax_max_faces, relax_multilevel=p.relax_multilevel,
-                                    orient=p.orient, progress=progress)
+    S, rep = spherical_parameterize(mesh.vertices, mesh.faces, progress=progress,
+                                    **{name: p.values[name] for name in FILTER.param_names})
     halves = rep.pop("halves")
     vh = np.zeros(mesh.n_vertices, np.int8)
     vh[mesh.faces[halves["face_half"] == 1].ravel()] = 1

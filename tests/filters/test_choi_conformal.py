@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from conftest import shared_mesh
 
-from filters.choi_conformal import FILTER, choi_conformal, most_regular_face
+from filters.choi_conformal import FILTER, choi_conformal
 from toolkit.errors import FilterRuntimeError, MeshValidationError, ParamError, PreconditionError
 from toolkit.io import read_mesh
 from toolkit.measures import distortion
@@ -38,11 +38,6 @@ def test_scale_invariance():
     S1, _ = choi_conformal(e.vertices * 1e-3, e.faces)
     S2, _ = choi_conformal(e.vertices * 1e3, e.faces)
     np.testing.assert_allclose(S1, S2, atol=1e-6)
-
-
-def test_most_regular_face_of_an_icosahedron_is_any_face():
-    s = icosphere(0)
-    assert 0 <= most_regular_face(s.vertices, s.faces) < len(s.faces)
 
 
 def test_wrapper_matches_core_and_is_deterministic():

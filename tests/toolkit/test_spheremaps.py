@@ -4,7 +4,17 @@ import numpy as np
 import pytest
 
 from toolkit.shapes import icosphere
-from toolkit.spheremaps import lift_halves, mobius_boost, normal_alignment, seam_arc_angles, stereo_lift, stereo_project
+from toolkit.spheremaps import (
+    dirichlet_complex,
+    lift_halves,
+    mobius_boost,
+    most_regular_face,
+    normal_alignment,
+    seam_arc_angles,
+    south_lift,
+    stereo_lift,
+    stereo_project,
+)
 from toolkit.triangles import flipped_faces
 
 
@@ -68,3 +78,28 @@ def test_normal_alignment_recovers_a_known_rotation():
     # a reflection would score higher on mirrored data, but only rotations are returned
     R, _, _ = normal_alignment(sphere, -normals, w)
     assert np.linalg.det(R) == pytest.approx(1.0)
+
+
+def test_most_regular_face_picks_the_equilateral_one():
+    h = np.sqrt(3) / 2
+    V = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [3, 0, 0], [4, 0, 0], [3.5, h, 0],
+                  [6, 0, 0], [9, 0, 0], [7, 0.05, 0]], float)
+    F = np.array([[0, 1, 2], [3, 4, 5], [6, 7, 8]])
+    assert most_regular_face(V, F) == 1
+    assert 0 <= most_regular_face(icosphere(0).vertices, icosphere(0).faces) < 20
+
+
+def test_south_lift_puts_the_origin_at_the_south_pole_on_the_unit_sphere():
+    z = np.array([0.0, 1.0, 1j, 3.0 - 2.0j])
+    S = south_lift(z)
+    assert np.allclose(np.linalg.norm(S, axis=1), 1.0)
+    assert np.allclose(S[0], [0, 0, -1]) and np.allclose(S[1], [1, 0, 0]) and np.allclose(S[2], [0, 1, 0])
+
+
+def test_dirichlet_complex_interpolates_linearly_on_a_path():
+    import scipy.sparse as sp
+
+    n = 6
+    L = sp.diags([-np.ones(n - 1), 2 * np.ones(n), -np.ones(n - 1)], [-1, 0, 1]).tocsr()
+    z = dirichlet_complex(L, np.array([0, n - 1]), np.array([0.0, 5.0 + 5.0j]))
+    assert np.allclose(z, np.arange(n) * (1 + 1j))
