@@ -73,12 +73,13 @@ from filters.conformal_refine import conformal_refine
 from filters.hemisphere_map import hemisphere_map
 from filters.quasi_harmonic_refine import quasi_harmonic_refine
 from filters.seam_stitch import seam_stitch
-from filters.sphere_relax import RelaxWorkspace, multilevel_relax, sphere_relax
+from filters.sphere_relax import multilevel_relax, sphere_relax
 from filters.symmetry_plane import symmetry_plane
 from filters.symmetry_split import NoDiskSplitError, symmetry_split
 from toolkit.central_projection import central_projection, convex_realization, star_center
 from toolkit.errors import FilterRuntimeError, PreconditionError
 from toolkit.measures import distortion, sampling_estimate
+from toolkit.newton import RelaxWorkspace
 from toolkit.params import Bool, Choice, Float, Int
 from toolkit.registry import FilterSpec
 from toolkit.spheremaps import mobius_area_normalize, normal_alignment

@@ -1,11 +1,11 @@
-"""Compiled per-face kernels of the projected-Newton relaxation (:mod:`filters.sphere_relax`).
+"""Compiled per-face kernels of the projected-Newton relaxation (:mod:`toolkit.newton`).
 
 The Newton iteration's per-face work (tangent frames, the 2×2 Jacobian, its closed-form
 clamped eigensystem, the chain to per-vertex tangent coordinates and the scatter into the
 sparse matrix) is a few hundred flops on a handful of numbers per face: as stacked numpy
 operations it costs an array pass (and a temporary) per flop group; compiled, one pass over
 the faces. The arithmetic is the same, formula for formula, as the numpy reference in
-:mod:`filters.sphere_relax` (``_face_frames``, ``_grad_hess``), and the tests hold the two
+:mod:`toolkit.newton` (``face_frames``, ``grad_hess``), and the tests hold the two
 to each other.
 
 The kernels use numpy's floating-point semantics (a division by zero gives inf or NaN, as in
@@ -61,7 +61,7 @@ def _jacobian(S, F, C, f, x, y):
 @numba.njit(cache=True, error_model="numpy", inline="always")
 def _eigensystem(m00, m01, m10, m11, ws, wa, p, grad, modes, lam):
     """Gradient (4,), Hessian eigenvectors (4, 4 rows) and clamped eigenvalues (4,) in ``vec(M)`` of
-    ``ws |M|² J^-p + wa (J + 1/J)``: ``filters.sphere_relax._grad_hess``, one face."""
+    ``ws |M|² J^-p + wa (J + 1/J)``: ``toolkit.newton.grad_hess``, one face."""
     J = m00 * m11 - m01 * m10
     q = m00 * m00 + m01 * m01 + m10 * m10 + m11 * m11
     Ji = 1.0 / J

@@ -3,17 +3,8 @@
 import numpy as np
 import pytest
 
-from filters.sphere_relax import (
-    FILTER,
-    RelaxWorkspace,
-    _face_energy,
-    _grad_hess,
-    _local_newton,
-    _Pattern,
-    multilevel_relax,
-    relax_energy,
-    sphere_relax,
-)
+import toolkit.newton as newton_module
+from filters.sphere_relax import FILTER, RelaxWorkspace, _local_newton, multilevel_relax, relax_energy, sphere_relax
 from toolkit.errors import FilterRuntimeError, ParamError, PreconditionError
 from toolkit.measures import distortion
 from toolkit.mesh import Mesh
@@ -58,12 +49,12 @@ def test_the_closed_form_derivatives_match_finite_differences():
     M = rng.standard_normal((6, 2, 2)) * 0.3 + np.eye(2)
     ws, wa = rng.uniform(0.5, 1.5, 6), rng.uniform(0.5, 1.5, 6)
     for p in (1.0, 2.0):
-        g, _ = _grad_hess(M, ws, wa, p)
+        g, _ = newton_module.grad_hess(M, ws, wa, p)
         for k in range(4):
             d = np.zeros((6, 4))
             d[:, k] = 1e-6
-            fd = (_face_energy((M.reshape(-1, 4) + d).reshape(-1, 2, 2), ws, wa, p)
-                  - _face_energy((M.reshape(-1, 4) - d).reshape(-1, 2, 2), ws, wa, p)) / 2e-6
+            fd = (newton_module.face_energy((M.reshape(-1, 4) + d).reshape(-1, 2, 2), ws, wa, p)
+                  - newton_module.face_energy((M.reshape(-1, 4) - d).reshape(-1, 2, 2), ws, wa, p)) / 2e-6
             assert np.allclose(fd, g[:, k], rtol=1e-5, atol=1e-7)
 
 
@@ -120,13 +111,13 @@ def test_the_closed_form_projected_hessian_is_the_clamped_eigendecomposition():
     M[:3] = 1.3 * np.eye(2)  # equal singular values: the flip and twist modes are still defined
     ws, wa = rng.uniform(0.5, 1.5, 40), rng.uniform(0.0, 1.5, 40)
     for p in (1.0, 2.0):
-        _, H = _grad_hess(M, ws, wa, p)
+        _, H = newton_module.grad_hess(M, ws, wa, p)
         fd = np.empty((40, 4, 4))
         for k in range(4):
             d = np.zeros((40, 4))
             d[:, k] = 1e-6
-            fd[:, :, k] = (_grad_hess((M.reshape(-1, 4) + d).reshape(-1, 2, 2), ws, wa, p)[0]
-                           - _grad_hess((M.reshape(-1, 4) - d).reshape(-1, 2, 2), ws, wa, p)[0]) / 2e-6
+            fd[:, :, k] = (newton_module.grad_hess((M.reshape(-1, 4) + d).reshape(-1, 2, 2), ws, wa, p)[0]
+                           - newton_module.grad_hess((M.reshape(-1, 4) - d).reshape(-1, 2, 2), ws, wa, p)[0]) / 2e-6
         lam, Q = np.linalg.eigh(0.5 * (fd + fd.transpose(0, 2, 1)))
         ref = (Q * np.maximum(lam, 0.0)[:, None, :]) @ Q.transpose(0, 2, 1)
         scale = np.abs(ref).max(axis=(1, 2))[:, None, None]
@@ -170,7 +161,7 @@ def test_the_newton_pattern_assembles_the_face_blocks_like_a_triplet_sum():
 
     m = icosphere(2)
     F, n = m.faces, m.n_vertices
-    pattern = _Pattern(F, n)
+    pattern = newton_module.HessianPattern(F, n)
     Hf = np.random.default_rng(7).normal(size=(len(F), 6, 6))
     dof = (2 * F[:, :, None] + np.arange(2)).reshape(-1, 6)
     rows, cols = np.repeat(dof, 6, axis=1).ravel(), np.tile(dof, (1, 6)).ravel()
@@ -186,7 +177,7 @@ def _newton(V, F, S, energy, area_weight, compiled):
     import filters.sphere_relax as sr
 
     Dinv, Ws, Wa, p = sr._weights(V, F, S, energy=energy, area_weight=area_weight, rest_floor=sr.REST_FLOOR)
-    newton = sr._Newton(F, len(V), Dinv, p, 0.5, RelaxWorkspace(F, len(V)))
+    newton = newton_module.ProjectedNewton(F, len(V), Dinv, p, 0.5, RelaxWorkspace(F, len(V)))
     if not compiled:
         newton.kernels = None
     else:
@@ -198,9 +189,8 @@ def _newton(V, F, S, energy, area_weight, compiled):
 def test_the_compiled_kernels_recompute_the_numpy_reference(monkeypatch, energy):
     # independent recomputation: the compiled per-face kernels (one loop, its own frames,
     # eigensystem, chain rule and scatter) against the stacked numpy arrays, on a map far from optimal
-    import filters.sphere_relax as sr
 
-    monkeypatch.setattr(sr, "COMPILED_MIN_FACES", 0)
+    monkeypatch.setattr(newton_module, "COMPILED_MIN_FACES", 0)
     V, F, S0 = _radial_ellipsoid(level=2)
     rng = np.random.default_rng(11)
     S = unit(S0 + 0.01 * rng.standard_normal(S0.shape))
@@ -208,7 +198,7 @@ def test_the_compiled_kernels_recompute_the_numpy_reference(monkeypatch, energy)
     ref, Ws, Wa = _newton(V, F, S, energy, 2.0, compiled=False)
     fast, _, _ = _newton(V, F, S, energy, 2.0, compiled=True)
     Ws, Wa = Ws * rng.uniform(0.5, 1.5, len(F)), Wa * rng.uniform(0.5, 1.5, len(F))  # per-face weights
-    T = sr._vertex_frames(S)
+    T = newton_module.vertex_frames(S)
     g0, H0, b0 = ref.system(S, T, Ws, Wa)
     g1, H1, b1 = fast.system(S, T, Ws, Wa)
     np.testing.assert_allclose(g1, g0, rtol=0, atol=1e-12 * np.abs(g0).max())
@@ -225,12 +215,11 @@ def test_the_compiled_kernels_recompute_the_numpy_reference(monkeypatch, energy)
 
 
 def test_the_compiled_path_relaxes_to_the_same_map(monkeypatch):
-    import filters.sphere_relax as sr
 
     V, F, S0 = _radial_ellipsoid(level=3)
-    monkeypatch.setattr(sr, "COMPILED_MIN_FACES", len(F) + 1)
+    monkeypatch.setattr(newton_module, "COMPILED_MIN_FACES", len(F) + 1)
     ref, r0 = sphere_relax(V, F, S0, reweight=1)
-    monkeypatch.setattr(sr, "COMPILED_MIN_FACES", len(F))
+    monkeypatch.setattr(newton_module, "COMPILED_MIN_FACES", len(F))
     got, r1 = sphere_relax(V, F, S0, reweight=1)
     assert r1["iterations_done"] == r0["iterations_done"] > 0
     np.testing.assert_allclose(got, ref, rtol=0, atol=1e-9)
@@ -242,10 +231,9 @@ def test_without_loadable_kernels_the_numpy_path_runs(monkeypatch, error):
     # numba missing, or (RuntimeError) no writable directory for its cache: the same map, slower
     import importlib
 
-    import filters.sphere_relax as sr
 
     V, F, S0 = _radial_ellipsoid(level=2)
-    monkeypatch.setattr(sr, "COMPILED_MIN_FACES", 0)
+    monkeypatch.setattr(newton_module, "COMPILED_MIN_FACES", 0)
     fast, _ = sphere_relax(V, F, S0, iterations=5)
     real = importlib.import_module
 
@@ -255,7 +243,7 @@ def test_without_loadable_kernels_the_numpy_path_runs(monkeypatch, error):
         return real(name, *args, **kwargs)
 
     monkeypatch.setattr(importlib, "import_module", failing)
-    assert sr._compiled_kernels() is None
+    assert newton_module.compiled_kernels() is None
     slow, _ = sphere_relax(V, F, S0, iterations=5)
     np.testing.assert_allclose(slow, fast, rtol=0, atol=1e-9)
 
