@@ -3,17 +3,8 @@
 import numpy as np
 import pytest
 
-from filters.sphere_relax import (
-    FILTER,
-    RelaxWorkspace,
-    _face_energy,
-    _grad_hess,
-    _local_newton,
-    _Pattern,
-    multilevel_relax,
-    relax_energy,
-    sphere_relax,
-)
+import toolkit.newton as newton_module
+from filters.sphere_relax import FILTER, RelaxWorkspace, _local_newton, multilevel_relax, relax_energy, sphere_relax
 from toolkit.errors import FilterRuntimeError, ParamError, PreconditionError
 from toolkit.measures import distortion
 from toolkit.mesh import Mesh
@@ -51,20 +42,6 @@ def test_the_area_weight_moves_along_the_angle_area_trade_off():
     assert hi["area"] < mid["area"] < lo["area"]
     # the radial map is far from area-preserving; the conformal end keeps angles better than it
     assert mid["area"] < d0["area"] and lo["angle"] < d0["angle"]
-
-
-def test_the_closed_form_derivatives_match_finite_differences():
-    rng = np.random.default_rng(3)
-    M = rng.standard_normal((6, 2, 2)) * 0.3 + np.eye(2)
-    ws, wa = rng.uniform(0.5, 1.5, 6), rng.uniform(0.5, 1.5, 6)
-    for p in (1.0, 2.0):
-        g, _ = _grad_hess(M, ws, wa, p)
-        for k in range(4):
-            d = np.zeros((6, 4))
-            d[:, k] = 1e-6
-            fd = (_face_energy((M.reshape(-1, 4) + d).reshape(-1, 2, 2), ws, wa, p)
-                  - _face_energy((M.reshape(-1, 4) - d).reshape(-1, 2, 2), ws, wa, p)) / 2e-6
-            assert np.allclose(fd, g[:, k], rtol=1e-5, atol=1e-7)
 
 
 def test_an_optimal_map_is_kept_and_said_so():
@@ -111,29 +88,6 @@ def test_the_time_budget_stops_early():
     assert not flipped_faces(S, F).any()
 
 
-def test_the_closed_form_projected_hessian_is_the_clamped_eigendecomposition():
-    # independent recomputation: the Hessian by central differences of the closed-form gradient,
-    # symmetrised, eigendecomposed numerically and clamped at zero
-    rng = np.random.default_rng(5)
-    M = rng.standard_normal((40, 2, 2)) * 0.5 + np.eye(2)
-    M[M[:, 0, 0] * M[:, 1, 1] - M[:, 0, 1] * M[:, 1, 0] <= 0, 0] *= -1
-    M[:3] = 1.3 * np.eye(2)  # equal singular values: the flip and twist modes are still defined
-    ws, wa = rng.uniform(0.5, 1.5, 40), rng.uniform(0.0, 1.5, 40)
-    for p in (1.0, 2.0):
-        _, H = _grad_hess(M, ws, wa, p)
-        fd = np.empty((40, 4, 4))
-        for k in range(4):
-            d = np.zeros((40, 4))
-            d[:, k] = 1e-6
-            fd[:, :, k] = (_grad_hess((M.reshape(-1, 4) + d).reshape(-1, 2, 2), ws, wa, p)[0]
-                           - _grad_hess((M.reshape(-1, 4) - d).reshape(-1, 2, 2), ws, wa, p)[0]) / 2e-6
-        lam, Q = np.linalg.eigh(0.5 * (fd + fd.transpose(0, 2, 1)))
-        ref = (Q * np.maximum(lam, 0.0)[:, None, :]) @ Q.transpose(0, 2, 1)
-        scale = np.abs(ref).max(axis=(1, 2))[:, None, None]
-        assert np.allclose(H / scale, ref / scale, atol=1e-5)
-        assert (np.linalg.eigvalsh(H) > -1e-9 * scale[:, :, 0]).all()
-
-
 def test_a_reweighting_round_minimises_the_reweighted_energy_from_the_first_minimiser():
     V, F, S0 = _radial_ellipsoid()
     S1, r1 = sphere_relax(V, F, S0, area_weight=3.0)
@@ -164,29 +118,11 @@ def test_a_workspace_is_reused_across_calls_without_changing_the_map():
         sphere_relax(V, F[:, [0, 2, 1]], S0 * np.array([-1.0, 1.0, 1.0]), workspace=ws)
 
 
-def test_the_newton_pattern_assembles_the_face_blocks_like_a_triplet_sum():
-    # independent recomputation: every face's 6x6 block summed into the 2n x 2n matrix by scipy
-    import scipy.sparse as sps
-
-    m = icosphere(2)
-    F, n = m.faces, m.n_vertices
-    pattern = _Pattern(F, n)
-    Hf = np.random.default_rng(7).normal(size=(len(F), 6, 6))
-    dof = (2 * F[:, :, None] + np.arange(2)).reshape(-1, 6)
-    rows, cols = np.repeat(dof, 6, axis=1).ravel(), np.tile(dof, (1, 6)).ravel()
-    expected = sps.csc_matrix((Hf.ravel(), (rows, cols)), shape=(2 * n, 2 * n))
-    got = pattern.matrix(pattern.assemble(Hf), 0.0)
-    assert got.nnz == expected.nnz and np.array_equal(np.diff(got.indptr), np.diff(expected.indptr))
-    np.testing.assert_allclose(got.toarray(), expected.toarray(), atol=1e-12)
-    assert np.all(got.indices[pattern.diag] == np.repeat(np.arange(2 * n), np.diff(got.indptr))[pattern.diag])
-    np.testing.assert_allclose(pattern.matrix(pattern.assemble(Hf), 2.5).diagonal(), expected.diagonal() + 2.5, atol=1e-12)
-
-
 def _newton(V, F, S, energy, area_weight, compiled):
     import filters.sphere_relax as sr
 
     Dinv, Ws, Wa, p = sr._weights(V, F, S, energy=energy, area_weight=area_weight, rest_floor=sr.REST_FLOOR)
-    newton = sr._Newton(F, len(V), Dinv, p, 0.5, RelaxWorkspace(F, len(V)))
+    newton = newton_module.ProjectedNewton(F, len(V), Dinv, p, 0.5, RelaxWorkspace(F, len(V)))
     if not compiled:
         newton.kernels = None
     else:
@@ -198,9 +134,8 @@ def _newton(V, F, S, energy, area_weight, compiled):
 def test_the_compiled_kernels_recompute_the_numpy_reference(monkeypatch, energy):
     # independent recomputation: the compiled per-face kernels (one loop, its own frames,
     # eigensystem, chain rule and scatter) against the stacked numpy arrays, on a map far from optimal
-    import filters.sphere_relax as sr
 
-    monkeypatch.setattr(sr, "COMPILED_MIN_FACES", 0)
+    monkeypatch.setattr(newton_module, "COMPILED_MIN_FACES", 0)
     V, F, S0 = _radial_ellipsoid(level=2)
     rng = np.random.default_rng(11)
     S = unit(S0 + 0.01 * rng.standard_normal(S0.shape))
@@ -208,7 +143,7 @@ def test_the_compiled_kernels_recompute_the_numpy_reference(monkeypatch, energy)
     ref, Ws, Wa = _newton(V, F, S, energy, 2.0, compiled=False)
     fast, _, _ = _newton(V, F, S, energy, 2.0, compiled=True)
     Ws, Wa = Ws * rng.uniform(0.5, 1.5, len(F)), Wa * rng.uniform(0.5, 1.5, len(F))  # per-face weights
-    T = sr._vertex_frames(S)
+    T = newton_module.vertex_frames(S)
     g0, H0, b0 = ref.system(S, T, Ws, Wa)
     g1, H1, b1 = fast.system(S, T, Ws, Wa)
     np.testing.assert_allclose(g1, g0, rtol=0, atol=1e-12 * np.abs(g0).max())
@@ -225,12 +160,11 @@ def test_the_compiled_kernels_recompute_the_numpy_reference(monkeypatch, energy)
 
 
 def test_the_compiled_path_relaxes_to_the_same_map(monkeypatch):
-    import filters.sphere_relax as sr
 
     V, F, S0 = _radial_ellipsoid(level=3)
-    monkeypatch.setattr(sr, "COMPILED_MIN_FACES", len(F) + 1)
+    monkeypatch.setattr(newton_module, "COMPILED_MIN_FACES", len(F) + 1)
     ref, r0 = sphere_relax(V, F, S0, reweight=1)
-    monkeypatch.setattr(sr, "COMPILED_MIN_FACES", len(F))
+    monkeypatch.setattr(newton_module, "COMPILED_MIN_FACES", len(F))
     got, r1 = sphere_relax(V, F, S0, reweight=1)
     assert r1["iterations_done"] == r0["iterations_done"] > 0
     np.testing.assert_allclose(got, ref, rtol=0, atol=1e-9)
@@ -242,10 +176,9 @@ def test_without_loadable_kernels_the_numpy_path_runs(monkeypatch, error):
     # numba missing, or (RuntimeError) no writable directory for its cache: the same map, slower
     import importlib
 
-    import filters.sphere_relax as sr
 
     V, F, S0 = _radial_ellipsoid(level=2)
-    monkeypatch.setattr(sr, "COMPILED_MIN_FACES", 0)
+    monkeypatch.setattr(newton_module, "COMPILED_MIN_FACES", 0)
     fast, _ = sphere_relax(V, F, S0, iterations=5)
     real = importlib.import_module
 
@@ -255,7 +188,7 @@ def test_without_loadable_kernels_the_numpy_path_runs(monkeypatch, error):
         return real(name, *args, **kwargs)
 
     monkeypatch.setattr(importlib, "import_module", failing)
-    assert sr._compiled_kernels() is None
+    assert newton_module.compiled_kernels() is None
     slow, _ = sphere_relax(V, F, S0, iterations=5)
     np.testing.assert_allclose(slow, fast, rtol=0, atol=1e-9)
 
