@@ -15,17 +15,6 @@ import numpy as np
 import pytest
 from clirun import GB, REPO, refused
 
-from toolkit.io import write_mesh
-from toolkit.shapes import ellipsoid
-
-
-@pytest.fixture()
-def work(tmp_path):
-    m = ellipsoid((1.0, 0.7, 0.5), 2)
-    write_mesh(m.replace(vertex_attrs={}), str(tmp_path / "a.ply"))
-    write_mesh(m, str(tmp_path / "s.ply"))  # carries its exact parameterization
-    return tmp_path
-
 
 def write_exr(path, array):
     import OpenImageIO as oiio

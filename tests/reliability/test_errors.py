@@ -13,17 +13,9 @@ import pytest
 from clirun import GB, REPO, refused, snapshot, symsphere
 
 from toolkit.io import read_mesh, write_mesh
-from toolkit.shapes import ellipsoid, icosphere
+from toolkit.shapes import icosphere
 
 GRAPH = REPO / "tests" / "graphs" / "batch_parameterize.toml"
-
-
-@pytest.fixture()
-def work(tmp_path):
-    m = ellipsoid((1.0, 0.7, 0.5), 2)
-    write_mesh(m.replace(vertex_attrs={}), str(tmp_path / "a.ply"))
-    write_mesh(m, str(tmp_path / "s.ply"))  # carries its exact parameterization
-    return tmp_path
 
 
 def _has(module):
