@@ -17,7 +17,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
 from remesh.locate import transfer
-from toolkit.errors import MissingDependencyError
+from toolkit.errors import MissingDependencyError, raise_interrupt
 from toolkit.mesh import Mesh
 from toolkit.triangles import unit
 from toolkit.validate import open3d_topology, problems, topology
@@ -127,6 +127,7 @@ def wedge_uv_atlas(vertices: Any, faces: Any) -> tuple[NDArray[np.float64], dict
     try:
         import xatlas
     except ImportError as exc:  # pragma: no cover - xatlas is a dependency
+        raise_interrupt(exc)
         raise MissingDependencyError(f"xatlas is not usable ({exc}); pip install xatlas") from None
     v = np.ascontiguousarray(vertices, np.float32)
     f = np.ascontiguousarray(faces, np.uint32)

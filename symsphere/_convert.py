@@ -41,6 +41,8 @@ def _module(obj: Any) -> str:
 
 def _arrays(vertices: Any, faces: Any, where: str) -> Mesh:
     """A :class:`Mesh` of the given arrays; a wrong shape or index is a one-line :class:`MeshValidationError`."""
+    if np.iscomplexobj(vertices):  # casting would drop the imaginary part silently
+        raise MeshValidationError(f"{where}: vertices must be real numbers, got a complex array")
     try:
         v = np.asarray(vertices, dtype=np.float64)
         f = np.asarray(faces)

@@ -23,6 +23,7 @@ from toolkit.app.commands.remesh import ADAPTIVE, UNIFORM, unmet_bound
 from toolkit.app.inputs import PARAMETERIZE
 from toolkit.errors import MeshValidationError, ParamError
 from toolkit.execute import run_filter
+from toolkit.io.atomic import all_or_nothing
 from toolkit.mesh import Mesh
 
 __all__ = ["SphereMap", "GeometryImage", "parameterize", "check", "repair", "remesh", "geometry_image",
@@ -195,6 +196,7 @@ class GeometryImage:
     def mesh(self) -> Any:
         return to_kind(self._rebuilt, self.source.kind, ("sphere", "normal"))
 
+    @all_or_nothing
     def save(self, path: str | os.PathLike, *, preview: str | os.PathLike | None = None, force: bool = False) -> str:
         """Write the image as ``symsphere gim -o`` does (EXR, named channels and metadata), and a PNG preview.
 
@@ -203,7 +205,8 @@ class GeometryImage:
         from toolkit.io.paths import check_outputs
 
         path = os.path.abspath(os.fspath(path))
-        check_outputs({"path": path, "preview": preview}, [self.source.path], force=force)
+        check_outputs({"path": path, "preview": preview}, [self.source.path], force=force,
+                      extensions={"path": (".exr",), "preview": (".png",)})
         _, written = registry.get("geometry_image_write").run(self._rebuilt, path=path, force=force)
         self.report["path"] = written["path"]  # as `symsphere gim --report` records it; view(gim=...) draws it
         if preview:
@@ -573,6 +576,9 @@ def mesh_from_image(path_or_image: Any, *, channels: list[str] | tuple[str, ...]
         array = np.asarray(path_or_image)
         if array.ndim != 3 or array.shape[0] != array.shape[1] or not is_valid_size(array.shape[0]):
             raise MeshIOError(f"image: shape {array.shape}; a geometry image is (n, n, C) with n = 2^k + 1")
+        from geometryimage.memory import check_read_memory
+
+        check_read_memory("image", array.shape[1], array.shape[0], array.shape[2])  # before any copy of it
         names = list(channels) if channels is not None else (
             ["P.X", "P.Y", "P.Z", "N.X", "N.Y", "N.Z"][:6 if array.shape[2] >= 6 else 3])
         if len(names) != array.shape[2] and channels is None:

@@ -16,6 +16,7 @@ from typing import Any
 from symsphere._convert import as_mesh
 from symsphere._pipeline import GeometryImage, SphereMap
 from toolkit.errors import GraphError, ParamError, SymsphereError
+from toolkit.io.atomic import all_or_nothing
 
 __all__ = ["compare", "report", "view", "run", "batch", "filters", "filter_help", "docs"]
 
@@ -209,6 +210,7 @@ def _graph(graph_or_path: Any, overrides: Mapping[str, Any]) -> Any:
     return graph
 
 
+@all_or_nothing
 def run(graph_or_path: Any, *, targets: Sequence[str] | None = None, force: bool = False,
         cache: str | os.PathLike | None = None, report: str | os.PathLike | None = None,
         progress: bool = False, **overrides: Any) -> Any:
@@ -240,14 +242,18 @@ def run(graph_or_path: Any, *, targets: Sequence[str] | None = None, force: bool
     (2930, 3)
     """
     from toolkit.cache import Cache
+    from toolkit.graph import provenance_path
     from toolkit.io.jsonfile import write_json
-    from toolkit.io.paths import check_outputs
+    from toolkit.io.paths import check_cache_folder, check_outputs
 
     graph = _graph(graph_or_path, overrides)
     reads, writes = graph.files()
     report = os.fspath(report) if report is not None else None
-    check_outputs({"--report": report}, ([graph.path] if graph.path else []) + [p for *_, p in reads + writes],
-                  force=force)
+    written = [p for *_, p in writes]
+    check_outputs({"--report": report}, ([graph.path] if graph.path else []) + [p for *_, p in reads] + written
+                  + [provenance_path(p) for p in written], force=force)
+    if cache is not None:
+        check_cache_folder("cache", os.fspath(cache), [report, *written])
     result = graph.run(list(targets) if targets else None, progress=progress, force=force,
                        cache=Cache(os.fspath(cache)) if cache is not None else None)
     if report:

@@ -241,6 +241,30 @@ def _check_arrays(npz_bytes: bytes) -> None:
                                 f"its member holds {m.file_size - offset}")
 
 
+def _entry_file(folder: str, name: str) -> bytes:
+    """The bytes of the entry file ``name``: a regular file only (a pipe is never opened, a device
+    never read) whose size fits the memory budget, checked before reading."""
+    import stat
+
+    from toolkit.budget import memory_budget
+
+    path = os.path.join(folder, name)
+    try:
+        st = os.stat(path)
+    except FileNotFoundError:
+        raise _BadEntry(f"{name} is missing") from None
+    if not stat.S_ISREG(st.st_mode):
+        raise _BadEntry(f"{name} is not a regular file (a folder, pipe, socket or device)")
+    budget, source = memory_budget()
+    if st.st_size > budget:
+        raise _BadEntry(f"{name} holds {st.st_size} bytes, over the memory budget {budget} ({source})")
+    fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0))
+    with os.fdopen(fd, "rb") as fh:
+        if not stat.S_ISREG(os.fstat(fh.fileno()).st_mode):  # swapped for a pipe after the check
+            raise _BadEntry(f"{name} is not a regular file")
+        return fh.read(st.st_size + 1)
+
+
 def _decode(text: bytes, npz_bytes: bytes) -> tuple[Any, dict[str, Any]]:
     _check_arrays(npz_bytes)
     data = json.loads(text.decode("utf-8"))
@@ -412,6 +436,10 @@ class Cache:
     """
 
     def __init__(self, folder: str | None = None, max_items: int = 16) -> None:
+        if folder:
+            from toolkit.io.paths import check_cache_folder
+
+            check_cache_folder("cache", os.fspath(folder), ())
         self.folder = folder
         self.max_items = max_items
         self._memory: OrderedDict[str, Any] = OrderedDict()
@@ -481,10 +509,7 @@ class Cache:
         if os.path.islink(path) or not os.path.isdir(path):
             raise _BadEntry("not an entry folder")
         try:
-            with open(os.path.join(path, MANIFEST), "rb") as fh:
-                manifest = json.loads(fh.read().decode("utf-8"))
-        except FileNotFoundError:
-            raise _BadEntry(f"{MANIFEST} is missing") from None
+            manifest = json.loads(_entry_file(path, MANIFEST).decode("utf-8"))
         except ValueError as exc:
             raise _BadEntry(f"{MANIFEST} is not JSON ({exc})") from None
         if type(manifest) is not dict or manifest.get("format") != FORMAT or manifest.get("version") != VERSION:
@@ -496,11 +521,7 @@ class Cache:
             raise _BadEntry(f"{MANIFEST} must list exactly {ARRAYS} and {DATA}")
         payload: dict[str, bytes] = {}
         for name in (ARRAYS, DATA):
-            try:
-                with open(os.path.join(path, name), "rb") as fh:
-                    payload[name] = fh.read()
-            except FileNotFoundError:
-                raise _BadEntry(f"{name} is missing") from None
+            payload[name] = _entry_file(path, name)
             if _sha256(payload[name]) != files[name]:
                 raise _BadEntry(f"{name}: sha256 does not match {MANIFEST}")
         # decode the bytes that were hashed, never the file again

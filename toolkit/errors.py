@@ -12,6 +12,7 @@ import difflib
 from collections.abc import Iterable
 
 __all__ = [
+    "raise_interrupt",
     "SymsphereError",
     "ParamError",
     "MeshValidationError",
@@ -65,3 +66,16 @@ def did_you_mean(name: str, known: Iterable[str]) -> str:
     """Return ``"; did you mean 'x'?"`` for the closest known name, or ``""``."""
     match = difflib.get_close_matches(name, list(known), n=1, cutoff=0.6)
     return f"; did you mean '{match[0]}'?" if match else ""
+
+
+def raise_interrupt(exc: BaseException) -> None:
+    """Re-raise the interrupt (Ctrl-C, SIGTERM) behind ``exc``, if any: a native module whose
+    initialisation a signal cut short reports a plain ImportError, which must not read as a
+    missing dependency (nor let the run go on)."""
+    seen: set[int] = set()
+    link: BaseException | None = exc
+    while link is not None and id(link) not in seen:
+        seen.add(id(link))
+        if not isinstance(link, Exception):
+            raise link
+        link = link.__cause__ or link.__context__

@@ -17,7 +17,7 @@ import types
 from functools import lru_cache
 from typing import Any
 
-from toolkit.errors import MissingDependencyError
+from toolkit.errors import MissingDependencyError, raise_interrupt
 
 __all__ = ["o3d"]
 
@@ -43,6 +43,7 @@ def o3d() -> Any:
     try:
         import open3d
     except Exception as exc:  # ImportError, or OSError for a missing shared library
+        raise_interrupt(exc)
         raise MissingDependencyError(
             f"Open3D is not usable ({type(exc).__name__}: {exc}); pip install 'open3d-cpu==0.19.0'"
         ) from None

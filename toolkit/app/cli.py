@@ -22,6 +22,7 @@ import pkgutil
 import signal
 import sys
 import threading
+import warnings
 from types import ModuleType
 
 from toolkit import __version__
@@ -75,11 +76,20 @@ def main(argv: list[str] | None = None) -> int:
         sys.stdout.reconfigure(errors="surrogateescape")  # file names that are not UTF-8 print as their bytes
     in_main = threading.current_thread() is threading.main_thread()
     previous = signal.signal(signal.SIGTERM, _terminate) if in_main else None
+    shown, warnings.formatwarning = warnings.formatwarning, _warning_line
     try:
         return _main(argv)
     finally:
+        warnings.formatwarning = shown
         if in_main:
             signal.signal(signal.SIGTERM, previous)
+
+
+def _warning_line(message: Warning | str, category: type[Warning], filename: str, lineno: int,
+                  line: str | None = None) -> str:
+    """A warning as one line ``warning: <Category>: <message>`` (no source file, no code line)."""
+    text = "; ".join(part.strip() for part in str(message).splitlines() if part.strip())
+    return f"warning: {category.__name__}: {text}\n"
 
 
 def _main(argv: list[str]) -> int:

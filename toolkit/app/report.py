@@ -81,8 +81,9 @@ def _src(image: Any, folder: str | None, embed: bool) -> str:
 
 
 def file_url(name: str) -> str:
-    """A relative URL for the file ``name`` (``#``, ``%``, ``?``, spaces and the rest percent-encoded)."""
-    return urllib.parse.quote(name, safe="/")
+    """A relative URL for the file ``name`` (``#``, ``%``, ``?``, spaces and the rest percent-encoded);
+    a name's bytes are encoded as they are on disk, so a name that is not UTF-8 links to its file too."""
+    return urllib.parse.quote(os.fsencode(name), safe="/")
 
 
 def build_html(
@@ -328,12 +329,15 @@ def make_report(
     from toolkit import pictures as R
     from toolkit.cache import Cache
     from toolkit.io import read_mesh, write_mesh
+    from toolkit.io.paths import check_cache_folder
 
     say = log or (lambda _msg: None)
     out_dir = os.path.abspath(out_dir)
     name = os.path.splitext(os.path.basename(mesh_path))[0]
     if isinstance(cache, (str, os.PathLike)):
         cache = Cache(os.fspath(cache))
+    if cache is not None and cache.folder:
+        check_cache_folder("--cache", cache.folder, [out_dir])
     stages: list[tuple[str, float]] = []
     notes: list[str] = []
     params: dict[str, Any] = {}

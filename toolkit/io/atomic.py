@@ -16,18 +16,20 @@ from __future__ import annotations
 
 import contextlib
 import contextvars
+import functools
 import json
 import os
 import shutil
 import stat
 import tempfile
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
+from typing import Any
 
 from toolkit.errors import MeshIOError
-from toolkit.io.locks import NAME_MAX, OutputLock, short_name
+from toolkit.io.locks import LOCK_SUFFIX, NAME_MAX, OutputLock, short_name
 
 __all__ = ["atomic_path", "atomic_folder", "check_output_path", "make_folders", "remove_folders", "output_run",
-           "current_run", "staged_path", "special_kind", "FOLDER_MANIFEST", "written_folder"]
+           "current_run", "staged_path", "special_kind", "FOLDER_MANIFEST", "written_folder", "all_or_nothing"]
 
 #: The list of files symsphere wrote into an output folder (``report``, ``compare``): with
 #: ``--force`` only a folder holding nothing else is replaced.
@@ -132,6 +134,9 @@ class OutputRun:
         key = os.path.abspath(path)
         if key in self.locks:
             return False
+        if os.path.basename(key).endswith(LOCK_SUFFIX):  # releasing a lock of this name would delete the output
+            raise MeshIOError(f"{label} {path}: names ending in {LOCK_SUFFIX} are symsphere's output locks; "
+                              "choose another name")
         try:
             self.created.append(make_folders(os.path.dirname(key)))
         except OSError as exc:
@@ -230,6 +235,18 @@ def output_run(own: bool = False) -> Iterator[OutputRun]:
     finally:
         _RUN.reset(token)
         run.close()
+
+
+def all_or_nothing(fn: Callable[..., Any]) -> Callable[..., Any]:
+    """Run ``fn`` inside an :func:`output_run`, as the command line runs a command: the outputs it
+    checks are locked and renamed into place together when it returns, none when it raises."""
+
+    @functools.wraps(fn)
+    def wrapper(*args: Any, **kwargs: Any) -> Any:
+        with output_run():
+            return fn(*args, **kwargs)
+
+    return wrapper
 
 
 def staged_path(path: str) -> str:

@@ -20,7 +20,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from toolkit.budget import memory_budget
-from toolkit.errors import MeshIOError, MissingDependencyError, ParamError
+from toolkit.errors import MeshIOError, MissingDependencyError, ParamError, raise_interrupt
 from toolkit.mesh import Mesh
 from toolkit.native import native_path
 
@@ -47,6 +47,7 @@ def _pymeshlab() -> Any:
     try:
         import pymeshlab
     except Exception as exc:
+        raise_interrupt(exc)
         raise MissingDependencyError(f"pymeshlab is not usable ({exc}); pip install pymeshlab") from None
     return pymeshlab
 

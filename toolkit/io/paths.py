@@ -16,9 +16,9 @@ import os
 from collections.abc import Callable, Iterable, Mapping
 
 from toolkit.errors import MeshIOError
-from toolkit.io.atomic import check_output_folder_state, current_run, refuse_special
+from toolkit.io.atomic import check_output_folder_state, current_run, refuse_special, special_kind
 
-__all__ = ["check_outputs", "check_output_folder", "same_file", "check_name_length"]
+__all__ = ["check_outputs", "check_output_folder", "check_cache_folder", "same_file", "check_name_length"]
 
 
 def _real(path: str) -> str:
@@ -150,3 +150,17 @@ def check_output_folder(label: str, folder: str, inputs: Iterable[str | None], *
     if run is not None:
         run.declare(folder, label, force)
     check_output_folder_state(folder, force, label)
+
+
+def check_cache_folder(label: str, folder: str, outputs: Iterable[str | None]) -> None:
+    """Refuse a cache folder that is not a folder, or that is an output or lies inside one (its
+    entries would land in what the run writes, or the run would write over the cache)."""
+    kind = "a file" if os.path.isfile(folder) else special_kind(folder)
+    if kind not in (None, "a folder"):
+        raise MeshIOError(f"{label} {folder}: is {kind}, not a folder")
+    inside = {_real(folder), _named(folder)}
+    for out in (os.fspath(p) for p in outputs if p):
+        for top in (_real(out), _named(out)):
+            if any(os.path.commonpath([top, c]) == top for c in inside):
+                raise MeshIOError(f"{label} {folder}: is the output {out} or inside it; give a cache folder "
+                                  "outside what the run writes")

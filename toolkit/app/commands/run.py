@@ -23,7 +23,7 @@ def run(args: argparse.Namespace) -> int:
     from toolkit.cache import Cache
     from toolkit.graph import Graph
     from toolkit.io.jsonfile import write_json
-    from toolkit.io.paths import check_outputs
+    from toolkit.io.paths import check_cache_folder, check_outputs
 
     graph = Graph.load(args.graph)
     for item in args.set or []:
@@ -35,6 +35,8 @@ def run(args: argparse.Namespace) -> int:
     check_outputs({"--report": args.report},
                   [args.graph] + [p for *_, p in reads] + written + [provenance_path(p) for p in written],
                   force=args.force)
+    if args.cache:
+        check_cache_folder("--cache", args.cache, [args.report, *written])
     cache = Cache(args.cache) if args.cache else None
     result = graph.run(args.target or None, progress=not args.quiet, force=args.force, cache=cache)
     total = sum(r["seconds"] for r in result.reports.values())
