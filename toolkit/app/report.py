@@ -331,12 +331,15 @@ def make_report(
     from toolkit import pictures as R
     from toolkit.cache import Cache
     from toolkit.io import read_mesh, write_mesh
+    from toolkit.io.paths import check_cache_folder
 
     say = log or (lambda _msg: None)
     out_dir = os.path.abspath(out_dir)
     name = os.path.splitext(os.path.basename(mesh_path))[0]
     if isinstance(cache, (str, os.PathLike)):
         cache = Cache(os.fspath(cache))
+    if cache is not None and cache.folder:
+        check_cache_folder("--cache", cache.folder, [out_dir])
     stages: list[tuple[str, float]] = []
     notes: list[str] = []
     params: dict[str, Any] = {}
