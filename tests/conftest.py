@@ -9,6 +9,7 @@ from pathlib import Path
 import pytest
 
 from toolkit import shapes
+from toolkit.io import write_mesh
 
 REPO = Path(__file__).resolve().parents[1]
 SHARED = Path(os.environ.get("SYMSPHERE_MESHES", REPO.parent / "shared" / "meshes"))
@@ -83,3 +84,12 @@ def torus():
 @pytest.fixture
 def open_disc():
     return shapes.open_disc()
+
+
+@pytest.fixture()
+def work(tmp_path):
+    """A folder with an ellipsoid ``a.ply`` and ``s.ply``, the same mesh carrying its exact parameterization."""
+    m = shapes.ellipsoid((1.0, 0.7, 0.5), 2)
+    write_mesh(m.replace(vertex_attrs={}), str(tmp_path / "a.ply"))
+    write_mesh(m, str(tmp_path / "s.ply"))
+    return tmp_path
