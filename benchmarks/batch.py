@@ -33,9 +33,12 @@ def main() -> int:
     ap.add_argument("--dask-workers", type=int, default=2, help="workers of the Dask LocalCluster run")
     ap.add_argument("--no-dask", action="store_true", help="skip the Dask LocalCluster run")
     ap.add_argument("--limit", type=int, default=0, help="keep only the N smallest mesh files")
-    ap.add_argument("--repeat", type=int, default=1,
-                    help="run the whole sequence N times, alternating backends (on a shared machine compare "
-                         "the best of each)")
+    ap.add_argument(
+        "--repeat",
+        type=int,
+        default=1,
+        help="run the whole sequence N times, alternating backends (on a shared machine compare the best of each)",
+    )
     args = ap.parse_args()
 
     sys.path.insert(0, REPO)
@@ -49,8 +52,10 @@ def main() -> int:
     files = expand_inputs(args.meshes)
     if args.limit:
         files = sorted(files, key=os.path.getsize)[: args.limit]
-    print(f"graph {os.path.basename(graph)}, {len(files)} meshes, {os.cpu_count()} cores, "
-          f"load average before {os.getloadavg()[0]:.2f}")
+    print(
+        f"graph {os.path.basename(graph)}, {len(files)} meshes, {os.cpu_count()} cores, "
+        f"load average before {os.getloadavg()[0]:.2f}"
+    )
 
     runs = [("pool", int(w)) for w in args.workers.split(",")]
     if not args.no_dask:
@@ -85,11 +90,12 @@ def main() -> int:
         for line in failed:
             print(f"  failed {line}")
 
-    print(f"\n{'backend':8s} {'workers':>7s} {'wall s':>8s} {'start s':>8s} {'cpu s':>8s} {'speed-up':>8s} "
-          f"{'done':>5s} {'failed':>6s} {'load':>5s}")
+    print(
+        f"\n{'backend':8s} {'workers':>7s} {'wall s':>8s} {'start s':>8s} {'cpu s':>8s} {'speed-up':>8s} "
+        f"{'done':>5s} {'failed':>6s} {'load':>5s}"
+    )
     for backend, workers, wall, start, cpu, speed, done, failed, load in rows:
-        print(f"{backend:8s} {workers:7d} {wall:8.2f} {start:8.2f} {cpu:8.2f} {speed:8.2f} {done:5d} {failed:6d} "
-              f"{load:5.2f}")
+        print(f"{backend:8s} {workers:7d} {wall:8.2f} {start:8.2f} {cpu:8.2f} {speed:8.2f} {done:5d} {failed:6d} {load:5.2f}")
     pool: dict[int, float] = {}
     dask: dict[int, tuple[float, float]] = {}
     for backend, workers, wall, start, *_ in rows:  # the best run of each backend
@@ -99,8 +105,10 @@ def main() -> int:
             dask[workers] = (wall, start)
     for workers, (wall, start) in dask.items():
         if workers in pool:
-            print(f"dask / pool wall time with {workers} workers, best runs: {wall / pool[workers]:.3f} "
-                  f"(cluster start {start:.2f} s of the Dask run)")
+            print(
+                f"dask / pool wall time with {workers} workers, best runs: {wall / pool[workers]:.3f} "
+                f"(cluster start {start:.2f} s of the Dask run)"
+            )
     print(f"load average after {os.getloadavg()[0]:.2f}")
     return 0
 

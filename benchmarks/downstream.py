@@ -71,10 +71,17 @@ def error_pct(V, F, R, G) -> tuple[float, float]:
     diag = float(np.linalg.norm(np.ptp(np.asarray(V), axis=0)))
     rms, haus = 0.0, 0.0
     for a, b in ((0, 1), (1, 0)):
-        faces = ms.get_hausdorff_distance(sampledmesh=a, targetmesh=b, samplevert=False, sampleface=True,
-                                          samplenum=SAMPLES, maxdist=pymeshlab.PercentageValue(50))
-        verts = ms.get_hausdorff_distance(sampledmesh=a, targetmesh=b, samplevert=True, sampleface=False,
-                                          samplenum=10 ** 9, maxdist=pymeshlab.PercentageValue(50))
+        faces = ms.get_hausdorff_distance(
+            sampledmesh=a,
+            targetmesh=b,
+            samplevert=False,
+            sampleface=True,
+            samplenum=SAMPLES,
+            maxdist=pymeshlab.PercentageValue(50),
+        )
+        verts = ms.get_hausdorff_distance(
+            sampledmesh=a, targetmesh=b, samplevert=True, sampleface=False, samplenum=10**9, maxdist=pymeshlab.PercentageValue(50)
+        )
         rms, haus = max(rms, faces["RMS"]), max(haus, faces["max"], verts["max"])
     return 100.0 * rms / diag, 100.0 * haus / diag
 
@@ -130,8 +137,12 @@ def main(argv=None) -> int:
     ap.add_argument("--levels", default="5,6,7")
     ap.add_argument("--cache", default=None, help="folder for our maps (<mesh>.npy), reused when present")
     ap.add_argument("--map", choices=("ours", "ph"), default="ours")
-    ap.add_argument("--orient", choices=("sampling", "normals", "none"), default="sampling",
-                    help="our map's final rotation (spherical_parameterize `orient`)")
+    ap.add_argument(
+        "--orient",
+        choices=("sampling", "normals", "none"),
+        default="sampling",
+        help="our map's final rotation (spherical_parameterize `orient`)",
+    )
     ap.add_argument("--diagonal", choices=("shorter", "fixed"), default="shorter")
     ap.add_argument("--repeat", type=int, default=3)
     args = ap.parse_args(argv)
@@ -167,8 +178,23 @@ def main(argv=None) -> int:
             remesh_uniform(V, F, sphere=S, level=7)
             t_rem.append(time.perf_counter() - t)
         t_img, t_rem = min(t_img), min(t_rem)
-        map_rows.append((name, d["angle"], d["area"], d["stretch_l2"], est, d["flips"], ref["param"]["angle"],
-                         ref["param"]["area"], ref["param"]["l2_stretch"], est_ph, t_map, t_img, t_rem))
+        map_rows.append(
+            (
+                name,
+                d["angle"],
+                d["area"],
+                d["stretch_l2"],
+                est,
+                d["flips"],
+                ref["param"]["angle"],
+                ref["param"]["area"],
+                ref["param"]["l2_stretch"],
+                est_ph,
+                t_map,
+                t_img,
+                t_rem,
+            )
+        )
         cells = []
         for n in sizes:
             R, G = rebuilt_image(V, F, S, n, args.diagonal)
@@ -179,8 +205,9 @@ def main(argv=None) -> int:
             wins["image haus"][0] += haus <= p["haus_pct"]
             wins["image rms"][1] += 1
             wins["image haus"][1] += 1
-            print(f"  {name} image {n}: RMS {p['rms_pct']:.4f} / {rms:.4f}  Hausdorff {p['haus_pct']:.3f} / {haus:.3f}",
-                  flush=True)
+            print(
+                f"  {name} image {n}: RMS {p['rms_pct']:.4f} / {rms:.4f}  Hausdorff {p['haus_pct']:.3f} / {haus:.3f}", flush=True
+            )
         img_rows.append((name, cells))
         cells = []
         for k in levels:
@@ -192,8 +219,10 @@ def main(argv=None) -> int:
             wins["remesh haus"][0] += haus <= p["haus_pct"]
             wins["remesh rms"][1] += 1
             wins["remesh haus"][1] += 1
-            print(f"  {name} remesh L{k}: RMS {p['rms_pct']:.4f} / {rms:.4f}  Hausdorff {p['haus_pct']:.3f} / {haus:.3f}",
-                  flush=True)
+            print(
+                f"  {name} remesh L{k}: RMS {p['rms_pct']:.4f} / {rms:.4f}  Hausdorff {p['haus_pct']:.3f} / {haus:.3f}",
+                flush=True,
+            )
         rem_rows.append((name, cells))
 
     print(f"\nmap: {args.map}{'' if args.map == 'ph' else ', orient ' + args.orient}, image diagonal: {args.diagonal}")
@@ -211,9 +240,11 @@ def main(argv=None) -> int:
     print("\nThe maps (ours / PH), and sampling seconds from the given sphere:\n")
     print("| mesh | angle | area | L2 stretch | estimate | flips | map s | 257² image s | L7 remesh s |")
     print("|---|---|---|---|---|---|---|---|---|")
-    for (name, a, ar, l2, est, fl, pa, par, pl2, pest, tm, ti, tr) in map_rows:
-        print(f"| {name} | {a:.3f} / {pa:.3f} | {ar:.3f} / {par:.3f} | {l2:.3f} / {pl2:.3f} | {est:.3f} / {pest:.3f} "
-              f"| {fl} | {tm:.1f} | {ti:.2f} | {tr:.2f} |")
+    for name, a, ar, l2, est, fl, pa, par, pl2, pest, tm, ti, tr in map_rows:
+        print(
+            f"| {name} | {a:.3f} / {pa:.3f} | {ar:.3f} / {par:.3f} | {l2:.3f} / {pl2:.3f} | {est:.3f} / {pest:.3f} "
+            f"| {fl} | {tm:.1f} | {ti:.2f} | {tr:.2f} |"
+        )
     return 0
 
 

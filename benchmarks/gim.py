@@ -53,8 +53,11 @@ def main() -> None:
     ap.add_argument("--size", type=int, default=1025)
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--errors", default="1,0.5,0.1", help="error bounds in %% of the bbox diagonal")
-    ap.add_argument("--search", default="spot,matthew__bunny,vhacd__horse,odedstein__armadillo",
-                    help="shared meshes (name substrings) for the size-search comparison; '' to skip")
+    ap.add_argument(
+        "--search",
+        default="spot,matthew__bunny,vhacd__horse,odedstein__armadillo",
+        help="shared meshes (name substrings) for the size-search comparison; '' to skip",
+    )
     ap.add_argument("--search-error", type=float, default=0.5, help="its bound, %% of the bbox diagonal")
     args = ap.parse_args()
     if args.search:
@@ -85,8 +88,14 @@ def main() -> None:
         return sample(V, F, S, size=n, locator=SphereLocator(S, F))
 
     wall, cpu, _ = _best(build_and_sample, args.repeat, setup=clear)
-    rows.append((f"locator build + sample {n}², cold ({mesh.n_faces} faces)", wall, cpu,
-                 "first image of this size in the process; " + _verdict(wall, cpu, 1.0)))
+    rows.append(
+        (
+            f"locator build + sample {n}², cold ({mesh.n_faces} faces)",
+            wall,
+            cpu,
+            "first image of this size in the process; " + _verdict(wall, cpu, 1.0),
+        )
+    )
     wall, cpu, _ = _best(lambda: _grid_topology(n), 1, setup=clear)
     rows.append((f"  of which grid topology {n}² (cached after)", wall, cpu, ""))
     wall, cpu, _ = _best(lambda: _grid_sphere(n, "equal_area"), 1, setup=clear)
@@ -103,16 +112,29 @@ def main() -> None:
     wall, cpu, cv = _best(lambda: coarse_area_cv(V, F, loc, 129), args.repeat)
     rows.append(("area variation of the unwarped 129² grid ('auto' test)", wall, cpu, f"cv {cv:.2f}"))
     wall, cpu, w = _best(lambda: equalize_grid(V, F, loc, size=129, iterations=15), 1)
-    rows.append(("sample-grid warp 9² ... 129², 15 sweeps each (equalize='on')", wall, cpu,
-                 f"cv {w.history[-1]['cv_before']:.2f} -> {w.history[-1]['cv_after']:.2f}"))
+    rows.append(
+        (
+            "sample-grid warp 9² ... 129², 15 sweeps each (equalize='on')",
+            wall,
+            cpu,
+            f"cv {w.history[-1]['cv_before']:.2f} -> {w.history[-1]['cv_after']:.2f}",
+        )
+    )
 
     with tempfile.TemporaryDirectory() as tmp:
         path = os.path.join(tmp, "g.exr")
-        for dtype, comp, level in (("float", "zip", 1), ("float", "zips", 1), ("float", "zip", None),
-                                   ("float", "zstd", 1), ("float", "piz", None), ("float", "none", None),
-                                   ("half", "zip", 1)):
-            wall, cpu, _ = _best(lambda d=dtype, c=comp, lv=level: write_exr(path, img, ch, dtype=d, compression=c,
-                                                                              level=lv), args.repeat)
+        for dtype, comp, level in (
+            ("float", "zip", 1),
+            ("float", "zips", 1),
+            ("float", "zip", None),
+            ("float", "zstd", 1),
+            ("float", "piz", None),
+            ("float", "none", None),
+            ("half", "zip", 1),
+        ):
+            wall, cpu, _ = _best(
+                lambda d=dtype, c=comp, lv=level: write_exr(path, img, ch, dtype=d, compression=c, level=lv), args.repeat
+            )
             note = f"{os.path.getsize(path) / 1e6:.1f} MB"
             if (dtype, comp, level) == ("float", "zip", 1):
                 note += " (default); " + _verdict(wall, cpu, 0.3)
@@ -126,12 +148,20 @@ def main() -> None:
 
     wall, cpu, (v, f, _) = _best(lambda: reconstruct(img[:, :, :3]), args.repeat)
     t = topology(Mesh(v, f))
-    rows.append((f"reconstruct {n}² -> {len(v)} vertices", wall, cpu,
-                 f"closed genus 0: {t.is_closed_genus0}, outward: {t.outward} (expect V = {(n - 1) ** 2 + 2})"))
+    rows.append(
+        (
+            f"reconstruct {n}² -> {len(v)} vertices",
+            wall,
+            cpu,
+            f"closed genus 0: {t.is_closed_genus0}, outward: {t.outward} (expect V = {(n - 1) ** 2 + 2})",
+        )
+    )
 
     width = max(len(r[0]) for r in rows)
-    print(f"ellipsoid level {args.level}: {mesh.n_vertices} vertices, {mesh.n_faces} faces; "
-          f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores; best of {args.repeat}")
+    print(
+        f"ellipsoid level {args.level}: {mesh.n_vertices} vertices, {mesh.n_faces} faces; "
+        f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores; best of {args.repeat}"
+    )
     print(f"{'step':<{width}}  {'wall s':>7}  {'CPU s':>7}  note")
     for name, wall, cpu, note in rows:
         print(f"{name:<{width}}  {wall:7.3f}  {cpu:7.3f}  {note}")
@@ -143,8 +173,10 @@ def main() -> None:
         t0 = time.perf_counter()
         g = geometry_image(V, F, S, error=pct / 100 * diag, max_size=1025)
         sec = time.perf_counter() - t0
-        print(f"{pct:10.3g}%  {g.size:5d}  {100 * g.measured['hausdorff'] / diag:10.4f}  {g.psnr:8.2f}  "
-              f"{str(g.error_met):>5}  {sec:8.2f}  {[e['size'] for e in g.tried]}")
+        print(
+            f"{pct:10.3g}%  {g.size:5d}  {100 * g.measured['hausdorff'] / diag:10.4f}  {g.psnr:8.2f}  "
+            f"{str(g.error_met):>5}  {sec:8.2f}  {[e['size'] for e in g.tried]}"
+        )
 
 
 def _ladder(V, F, S, normals, locator, warp, error, max_size=1025):
@@ -153,7 +185,7 @@ def _ladder(V, F, S, normals, locator, warp, error, max_size=1025):
     from geometryimage.sample import sample
     from toolkit.distance import hausdorff, point_mesh_distance
 
-    sizes = [n for n in (2 ** k + 1 for k in range(1, 31)) if n <= max_size]
+    sizes = [n for n in (2**k + 1 for k in range(1, 31)) if n <= max_size]
     tried, best = [], None
     for n in sizes:
         raw, _ = sample(V, F, S, size=n, normals=normals, locator=locator, warp=warp)
@@ -181,8 +213,10 @@ def search_rows(names, pct):
     corpus = Path(os.environ.get("SYMSPHERE_MESHES", Path(__file__).resolve().parents[2] / "shared" / "meshes"))
     files = sorted(p for p in (corpus / "genus0").iterdir() if any(s in p.stem for s in names))
     print(f"size search at error {pct:g}% (load average {os.getloadavg()[0]:.2f}); seconds wall / CPU")
-    print(f"{'mesh':<24} {'faces':>6} {'size':>5} {'error %':>9} {'same':>5}  {'geometry_image':>14}  "
-          f"{'warp':>11}  {'search':>11}  {'baseline':>11}  {'CPU ratio':>9}  tried")
+    print(
+        f"{'mesh':<24} {'faces':>6} {'size':>5} {'error %':>9} {'same':>5}  {'geometry_image':>14}  "
+        f"{'warp':>11}  {'search':>11}  {'baseline':>11}  {'CPU ratio':>9}  tried"
+    )
     for path in files:
         mesh, _ = registry.get("spherical_parameterize").run(read_mesh(str(path)))
         V, F, S = mesh.vertices, mesh.faces, mesh.vertex_attrs["sphere"]
@@ -201,10 +235,12 @@ def search_rows(names, pct):
         search = (total[0] - warp_t[0], total[1] - warp_t[1])  # locator build is in both totals' noise
         same = n0 == g.size and m0 == g.measured
         target = " (target <= 2 s: " + ("OK)" if total[0] <= 2 else "MISSED)") if "spot" in path.stem else ""
-        print(f"{path.stem:<24} {len(F):6d} {g.size:5d} {100 * g.measured['hausdorff'] / mesh.bbox_diagonal:9.4f} "
-              f"{str(same):>5}  {total[0]:6.2f} / {total[1]:5.2f}  {warp_t[0]:5.2f} / {warp_t[1]:4.2f}  "
-              f"{search[0]:5.2f} / {search[1]:4.2f}  {base[0]:5.2f} / {base[1]:4.2f}  {search[1] / base[1]:9.2f}  "
-              f"{[e['size'] for e in g.tried]}{target}")
+        print(
+            f"{path.stem:<24} {len(F):6d} {g.size:5d} {100 * g.measured['hausdorff'] / mesh.bbox_diagonal:9.4f} "
+            f"{str(same):>5}  {total[0]:6.2f} / {total[1]:5.2f}  {warp_t[0]:5.2f} / {warp_t[1]:4.2f}  "
+            f"{search[0]:5.2f} / {search[1]:4.2f}  {base[0]:5.2f} / {base[1]:4.2f}  {search[1] / base[1]:9.2f}  "
+            f"{[e['size'] for e in g.tried]}{target}"
+        )
     print()
 
 

@@ -44,8 +44,10 @@ def main() -> None:
     args = ap.parse_args()
     spot = read_mesh(os.path.join(os.path.dirname(_HERE), "examples", "spot.obj"))
     param, _ = PARAM.run(spot)
-    pairs = [("spot vs uniform level 5", spot, UNIFORM.run(param, level=5)[0]),
-             ("spot vs adaptive 0.25%", spot, ADAPTIVE.run(param, error="0.25%")[0])]
+    pairs = [
+        ("spot vs uniform level 5", spot, UNIFORM.run(param, level=5)[0]),
+        ("spot vs adaptive 0.25%", spot, ADAPTIVE.run(param, error="0.25%")[0]),
+    ]
     if not args.quick:
         pairs.append(("icosphere 7 vs icosphere 5", shapes.icosphere(7), shapes.icosphere(5)))
     distance.hausdorff(spot.vertices, spot.faces, spot.vertices, spot.faces, samples=10)  # Open3D's start-up
@@ -54,8 +56,10 @@ def main() -> None:
         t_bound, h = _cpu(distance.hausdorff, a.vertices, a.faces, b.vertices, b.faces)
         t_sampled, _ = _cpu(_sampled_only, a, b)
         sampled = max(h["sampled_ab"], h["sampled_ba"])
-        print(f"{name:28s} {t_bound:8.2f} {t_sampled:9.2f} {h['hausdorff']:11.6g} {sampled:11.6g} "
-              f"{h['bound_cells']:9d} {h['bound_converged']}")
+        print(
+            f"{name:28s} {t_bound:8.2f} {t_sampled:9.2f} {h['hausdorff']:11.6g} {sampled:11.6g} "
+            f"{h['bound_cells']:9d} {h['bound_converged']}"
+        )
 
 
 if __name__ == "__main__":

@@ -50,8 +50,10 @@ def main() -> int:
         med = statistics.median(times[label])
         print(f"{label:45s} {med:9.3f} {med - base:10.3f}")
     over = statistics.median(times["import symsphere"]) - base
-    print(f"import symsphere: {over:.3f} s over python -c pass; target <= {args.target:g} s: "
-          f"{'met' if over <= args.target else 'NOT met'}")
+    print(
+        f"import symsphere: {over:.3f} s over python -c pass; target <= {args.target:g} s: "
+        f"{'met' if over <= args.target else 'NOT met'}"
+    )
     return 0
 
 

@@ -43,23 +43,27 @@ from toolkit.spheremaps import lift_halves, stereo_project  # noqa: E402
 from toolkit.triangles import disk_dets, sphere_dets, triangle_areas  # noqa: E402
 
 MESHES = Path(os.environ.get("SYMSPHERE_MESHES", REPO.parent / "shared" / "meshes"))
-MODELS = {"Skull": ("table1/nathanbert__skull.off", 0.12, 0.07),
-          "Gargoyle": ("table1/jiexunxu__gargoyle.off", 0.39, 0.46),
-          "Bunny": ("genus0/matthew__bunny.off", 0.23, 0.28)}
+MODELS = {
+    "Skull": ("table1/nathanbert__skull.off", 0.12, 0.07),
+    "Gargoyle": ("table1/jiexunxu__gargoyle.off", 0.39, 0.46),
+    "Bunny": ("genus0/matthew__bunny.off", 0.23, 0.28),
+}
 
 #: label -> (quasi_harmonic_refine settings or a tensor reading's name, seam_stitch settings, seam angles)
 READINGS = {
     "closed form: 3D weights x tau^1/2, recomputed, x4": ({"mode": "recompute", "iterations": 4}, {}, "arc"),
     "closed form, B = tau I (weights x tau), x4": ({"mode": "recompute", "iterations": 4, "tau_exponent": 1.0}, {}, "arc"),
-    "closed form, B^-1 for B (weights x tau^-1/2), x4": ({"mode": "recompute", "iterations": 4, "tau_exponent": -0.5},
-                                                         {}, "arc"),
+    "closed form, B^-1 for B (weights x tau^-1/2), x4": ({"mode": "recompute", "iterations": 4, "tau_exponent": -0.5}, {}, "arc"),
     "closed form, tau of the initial map, one solve": ({"mode": "recompute", "iterations": 1}, {}, "arc"),
     "A of the initial map, C on the current triangles, x4": ("initial_A", {}, "arc"),
     "C as a metric (C^1/2 maps each triangle), x4": ("metric", {}, "arc"),
     "C as an FEM conductivity, div(C grad f) = 0, x4": ("fem", {}, "arc"),
     "C^-1 as an FEM conductivity, x4": ("fem_inverse", {}, "arc"),
-    "cumulative rho^1/2 on 3D weights, clamp 4, x4": ({"mode": "cumulative", "iterations": 4, "gamma": 0.5,
-                                                       "clamp": 4.0}, {}, "arc"),
+    "cumulative rho^1/2 on 3D weights, clamp 4, x4": (
+        {"mode": "cumulative", "iterations": 4, "gamma": 0.5, "clamp": 4.0},
+        {},
+        "arc",
+    ),
     "isotropic x3 (method = paper)": ({"mode": "isotropic", "iterations": 3}, {}, "arc"),
     "isotropic x4": ({"mode": "isotropic", "iterations": 4}, {}, "arc"),
     "isotropic x5": ({"mode": "isotropic", "iterations": 5}, {}, "arc"),
@@ -68,8 +72,7 @@ READINGS = {
     "isotropic x3, free seam (seam_gamma 0.5)": ({"mode": "isotropic", "iterations": 3, "seam_gamma": 0.5}, {}, "arc"),
     "isotropic x3, free seam (seam_gamma 1)": ({"mode": "isotropic", "iterations": 3, "seam_gamma": 1.0}, {}, "arc"),
     "isotropic x3, no stitching": ({"mode": "isotropic", "iterations": 3}, {"sweeps": 0}, "arc"),
-    "isotropic x3, stitching 10 rings 10 sweeps": ({"mode": "isotropic", "iterations": 3}, {"rings": 10, "sweeps": 10},
-                                                   "arc"),
+    "isotropic x3, stitching 10 rings 10 sweeps": ({"mode": "isotropic", "iterations": 3}, {"rings": 10, "sweeps": 10}, "arc"),
     "isotropic x3, equally spaced seam angles": ({"mode": "isotropic", "iterations": 3}, {}, "uniform"),
 }
 
@@ -138,28 +141,41 @@ def main(argv: list[str] | None = None) -> int:
         maps = {"arc": hemisphere_map(V, F, face_half=split["face_half"], seam_loop=split["seam_loop"])}
         if any(v[2] == "uniform" for v in chosen.values()):
             n = len(split["seam_loop"])
-            maps["uniform"] = hemisphere_map(V, F, face_half=split["face_half"], seam_loop=split["seam_loop"],
-                                             seam_angles=2 * np.pi * np.arange(n) / n)
+            maps["uniform"] = hemisphere_map(
+                V, F, face_half=split["face_half"], seam_loop=split["seam_loop"], seam_angles=2 * np.pi * np.arange(n) / n
+            )
         for label, (refine, stitch, angles) in chosen.items():
             hm = maps[angles]
             t = time.perf_counter()
             if isinstance(refine, str):
                 (S, note), scale = _tensor_reading(V, F, split, hm, refine), None
             else:
-                r = quasi_harmonic_refine(V, F, disk_uv=hm["disk_uv"], face_half=split["face_half"],
-                                          seam=split["seam"], system=hm["system"],
-                                          **({"expand_iterations": 0} | refine))
+                r = quasi_harmonic_refine(
+                    V,
+                    F,
+                    disk_uv=hm["disk_uv"],
+                    face_half=split["face_half"],
+                    seam=split["seam"],
+                    system=hm["system"],
+                    **({"expand_iterations": 0} | refine),
+                )
                 S, scale = r["sphere"], (None if refine["mode"] == "isotropic" else r["face_scale"])
                 note = f"stopped after {r['iterations_done']} solves" if r["stopped_early"] else ""
             if stitch.get("sweeps", 5):
                 S = seam_stitch(V, F, sphere=S, seam=split["seam"], face_scale=scale, **stitch)["sphere"]
             d = distortion(V, F, S)
             results[label][model] = d | {"seconds": time.perf_counter() - t, "note": note}
-            print(f"{model:9s} {label:55s} angle {d['angle']:.3f} area {d['area']:.3f} flips {d['flips']} "
-                  f"(paper {pa:.2f} / {pr:.2f}) {note}", flush=True)
+            print(
+                f"{model:9s} {label:55s} angle {d['angle']:.3f} area {d['area']:.3f} flips {d['flips']} "
+                f"(paper {pa:.2f} / {pr:.2f}) {note}",
+                flush=True,
+            )
     print()
-    print("| reading | " + " | ".join(f"{m} ({p[1]:.2f} / {p[2]:.2f})" for m, p in MODELS.items())
-          + " | largest distance | flips | notes |")
+    print(
+        "| reading | "
+        + " | ".join(f"{m} ({p[1]:.2f} / {p[2]:.2f})" for m, p in MODELS.items())
+        + " | largest distance | flips | notes |"
+    )
     print("|---|" + "---|" * (len(MODELS) + 3))
     for label, per in results.items():
         gap = max(max(abs(per[m]["angle"] - p[1]), abs(per[m]["area"] - p[2])) for m, p in MODELS.items())

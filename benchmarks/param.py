@@ -52,10 +52,18 @@ PEERS = {
 # the balance ends' peers (angle, area, flips) as quoted in the project brief: Choi's
 # linear conformal map for balance 0, Yueh's area-preserving map for balance 1
 # (angle, area, flips); None where the brief quotes only one measure
-CONFORMAL_PEERS = {"matthew__bunny": (0.018, 1.180, 3), "vhacd__horse": (0.053, 1.941, 1363),
-                   "odedstein__armadillo": (0.048, None, None), "common3d__spot": (0.058, None, None)}
-AREA_PEERS = {"matthew__bunny": (0.482, 0.036, 14), "odedstein__armadillo": (None, 0.063, None),
-              "vhacd__horse": (None, 0.134, None), "common3d__spot": (None, 0.118, None)}
+CONFORMAL_PEERS = {
+    "matthew__bunny": (0.018, 1.180, 3),
+    "vhacd__horse": (0.053, 1.941, 1363),
+    "odedstein__armadillo": (0.048, None, None),
+    "common3d__spot": (0.058, None, None),
+}
+AREA_PEERS = {
+    "matthew__bunny": (0.482, 0.036, 14),
+    "odedstein__armadillo": (None, 0.063, None),
+    "vhacd__horse": (None, 0.134, None),
+    "common3d__spot": (None, 0.118, None),
+}
 # the issue's factors: balance 0 within 1.2 x Choi's angle, balance 1 at or below Yueh's area
 CHOI_FACTOR = 1.2
 MONOTONE_TOL = 0.005
@@ -96,8 +104,10 @@ def steal_share(before: tuple[int, int] | None) -> str:
 
 def peer_column(name: str, balance: float) -> str:
     """The peer to compare with at this balance: Choi at 0, Yueh at 1, Praun-Hoppe between."""
+
     def fmt(values):
         return "/".join("-" if v is None else f"{v:.3f}" if isinstance(v, float) else str(v) for v in values)
+
     if balance == 0.0 and name in CONFORMAL_PEERS:
         return "Choi " + fmt(CONFORMAL_PEERS[name])
     if balance == 1.0 and name in AREA_PEERS:
@@ -134,16 +144,26 @@ def cotan_splu_seconds(V: np.ndarray, F: np.ndarray, repeats: int = 2) -> float:
     return best
 
 
-def run(name: str, V: np.ndarray, F: np.ndarray, balance: float, multilevel: int | None = None,
-        max_faces: int | None = None) -> dict:
+def run(
+    name: str, V: np.ndarray, F: np.ndarray, balance: float, multilevel: int | None = None, max_faces: int | None = None
+) -> dict:
     kw = {} if multilevel is None else {"relax_multilevel": multilevel}
     if max_faces is not None:
         kw["relax_max_faces"] = max_faces
     S, rep = spherical_parameterize(V, F, balance=balance, measure_stages=False, **kw)
     d = rep["final"]
-    return {"name": name, "faces": len(F), "angle": d["angle"], "area": d["area"], "flips": d["flips"],
-            "sar": d["solid_angle_ratio"], "l2": d["stretch_l2"], "seconds": rep["seconds"]["total"],
-            "stage_seconds": rep["seconds"], "notes": rep["notes"]}
+    return {
+        "name": name,
+        "faces": len(F),
+        "angle": d["angle"],
+        "area": d["area"],
+        "flips": d["flips"],
+        "sar": d["solid_angle_ratio"],
+        "l2": d["stretch_l2"],
+        "seconds": rep["seconds"]["total"],
+        "stage_seconds": rep["seconds"],
+        "notes": rep["notes"],
+    }
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -152,10 +172,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--balance", default=str(DEFAULT_BALANCE), help="comma-separated balance values")
     ap.add_argument("--big", action="store_true", help="also print the growth over the Bunny from ~10k to ~1.1M faces")
     ap.add_argument("--stages", action="store_true", help="print the seconds of every stage")
-    ap.add_argument("--multilevel", type=int, default=None,
-                    help="spherical_parameterize's relax_multilevel (default: its own)")
-    ap.add_argument("--relax-max-faces", type=int, default=None,
-                    help="spherical_parameterize's relax_max_faces (default: its own)")
+    ap.add_argument("--multilevel", type=int, default=None, help="spherical_parameterize's relax_multilevel (default: its own)")
+    ap.add_argument(
+        "--relax-max-faces", type=int, default=None, help="spherical_parameterize's relax_max_faces (default: its own)"
+    )
     args = ap.parse_args(argv)
     if not CORPUS.is_dir():
         print(f"shared corpus not found at {CORPUS}")
@@ -163,8 +183,10 @@ def main(argv: list[str] | None = None) -> int:
     wanted = [w for w in args.meshes.split(",") if w]
     paths = sorted(p for p in CORPUS.iterdir() if not wanted or any(w in p.stem for w in wanted))
     balances = [float(b) for b in args.balance.split(",")]
-    head = (f"{'mesh':32s} {'faces':>7s} {'bal':>4s} {'angle':>6s} {'area':>6s} {'flips':>5s} {'L2':>8s} "
-            f"{'sec':>6s} {'xLU':>5s}  peer angle/area/flips")
+    head = (
+        f"{'mesh':32s} {'faces':>7s} {'bal':>4s} {'angle':>6s} {'area':>6s} {'flips':>5s} {'L2':>8s} "
+        f"{'sec':>6s} {'xLU':>5s}  peer angle/area/flips"
+    )
     print(head)
     print("-" * len(head))
     ticks = cpu_ticks()
@@ -182,17 +204,22 @@ def main(argv: list[str] | None = None) -> int:
             if met is not None:
                 peer_s += " met" if met else " NOT met"
                 targets.append(met)
-            print(f"{r['name']:32s} {r['faces']:7d} {b:4.2f} {r['angle']:6.3f} {r['area']:6.3f} {r['flips']:5d} "
-                  f"{r['l2']:8.3g} {r['seconds']:6.2f} {r['seconds'] / lu:5.1f}  {peer_s}", flush=True)
+            print(
+                f"{r['name']:32s} {r['faces']:7d} {b:4.2f} {r['angle']:6.3f} {r['area']:6.3f} {r['flips']:5d} "
+                f"{r['l2']:8.3g} {r['seconds']:6.2f} {r['seconds'] / lu:5.1f}  {peer_s}",
+                flush=True,
+            )
             fronts.setdefault(path.stem, []).append((b, r["angle"], r["area"]))
             if path.stem == SPEED_MESH and b in SPEED_TARGETS:
                 speed.append(speed_line(b, r["seconds"], r["seconds"] / lu))
             if path.stem == SPEED_MESH and b == DEFAULT_BALANCE:
                 speed.append(scale_line(r, r["seconds"] / lu, V, F, b, args))
             if path.stem == LIMB_MESH and b == DEFAULT_BALANCE:
-                speed.append(f"limb target, {LIMB_MESH} at the default: area {r['area']:.3f} (<= {LIMB_AREA:g}: "
-                             f"{verdict(r['area'] <= LIMB_AREA)}), L2 {r['l2']:.2f} (<= {LIMB_L2:g}: "
-                             f"{verdict(r['l2'] <= LIMB_L2)}), flips {r['flips']} ({verdict(r['flips'] == 0)})")
+                speed.append(
+                    f"limb target, {LIMB_MESH} at the default: area {r['area']:.3f} (<= {LIMB_AREA:g}: "
+                    f"{verdict(r['area'] <= LIMB_AREA)}), L2 {r['l2']:.2f} (<= {LIMB_L2:g}: "
+                    f"{verdict(r['l2'] <= LIMB_L2)}), flips {r['flips']} ({verdict(r['flips'] == 0)})"
+                )
             if args.stages:
                 print("    " + ", ".join(f"{k} {v:.2f}" for k, v in r["stage_seconds"].items()))
             if r["notes"]:
@@ -207,8 +234,11 @@ def main(argv: list[str] | None = None) -> int:
         bad = []
         for name, rows in fronts.items():
             rows.sort()
-            bad += [f"{name} {b0:g}->{b1:g}" for (b0, a0, r0), (b1, a1, r1) in zip(rows, rows[1:])
-                    if a1 < a0 - MONOTONE_TOL or r1 > r0 + MONOTONE_TOL]
+            bad += [
+                f"{name} {b0:g}->{b1:g}"
+                for (b0, a0, r0), (b1, a1, r1) in zip(rows, rows[1:])
+                if a1 < a0 - MONOTONE_TOL or r1 > r0 + MONOTONE_TOL
+            ]
         print("balance monotone on every mesh" if not bad else "balance NOT monotone: " + ", ".join(bad))
     print(f"CPU time taken by the hypervisor (steal) during the table: {steal_share(ticks)}")
     if args.big:
@@ -236,8 +266,10 @@ def scale_line(r: dict, xlu: float, V: np.ndarray, F: np.ndarray, balance: float
     if multilevel and len(F) >= multilevel:
         one = run(SPEED_MESH, V, F, balance, 0, args.relax_max_faces)
         da, dr = abs(r["angle"] - one["angle"]), abs(r["area"] - one["area"])
-        out += (f"; single-level {one['angle']:.4f} / {one['area']:.4f} in {one['seconds']:.2f} s, differences "
-                f"{da:.4f} / {dr:.4f} (<= {SINGLE_TOL:g}: {verdict(max(da, dr) <= SINGLE_TOL)})")
+        out += (
+            f"; single-level {one['angle']:.4f} / {one['area']:.4f} in {one['seconds']:.2f} s, differences "
+            f"{da:.4f} / {dr:.4f} (<= {SINGLE_TOL:g}: {verdict(max(da, dr) <= SINGLE_TOL)})"
+        )
     return out
 
 
@@ -266,10 +298,14 @@ def growth(balance: float, stages: bool, multilevel: int | None = None, max_face
     row also prints the peak memory of this process and the million-face targets, its
     measures against the Bunny's own row.
     """
-    print(f"\ngrowth at balance {balance:g} (us/face: microseconds per face; exponent: d log t / d log n "
-          "from the row above; xLU: one COLAMD LU + solve of the same cotangent Laplacian)")
-    head = f"{'mesh':18s} {'faces':>8s} {'angle':>6s} {'area':>6s} {'L2':>6s} {'flips':>5s} {'sec':>7s} " \
-           f"{'us/face':>8s} {'exponent':>8s} {'xLU':>6s}"
+    print(
+        f"\ngrowth at balance {balance:g} (us/face: microseconds per face; exponent: d log t / d log n "
+        "from the row above; xLU: one COLAMD LU + solve of the same cotangent Laplacian)"
+    )
+    head = (
+        f"{'mesh':18s} {'faces':>8s} {'angle':>6s} {'area':>6s} {'L2':>6s} {'flips':>5s} {'sec':>7s} "
+        f"{'us/face':>8s} {'exponent':>8s} {'xLU':>6s}"
+    )
     print(head)
     print("-" * len(head))
     prev, last, last_xlu, base = None, None, float("nan"), None
@@ -281,8 +317,11 @@ def growth(balance: float, stages: bool, multilevel: int | None = None, max_face
         r = run(name, V, F, balance, multilevel, max_faces)
         sec = time.perf_counter() - t
         slope = f"{np.log(sec / prev[1]) / np.log(len(F) / prev[0]):8.2f}" if prev else f"{'':8s}"
-        print(f"{name:18s} {len(F):8d} {r['angle']:6.3f} {r['area']:6.3f} {r['l2']:6.3f} {r['flips']:5d} {sec:7.2f} "
-              f"{1e6 * sec / len(F):8.1f} {slope} {sec / lu:6.1f}  (steal {steal_share(ticks)})", flush=True)
+        print(
+            f"{name:18s} {len(F):8d} {r['angle']:6.3f} {r['area']:6.3f} {r['l2']:6.3f} {r['flips']:5d} {sec:7.2f} "
+            f"{1e6 * sec / len(F):8.1f} {slope} {sec / lu:6.1f}  (steal {steal_share(ticks)})",
+            flush=True,
+        )
         if stages:
             print("    " + ", ".join(f"{k} {v:.2f}" for k, v in r["stage_seconds"].items()))
         if name == "bunny":
@@ -293,19 +332,26 @@ def growth(balance: float, stages: bool, multilevel: int | None = None, max_face
     print(f"peak RSS {peak:.0f} MB")
     if per_face:
         spread = per_face[-1] / min(per_face)
-        print(f"growth target: the largest mesh's us/face {per_face[-1]:.1f} = {spread:.2f}x the smallest's "
-              f"(<= {GROWTH_SPREAD:g}: {verdict(spread <= GROWTH_SPREAD)})")
+        print(
+            f"growth target: the largest mesh's us/face {per_face[-1]:.1f} = {spread:.2f}x the smallest's "
+            f"(<= {GROWTH_SPREAD:g}: {verdict(spread <= GROWTH_SPREAD)})"
+        )
     if prev is not None and prev[0] >= BIG_TARGET_FACES:
         # the LU ratio beside the seconds: this machine's speed varies up to 2x from hour to hour
-        print(f"speed target, {prev[0]} faces: {prev[1]:.1f} s = {last_xlu:.2f}x LU (<= {BIG_TARGET_SECONDS:g} s: "
-              f"{verdict(prev[1] <= BIG_TARGET_SECONDS)}; <= {BIG_TARGET_XLU:g}x LU: "
-              f"{verdict(last_xlu <= BIG_TARGET_XLU)}), peak RSS (<= {BIG_TARGET_MB / 1024:g} GB: "
-              f"{verdict(peak <= BIG_TARGET_MB)}), flips {last['flips']} ({verdict(last['flips'] == 0)})")
+        print(
+            f"speed target, {prev[0]} faces: {prev[1]:.1f} s = {last_xlu:.2f}x LU (<= {BIG_TARGET_SECONDS:g} s: "
+            f"{verdict(prev[1] <= BIG_TARGET_SECONDS)}; <= {BIG_TARGET_XLU:g}x LU: "
+            f"{verdict(last_xlu <= BIG_TARGET_XLU)}), peak RSS (<= {BIG_TARGET_MB / 1024:g} GB: "
+            f"{verdict(peak <= BIG_TARGET_MB)}), flips {last['flips']} ({verdict(last['flips'] == 0)})"
+        )
         if base is not None:
             gaps = {k: last[k] - base[k] for k in ("angle", "area", "l2")}
-            print(f"scale target, {prev[0]} faces against the {base['faces']}-face Bunny: "
-                  + ", ".join(f"{k} {last[k]:.3f} ({gaps[k]:+.3f})" for k in gaps)
-                  + f" (each within {BIG_TOL:g}: {verdict(all(g <= BIG_TOL for g in gaps.values()))})")
+            print(
+                f"scale target, {prev[0]} faces against the {base['faces']}-face Bunny: "
+                + ", ".join(f"{k} {last[k]:.3f} ({gaps[k]:+.3f})" for k in gaps)
+                + f" (each within {BIG_TOL:g}: {verdict(all(g <= BIG_TOL for g in gaps.values()))})"
+            )
+
 
 if __name__ == "__main__":
     raise SystemExit(main())

@@ -38,17 +38,21 @@ from toolkit.distance import hausdorff  # noqa: E402
 from toolkit.mesh import Mesh  # noqa: E402
 from toolkit.triangles import flipped_faces, unit  # noqa: E402
 
-SHARED = os.path.join(os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))),
-                      "shared", "meshes")
-DEFAULT_SHARED = ["genus0/geometrycentral__sphere_small.ply", "genus0/trimesh__ballA.off", "genus0/odedstein__armadillo.obj",
-                  "genus0/common3d__spot.obj", "genus0/libigl__bunny.off"]
+SHARED = os.path.join(os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))), "shared", "meshes")
+DEFAULT_SHARED = [
+    "genus0/geometrycentral__sphere_small.ply",
+    "genus0/trimesh__ballA.off",
+    "genus0/odedstein__armadillo.obj",
+    "genus0/common3d__spot.obj",
+    "genus0/libigl__bunny.off",
+]
 EPS_PCT = (2.0, 1.0, 0.5, 0.25)
 
 
 def spike_mesh(level: int = 6, height: float = 3.0, cap: float = 0.15) -> Mesh:
     s = shapes.icosphere(level)
     w = np.clip((s.vertices[:, 2] - (1 - cap)) / cap, 0, 1)
-    return Mesh(s.vertices * (1 + height * w ** 2)[:, None], s.faces, vertex_attrs={"sphere": s.vertices})
+    return Mesh(s.vertices * (1 + height * w**2)[:, None], s.faces, vertex_attrs={"sphere": s.vertices})
 
 
 def parameterize(mesh: Mesh) -> tuple[Mesh | None, str, float]:
@@ -80,8 +84,10 @@ def parameterize(mesh: Mesh) -> tuple[Mesh | None, str, float]:
 
 def bench(name: str, mesh: Mesh, quick: bool) -> None:
     pm, how, t_param = parameterize(mesh)
-    print(f"\n## {name}: {mesh.n_vertices} vertices, {mesh.n_faces} faces; parameterization: {how}"
-          + (f" ({t_param:.2f} s)" if t_param else ""))
+    print(
+        f"\n## {name}: {mesh.n_vertices} vertices, {mesh.n_faces} faces; parameterization: {how}"
+        + (f" ({t_param:.2f} s)" if t_param else "")
+    )
     if pm is None:
         return
     V, F, S = pm.vertices, pm.faces, np.asarray(pm.vertex_attrs["sphere"])
@@ -95,13 +101,17 @@ def bench(name: str, mesh: Mesh, quick: bool) -> None:
     t = time.perf_counter()
     UNIFORM.run(pm, level=6)
     t_filter = time.perf_counter() - t
-    print(f"uniform level 6 (81920 faces): locator build {t_loc:.3f} s + remesh {t_core:.3f} s = "
-          f"{t_loc + t_core:.3f} s (goal <= 0.3 s); filter incl. validation {t_filter:.3f} s")
+    print(
+        f"uniform level 6 (81920 faces): locator build {t_loc:.3f} s + remesh {t_core:.3f} s = "
+        f"{t_loc + t_core:.3f} s (goal <= 0.3 s); filter incl. validation {t_filter:.3f} s"
+    )
     t = time.perf_counter()
     _, rep = ADAPTIVE.run(pm, error="0.5%")
     t_ad = time.perf_counter() - t
-    print(f"adaptive 0.5%: {rep['faces']} faces, measured Hausdorff {rep['hausdorff_pct']:.3f}% "
-          f"(met: {rep['error_met']}), filter {t_ad:.2f} s (goal <= 3 s, incl. Hausdorff + validation)")
+    print(
+        f"adaptive 0.5%: {rep['faces']} faces, measured Hausdorff {rep['hausdorff_pct']:.3f}% "
+        f"(met: {rep['error_met']}), filter {t_ad:.2f} s (goal <= 3 s, incl. Hausdorff + validation)"
+    )
     # Uniform levels measured once each.
     max_uniform = 6 if quick else 7
     uni = []
@@ -109,8 +119,10 @@ def bench(name: str, mesh: Mesh, quick: bool) -> None:
         r = remesh_uniform(V, F, sphere=S, level=k, locator=loc)
         h = hausdorff(V, F, r["vertices"], r["faces"], samples=100_000)["hausdorff"]
         uni.append((k, len(r["faces"]), 100 * h / diag))
-    print(f"{'eps %':>6} | {'adaptive faces':>14} {'H %':>7} {'dev %':>7} {'vrfy':>4} {'s':>6} | "
-          f"{'uniform level':>13} {'faces':>8} {'H %':>7}")
+    print(
+        f"{'eps %':>6} | {'adaptive faces':>14} {'H %':>7} {'dev %':>7} {'vrfy':>4} {'s':>6} | "
+        f"{'uniform level':>13} {'faces':>8} {'H %':>7}"
+    )
     for pct in EPS_PCT:
         eps = pct / 100 * diag
         t = time.perf_counter()
@@ -119,8 +131,9 @@ def bench(name: str, mesh: Mesh, quick: bool) -> None:
         hp = 100 * r.hausdorff["hausdorff"] / diag
         ok = next((u for u in uni if u[2] <= pct), None)
         us = f"{ok[0]:>13} {ok[1]:>8} {ok[2]:>7.3f}" if ok else f"{'>' + str(max_uniform):>13} {'-':>8} {'-':>7}"
-        print(f"{pct:>6.2f} | {len(r.faces):>14} {hp:>7.3f} {100 * r.deviation / diag:>7.3f} "
-              f"{r.verify_rounds:>4} {dt:>6.2f} | {us}")
+        print(
+            f"{pct:>6.2f} | {len(r.faces):>14} {hp:>7.3f} {100 * r.deviation / diag:>7.3f} {r.verify_rounds:>4} {dt:>6.2f} | {us}"
+        )
 
 
 def main() -> None:

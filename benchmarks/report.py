@@ -32,8 +32,14 @@ def _run(tree: Path, args: list[str]) -> tuple[float, float]:
     env = dict(os.environ, PYTHONPATH=str(tree))
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t = time.perf_counter()
-    subprocess.run([sys.executable, "-m", "toolkit.app.cli", *args], cwd=tree, env=env, check=True,
-                   stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    subprocess.run(
+        [sys.executable, "-m", "toolkit.app.cli", *args],
+        cwd=tree,
+        env=env,
+        check=True,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     wall = time.perf_counter() - t
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     return wall, (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
@@ -71,8 +77,15 @@ def main() -> None:
         _run(TREE, ["param", str(mesh), "-o", str(sphere)])
         commands = {
             "report": lambda name: ["report", str(mesh), "-o", str(out / f"report_{name}"), "--force"],
-            "gim --sphere (0.5%)": lambda name: ["gim", str(mesh), "--sphere", str(sphere), "-o",
-                                                 str(out / f"{name}.exr"), "--force"],
+            "gim --sphere (0.5%)": lambda name: [
+                "gim",
+                str(mesh),
+                "--sphere",
+                str(sphere),
+                "-o",
+                str(out / f"{name}.exr"),
+                "--force",
+            ],
             "--help": lambda name: ["--help"],
         }
         best: dict[tuple[str, str], tuple[float, float]] = {}
@@ -85,8 +98,11 @@ def main() -> None:
                         best[key] = (wall, cpu)
         targets = {"report": 8.0, "gim --sphere (0.5%)": 2.0, "--help": 0.3}
         print(f"{mesh.name}; load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores; best of {args.repeat}")
-        print(f"{'command':<22} {'this wall / CPU s':>18} " + (f"{'baseline wall / CPU s':>22} {'CPU ratio':>9} "
-                                                                if args.baseline else "") + " target")
+        print(
+            f"{'command':<22} {'this wall / CPU s':>18} "
+            + (f"{'baseline wall / CPU s':>22} {'CPU ratio':>9} " if args.baseline else "")
+            + " target"
+        )
         for cmd in commands:
             w, c = best[(cmd, "this")]
             row = f"{cmd:<22} {w:8.2f} / {c:6.2f} "
@@ -95,8 +111,12 @@ def main() -> None:
                 row += f"{bw:11.2f} / {bc:7.2f} {c / bc:9.2f} "
             print(row + f" <= {targets[cmd]:g} s: " + ("OK" if w <= targets[cmd] else "MISSED"))
         if args.baseline:
-            print("report:", _pngs_identical(out / "report_this", out / "report_baseline"),
-                  "; gim:", _exr_identical(out / "this.exr", out / "baseline.exr"))
+            print(
+                "report:",
+                _pngs_identical(out / "report_this", out / "report_baseline"),
+                "; gim:",
+                _exr_identical(out / "this.exr", out / "baseline.exr"),
+            )
 
 
 if __name__ == "__main__":

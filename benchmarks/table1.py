@@ -82,8 +82,9 @@ def _run(mesh, method: str, params: dict) -> dict:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--meshes", default="nathanbert__skull,jiexunxu__gargoyle,matthew__bunny",
-                    help="'all' or comma-separated name parts")
+    ap.add_argument(
+        "--meshes", default="nathanbert__skull,jiexunxu__gargoyle,matthew__bunny", help="'all' or comma-separated name parts"
+    )
     ap.add_argument("--methods", default="paper,symmetry", help="comma-separated: " + ", ".join(OUR_METHODS))
     ap.add_argument("--saba-seconds", type=float, default=None, help="saba_embedding max_seconds")
     args = ap.parse_args(argv)
@@ -98,8 +99,10 @@ def main(argv: list[str] | None = None) -> int:
         cells = ", ".join(f"{m} {a:.2f}/{b:.2f}/{s:.1f}" for m, (a, b, s) in rows.items())
         print(f"  {model:9s} {tris:7d}  {cells}")
     print()
-    head = f"{'mesh':24s} {'faces':>7s} {'method':9s} {'angle':>7s} {'area':>7s} {'L2':>9s} {'flips':>6s} " \
-           f"{'seconds':>8s}  {'paper angle/area':>16s}"
+    head = (
+        f"{'mesh':24s} {'faces':>7s} {'method':9s} {'angle':>7s} {'area':>7s} {'L2':>9s} {'flips':>6s} "
+        f"{'seconds':>8s}  {'paper angle/area':>16s}"
+    )
     print(head)
     print("-" * len(head))
     checks = []
@@ -111,9 +114,11 @@ def main(argv: list[str] | None = None) -> int:
             r = _run(mesh, method, params)
             ref = paper.get(OUR_METHODS[method][2] or "")
             ref_txt = f"{ref[0]:.2f}/{ref[1]:.2f}" if ref else ""
-            line = (f"{path.stem:24s} {len(mesh.faces):7d} {method:9s} {_cell(r['angle'], '{:.3f}'):>7s} "
-                    f"{_cell(r['area'], '{:.3f}'):>7s} {_cell(r['stretch_l2'], '{:.2f}'):>9s} "
-                    f"{_cell(r['flips'], '{:d}'):>6s} {_cell(r['seconds'], '{:.2f}'):>8s}  {ref_txt:>16s}")
+            line = (
+                f"{path.stem:24s} {len(mesh.faces):7d} {method:9s} {_cell(r['angle'], '{:.3f}'):>7s} "
+                f"{_cell(r['area'], '{:.3f}'):>7s} {_cell(r['stretch_l2'], '{:.2f}'):>9s} "
+                f"{_cell(r['flips'], '{:d}'):>6s} {_cell(r['seconds'], '{:.2f}'):>8s}  {ref_txt:>16s}"
+            )
             if r["error"]:
                 line += f"  {r['error']}"
             print(line, flush=True)
@@ -128,8 +133,10 @@ def main(argv: list[str] | None = None) -> int:
                 continue
             da, dr = r["angle"] - ref[0], r["area"] - ref[1]
             ok = r["flips"] == 0 and abs(da) <= TOLERANCE and abs(dr) <= TOLERANCE
-            print(f"  {model:9s} ({stem}): angle {r['angle']:.3f} ({da:+.3f}), area {r['area']:.3f} ({dr:+.3f}), "
-                  f"{r['flips']} flips: {'met' if ok else 'not met'}")
+            print(
+                f"  {model:9s} ({stem}): angle {r['angle']:.3f} ({da:+.3f}), area {r['area']:.3f} ({dr:+.3f}), "
+                f"{r['flips']} flips: {'met' if ok else 'not met'}"
+            )
     return 0
 
 

@@ -45,8 +45,10 @@ def main(out: str) -> int:
     print("check:", "ok" if report["ok"] else report["problems"])
 
     s = symsphere.parameterize(mesh)  # balance: 0 conformal ... 1 area-preserving
-    print(f"parameterize: {s.sphere.shape[0]} vertices on the sphere, {s.measures['flips']} flips, "
-          f"angle {s.measures['angle']:.3f}, area {s.measures['area']:.3f}")
+    print(
+        f"parameterize: {s.sphere.shape[0]} vertices on the sphere, {s.measures['flips']} flips, "
+        f"angle {s.measures['angle']:.3f}, area {s.measures['area']:.3f}"
+    )
     s.save(os.path.join(out, "spot_sphere.ply"))  # what `symsphere param` writes
 
     r = s.remesh(level=4)  # a trimesh for a trimesh

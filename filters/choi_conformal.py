@@ -69,7 +69,7 @@ def _beltrami(P: NDArray[np.float64], F: NDArray[np.int64], X: NDArray[np.float6
         E = (du * du).sum(1)
         G = (dv * dv).sum(1)
         Fm = (du * dv).sum(1)
-        mu = (E - G + 2j * Fm) / (E + G + 2 * np.sqrt(np.maximum(E * G - Fm ** 2, 0.0)))
+        mu = (E - G + 2j * Fm) / (E + G + 2 * np.sqrt(np.maximum(E * G - Fm**2, 0.0)))
     # degenerate plane or surface triangles: no correction there; keep |mu| < 1 (a homeomorphism)
     mu = np.where(np.isfinite(mu), mu, 0.0)
     r = np.abs(mu)
@@ -161,8 +161,10 @@ def choi_conformal(
         try:
             S, big = puncture_map(V, F, weights="uniform")
         except RuntimeError as exc:
-            raise FilterRuntimeError(f"choi_conformal: the cotangent solve failed ({fallback}) and so did "
-                                     f"the Tutte fallback ({' '.join(str(exc).split())})") from None
+            raise FilterRuntimeError(
+                f"choi_conformal: the cotangent solve failed ({fallback}) and so did "
+                f"the Tutte fallback ({' '.join(str(exc).split())})"
+            ) from None
     try:
         if south_step:
             order = np.argsort(S[:, 2])
@@ -170,7 +172,7 @@ def choi_conformal(
             P = S[:, :2] / (1.0 + S[:, 2])[:, None]
             mu = _beltrami(P, F, V)
             for k in (fixnum, 5 * fixnum):
-                fixed = order[:min(len(V), k)]
+                fixed = order[: min(len(V), k)]
                 Q = _linear_beltrami_solver(P, F, mu, fixed, P[fixed])
                 if np.isfinite(Q).all():
                     P = Q
@@ -179,8 +181,9 @@ def choi_conformal(
             r2 = np.abs(z) ** 2
             S = np.column_stack([2 * z.real, 2 * z.imag, 1.0 - r2]) / (1.0 + r2)[:, None]
     except RuntimeError as exc:  # SuperLU: singular factor of the Beltrami system
-        raise FilterRuntimeError("choi_conformal: the south-pole Beltrami solve failed "
-                                 f"({' '.join(str(exc).split())}); degenerate triangles?") from None
+        raise FilterRuntimeError(
+            f"choi_conformal: the south-pole Beltrami solve failed ({' '.join(str(exc).split())}); degenerate triangles?"
+        ) from None
     if not np.isfinite(S).all():
         raise FilterRuntimeError("choi_conformal: the conformal map is not finite (degenerate triangles?)")
     S = unit(S)
@@ -200,10 +203,18 @@ def choi_conformal(
         S = unit(S)
     flips = int(flipped_faces(S, F).sum())
     if flips and not allow_flips:
-        raise FilterRuntimeError(f"choi_conformal: {flips} faces stay folded after the local repair "
-                                 "(allow_flips = true returns the map anyway)")
-    return S, {"removed_face": big, "flips_unrepaired": flips0, "repaired": repaired, "flips": flips,
-               "before_mobius": before, "mobius": mob, "fallback": fallback}
+        raise FilterRuntimeError(
+            f"choi_conformal: {flips} faces stay folded after the local repair (allow_flips = true returns the map anyway)"
+        )
+    return S, {
+        "removed_face": big,
+        "flips_unrepaired": flips0,
+        "repaired": repaired,
+        "flips": flips,
+        "before_mobius": before,
+        "mobius": mob,
+        "fallback": fallback,
+    }
 
 
 FILTER = FilterSpec(
@@ -216,8 +227,11 @@ FILTER = FilterSpec(
         Bool("mobius", default=True, doc="Finish with the area-minimising Möbius normalisation (keeps angles)."),
         Bool("repair", default=True, doc="Untangle the few faces the cotangent solve folds (report counts them)."),
         Int("mobius_evaluations", default=120, min=1, max=10_000, doc="Energy evaluations of the Möbius search."),
-        Bool("allow_flips", default=False,
-             doc="Return a map with faces the repair could not untangle (its report counts them) instead of failing."),
+        Bool(
+            "allow_flips",
+            default=False,
+            doc="Return a map with faces the repair could not untangle (its report counts them) instead of failing.",
+        ),
     ),
     produces=("sphere",),
     report=("removed_face", "flips_unrepaired", "repaired", "flips", "before_mobius", "mobius", "fallback"),
@@ -235,6 +249,13 @@ FILTER = FilterSpec(
 
 @FILTER.apply
 def _apply(mesh, p, progress):
-    S, rep = choi_conformal(mesh.vertices, mesh.faces, south_step=p.south_step, mobius=p.mobius, repair=p.repair,
-                            mobius_evaluations=p.mobius_evaluations, allow_flips=p.allow_flips)
+    S, rep = choi_conformal(
+        mesh.vertices,
+        mesh.faces,
+        south_step=p.south_step,
+        mobius=p.mobius,
+        repair=p.repair,
+        mobius_evaluations=p.mobius_evaluations,
+        allow_flips=p.allow_flips,
+    )
     return mesh.with_attrs(vertex={"sphere": S}), rep

@@ -161,8 +161,15 @@ def conformal_refine(
         rounds += 1
         if change < tol:
             break
-    return {"sphere": S, "rounds": rounds, "change": change, "converged": rounds > 0 and change < tol,
-            "stopped_early": stopped, "repaired": repaired, "flips": int(flipped_faces(S, F).sum())}
+    return {
+        "sphere": S,
+        "rounds": rounds,
+        "change": change,
+        "converged": rounds > 0 and change < tol,
+        "stopped_early": stopped,
+        "repaired": repaired,
+        "flips": int(flipped_faces(S, F).sum()),
+    }
 
 
 FILTER = FilterSpec(
@@ -172,10 +179,20 @@ FILTER = FilterSpec(
     summary="Conformal refinement: alternating cotangent-harmonic re-solves in two stereographic charts.",
     params=(
         Int("iterations", default=3, min=0, max=100, doc="Most rounds (one north and one south re-solve each)."),
-        Float("overlap", default=0.6, min=0.0, max=0.99,
-              doc="Both caps re-solve the band -overlap < z < overlap of the input map (height on the unit sphere)."),
-        Float("tol", default=1e-3, min=0.0, max=1.0,
-              doc="Stop when no vertex moved more than this in a round (chord length on the unit sphere)."),
+        Float(
+            "overlap",
+            default=0.6,
+            min=0.0,
+            max=0.99,
+            doc="Both caps re-solve the band -overlap < z < overlap of the input map (height on the unit sphere).",
+        ),
+        Float(
+            "tol",
+            default=1e-3,
+            min=0.0,
+            max=1.0,
+            doc="Stop when no vertex moved more than this in a round (chord length on the unit sphere).",
+        ),
     ),
     requires=("sphere",),
     produces=("sphere",),
@@ -194,7 +211,8 @@ FILTER = FilterSpec(
 
 @FILTER.apply
 def _apply(mesh, p, progress):
-    r = conformal_refine(mesh.vertices, mesh.faces, sphere=mesh.vertex_attrs["sphere"], iterations=p.iterations,
-                         overlap=p.overlap, tol=p.tol)
+    r = conformal_refine(
+        mesh.vertices, mesh.faces, sphere=mesh.vertex_attrs["sphere"], iterations=p.iterations, overlap=p.overlap, tol=p.tol
+    )
     out = mesh.with_attrs(vertex={"sphere": r["sphere"]})
     return out, {k: r[k] for k in FILTER.report}

@@ -137,7 +137,6 @@ def _valid_size_or_raise(name: str, n: int) -> None:
         raise ValueError(f"`{name}` must be 2^k + 1 (3, 5, 9, ..., 1025, ...), got {n}")
 
 
-
 def geometry_image(
     vertices: NDArray[np.float64],
     faces: NDArray[np.int64],
@@ -259,8 +258,9 @@ def geometry_image(
         check_image_memory(n, samples, equalize_size if equalize != "off" else 0)
         if progress is not None:  # the share of candidate sizes reached; a search that meets the bound ends early
             progress(0.9 * k / len(sizes), f"size {n}x{n}")
-        raw, channels = sample(V, F, S, size=n, mapping=mapping, normals=normals, attributes=attributes,
-                               locator=locator, warp=warp)
+        raw, channels = sample(
+            V, F, S, size=n, mapping=mapping, normals=normals, attributes=attributes, locator=locator, warp=warp
+        )
         stored = None
         if frame is None:
             image = raw.astype(dtype).astype(np.float32)  # what is stored
@@ -274,8 +274,7 @@ def geometry_image(
         # A size below the largest is rejected as soon as part of the measurement exceeds the
         # bound, cheapest part first (the input's vertices' distance to the rebuilt surface).
         stop = error if error is not None and n != sizes[-1] else None
-        measured = measure(reference, SampledSurface(v_rec, f_rec, samples=samples, seed=seed + 1),
-                           stop_above=stop)
+        measured = measure(reference, SampledSurface(v_rec, f_rec, samples=samples, seed=seed + 1), stop_above=stop)
         if measured.get("stopped"):
             entry.update(vertex_bound=measured["vertex_bound"], lower_bound=measured["lower_bound"])
             tried.append(entry)
@@ -292,11 +291,24 @@ def geometry_image(
     sphere_out = None if warp is None else warp.points(n)
     if sphere_out is not None and diagonal != "fixed" and flipped_faces(sphere_out, f_rec).any():
         sphere_out = None
-    return GeometryImage(image=image, channels=channels, size=n, vertices=v_rec, faces=f_rec,
-                         vertex_node=vertex_node, measured=measured, psnr=psnr, error_met=met, tried=tried,
-                         equalize=warp_info, sphere=sphere_out, diagonal=diagonal,
-                         sphere_source="octahedral" if sphere_out is None else "warped",
-                         position_frame=frame, stored_positions=stored)
+    return GeometryImage(
+        image=image,
+        channels=channels,
+        size=n,
+        vertices=v_rec,
+        faces=f_rec,
+        vertex_node=vertex_node,
+        measured=measured,
+        psnr=psnr,
+        error_met=met,
+        tried=tried,
+        equalize=warp_info,
+        sphere=sphere_out,
+        diagonal=diagonal,
+        sphere_source="octahedral" if sphere_out is None else "warped",
+        position_frame=frame,
+        stored_positions=stored,
+    )
 
 
 def _warp(V, F, locator, mode: str, size: int, sweeps: int):
@@ -324,48 +336,119 @@ def _size_or_zero(n: int) -> bool:
 
 
 FILTER = FilterSpec(
-    id="geometry_image", version=1, category="geometry_image",
+    id="geometry_image",
+    version=1,
+    category="geometry_image",
     summary="Octahedral geometry image (positions, normals, colours) with error-bound size control and EXR export.",
     params=(
-        Int("size", default=0, min=0, max=8193, rule=_size_or_zero, rule_doc=f"{SIZES}, or 0 to choose by error",
+        Int(
+            "size",
+            default=0,
+            min=0,
+            max=8193,
+            rule=_size_or_zero,
+            rule_doc=f"{SIZES}, or 0 to choose by error",
             doc="Image size 2^k + 1 (3, 5, 9, ..., 8193, within the memory budget); "
-                "0 = the smallest size whose rebuilt mesh is within `error`."),
-        Length("error", default=DEFAULT_ERROR, relative_to="bbox_diagonal", min=0, max=Pct(100),
-               doc="Bound on the measured two-sided Hausdorff distance between input and rebuilt mesh: "
-                   "mesh units, or percent of the input bounding-box diagonal."),
-        Choice("diagonal", default="shorter", choices=DIAGONALS,
-               doc="How the rebuilt mesh splits each image cell: 'shorter' (the shorter 3D diagonal, recomputed "
-                   "from the pixels; recorded as symsphere:diagonal in the EXR) or 'fixed' (parallel to the "
-                   "octahedron edge of its quadrant, the pattern of images without that key)."),
-        Choice("octahedral_map", default="equal_area", choices=MAPS,
-               doc="Octahedron to sphere map: equal_area (Clarberg; every pixel covers the same sphere area) "
-                   "or radial (central projection)."),
-        Int("max_size", default=1025, min=3, max=8193, rule=is_valid_size, rule_doc=SIZES,
-            doc="Largest size tried when size = 0 (2^k + 1)."),
-        Path("path", default="", allow_empty=True, extensions=(".exr",),
-             doc="EXR file to write (atomically); \"\" = do not write a file."),
-        Choice("pixel_type", default="float", choices=("float", "half"),
-               doc="EXR pixel type; the error is measured on the values as stored."),
-        Choice("compression", default="zip", choices=("zip", "zips", "zstd", "piz", "none"),
-               doc="Lossless EXR compression: zip (zlib per 16 scanlines, level 1; fastest that every reader opens), "
-                   "zips (per scanline), zstd (much smaller, about as fast; needs OpenEXR 3.5+ to read), "
-                   "piz (wavelet) or none."),
+            "0 = the smallest size whose rebuilt mesh is within `error`.",
+        ),
+        Length(
+            "error",
+            default=DEFAULT_ERROR,
+            relative_to="bbox_diagonal",
+            min=0,
+            max=Pct(100),
+            doc="Bound on the measured two-sided Hausdorff distance between input and rebuilt mesh: "
+            "mesh units, or percent of the input bounding-box diagonal.",
+        ),
+        Choice(
+            "diagonal",
+            default="shorter",
+            choices=DIAGONALS,
+            doc="How the rebuilt mesh splits each image cell: 'shorter' (the shorter 3D diagonal, recomputed "
+            "from the pixels; recorded as symsphere:diagonal in the EXR) or 'fixed' (parallel to the "
+            "octahedron edge of its quadrant, the pattern of images without that key).",
+        ),
+        Choice(
+            "octahedral_map",
+            default="equal_area",
+            choices=MAPS,
+            doc="Octahedron to sphere map: equal_area (Clarberg; every pixel covers the same sphere area) "
+            "or radial (central projection).",
+        ),
+        Int(
+            "max_size",
+            default=1025,
+            min=3,
+            max=8193,
+            rule=is_valid_size,
+            rule_doc=SIZES,
+            doc="Largest size tried when size = 0 (2^k + 1).",
+        ),
+        Path(
+            "path",
+            default="",
+            allow_empty=True,
+            extensions=(".exr",),
+            doc='EXR file to write (atomically); "" = do not write a file.',
+        ),
+        Choice(
+            "pixel_type",
+            default="float",
+            choices=("float", "half"),
+            doc="EXR pixel type; the error is measured on the values as stored.",
+        ),
+        Choice(
+            "compression",
+            default="zip",
+            choices=("zip", "zips", "zstd", "piz", "none"),
+            doc="Lossless EXR compression: zip (zlib per 16 scanlines, level 1; fastest that every reader opens), "
+            "zips (per scanline), zstd (much smaller, about as fast; needs OpenEXR 3.5+ to read), "
+            "piz (wavelet) or none.",
+        ),
         Bool("include_color", default=True, doc="Also sample the vertex attribute `color` when the input has it."),
         Bool("force", default=False, doc="Replace an existing EXR file at `path`."),
-        Choice("equalize", default="auto", choices=EQUALIZE,
-               doc="Warp the sample grid so that its coarse triangles cover nearly equal surface areas "
-                   "(more samples where the parameterization squeezes the surface; flip-free, border folds kept): "
-                   "auto = when the unwarped coarse triangles' areas vary (coefficient of variation > 0.33), on, off."),
-        Int("equalize_size", default=129, min=3, max=1025, rule=is_valid_size, rule_doc=SIZES,
-            doc="Size 2^k + 1 of the coarse grid the warp moves (relaxed coarse to fine from 9)."),
+        Choice(
+            "equalize",
+            default="auto",
+            choices=EQUALIZE,
+            doc="Warp the sample grid so that its coarse triangles cover nearly equal surface areas "
+            "(more samples where the parameterization squeezes the surface; flip-free, border folds kept): "
+            "auto = when the unwarped coarse triangles' areas vary (coefficient of variation > 0.33), on, off.",
+        ),
+        Int(
+            "equalize_size",
+            default=129,
+            min=3,
+            max=1025,
+            rule=is_valid_size,
+            rule_doc=SIZES,
+            doc="Size 2^k + 1 of the coarse grid the warp moves (relaxed coarse to fine from 9).",
+        ),
         Int("equalize_sweeps", default=15, min=1, max=1000, doc="Relaxation sweeps per coarse level."),
-        Int("samples", default=100_000, min=0, max=10_000_000,
-            doc="Area-uniform samples per mesh for the Hausdorff measurement (plus all vertices and edge midpoints)."),
+        Int(
+            "samples",
+            default=100_000,
+            min=0,
+            max=10_000_000,
+            doc="Area-uniform samples per mesh for the Hausdorff measurement (plus all vertices and edge midpoints).",
+        ),
     ),
     requires=("sphere",),
     produces=("sphere", "normal", "geometry_image"),
-    report=("size", "n_vertices", "n_faces", "error", "error_pct", "error_bound", "error_met", "rms", "psnr",
-            "tried_sizes", "equalize", "path"),
+    report=(
+        "size",
+        "n_vertices",
+        "n_faces",
+        "error",
+        "error_pct",
+        "error_bound",
+        "error_met",
+        "rms",
+        "psnr",
+        "tried_sizes",
+        "equalize",
+        "path",
+    ),
     references=(
         "E. Praun, H. Hoppe, Spherical parametrization and remeshing, ACM SIGGRAPH 2003, doi:10.1145/1201775.882276",
         "X. Gu, S. J. Gortler, H. Hoppe, Geometry images, ACM SIGGRAPH 2002, doi:10.1145/566654.566589",
@@ -376,9 +459,9 @@ FILTER = FilterSpec(
     carries_attributes=False,
     writes=("path",),
     description="The output is the mesh rebuilt from the image; the image is in meta['geometry_image'] "
-                "(array (n, n, C) float32, channels P.X P.Y P.Z N.X N.Y N.Z [color.R color.G color.B]).",
+    "(array (n, n, C) float32, channels P.X P.Y P.Z N.X N.Y N.Z [color.R color.G color.B]).",
     example='[[node]]\nid = "gim"\ntype = "geometry_image"\ninputs = ["param"]\n'
-            'params = { error = "0.5%", path = "out/bunny.exr" }',
+    'params = { error = "0.5%", path = "out/bunny.exr" }',
 )
 
 
@@ -395,20 +478,37 @@ def _apply(mesh, p, progress):
         attributes["color"] = mesh.vertex_attrs["color"]
     normals = mesh.vertex_attrs["normal"] if "normal" in mesh.vertex_attrs else None
     progress(0.0, "sampling")
-    gim = geometry_image(mesh.vertices, mesh.faces, sphere, size=p.size,
-                         error=p.error if p.error > 0 else None, mapping=p.octahedral_map,
-                         max_size=p.max_size, normals=normals, attributes=attributes,
-                         pixel_type=p.pixel_type, samples=p.samples, equalize=p.equalize,
-                         equalize_size=p.equalize_size, equalize_sweeps=p.equalize_sweeps, diagonal=p.diagonal,
-                         progress=progress)
+    gim = geometry_image(
+        mesh.vertices,
+        mesh.faces,
+        sphere,
+        size=p.size,
+        error=p.error if p.error > 0 else None,
+        mapping=p.octahedral_map,
+        max_size=p.max_size,
+        normals=normals,
+        attributes=attributes,
+        pixel_type=p.pixel_type,
+        samples=p.samples,
+        equalize=p.equalize,
+        equalize_size=p.equalize_size,
+        equalize_sweeps=p.equalize_sweeps,
+        diagonal=p.diagonal,
+        progress=progress,
+    )
     bbox_diagonal = mesh.bbox_diagonal
     measured = dict(gim.measured)
     error_info = {
         "hausdorff": measured["hausdorff"],
         "hausdorff_pct": 100.0 * measured["hausdorff"] / bbox_diagonal if bbox_diagonal > 0 else 0.0,
-        "max_ab": measured["max_ab"], "max_ba": measured["max_ba"],
-        "mean": measured["mean"], "rms": measured["rms"], "psnr": gim.psnr,
-        "bound": p.error, "met": gim.error_met, "samples": p.samples,
+        "max_ab": measured["max_ab"],
+        "max_ba": measured["max_ba"],
+        "mean": measured["mean"],
+        "rms": measured["rms"],
+        "psnr": gim.psnr,
+        "bound": p.error,
+        "met": gim.error_met,
+        "samples": p.samples,
     }
     lo, hi = mesh.bbox
     header = {
@@ -434,14 +534,22 @@ def _apply(mesh, p, progress):
     if p.path:
         progress(0.9, "writing EXR")
         record["path"] = write_geometry_image(p.path, record, force=p.force)
-    out = mesh_from_image(gim.image, gim.channels, mapping=p.octahedral_map, meta=meta, sphere=gim.sphere,
-                          diagonal=gim.diagonal)
+    out = mesh_from_image(gim.image, gim.channels, mapping=p.octahedral_map, meta=meta, sphere=gim.sphere, diagonal=gim.diagonal)
     path = record["path"]
     report = {
-        "size": gim.size, "n_vertices": out.n_vertices, "n_faces": out.n_faces,
-        "error": measured["hausdorff"], "error_pct": error_info["hausdorff_pct"],
-        "error_bound": p.error, "error_met": gim.error_met, "rms": measured["rms"], "psnr": gim.psnr,
-        "tried_sizes": [t["size"] for t in gim.tried], "equalize": gim.equalize, "path": path,
-        "diagonal": gim.diagonal, "sphere": gim.sphere_source,
+        "size": gim.size,
+        "n_vertices": out.n_vertices,
+        "n_faces": out.n_faces,
+        "error": measured["hausdorff"],
+        "error_pct": error_info["hausdorff_pct"],
+        "error_bound": p.error,
+        "error_met": gim.error_met,
+        "rms": measured["rms"],
+        "psnr": gim.psnr,
+        "tried_sizes": [t["size"] for t in gim.tried],
+        "equalize": gim.equalize,
+        "path": path,
+        "diagonal": gim.diagonal,
+        "sphere": gim.sphere_source,
     }
     return out, report

@@ -69,20 +69,21 @@ def geometry_image_read(path: str):
     stored = None
     if "position_scale" in header:  # half images store positions relative to the bbox
         stored = array[:, :, p_idx].astype(np.float16)
-        array[:, :, p_idx] = decode_positions(stored, _vector(path, header, "position_offset"),
-                                              float(header["position_scale"]))
+        array[:, :, p_idx] = decode_positions(stored, _vector(path, header, "position_offset"), float(header["position_scale"]))
     positions = array[:, :, p_idx]
     if not (positions.max(axis=(0, 1)) > positions.min(axis=(0, 1))).any():
-        raise MeshIOError(f"{path}: all {h * w} pixels hold the same position: the rebuilt mesh would be a point "
-                          "(not a geometry image)")
+        raise MeshIOError(
+            f"{path}: all {h * w} pixels hold the same position: the rebuilt mesh would be a point (not a geometry image)"
+        )
     meta = {"source": str(path), "geometry_image": {"array": array, "channels": channels, **header}}
     if stored is not None:
         meta["geometry_image"]["stored_positions"] = stored
     mesh = mesh_from_image(array, channels, mapping=mapping, meta=meta, diagonal=diagonal)
-    flat = mesh.face_areas <= DEGENERATE_AREA * mesh.bbox_diagonal ** 2
+    flat = mesh.face_areas <= DEGENERATE_AREA * mesh.bbox_diagonal**2
     if flat.all():
-        raise MeshIOError(f"{path}: all {len(flat)} rebuilt faces have zero area (the positions lie on a line): "
-                          "not a geometry image")
+        raise MeshIOError(
+            f"{path}: all {len(flat)} rebuilt faces have zero area (the positions lie on a line): not a geometry image"
+        )
     return mesh
 
 
@@ -94,21 +95,25 @@ def _vector(path: str, header: dict, key: str) -> np.ndarray:
     except (TypeError, ValueError):
         value, scale = np.zeros(0), float("nan")
     if value.shape != (3,) or not np.isfinite(value).all() or not (np.isfinite(scale) and scale > 0):
-        raise MeshIOError(f"{path}: header {key} = {header.get(key)!r}, position_scale = "
-                          f"{header.get('position_scale')!r}: must be three finite numbers and a positive one")
+        raise MeshIOError(
+            f"{path}: header {key} = {header.get(key)!r}, position_scale = "
+            f"{header.get('position_scale')!r}: must be three finite numbers and a positive one"
+        )
     return value
 
 
 FILTER = FilterSpec(
-    id="geometry_image_read", version=1, category="io",
+    id="geometry_image_read",
+    version=1,
+    category="io",
     summary="Read an octahedral geometry image (EXR) and rebuild its closed genus-0 mesh.",
     inputs=(),
-    params=(Path("path", default="mesh.exr", must_exist=True,
-                 doc="EXR file written by geometry_image; relative to the graph file."),),
+    params=(
+        Path("path", default="mesh.exr", must_exist=True, doc="EXR file written by geometry_image; relative to the graph file."),
+    ),
     produces=("sphere", "geometry_image"),
     report=("size", "n_vertices", "n_faces", "channels", "octahedral_map", "error"),
-    references=("E. Praun, H. Hoppe, Spherical parametrization and remeshing, ACM SIGGRAPH 2003, "
-                "doi:10.1145/1201775.882276",),
+    references=("E. Praun, H. Hoppe, Spherical parametrization and remeshing, ACM SIGGRAPH 2003, doi:10.1145/1201775.882276",),
     carries_attributes=False,
     description="Channels are reordered by the symsphere:channels header (EXR stores them sorted by name).",
     example='[[node]]\nid = "gim"\ntype = "geometry_image_read"\nparams = { path = "out/bunny.exr" }',
@@ -120,7 +125,10 @@ def _apply(p, progress):
     mesh = geometry_image_read(p.path)
     info = mesh.meta["geometry_image"]
     return mesh, {
-        "size": int(info["array"].shape[0]), "n_vertices": mesh.n_vertices, "n_faces": mesh.n_faces,
-        "channels": list(info["channels"]), "octahedral_map": info.get("octahedral_map", "equal_area"),
+        "size": int(info["array"].shape[0]),
+        "n_vertices": mesh.n_vertices,
+        "n_faces": mesh.n_faces,
+        "channels": list(info["channels"]),
+        "octahedral_map": info.get("octahedral_map", "equal_area"),
         "error": info.get("error"),
     }

@@ -15,19 +15,21 @@ from toolkit.registry import FilterSpec
 __all__ = ["FILTER"]
 
 FILTER = FilterSpec(
-    id="geometry_image_write", version=1, category="io",
+    id="geometry_image_write",
+    version=1,
+    category="io",
     summary="Write the geometry image of a geometry_image output to an EXR file (temp file, then rename).",
     params=(
         Path("path", default="out.exr", extensions=(".exr",), doc="EXR file to write; relative to the graph file."),
         Bool("force", default=False, doc="Replace an existing file."),
     ),
     requires=("geometry_image",),
-    sink=True, writes=("path",), report=("path", "size"),
-    references=("E. Praun, H. Hoppe, Spherical parametrization and remeshing, ACM SIGGRAPH 2003, "
-                "doi:10.1145/1201775.882276",),
+    sink=True,
+    writes=("path",),
+    report=("path", "size"),
+    references=("E. Praun, H. Hoppe, Spherical parametrization and remeshing, ACM SIGGRAPH 2003, doi:10.1145/1201775.882276",),
     description=__doc__,
-    example='[[node]]\nid = "exr"\ntype = "geometry_image_write"\ninputs = ["gim"]\n'
-            'params = { path = "out/bunny.exr" }',
+    example='[[node]]\nid = "exr"\ntype = "geometry_image_write"\ninputs = ["gim"]\nparams = { path = "out/bunny.exr" }',
 )
 
 

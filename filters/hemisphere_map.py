@@ -105,9 +105,17 @@ def hemisphere_map(
         uv = stereo_project(S, south)
     else:
         remaining = 0
-    return {"disk_uv": uv, "sphere": S, "south": south, "seam_angles": theta, "seam_loop": loop,
-            "flips": remaining, "flips_lifted": flips_lifted, "disk_flips": int(_disk_flips(uv, F, half)),
-            "system": system}
+    return {
+        "disk_uv": uv,
+        "sphere": S,
+        "south": south,
+        "seam_angles": theta,
+        "seam_loop": loop,
+        "flips": remaining,
+        "flips_lifted": flips_lifted,
+        "disk_flips": int(_disk_flips(uv, F, half)),
+        "system": system,
+    }
 
 
 def _disk_flips(uv, F, half):
@@ -135,9 +143,11 @@ FILTER = FilterSpec(
 
 @FILTER.apply
 def _apply(mesh, p, progress):
-    r = hemisphere_map(mesh.vertices, mesh.faces, face_half=mesh.face_attrs["half"],
-                       seam_loop=np.asarray(mesh.meta["seam_loop"], np.int64))
-    out = mesh.with_attrs(vertex={"disk_uv": r["disk_uv"], "sphere": r["sphere"]},
-                          meta={"seam_loop": [int(x) for x in r["seam_loop"]],
-                                "seam_angles": [float(x) for x in r["seam_angles"]]})
+    r = hemisphere_map(
+        mesh.vertices, mesh.faces, face_half=mesh.face_attrs["half"], seam_loop=np.asarray(mesh.meta["seam_loop"], np.int64)
+    )
+    out = mesh.with_attrs(
+        vertex={"disk_uv": r["disk_uv"], "sphere": r["sphere"]},
+        meta={"seam_loop": [int(x) for x in r["seam_loop"]], "seam_angles": [float(x) for x in r["seam_angles"]]},
+    )
     return out, {"flips": r["flips"], "flips_lifted": r["flips_lifted"]}

@@ -10,7 +10,9 @@ from toolkit.validate import mesh_problems
 __all__ = ["FILTER"]
 
 FILTER = FilterSpec(
-    id="mesh_check", version=1, category="validation",
+    id="mesh_check",
+    version=1,
+    category="validation",
     summary="Measure topology (holes, non-manifold edges and vertices, components, orientation, genus).",
     params=(Bool("strict", default=True, doc="Fail (stop the graph) unless the mesh is closed genus 0 and outward."),),
     report=("topology", "problems"),

@@ -144,7 +144,9 @@ def mesh_repair(
 
 
 FILTER = FilterSpec(
-    id="mesh_repair", version=1, category="repair",
+    id="mesh_repair",
+    version=1,
+    category="repair",
     summary="Merge duplicate vertices, drop degenerate/duplicate faces, reorient outward, close small holes.",
     params=(
         Bool("merge_vertices", default=True, doc="Merge boundary vertices at exactly equal positions (STL soups)."),
@@ -154,7 +156,8 @@ FILTER = FilterSpec(
         Int("max_hole_edges", default=0, min=0, doc="Close holes with at most this many boundary edges (0 = never)."),
         Bool("strict", default=True, doc="Fail unless the result is a closed, outward genus-0 mesh."),
     ),
-    report=("changes", "problems"), carries_attributes=False,
+    report=("changes", "problems"),
+    carries_attributes=False,
     description="Vertices that survive keep their relative order; attributes are remapped to them.",
     example='[[node]]\nid = "fixed"\ntype = "mesh_repair"\ninputs = ["scan"]\nparams = { max_hole_edges = 30 }',
 )
@@ -163,8 +166,14 @@ FILTER = FilterSpec(
 @FILTER.apply
 def _apply(mesh, p, progress):
     V, F, old_to_new, changes = mesh_repair(
-        mesh.vertices, mesh.faces, merge_vertices=p.merge_vertices, drop_degenerate=p.drop_degenerate,
-        drop_duplicates=p.drop_duplicates, reorient=p.reorient, max_hole_edges=p.max_hole_edges)
+        mesh.vertices,
+        mesh.faces,
+        merge_vertices=p.merge_vertices,
+        drop_degenerate=p.drop_degenerate,
+        drop_duplicates=p.drop_duplicates,
+        reorient=p.reorient,
+        max_hole_edges=p.max_hole_edges,
+    )
     out = Mesh(V, F, meta=mesh.meta)
     found = mesh_problems(out)[1]
     if found and p.strict:

@@ -29,15 +29,13 @@ FILTER = FilterSpec(
     outputs=(Port("mesh", "the in-between shape"),),
     params=(
         Float("t", default=0.5, min=0.0, max=1.0, doc="Blend weight: 0 gives A, 1 gives B."),
-        Bool("match_scale", default=True,
-             doc="Move and scale B to A's centroid and RMS radius before blending."),
+        Bool("match_scale", default=True, doc="Move and scale B to A's centroid and RMS radius before blending."),
     ),
     report=("t", "vertices", "faces"),
     references=("E. Praun, H. Hoppe: Spherical parametrization and remeshing. SIGGRAPH 2003. doi:10.1145/882262.882276",),
     carries_attributes=False,
     description=__doc__,
-    example=('[[node]]\nid = "halfway"\ntype = "morph_blend"\ninputs = ["ico_a", "ico_b"]\n'
-             'params = { t = 0.5 }\n'),
+    example=('[[node]]\nid = "halfway"\ntype = "morph_blend"\ninputs = ["ico_a", "ico_b"]\nparams = { t = 0.5 }\n'),
 )
 
 
@@ -46,8 +44,10 @@ def _apply(a, b, p, progress):
     if a.n_vertices != b.n_vertices or not np.array_equal(a.faces, b.faces):
         differ = int((a.faces != b.faces).any(axis=1).sum()) if a.faces.shape == b.faces.shape else -1
         detail = f"{differ} faces differ" if differ >= 0 else f"{a.n_faces} and {b.n_faces} faces"
-        raise PreconditionError(f"morph_blend: the inputs must share their faces ({detail}); remesh both with "
-                                "remesh_uniform at one level from aligned spheres")
+        raise PreconditionError(
+            f"morph_blend: the inputs must share their faces ({detail}); remesh both with "
+            "remesh_uniform at one level from aligned spheres"
+        )
     vb = matched_scale(b.vertices, a.vertices) if p.match_scale else b.vertices
     V = (1.0 - p.t) * a.vertices + p.t * vb
     attrs = {"sphere": a.vertex_attrs["sphere"]} if "sphere" in a.vertex_attrs else {}

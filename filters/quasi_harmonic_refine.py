@@ -70,25 +70,55 @@ STRETCH_LIMITING = {"expand_iterations": 6, "expand_below": -2.0, "expand_gamma"
 # the declaration is the one source of the defaults: the core function below takes them
 PARAMS = (
     Int("iterations", default=4, min=0, max=100, doc="Number of re-solves (the map settles after a few)."),
-    Float("tau_exponent", default=0.5, min=0.0, max=2.0,
-          doc="Exponent e of the stereographic area factor τ in the weights (0.5 is the paper's C = B⁻¹A)."),
-    Choice("mode", default="recompute", choices=MODES,
-           doc="recompute: s_T = τ_T^e from the current map; cumulative: s_T ← s_T·ρ_T^γ with ρ_T the "
-               "sphere/surface area ratio (more area-preserving, less conformal); isotropic: the current disk "
-               "map's weights scaled by (det C_T)^-½ (the reading that reproduces the paper's Table 1)."),
+    Float(
+        "tau_exponent",
+        default=0.5,
+        min=0.0,
+        max=2.0,
+        doc="Exponent e of the stereographic area factor τ in the weights (0.5 is the paper's C = B⁻¹A).",
+    ),
+    Choice(
+        "mode",
+        default="recompute",
+        choices=MODES,
+        doc="recompute: s_T = τ_T^e from the current map; cumulative: s_T ← s_T·ρ_T^γ with ρ_T the "
+        "sphere/surface area ratio (more area-preserving, less conformal); isotropic: the current disk "
+        "map's weights scaled by (det C_T)^-½ (the reading that reproduces the paper's Table 1).",
+    ),
     Float("gamma", default=0.5, min=0.0, max=2.0, doc="Exponent γ of the cumulative area correction."),
-    Float("clamp", default=4.0, min=1.0, max=1e3,
-          doc="The cumulative factor of one iteration is clamped to [1/clamp, clamp] (damping)."),
-    Float("seam_gamma", default=0.0, min=0.0, max=2.0,
-          doc="Cumulative and isotropic modes: seam angles follow the area, each seam edge's span scaled by "
-              "ρ^(-seam_gamma) per iteration (0 keeps the arc-length angles)."),
-    Int("expand_iterations", default=STRETCH_LIMITING["expand_iterations"], min=0, max=100,
+    Float(
+        "clamp",
+        default=4.0,
+        min=1.0,
+        max=1e3,
+        doc="The cumulative factor of one iteration is clamped to [1/clamp, clamp] (damping).",
+    ),
+    Float(
+        "seam_gamma",
+        default=0.0,
+        min=0.0,
+        max=2.0,
+        doc="Cumulative and isotropic modes: seam angles follow the area, each seam edge's span scaled by "
+        "ρ^(-seam_gamma) per iteration (0 keeps the arc-length angles).",
+    ),
+    Int(
+        "expand_iterations",
+        default=STRETCH_LIMITING["expand_iterations"],
+        min=0,
+        max=100,
         doc="Re-solves of the stretch-limiting pass after the refinement (0 = off): weights of the current "
-            "disk map, scaled down on faces squeezed below e^expand_below."),
-    Float("expand_below", default=STRETCH_LIMITING["expand_below"], min=-30.0, max=0.0,
-          doc="Natural log of the sphere/surface area ratio below which the stretch-limiting pass opens faces up."),
-    Float("expand_gamma", default=STRETCH_LIMITING["expand_gamma"], min=0.0, max=2.0,
-          doc="Exponent of the stretch-limiting factor."),
+        "disk map, scaled down on faces squeezed below e^expand_below.",
+    ),
+    Float(
+        "expand_below",
+        default=STRETCH_LIMITING["expand_below"],
+        min=-30.0,
+        max=0.0,
+        doc="Natural log of the sphere/surface area ratio below which the stretch-limiting pass opens faces up.",
+    ),
+    Float(
+        "expand_gamma", default=STRETCH_LIMITING["expand_gamma"], min=0.0, max=2.0, doc="Exponent of the stretch-limiting factor."
+    ),
 )
 DEFAULTS = {p.name: p.default for p in PARAMS}
 
@@ -203,11 +233,11 @@ def quasi_harmonic_refine(
             dd = np.abs(disk_dets(uv, F)) * 0.5
             tau = triangle_areas(S, F) / np.maximum(dd, 1e-300)
             tau = np.clip(tau, 1e-12, 1e12)
-            s_new = tau ** tau_exponent
+            s_new = tau**tau_exponent
         elif mode == "isotropic":
             dd = np.maximum(np.abs(disk_dets(uv, F)) * 0.5, 1e-300)
             tau = np.clip(triangle_areas(S, F) / dd, 1e-12, 1e12)
-            s_new = np.clip(tau ** tau_exponent * np.sqrt(dd / np.maximum(area3, 1e-300)), 1e-12, 1e12)
+            s_new = np.clip(tau**tau_exponent * np.sqrt(dd / np.maximum(area3, 1e-300)), 1e-12, 1e12)
             metric = uv
         else:
             sa = triangle_areas(S, F)
@@ -243,19 +273,41 @@ def quasi_harmonic_refine(
             break
         uv, S = step_ok
         expanded += 1
-    result = {"disk_uv": uv, "sphere": S, "face_scale": s, "iterations_done": done, "expand_done": expanded,
-              "expand_deficits": deficits, "stopped_early": stopped, "repaired": fixer.repaired,
-              "flips": int(flipped_faces(S, F).sum()), "factorizations": solver.factorizations - fact0,
-              "seam_redone": None}
+    result = {
+        "disk_uv": uv,
+        "sphere": S,
+        "face_scale": s,
+        "iterations_done": done,
+        "expand_done": expanded,
+        "expand_deficits": deficits,
+        "stopped_early": stopped,
+        "repaired": fixer.repaired,
+        "flips": int(flipped_faces(S, F).sum()),
+        "factorizations": solver.factorizations - fact0,
+        "seam_redone": None,
+    }
     squeezed = log_area_min(V, F, S) if mode != "recompute" and seam_gamma > 0 else 0.0
     if squeezed < COLLAPSE_LOG:
         # the moving seam squeezed a limb to nothing: refine again on the arc-length seam
         # and keep the better map
         again = quasi_harmonic_refine(
-            V, F, disk_uv=disk_uv, face_half=face_half, seam=seam, iterations=iterations,
-            tau_exponent=tau_exponent, mode=mode, gamma=gamma, clamp=clamp, face_scale=face_scale, seam_gamma=0.0,
-            expand_iterations=expand_iterations, expand_below=expand_below, expand_gamma=expand_gamma,
-            system=solver)
+            V,
+            F,
+            disk_uv=disk_uv,
+            face_half=face_half,
+            seam=seam,
+            iterations=iterations,
+            tau_exponent=tau_exponent,
+            mode=mode,
+            gamma=gamma,
+            clamp=clamp,
+            face_scale=face_scale,
+            seam_gamma=0.0,
+            expand_iterations=expand_iterations,
+            expand_below=expand_below,
+            expand_gamma=expand_gamma,
+            system=solver,
+        )
         if log_area_min(V, F, again["sphere"]) > squeezed:
             result = again | {"seam_redone": squeezed}
     return result
@@ -283,8 +335,7 @@ class _FlipFixer:
             return uv_new, S_new
         if self.mover is None:
             self.adjacency, self.mover = vertex_adjacency(self.F, self.n), KernelMover(self.F, self.n)
-        S_fix, remaining = repair_flips(S_new, self.F, fixed=self.seam, adjacency=self.adjacency, mover=self.mover,
-                                          dets=dets)
+        S_fix, remaining = repair_flips(S_new, self.F, fixed=self.seam, adjacency=self.adjacency, mover=self.mover, dets=dets)
         if remaining:
             return None
         self.repaired += int(bad.sum())
@@ -303,8 +354,7 @@ def _move_seam(uv, S, F, seam, area3n, seam_gamma):
     sa = triangle_areas(S, F)
     sa = sa / sa.sum()
     n = len(uv)
-    ratio = np.bincount(F.ravel(), np.repeat(sa, 3), n) / np.maximum(np.bincount(F.ravel(), np.repeat(area3n, 3), n),
-                                                                     1e-300)
+    ratio = np.bincount(F.ravel(), np.repeat(sa, 3), n) / np.maximum(np.bincount(F.ravel(), np.repeat(area3n, 3), n), 1e-300)
     r_edge = np.sqrt(np.maximum(ratio[idx] * ratio[np.roll(idx, -1)], 1e-300))
     span = span * np.clip(r_edge ** (-seam_gamma), 0.5, 2.0)
     span *= 2 * np.pi / span.sum()
@@ -336,8 +386,13 @@ FILTER = FilterSpec(
 
 @FILTER.apply
 def _apply(mesh, p, progress):
-    r = quasi_harmonic_refine(mesh.vertices, mesh.faces, disk_uv=mesh.vertex_attrs["disk_uv"],
-                              face_half=mesh.face_attrs["half"], seam=mesh.vertex_attrs["seam"],
-                              **{name: p.values[name] for name in DEFAULTS})
+    r = quasi_harmonic_refine(
+        mesh.vertices,
+        mesh.faces,
+        disk_uv=mesh.vertex_attrs["disk_uv"],
+        face_half=mesh.face_attrs["half"],
+        seam=mesh.vertex_attrs["seam"],
+        **{name: p.values[name] for name in DEFAULTS},
+    )
     out = mesh.with_attrs(vertex={"disk_uv": r["disk_uv"], "sphere": r["sphere"]})
     return out, {k: r[k] for k in FILTER.report}

@@ -15,13 +15,15 @@ def read(path: str):
 
 
 FILTER = FilterSpec(
-    id="read", version=1, category="io",
+    id="read",
+    version=1,
+    category="io",
     summary="Read a mesh file (OBJ, OFF, PLY, STL and the other formats MeshLab reads).",
     inputs=(),
     params=(Path("path", default="mesh.ply", must_exist=True, doc="File to read; relative to the graph file."),),
     report=("n_vertices", "n_faces"),
     description="PLY files keep every per-vertex and per-face property as a named attribute; "
-                "nothing is merged or reordered (STL soups stay soups: use mesh_repair).",
+    "nothing is merged or reordered (STL soups stay soups: use mesh_repair).",
     example='[[node]]\nid = "scan"\ntype = "read"\nparams = { path = "spot.obj" }',
 )
 

@@ -96,12 +96,23 @@ FILTER = FilterSpec(
     category="remeshing",
     summary="Uniform icosahedral remesh (20·4^level faces) through the spherical parameterization.",
     params=(
-        Int("level", default=5, min=0, max=UNIFORM_MAX_LEVEL,
-            doc="Subdivisions of the icosahedron: 20·4^level faces, 10·4^level + 2 vertices."),
-        Bool("uv_atlas", default=False,
-             doc="Also compute an xatlas UV atlas of the remesh (face attribute wedge_uv, (n_faces, 3, 2))."),
-        Bool("measure", default=False,
-             doc="Measure the two-sided sampled Hausdorff distance to the input (costs more time than the remesh itself)."),
+        Int(
+            "level",
+            default=5,
+            min=0,
+            max=UNIFORM_MAX_LEVEL,
+            doc="Subdivisions of the icosahedron: 20·4^level faces, 10·4^level + 2 vertices.",
+        ),
+        Bool(
+            "uv_atlas",
+            default=False,
+            doc="Also compute an xatlas UV atlas of the remesh (face attribute wedge_uv, (n_faces, 3, 2)).",
+        ),
+        Bool(
+            "measure",
+            default=False,
+            doc="Measure the two-sided sampled Hausdorff distance to the input (costs more time than the remesh itself).",
+        ),
     ),
     requires=("sphere",),
     produces=("sphere",),
@@ -120,7 +131,7 @@ FILTER = FilterSpec(
 @FILTER.apply
 def _apply(mesh, p, progress):
     sphere = check_parameterization(mesh, "remesh_uniform")
-    faces = 20 * 4 ** p.level
+    faces = 20 * 4**p.level
     check_memory(f"remesh_uniform: level {p.level} ({faces} faces)", FACE_BYTES * faces, "choose a lower level")
     r = remesh_uniform(mesh.vertices, mesh.faces, sphere=sphere, level=p.level)
     progress(0.5, "remeshed")

@@ -99,54 +99,100 @@ def render(
     if view not in VIEW_CHOICES:
         raise PreconditionError(f"render: view = {view!r}: must be one of {', '.join(VIEW_CHOICES)}")
     t0 = time.perf_counter()
-    scene = pictures.scene_for(kind, vertices, faces, sphere=sphere, vertex_attrs=vertex_attrs, face_attrs=face_attrs,
-                         on_sphere=on_sphere, checker_count=checker_count)
+    scene = pictures.scene_for(
+        kind,
+        vertices,
+        faces,
+        sphere=sphere,
+        vertex_attrs=vertex_attrs,
+        face_attrs=face_attrs,
+        on_sphere=on_sphere,
+        checker_count=checker_count,
+    )
     renderer = pictures.get_renderer(backend)
     lit = shading == "lit" or (shading == "auto" and kind != "normals")
     image = pictures.render_scene(scene, view=view, width=width, height=height, renderer=renderer, shading=lit)
-    info = {"backend": renderer.name, "seconds": time.perf_counter() - t0, "triangles": int(len(scene.triangles)),
-            **scene.info}
+    info = {"backend": renderer.name, "seconds": time.perf_counter() - t0, "triangles": int(len(scene.triangles)), **scene.info}
     return image, info
 
 
 FILTER = FilterSpec(
-    id="render", version=1, category="render",
+    id="render",
+    version=1,
+    category="render",
     summary="Render a chessboard, normal, distortion, wireframe or seam picture to a PNG (headless).",
     params=(
-        Choice("kind", default="chessboard", choices=pictures.KINDS,
-               doc="chessboard (checker in the sphere's (θ, φ) on the model), normals (as colours), area "
-                   "(log2 area ratio), angle (angle distortion, degrees), wireframe (edges), seam (the cut)."),
-        Choice("view", default="front", choices=VIEW_CHOICES,
-               doc="Camera direction (+y up, +z toward the viewer); all = front, right, back, top tiled 2 x 2."),
+        Choice(
+            "kind",
+            default="chessboard",
+            choices=pictures.KINDS,
+            doc="chessboard (checker in the sphere's (θ, φ) on the model), normals (as colours), area "
+            "(log2 area ratio), angle (angle distortion, degrees), wireframe (edges), seam (the cut).",
+        ),
+        Choice(
+            "view",
+            default="front",
+            choices=VIEW_CHOICES,
+            doc="Camera direction (+y up, +z toward the viewer); all = front, right, back, top tiled 2 x 2.",
+        ),
         Int("width", default=800, min=16, max=8192, doc="Image width in pixels."),
         Int("height", default=600, min=16, max=8192, doc="Image height in pixels."),
         Bool("on_sphere", default=False, doc="Draw on the unit sphere (the `sphere` attribute) instead of the model."),
-        Path("path", default="render.png", extensions=(".png",),
-             doc="PNG file to write (temp file, then rename); relative to the graph file."),
-        Int("checker_count", default=8, min=1, max=256,
-            doc="Chessboard cells along the polar angle θ (0..π); the azimuth φ gets twice as many."),
-        Choice("shading", default="auto", choices=SHADINGS,
-               doc="Head-light shading: lit, flat (exact colours), auto (lit except kind normals)."),
+        Path(
+            "path",
+            default="render.png",
+            extensions=(".png",),
+            doc="PNG file to write (temp file, then rename); relative to the graph file.",
+        ),
+        Int(
+            "checker_count",
+            default=8,
+            min=1,
+            max=256,
+            doc="Chessboard cells along the polar angle θ (0..π); the azimuth φ gets twice as many.",
+        ),
+        Choice(
+            "shading",
+            default="auto",
+            choices=SHADINGS,
+            doc="Head-light shading: lit, flat (exact colours), auto (lit except kind normals).",
+        ),
         Bool("force", default=False, doc="Replace an existing PNG."),
-        Choice("backend", default="auto", choices=BACKENDS,
-               doc="Renderer: open3d (offscreen), software (pure NumPy), auto (open3d where it renders here)."),
+        Choice(
+            "backend",
+            default="auto",
+            choices=BACKENDS,
+            doc="Renderer: open3d (offscreen), software (pure NumPy), auto (open3d where it renders here).",
+        ),
     ),
     report=("path", "kind", "view", "width", "height", "backend", "seconds", "triangles"),
-    references=("'A spherical parameterization approach based on symmetry analysis of triangular meshes': "
-                "chessboard texture figures.",),
-    sink=True, writes=("path",),
+    references=(
+        "'A spherical parameterization approach based on symmetry analysis of triangular meshes': chessboard texture figures.",
+    ),
+    sink=True,
+    writes=("path",),
     description=__doc__,
     example='[[node]]\nid = "picture"\ntype = "render"\ninputs = ["param"]\n'
-            'params = { kind = "chessboard", view = "all", path = "out/spot_chessboard.png" }\n',
+    'params = { kind = "chessboard", view = "all", path = "out/spot_chessboard.png" }\n',
 )
 
 
 @FILTER.apply
 def _apply(mesh, p, progress):
     progress(0.0, f"rendering {p.kind}")
-    image, info = render(mesh.vertices, mesh.faces, kind=p.kind, vertex_attrs=mesh.vertex_attrs,
-                         face_attrs=mesh.face_attrs, view=p.view, width=p.width, height=p.height,
-                         on_sphere=p.on_sphere, checker_count=p.checker_count, shading=p.shading,
-                         backend=p.backend)
+    image, info = render(
+        mesh.vertices,
+        mesh.faces,
+        kind=p.kind,
+        vertex_attrs=mesh.vertex_attrs,
+        face_attrs=mesh.face_attrs,
+        view=p.view,
+        width=p.width,
+        height=p.height,
+        on_sphere=p.on_sphere,
+        checker_count=p.checker_count,
+        shading=p.shading,
+        backend=p.backend,
+    )
     path = pictures.write_png(p.path, image, force=p.force)
     return mesh, {"path": path, "kind": p.kind, "view": p.view, "width": p.width, "height": p.height, **info}

@@ -183,8 +183,15 @@ def saba_embedding(
     flips = int(flipped_faces(S, F).sum())
     if flips:  # cannot happen with kernel-restricted moves; never return a folded map silently
         raise FilterRuntimeError(f"saba_embedding: {flips} flipped faces after {sweeps} sweeps")
-    return S, {"sweeps": sweeps, "stage2_from": stage2, "energy_start": e0, "energy": e, "stopped": stopped,
-               "repaired_start": repaired, "flips": flips}
+    return S, {
+        "sweeps": sweeps,
+        "stage2_from": stage2,
+        "energy_start": e0,
+        "energy": e,
+        "stopped": stopped,
+        "repaired_start": repaired,
+        "flips": flips,
+    }
 
 
 FILTER = FilterSpec(
@@ -193,13 +200,27 @@ FILTER = FilterSpec(
     category="parameterization",
     summary="Baseline: Saba et al. 2005 spherical embedding (projected Gauss-Seidel on the spring energy), flip-free.",
     params=(
-        Choice("weights", default="cotan", choices=("cotan", "uniform"),
-               doc="Spring weights: cotangent (Dirichlet energy, negatives clamped) or uniform (Tutte)."),
+        Choice(
+            "weights",
+            default="cotan",
+            choices=("cotan", "uniform"),
+            doc="Spring weights: cotangent (Dirichlet energy, negatives clamped) or uniform (Tutte).",
+        ),
         Int("iterations", default=300, min=0, max=1_000_000, doc="Most Gauss-Seidel sweeps over all vertices."),
-        Float("max_seconds", default=6.0, min=0.0, max=86_400.0,
-              doc="Wall-clock budget of the sweeps in seconds (the method is slow; the report says if it hit it)."),
-        Float("relaxation", default=1.6, min=1.0, max=1.95,
-              doc="Over-relaxation of the nonlinear stage once plain sweeps stall (1 = plain Gauss-Seidel)."),
+        Float(
+            "max_seconds",
+            default=6.0,
+            min=0.0,
+            max=86_400.0,
+            doc="Wall-clock budget of the sweeps in seconds (the method is slow; the report says if it hit it).",
+        ),
+        Float(
+            "relaxation",
+            default=1.6,
+            min=1.0,
+            max=1.95,
+            doc="Over-relaxation of the nonlinear stage once plain sweeps stall (1 = plain Gauss-Seidel).",
+        ),
         Float("tol", default=1e-5, min=0.0, max=1.0, doc="Stop when a sweep lowers the energy by less than this fraction."),
     ),
     produces=("sphere",),
@@ -218,6 +239,13 @@ FILTER = FilterSpec(
 
 @FILTER.apply
 def _apply(mesh, p, progress):
-    S, rep = saba_embedding(mesh.vertices, mesh.faces, weights=p.weights, iterations=p.iterations,
-                            max_seconds=p.max_seconds, relaxation=p.relaxation, tol=p.tol)
+    S, rep = saba_embedding(
+        mesh.vertices,
+        mesh.faces,
+        weights=p.weights,
+        iterations=p.iterations,
+        max_seconds=p.max_seconds,
+        relaxation=p.relaxation,
+        tol=p.tol,
+    )
     return mesh.with_attrs(vertex={"sphere": S}), rep

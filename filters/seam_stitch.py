@@ -69,8 +69,7 @@ def seam_stitch(
         return {"sphere": S, "band": band, "moved": 0, "flips": int(flipped_faces(S, F).sum())}
     # only the band rows of the weights are used: build them from the faces touching the band
     near = band[F].any(axis=1)
-    W = mean_value_matrix(V, F[near], face_scale=None if face_scale is None else np.asarray(face_scale)[near],
-                          n_vertices=len(V))
+    W = mean_value_matrix(V, F[near], face_scale=None if face_scale is None else np.asarray(face_scale)[near], n_vertices=len(V))
     mover = KernelMover(F, len(V))
     sets = independent_sets(A, band)
     dets = sphere_dets(S, F)
@@ -103,7 +102,13 @@ FILTER = FilterSpec(
 
 @FILTER.apply
 def _apply(mesh, p, progress):
-    r = seam_stitch(mesh.vertices, mesh.faces, sphere=mesh.vertex_attrs["sphere"], seam=mesh.vertex_attrs["seam"],
-                    rings=p.rings, sweeps=p.sweeps)
+    r = seam_stitch(
+        mesh.vertices,
+        mesh.faces,
+        sphere=mesh.vertex_attrs["sphere"],
+        seam=mesh.vertex_attrs["seam"],
+        rings=p.rings,
+        sweeps=p.sweeps,
+    )
     out = mesh.with_attrs(vertex={"sphere": r["sphere"]})
     return out, {"band_vertices": int(r["band"].sum()), "moved": r["moved"], "flips": r["flips"]}

@@ -30,12 +30,22 @@ FILTER = FilterSpec(
     inputs=(Port("a", "the reference shape, with its sphere"), Port("b", "the shape whose sphere is rotated")),
     outputs=(Port("mesh", "B with its sphere rotated onto A's"),),
     params=(
-        Choice("signal", default="position", choices=SIGNALS,
-               doc="What is compared on the sphere: normalised surface positions, or only their distance to the centroid."),
-        Int("rotations", default=4096, min=64, max=100_000,
-            doc="Rotations scored by the global search (near-uniform over SO(3))."),
-        Int("sample_level", default=3, min=1, max=5,
-            doc="Icosphere level of the points where the signals are compared (10·4^level + 2 points)."),
+        Choice(
+            "signal",
+            default="position",
+            choices=SIGNALS,
+            doc="What is compared on the sphere: normalised surface positions, or only their distance to the centroid.",
+        ),
+        Int(
+            "rotations", default=4096, min=64, max=100_000, doc="Rotations scored by the global search (near-uniform over SO(3))."
+        ),
+        Int(
+            "sample_level",
+            default=3,
+            min=1,
+            max=5,
+            doc="Icosphere level of the points where the signals are compared (10·4^level + 2 points).",
+        ),
     ),
     requires=("sphere",),
     produces=("sphere",),
@@ -46,8 +56,9 @@ FILTER = FilterSpec(
     ),
     preconditions=("closed_genus0",),
     description=__doc__,
-    example=('[[node]]\nid = "aligned"\ntype = "sphere_align"\ninputs = ["param_a", "param_b"]\n'
-             'params = { signal = "position" }\n'),
+    example=(
+        '[[node]]\nid = "aligned"\ntype = "sphere_align"\ninputs = ["param_a", "param_b"]\nparams = { signal = "position" }\n'
+    ),
 )
 
 
@@ -55,13 +66,18 @@ FILTER = FilterSpec(
 def _apply(a, b, p, progress):
     sa = check_parameterization(a, "sphere_align: input 'a'")
     sb = check_parameterization(b, "sphere_align: input 'b'")
-    r = align_spheres(a.vertices, a.faces, sa, b.vertices, b.faces, sb, signal=p.signal,
-                      rotations=p.rotations, sample_level=p.sample_level)
+    r = align_spheres(
+        a.vertices, a.faces, sa, b.vertices, b.faces, sb, signal=p.signal, rotations=p.rotations, sample_level=p.sample_level
+    )
     progress(1.0, "aligned")
     rotated = sb @ r.rotation.T
     rotated /= np.linalg.norm(rotated, axis=1, keepdims=True)
     out = b.with_attrs(vertex={"sphere": rotated})
-    report = {"rotation": r.rotation.tolist(),
-              "angle_degrees": float(np.degrees(Rotation.from_matrix(r.rotation).magnitude())),
-              "score": r.score, "coarse_score": r.coarse_score, "candidates": r.candidates}
+    report = {
+        "rotation": r.rotation.tolist(),
+        "angle_degrees": float(np.degrees(Rotation.from_matrix(r.rotation).magnitude())),
+        "score": r.score,
+        "coarse_score": r.coarse_score,
+        "candidates": r.candidates,
+    }
     return out, report

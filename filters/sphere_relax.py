@@ -83,21 +83,41 @@ UNIT_TOLERANCE = 1e-6
 ENERGIES = ("conformal", "stretch")
 # the declaration is the one source of the defaults: the functions below take them
 PARAMS = (
-    Choice("energy", default="conformal", choices=ENERGIES,
-           doc="Shape term: 'conformal' = MIPS with uniform face weights (the paper's angle measure is a "
-               "mean over corners); 'stretch' = Praun-Hoppe's L2 stretch, surface-area weighted."),
-    Float("area_weight", default=1.5, min=0.0, max=1000.0,
-          doc="Weight w of the symmetric area term J + 1/J: 0 = shape term alone, "
-              "larger = more area-preserving, less angle-preserving."),
+    Choice(
+        "energy",
+        default="conformal",
+        choices=ENERGIES,
+        doc="Shape term: 'conformal' = MIPS with uniform face weights (the paper's angle measure is a "
+        "mean over corners); 'stretch' = Praun-Hoppe's L2 stretch, surface-area weighted.",
+    ),
+    Float(
+        "area_weight",
+        default=1.5,
+        min=0.0,
+        max=1000.0,
+        doc="Weight w of the symmetric area term J + 1/J: 0 = shape term alone, "
+        "larger = more area-preserving, less angle-preserving.",
+    ),
     Int("iterations", default=50, min=0, max=1000, doc="Most Newton iterations (one sparse factorization each)."),
-    Float("time_budget", default=0.0, min=0.0, max=1e6,
-          doc="Stop starting new iterations after this many seconds (0 = no limit)."),
-    Float("tol", default=3e-3, min=0.0, max=1.0,
-          doc="Stop when three (uncut) Newton steps in a row lower the energy by less than this fraction "
-              "each of its excess over the lower bound (2 + 2 w for the conformal energy)."),
-    Int("reweight", default=0, min=0, max=20,
+    Float(
+        "time_budget", default=0.0, min=0.0, max=1e6, doc="Stop starting new iterations after this many seconds (0 = no limit)."
+    ),
+    Float(
+        "tol",
+        default=3e-3,
+        min=0.0,
+        max=1.0,
+        doc="Stop when three (uncut) Newton steps in a row lower the energy by less than this fraction "
+        "each of its excess over the lower bound (2 + 2 w for the conformal energy).",
+    ),
+    Int(
+        "reweight",
+        default=0,
+        min=0,
+        max=20,
         doc="Reweighting rounds after the first minimisation: each divides every face's weights by its "
-            "current distortion and minimises again, toward the paper's mean absolute measures."),
+        "current distortion and minimises again, toward the paper's mean absolute measures.",
+    ),
 )
 DEFAULTS = {p.name: p.default for p in PARAMS}
 # added to the per-face errors that divide the weights in a reweighting round (no infinite weights)
@@ -137,9 +157,15 @@ def _rest_frames(V: NDArray[np.float64], F: NDArray[np.int64], floor: float):
     return Dinv, area
 
 
-def relax_energy(vertices: NDArray[np.float64], faces: NDArray[np.int64], sphere: NDArray[np.float64], *,
-                 energy: str = DEFAULTS["energy"], area_weight: float = DEFAULTS["area_weight"],
-                 rest_floor: float = REST_FLOOR) -> float:
+def relax_energy(
+    vertices: NDArray[np.float64],
+    faces: NDArray[np.int64],
+    sphere: NDArray[np.float64],
+    *,
+    energy: str = DEFAULTS["energy"],
+    area_weight: float = DEFAULTS["area_weight"],
+    rest_floor: float = REST_FLOOR,
+) -> float:
     """The energy :func:`sphere_relax` minimises (inf if a face flips), the surface scaled to ``sphere``'s chord area.
 
     Parameters
@@ -192,8 +218,10 @@ def _check_sphere(S: NDArray[np.float64], F: NDArray[np.int64], n: int) -> NDArr
     S = S / np.linalg.norm(S, axis=1, keepdims=True)
     flips = int((~(sphere_dets(S, F) > 0)).sum())
     if flips:
-        raise PreconditionError(f"sphere_relax: {flips} of {len(F)} faces are flipped or degenerate in the input "
-                                "sphere map; not a bijective parameterization")
+        raise PreconditionError(
+            f"sphere_relax: {flips} of {len(F)} faces are flipped or degenerate in the input "
+            "sphere map; not a bijective parameterization"
+        )
     return S
 
 
@@ -271,9 +299,14 @@ def sphere_relax(
     V = as_vertices(vertices)
     F = as_faces(faces, len(V))
     n = len(V)
-    for name, val, lo in (("area_weight", area_weight, 0.0), ("iterations", iterations, 0),
-                          ("time_budget", time_budget, 0.0), ("tol", tol, 0.0), ("rest_floor", rest_floor, 0.0),
-                          ("reweight", reweight, 0)):
+    for name, val, lo in (
+        ("area_weight", area_weight, 0.0),
+        ("iterations", iterations, 0),
+        ("time_budget", time_budget, 0.0),
+        ("tol", tol, 0.0),
+        ("rest_floor", rest_floor, 0.0),
+        ("reweight", reweight, 0),
+    ):
         if not np.isfinite(val) or val < lo:
             raise ParamError(f"sphere_relax: `{name}` must be a finite number >= {lo}, got {val!r}")
     if not max_step > 0:
@@ -303,17 +336,32 @@ def sphere_relax(
             notes.extend(f"reweighting round {len(rounds)}: {m}" for m in rnd["notes"])
             rounds.append(rnd)
     last = rounds[-1]
-    return S, {"first_round": first, "energy_before": E0, "energy_after": rounds[0]["energy_after"],
-               "iterations_done": sum(r["iterations_done"] for r in rounds), "converged": last["converged"],
-               "seconds": time.perf_counter() - t0, "history": [h for r in rounds for h in r["history"]],
-               "rounds": [{k: r[k] for k in ("energy_before", "energy_after", "iterations_done", "converged")}
-                          for r in rounds],
-               "notes": notes}
+    return S, {
+        "first_round": first,
+        "energy_before": E0,
+        "energy_after": rounds[0]["energy_after"],
+        "iterations_done": sum(r["iterations_done"] for r in rounds),
+        "converged": last["converged"],
+        "seconds": time.perf_counter() - t0,
+        "history": [h for r in rounds for h in r["history"]],
+        "rounds": [{k: r[k] for k in ("energy_before", "energy_after", "iterations_done", "converged")} for r in rounds],
+        "notes": notes,
+    }
 
 
-def _local_newton(V, F, S, movers, *, sweeps: int, energy: str = DEFAULTS["energy"],
-                  area_weight: float = DEFAULTS["area_weight"],
-                  rest_floor: float = REST_FLOOR, max_step: float = 0.5, **_):
+def _local_newton(
+    V,
+    F,
+    S,
+    movers,
+    *,
+    sweeps: int,
+    energy: str = DEFAULTS["energy"],
+    area_weight: float = DEFAULTS["area_weight"],
+    rest_floor: float = REST_FLOOR,
+    max_step: float = 0.5,
+    **_,
+):
     """Newton steps of the vertices ``movers`` alone (no two share a face), the others fixed.
 
     With the others fixed the energy splits into one term per mover (its star), so each mover
@@ -370,6 +418,7 @@ def _local_newton(V, F, S, movers, *, sweeps: int, energy: str = DEFAULTS["energ
             alpha[todo] *= 0.5
         S[movers[done]] = X[movers[done]]
     return S
+
 
 def multilevel_relax(
     vertices: NDArray[np.float64],
@@ -455,6 +504,7 @@ def multilevel_relax(
         """What is left of ``relax``'s time budget for the next relaxation (0: no budget; spent: a
         sliver, so it stops before its first iteration)."""
         return max(budget - (time.perf_counter() - t0), 1e-9) if budget else 0.0
+
     fine = h.coarse_faces
     relaxed_at = len(fine)
     notes: list[str] = []
@@ -469,8 +519,10 @@ def multilevel_relax(
             local[ids] = np.arange(len(ids))
             S[ids] = _local_newton(V[ids], Fl, S[ids], local[level.removed], sweeps=local_sweeps, **level_relax)
         if failed.size or not (sphere_dets(S, fine) > 0).all():
-            notes.append(f"coarse-to-fine: {failed.size} re-inserted vertices found no kernel step at level {d}; "
-                         "relaxed single-level instead")
+            notes.append(
+                f"coarse-to-fine: {failed.size} re-inserted vertices found no kernel step at level {d}; "
+                "relaxed single-level instead"
+            )
             if start is None:
                 raise FilterRuntimeError(notes[-1])
             S, rep = sphere_relax(V, F, start, **relax)
@@ -483,8 +535,15 @@ def multilevel_relax(
             Sl, r = sphere_relax(V[ids], Fl, S[ids], iterations=its, time_budget=left(), **level_relax)
             S[ids] = Sl
             relaxed_at = len(fine)
-            levels.append({"faces": len(fine), "iterations": r["iterations_done"], "energy_before": r["energy_before"],
-                           "energy_after": r["energy_after"], "seconds": time.perf_counter() - t})
+            levels.append(
+                {
+                    "faces": len(fine),
+                    "iterations": r["iterations_done"],
+                    "energy_before": r["energy_before"],
+                    "energy_after": r["energy_after"],
+                    "seconds": time.perf_counter() - t,
+                }
+            )
     t = time.perf_counter()
     S, rep = sphere_relax(V, F, S, **(relax | {"time_budget": left()}))
     levels.append({"faces": len(F), "iterations": rep["iterations_done"], "seconds": time.perf_counter() - t})
@@ -539,7 +598,6 @@ FILTER = FilterSpec(
 @FILTER.apply
 def _apply(mesh, p, progress):
     # the engine has checked `requires`: the input carries a sphere
-    S, rep = sphere_relax(mesh.vertices, mesh.faces, mesh.vertex_attrs["sphere"],
-                          **{name: p.values[name] for name in DEFAULTS})
+    S, rep = sphere_relax(mesh.vertices, mesh.faces, mesh.vertex_attrs["sphere"], **{name: p.values[name] for name in DEFAULTS})
     out = mesh.with_attrs(vertex={"sphere": S})
     return out, {k: rep[k] for k in FILTER.report}

@@ -95,19 +95,41 @@ METHODS = ("symsphere", "paper")
 STRETCH_LIMITING = {"expand_iterations": 6, "expand_below": -2.0, "expand_gamma": 1.0}
 # the paper's refinement as its Table 1 was made (docs/concepts/paper_method.md): the
 # isotropic part of C = B⁻¹A (B = √τ I) on the current disk map, 3 re-solves, nothing else
-PAPER_SETTINGS = {"mode": "isotropic", "iterations": 3, "tau_exponent": 0.5, "gamma": 1.0, "clamp": 10.0,
-                  "seam_gamma": 0.0, "expand_iterations": 0, "expand_below": STRETCH_LIMITING["expand_below"],
-                  "expand_gamma": STRETCH_LIMITING["expand_gamma"]}
+PAPER_SETTINGS = {
+    "mode": "isotropic",
+    "iterations": 3,
+    "tau_exponent": 0.5,
+    "gamma": 1.0,
+    "clamp": 10.0,
+    "seam_gamma": 0.0,
+    "expand_iterations": 0,
+    "expand_below": STRETCH_LIMITING["expand_below"],
+    "expand_gamma": STRETCH_LIMITING["expand_gamma"],
+}
 # the composite's refinement for a balance b > 0 (its `iterations` and `seam_gamma` follow b,
 # balance_settings): a stronger, less damped area correction than quasi_harmonic_refine's
 # declared γ = ½, clamp 4, so that 3 solves open what the declared settings need about 6 for,
 # then the stretch-limiting pass
-BALANCE_REFINE = {"mode": "cumulative", "iterations": 3, "tau_exponent": 0.5, "gamma": 1.0, "clamp": 10.0,
-                  "seam_gamma": 0.0, **STRETCH_LIMITING}
+BALANCE_REFINE = {
+    "mode": "cumulative",
+    "iterations": 3,
+    "tau_exponent": 0.5,
+    "gamma": 1.0,
+    "clamp": 10.0,
+    "seam_gamma": 0.0,
+    **STRETCH_LIMITING,
+}
 # the refinement at balance 0 where no relaxation follows a folded conformal map: the paper's
 # recomputed τ^½ weights, then the stretch-limiting pass
-CONFORMAL_END_REFINE = {"mode": "recompute", "iterations": 4, "tau_exponent": 0.5, "gamma": 1.0, "clamp": 10.0,
-                        "seam_gamma": 0.0, **STRETCH_LIMITING}
+CONFORMAL_END_REFINE = {
+    "mode": "recompute",
+    "iterations": 4,
+    "tau_exponent": 0.5,
+    "gamma": 1.0,
+    "clamp": 10.0,
+    "seam_gamma": 0.0,
+    **STRETCH_LIMITING,
+}
 # relax_weight: w(b) = RELAX_K · b / (1 + RELAX_EPS - b), so w(0.3) = 3 and w(1) = 150
 RELAX_EPS = 0.05
 RELAX_K = 7.5
@@ -205,8 +227,13 @@ class _Run:
             self.stages[stage] = distortion(self.V, self.F, S) if known is None else known
 
 
-def _symmetry_path(vertices: NDArray[np.float64], faces: NDArray[np.int64], balance: float, options: PathOptions,
-                   progress: Callable[[float, str], None] | None = None) -> tuple[NDArray[np.float64], dict]:
+def _symmetry_path(
+    vertices: NDArray[np.float64],
+    faces: NDArray[np.int64],
+    balance: float,
+    options: PathOptions,
+    progress: Callable[[float, str], None] | None = None,
+) -> tuple[NDArray[np.float64], dict]:
     """The symmetry pipeline (stages 1-7 above) behind :func:`spherical_parameterize`, one named stage per step."""
     V = as_vertices(vertices)
     F = as_faces(faces, len(V))
@@ -220,8 +247,12 @@ def _symmetry_path(vertices: NDArray[np.float64], faces: NDArray[np.int64], bala
     # start (the default refinement): the minimiser then moves monotonically with `balance`
     settings = PAPER_SETTINGS if paper else balance_settings(DEFAULT_BALANCE if relaxing else balance)
     mobius = options.mobius and not paper
-    plan = ["symmetry_plane", "symmetry_split", "hemisphere_map", "refine"] + ["seam_stitch"] * options.stitch + \
-        ["mobius"] * mobius + ["sphere_relax"] * relaxing
+    plan = (
+        ["symmetry_plane", "symmetry_split", "hemisphere_map", "refine"]
+        + ["seam_stitch"] * options.stitch
+        + ["mobius"] * mobius
+        + ["sphere_relax"] * relaxing
+    )
     run = _Run(V, F, plan, progress, options.measure_stages)
     t_all = time.perf_counter()
 
@@ -240,15 +271,19 @@ def _symmetry_path(vertices: NDArray[np.float64], faces: NDArray[np.int64], bala
             run.plan += ["sphere_relax"] * relaxing
             if relaxing:
                 settings = balance_settings(DEFAULT_BALANCE)
-            run.notes.append("conformal_refine: the first round folded faces beyond repair; fell back to "
-                             "quasi_harmonic_refine" + (", then sphere_relax with area weight 0" if relaxing else ""))
+            run.notes.append(
+                "conformal_refine: the first round folded faces beyond repair; fell back to "
+                "quasi_harmonic_refine" + (", then sphere_relax with area weight 0" if relaxing else "")
+            )
     if cr is None:
         S, rf = _refine_stage(run, split, hm, settings, options.stitch)
     S, mob_info = _mobius_stage(run, S) if mobius else (unit(S), None)
     relax = d_S = None  # d_S: the distortion of S, where the relaxation's guards measured it
     if not paper and balance > 0.0 and options.relax_iterations > 0 and not relaxing:
-        run.notes.append(f"sphere_relax: skipped ({len(F)} faces > relax_max_faces {options.relax_max_faces}); "
-                         "the refinement followed `balance` instead")
+        run.notes.append(
+            f"sphere_relax: skipped ({len(F)} faces > relax_max_faces {options.relax_max_faces}); "
+            "the refinement followed `balance` instead"
+        )
     elif relaxing:
         S, relax, d_S = _relax_stage(run, S, balance, options)
     final = run.stages[list(run.stages)[-1]] if run.stages else d_S if d_S is not None else distortion(V, F, S)
@@ -256,17 +291,26 @@ def _symmetry_path(vertices: NDArray[np.float64], faces: NDArray[np.int64], bala
     if final["flips"]:
         raise _FlippedMap(f"spherical_parameterize: {final['flips']} flipped faces in the final map")
     report = {
-        "params": {"balance": balance, "split_mode": options.split_mode, "stitch": options.stitch, "mobius": mobius,
-                   "method": options.method, "refine": settings if rf is not None else None,
-                   "relax_weight": relax_weight(balance) if relax is not None else None},
+        "params": {
+            "balance": balance,
+            "split_mode": options.split_mode,
+            "stitch": options.stitch,
+            "mobius": mobius,
+            "method": options.method,
+            "refine": settings if rf is not None else None,
+            "relax_weight": relax_weight(balance) if relax is not None else None,
+        },
         "stages": run.stages,
         "final": final,
         "seconds": run.seconds,
         "plane": {k: plane[k] for k in ("point", "normal", "asymmetry")},
         "split": {k: split[k] for k in ("mode_used", "seam_length", "area_balance", "attempts")}
         | {"seam_vertices": int(len(split["seam_loop"]))},
-        "refine": ({k: rf[k] for k in ("iterations_done", "expand_done", "stopped_early", "repaired", "factorizations")}
-                   if rf is not None else None),
+        "refine": (
+            {k: rf[k] for k in ("iterations_done", "expand_done", "stopped_early", "repaired", "factorizations")}
+            if rf is not None
+            else None
+        ),
         "conformal": ({k: cr[k] for k in ("rounds", "change", "converged", "repaired")} if cr is not None else None),
         "mobius": mob_info,
         "relax": ({k: relax[k] for k in ("rounds", "iterations_done")} if relax is not None else None),
@@ -294,8 +338,11 @@ def _split_stage(run: _Run, plane: dict, split_mode: str, *, reuse: bool) -> tup
     """
     tries = [(split_mode, np.asarray(plane["normal"]))]
     if split_mode != "voronoi":
-        tries += [("plane", np.asarray(c["normal"])) for c in sorted(plane["candidates"], key=lambda c: c["asymmetry"])
-                  if not np.allclose(c["normal"], plane["normal"])]
+        tries += [
+            ("plane", np.asarray(c["normal"]))
+            for c in sorted(plane["candidates"], key=lambda c: c["asymmetry"])
+            if not np.allclose(c["normal"], plane["normal"])
+        ]
         tries.append(("voronoi", np.asarray(plane["normal"])))
     best = None
     for mode, normal in tries:
@@ -306,8 +353,10 @@ def _split_stage(run: _Run, plane: dict, split_mode: str, *, reuse: bool) -> tup
         with run.timed("hemisphere_map"):
             hm = hemisphere_map(run.V, run.F, face_half=split["face_half"], seam_loop=split["seam_loop"], reuse=reuse)
         if hm["flips_lifted"]:
-            run.notes.append(f"hemisphere_map ({split['mode_used']}): {hm['flips_lifted']} faces bent over by the "
-                             f"lift, {hm['flips']} left after the local repair")
+            run.notes.append(
+                f"hemisphere_map ({split['mode_used']}): {hm['flips_lifted']} faces bent over by the "
+                f"lift, {hm['flips']} left after the local repair"
+            )
         if best is None or hm["flips"] < best[1]["flips"]:
             best = (split, hm)
         if hm["flips"] == 0:
@@ -333,30 +382,38 @@ def _conformal_stage(run: _Run, S: NDArray[np.float64]) -> dict | None:
     return cr
 
 
-def _refine_stage(run: _Run, split: dict, hm: dict, settings: dict,
-                  stitch: bool) -> tuple[NDArray[np.float64], dict]:
+def _refine_stage(run: _Run, split: dict, hm: dict, settings: dict, stitch: bool) -> tuple[NDArray[np.float64], dict]:
     """Stages 4-5: the quasi-harmonic refinement with the preset ``settings``, then the seam stitching."""
     V, F = run.V, run.F
     run.begin("refine", "quasi_harmonic_refine")
     with run.timed("quasi_harmonic_refine"):
-        rf = quasi_harmonic_refine(V, F, disk_uv=hm["disk_uv"], face_half=split["face_half"], seam=split["seam"],
-                                   system=hm["system"] if hm["system"].ordered else None, **settings)
+        rf = quasi_harmonic_refine(
+            V,
+            F,
+            disk_uv=hm["disk_uv"],
+            face_half=split["face_half"],
+            seam=split["seam"],
+            system=hm["system"] if hm["system"].ordered else None,
+            **settings,
+        )
         if rf["seam_redone"] is not None:
-            run.notes.append(f"quasi_harmonic_refine: the moving seam squeezed faces to e^{rf['seam_redone']:.0f} "
-                             "of their area share; refined again with the arc-length seam (seam_gamma 0)")
+            run.notes.append(
+                f"quasi_harmonic_refine: the moving seam squeezed faces to e^{rf['seam_redone']:.0f} "
+                "of their area share; refined again with the arc-length seam (seam_gamma 0)"
+            )
     if rf["repaired"]:
         run.notes.append(f"quasi_harmonic_refine: {rf['repaired']} faces untangled over the iterations")
     if rf["stopped_early"]:
-        run.notes.append(f"quasi_harmonic_refine: stepped back to iterate {rf['iterations_done']} "
-                         "(flip not repairable)")
+        run.notes.append(f"quasi_harmonic_refine: stepped back to iterate {rf['iterations_done']} (flip not repairable)")
     S = rf["sphere"]
     run.measure("quasi_harmonic_refine", S)
     if stitch:
         run.begin("seam_stitch")
         with run.timed("seam_stitch"):
             # the isotropic factors scale the disk map's weights, not the 3D ones the stitching uses
-            S = seam_stitch(V, F, sphere=S, seam=split["seam"],
-                            face_scale=None if settings["mode"] == "isotropic" else rf["face_scale"])["sphere"]
+            S = seam_stitch(
+                V, F, sphere=S, seam=split["seam"], face_scale=None if settings["mode"] == "isotropic" else rf["face_scale"]
+            )["sphere"]
         run.measure("seam_stitch", S)
     return S, rf
 
@@ -400,12 +457,16 @@ def _relax_chain(balance: float) -> list[_RelaxStep]:
     if balance <= RELAX_WAYPOINT:
         return [_RelaxStep(default, reweight=False), _RelaxStep(target, reweight=True)]
     waypoint = relax_weight(RELAX_WAYPOINT)
-    return [_RelaxStep(default, reweight=False), _RelaxStep(waypoint, reweight=True),
-            _RelaxStep(target, reweight=True, guard_from=waypoint)]
+    return [
+        _RelaxStep(default, reweight=False),
+        _RelaxStep(waypoint, reweight=True),
+        _RelaxStep(target, reweight=True, guard_from=waypoint),
+    ]
 
 
-def _relax_stage(run: _Run, S: NDArray[np.float64], balance: float,
-                 options: PathOptions) -> tuple[NDArray[np.float64], dict, dict | None]:
+def _relax_stage(
+    run: _Run, S: NDArray[np.float64], balance: float, options: PathOptions
+) -> tuple[NDArray[np.float64], dict, dict | None]:
     """Stage 7: ``sphere_relax`` along :func:`_relax_chain`; a step that did not move the map is not kept.
 
     Returns the map, the relaxation's record (``rounds``, ``iterations_done``, ``notes``) and
@@ -422,21 +483,28 @@ def _relax_stage(run: _Run, S: NDArray[np.float64], balance: float,
         if options.relax_seconds and left <= 0:
             relax["notes"].append(f"time budget spent before area weight {step.weight:g}")
             break
-        relax_options = {"area_weight": step.weight, "iterations": options.relax_iterations, "time_budget": left,
-                         "reweight": RELAX_REWEIGHT if step.reweight else 0, "workspace": workspace}
-        T, r = _relax_step(V, F, S, balance, options, relax_options, first=i == 0, started=started,
-                           notes=relax["notes"])
+        relax_options = {
+            "area_weight": step.weight,
+            "iterations": options.relax_iterations,
+            "time_budget": left,
+            "reweight": RELAX_REWEIGHT if step.reweight else 0,
+            "workspace": workspace,
+        }
+        T, r = _relax_step(V, F, S, balance, options, relax_options, first=i == 0, started=started, notes=relax["notes"])
         relax["notes"].extend(r["notes"])
-        relax["rounds"].append({"area_weight": step.weight} | {k: r[k] for k in ("energy_before", "energy_after",
-                                                                                 "iterations_done", "converged")})
+        relax["rounds"].append(
+            {"area_weight": step.weight} | {k: r[k] for k in ("energy_before", "energy_after", "iterations_done", "converged")}
+        )
         relax["iterations_done"] += r["iterations_done"]
         T, d_T = _keep_reweighting(V, F, T, r, relax["notes"])
         if step.guard_from is not None and r["iterations_done"]:
             d_S = distortion(V, F, S) if d_S is None else d_S
             d_T = distortion(V, F, T) if d_T is None else d_T
             if d_T["area"] > d_S["area"]:
-                relax["notes"].append(f"area weight {step.weight:g} raised the area distortion ({d_S['area']:.3f} -> "
-                                      f"{d_T['area']:.3f}) from the weight {step.guard_from:g} map; that map is kept")
+                relax["notes"].append(
+                    f"area weight {step.weight:g} raised the area distortion ({d_S['area']:.3f} -> "
+                    f"{d_T['area']:.3f}) from the weight {step.guard_from:g} map; that map is kept"
+                )
                 T, d_T = S, d_S
         if r["iterations_done"]:
             S, d_S = T, d_T
@@ -452,9 +520,18 @@ def _seconds_left(options: PathOptions, started: float) -> float:
     return options.relax_seconds - (time.perf_counter() - started) if options.relax_seconds else 0.0
 
 
-def _relax_step(V: NDArray[np.float64], F: NDArray[np.int64], S: NDArray[np.float64], balance: float,
-                options: PathOptions, relax_options: dict, *, first: bool, started: float,
-                notes: list[str]) -> tuple[NDArray[np.float64], dict]:
+def _relax_step(
+    V: NDArray[np.float64],
+    F: NDArray[np.int64],
+    S: NDArray[np.float64],
+    balance: float,
+    options: PathOptions,
+    relax_options: dict,
+    *,
+    first: bool,
+    started: float,
+    notes: list[str],
+) -> tuple[NDArray[np.float64], dict]:
     """One relaxation of the chain; the first runs coarse to fine on large meshes, or retries so.
 
     A first relaxation (balance > 0) of a mesh of at least ``MULTILEVEL_RETRY_FACES`` faces
@@ -465,19 +542,28 @@ def _relax_step(V: NDArray[np.float64], F: NDArray[np.int64], S: NDArray[np.floa
         return _coarse_to_fine(V, F, S, balance, relax_options, options)
     T, r = sphere_relax(V, F, S, **relax_options)
     left = _seconds_left(options, started)
-    if not (first and balance > 0.0 and len(F) >= MULTILEVEL_RETRY_FACES and not r["rounds"][0]["converged"]
-            and r["iterations_done"] and not (options.relax_seconds and left <= 0)):
+    if not (
+        first
+        and balance > 0.0
+        and len(F) >= MULTILEVEL_RETRY_FACES
+        and not r["rounds"][0]["converged"]
+        and r["iterations_done"]
+        and not (options.relax_seconds and left <= 0)
+    ):
         return T, r
     T2, r2 = _coarse_to_fine(V, F, S, balance, relax_options | {"time_budget": left}, options)
     if r2["multilevel"] and r2["energy_after"] < r["energy_after"]:
-        notes.append(f"the relaxation did not converge (energy {r['energy_after']:.6g}); "
-                     f"the coarse-to-fine one reached {r2['energy_after']:.6g} and is kept")
+        notes.append(
+            f"the relaxation did not converge (energy {r['energy_after']:.6g}); "
+            f"the coarse-to-fine one reached {r2['energy_after']:.6g} and is kept"
+        )
         return T2, r2
     return T, r
 
 
-def _keep_reweighting(V: NDArray[np.float64], F: NDArray[np.int64], T: NDArray[np.float64], r: dict,
-                      notes: list[str]) -> tuple[NDArray[np.float64], dict | None]:
+def _keep_reweighting(
+    V: NDArray[np.float64], F: NDArray[np.int64], T: NDArray[np.float64], r: dict, notes: list[str]
+) -> tuple[NDArray[np.float64], dict | None]:
     """Keep a relaxation's reweighting round only where it lowers the sum of the paper's two measures.
 
     On limbed shapes whose relaxation did not converge it can trade a little angle for much
@@ -487,8 +573,10 @@ def _keep_reweighting(V: NDArray[np.float64], F: NDArray[np.int64], T: NDArray[n
         return T, None
     d1, d_T = distortion(V, F, r["first_round"]), distortion(V, F, T)
     if not d_T["angle"] + d_T["area"] <= d1["angle"] + d1["area"]:
-        notes.append(f"the reweighting round was not kept: angle / area {d1['angle']:.3f} / {d1['area']:.3f} "
-                     f"-> {d_T['angle']:.3f} / {d_T['area']:.3f}")
+        notes.append(
+            f"the reweighting round was not kept: angle / area {d1['angle']:.3f} / {d1['area']:.3f} "
+            f"-> {d_T['angle']:.3f} / {d_T['area']:.3f}"
+        )
         return r["first_round"], d1
     return T, d_T
 
@@ -503,8 +591,14 @@ ORIENT_SAMPLES = 10_000
 ORIENT_SWEEPS = 15
 
 
-def orient_for_sampling(vertices: NDArray[np.float64], faces: NDArray[np.int64], sphere: NDArray[np.float64],
-                        *, candidates: int = ORIENT_CANDIDATES, seed: int = 0) -> tuple[NDArray[np.float64], dict]:
+def orient_for_sampling(
+    vertices: NDArray[np.float64],
+    faces: NDArray[np.int64],
+    sphere: NDArray[np.float64],
+    *,
+    candidates: int = ORIENT_CANDIDATES,
+    seed: int = 0,
+) -> tuple[NDArray[np.float64], dict]:
     """Rotate a finished map to the candidate rotation whose coarse outputs are closest to the surface.
 
     Where the sampling domains' corners and cut edges land on the surface changes the error of
@@ -547,8 +641,11 @@ def orient_for_sampling(vertices: NDArray[np.float64], faces: NDArray[np.int64],
     weights = np.bincount(F.ravel(), weights=np.repeat(area / 3.0, 3), minlength=len(V))
     R_n, before, _ = normal_alignment(S, normals, weights)
     rotations = [("as made", np.eye(3)), ("normals", R_n)]
-    rotations += [(f"random {k}", R) for k, R in
-                  enumerate(Rotation.random(candidates, random_state=seed).as_matrix())] if candidates else []
+    rotations += (
+        [(f"random {k}", R) for k, R in enumerate(Rotation.random(candidates, random_state=seed).as_matrix())]
+        if candidates
+        else []
+    )
     locator = SphereLocator(S, F)
     surface = ClosestPoints(V, F)
     probes = sample_surface(V, F, ORIENT_SAMPLES, seed=seed, include_vertices=False, include_edges=False)[0]
@@ -561,9 +658,10 @@ def orient_for_sampling(vertices: NDArray[np.float64], faces: NDArray[np.int64],
 
     def rms(points, faces_out):
         there = ClosestPoints(points, faces_out).query(probes)[0]
-        back = surface.query(sample_surface(points, faces_out, ORIENT_SAMPLES, seed=seed + 1,
-                                            include_vertices=False, include_edges=False)[0])[0]
-        return max(float(np.sqrt(np.mean(there ** 2))), float(np.sqrt(np.mean(back ** 2)))) / diag
+        back = surface.query(
+            sample_surface(points, faces_out, ORIENT_SAMPLES, seed=seed + 1, include_vertices=False, include_edges=False)[0]
+        )[0]
+        return max(float(np.sqrt(np.mean(there**2))), float(np.sqrt(np.mean(back**2)))) / diag
 
     scored = []
     for name, R in rotations:
@@ -585,13 +683,25 @@ def orient_for_sampling(vertices: NDArray[np.float64], faces: NDArray[np.int64],
     if name == "as made":
         out = S
     after = float(np.einsum("ij,ij,i->", out, normals, weights) / weights.sum()) if weights.sum() > 0 else 0.0
-    return out, {"rule": "sampling", "rotation": R.tolist(), "chosen": name,
-                 "score": e_rem / base[2] + e_img / base[3],
-                 "errors": {"remesh_level": ORIENT_LEVEL, "image_size": n, "image_warped": bool(warped),
-                            "remesh": e_rem, "image": e_img,
-                            "remesh_as_made": base[2], "image_as_made": base[3]},
-                 "candidates": len(rotations), "score_before": before, "score_after": after,
-                 "applied": name != "as made"}
+    return out, {
+        "rule": "sampling",
+        "rotation": R.tolist(),
+        "chosen": name,
+        "score": e_rem / base[2] + e_img / base[3],
+        "errors": {
+            "remesh_level": ORIENT_LEVEL,
+            "image_size": n,
+            "image_warped": bool(warped),
+            "remesh": e_rem,
+            "image": e_img,
+            "remesh_as_made": base[2],
+            "image_as_made": base[3],
+        },
+        "candidates": len(rotations),
+        "score_before": before,
+        "score_after": after,
+        "applied": name != "as made",
+    }
 
 
 class _TurnedLocator:
@@ -605,8 +715,9 @@ class _TurnedLocator:
         return self._locator.locate(np.asarray(points) @ self._rotation, hint=hint)
 
 
-def orient_to_normals(vertices: NDArray[np.float64], faces: NDArray[np.int64],
-                      sphere: NDArray[np.float64]) -> tuple[NDArray[np.float64], dict]:
+def orient_to_normals(
+    vertices: NDArray[np.float64], faces: NDArray[np.int64], sphere: NDArray[np.float64]
+) -> tuple[NDArray[np.float64], dict]:
     """Rotate a finished map so its sphere points follow the vertex normals (Praun & Hoppe's orientation).
 
     The rotation (:func:`toolkit.spheremaps.normal_alignment`, vertex-area weighted) decides
@@ -629,17 +740,35 @@ def orient_to_normals(vertices: NDArray[np.float64], faces: NDArray[np.int64],
     applied = after > before and not flipped_faces(out, faces).any()
     if not applied:
         R, out, after = np.eye(3), sphere, before
-    return out, {"rule": "normals", "rotation": R.tolist(), "score_before": before, "score_after": after,
-                 "applied": bool(applied)}
+    return out, {
+        "rule": "normals",
+        "rotation": R.tolist(),
+        "score_before": before,
+        "score_after": after,
+        "applied": bool(applied),
+    }
 
 
-def _coarse_to_fine(V: NDArray[np.float64], F: NDArray[np.int64], S: NDArray[np.float64], balance: float,
-                    relax_options: dict, options: PathOptions) -> tuple[NDArray[np.float64], dict]:
+def _coarse_to_fine(
+    V: NDArray[np.float64],
+    F: NDArray[np.int64],
+    S: NDArray[np.float64],
+    balance: float,
+    relax_options: dict,
+    options: PathOptions,
+) -> tuple[NDArray[np.float64], dict]:
     """:func:`filters.sphere_relax.multilevel_relax` from ``S``, its coarsest level mapped by this
     pipeline at the balance of the first area weight (the default's, or ``balance`` below it)."""
     b0 = balance if 0.0 < balance <= DEFAULT_BALANCE else DEFAULT_BALANCE
-    coarse = replace(options, method="symsphere", relax_iterations=relax_options["iterations"], relax_seconds=0.0,
-                     relax_max_faces=RELAX_MAX_FACES, relax_multilevel=0, measure_stages=False)
+    coarse = replace(
+        options,
+        method="symsphere",
+        relax_iterations=relax_options["iterations"],
+        relax_seconds=0.0,
+        relax_max_faces=RELAX_MAX_FACES,
+        relax_multilevel=0,
+        measure_stages=False,
+    )
     return multilevel_relax(V, F, lambda Vc, Fc: _symmetry_path(Vc, Fc, b0, coarse)[0], start=S, **relax_options)
 
 
@@ -757,14 +886,23 @@ def spherical_parameterize(
     F = as_faces(faces, len(V))
     unused = np.flatnonzero(np.bincount(F.ravel(), minlength=len(V)) == 0)
     if len(unused):  # no face places them on the sphere, and the vertex order must be kept
-        raise PreconditionError(f"spherical_parameterize: {len(unused)} of {len(V)} vertices belong to no face "
-                                f"(first {int(unused[0])}); they have no place on the sphere. "
-                                "symsphere repair removes them")
+        raise PreconditionError(
+            f"spherical_parameterize: {len(unused)} of {len(V)} vertices belong to no face "
+            f"(first {int(unused[0])}); they have no place on the sphere. "
+            "symsphere repair removes them"
+        )
     t_all = time.perf_counter()
-    options = PathOptions(split_mode=split_mode, stitch=stitch, mobius=mobius, method=method,
-                          relax_iterations=relax_iterations, relax_seconds=relax_seconds,
-                          relax_max_faces=relax_max_faces, relax_multilevel=relax_multilevel,
-                          measure_stages=measure_stages)
+    options = PathOptions(
+        split_mode=split_mode,
+        stitch=stitch,
+        mobius=mobius,
+        method=method,
+        relax_iterations=relax_iterations,
+        relax_seconds=relax_seconds,
+        relax_max_faces=relax_max_faces,
+        relax_multilevel=relax_multilevel,
+        measure_stages=measure_stages,
+    )
     try:
         S, report = _symmetry_path(V, F, balance, options, progress)
         report = {"path": "symmetry", **report}
@@ -773,12 +911,13 @@ def spherical_parameterize(
     except (NoDiskSplitError, _FlippedMap) as exc:
         if len(F) > TINY_FACES:
             raise
-        why = ("the symmetry split found no two disks" if isinstance(exc, NoDiskSplitError)
-               else "the symmetry path's map has flipped faces")
-        params = {"balance": float(balance), "split_mode": split_mode, "stitch": stitch, "mobius": mobius,
-                  "refine": None}
-        S, report = _seamless_map(V, F, why=why, params=params, mobius=mobius, measure_stages=measure_stages,
-                                  t_all=t_all)
+        why = (
+            "the symmetry split found no two disks"
+            if isinstance(exc, NoDiskSplitError)
+            else "the symmetry path's map has flipped faces"
+        )
+        params = {"balance": float(balance), "split_mode": split_mode, "stitch": stitch, "mobius": mobius, "refine": None}
+        S, report = _seamless_map(V, F, why=why, params=params, mobius=mobius, measure_stages=measure_stages, t_all=t_all)
     if orient not in ORIENTS:
         raise ValueError(f"`orient` must be one of {ORIENTS}, got {orient!r}")
     report["orientation"] = None
@@ -793,8 +932,9 @@ def spherical_parameterize(
     return S, report
 
 
-def _keep_conformal_end(V: NDArray[np.float64], F: NDArray[np.int64], S: NDArray[np.float64], report: dict,
-                        options: PathOptions) -> tuple[NDArray[np.float64], dict]:
+def _keep_conformal_end(
+    V: NDArray[np.float64], F: NDArray[np.int64], S: NDArray[np.float64], report: dict, options: PathOptions
+) -> tuple[NDArray[np.float64], dict]:
     """Keep the balance-0 map instead of a small balance's map that has more area distortion.
 
     Balance 0 takes the conformal route and a balance above it the relaxation from the
@@ -809,17 +949,20 @@ def _keep_conformal_end(V: NDArray[np.float64], F: NDArray[np.int64], S: NDArray
     report["seconds"]["conformal_end"] = time.perf_counter() - t
     d, d0 = report["final"], r0["final"]
     if d0["area"] < d["area"]:
-        report["notes"].append(f"balance {report['params']['balance']:g}: the relaxed map (angle / area "
-                               f"{d['angle']:.3f} / {d['area']:.3f}) has more area distortion than the conformal end "
-                               f"({d0['angle']:.3f} / {d0['area']:.3f}); the conformal end's map is kept")
+        report["notes"].append(
+            f"balance {report['params']['balance']:g}: the relaxed map (angle / area "
+            f"{d['angle']:.3f} / {d['area']:.3f}) has more area distortion than the conformal end "
+            f"({d0['angle']:.3f} / {d0['area']:.3f}); the conformal end's map is kept"
+        )
         report["final"] = d0
         report["stages"]["conformal_end"] = d0
         S = S0
     return S, report
 
 
-def _seamless_map(V: NDArray[np.float64], F: NDArray[np.int64], *, why: str, params: dict, mobius: bool,
-                  measure_stages: bool, t_all: float) -> tuple[NDArray[np.float64], dict]:
+def _seamless_map(
+    V: NDArray[np.float64], F: NDArray[np.int64], *, why: str, params: dict, mobius: bool, measure_stages: bool, t_all: float
+) -> tuple[NDArray[np.float64], dict]:
     """Map a tiny mesh the symmetry path cannot by a central projection that is checked to be flip-free.
 
     From a point that sees every face from inside when there is one, otherwise from the
@@ -836,22 +979,33 @@ def _seamless_map(V: NDArray[np.float64], F: NDArray[np.int64], *, why: str, par
         path = "central_projection"
         note = f"{why}; mapped by central projection from the {star[1]}, which sees every face from inside"
     else:
-        failed = [why, "no point sees every face from inside" if star is None
-                  else f"the central projection from the {star[1]} is not one-to-one"]
+        failed = [
+            why,
+            "no point sees every face from inside"
+            if star is None
+            else f"the central projection from the {star[1]} is not one-to-one",
+        ]
         try:
             P = convex_realization(F, len(V))
         except ValueError as exc:
-            raise FilterRuntimeError(f"spherical_parameterize: no flip-free map of this {len(F)}-face mesh: "
-                                     + ", ".join(failed) + f", and no convex polyhedron with its faces could be built: {exc}"
-                                     ) from None
+            raise FilterRuntimeError(
+                f"spherical_parameterize: no flip-free map of this {len(F)}-face mesh: "
+                + ", ".join(failed)
+                + f", and no convex polyhedron with its faces could be built: {exc}"
+            ) from None
         S = central_projection(P, F, P.mean(axis=0))
         if S is None:
-            raise FilterRuntimeError(f"spherical_parameterize: no flip-free map of this {len(F)}-face mesh: "
-                                     + ", ".join(failed) + ", and the projection of its convex realization "
-                                     "flips faces")
+            raise FilterRuntimeError(
+                f"spherical_parameterize: no flip-free map of this {len(F)}-face mesh: "
+                + ", ".join(failed)
+                + ", and the projection of its convex realization "
+                "flips faces"
+            )
         path = "convex_realization"
-        note = (f"{' and '.join(failed)}; mapped by central projection of a convex polyhedron with the same "
-                "faces (Tutte embedding lifted by Maxwell-Cremona)")
+        note = (
+            f"{' and '.join(failed)}; mapped by central projection of a convex polyhedron with the same "
+            "faces (Tutte embedding lifted by Maxwell-Cremona)"
+        )
     seconds[path] = time.perf_counter() - t
     if measure_stages:
         stages[path] = distortion(V, F, S)
@@ -884,8 +1038,7 @@ def _seamless_map(V: NDArray[np.float64], F: NDArray[np.int64], *, why: str, par
         "conformal": None,
         "mobius": mob_info,
         "notes": [note],
-        "halves": {"seam": np.zeros(len(V), bool), "face_half": np.zeros(len(F), np.int8),
-                   "seam_loop": np.zeros(0, np.int64)},
+        "halves": {"seam": np.zeros(len(V), bool), "face_half": np.zeros(len(F), np.int8), "seam_loop": np.zeros(0, np.int64)},
     }
     return S, report
 
@@ -896,32 +1049,66 @@ FILTER = FilterSpec(
     category="parameterization",
     summary="Bijective spherical parameterization by symmetry analysis (plane, split, disks, refine, stitch, relax).",
     params=(
-        Float("balance", default=DEFAULT_BALANCE, min=0.0, max=1.0,
-              doc="Angle ↔ area trade-off: 0 = conformal end (conformal_refine; the literal τ^½ refinement where "
-                  "the conformal map folds), 1 = area-preserving end (long cumulative area correction)."),
-        Choice("split_mode", default="auto", choices=("auto", "plane", "voronoi"),
-               doc="How the seam is found (see symmetry_split)."),
+        Float(
+            "balance",
+            default=DEFAULT_BALANCE,
+            min=0.0,
+            max=1.0,
+            doc="Angle ↔ area trade-off: 0 = conformal end (conformal_refine; the literal τ^½ refinement where "
+            "the conformal map folds), 1 = area-preserving end (long cumulative area correction).",
+        ),
+        Choice(
+            "split_mode", default="auto", choices=("auto", "plane", "voronoi"), doc="How the seam is found (see symmetry_split)."
+        ),
         Bool("stitch", default=True, doc="Smooth the seam band on the sphere after the refinement."),
         Bool("mobius", default=True, doc="Finish with the area-minimising Möbius normalisation."),
-        Choice("method", default="symsphere", choices=METHODS,
-               doc="'symsphere': the paper's stages, then the global flip-free relaxation (sphere_relax); "
-                   "'paper': the paper's pipeline (balance and mobius ignored) in the reading of its refinement "
-                   "that reproduces its Table 1 (docs/concepts/paper_method.md)."),
-        Int("relax_iterations", default=50, min=0, max=1000,
-            doc="Most Newton iterations of the global relaxation (one sparse factorization each); 0 skips it."),
-        Float("relax_seconds", default=0.0, min=0.0, max=1e6,
-              doc="Time budget of the global relaxation in seconds (0 = none): trades map quality for time."),
-        Int("relax_max_faces", default=RELAX_MAX_FACES, min=0, max=100_000_000,
-            doc="Skip the global relaxation (with a note) on meshes with more faces than this."),
-        Choice("orient", default="sampling", choices=ORIENTS,
-               doc="The map's final rotation (no distortion measure changes; it decides where the sampling "
-                   "domains' corners land): 'sampling' = the candidate whose coarse remesh and geometry image "
-                   "are closest to the surface, 'normals' = sphere points aligned with vertex normals "
-                   "(Praun-Hoppe), 'none' = as made."),
-        Int("relax_multilevel", default=RELAX_MULTILEVEL_FACES, min=0, max=100_000_000,
+        Choice(
+            "method",
+            default="symsphere",
+            choices=METHODS,
+            doc="'symsphere': the paper's stages, then the global flip-free relaxation (sphere_relax); "
+            "'paper': the paper's pipeline (balance and mobius ignored) in the reading of its refinement "
+            "that reproduces its Table 1 (docs/concepts/paper_method.md).",
+        ),
+        Int(
+            "relax_iterations",
+            default=50,
+            min=0,
+            max=1000,
+            doc="Most Newton iterations of the global relaxation (one sparse factorization each); 0 skips it.",
+        ),
+        Float(
+            "relax_seconds",
+            default=0.0,
+            min=0.0,
+            max=1e6,
+            doc="Time budget of the global relaxation in seconds (0 = none): trades map quality for time.",
+        ),
+        Int(
+            "relax_max_faces",
+            default=RELAX_MAX_FACES,
+            min=0,
+            max=100_000_000,
+            doc="Skip the global relaxation (with a note) on meshes with more faces than this.",
+        ),
+        Choice(
+            "orient",
+            default="sampling",
+            choices=ORIENTS,
+            doc="The map's final rotation (no distortion measure changes; it decides where the sampling "
+            "domains' corners land): 'sampling' = the candidate whose coarse remesh and geometry image "
+            "are closest to the surface, 'normals' = sphere points aligned with vertex normals "
+            "(Praun-Hoppe), 'none' = as made.",
+        ),
+        Int(
+            "relax_multilevel",
+            default=RELAX_MULTILEVEL_FACES,
+            min=0,
+            max=100_000_000,
             doc="Relax meshes of at least this many faces coarse to fine (a progressive mesh's coarsest level "
-                "mapped first, its collapses undone level by level); 0 = only where the relaxation of a mesh of "
-                "90,000 faces or more does not converge (kept where it reaches a lower energy)."),
+            "mapped first, its collapses undone level by level); 0 = only where the relaxation of a mesh of "
+            "90,000 faces or more does not converge (kept where it reaches a lower energy).",
+        ),
     ),
     produces=("sphere", "half", "seam", "seam_loop", "symmetry_plane"),
     report=("path", "final", "stages", "seconds", "params", "notes", "orientation", "estimate"),
@@ -940,14 +1127,17 @@ FILTER = FilterSpec(
 
 @FILTER.apply
 def _apply(mesh, p, progress):
-    S, rep = spherical_parameterize(mesh.vertices, mesh.faces, progress=progress,
-                                    **{name: p.values[name] for name in FILTER.param_names})
+    S, rep = spherical_parameterize(
+        mesh.vertices, mesh.faces, progress=progress, **{name: p.values[name] for name in FILTER.param_names}
+    )
     halves = rep.pop("halves")
     vh = np.zeros(mesh.n_vertices, np.int8)
     vh[mesh.faces[halves["face_half"] == 1].ravel()] = 1
     vh[halves["seam"]] = 0
-    out = mesh.with_attrs(vertex={"sphere": S, "half": vh, "seam": halves["seam"]},
-                          face={"half": halves["face_half"]},
-                          meta={"seam_loop": [int(x) for x in halves["seam_loop"]], "symmetry_plane": rep["plane"]})
+    out = mesh.with_attrs(
+        vertex={"sphere": S, "half": vh, "seam": halves["seam"]},
+        face={"half": halves["face_half"]},
+        meta={"seam_loop": [int(x) for x in halves["seam_loop"]], "symmetry_plane": rep["plane"]},
+    )
     rep["stage_seconds"] = rep.pop("seconds")  # the run's own "seconds" is the whole filter's
     return out, rep

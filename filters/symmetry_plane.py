@@ -40,8 +40,9 @@ _SAMPLE_CHUNK = 1 << 20
 _VOXEL_BYTES = 160
 
 
-def _shell_voxels(V: NDArray[np.float64], F: NDArray[np.int64], origin: NDArray[np.float64], h: float,
-                  n: int) -> NDArray[np.bool_]:
+def _shell_voxels(
+    V: NDArray[np.float64], F: NDArray[np.int64], origin: NDArray[np.float64], h: float, n: int
+) -> NDArray[np.bool_]:
     """The ``n³`` voxels of spacing ``h`` from ``origin`` that no surface sample falls in (True = empty).
 
     Deterministic samples, about two per voxel face along every triangle, are generated and
@@ -55,8 +56,9 @@ def _shell_voxels(V: NDArray[np.float64], F: NDArray[np.int64], origin: NDArray[
 
     mark(V)
     p0, p1, p2 = (np.take(V, F[:, k], axis=0) for k in range(3))
-    longest = np.maximum(np.linalg.norm(p1 - p0, axis=1),
-                         np.maximum(np.linalg.norm(p2 - p1, axis=1), np.linalg.norm(p0 - p2, axis=1)))
+    longest = np.maximum(
+        np.linalg.norm(p1 - p0, axis=1), np.maximum(np.linalg.norm(p2 - p1, axis=1), np.linalg.norm(p0 - p2, axis=1))
+    )
     k = np.clip(np.ceil(longest / (0.5 * h)).astype(np.int64), 1, 64)  # subdivisions per edge
     for kk in np.unique(k):
         if kk == 1:
@@ -68,7 +70,7 @@ def _shell_voxels(V: NDArray[np.float64], F: NDArray[np.int64], origin: NDArray[
         faces = np.flatnonzero(k == kk)
         per = max(1, _SAMPLE_CHUNK // a.shape[1])
         for lo in range(0, len(faces), per):
-            sel = faces[lo:lo + per]
+            sel = faces[lo : lo + per]
             q = p0[sel, None] + a * (p1[sel] - p0[sel])[:, None] + b * (p2[sel] - p0[sel])[:, None]
             mark(q.reshape(-1, 3))
     return occ
@@ -80,11 +82,10 @@ def _descriptor(V, F, c, radius, n):
     h = 2 * half / (n - 1)
     occ = _shell_voxels(V, F, c - half, h, n)
     D = distance_transform_edt(occ) * h
-    f = np.exp(-(D / (_WIDTH * radius)) ** 2)
+    f = np.exp(-((D / (_WIDTH * radius)) ** 2))
     mask = f > 0.05  # the correlation weight f(x) is negligible below
     coords = np.argwhere(mask)
-    return {"f": f, "vals": f[mask], "xyz": coords * h + (c - half), "origin": c - half, "h": h,
-            "norm2": float((f ** 2).sum())}
+    return {"f": f, "vals": f[mask], "xyz": coords * h + (c - half), "origin": c - half, "h": h, "norm2": float((f**2).sum())}
 
 
 def _scores(desc, c, normals: NDArray[np.float64], chunk: int = 4_000_000) -> NDArray[np.float64]:
@@ -94,12 +95,12 @@ def _scores(desc, c, normals: NDArray[np.float64], chunk: int = 4_000_000) -> ND
     out = np.empty(len(normals))
     per = max(1, chunk // max(len(xyz), 1))
     for s in range(0, len(normals), per):
-        nn = normals[s:s + per]
+        nn = normals[s : s + per]
         d = rel @ nn.T  # (p, k)
         refl = xyz[:, None, :] - 2.0 * d[:, :, None] * nn[None, :, :]
         g = (refl - desc["origin"]) / desc["h"]
         vals_r = map_coordinates(f, g.reshape(-1, 3).T, order=1, mode="constant", cval=0.0)
-        out[s:s + per] = (vals_r.reshape(len(xyz), len(nn)) * vals[:, None]).sum(axis=0) / desc["norm2"]
+        out[s : s + per] = (vals_r.reshape(len(xyz), len(nn)) * vals[:, None]).sum(axis=0) / desc["norm2"]
     return out
 
 
@@ -161,8 +162,7 @@ def symmetry_plane(
     if candidates < 1:
         raise ValueError(f"`candidates` must be >= 1, got {candidates}")
     grid = max(resolution, coarse_resolution)
-    check_memory(f"symmetry plane on a {grid}³ voxel grid", _VOXEL_BYTES * grid ** 3 + 64 * len(F),
-                 "choose a smaller resolution")
+    check_memory(f"symmetry plane on a {grid}³ voxel grid", _VOXEL_BYTES * grid**3 + 64 * len(F), "choose a smaller resolution")
     p = np.take(V, F, axis=0)
     area = triangle_areas(V, F)
     c = (p.mean(axis=1) * area[:, None]).sum(axis=0) / max(area.sum(), 1e-300)
@@ -207,8 +207,7 @@ def symmetry_plane(
         "point": [float(x) for x in c],
         "normal": [float(x) for x in n],
         "asymmetry": float(max(0.0, 1.0 - best)),
-        "candidates": [{"normal": [float(x) for x in nn], "asymmetry": float(max(0.0, 1.0 - s))}
-                       for s, nn in results],
+        "candidates": [{"normal": [float(x) for x in nn], "asymmetry": float(max(0.0, 1.0 - s))} for s, nn in results],
     }
 
 
@@ -219,8 +218,13 @@ FILTER = FilterSpec(
     summary="Find the optimal reflective symmetry plane (Kazhdan's reflective symmetry descriptor).",
     params=(
         Int("resolution", default=40, min=8, max=256, doc="Fine voxel grid size N (N³ voxels) for the refinement."),
-        Int("candidates", default=3, min=1, max=16,
-            doc="Number of distinct coarse optima refined on the fine grid; the best wins."),
+        Int(
+            "candidates",
+            default=3,
+            min=1,
+            max=16,
+            doc="Number of distinct coarse optima refined on the fine grid; the best wins.",
+        ),
     ),
     produces=("symmetry_plane",),
     report=("normal", "asymmetry"),
@@ -237,5 +241,4 @@ FILTER = FilterSpec(
 def _apply(mesh, p, progress):
     plane = symmetry_plane(mesh.vertices, mesh.faces, resolution=p.resolution, candidates=p.candidates)
     meta = {"point": plane["point"], "normal": plane["normal"], "asymmetry": plane["asymmetry"]}
-    return mesh.with_attrs(meta={"symmetry_plane": meta}), {"normal": plane["normal"],
-                                                             "asymmetry": plane["asymmetry"]}
+    return mesh.with_attrs(meta={"symmetry_plane": meta}), {"normal": plane["normal"], "asymmetry": plane["asymmetry"]}

@@ -294,6 +294,7 @@ def symmetry_split(
     if mode in ("plane", "auto"):
         tries.append(("plane", plane_side))
     if mode in ("voronoi", "auto"):
+
         def vor_sym():
             nonlocal G
             G = _edge_graph(V, F) if G is None else G
@@ -310,6 +311,7 @@ def symmetry_split(
             return _voronoi_side(G, F, a, b)
 
         tries += [("voronoi", vor_sym), ("voronoi_diameter", vor_diam)]
+
     # last resort: level sets of the distance from one seed at several thresholds
     def level_set(frac):
         def make():
@@ -321,6 +323,7 @@ def symmetry_split(
             cum = np.cumsum(topo.area[order])
             thr = fd[order][min(np.searchsorted(cum, frac * total), len(fd) - 1)]
             return np.where(fd <= thr, 0, 1).astype(np.int8)
+
         return make
 
     tries += [(f"level_set_{f:g}", level_set(f)) for f in (0.5, 0.4, 0.6, 0.3)]
@@ -354,13 +357,22 @@ def symmetry_split(
         p = V[loop]
         attempts.append(f"{name}: ok")
         return {
-            "face_half": side, "vertex_half": vh, "seam": seam, "seam_loop": loop,
-            "mode_used": name, "seam_length": float(np.linalg.norm(np.roll(p, -1, 0) - p, axis=1).sum()),
-            "area_balance": float(bal), "repair_rounds": int(rounds), "attempts": attempts,
+            "face_half": side,
+            "vertex_half": vh,
+            "seam": seam,
+            "seam_loop": loop,
+            "mode_used": name,
+            "seam_length": float(np.linalg.norm(np.roll(p, -1, 0) - p, axis=1).sum()),
+            "area_balance": float(bal),
+            "repair_rounds": int(rounds),
+            "attempts": attempts,
         }
-    raise NoDiskSplitError(f"symmetry_split: no split of this {len(F)}-face mesh into two disks found ("
-                           + "; ".join(attempts) + "); a mesh of a few faces, such as the tetrahedron, may have "
-                           "none: spherical_parameterize maps those without a seam")
+    raise NoDiskSplitError(
+        f"symmetry_split: no split of this {len(F)}-face mesh into two disks found ("
+        + "; ".join(attempts)
+        + "); a mesh of a few faces, such as the tetrahedron, may have "
+        "none: spherical_parameterize maps those without a seam"
+    )
 
 
 FILTER = FilterSpec(
@@ -369,9 +381,13 @@ FILTER = FilterSpec(
     category="symmetry",
     summary="Cut a closed genus-0 mesh into two disks along one seam loop (symmetry plane or geodesic Voronoi).",
     params=(
-        Choice("mode", default="auto", choices=("auto", "plane", "voronoi"),
-               doc="plane: cut along the symmetry plane; voronoi: boundary of the geodesic Voronoi regions of two "
-                   "mirror-symmetric vertices; auto: plane when it gives one balanced loop, else voronoi."),
+        Choice(
+            "mode",
+            default="auto",
+            choices=("auto", "plane", "voronoi"),
+            doc="plane: cut along the symmetry plane; voronoi: boundary of the geodesic Voronoi regions of two "
+            "mirror-symmetric vertices; auto: plane when it gives one balanced loop, else voronoi.",
+        ),
         Int("max_rounds", default=60, min=1, max=1000, doc="Repair rounds (stray pieces, pinches, ears) per attempt."),
     ),
     produces=("half", "seam", "seam_loop"),
@@ -393,8 +409,15 @@ def _apply(mesh, p, progress):
     if plane is not None:
         point, normal = np.asarray(plane["point"]), np.asarray(plane["normal"])
     r = symmetry_split(mesh.vertices, mesh.faces, point=point, normal=normal, mode=p.mode, max_rounds=p.max_rounds)
-    out = mesh.with_attrs(vertex={"half": r["vertex_half"], "seam": r["seam"]}, face={"half": r["face_half"]},
-                          meta={"seam_loop": [int(x) for x in r["seam_loop"]]})
-    return out, {"mode_used": r["mode_used"], "seam_length": r["seam_length"],
-                 "seam_vertices": int(len(r["seam_loop"])), "area_balance": r["area_balance"],
-                 "attempts": r["attempts"]}
+    out = mesh.with_attrs(
+        vertex={"half": r["vertex_half"], "seam": r["seam"]},
+        face={"half": r["face_half"]},
+        meta={"seam_loop": [int(x) for x in r["seam_loop"]]},
+    )
+    return out, {
+        "mode_used": r["mode_used"],
+        "seam_length": r["seam_length"],
+        "seam_vertices": int(len(r["seam_loop"])),
+        "area_balance": r["area_balance"],
+        "attempts": r["attempts"],
+    }

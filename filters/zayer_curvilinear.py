@@ -90,8 +90,9 @@ def _edge_terms(F: NDArray[np.int64], cot: NDArray[np.float64], c: NDArray[np.fl
     return i, j, face, ki, kj, w
 
 
-def _shortest_path(V: NDArray[np.float64], F: NDArray[np.int64], a: int, b: int,
-                   cost: NDArray[np.float64] | None = None) -> NDArray[np.int64]:
+def _shortest_path(
+    V: NDArray[np.float64], F: NDArray[np.int64], a: int, b: int, cost: NDArray[np.float64] | None = None
+) -> NDArray[np.int64]:
     n = len(V)
     i = np.concatenate([F[:, 0], F[:, 1], F[:, 2]])
     j = np.concatenate([F[:, 1], F[:, 2], F[:, 0]])
@@ -110,8 +111,15 @@ def _shortest_path(V: NDArray[np.float64], F: NDArray[np.int64], a: int, b: int,
     return np.array(path[::-1], np.int64)
 
 
-def choose_poles(vertices: NDArray[np.float64], faces: NDArray[np.int64], *, poles: str = "symmetry",
-                 north: int = -1, south: int = -1, plane: dict | None = None) -> tuple[NDArray[np.int64], dict]:
+def choose_poles(
+    vertices: NDArray[np.float64],
+    faces: NDArray[np.int64],
+    *,
+    poles: str = "symmetry",
+    north: int = -1,
+    south: int = -1,
+    plane: dict | None = None,
+) -> tuple[NDArray[np.int64], dict]:
     """The date line (vertex path from the north to the south pole) for ``poles`` (see the module notes).
 
     Returns
@@ -155,8 +163,12 @@ def choose_poles(vertices: NDArray[np.float64], faces: NDArray[np.int64], *, pol
     a, b = int(band[np.argmax(t)]), int(band[np.argmin(t)])
     ebar = float(np.linalg.norm(V[e[:, 0]] - V[e[:, 1]], axis=1).mean())
     path = _shortest_path(V, F, a, b, cost=PATH_PENALTY * np.abs(d) / ebar)
-    return path, {"north": a, "south": b, "poles": poles, "plane": {"point": list(map(float, c)),
-                                                                     "normal": list(map(float, nrm))}}
+    return path, {
+        "north": a,
+        "south": b,
+        "poles": poles,
+        "plane": {"point": list(map(float, c)), "normal": list(map(float, nrm))},
+    }
 
 
 def _left_shift(F: NDArray[np.int64], path: NDArray[np.int64], n: int) -> NDArray[np.float64]:
@@ -171,7 +183,7 @@ def _left_shift(F: NDArray[np.int64], path: NDArray[np.int64], n: int) -> NDArra
     starts = np.concatenate([[0], np.cumsum(counts)])
     for k in range(1, len(path) - 1):
         p, prev, nxt = int(path[k]), int(path[k - 1]), int(path[k + 1])
-        idx = order[starts[p]:starts[p + 1]]
+        idx = order[starts[p] : starts[p + 1]]
         fs, cs = idx // 3, idx % 3
         a = F[fs, (cs + 1) % 3]  # the corner after p (CCW)
         b = F[fs, (cs + 2) % 3]  # the corner before p
@@ -248,7 +260,7 @@ class _Solver:
             d1, d2 = vals[:, 1] - vals[:, 0], vals[:, 2] - vals[:, 0]
             # gradient of the linear interpolant in the face plane
             g11, g12, g22 = (e1 * e1).sum(1), (e1 * e2).sum(1), (e2 * e2).sum(1)
-            det = np.maximum(g11 * g22 - g12 ** 2, 1e-300)
+            det = np.maximum(g11 * g22 - g12**2, 1e-300)
             a = (g22 * d1 - g12 * d2) / det
             b = (g11 * d2 - g12 * d1) / det
             grad = a[:, None] * e1 + b[:, None] * e2
@@ -341,8 +353,12 @@ def zayer_curvilinear(
         if not np.isfinite(u).all():
             raise FilterRuntimeError("zayer_curvilinear: the latitude solve is not finite (degenerate triangles?)")
         lo, hi = np.quantile(u, [0.01, 0.99])
-        res = minimize_scalar(lambda u0: _area_distortion(a3n, solver.sphere(u, phi, kappa, u0), F),
-                              bounds=(lo, hi), method="bounded", options={"xatol": 1e-4 * (hi - lo + 1e-12)})
+        res = minimize_scalar(
+            lambda u0: _area_distortion(a3n, solver.sphere(u, phi, kappa, u0), F),
+            bounds=(lo, hi),
+            method="bounded",
+            options={"xatol": 1e-4 * (hi - lo + 1e-12)},
+        )
         S = solver.sphere(u, phi, kappa, float(res.x))
         return S, float(res.fun), phi, kappa, float(res.x)
 
@@ -360,7 +376,7 @@ def zayer_curvilinear(
         with np.errstate(divide="ignore", invalid="ignore"):
             rho = (s / s.sum()) / a3n
         rho = np.where(np.isfinite(rho) & (rho > 0), rho, 1.0)
-        c_new = c * np.clip(rho ** gamma, 1.0 / clamp, clamp)
+        c_new = c * np.clip(rho**gamma, 1.0 / clamp, clamp)
         T, area_t, _, _, u0_t = evaluate(c_new, phi, kappa)
         if area_t >= area or flipped_faces(T, F).sum() > allowed:
             break
@@ -378,11 +394,23 @@ def zayer_curvilinear(
             break
     flips = int(flipped_faces(S, F).sum())
     if flips and not allow_flips:
-        raise FilterRuntimeError(f"zayer_curvilinear: {flips} faces stay folded after the local repair "
-                                 "(allow_flips = true returns the map anyway)")
-    return S, {"north": info["north"], "south": info["south"], "date_line_vertices": int(len(path)),
-               "poles": info["poles"], "plane": info["plane"], "kappa": kappa, "u0": u0, "iterations_kept": kept,
-               "conformal": conformal, "flips_unrepaired": flips0, "repaired": repaired, "flips": flips}
+        raise FilterRuntimeError(
+            f"zayer_curvilinear: {flips} faces stay folded after the local repair (allow_flips = true returns the map anyway)"
+        )
+    return S, {
+        "north": info["north"],
+        "south": info["south"],
+        "date_line_vertices": int(len(path)),
+        "poles": info["poles"],
+        "plane": info["plane"],
+        "kappa": kappa,
+        "u0": u0,
+        "iterations_kept": kept,
+        "conformal": conformal,
+        "flips_unrepaired": flips0,
+        "repaired": repaired,
+        "flips": flips,
+    }
 
 
 FILTER = FilterSpec(
@@ -390,27 +418,49 @@ FILTER = FilterSpec(
     version=1,
     category="parameterization",
     summary="Baseline: Zayer-Rössl-Seidel 2006 curvilinear spherical parameterization (date line, θ/φ solves, "
-            "scalar quasi-harmonic area correction).",
+    "scalar quasi-harmonic area correction).",
     params=(
-        Choice("poles", default="symmetry", choices=("symmetry", "principal_axis", "vertices"),
-               doc="Pole / date-line rule: along the symmetry seam, the principal axis ends, or the given vertices."),
+        Choice(
+            "poles",
+            default="symmetry",
+            choices=("symmetry", "principal_axis", "vertices"),
+            doc="Pole / date-line rule: along the symmetry seam, the principal axis ends, or the given vertices.",
+        ),
         Int("north", default=-1, min=-1, max=2**62, doc="North pole vertex index (poles = 'vertices')."),
         Int("south", default=-1, min=-1, max=2**62, doc="South pole vertex index (poles = 'vertices')."),
-        Int("iterations", default=8, min=0, max=100,
+        Int(
+            "iterations",
+            default=8,
+            min=0,
+            max=100,
             doc="Most scalar quasi-harmonic latitude re-solves; stops when the area distortion stops falling "
-                "(0 = the conformal curvilinear map)."),
+            "(0 = the conformal curvilinear map).",
+        ),
         Float("gamma", default=0.1, min=0.0, max=4.0, doc="Exponent of the per-face conductivity update."),
         Float("clamp", default=1.5, min=1.0, max=100.0, doc="Per-step bound of the conductivity update factor."),
-        Bool("allow_flips", default=False,
-             doc="Return a map with faces the repair could not untangle (its report counts them) instead of failing."),
+        Bool(
+            "allow_flips",
+            default=False,
+            doc="Return a map with faces the repair could not untangle (its report counts them) instead of failing.",
+        ),
     ),
     produces=("sphere",),
-    report=("north", "south", "date_line_vertices", "poles", "kappa", "u0", "iterations_kept", "conformal",
-            "flips_unrepaired", "repaired", "flips"),
+    report=(
+        "north",
+        "south",
+        "date_line_vertices",
+        "poles",
+        "kappa",
+        "u0",
+        "iterations_kept",
+        "conformal",
+        "flips_unrepaired",
+        "repaired",
+        "flips",
+    ),
     preconditions=("closed_genus0",),
     references=(
-        "R. Zayer, C. Rössl, H.-P. Seidel: Curvilinear spherical parameterization. Shape Modeling International "
-        "(SMI) 2006.",
+        "R. Zayer, C. Rössl, H.-P. Seidel: Curvilinear spherical parameterization. Shape Modeling International (SMI) 2006.",
         "R. Zayer, C. Rössl, H.-P. Seidel: Setting the boundary free: a composite approach to surface "
         "parameterization. SGP 2005 (quasi-harmonic maps).",
     ),
@@ -422,7 +472,16 @@ FILTER = FilterSpec(
 @FILTER.apply
 def _apply(mesh, p, progress):
     plane = mesh.meta.get("symmetry_plane")
-    S, rep = zayer_curvilinear(mesh.vertices, mesh.faces, poles=p.poles, north=p.north, south=p.south,
-                               iterations=p.iterations, gamma=p.gamma, clamp=p.clamp, plane=plane,
-                               allow_flips=p.allow_flips)
+    S, rep = zayer_curvilinear(
+        mesh.vertices,
+        mesh.faces,
+        poles=p.poles,
+        north=p.north,
+        south=p.south,
+        iterations=p.iterations,
+        gamma=p.gamma,
+        clamp=p.clamp,
+        plane=plane,
+        allow_flips=p.allow_flips,
+    )
     return mesh.with_attrs(vertex={"sphere": S}), rep

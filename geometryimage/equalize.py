@@ -91,9 +91,9 @@ class GridWarp:
         h = (nc - 1) // 2
         ci = np.minimum(i // r, nc - 2)
         cj = np.minimum(j // r, nc - 2)
-        a = (i - ci * r) / r          # down the cell, 0..1
-        b = (j - cj * r) / r          # right along the cell, 0..1
-        d = ci * nc + cj              # cell corners as in grid_topology: D C / A B
+        a = (i - ci * r) / r  # down the cell, 0..1
+        b = (j - cj * r) / r  # right along the cell, 0..1
+        d = ci * nc + cj  # cell corners as in grid_topology: D C / A B
         c, A = d + 1, d + nc
         B = A + 1
         anti = (cj >= h) == (ci < h)  # the cell's diagonal is B-D (else A-C)
@@ -101,10 +101,10 @@ class GridWarp:
         lam = np.empty((len(vertex_node), 3))
         cor = np.empty((len(vertex_node), 3), np.int64)
         cases = (
-            (~anti & (a + b >= 1), (A, B, c), (1 - b, a + b - 1, 1 - a)),   # A B C
-            (~anti & (a + b < 1), (A, c, d), (a, b, 1 - a - b)),            # A C D
-            (anti & (b >= a), (B, c, d), (a, b - a, 1 - b)),                # B C D
-            (anti & (b < a), (A, B, d), (a - b, b, 1 - a)),                 # A B D
+            (~anti & (a + b >= 1), (A, B, c), (1 - b, a + b - 1, 1 - a)),  # A B C
+            (~anti & (a + b < 1), (A, c, d), (a, b, 1 - a - b)),  # A C D
+            (anti & (b >= a), (B, c, d), (a, b - a, 1 - b)),  # B C D
+            (anti & (b < a), (A, B, d), (a - b, b, 1 - a)),  # A B D
         )
         for mask, corners, weights in cases:
             lam[mask] = np.stack(weights, axis=1)[mask]
@@ -137,17 +137,16 @@ class _Level:
         # 1-D keys: the same sorted order as a row-wise unique, several times faster
         keys, inv = np.unique(e[:, 0] * nv + e[:, 1], return_inverse=True)
         self.edges = np.stack(np.divmod(keys, nv), axis=1)
-        self.face_edges = inv.reshape(3, -1).T            # edges 01, 12, 20 of each face
+        self.face_edges = inv.reshape(3, -1).T  # edges 01, 12, 20 of each face
         m = len(self.faces)
-        self.incidence = sp.csr_matrix((np.ones(3 * m), (self.faces.ravel(), np.repeat(np.arange(m), 3))),
-                                       shape=(nv, m))
+        self.incidence = sp.csr_matrix((np.ones(3 * m), (self.faces.ravel(), np.repeat(np.arange(m), 3))), shape=(nv, m))
         self._sets = self._mover = None  # for sweeps only; the 'auto' area check does not need them
 
     def surface_areas(self, X: NDArray[np.float64], locate) -> NDArray[np.float64]:
         """Surface area covered by each coarse triangle: its 1 -> 4 midpoint split, mapped to 3D."""
         mid = unit(X[self.edges[:, 0]] + X[self.edges[:, 1]])
         Q = locate(np.concatenate([X, mid]))
-        QV, QE = Q[:len(X)], Q[len(X):]
+        QV, QE = Q[: len(X)], Q[len(X) :]
         f, fe = self.faces, self.face_edges
         a0, a1, a2 = QV[f[:, 0]], QV[f[:, 1]], QV[f[:, 2]]
         m01, m12, m20 = QE[fe[:, 0]], QE[fe[:, 1]], QE[fe[:, 2]]
@@ -230,7 +229,7 @@ def equalize_grid(
 
     if iterations == 0:
         return identity_warp(size)
-    sizes = [n for n in (2 ** k + 1 for k in range(1, 31)) if 9 <= n <= size] or [size]
+    sizes = [n for n in (2**k + 1 for k in range(1, 31)) if 9 <= n <= size] or [size]
     warp = identity_warp(sizes[0])
     for n in sizes:
         X = warp.points(n).copy() if n != warp.size else warp.sphere.copy()
@@ -240,6 +239,5 @@ def equalize_grid(
         for _ in range(iterations):
             level.sweep(X, areas)
             areas = level.surface_areas(X, locate)
-        warp = GridWarp(n, X, warp.history + [{"size": n, "sweeps": iterations, "cv_before": before,
-                                                "cv_after": _cv(areas)}])
+        warp = GridWarp(n, X, warp.history + [{"size": n, "sweeps": iterations, "cv_before": before, "cv_after": _cv(areas)}])
     return warp

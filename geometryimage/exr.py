@@ -63,10 +63,15 @@ def _encode(spec: Any, oiio: Any, key: str, value: Any) -> None:
         spec.attribute(name, float(value))
     elif isinstance(value, str):
         spec.attribute(name, value)
-    elif (isinstance(value, (list, tuple, np.ndarray)) and len(value)
-          and all(isinstance(x, (int, float, np.integer, np.floating)) and not isinstance(x, bool)
-                  for x in np.asarray(value).ravel().tolist())
-          and np.asarray(value).ndim == 1):
+    elif (
+        isinstance(value, (list, tuple, np.ndarray))
+        and len(value)
+        and all(
+            isinstance(x, (int, float, np.integer, np.floating)) and not isinstance(x, bool)
+            for x in np.asarray(value).ravel().tolist()
+        )
+        and np.asarray(value).ndim == 1
+    ):
         vals = tuple(float(x) for x in value)
         spec.attribute(name, oiio.TypeDesc(f"float[{len(vals)}]"), vals)
     else:
@@ -77,7 +82,7 @@ def _decode(value: Any) -> Any:
     if isinstance(value, bytes):
         value = value.decode()
     if isinstance(value, str) and value.startswith(_JSON_TAG):
-        return json.loads(value[len(_JSON_TAG):])
+        return json.loads(value[len(_JSON_TAG) :])
     if isinstance(value, tuple):
         return list(value)
     if isinstance(value, np.ndarray):
@@ -149,8 +154,7 @@ def write_exr(
         raise ValueError(f"`dtype` must be 'float' or 'half', got {dtype!r}")
     if compression not in COMPRESSIONS:
         raise ValueError(f"`compression` must be one of {', '.join(COMPRESSIONS)}, got {compression!r}")
-    if level is not None and (isinstance(level, bool) or not isinstance(level, (int, np.integer))
-                              or not 1 <= int(level) <= 9):
+    if level is not None and (isinstance(level, bool) or not isinstance(level, (int, np.integer)) or not 1 <= int(level) <= 9):
         raise ValueError(f"`level` must be an integer 1-9 or None, got {level!r}")
     if not np.isfinite(a).all():
         raise ValueError(f"`array` has {int((~np.isfinite(a)).sum())} non-finite values")
@@ -193,7 +197,6 @@ def write_image(path: str | os.PathLike, spec: Any, pixels: np.ndarray, what: st
     return path
 
 
-
 def write_geometry_image(path: str, image: Mapping[str, Any], *, force: bool = False) -> str:
     """Write the ``meta["geometry_image"]`` record of a geometry-image mesh as an EXR file.
 
@@ -218,12 +221,10 @@ def write_geometry_image(path: str, image: Mapping[str, Any], *, force: bool = F
             stored = encode_positions(array[:, :, p_idx], header["position_offset"], header["position_scale"])
         array = np.array(array, np.float32)
         array[:, :, p_idx] = stored
-    return write_exr(path, array, image["channels"], metadata=header,
-                     dtype=dtype, compression=params.get("compression", "zip"))
+    return write_exr(path, array, image["channels"], metadata=header, dtype=dtype, compression=params.get("compression", "zip"))
 
-def read_exr(
-    path: str | os.PathLike, *, backend: str = "oiio"
-) -> tuple[NDArray[np.float32], list[str], dict[str, Any]]:
+
+def read_exr(path: str | os.PathLike, *, backend: str = "oiio") -> tuple[NDArray[np.float32], list[str], dict[str, Any]]:
     """Read a geometry image EXR.
 
     Parameters
@@ -263,7 +264,7 @@ def read_exr(
         raise MeshIOError(f"{path}: header lists channels {order} but the file holds {names}")
     index = {c: k for k, c in enumerate(names)}
     array = np.stack([planes[index[c]] for c in order], axis=-1).astype(np.float32, copy=False)
-    meta = {k[len(PREFIX):]: _decode(v) for k, v in header.items() if k.startswith(PREFIX)}
+    meta = {k[len(PREFIX) :]: _decode(v) for k, v in header.items() if k.startswith(PREFIX)}
     meta["pixel_type"] = pixel
     meta["compression"] = compression
     return np.ascontiguousarray(array), list(order), meta

@@ -28,8 +28,11 @@ def image_memory(size: int, samples: int, equalize_size: int = 0) -> int:
 
 def check_image_memory(size: int, samples: int, equalize_size: int = 0) -> None:
     """Refuse an image size whose estimated peak passes the memory budget, before sampling it."""
-    check_memory(f"geometry image {size}x{size}", image_memory(size, samples, equalize_size),
-                 "choose a smaller size or --max-size, or raise the budget")
+    check_memory(
+        f"geometry image {size}x{size}",
+        image_memory(size, samples, equalize_size),
+        "choose a smaller size or --max-size, or raise the budget",
+    )
 
 
 def read_memory(width: int, height: int, channels: int) -> int:
@@ -39,5 +42,8 @@ def read_memory(width: int, height: int, channels: int) -> int:
 
 def check_read_memory(where: str, width: int, height: int, channels: int) -> None:
     """Refuse an image whose declared size passes the memory budget, before its pixels are read."""
-    check_memory(f"{where}: image {width}x{height} with {channels} channels",
-                 read_memory(width, height, channels), "raise the budget to read it")
+    check_memory(
+        f"{where}: image {width}x{height} with {channels} channels",
+        read_memory(width, height, channels),
+        "raise the budget to read it",
+    )

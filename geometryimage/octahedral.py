@@ -144,7 +144,7 @@ def octahedron_to_sphere(p: ArrayLike, *, mapping: str = "equal_area") -> NDArra
         return unit(p)
     x, y, z = p[..., 0], p[..., 1], p[..., 2]
     ax, ay = np.abs(x), np.abs(y)
-    r = ax + ay                               # = 1 - |z| on the octahedron
+    r = ax + ay  # = 1 - |z| on the octahedron
     with np.errstate(invalid="ignore", divide="ignore"):
         t = np.where(r > 0, (ay - ax) / np.where(r > 0, r, 1.0), 0.0)
     phi = (t + 1.0) * (np.pi / 4.0)
@@ -182,8 +182,8 @@ def sphere_to_octahedron(s: ArrayLike, *, mapping: str = "equal_area") -> NDArra
     # r² = 1 - |Z|, written without cancellation near the poles.
     r = np.sqrt((ax * ax + ay * ay) / (1.0 + az))
     r = np.minimum(r, 1.0)
-    phi = np.arctan2(ay, ax)                  # [0, π/2]
-    t = phi * (4.0 / np.pi) - 1.0             # (|y| - |x|) / r
+    phi = np.arctan2(ay, ax)  # [0, π/2]
+    t = phi * (4.0 / np.pi) - 1.0  # (|y| - |x|) / r
     px = _sgn(X) * r * (1.0 - t) * 0.5
     py = _sgn(Y) * r * (1.0 + t) * 0.5
     pz = _sgn(Z) * (1.0 - r)
@@ -249,7 +249,7 @@ def grid_uv(n: int) -> NDArray[np.float64]:
     """
     n = _require_size(n)
     h = (n - 1) // 2
-    c = (np.arange(n, dtype=np.float64) - h) / h    # exact: h is a power of two
+    c = (np.arange(n, dtype=np.float64) - h) / h  # exact: h is a power of two
     u = np.broadcast_to(c[None, :], (n, n))
     v = np.broadcast_to(-c[:, None], (n, n))
     return np.stack([u, v], axis=-1)

@@ -58,8 +58,9 @@ def _cells(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     # the south pole): the two cells beside an edge midpoint are fold images sharing all three welded
     # nodes of a triangle, so only a fold-symmetric choice (the fixed one) keeps them from doubling it
     on_border = (i % (n - 2) == 0) | (j % (n - 2) == 0)
-    special = ((i % (n - 2) == 0) & ((j % (n - 2) == 0) | (j == h - 1) | (j == h))) | \
-        ((j % (n - 2) == 0) & ((i == h - 1) | (i == h)))
+    special = ((i % (n - 2) == 0) & ((j % (n - 2) == 0) | (j == h - 1) | (j == h))) | (
+        (j % (n - 2) == 0) & ((i == h - 1) | (i == h))
+    )
     corner = np.broadcast_to(special & on_border, (n - 1, n - 1)).ravel()
     corners = np.stack([A, B, C, D])
     for a in (corners, anti, corner):

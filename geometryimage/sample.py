@@ -28,6 +28,7 @@ from toolkit.validate import as_faces, as_vertices
 
 __all__ = ["sample"]
 
+
 def sample(
     vertices: NDArray[np.float64],
     faces: NDArray[np.int64],

@@ -106,8 +106,12 @@ def _sampled(locator: SphereLocator, values: NDArray[np.float64], points: NDArra
 
 
 def align_spheres(
-    vertices_a: Any, faces_a: Any, sphere_a: Any,
-    vertices_b: Any, faces_b: Any, sphere_b: Any,
+    vertices_a: Any,
+    faces_a: Any,
+    sphere_a: Any,
+    vertices_b: Any,
+    faces_b: Any,
+    sphere_b: Any,
     *,
     signal: str = "position",
     rotations: int = 4096,
@@ -158,12 +162,12 @@ def align_spheres(
     scores = np.empty(len(mats))
     chunk = max(1, 2_000_000 // len(P))
     for i in range(0, len(mats), chunk):
-        m = mats[i:i + chunk]
+        m = mats[i : i + chunk]
         # R^T p for every rotation and sample: p @ R (row vectors).
         pts = np.einsum("pj,njk->npk", P, m).reshape(-1, 3)
         _, near = tree.query(pts)
         diff = fb_q[near].reshape(len(m), len(P), -1) - fa[None]
-        scores[i:i + len(m)] = np.einsum("npk,npk->n", diff, diff) / len(P)
+        scores[i : i + len(m)] = np.einsum("npk,npk->n", diff, diff) / len(P)
     best = np.argsort(scores)[:refine]
 
     def energy(rotvec: NDArray[np.float64]) -> float:
@@ -171,15 +175,17 @@ def align_spheres(
         d = _sampled(loc_b, fb_v, P @ R) - fa
         return float(np.einsum("pk,pk->", d, d) / len(P))
 
-    step = np.sqrt(np.pi ** 2 / rotations) * 0.5  # about the grid's spacing, in radians
+    step = np.sqrt(np.pi**2 / rotations) * 0.5  # about the grid's spacing, in radians
     best_vec, best_e = None, np.inf
     for k in best:
         x0 = Rotation.from_quat(quats[k]).as_rotvec()
         simplex = np.vstack([x0, x0 + step * np.eye(3)])
-        res = minimize(energy, x0, method="Nelder-Mead",
-                       options={"initial_simplex": simplex, "xatol": 1e-6, "fatol": 1e-12, "maxiter": 2000})
+        res = minimize(
+            energy, x0, method="Nelder-Mead", options={"initial_simplex": simplex, "xatol": 1e-6, "fatol": 1e-12, "maxiter": 2000}
+        )
         if res.fun < best_e:
             best_vec, best_e = res.x, float(res.fun)
     R = Rotation.from_rotvec(best_vec).as_matrix()
-    return Alignment(rotation=R, score=float(np.sqrt(best_e)), coarse_score=float(np.sqrt(scores[best[0]])),
-                     candidates=int(len(mats)))
+    return Alignment(
+        rotation=R, score=float(np.sqrt(best_e)), coarse_score=float(np.sqrt(scores[best[0]])), candidates=int(len(mats))
+    )

@@ -46,8 +46,16 @@ from toolkit.distance import hausdorff
 from toolkit.shapes import icosahedron, subdivide_sphere
 from toolkit.triangles import unit
 
-__all__ = ["uniform_sphere", "uniform_counts", "adaptive_icosahedral", "ADAPTIVE_MAX_LEVEL", "ADAPTIVE_DEFAULT_LEVEL",
-           "AdaptiveResult", "FaceBudgetError", "sample_pattern"]
+__all__ = [
+    "uniform_sphere",
+    "uniform_counts",
+    "adaptive_icosahedral",
+    "ADAPTIVE_MAX_LEVEL",
+    "ADAPTIVE_DEFAULT_LEVEL",
+    "AdaptiveResult",
+    "FaceBudgetError",
+    "sample_pattern",
+]
 
 MAX_LEVEL = 10
 # Adaptive refinement is local: a level-k leaf exists only where the error asks for it, so it
@@ -207,8 +215,7 @@ class FaceBudgetError(ValueError):
     def __init__(self, max_faces: int | None, faces: int, hausdorff: float, memory: str = "") -> None:
         self.max_faces, self.faces, self.hausdorff, self.memory = max_faces, faces, hausdorff, memory
         limit = f"the {max_faces} leaves the memory budget {memory} allows" if memory else f"max_faces = {max_faces}"
-        super().__init__(f"the bound needs more than {limit} faces; best measured error "
-                         f"{hausdorff:.6g} with {faces} faces")
+        super().__init__(f"the bound needs more than {limit} faces; best measured error {hausdorff:.6g} with {faces} faces")
 
 
 class _Refiner:
@@ -294,7 +301,7 @@ class _Refiner:
         tri = self.F[parents]
         a, b, c = tri[:, 0], tri[:, 1], tri[:, 2]
         mids = self.midpoints(np.concatenate([a, b, c]), np.concatenate([b, c, a]))
-        ab, bc, ca = mids[:p], mids[p:2 * p], mids[2 * p:]
+        ab, bc, ca = mids[:p], mids[p : 2 * p], mids[2 * p :]
         corner = np.concatenate([np.stack([a, ab, ca], 1), np.stack([b, bc, ab], 1), np.stack([c, ca, bc], 1)])
         centre = np.stack([ab, bc, ca], 1)
         first_new = len(self.F)
@@ -332,13 +339,13 @@ class _Refiner:
         B = self.pattern
         step = max(1, DEVIATION_CHUNK // max(len(B), 1))  # leaves per chunk: memory bounded whatever k is
         for lo in range(0, k if len(B) else 0, step):
-            tri = self.F[leaves[lo:lo + step]]
+            tri = self.F[leaves[lo : lo + step]]
             sc = self.S[tri]  # (chunk, 3, 3)
             pts = unit(np.einsum("pc,kcd->kpd", B, sc)).reshape(-1, 3)
             fi, b = self.loc.locate(pts)
             truth = transfer(self.V, self.F0, fi, b).reshape(len(tri), len(B), 3)
             interp = np.einsum("pc,kcd->kpd", B, self.X[tri])
-            out[lo:lo + step] = np.linalg.norm(interp - truth, axis=2).max(axis=1)
+            out[lo : lo + step] = np.linalg.norm(interp - truth, axis=2).max(axis=1)
         pos = np.full(len(self.F), -1, np.int64)
         pos[leaves] = np.arange(k)
         mine = np.flatnonzero(pos[self.owner] >= 0)
@@ -493,8 +500,9 @@ def _verify(R, res, v, f0, U, error, max_level, min_level, verify_rounds, hausdo
     """
     rounds = 0
     while True:
-        h, det = hausdorff(v, f0, res.positions, res.faces, samples=hausdorff_samples, seed=seed,
-                           return_samples=True, cells_above=error)
+        h, det = hausdorff(
+            v, f0, res.positions, res.faces, samples=hausdorff_samples, seed=seed, return_samples=True, cells_above=error
+        )
         if h["hausdorff"] <= error or rounds >= verify_rounds:
             break
         fa, ba, da = (np.concatenate(x) for x in zip(det["a"], det["cells_a"]))
@@ -518,8 +526,7 @@ def _verify(R, res, v, f0, U, error, max_level, min_level, verify_rounds, hausdo
     return res
 
 
-def _refine_by_deviation(R: _Refiner, pending: NDArray[np.int64], error: float, max_level: int,
-                         min_level: int) -> None:
+def _refine_by_deviation(R: _Refiner, pending: NDArray[np.int64], error: float, max_level: int, min_level: int) -> None:
     """Evaluate pending leaves, split those deviating more than ``error``, rebalance; repeat."""
     while len(pending):
         R.rounds += 1
@@ -541,9 +548,15 @@ def _result(R: _Refiner) -> AdaptiveResult:
     out_faces, face_leaf = R.close()
     n = R.n
     return AdaptiveResult(
-        sphere=R.S[:n].copy(), faces=out_faces, positions=R.X[:n].copy(),
-        source_face=R.src_f[:n].copy(), source_bary=R.src_b[:n].copy(),
-        face_level=R.lev[face_leaf], face_leaf=face_leaf, leaf_faces=R.F.copy(),
-        deviation=float(R.err.max()) if len(R.err) else 0.0, rounds=R.rounds,
+        sphere=R.S[:n].copy(),
+        faces=out_faces,
+        positions=R.X[:n].copy(),
+        source_face=R.src_f[:n].copy(),
+        source_bary=R.src_b[:n].copy(),
+        face_level=R.lev[face_leaf],
+        face_leaf=face_leaf,
+        leaf_faces=R.F.copy(),
+        deviation=float(R.err.max()) if len(R.err) else 0.0,
+        rounds=R.rounds,
         stats={"n_leaves": int(len(R.F)), "n_green": int(len(out_faces) - len(R.F))},
     )

@@ -65,11 +65,14 @@ def projective_bary(
         iff the ray passes through the triangle. Rows for rays parallel to the
         triangle's plane are ``nan``.
     """
-    num = np.stack([
-        np.einsum("ij,ij->i", points, np.cross(b, c)),
-        np.einsum("ij,ij->i", points, np.cross(c, a)),
-        np.einsum("ij,ij->i", points, np.cross(a, b)),
-    ], axis=1)
+    num = np.stack(
+        [
+            np.einsum("ij,ij->i", points, np.cross(b, c)),
+            np.einsum("ij,ij->i", points, np.cross(c, a)),
+            np.einsum("ij,ij->i", points, np.cross(a, b)),
+        ],
+        axis=1,
+    )
     den = num.sum(axis=1, keepdims=True)
     with np.errstate(divide="ignore", invalid="ignore"):
         return np.where(den > 0, num / np.where(den > 0, den, 1.0), np.nan)
@@ -161,7 +164,7 @@ class SphereLocator:
             m = len(self.faces)
             step = max(1, _CHUNK // max(m, 1))
             for i in range(0, len(todo), step):
-                idx = todo[i:i + step]
+                idx = todo[i : i + step]
                 num = np.einsum("fij,kj->kfi", self._n, points[idx])  # (s, m, 3)
                 den = num.sum(axis=2)
                 with np.errstate(divide="ignore", invalid="ignore"):
@@ -284,9 +287,7 @@ def locate(sphere: Any, faces: Any, points: Any) -> tuple[NDArray[np.int64], NDA
     return SphereLocator(sphere, faces).locate(points)
 
 
-def transfer(
-    values: Any, faces: Any, face_index: NDArray[np.int64], bary: NDArray[np.float64]
-) -> NDArray[np.float64]:
+def transfer(values: Any, faces: Any, face_index: NDArray[np.int64], bary: NDArray[np.float64]) -> NDArray[np.float64]:
     """Evaluate a per-vertex attribute at located points by barycentric interpolation.
 
     Parameters
@@ -310,7 +311,8 @@ def transfer(
     k = len(corners)
     # A (k, n_vertices) sparse matrix with the three weights per row: faster than
     # gathering (k, 3, c) corner values for an einsum.
-    weights = sp.csr_matrix((np.asarray(bary, np.float64).ravel(), corners.ravel(), np.arange(0, 3 * k + 1, 3)),
-                            shape=(k, len(vals)))
+    weights = sp.csr_matrix(
+        (np.asarray(bary, np.float64).ravel(), corners.ravel(), np.arange(0, 3 * k + 1, 3)), shape=(k, len(vals))
+    )
     flat = vals.reshape(len(vals), -1)
     return np.asarray(weights @ flat).reshape((k,) + vals.shape[1:])

@@ -25,8 +25,9 @@ from toolkit.validate import open3d_topology, problems, topology
 __all__ = ["remesh_output", "transfer_vertex_attrs", "remesh_validation", "wedge_uv_atlas"]
 
 
-def remesh_output(mesh: Mesh, r: dict[str, Any], face_attrs: dict[str, Any], report: dict[str, Any],
-                  uv_atlas: bool) -> tuple[Mesh, dict[str, Any]]:
+def remesh_output(
+    mesh: Mesh, r: dict[str, Any], face_attrs: dict[str, Any], report: dict[str, Any], uv_atlas: bool
+) -> tuple[Mesh, dict[str, Any]]:
     """The output mesh of a remesh of ``mesh``, and the filter's report completed.
 
     The vertex attributes ``normal`` (renormalised) and ``color`` (clipped to [0, 1]) of ``mesh``,
@@ -62,14 +63,19 @@ def remesh_output(mesh: Mesh, r: dict[str, Any], face_attrs: dict[str, Any], rep
         face_attrs["wedge_uv"] = wedge
         report["uv_atlas"] = info
     report["validation"] = remesh_validation(r["vertices"], r["faces"])
-    out = Mesh(r["vertices"], r["faces"], vertex_attrs=attrs, face_attrs=face_attrs,
-               meta={k: v for k, v in mesh.meta.items() if k in ("source", "name", "path")})
+    out = Mesh(
+        r["vertices"],
+        r["faces"],
+        vertex_attrs=attrs,
+        face_attrs=face_attrs,
+        meta={k: v for k, v in mesh.meta.items() if k in ("source", "name", "path")},
+    )
     return out, report
 
 
-def transfer_vertex_attrs(attrs: Any, faces: Any, face_index: NDArray[np.int64],
-                          bary: NDArray[np.float64], names: tuple[str, ...] = ("normal", "color")
-                          ) -> dict[str, NDArray[np.float64]]:
+def transfer_vertex_attrs(
+    attrs: Any, faces: Any, face_index: NDArray[np.int64], bary: NDArray[np.float64], names: tuple[str, ...] = ("normal", "color")
+) -> dict[str, NDArray[np.float64]]:
     """Interpolate the named per-vertex attributes present in ``attrs`` at located points.
 
     ``normal`` is renormalised, ``color`` clipped to [0, 1]; absent names are skipped.
@@ -104,9 +110,16 @@ def remesh_validation(vertices: Any, faces: Any) -> dict[str, Any]:
     o = open3d_topology(m)
     o3d_ok = o["edge_manifold"] and o["vertex_manifold"] and o["orientable"] and o["euler_characteristic"] == 2
     return {
-        "closed": t.closed, "manifold": t.manifold, "oriented": t.oriented, "outward": t.outward,
-        "genus": t.genus, "euler_characteristic": t.euler_characteristic,
-        "closed_genus0": not found, "problems": found, "open3d": o, "ok": (not found) and o3d_ok,
+        "closed": t.closed,
+        "manifold": t.manifold,
+        "oriented": t.oriented,
+        "outward": t.outward,
+        "genus": t.genus,
+        "euler_characteristic": t.euler_characteristic,
+        "closed_genus0": not found,
+        "problems": found,
+        "open3d": o,
+        "ok": (not found) and o3d_ok,
     }
 
 
@@ -138,6 +151,5 @@ def wedge_uv_atlas(vertices: Any, faces: Any) -> tuple[NDArray[np.float64], dict
     wedge = np.asarray(uvs, np.float64)[indices]
     nv = len(uvs)
     e = np.concatenate([indices[:, [0, 1]], indices[:, [1, 2]]])
-    charts, _ = connected_components(coo_matrix((np.ones(len(e)), (e[:, 0], e[:, 1])), shape=(nv, nv)),
-                                     directed=False)
+    charts, _ = connected_components(coo_matrix((np.ones(len(e)), (e[:, 0], e[:, 1])), shape=(nv, nv)), directed=False)
     return wedge, {"atlas_vertices": int(nv), "charts": int(charts)}

@@ -28,13 +28,30 @@ from typing import Any
 __version__ = "0.1.0"
 
 _WHERE = {
-    "symsphere._pipeline": ("SphereMap", "GeometryImage", "parameterize", "check", "repair", "remesh",
-                            "geometry_image", "mesh_from_image", "render"),
+    "symsphere._pipeline": (
+        "SphereMap",
+        "GeometryImage",
+        "parameterize",
+        "check",
+        "repair",
+        "remesh",
+        "geometry_image",
+        "mesh_from_image",
+        "render",
+    ),
     "symsphere._tools": ("compare", "report", "view", "run", "batch", "filters", "filter_help", "docs"),
     "symsphere._correspond": ("align",),
     "symsphere._convert": ("as_mesh", "to_kind", "KINDS"),
-    "toolkit.errors": ("SymsphereError", "ParamError", "MeshValidationError", "MeshIOError", "PreconditionError",
-                       "GraphError", "FilterRuntimeError", "MissingDependencyError"),
+    "toolkit.errors": (
+        "SymsphereError",
+        "ParamError",
+        "MeshValidationError",
+        "MeshIOError",
+        "PreconditionError",
+        "GraphError",
+        "FilterRuntimeError",
+        "MissingDependencyError",
+    ),
 }
 _LAZY = {name: module for module, names in _WHERE.items() for name in names}
 

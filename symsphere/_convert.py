@@ -99,8 +99,7 @@ def as_mesh(mesh: Any, name: str = "mesh") -> tuple[Mesh, Source]:
     module = _module(mesh)
     if module.startswith("open3d"):
         if hasattr(mesh, "triangle") and hasattr(mesh, "vertex"):  # tensor API: open3d.t.geometry.TriangleMesh
-            return (_arrays(mesh.vertex.positions.numpy(), mesh.triangle.indices.numpy(), name),
-                    Source("open3d.t", name))
+            return (_arrays(mesh.vertex.positions.numpy(), mesh.triangle.indices.numpy(), name), Source("open3d.t", name))
         if hasattr(mesh, "triangles") and hasattr(mesh, "vertices"):
             return _arrays(np.asarray(mesh.vertices), np.asarray(mesh.triangles), name), Source("open3d", name)
     if module.startswith("pymeshlab"):
@@ -118,10 +117,11 @@ def as_mesh(mesh: Any, name: str = "mesh") -> tuple[Mesh, Source]:
         if module.startswith("trimesh"):
             file_name = (getattr(mesh, "metadata", None) or {}).get("file_name")
             where = f"{file_name} (trimesh)" if file_name and name == "mesh" else name
-        return _arrays(mesh.vertices, mesh.faces, where), Source("trimesh" if module.startswith("trimesh")
-                                                                 else "arrays", where)
-    raise TypeError(f"{name}: a {type(mesh).__module__}.{type(mesh).__name__} is not a mesh symsphere reads; "
-                    "give a path, (V, F) arrays, a trimesh, Open3D or pymeshlab mesh")
+        return _arrays(mesh.vertices, mesh.faces, where), Source("trimesh" if module.startswith("trimesh") else "arrays", where)
+    raise TypeError(
+        f"{name}: a {type(mesh).__module__}.{type(mesh).__name__} is not a mesh symsphere reads; "
+        "give a path, (V, F) arrays, a trimesh, Open3D or pymeshlab mesh"
+    )
 
 
 def to_kind(out: Mesh, kind: str, attributes: tuple[str, ...] = ("sphere",)) -> Any:
@@ -151,8 +151,11 @@ def to_kind(out: Mesh, kind: str, attributes: tuple[str, ...] = ("sphere",)) -> 
     """
     v = np.array(out.vertices, dtype=np.float64)
     f = np.array(out.faces, dtype=np.int64)
-    carried = {k: np.array(out.vertex_attrs[k], np.float64) for k in attributes
-               if k in out.vertex_attrs and np.ndim(out.vertex_attrs[k]) == 2}
+    carried = {
+        k: np.array(out.vertex_attrs[k], np.float64)
+        for k in attributes
+        if k in out.vertex_attrs and np.ndim(out.vertex_attrs[k]) == 2
+    }
     if kind == "mesh":
         return out
     if kind == "arrays":

@@ -17,8 +17,16 @@ __all__ = ["align"]
 FILTER = "sphere_align"
 
 
-def align(a: Any, b: Any, *, sphere_a: Any = None, sphere_b: Any = None, signal: str | None = None,
-          rotations: int | None = None, sample_level: int | None = None) -> SphereMap:
+def align(
+    a: Any,
+    b: Any,
+    *,
+    sphere_a: Any = None,
+    sphere_b: Any = None,
+    signal: str | None = None,
+    rotations: int | None = None,
+    sample_level: int | None = None,
+) -> SphereMap:
     """B's parameterization rotated so that the point ``s`` of A's sphere corresponds to ``s`` of B's.
 
     Parameters
@@ -42,8 +50,7 @@ def align(a: Any, b: Any, *, sphere_a: Any = None, sphere_b: Any = None, signal:
     >>> s = symsphere.align("examples/spot.obj", "bunny.obj")   # doctest: +SKIP
     >>> s.report["score"], s.sphere.shape                        # doctest: +SKIP
     """
-    params = {k: v for k, v in {"signal": signal, "rotations": rotations, "sample_level": sample_level}.items()
-              if v is not None}
+    params = {k: v for k, v in {"signal": signal, "rotations": rotations, "sample_level": sample_level}.items() if v is not None}
     spec = registry.get(FILTER)
     spec.check_params(dict(params), "align")
     ma, _, _ = _with_sphere(a, sphere_a)

@@ -26,13 +26,24 @@ from toolkit.execute import run_filter
 from toolkit.io.atomic import all_or_nothing
 from toolkit.mesh import Mesh
 
-__all__ = ["SphereMap", "GeometryImage", "parameterize", "check", "repair", "remesh", "geometry_image",
-           "mesh_from_image", "render"]
+__all__ = [
+    "SphereMap",
+    "GeometryImage",
+    "parameterize",
+    "check",
+    "repair",
+    "remesh",
+    "geometry_image",
+    "mesh_from_image",
+    "render",
+]
 
 Progress = Callable[[float, str], None]
 
-_TRIMESH_HINT = ("; trimesh.load() splits the vertices at UV seams and merges others by default: load with "
-                 "process=False, maintain_order=True to keep the file's vertices")
+_TRIMESH_HINT = (
+    "; trimesh.load() splits the vertices at UV seams and merges others by default: load with "
+    "process=False, maintain_order=True to keep the file's vertices"
+)
 
 
 @contextlib.contextmanager
@@ -116,8 +127,7 @@ class SphereMap:
         """:func:`remesh` of this map (no new parameterization); same parameters and result."""
         return remesh(self, level=level, error=error, **params)
 
-    def geometry_image(self, *, size: int | None = None, error: float | str | None = None,
-                       **params: Any) -> GeometryImage:
+    def geometry_image(self, *, size: int | None = None, error: float | str | None = None, **params: Any) -> GeometryImage:
         """:func:`geometry_image` of this map (no new parameterization); same parameters and result."""
         return geometry_image(self, size=size, error=error, **params)
 
@@ -146,8 +156,10 @@ class SphereMap:
 
     def __repr__(self) -> str:
         m = self.measures
-        return (f"SphereMap({self.mesh.n_vertices} vertices, {self.mesh.n_faces} faces, flips {m.get('flips')}, "
-                f"angle {m.get('angle', float('nan')):.3f}, area {m.get('area', float('nan')):.3f})")
+        return (
+            f"SphereMap({self.mesh.n_vertices} vertices, {self.mesh.n_faces} faces, flips {m.get('flips')}, "
+            f"angle {m.get('angle', float('nan')):.3f}, area {m.get('area', float('nan')):.3f})"
+        )
 
 
 class GeometryImage:
@@ -173,8 +185,9 @@ class GeometryImage:
     >>> g.image.shape, g.save("out/spot.exr", force=True)             # doctest: +SKIP
     """
 
-    def __init__(self, rebuilt: Mesh, report: dict[str, Any], source: Source,
-                 parameterization: dict[str, Any] | None = None) -> None:
+    def __init__(
+        self, rebuilt: Mesh, report: dict[str, Any], source: Source, parameterization: dict[str, Any] | None = None
+    ) -> None:
         self._rebuilt = rebuilt
         self.report = report
         self.source = source
@@ -205,8 +218,12 @@ class GeometryImage:
         from toolkit.io.paths import check_outputs
 
         path = os.path.abspath(os.fspath(path))
-        check_outputs({"path": path, "preview": preview}, [self.source.path], force=force,
-                      extensions={"path": (".exr",), "preview": (".png",)})
+        check_outputs(
+            {"path": path, "preview": preview},
+            [self.source.path],
+            force=force,
+            extensions={"path": (".exr",), "preview": (".png",)},
+        )
         _, written = registry.get("geometry_image_write").run(self._rebuilt, path=path, force=force)
         self.report["path"] = written["path"]  # as `symsphere gim --report` records it; view(gim=...) draws it
         if preview:
@@ -220,8 +237,9 @@ class GeometryImage:
 
 
 # ------------------------------------------------------------------------- functions
-def parameterize(mesh: Any, *, balance: float | None = None, method: str | None = None,
-                 progress: Progress | bool | None = None, **params: Any) -> SphereMap:
+def parameterize(
+    mesh: Any, *, balance: float | None = None, method: str | None = None, progress: Progress | bool | None = None, **params: Any
+) -> SphereMap:
     """Map a closed genus-0 mesh bijectively onto the unit sphere (``symsphere param``).
 
     Parameters
@@ -262,13 +280,19 @@ def parameterize(mesh: Any, *, balance: float | None = None, method: str | None 
     registry.get(PARAMETERIZE).check_params(dict(written), "param")
     _check_trimesh(surface, source, f"{source.where}: input 'mesh'")
     with _progress(progress, f"{source.where}: param") as callback:
-        out, report = run_filter(registry.get(PARAMETERIZE), [surface], written, where=source.where,
-                                 progress=callback)
+        out, report = run_filter(registry.get(PARAMETERIZE), [surface], written, where=source.where, progress=callback)
     return SphereMap(out, report, source)
 
 
-def _with_sphere(mesh_or_map: Any, sphere: Any = None, *, compute: bool = True, require: bool = True,
-                 progress: Progress | None = None, **params: Any) -> tuple[Mesh, Source, dict[str, Any] | None]:
+def _with_sphere(
+    mesh_or_map: Any,
+    sphere: Any = None,
+    *,
+    compute: bool = True,
+    require: bool = True,
+    progress: Progress | None = None,
+    **params: Any,
+) -> tuple[Mesh, Source, dict[str, Any] | None]:
     """The surface carrying ``sphere``, its source and the parameterization's report (None when not computed here).
 
     The sphere comes from a :class:`SphereMap`, from ``sphere`` (a ``param`` output file, an (n, 3)
@@ -296,8 +320,10 @@ def _with_sphere(mesh_or_map: Any, sphere: Any = None, *, compute: bool = True, 
         else:
             positions, where = np.asarray(sphere, np.float64), "sphere"
             if positions.ndim != 2 or positions.shape != surface.vertices.shape:
-                raise MeshValidationError(f"sphere: positions of shape {positions.shape}, but the mesh has "
-                                          f"{surface.n_vertices} vertices; the sphere must come from this mesh")
+                raise MeshValidationError(
+                    f"sphere: positions of shape {positions.shape}, but the mesh has "
+                    f"{surface.n_vertices} vertices; the sphere must come from this mesh"
+                )
             other = Mesh(positions, surface.faces)
         return attach_sphere(surface, other, where), source, None
     if "sphere" in surface.vertex_attrs:
@@ -307,8 +333,7 @@ def _with_sphere(mesh_or_map: Any, sphere: Any = None, *, compute: bool = True, 
     if not compute:
         return surface, source, None
     _check_trimesh(surface, source, f"{source.where}: input 'mesh'")
-    out, report = run_filter(registry.get(PARAMETERIZE), [surface], _given(**params), where=source.where,
-                             progress=progress)
+    out, report = run_filter(registry.get(PARAMETERIZE), [surface], _given(**params), where=source.where, progress=progress)
     return out, source, report
 
 
@@ -353,8 +378,14 @@ def check(mesh: Any, *, open3d: bool = False) -> dict[str, Any]:
     return record
 
 
-def repair(mesh: Any, *, max_hole_edges: int | None = None, merge_vertices: bool | None = None,
-           return_report: bool = False, **params: Any) -> Any:
+def repair(
+    mesh: Any,
+    *,
+    max_hole_edges: int | None = None,
+    merge_vertices: bool | None = None,
+    return_report: bool = False,
+    **params: Any,
+) -> Any:
     """Repair a mesh into a closed outward genus-0 one (``symsphere repair``; the ``mesh_repair`` filter).
 
     Welds coincident boundary vertices (STL soups), drops degenerate and duplicate faces,
@@ -395,9 +426,17 @@ def repair(mesh: Any, *, max_hole_edges: int | None = None, merge_vertices: bool
     return (result, report) if return_report else result
 
 
-def remesh(mesh_or_map: Any, *, level: int | None = None, error: float | str | None = None, sphere: Any = None,
-           max_level: int | None = None, max_faces: int | None = None, uv_atlas: bool | None = None,
-           return_report: bool = False) -> Any:
+def remesh(
+    mesh_or_map: Any,
+    *,
+    level: int | None = None,
+    error: float | str | None = None,
+    sphere: Any = None,
+    max_level: int | None = None,
+    max_faces: int | None = None,
+    uv_atlas: bool | None = None,
+    return_report: bool = False,
+) -> Any:
     """Icosahedral remesh: uniform at ``level``, or adaptive within a measured ``error`` (``symsphere remesh``).
 
     Parameters
@@ -455,10 +494,20 @@ def remesh(mesh_or_map: Any, *, level: int | None = None, error: float | str | N
     return (result, report) if return_report else result
 
 
-def geometry_image(mesh_or_map: Any, *, size: int | None = None, error: float | str | None = None,
-                   sphere: Any = None, balance: float | None = None, max_size: int | None = None,
-                   octahedral_map: str | None = None, pixel_type: str | None = None, equalize: str | None = None,
-                   compression: str | None = None, progress: Progress | bool | None = None) -> GeometryImage:
+def geometry_image(
+    mesh_or_map: Any,
+    *,
+    size: int | None = None,
+    error: float | str | None = None,
+    sphere: Any = None,
+    balance: float | None = None,
+    max_size: int | None = None,
+    octahedral_map: str | None = None,
+    pixel_type: str | None = None,
+    equalize: str | None = None,
+    compression: str | None = None,
+    progress: Progress | bool | None = None,
+) -> GeometryImage:
     """An octahedral geometry image, its size fixed or picked by a measured error bound (``symsphere gim``).
 
     Parameters
@@ -500,16 +549,28 @@ def geometry_image(mesh_or_map: Any, *, size: int | None = None, error: float | 
     (65, 65)
     """
     spec = registry.get(GIM)
-    params = _given(size=size, error=error, max_size=max_size, octahedral_map=octahedral_map,
-                    pixel_type=pixel_type, equalize=equalize, compression=compression)
+    params = _given(
+        size=size,
+        error=error,
+        max_size=max_size,
+        octahedral_map=octahedral_map,
+        pixel_type=pixel_type,
+        equalize=equalize,
+        compression=compression,
+    )
     spec.check_params(dict(params), "gim")
     mapped = isinstance(mesh_or_map, SphereMap) or sphere is not None
     if balance is not None:
         if mapped:
             raise ParamError("--balance applies to the parameterization gim runs itself; not with --sphere")
         registry.get(PARAMETERIZE).check_params({"balance": balance}, "gim")
-    label = (mesh_or_map.source.where if isinstance(mesh_or_map, SphereMap) else
-             os.path.basename(os.fspath(mesh_or_map)) if isinstance(mesh_or_map, (str, os.PathLike)) else "mesh")
+    label = (
+        mesh_or_map.source.where
+        if isinstance(mesh_or_map, SphereMap)
+        else os.path.basename(os.fspath(mesh_or_map))
+        if isinstance(mesh_or_map, (str, os.PathLike))
+        else "mesh"
+    )
     with _progress(progress if not mapped else None, f"{label}: param") as callback:
         surface, source, param_report = _with_sphere(mesh_or_map, sphere, progress=callback, balance=balance)
     computed = param_report is not None and not isinstance(mesh_or_map, SphereMap)
@@ -517,6 +578,7 @@ def geometry_image(mesh_or_map: Any, *, size: int | None = None, error: float | 
     with _progress(progress, f"{source.where}: gim") as callback:
         out, report = run_filter(spec, [surface], params, where=where, progress=callback)
     if report.get("error_met") is False and computed and "size" not in params and balance is None:
+
         def again() -> tuple[Mesh, dict[str, Any], dict[str, Any] | None]:
             with _progress(progress, f"{source.where}: param (balance {RETRY_BALANCE})") as callback:
                 surface2, _, param_report2 = _with_sphere(mesh_or_map, progress=callback, balance=RETRY_BALANCE)
@@ -530,8 +592,13 @@ def geometry_image(mesh_or_map: Any, *, size: int | None = None, error: float | 
     return GeometryImage(out, report, source, param_report)
 
 
-def mesh_from_image(path_or_image: Any, *, channels: list[str] | tuple[str, ...] | None = None,
-                    octahedral_map: str = "equal_area", kind: str | None = None) -> Any:
+def mesh_from_image(
+    path_or_image: Any,
+    *,
+    channels: list[str] | tuple[str, ...] | None = None,
+    octahedral_map: str = "equal_area",
+    kind: str | None = None,
+) -> Any:
     """The closed genus-0 mesh of a geometry image (``symsphere gim-mesh``).
 
     Parameters
@@ -579,8 +646,11 @@ def mesh_from_image(path_or_image: Any, *, channels: list[str] | tuple[str, ...]
         from geometryimage.memory import check_read_memory
 
         check_read_memory("image", array.shape[1], array.shape[0], array.shape[2])  # before any copy of it
-        names = list(channels) if channels is not None else (
-            ["P.X", "P.Y", "P.Z", "N.X", "N.Y", "N.Z"][:6 if array.shape[2] >= 6 else 3])
+        names = (
+            list(channels)
+            if channels is not None
+            else (["P.X", "P.Y", "P.Z", "N.X", "N.Y", "N.Z"][: 6 if array.shape[2] >= 6 else 3])
+        )
         if len(names) != array.shape[2] and channels is None:
             names += [f"C{k}" for k in range(len(names), array.shape[2])]
         if len(names) != array.shape[2] or not {"P.X", "P.Y", "P.Z"} <= set(names):
@@ -597,8 +667,16 @@ def mesh_from_image(path_or_image: Any, *, channels: list[str] | tuple[str, ...]
     return to_kind(out, kind, ("sphere", "normal"))
 
 
-def render(mesh_or_map: Any, path: str | os.PathLike, *, kind: str = "chessboard", sphere: Any = None,
-           on_sphere: bool | None = None, force: bool = False, **params: Any) -> dict[str, Any]:
+def render(
+    mesh_or_map: Any,
+    path: str | os.PathLike,
+    *,
+    kind: str = "chessboard",
+    sphere: Any = None,
+    on_sphere: bool | None = None,
+    force: bool = False,
+    **params: Any,
+) -> dict[str, Any]:
     """One headless PNG picture: chessboard, normals, distortion, wireframe, seam (``symsphere render``).
 
     Parameters
@@ -633,8 +711,10 @@ def render(mesh_or_map: Any, path: str | os.PathLike, *, kind: str = "chessboard
     spec.check_params(dict(written), "render")
     if not os.fspath(path).lower().endswith(".png"):
         raise ParamError(f"-o {os.fspath(path)}: the output must be a .png file")
-    inputs = [mesh_or_map if isinstance(mesh_or_map, (str, os.PathLike)) else None,
-              sphere if isinstance(sphere, (str, os.PathLike)) else None]
+    inputs = [
+        mesh_or_map if isinstance(mesh_or_map, (str, os.PathLike)) else None,
+        sphere if isinstance(sphere, (str, os.PathLike)) else None,
+    ]
     check_outputs({"-o": os.fspath(path)}, inputs, force=force)
     on_sphere = kind == "normals" if on_sphere is None else on_sphere
     needed = kind in NEEDS_SPHERE or on_sphere

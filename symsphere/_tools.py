@@ -36,10 +36,20 @@ def _surface(mesh: Any) -> Any:
     return as_mesh(mesh)[0]
 
 
-def compare(mesh: Any, methods: str | Sequence[str] = DEFAULT_METHODS, *,
-            params: Mapping[str, Mapping[str, Any]] | None = None, out_dir: str | os.PathLike | None = None,
-            force: bool = False, allow_flips: bool = False, pictures: bool = True, width: int = 480,
-            height: int = 360, backend: str = "auto", log: Callable[[str], None] | None = None) -> dict[str, Any]:
+def compare(
+    mesh: Any,
+    methods: str | Sequence[str] = DEFAULT_METHODS,
+    *,
+    params: Mapping[str, Mapping[str, Any]] | None = None,
+    out_dir: str | os.PathLike | None = None,
+    force: bool = False,
+    allow_flips: bool = False,
+    pictures: bool = True,
+    width: int = 480,
+    height: int = 360,
+    backend: str = "auto",
+    log: Callable[[str], None] | None = None,
+) -> dict[str, Any]:
     """Run several parameterization methods on one mesh and measure each (``symsphere compare``).
 
     Parameters
@@ -74,16 +84,38 @@ def compare(mesh: Any, methods: str | Sequence[str] = DEFAULT_METHODS, *,
     if out_dir is not None:
         out_dir = os.fspath(out_dir)
         check_output_folder("-o", out_dir, [_path_of(mesh)], force=force)
-    return run_compare(_surface(mesh), methods, params=params, out_dir=out_dir, force=force,
-                       allow_flips=allow_flips, pictures=pictures, width=width, height=height, backend=backend,
-                       log=log)
+    return run_compare(
+        _surface(mesh),
+        methods,
+        params=params,
+        out_dir=out_dir,
+        force=force,
+        allow_flips=allow_flips,
+        pictures=pictures,
+        width=width,
+        height=height,
+        backend=backend,
+        log=log,
+    )
 
 
-def report(mesh: Any, out_dir: str | os.PathLike, *, force: bool = False, sphere: str | os.PathLike | None = None,
-           remesh_level: int = 4, geometry_image: bool = True, width: int = 640, height: int = 480,
-           embed: bool = False, backend: str = "auto", sweep: Sequence[float] | None = None,
-           name: str | None = None, cache: str | os.PathLike | None = None,
-           log: Callable[[str], None] | None = None) -> dict[str, Any]:
+def report(
+    mesh: Any,
+    out_dir: str | os.PathLike,
+    *,
+    force: bool = False,
+    sphere: str | os.PathLike | None = None,
+    remesh_level: int = 4,
+    geometry_image: bool = True,
+    width: int = 640,
+    height: int = 480,
+    embed: bool = False,
+    backend: str = "auto",
+    sweep: Sequence[float] | None = None,
+    name: str | None = None,
+    cache: str | os.PathLike | None = None,
+    log: Callable[[str], None] | None = None,
+) -> dict[str, Any]:
     """Parameterize, remesh, geometry image, pictures and ``out_dir/report.html`` (``symsphere report``).
 
     Parameters
@@ -118,9 +150,19 @@ def report(mesh: Any, out_dir: str | os.PathLike, *, force: bool = False, sphere
 
     out_dir = os.fspath(out_dir)
     sphere_path = os.fspath(sphere) if sphere is not None else None
-    options = dict(force=force, sphere_path=sphere_path, width=width, height=height, remesh_level=remesh_level,
-                   geometry_image=geometry_image, embed=embed, backend=backend, sweep=sweep,
-                   cache=os.fspath(cache) if cache is not None else None, log=log)
+    options = dict(
+        force=force,
+        sphere_path=sphere_path,
+        width=width,
+        height=height,
+        remesh_level=remesh_level,
+        geometry_image=geometry_image,
+        embed=embed,
+        backend=backend,
+        sweep=sweep,
+        cache=os.fspath(cache) if cache is not None else None,
+        log=log,
+    )
     path = _path_of(mesh)
     check_output_folder("-o", out_dir, [path, sphere_path], force=force)
     if path is not None:
@@ -135,9 +177,20 @@ def report(mesh: Any, out_dir: str | os.PathLike, *, force: bool = False, sphere
         return make_report(written, out_dir, **options)
 
 
-def view(mesh_or_map: Any, sphere: Any = None, *, remesh: Any = None, gim: str | os.PathLike | GeometryImage | None = None,
-         screenshot: str | os.PathLike | None = None, show: str = "checker", width: int = 1280, height: int = 640,
-         checker_count: int = 8, backend: str = "auto", force: bool = False) -> dict[str, Any]:
+def view(
+    mesh_or_map: Any,
+    sphere: Any = None,
+    *,
+    remesh: Any = None,
+    gim: str | os.PathLike | GeometryImage | None = None,
+    screenshot: str | os.PathLike | None = None,
+    show: str = "checker",
+    width: int = 1280,
+    height: int = 640,
+    checker_count: int = 8,
+    backend: str = "auto",
+    force: bool = False,
+) -> dict[str, Any]:
     """The model beside its sphere in a polyscope window, or one frame of it as a PNG (``symsphere view``).
 
     Parameters
@@ -180,10 +233,19 @@ def view(mesh_or_map: Any, sphere: Any = None, *, remesh: Any = None, gim: str |
     inputs = [_path_of(mesh_or_map), _path_of(sphere), _path_of(remesh), _path_of(gim_path)]
     screenshot = os.fspath(screenshot) if screenshot is not None else None
     check_outputs({"--screenshot": screenshot}, inputs, force=force)
-    return run_view(_surface(mesh_or_map), _surface(sphere) if sphere is not None else None,
-                    remesh=_surface(remesh) if remesh is not None else None,
-                    gim=os.fspath(gim_path) if gim_path else None, screenshot=screenshot, show=show, width=width,
-                    height=height, checker_count=checker_count, backend=backend, force=force)
+    return run_view(
+        _surface(mesh_or_map),
+        _surface(sphere) if sphere is not None else None,
+        remesh=_surface(remesh) if remesh is not None else None,
+        gim=os.fspath(gim_path) if gim_path else None,
+        screenshot=screenshot,
+        show=show,
+        width=width,
+        height=height,
+        checker_count=checker_count,
+        backend=backend,
+        force=force,
+    )
 
 
 def _graph(graph_or_path: Any, overrides: Mapping[str, Any]) -> Any:
@@ -211,9 +273,16 @@ def _graph(graph_or_path: Any, overrides: Mapping[str, Any]) -> Any:
 
 
 @all_or_nothing
-def run(graph_or_path: Any, *, targets: Sequence[str] | None = None, force: bool = False,
-        cache: str | os.PathLike | None = None, report: str | os.PathLike | None = None,
-        progress: bool = False, **overrides: Any) -> Any:
+def run(
+    graph_or_path: Any,
+    *,
+    targets: Sequence[str] | None = None,
+    force: bool = False,
+    cache: str | os.PathLike | None = None,
+    report: str | os.PathLike | None = None,
+    progress: bool = False,
+    **overrides: Any,
+) -> Any:
     """Run a graph script (``symsphere run``), with parameter overrides (``--set``).
 
     Parameters
@@ -250,21 +319,37 @@ def run(graph_or_path: Any, *, targets: Sequence[str] | None = None, force: bool
     reads, writes = graph.files()
     report = os.fspath(report) if report is not None else None
     written = [p for *_, p in writes]
-    check_outputs({"--report": report}, ([graph.path] if graph.path else []) + [p for *_, p in reads] + written
-                  + [provenance_path(p) for p in written], force=force)
+    check_outputs(
+        {"--report": report},
+        ([graph.path] if graph.path else []) + [p for *_, p in reads] + written + [provenance_path(p) for p in written],
+        force=force,
+    )
     if cache is not None:
         check_cache_folder("cache", os.fspath(cache), [report, *written])
-    result = graph.run(list(targets) if targets else None, progress=progress, force=force,
-                       cache=Cache(os.fspath(cache)) if cache is not None else None)
+    result = graph.run(
+        list(targets) if targets else None,
+        progress=progress,
+        force=force,
+        cache=Cache(os.fspath(cache)) if cache is not None else None,
+    )
     if report:
-        write_json(report, {"graph": os.path.abspath(graph.path) if graph.path else None, "nodes": result.reports},
-                   force=force)
+        write_json(report, {"graph": os.path.abspath(graph.path) if graph.path else None, "nodes": result.reports}, force=force)
     return result
 
 
-def batch(graph_or_path: Any, inputs: Any, outdir: str | os.PathLike, *, workers: int | None = None,
-          dask: Any = None, force: bool = False, input_node: str | None = None, timeout: float | None = None,
-          progress: Any = False, **overrides: Any) -> Any:
+def batch(
+    graph_or_path: Any,
+    inputs: Any,
+    outdir: str | os.PathLike,
+    *,
+    workers: int | None = None,
+    dask: Any = None,
+    force: bool = False,
+    input_node: str | None = None,
+    timeout: float | None = None,
+    progress: Any = False,
+    **overrides: Any,
+) -> Any:
     """Run a graph once per input mesh, on a process pool or Dask (``symsphere batch``).
 
     Parameters
@@ -294,8 +379,17 @@ def batch(graph_or_path: Any, inputs: Any, outdir: str | os.PathLike, *, workers
     from toolkit.app.batch import DEFAULT_TIMEOUT, run_batch
 
     graph = _graph(graph_or_path, overrides)
-    return run_batch(graph, inputs, os.fspath(outdir), workers=workers, dask=dask, force=force,
-                     input_node=input_node, progress=progress, timeout=DEFAULT_TIMEOUT if timeout is None else timeout)
+    return run_batch(
+        graph,
+        inputs,
+        os.fspath(outdir),
+        workers=workers,
+        dask=dask,
+        force=force,
+        input_node=input_node,
+        progress=progress,
+        timeout=DEFAULT_TIMEOUT if timeout is None else timeout,
+    )
 
 
 def filters(*, meshlab: bool = False) -> list[Any]:
@@ -386,7 +480,6 @@ def docs(folder: str | os.PathLike = "docs/filters", *, check: bool = False) -> 
     if check:
         old = reference.stale(folder)
         if old:
-            raise SymsphereError(f"{len(old)} generated doc page(s) are stale (first {old[0]}); "
-                                 "run: symsphere docs build")
+            raise SymsphereError(f"{len(old)} generated doc page(s) are stale (first {old[0]}); run: symsphere docs build")
         return []
     return reference.build(folder)

@@ -9,8 +9,9 @@ DOC = REPO / "docs" / "architecture.md"
 
 
 def modules():
-    return sorted(str(p.relative_to(REPO)) for pkg in PACKAGES for p in (REPO / pkg).rglob("*.py")
-                  if "__pycache__" not in p.parts)
+    return sorted(
+        str(p.relative_to(REPO)) for pkg in PACKAGES for p in (REPO / pkg).rglob("*.py") if "__pycache__" not in p.parts
+    )
 
 
 MODULE = re.compile(r"`((?:" + "|".join(PACKAGES) + r")/[\w/]+\.py)`")

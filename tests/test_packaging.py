@@ -30,8 +30,11 @@ def wheel(tmp_path_factory):
 
 def test_wheel_holds_every_package_and_the_licence(wheel):
     names = zipfile.ZipFile(wheel).namelist()
-    tree = {p.relative_to(REPO).as_posix() for top in ("toolkit", "filters", "remesh", "geometryimage")
-            for p in (REPO / top).rglob("*.py")}
+    tree = {
+        p.relative_to(REPO).as_posix()
+        for top in ("toolkit", "filters", "remesh", "geometryimage")
+        for p in (REPO / top).rglob("*.py")
+    }
     assert tree and tree <= set(names), sorted(tree - set(names))[:5]
     assert any(n.endswith(".dist-info/licenses/LICENSE") or n.endswith(".dist-info/LICENSE") for n in names)
     entry_points = next(n for n in names if n.endswith(".dist-info/entry_points.txt"))

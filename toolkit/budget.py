@@ -117,5 +117,7 @@ def check_memory(what: str, need: float, hint: str = "") -> None:
     budget, source = memory_budget()
     if need > budget:
         more = f"; {hint}" if hint else ""
-        raise ResourceLimitError(f"{what} needs an estimated {format_bytes(need)}, over the memory budget "
-                                 f"{format_bytes(budget)} ({source}){more} (nothing written)")
+        raise ResourceLimitError(
+            f"{what} needs an estimated {format_bytes(need)}, over the memory budget "
+            f"{format_bytes(budget)} ({source}){more} (nothing written)"
+        )

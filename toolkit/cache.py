@@ -69,10 +69,17 @@ def cacheable(spec: Any) -> bool:
 def cache_key(spec: Any, resolved: dict[str, Any], inputs: list[Mesh]) -> str:
     """The key of a node's result: its filter, versions, resolved params and every input's arrays
     *and* metadata (filters read metadata too: a symmetry plane, a seam loop)."""
-    payload = json.dumps({
-        "filter": spec.id, "version": spec.version, "symsphere": __version__,
-        "params": resolved, "inputs": [[m.fingerprint, m.meta] for m in inputs],
-    }, sort_keys=True, default=json_value)
+    payload = json.dumps(
+        {
+            "filter": spec.id,
+            "version": spec.version,
+            "symsphere": __version__,
+            "params": resolved,
+            "inputs": [[m.fingerprint, m.meta] for m in inputs],
+        },
+        sort_keys=True,
+        default=json_value,
+    )
     return hashlib.sha256(payload.encode()).hexdigest()
 
 
@@ -221,14 +228,17 @@ def _check_arrays(npz_bytes: bytes) -> None:
         members = zf.infolist()
         declared = sum(m.file_size for m in members)
         if declared > len(npz_bytes):
-            raise _BadEntry(f"{ARRAYS} declares {declared} bytes of arrays in a {len(npz_bytes)}-byte file; "
-                            "this cache writes arrays uncompressed")
+            raise _BadEntry(
+                f"{ARRAYS} declares {declared} bytes of arrays in a {len(npz_bytes)}-byte file; "
+                "this cache writes arrays uncompressed"
+            )
         for m in members:
             try:
                 with zf.open(m) as fh:
                     version = np.lib.format.read_magic(fh)
-                    read_header = (np.lib.format.read_array_header_1_0 if version == (1, 0)
-                                   else np.lib.format.read_array_header_2_0)
+                    read_header = (
+                        np.lib.format.read_array_header_1_0 if version == (1, 0) else np.lib.format.read_array_header_2_0
+                    )
                     shape, _, dtype = read_header(fh, max_header_size=10_000)
                     offset = fh.tell()
             except (zipfile.BadZipFile, ValueError, NotImplementedError, EOFError) as exc:
@@ -237,8 +247,10 @@ def _check_arrays(npz_bytes: bytes) -> None:
                 raise _BadEntry(f"{ARRAYS}: {m.filename} holds Python objects ({dtype})")
             size = int(np.prod(shape, dtype=object)) * dtype.itemsize
             if offset + size != m.file_size:
-                raise _BadEntry(f"{ARRAYS}: {m.filename} declares shape {tuple(shape)} of {dtype} = {size} bytes, "
-                                f"its member holds {m.file_size - offset}")
+                raise _BadEntry(
+                    f"{ARRAYS}: {m.filename} declares shape {tuple(shape)} of {dtype} = {size} bytes, "
+                    f"its member holds {m.file_size - offset}"
+                )
 
 
 def _entry_file(folder: str, name: str) -> bytes:
@@ -376,8 +388,7 @@ def check_result(spec: Any, inputs: list[Mesh], value: Any) -> None:
                 raise _BadEntry(f"{port}: vertices or faces differ from the input's, which this filter keeps")
         if report.get("problems") == [] and mesh_problems(Mesh(m.vertices, m.faces))[1]:
             # mesh_check and mesh_repair state the problems they found; none must mean none
-            raise _BadEntry(f"{port}: the report finds no problem, the mesh has "
-                            f"{mesh_problems(Mesh(m.vertices, m.faces))[1][0]}")
+            raise _BadEntry(f"{port}: the report finds no problem, the mesh has {mesh_problems(Mesh(m.vertices, m.faces))[1][0]}")
         if spec.category == "remeshing":
             for name, have in (("faces", m.n_faces), ("vertices", m.n_vertices)):
                 if type(report.get(name)) is int and report[name] != have:
@@ -395,8 +406,9 @@ def check_result(spec: Any, inputs: list[Mesh], value: Any) -> None:
                 if not abs(again - claimed) <= 1e-9 * max(abs(claimed), 1e-300):
                     raise _BadEntry(f"{port}: Hausdorff distance {again:.9g} to the input, the report says {claimed:.9g}")
                 if type(error) is float and report.get("error_met") is not (claimed <= error):
-                    raise _BadEntry(f"{port}: error_met = {report.get('error_met')} for Hausdorff {claimed:.6g} "
-                                    f"and error {error:.6g}")
+                    raise _BadEntry(
+                        f"{port}: error_met = {report.get('error_met')} for Hausdorff {claimed:.6g} and error {error:.6g}"
+                    )
             validation = report.get("validation")
             if type(validation) is dict and validation.get("closed_genus0") is True:
                 found = mesh_problems(Mesh(m.vertices, m.faces))[1]
@@ -535,8 +547,12 @@ class Cache:
         tmp = tempfile.mkdtemp(prefix=f".{key}.", suffix=".tmp", dir=parent)
         try:
             os.chmod(tmp, 0o777 & ~_umask())  # mkdtemp creates 0700; give the folder the usual mode
-            manifest = {"format": FORMAT, "version": VERSION, "key": key,
-                        "files": {name: _sha256(data) for name, data in files.items()}}
+            manifest = {
+                "format": FORMAT,
+                "version": VERSION,
+                "key": key,
+                "files": {name: _sha256(data) for name, data in files.items()},
+            }
             files = {**files, MANIFEST: json.dumps(manifest, indent=1).encode("utf-8")}
             for name, data in files.items():  # the manifest last
                 with open(os.path.join(tmp, name), "wb") as fh:

@@ -32,15 +32,13 @@ from toolkit.triangles import flipped_faces
 __all__ = ["star_center", "central_projection", "convex_realization"]
 
 
-def _cone_volumes(vertices: NDArray[np.float64], faces: NDArray[np.int64],
-                  center: NDArray[np.float64]) -> NDArray[np.float64]:
+def _cone_volumes(vertices: NDArray[np.float64], faces: NDArray[np.int64], center: NDArray[np.float64]) -> NDArray[np.float64]:
     """Six times the signed volume of the tetrahedron (center, face) for every face."""
     a, b, c = (vertices[faces[:, k]] - center for k in range(3))
     return np.einsum("ij,ij->i", a, np.cross(b, c))
 
 
-def star_center(vertices: NDArray[np.float64], faces: NDArray[np.int64]
-                ) -> tuple[NDArray[np.float64], str] | None:
+def star_center(vertices: NDArray[np.float64], faces: NDArray[np.int64]) -> tuple[NDArray[np.float64], str] | None:
     """A point strictly inside every face's plane (the mesh is star-shaped about it), or None.
 
     The vertex centroid when every tetrahedron (centroid, face) is positively oriented;
@@ -67,9 +65,13 @@ def star_center(vertices: NDArray[np.float64], faces: NDArray[np.int64]
     # maximise t subject to n_f · (a_f - p) >= t for every face f (p inside every plane);
     # t is capped at the mesh's extent so the program stays bounded whatever the input
     extent = float(np.ptp(V[np.unique(F)], axis=0).max())
-    res = linprog(c=[0.0, 0.0, 0.0, -1.0], A_ub=np.c_[normal, np.ones(len(F))],
-                  b_ub=np.einsum("ij,ij->i", normal, a),
-                  bounds=[(None, None)] * 3 + [(None, extent)], method="highs")
+    res = linprog(
+        c=[0.0, 0.0, 0.0, -1.0],
+        A_ub=np.c_[normal, np.ones(len(F))],
+        b_ub=np.einsum("ij,ij->i", normal, a),
+        bounds=[(None, None)] * 3 + [(None, extent)],
+        method="highs",
+    )
     if res.status != 0 or not res.x[3] > 0:
         return None
     center = np.asarray(res.x[:3], np.float64)
@@ -78,8 +80,9 @@ def star_center(vertices: NDArray[np.float64], faces: NDArray[np.int64]
     return center, "kernel centre"
 
 
-def central_projection(vertices: NDArray[np.float64], faces: NDArray[np.int64],
-                       center: NDArray[np.float64]) -> NDArray[np.float64] | None:
+def central_projection(
+    vertices: NDArray[np.float64], faces: NDArray[np.int64], center: NDArray[np.float64]
+) -> NDArray[np.float64] | None:
     """The vertices projected radially from ``center`` onto the unit sphere, or None if not a bijection.
 
     The map is returned only if every face passes the orientation test of
@@ -148,8 +151,7 @@ def convex_realization(faces: NDArray[np.int64], n_vertices: int) -> NDArray[np.
     rhs = -(L[free][:, ~free] @ P[~free])
     P[free] = np.asarray(spsolve(L[free][:, free].tocsc(), rhs)).reshape(-1, 2)
     q = P[F]
-    det2 = ((q[:, 1, 0] - q[:, 0, 0]) * (q[:, 2, 1] - q[:, 0, 1])
-            - (q[:, 1, 1] - q[:, 0, 1]) * (q[:, 2, 0] - q[:, 0, 0]))
+    det2 = (q[:, 1, 0] - q[:, 0, 0]) * (q[:, 2, 1] - q[:, 0, 1]) - (q[:, 1, 1] - q[:, 0, 1]) * (q[:, 2, 0] - q[:, 0, 0])
     if not (np.isfinite(det2).all() and (det2[1:] > 0).all()):
         raise ValueError("Tutte's embedding folds: the connectivity is not a simplicial sphere")
     # Maxwell-Cremona: the height over face g is the height over its neighbour f plus

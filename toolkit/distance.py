@@ -34,12 +34,25 @@ from toolkit.triangles import triangle_areas
 # Samples per query when a measurement may stop early (:func:`measure`).
 _STOP_CHUNK = 32_768
 
-__all__ = ["hausdorff", "measure", "sample_surface", "point_mesh_distance", "ClosestPoints", "SampledSurface",
-           "covering_radius", "BOUND_RTOL"]
+__all__ = [
+    "hausdorff",
+    "measure",
+    "sample_surface",
+    "point_mesh_distance",
+    "ClosestPoints",
+    "SampledSurface",
+    "covering_radius",
+    "BOUND_RTOL",
+]
 
 
 def sample_surface(
-    vertices: Any, faces: Any, n_samples: int, *, seed: int = 0, include_vertices: bool = True,
+    vertices: Any,
+    faces: Any,
+    n_samples: int,
+    *,
+    seed: int = 0,
+    include_vertices: bool = True,
     include_edges: bool = True,
 ) -> tuple[NDArray[np.float64], NDArray[np.int64], NDArray[np.float64]]:
     """Sample a triangle mesh: vertices, edge midpoints and area-uniform random points.
@@ -190,14 +203,14 @@ class ClosestPoints:
         self._scale = float(np.linalg.norm(hi - lo)) or 1.0
         self._core = o3d().core
         self._scene = o3d().t.geometry.RaycastingScene()
-        self._scene.add_triangles(self._core.Tensor(((v - self._centre) / self._scale).astype(np.float32)),
-                                  self._core.Tensor(f.astype(np.uint32)))
+        self._scene.add_triangles(
+            self._core.Tensor(((v - self._centre) / self._scale).astype(np.float32)), self._core.Tensor(f.astype(np.uint32))
+        )
 
     def query(self, points: Any) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
         """Distance of each of ``points`` (k, 3) to the mesh, (k,) float64, and the closest face, (k,) int64."""
         p = np.asarray(points, np.float64).reshape(-1, 3)
-        ans = self._scene.compute_closest_points(
-            self._core.Tensor(((p - self._centre) / self._scale).astype(np.float32)))
+        ans = self._scene.compute_closest_points(self._core.Tensor(((p - self._centre) / self._scale).astype(np.float32)))
         prim = ans["primitive_ids"].numpy().astype(np.int64)
         prim = np.clip(prim, 0, len(self.faces) - 1)
         corners = self.faces[prim]
@@ -271,8 +284,12 @@ def _corner_bound(P: NDArray, D: NDArray, C: NDArray, target: ClosestPoints) -> 
     of the corners' distances to that triangle. The smaller bound is kept.
     """
     if len(P) > BOUND_CHUNK:  # bounded temporaries
-        return np.concatenate([_corner_bound(P[i:i + BOUND_CHUNK], D[i:i + BOUND_CHUNK], C[i:i + BOUND_CHUNK],
-                                             target) for i in range(0, len(P), BOUND_CHUNK)])
+        return np.concatenate(
+            [
+                _corner_bound(P[i : i + BOUND_CHUNK], D[i : i + BOUND_CHUNK], C[i : i + BOUND_CHUNK], target)
+                for i in range(0, len(P), BOUND_CHUNK)
+            ]
+        )
     lip = D.max(axis=1) + covering_radius(P[:, 0], P[:, 1], P[:, 2])
     n, k = C.shape
     if n == 0:
@@ -323,9 +340,18 @@ def _worst_corner(face: NDArray, B: NDArray, D: NDArray, bound: NDArray, rows: N
     return face[idx], B[idx, k], bound[idx]
 
 
-def _upper_bound(source: SampledSurface, target: SampledSurface, corner_d: NDArray, corner_f: NDArray,
-                 lower: float, *, rtol: float, atol: float, stop_above: float | None,
-                 keep_above: float | None) -> dict[str, Any]:
+def _upper_bound(
+    source: SampledSurface,
+    target: SampledSurface,
+    corner_d: NDArray,
+    corner_f: NDArray,
+    lower: float,
+    *,
+    rtol: float,
+    atol: float,
+    stop_above: float | None,
+    keep_above: float | None,
+) -> dict[str, Any]:
     """An upper bound of ``max over source of distance to target`` by subdividing source's faces.
 
     Every face of ``source`` is a cell; a cell whose :func:`_corner_bound` exceeds
@@ -344,19 +370,32 @@ def _upper_bound(source: SampledSurface, target: SampledSurface, corner_d: NDArr
     kept: list[tuple[NDArray, NDArray, NDArray]] = []
     for first in range(0, len(source.faces), BOUND_CHUNK):
         faces = np.arange(first, min(first + BOUND_CHUNK, len(source.faces)))
-        if _refine_cells(source, target, faces, corner_d, corner_f, state, kept, rtol=rtol, atol=atol,
-                         stop_above=stop_above, keep_above=keep_above):
+        if _refine_cells(
+            source,
+            target,
+            faces,
+            corner_d,
+            corner_f,
+            state,
+            kept,
+            rtol=rtol,
+            atol=atol,
+            stop_above=stop_above,
+            keep_above=keep_above,
+        ):
             return {"stopped": True, "lower": state["lower"]}
-    out: dict[str, Any] = {"upper": max(state["settled"], state["lower"]), "lower": state["lower"],
-                           "cells": state["cells"], "converged": state["converged"]}
+    out: dict[str, Any] = {
+        "upper": max(state["settled"], state["lower"]),
+        "lower": state["lower"],
+        "cells": state["cells"],
+        "converged": state["converged"],
+    }
     if keep_above is not None:
-        out["kept"] = tuple(np.concatenate([k[i] for k in kept]) if kept else np.zeros((0, 3) if i == 1 else 0)
-                            for i in range(3))
+        out["kept"] = tuple(np.concatenate([k[i] for k in kept]) if kept else np.zeros((0, 3) if i == 1 else 0) for i in range(3))
     return out
 
 
-def _refine_cells(source, target, face, corner_d, corner_f, state, kept, *, rtol, atol, stop_above,
-                  keep_above) -> bool:
+def _refine_cells(source, target, face, corner_d, corner_f, state, kept, *, rtol, atol, stop_above, keep_above) -> bool:
     """:func:`_upper_bound` on the faces ``face`` of ``source``, updating ``state`` and ``kept``; True if stopped."""
     F = source.faces[face]
     P = source.vertices[F]  # (m, 3, 3) corner positions
@@ -407,12 +446,12 @@ def _refine_cells(source, target, face, corner_d, corner_f, state, kept, *, rtol
         P = np.concatenate([P, mid_p], axis=1)[:, kids].reshape(-1, 3, 3)
         if B is not None:
             B = B[keep]
-            mid_b = np.stack([B[:, [0, 1]].mean(axis=1), B[:, [1, 2]].mean(axis=1), B[:, [2, 0]].mean(axis=1)],
-                             axis=1)
+            mid_b = np.stack([B[:, [0, 1]].mean(axis=1), B[:, [1, 2]].mean(axis=1), B[:, [2, 0]].mean(axis=1)], axis=1)
             B = np.concatenate([B, mid_b], axis=1)[:, kids].reshape(-1, 3, 3)
         D = np.concatenate([D, dm], axis=1)[:, kids].reshape(-1, 3)
-        C = np.concatenate([np.concatenate([C[:, :3], fm], axis=1)[:, kids],
-                            np.repeat(C[:, 3:], 4, axis=1)[:, :, None]], axis=2).reshape(-1, 4)
+        C = np.concatenate(
+            [np.concatenate([C[:, :3], fm], axis=1)[:, kids], np.repeat(C[:, 3:], 4, axis=1)[:, :, None]], axis=2
+        ).reshape(-1, 4)
         face = np.repeat(face, 4)
     return False
 
@@ -472,8 +511,13 @@ class SampledSurface:
 
 
 def measure(
-    a: SampledSurface, b: SampledSurface, *, stop_above: float | None = None, return_samples: bool = False,
-    cells_above: float | None = None, rtol: float = BOUND_RTOL,
+    a: SampledSurface,
+    b: SampledSurface,
+    *,
+    stop_above: float | None = None,
+    return_samples: bool = False,
+    cells_above: float | None = None,
+    rtol: float = BOUND_RTOL,
 ) -> dict[str, Any] | tuple[dict[str, Any], dict[str, tuple]]:
     """:func:`hausdorff` of two prepared meshes, optionally stopping as soon as it exceeds a bound.
 
@@ -506,8 +550,7 @@ def measure(
     a.closest, b.closest  # noqa: B018 (an empty mesh is refused before any work)
     na, nb = a.n_vertex_samples, b.n_vertex_samples
     # (block, source, samples, target) in the order measured; the result is assembled in block order
-    blocks = ((0, a, slice(0, na), b), (3, b, slice(nb, None), a), (1, a, slice(na, None), b),
-              (2, b, slice(0, nb), a))
+    blocks = ((0, a, slice(0, na), b), (3, b, slice(nb, None), a), (1, a, slice(na, None), b), (2, b, slice(0, nb), a))
     dist: dict[int, list[NDArray[np.float64]]] = {}
     prim: dict[int, list[NDArray[np.int64]]] = {}
     worst = 0.0
@@ -517,7 +560,7 @@ def measure(
         step = _STOP_CHUNK if stop_above is not None else max(len(points), 1)
         dist[block], prim[block] = [], []
         for i in range(0, len(points), step):
-            d, f = target.closest.query(points[i:i + step])
+            d, f = target.closest.query(points[i : i + step])
             dist[block].append(d)
             prim[block].append(f)
             worst = max(worst, float(d.max(initial=0.0)))
@@ -537,8 +580,17 @@ def measure(
         d_vertex[ids] = np.concatenate(dist[block] or [np.zeros(0)])
         f_vertex[ids] = np.concatenate(prim[block] or [np.zeros(0, np.int64)])
         keep = (np.inf if cells_above is None else cells_above) if return_samples else None
-        r = _upper_bound(source, target, d_vertex, f_vertex, float(sampled.max(initial=0.0)), rtol=rtol,
-                         atol=atol, stop_above=stop_above, keep_above=keep)
+        r = _upper_bound(
+            source,
+            target,
+            d_vertex,
+            f_vertex,
+            float(sampled.max(initial=0.0)),
+            rtol=rtol,
+            atol=atol,
+            stop_above=stop_above,
+            keep_above=keep,
+        )
         if r.get("stopped"):
             vertex = float(max((x.max(initial=0.0) for x in dist[0]), default=0.0))
             return {"stopped": True, "lower_bound": r["lower"], "vertex_bound": vertex}
@@ -554,7 +606,7 @@ def measure(
         "sampled_ba": float(dba.max(initial=0.0)),
         "measured": float(max(bounds["ab"]["lower"], bounds["ba"]["lower"])),
         "mean": float(both.mean()) if len(both) else 0.0,
-        "rms": float(np.sqrt(np.mean(both ** 2))) if len(both) else 0.0,
+        "rms": float(np.sqrt(np.mean(both**2))) if len(both) else 0.0,
         "n_samples_a": int(len(a.points)),
         "n_samples_b": int(len(b.points)),
         "bound_cells": int(bounds["ab"]["cells"] + bounds["ba"]["cells"]),
@@ -562,14 +614,21 @@ def measure(
     }
     if return_samples:
         ka, kb = bounds["ab"]["kept"], bounds["ba"]["kept"]
-        return out, {"a": (a.face_index, a.bary, dab), "b": (b.face_index, b.bary, dba),
-                     "cells_a": ka, "cells_b": kb}
+        return out, {"a": (a.face_index, a.bary, dab), "b": (b.face_index, b.bary, dba), "cells_a": ka, "cells_b": kb}
     return out
 
 
 def hausdorff(
-    vertices_a: Any, faces_a: Any, vertices_b: Any, faces_b: Any, *, samples: int = 100_000, seed: int = 0,
-    return_samples: bool = False, cells_above: float | None = None, rtol: float = BOUND_RTOL,
+    vertices_a: Any,
+    faces_a: Any,
+    vertices_b: Any,
+    faces_b: Any,
+    *,
+    samples: int = 100_000,
+    seed: int = 0,
+    return_samples: bool = False,
+    cells_above: float | None = None,
+    rtol: float = BOUND_RTOL,
 ) -> dict[str, float] | tuple[dict[str, float], dict[str, tuple]]:
     """Two-sided Hausdorff distance between two triangle meshes, in mesh units, as an upper bound.
 
@@ -620,6 +679,10 @@ def hausdorff(
     --------
     measure : the same on meshes prepared once (:class:`SampledSurface`), with an early stop.
     """
-    return measure(SampledSurface(vertices_a, faces_a, samples=samples, seed=seed),
-                   SampledSurface(vertices_b, faces_b, samples=samples, seed=seed + 1),
-                   return_samples=return_samples, cells_above=cells_above, rtol=rtol)
+    return measure(
+        SampledSurface(vertices_a, faces_a, samples=samples, seed=seed),
+        SampledSurface(vertices_b, faces_b, samples=samples, seed=seed + 1),
+        return_samples=return_samples,
+        cells_above=cells_above,
+        rtol=rtol,
+    )

@@ -63,8 +63,7 @@ def run_filter(
         missing = [name for name in spec.requires if not mesh.has(name)]
         if missing:
             raise PreconditionError(
-                f"{where}: input '{port.name}' lacks attribute(s) {', '.join(missing)}; "
-                "run a filter that produces them first"
+                f"{where}: input '{port.name}' lacks attribute(s) {', '.join(missing)}; run a filter that produces them first"
             )
     key = None
     if cache is not None:

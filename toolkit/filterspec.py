@@ -20,8 +20,18 @@ from toolkit.params import Param, Resolved
 
 __all__ = ["Port", "FilterSpec", "CATEGORIES"]
 
-CATEGORIES = ("io", "validation", "repair", "symmetry", "parameterization", "remeshing",
-              "geometry_image", "render", "meshlab", "other")
+CATEGORIES = (
+    "io",
+    "validation",
+    "repair",
+    "symmetry",
+    "parameterization",
+    "remeshing",
+    "geometry_image",
+    "render",
+    "meshlab",
+    "other",
+)
 
 
 @dataclass(frozen=True)

@@ -46,6 +46,7 @@ def provenance_path(path: str) -> str:
     """The provenance sidecar written beside the graph output ``path``."""
     return f"{path}{PROVENANCE_SUFFIX}"
 
+
 _ID = re.compile(r"^[A-Za-z_][A-Za-z0-9_\-]*$")
 _NODE_KEYS = {"id", "type", "inputs", "params"}
 
@@ -121,18 +122,20 @@ class Graph:
     def _source(self, node: Node, ref: str) -> tuple[str, str]:
         src, _, port = ref.partition(".")
         if src not in self.nodes:
-            raise GraphError(f"{self._where(node)}input '{ref}' names unknown node '{src}'"
-                             f"{did_you_mean(src, self.nodes)}")
+            raise GraphError(f"{self._where(node)}input '{ref}' names unknown node '{src}'{did_you_mean(src, self.nodes)}")
         spec = registry.get(self.nodes[src].type, self.where(self.nodes[src]))
         ports = [p.name for p in spec.outputs]
         if not port:
             if len(ports) != 1:
-                raise GraphError(f"{self._where(node)}input '{ref}': node '{src}' has outputs {', '.join(ports)}; "
-                                 f"name one as '{src}.<port>'")
+                raise GraphError(
+                    f"{self._where(node)}input '{ref}': node '{src}' has outputs {', '.join(ports)}; name one as '{src}.<port>'"
+                )
             port = ports[0]
         elif port not in ports:
-            raise GraphError(f"{self._where(node)}input '{ref}': node '{src}' has no output '{port}'"
-                             f"{did_you_mean(port, ports)} (outputs: {', '.join(ports)})")
+            raise GraphError(
+                f"{self._where(node)}input '{ref}': node '{src}' has no output '{port}'"
+                f"{did_you_mean(port, ports)} (outputs: {', '.join(ports)})"
+            )
         return src, port
 
     def order(self, targets: list[str] | None = None) -> list[str]:
@@ -144,7 +147,7 @@ class Graph:
             if state.get(nid) == 2:
                 return
             if state.get(nid) == 1:
-                cycle = " -> ".join(stack[stack.index(nid):] + [nid])
+                cycle = " -> ".join(stack[stack.index(nid) :] + [nid])
                 raise GraphError(f"{self._where()}cycle: {cycle}")
             state[nid] = 1
             node = self.nodes[nid]
@@ -174,15 +177,16 @@ class Graph:
             spec = registry.get(node.type, self.where(node))
             if len(node.inputs) != len(spec.inputs):
                 names = ", ".join(p.name for p in spec.inputs) or "none"
-                raise GraphError(f"{self._where(node)}takes {len(spec.inputs)} input(s) ({names}), "
-                                 f"got {len(node.inputs)}")
+                raise GraphError(f"{self._where(node)}takes {len(spec.inputs)} input(s) ({names}), got {len(node.inputs)}")
             for ref in node.inputs:
                 self._source(node, ref)
             checked[node.id] = spec.check_params(dict(node.params), self.where(node))
             for p in spec.params:
                 if isinstance(checked[node.id][p.name], Pct) and not spec.inputs:
-                    raise GraphError(f"{self._where(node)}{p.name} = \"{checked[node.id][p.name]}\": "
-                                     "a percentage needs an input mesh; give mesh units")
+                    raise GraphError(
+                        f'{self._where(node)}{p.name} = "{checked[node.id][p.name]}": '
+                        "a percentage needs an input mesh; give mesh units"
+                    )
         order = self.order()
         available: dict[str, set[str] | None] = {}
         for nid in order:
@@ -195,8 +199,9 @@ class Graph:
             if upstream is not None and node.inputs:
                 missing = [a for a in spec.requires if a not in upstream]
                 if missing:
-                    raise GraphError(f"{self._where(node)}requires attribute(s) {', '.join(missing)} that no "
-                                     "upstream node produces")
+                    raise GraphError(
+                        f"{self._where(node)}requires attribute(s) {', '.join(missing)} that no upstream node produces"
+                    )
             if not spec.inputs:
                 available[nid] = None if spec.category == "io" else set(spec.produces)
             elif not spec.carries_attributes:
@@ -206,8 +211,9 @@ class Graph:
         self._check_files(checked, force=True, claim=False)
         return checked
 
-    def _check_files(self, checked: dict[str, dict[str, Any]], force: bool,
-                     owned: Callable[[str], bool] | None = None, claim: bool = True) -> None:
+    def _check_files(
+        self, checked: dict[str, dict[str, Any]], force: bool, owned: Callable[[str], bool] | None = None, claim: bool = True
+    ) -> None:
         """No write (nor its provenance sidecar) replaces a file the graph reads or the graph file; none
         exists unless ``force`` (or ``owned`` says symsphere wrote it); inside an output run each is locked."""
         reads, writes = self.files(checked)
@@ -216,15 +222,17 @@ class Graph:
             label = f"{self._where(self.nodes[nid])}{name} ="
             outputs[label] = path
             outputs[f"{self._where(self.nodes[nid])}{name}'s provenance"] = provenance_path(path)
-        check_outputs(outputs, [path for _, _, path in reads] + ([self.path] if self.path else []), force=force,
-                      owned=owned, claim=claim)
+        check_outputs(
+            outputs, [path for _, _, path in reads] + ([self.path] if self.path else []), force=force, owned=owned, claim=claim
+        )
 
     def base_dir(self) -> str:
         """The folder relative paths are resolved against: the graph file's, else the working directory."""
         return os.path.dirname(os.path.abspath(self.path)) if self.path else os.getcwd()
 
-    def files(self, checked: dict[str, dict[str, Any]] | None = None
-              ) -> tuple[list[tuple[str, str, str]], list[tuple[str, str, str]]]:
+    def files(
+        self, checked: dict[str, dict[str, Any]] | None = None
+    ) -> tuple[list[tuple[str, str, str]], list[tuple[str, str, str]]]:
         """``(reads, writes)``: the ``(node, parameter, absolute path)`` of every file the graph reads and writes.
 
         A read is a ``Path`` parameter of a node without inputs (``read``, ``geometry_image_read``);
@@ -249,12 +257,20 @@ class Graph:
 
     def validate_params(self) -> dict[str, dict[str, Any]]:
         """Checked params per node (types and bounds only)."""
-        return {nid: registry.get(n.type, self.where(n)).check_params(dict(n.params), self.where(n))
-                for nid, n in self.nodes.items()}
+        return {
+            nid: registry.get(n.type, self.where(n)).check_params(dict(n.params), self.where(n)) for nid, n in self.nodes.items()
+        }
 
     # ------------------------------------------------------------------- running
-    def run(self, targets: list[str] | None = None, *, progress: bool | Progress = False,
-            force: bool = False, cache: Any = None, owned: Callable[[str], bool] | None = None) -> GraphResult:
+    def run(
+        self,
+        targets: list[str] | None = None,
+        *,
+        progress: bool | Progress = False,
+        force: bool = False,
+        cache: Any = None,
+        owned: Callable[[str], bool] | None = None,
+    ) -> GraphResult:
         """Validate, then run the targets' ancestors in order; write provenance beside written files.
 
         ``force`` lets writer nodes replace existing files; ``owned(path)`` names existing files
@@ -265,8 +281,9 @@ class Graph:
         with output_run():
             return self._run(targets, progress, force, cache, owned)
 
-    def _run(self, targets: list[str] | None, progress: bool | Progress, force: bool, cache: Any,
-             owned: Callable[[str], bool] | None) -> GraphResult:
+    def _run(
+        self, targets: list[str] | None, progress: bool | Progress, force: bool, cache: Any, owned: Callable[[str], bool] | None
+    ) -> GraphResult:
         checked = self.validate()
         order = self.order(targets)
         self._check_files({nid: checked[nid] for nid in order}, force, owned)
@@ -284,8 +301,9 @@ class Graph:
                 print(f"[{k + 1}/{len(order)}] {nid} ({node.type}) ...", file=sys.stderr, end="", flush=True)
             callback = progress if callable(progress) else None
             try:
-                out, report = run_filter(spec, inputs, params, where=self.where(node), base_dir=base_dir,
-                                         progress=callback, checked=True, cache=cache)
+                out, report = run_filter(
+                    spec, inputs, params, where=self.where(node), base_dir=base_dir, progress=callback, checked=True, cache=cache
+                )
             except BaseException:
                 if progress is True:  # end the progress line, so the error is a line of its own
                     print(" failed", file=sys.stderr, flush=True)
@@ -340,8 +358,9 @@ class Graph:
             label = f"node #{i + 1}" + (f" '{entry['id']}'" if "id" in entry else "")
             if bad:
                 key = sorted(bad)[0]
-                raise GraphError(f"{where}{label}: unknown key '{key}'{did_you_mean(key, _NODE_KEYS)} "
-                                 "(parameters go in params = {...})")
+                raise GraphError(
+                    f"{where}{label}: unknown key '{key}'{did_you_mean(key, _NODE_KEYS)} (parameters go in params = {{...}})"
+                )
             for req in ("id", "type"):
                 if not isinstance(entry.get(req), str):
                     raise GraphError(f"{where}{label}: missing or non-string '{req}'")
@@ -354,8 +373,10 @@ class Graph:
             if not isinstance(params, dict):
                 raise GraphError(f"{where}{label}: 'params' must be a table")
             if "force" in params:
-                raise GraphError(f"{where}{label}: force = {_toml_value(params['force'])}: a graph file cannot "
-                                 "allow itself to replace files; pass --force on the command line")
+                raise GraphError(
+                    f"{where}{label}: force = {_toml_value(params['force'])}: a graph file cannot "
+                    "allow itself to replace files; pass --force on the command line"
+                )
             g.add(entry["id"], entry["type"], inputs, **params)
         return g
 
@@ -371,8 +392,9 @@ class Graph:
         except OSError as exc:
             raise GraphError(f"{path}: cannot read graph file: {exc.strerror}") from None
         except UnicodeDecodeError as exc:
-            raise GraphError(f"{path}: not UTF-8 text (byte 0x{exc.object[exc.start]:02x} at offset {exc.start}); "
-                             "graph files are UTF-8 TOML") from None
+            raise GraphError(
+                f"{path}: not UTF-8 text (byte 0x{exc.object[exc.start]:02x} at offset {exc.start}); graph files are UTF-8 TOML"
+            ) from None
         return cls.loads(text, path)
 
     def to_toml(self) -> str:

@@ -191,15 +191,23 @@ def _collapse_level(F: NDArray[np.int64], V: NDArray[np.float64], n: int, seed: 
     moving[u] = v
     flat = F.reshape(-1)
     changed = np.flatnonzero((moving[flat] >= 0) & ~np.repeat(gone, 3))
-    level = Level(n_fine_faces=len(F), removed=u, target=v, deleted=deleted, deleted_faces=F[deleted].copy(),
-                  changed=changed, changed_vertex=flat[changed].copy())
+    level = Level(
+        n_fine_faces=len(F),
+        removed=u,
+        target=v,
+        deleted=deleted,
+        deleted_faces=F[deleted].copy(),
+        changed=changed,
+        changed_vertex=flat[changed].copy(),
+    )
     coarse = F.copy()
     coarse.reshape(-1)[changed] = moving[flat[changed]]
     return level, coarse[~gone]
 
 
-def build_hierarchy(vertices: NDArray[np.float64], faces: NDArray[np.int64], *, coarse_faces: int = 20_000,
-                    max_levels: int = 64, seed: int = 0) -> Hierarchy:
+def build_hierarchy(
+    vertices: NDArray[np.float64], faces: NDArray[np.int64], *, coarse_faces: int = 20_000, max_levels: int = 64, seed: int = 0
+) -> Hierarchy:
     """Collapse a closed manifold mesh level by level until at most ``coarse_faces`` faces remain.
 
     Parameters
@@ -235,8 +243,9 @@ def build_hierarchy(vertices: NDArray[np.float64], faces: NDArray[np.int64], *, 
     return Hierarchy(n_vertices=n, levels=tuple(levels), coarse_faces=F)
 
 
-def insert_vertices(sphere: NDArray[np.float64], fine_faces: NDArray[np.int64], level: Level, *,
-                    sweeps: int = 3) -> NDArray[np.int64]:
+def insert_vertices(
+    sphere: NDArray[np.float64], fine_faces: NDArray[np.int64], level: Level, *, sweeps: int = 3
+) -> NDArray[np.int64]:
     """Put a level's removed vertices back on the sphere, each strictly inside the kernel of its one-ring.
 
     ``sphere`` (n_vertices, 3) holds the coarse map at the alive vertices and is updated in

@@ -48,8 +48,9 @@ def corner_angles(points: NDArray[np.float64], faces: NDArray[np.int64]) -> NDAr
     return _angles_and_double_areas(points, faces)[0]
 
 
-def _angles_and_double_areas(points: NDArray[np.float64],
-                             faces: NDArray[np.int64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+def _angles_and_double_areas(
+    points: NDArray[np.float64], faces: NDArray[np.int64]
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Corner angles and twice the triangle areas: ``|a×b|`` is the same at every corner."""
     p = np.take(points, faces, axis=0)
     e = [p[:, 1] - p[:, 0], p[:, 2] - p[:, 1], p[:, 0] - p[:, 2]]  # edge k: corner k -> k+1
@@ -62,8 +63,7 @@ def _angles_and_double_areas(points: NDArray[np.float64],
     return out, cr
 
 
-def face_area_ratio(vertices: NDArray[np.float64], faces: NDArray[np.int64],
-                    sphere: NDArray[np.float64]) -> NDArray[np.float64]:
+def face_area_ratio(vertices: NDArray[np.float64], faces: NDArray[np.int64], sphere: NDArray[np.float64]) -> NDArray[np.float64]:
     """Per-face normalised area ratio ``(A*/ΣA*) / (A/ΣA)`` of chord triangle over surface triangle.
 
     Parameters
@@ -106,8 +106,9 @@ def solid_angle_ratio(sphere: NDArray[np.float64], faces: NDArray[np.int64]) -> 
     return float(2.0 * np.arctan2(det, den).sum() / (4.0 * np.pi))
 
 
-def _singular_values(param: NDArray[np.float64], surface: NDArray[np.float64],
-                     faces: NDArray[np.int64]) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+def _singular_values(
+    param: NDArray[np.float64], surface: NDArray[np.float64], faces: NDArray[np.int64]
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
     """Singular values (Γ ≥ γ) of the affine map parameter triangle → surface triangle.
 
     Returns ``(big, small, param_area)``; parameter triangles are laid out in a local 2D
@@ -139,8 +140,7 @@ def _singular_values(param: NDArray[np.float64], surface: NDArray[np.float64],
     return big, small, 0.5 * area2
 
 
-def distortion(vertices: NDArray[np.float64], faces: NDArray[np.int64],
-               sphere: NDArray[np.float64]) -> dict[str, Any]:
+def distortion(vertices: NDArray[np.float64], faces: NDArray[np.int64], sphere: NDArray[np.float64]) -> dict[str, Any]:
     """All distortion measures of the spherical parameterization ``sphere`` of a surface.
 
     Parameters
@@ -177,7 +177,7 @@ def distortion(vertices: NDArray[np.float64], faces: NDArray[np.int64],
     total_param, total_surf = param_area.sum(), area_v.sum()
     norm = np.sqrt(total_param / total_surf)  # Praun-Hoppe: scale so an isometry up to scale gives 1
     with np.errstate(over="ignore", invalid="ignore"):
-        l2_t = (big ** 2 + small ** 2) / 2.0
+        l2_t = (big**2 + small**2) / 2.0
         l2 = float(np.sqrt((l2_t * area_v).sum() / total_surf) * norm)
         linf = float(big.max() * norm)
         dil = np.where(small > 0, big / np.where(small > 0, small, 1.0), np.inf)
@@ -201,8 +201,12 @@ def distortion(vertices: NDArray[np.float64], faces: NDArray[np.int64],
     }
 
 
-def sampling_estimate(vertices: NDArray[np.float64], faces: NDArray[np.int64], sphere: NDArray[np.float64],
-                      normals: NDArray[np.float64] | None = None) -> float:
+def sampling_estimate(
+    vertices: NDArray[np.float64],
+    faces: NDArray[np.int64],
+    sphere: NDArray[np.float64],
+    normals: NDArray[np.float64] | None = None,
+) -> float:
     """Estimate of the reconstruction error of a uniformly sampled map, relative to the round sphere.
 
     A piecewise-linear rebuild from samples a parameter distance ``δ`` apart deviates from
@@ -236,7 +240,7 @@ def sampling_estimate(vertices: NDArray[np.float64], faces: NDArray[np.int64], s
     area_v = 0.5 * _angles_and_double_areas(V, F)[1]
     total_param, total_surf = param_area.sum(), area_v.sum()
     with np.errstate(over="ignore", invalid="ignore"):
-        lx2 = (bx ** 2 + sx ** 2) / 2.0 * (total_param / total_surf)
-        ln2 = (bn ** 2 + sn ** 2) / 2.0 * (total_param / (4.0 * np.pi))
+        lx2 = (bx**2 + sx**2) / 2.0 * (total_param / total_surf)
+        ln2 = (bn**2 + sn**2) / 2.0 * (total_param / (4.0 * np.pi))
         value = np.sqrt((area_v * lx2 * ln2).sum() / total_surf)
     return float(value) if np.isfinite(value) else float("inf")

@@ -121,18 +121,16 @@ class Mesh:
         if f.ndim != 2 or f.shape[1] != 3:
             raise ValueError(f"faces must have shape (m, 3), got {f.shape}")
         if f.size and (f.min() < 0 or f.max() >= len(v)):
-            raise ValueError(
-                f"faces index vertices out of range: min {f.min()}, max {f.max()}, n_vertices {len(v)}"
-            )
+            raise ValueError(f"faces index vertices out of range: min {f.min()}, max {f.max()}, n_vertices {len(v)}")
         self.vertices: np.ndarray = v
         self.faces: np.ndarray = f
         self.vertex_attrs = (
-            vertex_attrs if isinstance(vertex_attrs, Attrs) and len(v) == vertex_attrs._length
+            vertex_attrs
+            if isinstance(vertex_attrs, Attrs) and len(v) == vertex_attrs._length
             else Attrs(len(v), vertex_attrs, "vertex")
         )
         self.face_attrs = (
-            face_attrs if isinstance(face_attrs, Attrs) and len(f) == face_attrs._length
-            else Attrs(len(f), face_attrs, "face")
+            face_attrs if isinstance(face_attrs, Attrs) and len(f) == face_attrs._length else Attrs(len(f), face_attrs, "face")
         )
         self.meta: dict[str, Any] = dict(meta or {})
 

@@ -67,7 +67,10 @@ def _opt(cls: type[Param]) -> type[Param]:
 
 
 _TYPES: dict[str, type[Param]] = {
-    "bool": _opt(Bool), "int": _opt(Int), "float": _opt(Float), "PercentageValue": _opt(Length),
+    "bool": _opt(Bool),
+    "int": _opt(Int),
+    "float": _opt(Float),
+    "PercentageValue": _opt(Length),
 }
 
 
@@ -112,13 +115,18 @@ def spec_for(name: str, where: str = "") -> FilterSpec:
     writes = [p for p, kind, _ in parameter_list(name) if kind == "str" and p in WRITES_FILE]
     if writes or name.startswith("save_"):
         what = f"its parameter {writes[0]}" if writes else "its name"
-        raise GraphError(f"{prefix}meshlab.{name} writes files itself ({what}), outside symsphere's checked, "
-                         "atomic writers; it cannot be a graph node (write meshes with a 'write' node)")
+        raise GraphError(
+            f"{prefix}meshlab.{name} writes files itself ({what}), outside symsphere's checked, "
+            "atomic writers; it cannot be a graph node (write meshes with a 'write' node)"
+        )
     params: list[Param] = []
     for pname, kind, default in parameter_list(name):
         cls = _TYPES.get(kind)
-        shown = f"MeshLab default {default}" + (" (computed on a unit cube; MeshLab recomputes it on the input)"
-                                                  if kind == "PercentageValue" or "." in default else "")
+        shown = f"MeshLab default {default}" + (
+            " (computed on a unit cube; MeshLab recomputes it on the input)"
+            if kind == "PercentageValue" or "." in default
+            else ""
+        )
         if cls is None:
             params.append(_Raw(pname, default=None, doc=f"MeshLab {kind} parameter; {shown}"))
         elif cls.kind == "length":
@@ -126,11 +134,16 @@ def spec_for(name: str, where: str = "") -> FilterSpec:
         else:
             params.append(cls(pname, default=None, doc=f"MeshLab {kind} parameter; {shown}"))
     spec = FilterSpec(
-        id=f"meshlab.{name}", version=1, category="meshlab",
+        id=f"meshlab.{name}",
+        version=1,
+        category="meshlab",
         summary=f"MeshLab filter '{name}' run through pymeshlab.",
-        params=tuple(params), carries_attributes=False,
-        references=("P. Cignoni et al., MeshLab: an Open-Source Mesh Processing Tool, Eurographics Italian "
-                    "Chapter 2008. https://www.meshlab.net",),
+        params=tuple(params),
+        carries_attributes=False,
+        references=(
+            "P. Cignoni et al., MeshLab: an Open-Source Mesh Processing Tool, Eurographics Italian "
+            "Chapter 2008. https://www.meshlab.net",
+        ),
         description="Parameters left unset keep MeshLab's own defaults, computed on the input mesh.",
     )
     spec.apply(lambda mesh, p, progress: _run(name, mesh, p))
@@ -148,8 +161,10 @@ def _to_meshlab(value: Any, param: Param) -> Any:
 def _select(ms: Any, mesh: Mesh) -> None:
     """Select in MeshLab's current mesh what ``mesh``'s ``selected`` attributes mark (vertices first:
     MeshLab's conditional vertex selection leaves faces alone, the face one leaves vertices)."""
-    for attrs, add, kind in ((mesh.vertex_attrs, "add_vertex_custom_scalar_attribute", "vertex"),
-                             (mesh.face_attrs, "add_face_custom_scalar_attribute", "face")):
+    for attrs, add, kind in (
+        (mesh.vertex_attrs, "add_vertex_custom_scalar_attribute", "vertex"),
+        (mesh.face_attrs, "add_face_custom_scalar_attribute", "face"),
+    ):
         if SELECTED not in attrs:
             continue
         chosen = np.asarray(attrs[SELECTED]).reshape(len(attrs[SELECTED]), -1)[:, 0] != 0
@@ -188,6 +203,9 @@ def _run(name: str, mesh: Mesh, p: Any) -> tuple[Mesh, dict[str, Any]]:
     if m.selected_face_number():
         fattrs[SELECTED] = np.asarray(m.face_selection_array(), bool)
     out = Mesh(np.asarray(m.vertex_matrix()), np.asarray(m.face_matrix()), vattrs, fattrs, meta=mesh.meta)
-    report = {k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in (result or {}).items()
-              if isinstance(v, (int, float, str, bool, list, np.ndarray))}
+    report = {
+        k: (v.tolist() if isinstance(v, np.ndarray) else v)
+        for k, v in (result or {}).items()
+        if isinstance(v, (int, float, str, bool, list, np.ndarray))
+    }
     return out, report

@@ -62,8 +62,13 @@ class KernelMover:
             return plan
         faces, corner, counts = self.pairs(movers)
         F = self.F
-        plan = (F[faces, (corner + 1) % 3], F[faces, (corner + 2) % 3], counts,
-                np.repeat(np.arange(len(movers)), counts), np.concatenate([[0], np.cumsum(counts)[:-1]]))
+        plan = (
+            F[faces, (corner + 1) % 3],
+            F[faces, (corner + 2) % 3],
+            counts,
+            np.repeat(np.arange(len(movers)), counts),
+            np.concatenate([[0], np.cumsum(counts)[:-1]]),
+        )
         digest = hash(key)
         if digest in self._seen:
             if self._kept + len(faces) > 6 * len(F):
@@ -77,9 +82,15 @@ class KernelMover:
             self._seen.add(digest)
         return plan
 
-    def move(self, S: NDArray[np.float64], movers: NDArray[np.int64], targets: NDArray[np.float64],
-             steps: tuple[float, ...] = (1.0, 0.5, 0.25, 0.125, 0.0625, 0.03125),
-             policy: str = "largest", floor: float = 0.0) -> NDArray[np.int64]:
+    def move(
+        self,
+        S: NDArray[np.float64],
+        movers: NDArray[np.int64],
+        targets: NDArray[np.float64],
+        steps: tuple[float, ...] = (1.0, 0.5, 0.25, 0.125, 0.0625, 0.03125),
+        policy: str = "largest",
+        floor: float = 0.0,
+    ) -> NDArray[np.int64]:
         """Move ``movers`` toward ``targets`` in place in ``S``.
 
         Parameters
@@ -145,8 +156,9 @@ class KernelMover:
         return movers[moved]
 
 
-def ring_average(adjacency: sp.csr_matrix, S: NDArray[np.float64], rows: NDArray[np.int64],
-                 weights: sp.csr_matrix | None = None) -> NDArray[np.float64]:
+def ring_average(
+    adjacency: sp.csr_matrix, S: NDArray[np.float64], rows: NDArray[np.int64], weights: sp.csr_matrix | None = None
+) -> NDArray[np.float64]:
     """Normalised (weighted) average of the one-ring positions of ``rows``.
 
     Parameters
@@ -168,10 +180,17 @@ def ring_average(adjacency: sp.csr_matrix, S: NDArray[np.float64], rows: NDArray
     return unit(M @ S)
 
 
-def repair_flips(S: NDArray[np.float64], faces: NDArray[np.int64], *, fixed: NDArray[np.bool_] | None = None,
-                 max_rounds: int = 30, adjacency: sp.csr_matrix | None = None,
-                 mover: KernelMover | None = None, patience: int | None = None,
-                 dets: NDArray[np.float64] | None = None) -> tuple[NDArray[np.float64], int]:
+def repair_flips(
+    S: NDArray[np.float64],
+    faces: NDArray[np.int64],
+    *,
+    fixed: NDArray[np.bool_] | None = None,
+    max_rounds: int = 30,
+    adjacency: sp.csr_matrix | None = None,
+    mover: KernelMover | None = None,
+    patience: int | None = None,
+    dets: NDArray[np.float64] | None = None,
+) -> tuple[NDArray[np.float64], int]:
     """Untangle faces with ``det <= 0`` by moving their vertices towards their one-ring centroid.
 
     Each round moves independent sets of the vertices of bad faces with the ``maxmin``
@@ -230,8 +249,10 @@ def repair_flips(S: NDArray[np.float64], faces: NDArray[np.int64], *, fixed: NDA
         cand2 = cand | ((A @ cand.astype(np.int8)) > 0) if rnd % 3 == 2 else cand
         if fixed is not None:
             cand2 &= ~fixed
-        moved = [mover.move(S, ind, ring_average(A, S, ind), steps=steps, policy="maxmin")
-                 for ind in independent_sets(A, cand2, seed=rnd)]
+        moved = [
+            mover.move(S, ind, ring_average(A, S, ind), steps=steps, policy="maxmin")
+            for ind in independent_sets(A, cand2, seed=rnd)
+        ]
         moved = np.concatenate(moved) if moved else np.zeros(0, np.int64)
         if moved.size:
             touched = np.unique(mover.pairs(moved)[0])

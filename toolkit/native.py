@@ -78,6 +78,7 @@ def native_path(path: str) -> Iterator[str]:
 # of its memory limit.
 CHILD_LIBRARY_ROOM = 2 << 30
 
+
 class ChildError(Exception):
     """An isolated call failed: the child raised, crashed or ran out of time (``str`` says which).
 
@@ -109,10 +110,21 @@ def run_isolated(func: str, *args: Any, time_limit: float, memory_limit: int | N
     read_fd, write_fd = os.pipe()
     try:
         proc = subprocess.Popen(
-            [sys.executable, "-c", "from toolkit.native import _child_main; _child_main()",
-             str(os.getpid()), str(write_fd), repr(float(time_limit)), str(int(memory_limit or 0))],
-            stdin=subprocess.PIPE, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-            pass_fds=(write_fd,), env=_child_env())
+            [
+                sys.executable,
+                "-c",
+                "from toolkit.native import _child_main; _child_main()",
+                str(os.getpid()),
+                str(write_fd),
+                repr(float(time_limit)),
+                str(int(memory_limit or 0)),
+            ],
+            stdin=subprocess.PIPE,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.PIPE,
+            pass_fds=(write_fd,),
+            env=_child_env(),
+        )
     except OSError as exc:
         os.close(read_fd)
         raise ChildError(f"could not be started ({sys.executable!r}: {exc.strerror or exc})", kind="crashed") from None

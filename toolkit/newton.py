@@ -28,9 +28,21 @@ from toolkit.errors import ParamError
 from toolkit.sparse import SymmetricFactor
 from toolkit.triangles import sphere_dets
 
-__all__ = ["face_frames", "face_energy", "energy_terms", "grad_hess", "vertex_frames", "without_rotation",
-           "HessianPattern", "newton_direction", "compiled_kernels", "RelaxWorkspace", "ProjectedNewton",
-           "COMPILED_MIN_FACES", "FLOOR_TOL"]
+__all__ = [
+    "face_frames",
+    "face_energy",
+    "energy_terms",
+    "grad_hess",
+    "vertex_frames",
+    "without_rotation",
+    "HessianPattern",
+    "newton_direction",
+    "compiled_kernels",
+    "RelaxWorkspace",
+    "ProjectedNewton",
+    "COMPILED_MIN_FACES",
+    "FLOOR_TOL",
+]
 
 # the diagonal shift λ · (mean Hessian diagonal) of the Newton systems (Levenberg-Marquardt):
 # λ grows tenfold after a step that had to be cut below STEP_SMALL of the Newton step, a
@@ -108,7 +120,7 @@ def grad_hess(M: NDArray[np.float64], ws: NDArray[np.float64], wa: NDArray[np.fl
     q = (m * m).sum(axis=1)
     g = np.stack([m[:, 3], -m[:, 2], -m[:, 1], m[:, 0]], axis=1)  # ∂J/∂vec(M)
     Ji = 1.0 / J
-    Jp = ws * J ** -p
+    Jp = ws * J**-p
     grad = 2.0 * Jp[:, None] * m + (-p * q * Jp * Ji + wa * (1.0 - Ji * Ji))[:, None] * g
     U, s1, s2, V = _svd2(m)
     pq = p * q * Ji
@@ -203,8 +215,9 @@ class HessianPattern:
         return sp.csc_matrix((data, self.indices, self.indptr), shape=(self.N, self.N))
 
 
-def newton_direction(factor: SymmetricFactor, pattern: HessianPattern, H: NDArray[np.float64], g: NDArray[np.float64],
-           shift: float) -> NDArray[np.float64] | None:
+def newton_direction(
+    factor: SymmetricFactor, pattern: HessianPattern, H: NDArray[np.float64], g: NDArray[np.float64], shift: float
+) -> NDArray[np.float64] | None:
     """Newton direction ``-(H + shift I)⁻¹ g`` (``H``: assembled entries); None if not positive definite."""
     if not factor.factor(pattern.matrix(H, shift)):
         return None
@@ -246,8 +259,9 @@ class RelaxWorkspace:
 class ProjectedNewton:
     """Flip-free projected Newton on one mesh; the energy's face weights are given per call."""
 
-    def __init__(self, F: NDArray[np.int64], n: int, Dinv: NDArray[np.float64], p: float, max_step: float,
-                 workspace: RelaxWorkspace):
+    def __init__(
+        self, F: NDArray[np.int64], n: int, Dinv: NDArray[np.float64], p: float, max_step: float, workspace: RelaxWorkspace
+    ):
         self.F, self.n, self.Dinv, self.p, self.max_step = F, n, Dinv, p, max_step
         self.workspace = workspace
         self.pattern = workspace.pattern
@@ -265,7 +279,7 @@ class ProjectedNewton:
         B = np.zeros((len(self.F), 4, 6))
         for i in range(2):
             for k in range(3):
-                B[:, 2 * i:2 * i + 2, 2 * k + i] = self.C[:, k]
+                B[:, 2 * i : 2 * i + 2, 2 * k + i] = self.C[:, k]
         return B
 
     @functools.cached_property
@@ -293,7 +307,7 @@ class ProjectedNewton:
         B = self.B
         Bt = np.empty_like(B)
         for k in range(3):
-            Bt[:, :, 2 * k:2 * k + 2] = B[:, :, 2 * k:2 * k + 2] @ (Ef @ np.take(T, F[:, k], axis=0))
+            Bt[:, :, 2 * k : 2 * k + 2] = B[:, :, 2 * k : 2 * k + 2] @ (Ef @ np.take(T, F[:, k], axis=0))
         gM, HM = grad_hess(P @ self.Dinv, Ws, Wa, self.p)
         gf = (gM[:, None, :] @ Bt)[:, 0]
         Hf = Bt.transpose(0, 2, 1) @ (HM @ Bt)
@@ -370,5 +384,12 @@ class ProjectedNewton:
             if small >= PATIENCE:
                 converged = True
                 break
-        return S, {"energy_before": E0, "energy_after": E, "energy_floor": floor, "iterations_done": done,
-                   "converged": converged, "history": history, "notes": notes}
+        return S, {
+            "energy_before": E0,
+            "energy_after": E,
+            "energy_floor": floor,
+            "iterations_done": done,
+            "converged": converged,
+            "history": history,
+            "notes": notes,
+        }

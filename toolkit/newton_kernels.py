@@ -54,8 +54,12 @@ def _frame(S, ia, ib, ic, x, y):
 def _jacobian(S, F, C, f, x, y):
     """Face f's 2×2 Jacobian ``M = P D⁻¹`` as (m00, m01, m10, m11), with its tangent rows in ``x, y``."""
     p00, p01, p10, p11 = _frame(S, F[f, 0], F[f, 1], F[f, 2], x, y)
-    return (p00 * C[f, 1, 0] + p01 * C[f, 2, 0], p00 * C[f, 1, 1] + p01 * C[f, 2, 1],
-            p10 * C[f, 1, 0] + p11 * C[f, 2, 0], p10 * C[f, 1, 1] + p11 * C[f, 2, 1])
+    return (
+        p00 * C[f, 1, 0] + p01 * C[f, 2, 0],
+        p00 * C[f, 1, 1] + p01 * C[f, 2, 1],
+        p10 * C[f, 1, 0] + p11 * C[f, 2, 0],
+        p10 * C[f, 1, 1] + p11 * C[f, 2, 1],
+    )
 
 
 @numba.njit(cache=True, error_model="numpy", inline="always")
@@ -65,7 +69,7 @@ def _eigensystem(m00, m01, m10, m11, ws, wa, p, grad, modes, lam):
     J = m00 * m11 - m01 * m10
     q = m00 * m00 + m01 * m01 + m10 * m10 + m11 * m11
     Ji = 1.0 / J
-    Jp = ws * J ** -p
+    Jp = ws * J**-p
     cg = -p * q * Jp * Ji + wa * (1.0 - Ji * Ji)
     grad[0] = 2.0 * Jp * m00 + cg * m11
     grad[1] = 2.0 * Jp * m01 - cg * m10

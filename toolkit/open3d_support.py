@@ -26,8 +26,9 @@ def _plotly_stub() -> types.ModuleType:
     mod = types.ModuleType("open3d.visualization.draw_plotly")
 
     def unavailable(*args: Any, **kwargs: Any) -> None:
-        raise MissingDependencyError("symsphere skips Open3D's Plotly viewer; set SYMSPHERE_OPEN3D_PLOTLY=1 "
-                                     "before the first Open3D use to get it")
+        raise MissingDependencyError(
+            "symsphere skips Open3D's Plotly viewer; set SYMSPHERE_OPEN3D_PLOTLY=1 before the first Open3D use to get it"
+        )
 
     mod.draw_plotly = mod.draw_plotly_server = unavailable
     return mod

@@ -12,9 +12,18 @@ import numpy as np
 import scipy.sparse as sp
 from numpy.typing import NDArray
 
-__all__ = ["TAN_HALF_FLOOR", "TAN_HALF_CEIL", "tan_half_angles", "edge_lengths", "mean_value_pairs",
-           "mean_value_pair_weights", "mean_value_matrix", "tensor_mean_value_matrix", "quasi_harmonic_tensors",
-           "cotan_laplacian"]
+__all__ = [
+    "TAN_HALF_FLOOR",
+    "TAN_HALF_CEIL",
+    "tan_half_angles",
+    "edge_lengths",
+    "mean_value_pairs",
+    "mean_value_pair_weights",
+    "mean_value_matrix",
+    "tensor_mean_value_matrix",
+    "quasi_harmonic_tensors",
+    "cotan_laplacian",
+]
 
 
 # tan(α/2) is clamped to this range: a corner near 0 contributes a tiny positive weight,
@@ -134,15 +143,17 @@ def mean_value_pair_weights(points: NDArray[np.float64], faces: NDArray[np.int64
     return _pair_weights(_tan_half(e, norm), _floored_lengths(norm))
 
 
-def _assemble_weights(faces: NDArray[np.int64], th: NDArray[np.float64], L: NDArray[np.float64],
-                      n: int) -> sp.csr_matrix:
+def _assemble_weights(faces: NDArray[np.int64], th: NDArray[np.float64], L: NDArray[np.float64], n: int) -> sp.csr_matrix:
     """Sparse ``W[i, j] += tan(α/2) / |ij|`` from per-corner ``th`` and per-edge lengths ``L``."""
     return sp.csr_matrix((_pair_weights(th, L), mean_value_pairs(faces)), shape=(n, n))
 
 
-def mean_value_matrix(points: NDArray[np.float64], faces: NDArray[np.int64],
-                      face_scale: NDArray[np.float64] | None = None,
-                      n_vertices: int | None = None) -> sp.csr_matrix:
+def mean_value_matrix(
+    points: NDArray[np.float64],
+    faces: NDArray[np.int64],
+    face_scale: NDArray[np.float64] | None = None,
+    n_vertices: int | None = None,
+) -> sp.csr_matrix:
     """Floater's mean value weights, optionally scaled per triangle.
 
     ``W[i, j] = Σ_{T ∋ ij} s_T · tan(α_T/2) / |X_j - X_i|`` summed over the triangles T
@@ -170,8 +181,9 @@ def mean_value_matrix(points: NDArray[np.float64], faces: NDArray[np.int64],
     return _assemble_weights(faces, th, L, n)
 
 
-def tensor_mean_value_matrix(uv: NDArray[np.float64], vertices: NDArray[np.float64],
-                             faces: NDArray[np.int64], tensors: NDArray[np.float64]) -> sp.csr_matrix:
+def tensor_mean_value_matrix(
+    uv: NDArray[np.float64], vertices: NDArray[np.float64], faces: NDArray[np.int64], tensors: NDArray[np.float64]
+) -> sp.csr_matrix:
     """Mean value weights of each disk triangle after mapping it by a 2×2 tensor ``C_T``.
 
     This is the paper's general form: with ``C_T = B_T⁻¹ A_T``, ``A_T = (J_TᵀJ_T)^½`` and
@@ -200,8 +212,13 @@ def tensor_mean_value_matrix(uv: NDArray[np.float64], vertices: NDArray[np.float
     return _assemble_weights(faces, th, L, n)
 
 
-def quasi_harmonic_tensors(uv: NDArray[np.float64], vertices: NDArray[np.float64], faces: NDArray[np.int64],
-                           tau: NDArray[np.float64], exponent: float = 0.5) -> NDArray[np.float64]:
+def quasi_harmonic_tensors(
+    uv: NDArray[np.float64],
+    vertices: NDArray[np.float64],
+    faces: NDArray[np.int64],
+    tau: NDArray[np.float64],
+    exponent: float = 0.5,
+) -> NDArray[np.float64]:
     """Per-triangle ``C = B⁻¹A``: ``A = (JᵀJ)^½`` (J: disk → 3D), ``B = τ^exponent · I``.
 
     Parameters
@@ -228,7 +245,7 @@ def quasi_harmonic_tensors(uv: NDArray[np.float64], vertices: NDArray[np.float64
     G = np.einsum("fki,fkj->fij", J, J)  # JᵀJ, symmetric positive definite
     w, U = np.linalg.eigh(G)
     A = np.einsum("fij,fj,fkj->fik", U, np.sqrt(np.maximum(w, 0.0)), U)
-    return A / (tau ** exponent)[:, None, None]
+    return A / (tau**exponent)[:, None, None]
 
 
 def cotan_laplacian(points: NDArray[np.float64], faces: NDArray[np.int64]) -> sp.csr_matrix:

@@ -22,8 +22,18 @@ from typing import Any
 from toolkit.errors import ParamError
 
 __all__ = [
-    "Pct", "Param", "Int", "Float", "Bool", "Choice", "Length", "Angle", "Path", "Seed",
-    "Resolved", "parse_cli_value",
+    "Pct",
+    "Param",
+    "Int",
+    "Float",
+    "Bool",
+    "Choice",
+    "Length",
+    "Angle",
+    "Path",
+    "Seed",
+    "Resolved",
+    "parse_cli_value",
 ]
 
 
@@ -113,8 +123,14 @@ class Param:
         if self.rule_doc:
             rng = f"{rng}, {self.rule_doc}" if rng else self.rule_doc
         default = self.to_written(self.default)
-        return {"name": self.name, "type": self.kind, "default": repr(default) if isinstance(default, str) else str(default),
-                "unit": self.unit, "range": rng, "doc": self.doc}
+        return {
+            "name": self.name,
+            "type": self.kind,
+            "default": repr(default) if isinstance(default, str) else str(default),
+            "unit": self.unit,
+            "range": rng,
+            "doc": self.doc,
+        }
 
 
 @dataclass(frozen=True)
@@ -224,7 +240,7 @@ class Path(Param):
         path = written if os.path.isabs(written) else os.path.join(base, written)
         path = os.path.normpath(path)
         if self.must_exist and not os.path.exists(path):
-            raise ParamError(f"{context.get('where', '')}: {self.name} = \"{written}\": file not found ({path})")
+            raise ParamError(f'{context.get("where", "")}: {self.name} = "{written}": file not found ({path})')
         return path
 
 
@@ -244,7 +260,7 @@ class Length(Param):
         if isinstance(value, str):
             pct = Pct.parse(value)
             if pct is None:
-                raise self.fail(where, value, "must be a number (mesh units) or a percentage like \"0.5%\"")
+                raise self.fail(where, value, 'must be a number (mesh units) or a percentage like "0.5%"')
             value = pct
         if isinstance(value, Pct):
             for bound, op, word in ((self.min, lambda a, b: a < b, ">="), (self.max, lambda a, b: a > b, "<=")):
@@ -254,7 +270,7 @@ class Length(Param):
                     raise self.fail(where, value, f"must be {word} 0")
             return value
         if not _num(value) or not math.isfinite(value):
-            raise self.fail(where, value, "must be a number (mesh units) or a percentage like \"0.5%\"")
+            raise self.fail(where, value, 'must be a number (mesh units) or a percentage like "0.5%"')
         for bound, op, word in ((self.min, lambda a, b: a < b, ">="), (self.max, lambda a, b: a > b, "<=")):
             if _num(bound) and op(value, bound):
                 raise self.fail(where, value, f"must be {word} {bound}")
@@ -272,7 +288,7 @@ class Length(Param):
         ref = context.get(self.relative_to)
         if ref is None:
             raise ParamError(
-                f"{context.get('where', '')}: {self.name} = \"{written}\": a percentage needs an input mesh "
+                f'{context.get("where", "")}: {self.name} = "{written}": a percentage needs an input mesh '
                 f"to measure its {self.relative_to}"
             )
         return written.of(float(ref))

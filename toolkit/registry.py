@@ -73,7 +73,7 @@ def get(filter_id: str, where: str = "") -> FilterSpec:
     if filter_id in _specs:
         return _specs[filter_id]
     if filter_id.startswith("meshlab."):
-        spec = meshlab_nodes.spec_for(filter_id[len("meshlab."):], where)
+        spec = meshlab_nodes.spec_for(filter_id[len("meshlab.") :], where)
         _specs[filter_id] = spec
         return spec
     eps = _discover()
@@ -81,8 +81,9 @@ def get(filter_id: str, where: str = "") -> FilterSpec:
         try:
             spec = eps[filter_id].load()
         except Exception as exc:  # a broken plugin must not take the others down
-            raise GraphError(f"filter '{filter_id}' cannot be loaded from {eps[filter_id].value}: "
-                             f"{type(exc).__name__}: {exc}") from None
+            raise GraphError(
+                f"filter '{filter_id}' cannot be loaded from {eps[filter_id].value}: {type(exc).__name__}: {exc}"
+            ) from None
         if not isinstance(spec, FilterSpec):
             raise GraphError(f"entry point '{filter_id}' does not load a FilterSpec")
         return register(spec, filter_id)

@@ -15,30 +15,61 @@ from toolkit.mesh import Mesh
 from toolkit.topology import half_edges
 from toolkit.triangles import unit
 
-__all__ = ["icosahedron", "subdivide_sphere", "icosphere", "ellipsoid", "torus", "open_disc", "cube",
-           "two_tetrahedra"]
+__all__ = ["icosahedron", "subdivide_sphere", "icosphere", "ellipsoid", "torus", "open_disc", "cube", "two_tetrahedra"]
 
 
 def icosahedron() -> tuple[NDArray[np.float64], NDArray[np.int64]]:
     """The regular icosahedron on the unit sphere: (12, 3) vertices, (20, 3) faces, CCW outward."""
-    t = (1.0 + 5.0 ** 0.5) / 2.0
-    v = np.array([
-        [-1, t, 0], [1, t, 0], [-1, -t, 0], [1, -t, 0],
-        [0, -1, t], [0, 1, t], [0, -1, -t], [0, 1, -t],
-        [t, 0, -1], [t, 0, 1], [-t, 0, -1], [-t, 0, 1],
-    ], dtype=np.float64)
+    t = (1.0 + 5.0**0.5) / 2.0
+    v = np.array(
+        [
+            [-1, t, 0],
+            [1, t, 0],
+            [-1, -t, 0],
+            [1, -t, 0],
+            [0, -1, t],
+            [0, 1, t],
+            [0, -1, -t],
+            [0, 1, -t],
+            [t, 0, -1],
+            [t, 0, 1],
+            [-t, 0, -1],
+            [-t, 0, 1],
+        ],
+        dtype=np.float64,
+    )
     v = unit(v)
-    f = np.array([
-        [0, 11, 5], [0, 5, 1], [0, 1, 7], [0, 7, 10], [0, 10, 11],
-        [1, 5, 9], [5, 11, 4], [11, 10, 2], [10, 7, 6], [7, 1, 8],
-        [3, 9, 4], [3, 4, 2], [3, 2, 6], [3, 6, 8], [3, 8, 9],
-        [4, 9, 5], [2, 4, 11], [6, 2, 10], [8, 6, 7], [9, 8, 1],
-    ], dtype=np.int64)
+    f = np.array(
+        [
+            [0, 11, 5],
+            [0, 5, 1],
+            [0, 1, 7],
+            [0, 7, 10],
+            [0, 10, 11],
+            [1, 5, 9],
+            [5, 11, 4],
+            [11, 10, 2],
+            [10, 7, 6],
+            [7, 1, 8],
+            [3, 9, 4],
+            [3, 4, 2],
+            [3, 2, 6],
+            [3, 6, 8],
+            [3, 8, 9],
+            [4, 9, 5],
+            [2, 4, 11],
+            [6, 2, 10],
+            [8, 6, 7],
+            [9, 8, 1],
+        ],
+        dtype=np.int64,
+    )
     return v, f
 
 
-def subdivide_sphere(vertices: NDArray[np.float64], faces: NDArray[np.int64],
-                     project: bool = True) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
+def subdivide_sphere(
+    vertices: NDArray[np.float64], faces: NDArray[np.int64], project: bool = True
+) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
     """One 1->4 midpoint subdivision; new vertices (one per edge) follow the old ones.
 
     With ``project`` the midpoints are pushed onto the unit sphere.
@@ -51,13 +82,17 @@ def subdivide_sphere(vertices: NDArray[np.float64], faces: NDArray[np.int64],
     mid = 0.5 * (vertices[edges[:, 0]] + vertices[edges[:, 1]])
     if project:
         mid = unit(mid)
-    m = (inverse.reshape(-1, 3) + n)  # m[:, k] = midpoint of edge (corner k, corner k+1)
+    m = inverse.reshape(-1, 3) + n  # m[:, k] = midpoint of edge (corner k, corner k+1)
     a, b, c = f[:, 0], f[:, 1], f[:, 2]
     ab, bc, ca = m[:, 0], m[:, 1], m[:, 2]
-    new_f = np.concatenate([
-        np.stack([a, ab, ca], 1), np.stack([b, bc, ab], 1),
-        np.stack([c, ca, bc], 1), np.stack([ab, bc, ca], 1),
-    ])
+    new_f = np.concatenate(
+        [
+            np.stack([a, ab, ca], 1),
+            np.stack([b, bc, ab], 1),
+            np.stack([c, ca, bc], 1),
+            np.stack([ab, bc, ca], 1),
+        ]
+    )
     return np.vstack([vertices, mid]), new_f
 
 
@@ -121,8 +156,6 @@ def cube() -> Mesh:
 
 def two_tetrahedra() -> Mesh:
     """Two tetrahedra sharing one vertex: closed, but non-manifold at vertex 0."""
-    v = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1],
-                  [-1, 0, 0], [0, -1, 0], [0, 0, -1]], float)
-    f = np.array([[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3],
-                  [0, 4, 5], [0, 6, 4], [0, 5, 6], [4, 6, 5]])
+    v = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1], [-1, 0, 0], [0, -1, 0], [0, 0, -1]], float)
+    f = np.array([[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3], [0, 4, 5], [0, 6, 4], [0, 5, 6], [4, 6, 5]])
     return Mesh(v, f)

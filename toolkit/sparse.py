@@ -25,8 +25,20 @@ from scipy.sparse.linalg import splu
 
 from toolkit.operators import mean_value_pair_weights, mean_value_pairs
 
-__all__ = ["PARALLEL_MIN_UNKNOWNS", "COLAMD_ABOVE", "SINGLE_MIN_UNKNOWNS", "REFINE_TOL", "REFINE_STEPS", "solve_dirichlet",
-           "DirichletSolver", "ordered_lu", "lu_solve", "fill_reducing_order", "MeanValueSystem", "SymmetricFactor"]
+__all__ = [
+    "PARALLEL_MIN_UNKNOWNS",
+    "COLAMD_ABOVE",
+    "SINGLE_MIN_UNKNOWNS",
+    "REFINE_TOL",
+    "REFINE_STEPS",
+    "solve_dirichlet",
+    "DirichletSolver",
+    "ordered_lu",
+    "lu_solve",
+    "fill_reducing_order",
+    "MeanValueSystem",
+    "SymmetricFactor",
+]
 
 # below this many unknowns the blocks (halves) are factored one after the other (threads cost more)
 PARALLEL_MIN_UNKNOWNS = 4000
@@ -231,8 +243,7 @@ class MeanValueSystem(DirichletSolver):
         SuperLU's own ordering (:func:`ordered_lu`), cheaper than ordering first. Default True.
     """
 
-    def __init__(self, points: NDArray[np.float64], faces: NDArray[np.int64], fixed: NDArray[np.bool_],
-                 ordered: bool = True):
+    def __init__(self, points: NDArray[np.float64], faces: NDArray[np.int64], fixed: NDArray[np.bool_], ordered: bool = True):
         super().__init__(fixed)
         self.ordered = bool(ordered)
         n = len(points)
@@ -275,8 +286,7 @@ class MeanValueSystem(DirichletSolver):
             order[a:b] = a + fill_reducing_order(g[a:b, a:b])
         return by_block[order]
 
-    def _pattern(self, er: NDArray[np.int64], ec: NDArray[np.int64],
-                 nf: int) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    def _pattern(self, er: NDArray[np.int64], ec: NDArray[np.int64], nf: int) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
         """CSC pattern of the free block: off-diagonal terms ``(er, ec)`` plus the diagonal.
 
         Sets ``_indices``, ``_indptr``, ``_nnz`` and each block's local pattern; returns the
@@ -298,11 +308,15 @@ class MeanValueSystem(DirichletSolver):
         for k in range(len(self._blocks) - 1):
             a, b = self._blocks[k], self._blocks[k + 1]
             s, e = self._indptr[a], self._indptr[b]
-            self._block_patterns.append((s, e, self._indices[s:e] - a, self._indptr[a:b + 1] - s))
+            self._block_patterns.append((s, e, self._indices[s:e] - a, self._indptr[a : b + 1] - s))
         return off_slot, diag_slot
 
-    def solve_scaled(self, values: NDArray[np.float64], face_scale: NDArray[np.float64] | None = None,
-                     metric: NDArray[np.float64] | None = None) -> NDArray[np.float64]:
+    def solve_scaled(
+        self,
+        values: NDArray[np.float64],
+        face_scale: NDArray[np.float64] | None = None,
+        metric: NDArray[np.float64] | None = None,
+    ) -> NDArray[np.float64]:
         """Solve with the mean value weights scaled per face.
 
         Parameters
@@ -326,8 +340,10 @@ class MeanValueSystem(DirichletSolver):
         w = base if face_scale is None else base * np.asarray(face_scale, np.float64)[self._face]
         data = np.bincount(self._slot, self._sign * w[self._src], minlength=self._nnz)
         wb = w[self._rhs_src]
-        rhs = np.stack([np.bincount(self._rhs_row, wb * out[self._rhs_col, d], minlength=self._shape[0])
-                        for d in range(out.shape[1])], axis=1)
+        rhs = np.stack(
+            [np.bincount(self._rhs_row, wb * out[self._rhs_col, d], minlength=self._shape[0]) for d in range(out.shape[1])],
+            axis=1,
+        )
         x = np.empty_like(rhs)
 
         def block(k: int) -> None:

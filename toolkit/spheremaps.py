@@ -22,8 +22,19 @@ from scipy.sparse.linalg import splu
 from toolkit.operators import cotan_laplacian
 from toolkit.triangles import flipped_faces, triangle_areas, unit
 
-__all__ = ["stereo_lift", "stereo_project", "lift_halves", "mobius_boost", "seam_arc_angles", "normal_alignment",
-           "mobius_area_normalize", "most_regular_face", "dirichlet_complex", "south_lift", "puncture_map"]
+__all__ = [
+    "stereo_lift",
+    "stereo_project",
+    "lift_halves",
+    "mobius_boost",
+    "seam_arc_angles",
+    "normal_alignment",
+    "mobius_area_normalize",
+    "most_regular_face",
+    "dirichlet_complex",
+    "south_lift",
+    "puncture_map",
+]
 
 
 def stereo_lift(uv: NDArray[np.float64], south: NDArray[np.bool_]) -> NDArray[np.float64]:
@@ -43,7 +54,7 @@ def stereo_lift(uv: NDArray[np.float64], south: NDArray[np.bool_]) -> NDArray[np
     (n, 3) float64
         Unit vectors.
     """
-    r2 = (uv ** 2).sum(axis=1)
+    r2 = (uv**2).sum(axis=1)
     z = np.where(south, r2 - 1.0, 1.0 - r2)
     out = np.column_stack([2 * uv[:, 0], 2 * uv[:, 1], z]) / (1.0 + r2)[:, None]
     return out
@@ -140,8 +151,9 @@ def seam_arc_angles(vertices: NDArray[np.float64], loop: NDArray[np.int64]) -> N
     return 2.0 * np.pi * cum / seg.sum()
 
 
-def normal_alignment(sphere: NDArray[np.float64], normals: NDArray[np.float64],
-                     weights: NDArray[np.float64]) -> tuple[NDArray[np.float64], float, float]:
+def normal_alignment(
+    sphere: NDArray[np.float64], normals: NDArray[np.float64], weights: NDArray[np.float64]
+) -> tuple[NDArray[np.float64], float, float]:
     """The rotation ``R`` maximising the weighted mean of ``normals[i] · (R sphere[i])``.
 
     A weighted Kabsch fit (orthogonal Procrustes with ``det R = +1``) of the sphere points
@@ -181,9 +193,14 @@ def normal_alignment(sphere: NDArray[np.float64], normals: NDArray[np.float64],
     return R, before, after
 
 
-def mobius_area_normalize(vertices: NDArray[np.float64], faces: NDArray[np.int64],
-                          sphere: NDArray[np.float64], *, max_evaluations: int = 30,
-                          sample_faces: int = 5000) -> tuple[NDArray, dict]:
+def mobius_area_normalize(
+    vertices: NDArray[np.float64],
+    faces: NDArray[np.int64],
+    sphere: NDArray[np.float64],
+    *,
+    max_evaluations: int = 30,
+    sample_faces: int = 5000,
+) -> tuple[NDArray, dict]:
     """Apply the Möbius boost of the sphere that minimises the area distortion.
 
     Nelder-Mead over the boost vector ``a`` (``|a| < 0.9``) of
@@ -222,9 +239,17 @@ def mobius_area_normalize(vertices: NDArray[np.float64], faces: NDArray[np.int64
         return float(np.abs(A - s / s.sum()).sum())
 
     e0 = energy(np.zeros(3))
-    res = minimize(energy, np.zeros(3), method="Nelder-Mead",
-                   options={"maxfev": max_evaluations, "xatol": 1e-4, "fatol": 1e-6,
-                            "initial_simplex": np.vstack([np.zeros(3), 0.05 * np.eye(3)])})
+    res = minimize(
+        energy,
+        np.zeros(3),
+        method="Nelder-Mead",
+        options={
+            "maxfev": max_evaluations,
+            "xatol": 1e-4,
+            "fatol": 1e-6,
+            "initial_simplex": np.vstack([np.zeros(3), 0.05 * np.eye(3)]),
+        },
+    )
     a = np.asarray(res.x) if res.fun < e0 else np.zeros(3)
     out = sphere
     for _ in range(30):
@@ -245,8 +270,14 @@ def mobius_area_normalize(vertices: NDArray[np.float64], faces: NDArray[np.int64
 def most_regular_face(vertices: NDArray[np.float64], faces: NDArray[np.int64]) -> int:
     """Index of the face whose edge lengths are closest to equal (Choi's "big triangle")."""
     p = vertices[faces]
-    e = np.stack([np.linalg.norm(p[:, 1] - p[:, 2], axis=1), np.linalg.norm(p[:, 0] - p[:, 2], axis=1),
-                  np.linalg.norm(p[:, 0] - p[:, 1], axis=1)], axis=1)
+    e = np.stack(
+        [
+            np.linalg.norm(p[:, 1] - p[:, 2], axis=1),
+            np.linalg.norm(p[:, 0] - p[:, 2], axis=1),
+            np.linalg.norm(p[:, 0] - p[:, 1], axis=1),
+        ],
+        axis=1,
+    )
     s = e.sum(axis=1, keepdims=True)
     with np.errstate(invalid="ignore", divide="ignore"):
         reg = np.abs(e / s - 1.0 / 3.0).sum(axis=1)
@@ -276,8 +307,9 @@ def south_lift(z: NDArray[np.complex128]) -> NDArray[np.float64]:
     return np.column_stack([2 * z.real, 2 * z.imag, r2 - 1.0]) / (1.0 + r2)[:, None]
 
 
-def puncture_map(vertices: NDArray[np.float64], faces: NDArray[np.int64], *, weights: str = "cotan",
-                 face: int | None = None) -> tuple[NDArray[np.float64], int]:
+def puncture_map(
+    vertices: NDArray[np.float64], faces: NDArray[np.int64], *, weights: str = "cotan", face: int | None = None
+) -> tuple[NDArray[np.float64], int]:
     """Steps 1-2: the punctured-disk harmonic map lifted to the sphere (removed face at the north).
 
     Parameters
@@ -314,7 +346,7 @@ def puncture_map(vertices: NDArray[np.float64], faces: NDArray[np.int64], *, wei
     sin1 = np.linalg.norm(np.cross(a, b)) / (la * lb)
     ratio = 1.0 / la
     y3 = lb * sin1 * ratio
-    x3 = np.sqrt(max((lb * ratio) ** 2 - y3 ** 2, 0.0)) * (1.0 if a @ b >= 0 else -1.0)
+    x3 = np.sqrt(max((lb * ratio) ** 2 - y3**2, 0.0)) * (1.0 if a @ b >= 0 else -1.0)
     fixed = np.array([p1, p2, p3])
     z = dirichlet_complex(L, fixed, np.array([0.0, 1.0, x3 + 1j * y3]))
     z = z - z.mean()

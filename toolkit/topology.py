@@ -10,8 +10,16 @@ import numpy as np
 import scipy.sparse as sp
 from numpy.typing import NDArray
 
-__all__ = ["half_edges", "half_edge_twins", "vertex_adjacency", "ring_distance", "vertex_corner_csr", "order_loop",
-           "boundary_edge_mask", "independent_sets"]
+__all__ = [
+    "half_edges",
+    "half_edge_twins",
+    "vertex_adjacency",
+    "ring_distance",
+    "vertex_corner_csr",
+    "order_loop",
+    "boundary_edge_mask",
+    "independent_sets",
+]
 
 
 def half_edges(faces: NDArray[np.int64]) -> NDArray[np.int64]:
@@ -128,8 +136,9 @@ def vertex_corner_csr(faces: NDArray[np.int64], n_vertices: int) -> tuple[NDArra
     return indptr, order
 
 
-def order_loop(faces: NDArray[np.int64], face_side: NDArray[np.int8],
-               twins: NDArray[np.int64] | None = None) -> list[NDArray[np.int64]]:
+def order_loop(
+    faces: NDArray[np.int64], face_side: NDArray[np.int8], twins: NDArray[np.int64] | None = None
+) -> list[NDArray[np.int64]]:
     """Boundary loops of the face set ``face_side == 0``, oriented with that set on the left.
 
     Parameters
@@ -196,8 +205,7 @@ def boundary_edge_mask(faces: NDArray[np.int64], face_side: NDArray[np.int8]) ->
     return side != side[np.maximum(twins, 0)]
 
 
-def independent_sets(adjacency: sp.csr_matrix, candidates: NDArray[np.bool_],
-                     seed: int = 0) -> list[NDArray[np.int64]]:
+def independent_sets(adjacency: sp.csr_matrix, candidates: NDArray[np.bool_], seed: int = 0) -> list[NDArray[np.int64]]:
     """Partition ``candidates`` into sets with no two vertices adjacent (Luby-style, deterministic).
 
     Moving one set at a time is an exact Gauss-Seidel step: no face holds two movers.

@@ -13,8 +13,17 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 __all__ = [
-    "det3", "sphere_dets", "flipped_faces", "disk_dets", "area3", "triangle_areas", "log_area_min",
-    "face_cross", "face_normals", "vertex_normals", "unit",
+    "det3",
+    "sphere_dets",
+    "flipped_faces",
+    "disk_dets",
+    "area3",
+    "triangle_areas",
+    "log_area_min",
+    "face_cross",
+    "face_normals",
+    "vertex_normals",
+    "unit",
 ]
 
 
@@ -182,8 +191,9 @@ def face_cross(points: NDArray[np.float64], faces: NDArray[np.int64]) -> NDArray
     return np.cross(b - a, c - a)
 
 
-def face_normals(points: NDArray[np.float64], faces: NDArray[np.int64],
-                 cross: NDArray[np.float64] | None = None) -> NDArray[np.float64]:
+def face_normals(
+    points: NDArray[np.float64], faces: NDArray[np.int64], cross: NDArray[np.float64] | None = None
+) -> NDArray[np.float64]:
     """Unit face normals (zero for degenerate faces).
 
     Parameters
@@ -200,8 +210,9 @@ def face_normals(points: NDArray[np.float64], faces: NDArray[np.int64],
     return unit(face_cross(points, faces) if cross is None else cross)
 
 
-def vertex_normals(points: NDArray[np.float64], faces: NDArray[np.int64],
-                   cross: NDArray[np.float64] | None = None) -> NDArray[np.float64]:
+def vertex_normals(
+    points: NDArray[np.float64], faces: NDArray[np.int64], cross: NDArray[np.float64] | None = None
+) -> NDArray[np.float64]:
     """Area-weighted unit vertex normals: the normalised sum of the incident :func:`face_cross`.
 
     Parameters

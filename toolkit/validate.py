@@ -26,9 +26,23 @@ from toolkit.measures import solid_angle_ratio
 from toolkit.mesh import Mesh
 from toolkit.triangles import flipped_faces
 
-__all__ = ["Topology", "topology", "problems", "require_closed_genus0", "as_vertices", "as_faces",
-           "open3d_topology", "mesh_problems", "degenerate_face_mask", "duplicate_face_mask", "check_scale", "MAX_DIAGONAL",
-           "attach_sphere", "check_parameterization", "validated_sphere"]
+__all__ = [
+    "Topology",
+    "topology",
+    "problems",
+    "require_closed_genus0",
+    "as_vertices",
+    "as_faces",
+    "open3d_topology",
+    "mesh_problems",
+    "degenerate_face_mask",
+    "duplicate_face_mask",
+    "check_scale",
+    "MAX_DIAGONAL",
+    "attach_sphere",
+    "check_parameterization",
+    "validated_sphere",
+]
 
 # A face whose area is below this fraction of bbox_diagonal² counts as zero-area.
 ZERO_AREA = 1e-14
@@ -52,7 +66,8 @@ def _scale_problem(vertices: NDArray[np.float64]) -> tuple[float, str | None]:
     return diagonal, (
         f"bounding-box diagonal = {diagonal:.3g}: must be within [{1 / MAX_DIAGONAL:g}, {MAX_DIAGONAL:g}] "
         f"mesh units; coordinates reach {size:.3g}, where areas and angles {'overflow' if diagonal > 1 else 'underflow'}"
-        ". Rescale the mesh")
+        ". Rescale the mesh"
+    )
 
 
 def check_scale(vertices: NDArray[np.float64], where: str = "") -> float:
@@ -149,7 +164,7 @@ def duplicate_face_mask(faces: NDArray[np.int64]) -> NDArray[np.bool_]:
         return np.zeros(0, bool)
     key = np.sort(faces, axis=1)
     n = int(key.max()) + 1
-    if n < 2 ** 21:  # three indices fit one int64: 1-D unique is much faster than axis=0
+    if n < 2**21:  # three indices fit one int64: 1-D unique is much faster than axis=0
         key = (key[:, 0] * n + key[:, 1]) * n + key[:, 2]
         _, first = np.unique(key, return_index=True)
     else:
@@ -230,14 +245,24 @@ def topology(mesh: Mesh) -> Topology:
     if m and n_components == 1 and not boundary.any() and not nonmanifold.any() and n_nonmanifold_vertices == 0:
         genus = (2 - chi) // 2
     return Topology(
-        n_vertices=n, n_faces=m, n_nonfinite_vertices=nonfinite,
-        n_unreferenced_vertices=int(n - used.sum()), n_degenerate_faces=degenerate,
-        n_duplicate_faces=duplicate, n_edges=len(edges), n_boundary_edges=int(boundary.sum()),
-        n_boundary_loops=int(n_boundary_loops), n_nonmanifold_edges=int(nonmanifold.sum()),
-        n_nonmanifold_vertices=n_nonmanifold_vertices, n_inconsistent_edges=inconsistent,
-        n_components=n_components, euler_characteristic=chi, genus=genus,
+        n_vertices=n,
+        n_faces=m,
+        n_nonfinite_vertices=nonfinite,
+        n_unreferenced_vertices=int(n - used.sum()),
+        n_degenerate_faces=degenerate,
+        n_duplicate_faces=duplicate,
+        n_edges=len(edges),
+        n_boundary_edges=int(boundary.sum()),
+        n_boundary_loops=int(n_boundary_loops),
+        n_nonmanifold_edges=int(nonmanifold.sum()),
+        n_nonmanifold_vertices=n_nonmanifold_vertices,
+        n_inconsistent_edges=inconsistent,
+        n_components=n_components,
+        euler_characteristic=chi,
+        genus=genus,
         signed_volume=mesh.signed_volume if nonfinite == 0 else float("nan"),
-        first_boundary_edge=first_boundary, first_nonmanifold_edge=first_nonmanifold,
+        first_boundary_edge=first_boundary,
+        first_nonmanifold_edge=first_nonmanifold,
         first_unreferenced_vertex=int(np.argmin(used)) if n and not used.all() else None,
     )
 
@@ -262,18 +287,21 @@ def problems(t: Topology, *, allow_unreferenced: bool = False) -> list[str]:
         out.append(f"not one piece: {t.n_components} connected components")
     if t.n_boundary_edges:
         e = t.first_boundary_edge
-        out.append(f"not closed: {_plural(t.n_boundary_loops, 'boundary loop')}, "
-                   f"{_plural(t.n_boundary_edges, 'boundary edge')} (first {e[0]}-{e[1]})")
+        out.append(
+            f"not closed: {_plural(t.n_boundary_loops, 'boundary loop')}, "
+            f"{_plural(t.n_boundary_edges, 'boundary edge')} (first {e[0]}-{e[1]})"
+        )
     if t.n_nonmanifold_edges:
         e = t.first_nonmanifold_edge
-        out.append(f"non-manifold: {_plural(t.n_nonmanifold_edges, 'edge')} shared by more than two faces "
-                   f"(first {e[0]}-{e[1]})")
+        out.append(f"non-manifold: {_plural(t.n_nonmanifold_edges, 'edge')} shared by more than two faces (first {e[0]}-{e[1]})")
     if t.n_nonmanifold_vertices:
-        out.append(f"non-manifold: {t.n_nonmanifold_vertices} vertices where separate fans of faces meet"
-                   if t.n_nonmanifold_vertices != 1 else "non-manifold: 1 vertex where separate fans of faces meet")
+        out.append(
+            f"non-manifold: {t.n_nonmanifold_vertices} vertices where separate fans of faces meet"
+            if t.n_nonmanifold_vertices != 1
+            else "non-manifold: 1 vertex where separate fans of faces meet"
+        )
     if t.n_inconsistent_edges:
-        out.append(f"inconsistent orientation: {_plural(t.n_inconsistent_edges, 'edge')} whose two faces "
-                   "run the same way")
+        out.append(f"inconsistent orientation: {_plural(t.n_inconsistent_edges, 'edge')} whose two faces run the same way")
     if t.n_duplicate_faces:
         out.append(f"duplicate faces: {t.n_duplicate_faces}")
     if t.n_degenerate_faces:
@@ -283,9 +311,11 @@ def problems(t: Topology, *, allow_unreferenced: bool = False) -> list[str]:
     if t.genus == 0 and not out and not t.outward:
         out.append(f"faces point inward: signed volume {t.signed_volume:.6g} < 0; run repair to reorient")
     if not allow_unreferenced and t.n_unreferenced_vertices:
-        out.append(f"{t.n_unreferenced_vertices} of {t.n_vertices} vertices belong to no face "
-                   f"(first {t.first_unreferenced_vertex}); they have no place on the sphere. "
-                   "symsphere repair removes them")
+        out.append(
+            f"{t.n_unreferenced_vertices} of {t.n_vertices} vertices belong to no face "
+            f"(first {t.first_unreferenced_vertex}); they have no place on the sphere. "
+            "symsphere repair removes them"
+        )
     return out
 
 
@@ -343,8 +373,7 @@ UNIT_TOLERANCE = 1e-6
 COVER_TOLERANCE = 1e-6
 
 
-def validated_sphere(sphere: Any, faces: np.ndarray, where: str, error: type[Exception] = PreconditionError
-                     ) -> np.ndarray:
+def validated_sphere(sphere: Any, faces: np.ndarray, where: str, error: type[Exception] = PreconditionError) -> np.ndarray:
     """``sphere`` as unit float64 vectors, after checking it is a bijective parameterization of ``faces``.
 
     Raises ``error`` (one line, with counts) for a wrong shape, non-finite values, points off
@@ -362,12 +391,15 @@ def validated_sphere(sphere: Any, faces: np.ndarray, where: str, error: type[Exc
     s = s / radius[:, None]
     flips = int(flipped_faces(s, faces).sum())
     if flips:
-        raise error(f"{where}: {flips} of {len(faces)} faces flipped or degenerate on the sphere; "
-                    "not a bijective parameterization")
+        raise error(
+            f"{where}: {flips} of {len(faces)} faces flipped or degenerate on the sphere; not a bijective parameterization"
+        )
     cover = solid_angle_ratio(s, faces)
     if not abs(cover - 1.0) <= COVER_TOLERANCE:
-        raise error(f"{where}: the faces' solid angles add up to {cover:.6g} x 4π, not 4π: with no face flipped "
-                    f"they cover the sphere {cover:.3g} times; not a bijective parameterization")
+        raise error(
+            f"{where}: the faces' solid angles add up to {cover:.6g} x 4π, not 4π: with no face flipped "
+            f"they cover the sphere {cover:.3g} times; not a bijective parameterization"
+        )
     return s
 
 
@@ -389,7 +421,8 @@ def attach_sphere(mesh: Mesh, other: Mesh, where: str = "--sphere") -> Mesh:
     if other.n_vertices != mesh.n_vertices or other.n_faces != mesh.n_faces:
         raise MeshValidationError(
             f"{where}: {other.n_vertices} vertices and {other.n_faces} faces, but the mesh has "
-            f"{mesh.n_vertices} and {mesh.n_faces}; the sphere must come from this mesh")
+            f"{mesh.n_vertices} and {mesh.n_faces}; the sphere must come from this mesh"
+        )
     if not np.array_equal(other.faces, mesh.faces):
         n = int((other.faces != mesh.faces).any(axis=1).sum())
         raise MeshValidationError(f"{where}: {n} faces differ from the mesh's; the sphere must come from this mesh")

@@ -71,8 +71,7 @@ def test_a_round_that_folds_is_rejected_and_the_input_returned(monkeypatch):
     S0n = S0 / np.linalg.norm(S0, axis=1, keepdims=True)
     real = cr_mod.sphere_dets
     # pretend every re-solved map folds all faces (as the camel's legs do): beyond repair
-    monkeypatch.setattr(cr_mod, "sphere_dets",
-                        lambda S, F: real(S, F) if np.array_equal(S, S0n) else -np.ones(len(F)))
+    monkeypatch.setattr(cr_mod, "sphere_dets", lambda S, F: real(S, F) if np.array_equal(S, S0n) else -np.ones(len(F)))
     r = conformal_refine(s.vertices, s.faces, sphere=S0, iterations=3)
     assert r["rounds"] == 0 and r["stopped_early"] and not r["converged"]
     assert np.array_equal(r["sphere"], S0n) and r["flips"] == 0

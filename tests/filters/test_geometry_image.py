@@ -35,8 +35,9 @@ def test_error_mode_meets_the_bound_and_grows_with_precision(egg):
         assert rep["psnr"] == pytest.approx(20 * math.log10(diag / rep["rms"]))
         # the next smaller size really misses the bound
         if rep["size"] > 3:
-            smaller = geometry_image(egg.vertices, egg.faces, egg.vertex_attrs["sphere"], size=(rep["size"] - 1) // 2 + 1,
-                                     samples=SAMPLES)
+            smaller = geometry_image(
+                egg.vertices, egg.faces, egg.vertex_attrs["sphere"], size=(rep["size"] - 1) // 2 + 1, samples=SAMPLES
+            )
             assert smaller.measured["hausdorff"] > pct / 100 * diag
         sizes.append(rep["size"])
     assert sizes[1] > sizes[0]
@@ -62,8 +63,7 @@ def test_output_is_the_rebuilt_mesh(egg):
 def test_filter_matches_core(egg):
     out, rep = FILTER.run(egg, size=33, octahedral_map="radial", samples=SAMPLES)
     # the core's default error bound is the declared one, 0.5 % of the bounding-box diagonal
-    core = geometry_image(egg.vertices, egg.faces, egg.vertex_attrs["sphere"], size=33, mapping="radial",
-                          samples=SAMPLES)
+    core = geometry_image(egg.vertices, egg.faces, egg.vertex_attrs["sphere"], size=33, mapping="radial", samples=SAMPLES)
     assert np.array_equal(out.meta["geometry_image"]["array"], core.image)
     assert np.array_equal(out.vertices, core.vertices) and np.array_equal(out.faces, core.faces)
     assert rep["error"] == core.measured["hausdorff"] and rep["error_met"] == core.error_met
@@ -129,6 +129,7 @@ def test_a_warped_image_whose_shorter_diagonals_would_flip_gets_the_octahedral_s
     assert rep["diagonal"] == "shorter" and rep["sphere"] == "octahedral"
     assert np.array_equal(again.faces, out.faces)
     from geometryimage.reconstruct import grid_topology
+
     np.testing.assert_array_equal(again.vertex_attrs["sphere"], grid_sphere(33).reshape(-1, 3)[grid_topology(33)[2]])
     assert flipped_faces(again.vertex_attrs["sphere"], again.faces).sum() == 0
 
@@ -148,7 +149,7 @@ def test_scale_invariance():
         _, rep = FILTER.run(m, error="1%", samples=SAMPLES)
         sizes.append((rep["size"], rep["error_pct"]))
     assert sizes[0][0] == sizes[1][0]
-    assert sizes[0][1] == pytest.approx(sizes[1][1], rel=1e-4)      # float32 storage and float32 BVH
+    assert sizes[0][1] == pytest.approx(sizes[1][1], rel=1e-4)  # float32 storage and float32 BVH
 
 
 def test_deterministic(egg):

@@ -12,8 +12,12 @@ from toolkit.validate import topology
 
 def _write(path, n=9, mapping="radial", scale=3.0):
     s = square_to_sphere(grid_uv(n), mapping=mapping)
-    return write_exr(path, np.concatenate([scale * s, s], axis=2), ["P.X", "P.Y", "P.Z", "N.X", "N.Y", "N.Z"],
-                     metadata={"layout": "octahedral", "octahedral_map": mapping})
+    return write_exr(
+        path,
+        np.concatenate([scale * s, s], axis=2),
+        ["P.X", "P.Y", "P.Z", "N.X", "N.Y", "N.Z"],
+        metadata={"layout": "octahedral", "octahedral_map": mapping},
+    )
 
 
 def test_reads_and_rebuilds(tmp_path):

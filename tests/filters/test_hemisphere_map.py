@@ -64,11 +64,9 @@ def test_reversed_loop_gives_the_same_orientation():
 
 def test_wrapper_matches_core_and_is_deterministic():
     m = icosphere(2)
-    halves, _ = SPLIT.run(Mesh(m.vertices, m.faces, meta={"symmetry_plane": {"point": [0, 0, 0],
-                                                                             "normal": [0, 0, 1]}}))
+    halves, _ = SPLIT.run(Mesh(m.vertices, m.faces, meta={"symmetry_plane": {"point": [0, 0, 0], "normal": [0, 0, 1]}}))
     out, rep = FILTER.run(halves)
-    r = hemisphere_map(m.vertices, m.faces, face_half=halves.face_attrs["half"],
-                       seam_loop=np.asarray(halves.meta["seam_loop"]))
+    r = hemisphere_map(m.vertices, m.faces, face_half=halves.face_attrs["half"], seam_loop=np.asarray(halves.meta["seam_loop"]))
     assert np.array_equal(out.vertex_attrs["sphere"], r["sphere"])
     assert np.array_equal(out.vertex_attrs["disk_uv"], r["disk_uv"])
     assert rep["flips"] == 0

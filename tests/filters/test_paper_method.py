@@ -34,11 +34,20 @@ def test_isotropic_step_is_the_mean_value_solve_of_triangles_mapped_by_det_c():
     det_c = np.linalg.det(C)
     # the closed form of the docstring: (det C)^-½ = (sphere chord area / surface area)^½
     chord = triangle_areas(lift_halves(uv, hm["south"], sp["seam"]), F)
-    assert np.allclose(det_c ** -0.5, np.sqrt(chord / triangle_areas(V, F)), rtol=1e-6)
+    assert np.allclose(det_c**-0.5, np.sqrt(chord / triangle_areas(V, F)), rtol=1e-6)
     W = tensor_mean_value_matrix(uv, V, F, np.sqrt(det_c)[:, None, None] * np.eye(2))
     expected = DirichletSolver(sp["seam"]).solve(W, uv)
-    r = quasi_harmonic_refine(V, F, disk_uv=uv, face_half=sp["face_half"], seam=sp["seam"], iterations=1,
-                              mode="isotropic", tau_exponent=0.5, expand_iterations=0)
+    r = quasi_harmonic_refine(
+        V,
+        F,
+        disk_uv=uv,
+        face_half=sp["face_half"],
+        seam=sp["seam"],
+        iterations=1,
+        mode="isotropic",
+        tau_exponent=0.5,
+        expand_iterations=0,
+    )
     assert r["repaired"] == 0 and r["iterations_done"] == 1
     assert np.abs(r["disk_uv"] - expected).max() < 1e-9
     assert np.abs(r["disk_uv"] - uv).max() > 1e-3  # the step does move this map
@@ -67,13 +76,15 @@ def test_an_area_faithful_map_is_the_isotropic_fixed_point():
     face_half = (V[F, 2].sum(axis=1) < 0).astype(np.int8)
     south = (V[:, 2] < 0) & ~seam
     uv = stereo_project(V, south)
-    r = quasi_harmonic_refine(V, F, disk_uv=uv, face_half=face_half, seam=seam, iterations=3, mode="isotropic",
-                              expand_iterations=0)
+    r = quasi_harmonic_refine(
+        V, F, disk_uv=uv, face_half=face_half, seam=seam, iterations=3, mode="isotropic", expand_iterations=0
+    )
     assert r["iterations_done"] == 3 and r["repaired"] == 0
     assert np.abs(r["sphere"] - V).max() < 1e-9
     # the closed-form reading (3D weights × τ^½) does not keep it: it is another map
-    r2 = quasi_harmonic_refine(V, F, disk_uv=uv, face_half=face_half, seam=seam, iterations=3, mode="recompute",
-                               expand_iterations=0)
+    r2 = quasi_harmonic_refine(
+        V, F, disk_uv=uv, face_half=face_half, seam=seam, iterations=3, mode="recompute", expand_iterations=0
+    )
     assert np.abs(r2["sphere"] - V).max() > 1e-3
 
 
@@ -91,8 +102,17 @@ def test_the_paper_preset_is_flip_free_and_trades_angle_for_area():
 def test_isotropic_free_seam_stays_on_the_equator_in_order():
     m, sp, hm = _ellipsoid_halves()
     seam = sp["seam"]
-    r = quasi_harmonic_refine(m.vertices, m.faces, disk_uv=hm["disk_uv"], face_half=sp["face_half"], seam=seam,
-                              iterations=3, mode="isotropic", seam_gamma=0.5, expand_iterations=0)
+    r = quasi_harmonic_refine(
+        m.vertices,
+        m.faces,
+        disk_uv=hm["disk_uv"],
+        face_half=sp["face_half"],
+        seam=seam,
+        iterations=3,
+        mode="isotropic",
+        seam_gamma=0.5,
+        expand_iterations=0,
+    )
     loop = hm["seam_loop"]
     uv = r["disk_uv"][loop]
     assert np.allclose(np.linalg.norm(uv, axis=1), 1.0)

@@ -46,8 +46,7 @@ def test_mean_value_system_matches_assembled_dirichlet_solve():
     # later solves reuse the first ordering: still the same solution as a fresh assembly
     scale2 = scale[::-1].copy()
     again = system.solve_scaled(values, scale2)
-    assert np.allclose(again, DirichletSolver(seam).solve(mean_value_matrix(V, F, face_scale=scale2), values),
-                       atol=1e-10)
+    assert np.allclose(again, DirichletSolver(seam).solve(mean_value_matrix(V, F, face_scale=scale2), values), atol=1e-10)
     assert system.factorizations == 2
 
 
@@ -72,8 +71,9 @@ def test_tensor_weights_equal_the_closed_form():
 @pytest.mark.parametrize("mode", ["recompute", "cumulative", "isotropic"])
 def test_refinement_keeps_seam_and_bijectivity(mode):
     m, sp, hm = _setup()
-    r = quasi_harmonic_refine(m.vertices, m.faces, disk_uv=hm["disk_uv"], face_half=sp["face_half"],
-                              seam=sp["seam"], iterations=4, mode=mode)
+    r = quasi_harmonic_refine(
+        m.vertices, m.faces, disk_uv=hm["disk_uv"], face_half=sp["face_half"], seam=sp["seam"], iterations=4, mode=mode
+    )
     assert r["iterations_done"] == 4 and not r["stopped_early"]
     assert np.array_equal(r["disk_uv"][sp["seam"]], hm["disk_uv"][sp["seam"]])
     d = distortion(m.vertices, m.faces, r["sphere"])
@@ -84,15 +84,17 @@ def test_refinement_keeps_seam_and_bijectivity(mode):
 def test_cumulative_correction_lowers_area_distortion():
     m, sp, hm = _setup()
     base = distortion(m.vertices, m.faces, hm["sphere"])["area"]
-    r = quasi_harmonic_refine(m.vertices, m.faces, disk_uv=hm["disk_uv"], face_half=sp["face_half"],
-                              seam=sp["seam"], iterations=6, mode="cumulative")
+    r = quasi_harmonic_refine(
+        m.vertices, m.faces, disk_uv=hm["disk_uv"], face_half=sp["face_half"], seam=sp["seam"], iterations=6, mode="cumulative"
+    )
     assert distortion(m.vertices, m.faces, r["sphere"])["area"] < 0.8 * base
 
 
 def test_zero_iterations_is_the_identity():
     m, sp, hm = _setup(2)
-    r = quasi_harmonic_refine(m.vertices, m.faces, disk_uv=hm["disk_uv"], face_half=sp["face_half"],
-                              seam=sp["seam"], iterations=0, expand_iterations=0)
+    r = quasi_harmonic_refine(
+        m.vertices, m.faces, disk_uv=hm["disk_uv"], face_half=sp["face_half"], seam=sp["seam"], iterations=0, expand_iterations=0
+    )
     assert np.allclose(r["sphere"], hm["sphere"])
 
 
@@ -101,13 +103,25 @@ def test_wrapper_matches_core_and_bad_mode():
     mesh = Mesh(m.vertices, m.faces, meta={"symmetry_plane": {"point": [0, 0, 0], "normal": [1, 0, 0]}})
     hemi, _ = HMP.run(SPLIT.run(mesh, mode="plane")[0])
     out, rep = FILTER.run(hemi, iterations=3)
-    r = quasi_harmonic_refine(m.vertices, m.faces, disk_uv=hemi.vertex_attrs["disk_uv"],
-                              face_half=hemi.face_attrs["half"], seam=hemi.vertex_attrs["seam"], iterations=3)
+    r = quasi_harmonic_refine(
+        m.vertices,
+        m.faces,
+        disk_uv=hemi.vertex_attrs["disk_uv"],
+        face_half=hemi.face_attrs["half"],
+        seam=hemi.vertex_attrs["seam"],
+        iterations=3,
+    )
     assert np.array_equal(out.vertex_attrs["sphere"], r["sphere"])
     assert rep["flips"] == 0
     with pytest.raises(ValueError, match="mode"):
-        quasi_harmonic_refine(m.vertices, m.faces, disk_uv=r["disk_uv"], face_half=hemi.face_attrs["half"],
-                              seam=hemi.vertex_attrs["seam"], mode="both")
+        quasi_harmonic_refine(
+            m.vertices,
+            m.faces,
+            disk_uv=r["disk_uv"],
+            face_half=hemi.face_attrs["half"],
+            seam=hemi.vertex_attrs["seam"],
+            mode="both",
+        )
 
 
 def test_current_map_weights_reproduce_the_map():
@@ -126,7 +140,7 @@ def test_current_map_weights_reproduce_the_map():
 def _spike(height=4.0, cap=0.1):
     s = ellipsoid((1.0, 1.0, 1.0), 4)
     w = np.clip((s.vertices[:, 2] - (1 - cap)) / cap, 0, 1)
-    return Mesh(s.vertices * (1 + height * w ** 2)[:, None], s.faces)
+    return Mesh(s.vertices * (1 + height * w**2)[:, None], s.faces)
 
 
 def test_stretch_limiting_opens_a_squeezed_spike_without_flips():

@@ -25,7 +25,7 @@ def ell():
 @pytest.mark.parametrize("k", range(5))
 def test_counts_and_closed_genus0_outward(ell, k):
     out, rep = FILTER.run(ell, level=k)
-    assert (out.n_faces, out.n_vertices) == (20 * 4 ** k, 10 * 4 ** k + 2)
+    assert (out.n_faces, out.n_vertices) == (20 * 4**k, 10 * 4**k + 2)
     assert (rep["faces"], rep["vertices"]) == (out.n_faces, out.n_vertices)
     t = topology(out)
     assert t.is_closed_genus0 and t.outward

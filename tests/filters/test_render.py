@@ -55,8 +55,7 @@ def test_params_are_validated():
 
 def test_core_on_sphere_differs_from_model(ell):
     a, info = render(ell.vertices, ell.faces, kind="area", vertex_attrs=ell.vertex_attrs, width=96, height=72)
-    b, _ = render(ell.vertices, ell.faces, kind="area", vertex_attrs=ell.vertex_attrs, width=96, height=72,
-                  on_sphere=True)
+    b, _ = render(ell.vertices, ell.faces, kind="area", vertex_attrs=ell.vertex_attrs, width=96, height=72, on_sphere=True)
     cover = lambda img: (img.min(axis=2) < 250).mean()  # noqa: E731
     assert cover(b) > cover(a)  # the unit sphere fills more of the frame than the flat ellipsoid
     assert info["vmax"] > 0

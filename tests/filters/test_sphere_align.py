@@ -54,8 +54,24 @@ def test_filter_recovers_a_random_rotation(spot):
 def test_cli_align_writes_the_aligned_sphere(spot):
     folder, mesh, _ = spot
     out = folder / "sb_aligned.ply"
-    assert main(["align", SPOT, SPOT, "--sphere-a", str(folder / "sa.ply"), "--sphere-b", str(folder / "sb.ply"),
-                 "-o", str(out), "--rotations", "1024"]) == 0
+    assert (
+        main(
+            [
+                "align",
+                SPOT,
+                SPOT,
+                "--sphere-a",
+                str(folder / "sa.ply"),
+                "--sphere-b",
+                str(folder / "sb.ply"),
+                "-o",
+                str(out),
+                "--rotations",
+                "1024",
+            ]
+        )
+        == 0
+    )
     aligned = attach_sphere(mesh, read_mesh(str(out)))
     assert np.median(angles(aligned.vertex_attrs["sphere"], mesh.vertex_attrs["sphere"])) <= 2.0
 
@@ -68,9 +84,14 @@ def test_cli_align_refuses_bad_inputs(spot, capsys):
     assert "input" in capsys.readouterr().err and sb.read_bytes() == before
     cube = folder / "cube.ply"
     from toolkit.shapes import icosphere
+
     write_mesh(icosphere(1), str(cube))
-    assert main(["align", SPOT, SPOT, "--sphere-a", str(folder / "sa.ply"), "--sphere-b", str(cube),
-                 "-o", str(folder / "never.ply")]) == 1
+    assert (
+        main(
+            ["align", SPOT, SPOT, "--sphere-a", str(folder / "sa.ply"), "--sphere-b", str(cube), "-o", str(folder / "never.ply")]
+        )
+        == 1
+    )
     assert "vertices" in capsys.readouterr().err and not (folder / "never.ply").exists()
 
 
@@ -88,9 +109,33 @@ def test_cli_morph_frames_share_faces_and_blend(spot, tmp_path):
     stretched = mesh.replace(vertices=mesh.vertices * [1.5, 1.0, 1.0])
     write_mesh(stretched.with_attrs(drop=("sphere",)), str(tmp_path / "b.ply"))
     out = tmp_path / "morph"
-    assert main(["morph", SPOT, str(tmp_path / "b.ply"), "--sphere-a", str(folder / "sa.ply"),
-                 "--sphere-b", str(folder / "sa.ply"), "-o", str(out), "--frames", "3", "--level", "3",
-                 "--width", "96", "--height", "72", "--backend", "software", "--keep-scale"]) == 0
+    assert (
+        main(
+            [
+                "morph",
+                SPOT,
+                str(tmp_path / "b.ply"),
+                "--sphere-a",
+                str(folder / "sa.ply"),
+                "--sphere-b",
+                str(folder / "sa.ply"),
+                "-o",
+                str(out),
+                "--frames",
+                "3",
+                "--level",
+                "3",
+                "--width",
+                "96",
+                "--height",
+                "72",
+                "--backend",
+                "software",
+                "--keep-scale",
+            ]
+        )
+        == 0
+    )
     frames = [read_mesh(str(out / f"frame_{k:03d}.ply")) for k in range(3)]
     for f in frames:
         assert np.array_equal(f.faces, frames[0].faces)
@@ -99,6 +144,7 @@ def test_cli_morph_frames_share_faces_and_blend(spot, tmp_path):
     assert np.allclose(frames[1].vertices, 0.5 * (frames[0].vertices + frames[2].vertices))
     assert np.allclose(frames[2].vertices, frames[0].vertices * [1.5, 1.0, 1.0], atol=1e-9)
     from PIL import Image
+
     with Image.open(out / "morph.gif") as gif:
         assert gif.n_frames == 4 and gif.size == (96, 72)
     assert (out / "strip.png").exists()
@@ -109,9 +155,32 @@ def test_cli_morph_matches_b_to_a_scale_by_default(spot, tmp_path):
     big = mesh.replace(vertices=mesh.vertices * 4.0 + 10.0)
     write_mesh(big.with_attrs(drop=("sphere",)), str(tmp_path / "big.ply"))
     out = tmp_path / "morph"
-    assert main(["morph", SPOT, str(tmp_path / "big.ply"), "--sphere-a", str(folder / "sa.ply"),
-                 "--sphere-b", str(folder / "sa.ply"), "-o", str(out), "--frames", "2", "--level", "2",
-                 "--width", "64", "--height", "48", "--backend", "software"]) == 0
+    assert (
+        main(
+            [
+                "morph",
+                SPOT,
+                str(tmp_path / "big.ply"),
+                "--sphere-a",
+                str(folder / "sa.ply"),
+                "--sphere-b",
+                str(folder / "sa.ply"),
+                "-o",
+                str(out),
+                "--frames",
+                "2",
+                "--level",
+                "2",
+                "--width",
+                "64",
+                "--height",
+                "48",
+                "--backend",
+                "software",
+            ]
+        )
+        == 0
+    )
     first, last = (read_mesh(str(out / f"frame_{k:03d}.ply")) for k in (0, 1))
     # The same shape, moved and scaled: after matching, the two ends coincide.
     assert np.allclose(first.vertices, last.vertices, atol=1e-9)
@@ -120,8 +189,21 @@ def test_cli_morph_matches_b_to_a_scale_by_default(spot, tmp_path):
 def test_cli_morph_refuses_bad_frames_and_writes_nothing(spot, tmp_path, capsys):
     folder, _, _ = spot
     out = tmp_path / "never"
-    code = main(["morph", SPOT, SPOT, "--sphere-a", str(folder / "sa.ply"), "--sphere-b", str(folder / "sa.ply"),
-                 "-o", str(out), "--frames", "1"])
+    code = main(
+        [
+            "morph",
+            SPOT,
+            SPOT,
+            "--sphere-a",
+            str(folder / "sa.ply"),
+            "--sphere-b",
+            str(folder / "sa.ply"),
+            "-o",
+            str(out),
+            "--frames",
+            "1",
+        ]
+    )
     assert code in (1, 2) and "--frames" in capsys.readouterr().err and not out.exists()
 
 
@@ -130,14 +212,20 @@ def test_graph_of_align_remesh_and_blend(tmp_path):
     import shutil
 
     shutil.copy(SPOT, tmp_path / "spot.obj")
-    nodes = [("scan", "read", [], 'path = "spot.obj"'), ("param", "spherical_parameterize", ["scan"], ""),
-             ("aligned", "sphere_align", ["param", "param"], "rotations = 512"),
-             ("ico_a", "remesh_uniform", ["param"], "level = 3"), ("ico_b", "remesh_uniform", ["aligned"], "level = 3"),
-             ("halfway", "morph_blend", ["ico_a", "ico_b"], ""), ("ico_out", "write", ["ico_a"], 'path = "a.ply"'),
-             ("out", "write", ["halfway"], 'path = "halfway.ply"')]
+    nodes = [
+        ("scan", "read", [], 'path = "spot.obj"'),
+        ("param", "spherical_parameterize", ["scan"], ""),
+        ("aligned", "sphere_align", ["param", "param"], "rotations = 512"),
+        ("ico_a", "remesh_uniform", ["param"], "level = 3"),
+        ("ico_b", "remesh_uniform", ["aligned"], "level = 3"),
+        ("halfway", "morph_blend", ["ico_a", "ico_b"], ""),
+        ("ico_out", "write", ["ico_a"], 'path = "a.ply"'),
+        ("out", "write", ["halfway"], 'path = "halfway.ply"'),
+    ]
     text = "schema = 1\n" + "".join(
         f'\n[[node]]\nid = "{i}"\ntype = "{t}"\ninputs = {inputs!r}\nparams = {{ {p} }}\n'.replace("'", '"')
-        for i, t, inputs, p in nodes)
+        for i, t, inputs, p in nodes
+    )
     (tmp_path / "g.toml").write_text(text)
     assert main(["run", str(tmp_path / "g.toml")]) == 0
     a, half = read_mesh(str(tmp_path / "a.ply")), read_mesh(str(tmp_path / "halfway.ply"))

@@ -24,8 +24,7 @@ def test_the_energy_decreases_and_no_face_flips_on_an_ellipsoid():
         S, rep = sphere_relax(V, F, S0, energy=energy, area_weight=1.0)
         assert rep["iterations_done"] >= 2
         assert rep["energy_after"] < rep["energy_before"]
-        assert relax_energy(V, F, S, energy=energy, area_weight=1.0) < relax_energy(V, F, S0, energy=energy,
-                                                                                      area_weight=1.0)
+        assert relax_energy(V, F, S, energy=energy, area_weight=1.0) < relax_energy(V, F, S0, energy=energy, area_weight=1.0)
         energies = [h[0] for h in rep["history"]]
         assert all(b < a for a, b in zip([rep["energy_before"]] + energies, energies))
         assert not flipped_faces(S, F).any()
@@ -95,7 +94,7 @@ def test_a_reweighting_round_minimises_the_reweighted_energy_from_the_first_mini
     assert len(r2["rounds"]) == 2 and r2["rounds"][0] == r1["rounds"][0]
     second = r2["rounds"][1]
     assert second["iterations_done"] >= 1 and second["energy_after"] < second["energy_before"]
-    energies = [h[0] for h in r2["history"][r1["iterations_done"]:]]
+    energies = [h[0] for h in r2["history"][r1["iterations_done"] :]]
     assert all(b < a for a, b in zip([second["energy_before"]] + energies, energies))
     assert not flipped_faces(S2, F).any() and np.abs(S2 - S1).max() > 1e-3
     # the report's energies stay those of the given weights; the first round is the plain minimiser
@@ -175,7 +174,6 @@ def test_the_compiled_path_relaxes_to_the_same_map(monkeypatch):
 def test_without_loadable_kernels_the_numpy_path_runs(monkeypatch, error):
     # numba missing, or (RuntimeError) no writable directory for its cache: the same map, slower
     import importlib
-
 
     V, F, S0 = _radial_ellipsoid(level=2)
     monkeypatch.setattr(newton_module, "COMPILED_MIN_FACES", 0)

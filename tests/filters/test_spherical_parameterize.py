@@ -57,8 +57,7 @@ def test_balances_past_the_waypoint_relax_through_its_map():
     _, mid = spherical_parameterize(e.vertices, e.faces, balance=0.6, measure_stages=False)
     _, end = spherical_parameterize(e.vertices, e.faces, balance=1.0, measure_stages=False)
     assert [r["area_weight"] for r in mid["relax"]["rounds"]] == [relax_weight(0.3), relax_weight(0.6)]
-    assert [r["area_weight"] for r in end["relax"]["rounds"]] == [relax_weight(0.3), relax_weight(0.6),
-                                                                  relax_weight(1.0)]
+    assert [r["area_weight"] for r in end["relax"]["rounds"]] == [relax_weight(0.3), relax_weight(0.6), relax_weight(1.0)]
     # the chain to balance 1 starts its last step from the balance-0.6 map: same rounds up to there
     assert end["relax"]["rounds"][:2] == mid["relax"]["rounds"]
     assert end["final"]["area"] <= mid["final"]["area"] and end["final"]["angle"] >= mid["final"]["angle"]
@@ -162,9 +161,12 @@ def test_every_shared_genus0_mesh_maps_without_flips(balance):
 def test_balance_is_monotone_on_shared_meshes(name):
     # as balance grows, the angle distortion never decreases and the area distortion never increases
     mesh = read_mesh(shared_mesh(name))
-    ends = [distortion(mesh.vertices, mesh.faces,
-                       spherical_parameterize(mesh.vertices, mesh.faces, balance=b, measure_stages=False)[0])
-            for b in (0.0, 0.3, 0.6, 1.0)]
+    ends = [
+        distortion(
+            mesh.vertices, mesh.faces, spherical_parameterize(mesh.vertices, mesh.faces, balance=b, measure_stages=False)[0]
+        )
+        for b in (0.0, 0.3, 0.6, 1.0)
+    ]
     angles, areas = [d["angle"] for d in ends], [d["area"] for d in ends]
     assert angles == sorted(angles) and areas == sorted(areas, reverse=True), (angles, areas)
     assert all(d["flips"] == 0 for d in ends)
@@ -215,9 +217,11 @@ def test_the_final_rotation_changes_no_measure_and_is_recorded():
     assert rep["orientation"]["score_before"] == pytest.approx(score(S0))
     assert rep["orientation"]["score_after"] == pytest.approx(score(S0 @ np.array(rep["orientation"]["rotation"]).T))
     from scipy.spatial.transform import Rotation
+
     turned = S0 @ np.array(rep["orientation"]["rotation"]).T
-    assert all(score(turned @ Q.T) <= rep["orientation"]["score_after"] + 1e-12
-               for Q in Rotation.random(30, random_state=5).as_matrix())  # no other rotation scores higher
+    assert all(
+        score(turned @ Q.T) <= rep["orientation"]["score_after"] + 1e-12 for Q in Rotation.random(30, random_state=5).as_matrix()
+    )  # no other rotation scores higher
     # the sampling rule keeps the candidate with the lowest coarse-output error, the map as made scoring 2
     _, rep = spherical_parameterize(e.vertices, e.faces, measure_stages=False)
     o = rep["orientation"]

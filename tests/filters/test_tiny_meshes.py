@@ -43,13 +43,19 @@ CASES = [
     ("cube", (shapes.cube().vertices, shapes.cube().faces), "symmetry"),
     ("octahedron", (OCTA, OCTA_F), "symmetry"),
     ("bipyramid", bipyramid(), "symmetry"),
-    ("irregular bipyramid", (np.array([[-0.5, -2.5, 0.0], [-2.2, 0.5, -1.0], [1.0, 2.1, -0.6], [0.3, 0.2, -1.8],
-                                       [-0.7, 0.0, 0.7]]), BIPYRAMID_F), "central_projection"),
+    (
+        "irregular bipyramid",
+        (np.array([[-0.5, -2.5, 0.0], [-2.2, 0.5, -1.0], [1.0, 2.1, -0.6], [0.3, 0.2, -1.8], [-0.7, 0.0, 0.7]]), BIPYRAMID_F),
+        "central_projection",
+    ),
     ("dented tetrahedron", dented_tetrahedron(0.1), "central_projection"),
     ("dented past its centroid", dented_tetrahedron(-0.2), "central_projection"),
     # self-intersecting: no point sees every face from inside
-    ("folded bipyramid", (np.array([[1.6, 0.6, 0.5], [-0.8, 1.5, 1.3], [-0.5, 0.0, -1.0], [1.5, 0.4, -0.1],
-                                    [0.4, 0.4, -0.4]]), BIPYRAMID_F), "convex_realization"),
+    (
+        "folded bipyramid",
+        (np.array([[1.6, 0.6, 0.5], [-0.8, 1.5, 1.3], [-0.5, 0.0, -1.0], [1.5, 0.4, -0.1], [0.4, 0.4, -0.4]]), BIPYRAMID_F),
+        "convex_realization",
+    ),
 ]
 
 

@@ -37,7 +37,7 @@ def test_date_line_runs_between_the_poles_and_left_shift_is_one_fan_per_vertex()
     shift = _left_shift(e.faces, path, len(e.vertices))
     inner = path[1:-1]
     for p in inner:
-        around = (e.faces == p)
+        around = e.faces == p
         n_faces = int(around.any(axis=1).sum())
         n_left = int(shift[around].sum())
         assert 0 < n_left < n_faces  # the left fan only

@@ -47,11 +47,11 @@ def test_unwarped_grid_reproduces_the_octahedral_nodes():
 def test_warp_evens_out_surface_areas_without_folding(squeezed, warp):
     m, loc = squeezed
     before = coarse_area_cv(m.vertices, m.faces, loc, 33)
-    assert before > 1.0                                   # 64x squeeze: very uneven
+    assert before > 1.0  # 64x squeeze: very uneven
     assert warp.history[-1]["cv_before"] > warp.history[-1]["cv_after"]
     assert warp.history[-1]["cv_after"] < 0.4 * before
     assert [h["size"] for h in warp.history] == [9, 17, 33]
-    for n in (9, 33, 65, 257):                            # coarse and interpolated grids
+    for n in (9, 33, 65, 257):  # coarse and interpolated grids
         faces, _, _ = grid_topology(n)
         assert flipped_faces(warp.points(n), faces).sum() == 0
     # the squeezed cap (z > cos 0.5 on the surface, within 0.0625 rad on the sphere) gets more nodes
@@ -83,8 +83,10 @@ def test_warped_image_is_far_more_accurate_and_still_a_valid_geometry_image(sque
     assert rep["equalize"]["used"] and out.meta["geometry_image"]["equalize"]["used"]
     # error-bound mode: the warp reaches 0.5 % at a smaller size
     eps = 0.005 * m.bbox_diagonal
-    by_error = [geometry_image(m.vertices, m.faces, S, error=eps, equalize=mode, equalize_size=33,
-                               samples=SAMPLES, max_size=257) for mode in ("off", "on")]
+    by_error = [
+        geometry_image(m.vertices, m.faces, S, error=eps, equalize=mode, equalize_size=33, samples=SAMPLES, max_size=257)
+        for mode in ("off", "on")
+    ]
     assert all(g.error_met for g in by_error)
     assert by_error[1].size < by_error[0].size
 

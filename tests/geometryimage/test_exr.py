@@ -12,9 +12,13 @@ from toolkit.errors import MeshIOError
 
 CHANNELS = ["P.X", "P.Y", "P.Z", "N.X", "N.Y", "N.Z", "color.R", "color.G", "color.B"]
 META = {
-    "layout": "octahedral", "octahedral_map": "equal_area", "size": 33,
-    "bbox": [-2.0, -1.0, -0.5, 2.0, 1.0, 0.5], "source_fingerprint": "0123abcd",
-    "params": {"size": 0, "error": "0.5%"}, "error": {"hausdorff": 0.0125, "psnr": 61.5, "met": True},
+    "layout": "octahedral",
+    "octahedral_map": "equal_area",
+    "size": 33,
+    "bbox": [-2.0, -1.0, -0.5, 2.0, 1.0, 0.5],
+    "source_fingerprint": "0123abcd",
+    "params": {"size": 0, "error": "0.5%"},
+    "error": {"hausdorff": 0.0125, "psnr": 61.5, "met": True},
 }
 
 
@@ -35,7 +39,7 @@ def test_round_trip_oiio(tmp_path, image, compression):
     assert meta["compression"].split(":")[0] == compression and meta["pixel_type"] == "float"
     for key, value in META.items():
         assert meta[key] == value
-    assert os.listdir(tmp_path) == ["g.exr"]            # no temp file left
+    assert os.listdir(tmp_path) == ["g.exr"]  # no temp file left
 
 
 def test_round_trip_openexr_package(tmp_path, image):
@@ -45,7 +49,7 @@ def test_round_trip_openexr_package(tmp_path, image):
     with OpenEXR.File(path, separate_channels=True) as f:
         chans = f.channels()
         header = f.header()
-        assert sorted(chans) == sorted(CHANNELS)            # stored sorted by name
+        assert sorted(chans) == sorted(CHANNELS)  # stored sorted by name
         for k, name in enumerate(CHANNELS):
             assert np.array_equal(chans[name].pixels, image[:, :, k].astype(np.float32))
         assert header["symsphere:layout"] == "octahedral"

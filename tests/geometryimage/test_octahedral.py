@@ -55,10 +55,10 @@ def test_round_trips(mapping):
 
 def test_inverse_is_accurate_near_the_poles():
     eps = np.array([1e-6, 1e-9, 1e-12])
-    uv = np.stack([eps, eps], axis=1)                 # next to the north pole
+    uv = np.stack([eps, eps], axis=1)  # next to the north pole
     s = square_to_sphere(uv)
     np.testing.assert_allclose(sphere_to_square(s), uv, rtol=1e-9)
-    corner = 1 - uv                                    # next to the south pole (corner (1, 1))
+    corner = 1 - uv  # next to the south pole (corner (1, 1))
     np.testing.assert_allclose(sphere_to_square(square_to_sphere(corner)), corner, rtol=0, atol=1e-15)
 
 
@@ -134,7 +134,7 @@ def test_fold_index():
     for n in (3, 5, 9, 33):
         c = fold_index(n)
         flat = c.ravel()
-        assert np.array_equal(flat[flat], flat)                       # idempotent
+        assert np.array_equal(flat[flat], flat)  # idempotent
         assert len(np.unique(flat)) == (n - 1) ** 2 + 2
         assert np.array_equal(c[0], c[0, ::-1]) and np.array_equal(c[-1], c[-1, ::-1])
         assert np.array_equal(c[:, 0], c[::-1, 0]) and np.array_equal(c[:, -1], c[::-1, -1])

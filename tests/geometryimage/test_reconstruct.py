@@ -36,7 +36,7 @@ def test_diagonals_follow_the_octahedron_edges(n):
     # With the fixed pattern no face crosses an octahedron edge: on every face each sphere
     # coordinate keeps one sign (the faces of the octahedron are the eight octants).
     v, f, _ = reconstruct(square_to_sphere(grid_uv(n)), diagonal="fixed")
-    c = v[f]                                                   # (m, 3 corners, 3 coords)
+    c = v[f]  # (m, 3 corners, 3 coords)
     tol = 1e-12
     mixed = ((c > tol).any(axis=1) & (c < -tol).any(axis=1)).any(axis=1)
     assert not mixed.any()
@@ -66,7 +66,7 @@ def test_both_diagonal_rules_give_a_closed_genus0_outward_mesh(n, diagonal, seed
     v, f, _ = reconstruct(img, diagonal=diagonal)
     t = topology(Mesh(v, f))
     assert problems(t) == [] and t.is_closed_genus0 and t.outward and t.n_unreferenced_vertices == 0
-    assert len(_faces_as_sets(f)) == len(f)                  # no face twice after welding
+    assert len(_faces_as_sets(f)) == len(f)  # no face twice after welding
     assert (np.sort(f, axis=1)[:, :-1] != np.sort(f, axis=1)[:, 1:]).all()  # no face with a repeated vertex
     # the surface is star-shaped about the origin (radial jitter): every face seen from there is counter-clockwise
     det = np.einsum("ij,ij->i", v[f[:, 0]], np.cross(v[f[:, 1]], v[f[:, 2]]))
@@ -92,11 +92,14 @@ def test_the_shorter_diagonal_rule_recomputed_from_the_pixels():
             want_bd = fixed_bd if (at_corner or ac == bd) else bd < ac
             # the cell's two triangles, in welded vertices, must be the ones along the chosen diagonal
             w = {x: int(weld[x]) for x in (a, b, c, d)}
-            tris = ({frozenset((w[a], w[b], w[d])), frozenset((w[b], w[c], w[d]))} if want_bd
-                    else {frozenset((w[a], w[b], w[c])), frozenset((w[a], w[c], w[d]))})
+            tris = (
+                {frozenset((w[a], w[b], w[d])), frozenset((w[b], w[c], w[d]))}
+                if want_bd
+                else {frozenset((w[a], w[b], w[c])), frozenset((w[a], w[c], w[d]))}
+            )
             assert tris <= faces, (i, j)
             used_bd += want_bd != fixed_bd
-    assert used_bd > 0                                     # the rule differs from the fixed pattern somewhere
+    assert used_bd > 0  # the rule differs from the fixed pattern somewhere
     assert np.array_equal(cell_diagonals(img, "fixed"), cell_diagonals(_bumpy_image(n, seed=4), "fixed"))
 
 
@@ -135,7 +138,7 @@ def test_ellipsoid_image_rebuilds_onto_the_ellipsoid():
     t = topology(mesh)
     assert t.is_closed_genus0 and t.outward
     implicit = ((mesh.vertices / axes) ** 2).sum(axis=1)
-    assert np.abs(implicit - 1).max() < 5e-3              # level-4 chord sag
+    assert np.abs(implicit - 1).max() < 5e-3  # level-4 chord sag
     # vertex i sits above its sphere point
     d = mesh.vertices / axes
     np.testing.assert_allclose(d / np.linalg.norm(d, axis=1, keepdims=True), mesh.vertex_attrs["sphere"], atol=1e-12)

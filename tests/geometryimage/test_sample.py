@@ -51,15 +51,14 @@ def test_fold_symmetry_is_bit_exact(egg):
     assert np.array_equal(img[:, 0], img[::-1, 0])
     assert np.array_equal(img[:, -1], img[::-1, -1])
     assert np.array_equal(img[0, 0], img[0, -1]) and np.array_equal(img[0, 0], img[-1, -1])
-    np.testing.assert_allclose(img[0, 0, :3], [0, 0, -0.5], atol=1e-12)   # south pole of the ellipsoid
+    np.testing.assert_allclose(img[0, 0, :3], [0, 0, -0.5], atol=1e-12)  # south pole of the ellipsoid
 
 
 def test_attributes_are_interpolated_linearly(egg):
     colour = np.clip(egg.vertex_attrs["sphere"] * 0.5 + 0.5, 0, 1)
     attrs = {"color": colour, "height": egg.vertices[:, 2], "wide": np.tile(egg.vertices, 2)}
     img, ch = _sample(egg, 17, attributes=attrs)
-    assert ch[6:] == ["color.R", "color.G", "color.B", "height", "wide.0", "wide.1", "wide.2", "wide.3",
-                      "wide.4", "wide.5"]
+    assert ch[6:] == ["color.R", "color.G", "color.B", "height", "wide.0", "wide.1", "wide.2", "wide.3", "wide.4", "wide.5"]
     groups = split_channels(img, ch)
     # a per-vertex copy of a coordinate interpolates to exactly that position channel
     np.testing.assert_allclose(groups["height"][:, :, 0], img[:, :, 2], atol=1e-14)
@@ -83,8 +82,17 @@ def test_channel_names_and_order():
     assert channel_names("position", 3) == ["P.X", "P.Y", "P.Z"]
     assert channel_names("color", 4) == ["color.R", "color.G", "color.B", "color.A"]
     assert channel_names("u", 1) == ["u"]
-    assert canonical_channel_order(sorted(["P.X", "P.Y", "P.Z", "N.X", "N.Y", "N.Z", "color.R", "color.G", "color.B"])) \
-        == ["P.X", "P.Y", "P.Z", "N.X", "N.Y", "N.Z", "color.R", "color.G", "color.B"]
+    assert canonical_channel_order(sorted(["P.X", "P.Y", "P.Z", "N.X", "N.Y", "N.Z", "color.R", "color.G", "color.B"])) == [
+        "P.X",
+        "P.Y",
+        "P.Z",
+        "N.X",
+        "N.Y",
+        "N.Z",
+        "color.R",
+        "color.G",
+        "color.B",
+    ]
 
 
 def test_bad_input(egg):

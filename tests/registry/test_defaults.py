@@ -28,10 +28,10 @@ def test_core_defaults_are_the_declared_ones(filter_id):
         pytest.skip(f"filters/{filter_id}.py has no core function {filter_id}()")
     signature = inspect.signature(core).parameters
     declared = {p.name: p.default for p in registry.get(filter_id).params}
-    shared = [name for name in declared if name in signature
-              and signature[name].default is not inspect.Parameter.empty]
-    differ = {name: (signature[name].default, declared[name]) for name in shared
-              if not _same(signature[name].default, declared[name])}
+    shared = [name for name in declared if name in signature and signature[name].default is not inspect.Parameter.empty]
+    differ = {
+        name: (signature[name].default, declared[name]) for name in shared if not _same(signature[name].default, declared[name])
+    }
     assert differ == {}, f"{filter_id}: core default vs declared default"
 
 
@@ -39,8 +39,11 @@ def _same(core_default, declared_default):
     if isinstance(declared_default, Pct):
         return isinstance(core_default, Pct) and core_default == declared_default
     if isinstance(declared_default, float) or isinstance(core_default, float):
-        return (not isinstance(core_default, bool) and isinstance(core_default, (int, float))
-                and float(core_default) == float(declared_default))
+        return (
+            not isinstance(core_default, bool)
+            and isinstance(core_default, (int, float))
+            and float(core_default) == float(declared_default)
+        )
     return type(core_default) is type(declared_default) and core_default == declared_default
 
 

@@ -32,8 +32,16 @@ def symsphere(args, cwd, *, limit=None, budget=None, env=None, timeout=600):
             resource.setrlimit(resource.RLIMIT_AS, (limit, limit))
 
     argv = [a if isinstance(a, bytes) else str(a) for a in args]  # bytes: a file name that is not UTF-8
-    proc = subprocess.run([sys.executable, "-m", "toolkit.app.cli", *argv], cwd=cwd, env=environ, preexec_fn=bound,
-                          capture_output=True, text=True, errors="backslashreplace", timeout=timeout)
+    proc = subprocess.run(
+        [sys.executable, "-m", "toolkit.app.cli", *argv],
+        cwd=cwd,
+        env=environ,
+        preexec_fn=bound,
+        capture_output=True,
+        text=True,
+        errors="backslashreplace",
+        timeout=timeout,
+    )
     lines = [line for line in proc.stderr.splitlines() if line.strip() and not PROGRESS.match(line)]
     return proc.returncode, lines
 

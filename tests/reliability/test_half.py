@@ -48,8 +48,7 @@ def test_a_float_image_is_unchanged_by_the_half_encoding(shape):
 
 def test_half_and_a_float_pixel_type_together_are_a_usage_error(tmp_path):
     write_mesh(ellipsoid((1.0, 0.7, 0.5), 2), str(tmp_path / "s.ply"))
-    code, lines = symsphere(["gim", "s.ply", "--sphere", "s.ply", "--half", "--pixel-type", "float", "-o", "g.exr"],
-                            tmp_path)
+    code, lines = symsphere(["gim", "s.ply", "--sphere", "s.ply", "--half", "--pixel-type", "float", "-o", "g.exr"], tmp_path)
     assert code == 2 and "not allowed with argument --half" in lines[-1], lines
     assert not (tmp_path / "g.exr").exists()
 
@@ -64,14 +63,23 @@ def test_a_hostile_position_frame_is_refused(shape, tmp_path, scale):
     refused(["gim-mesh", "h.exr", "-o", "m.ply"], tmp_path, ["h.exr: header position_offset", "position_scale"])
 
 
-@pytest.mark.parametrize("args, phrase", [
-    (["gim", "s.ply", "--sphere", "s.ply", "--size", 17, "--max-size", 9, "-o", "g.exr"],
-     "--max-size applies only when --error picks the size"),
-    (["remesh", "s.ply", "--sphere", "s.ply", "--level", 2, "--max-faces", 100, "-o", "r.ply"],
-     "--max-faces applies only to the adaptive remesh"),
-    (["remesh", "s.ply", "--sphere", "s.ply", "--level", 2, "--max-level", 3, "-o", "r.ply"],
-     "--max-level applies only to the adaptive remesh"),
-])
+@pytest.mark.parametrize(
+    "args, phrase",
+    [
+        (
+            ["gim", "s.ply", "--sphere", "s.ply", "--size", 17, "--max-size", 9, "-o", "g.exr"],
+            "--max-size applies only when --error picks the size",
+        ),
+        (
+            ["remesh", "s.ply", "--sphere", "s.ply", "--level", 2, "--max-faces", 100, "-o", "r.ply"],
+            "--max-faces applies only to the adaptive remesh",
+        ),
+        (
+            ["remesh", "s.ply", "--sphere", "s.ply", "--level", 2, "--max-level", 3, "-o", "r.ply"],
+            "--max-level applies only to the adaptive remesh",
+        ),
+    ],
+)
 def test_options_the_chosen_mode_would_ignore_are_usage_errors(tmp_path, args, phrase):
     write_mesh(ellipsoid((1.0, 0.7, 0.5), 2), str(tmp_path / "s.ply"))
     code, lines = symsphere(args, tmp_path)

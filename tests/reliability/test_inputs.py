@@ -34,8 +34,10 @@ needs_pymeshlab = pytest.mark.skipif(not HAVE_PYMESHLAB, reason="pymeshlab not i
 
 TETRA_V = "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\n"
 TETRA_F = "f 1 3 2\nf 1 2 4\nf 2 3 4\nf 3 1 4\n"
-PLY_HEAD = ("ply\nformat ascii 1.0\nelement vertex {n}\nproperty float x\nproperty float y\nproperty float z\n"
-            "element face {m}\nproperty list uchar int vertex_indices\nend_header\n")
+PLY_HEAD = (
+    "ply\nformat ascii 1.0\nelement vertex {n}\nproperty float x\nproperty float y\nproperty float z\n"
+    "element face {m}\nproperty list uchar int vertex_indices\nend_header\n"
+)
 
 
 def _binary_ply_cut(path: Path) -> bytes:
@@ -47,57 +49,119 @@ def _binary_ply_cut(path: Path) -> bytes:
 
 BAD = {
     # name: (file name, bytes or builder, phrases the one-line message must contain)
-    "stl_hostile_count": ("x.stl", b"\0" * 80 + struct.pack("<I", 2 ** 31) + b"\0" * 100,
-                          ["binary STL header declares 2147483648 triangles", "the file has 184"]),
-    "stl_binary_truncated_solid_header": ("t.stl", b"solid exported" + b"\0" * 66 + struct.pack("<I", 10) + b"\0" * 100,
-                                          ["binary STL header declares 10 triangles = 584 bytes", "the file has 184"]),
-    "stl_ascii_inf": ("a.stl", "solid s\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex inf 0 0\nvertex 0 1 0\n"
-                               "endloop\nendfacet\nendsolid s\n", ["triangle 0 coordinate = inf", "1 of 1 triangle"]),
-    "stl_ascii_four_corners": ("q.stl", "solid s\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex 1 0 0\n"
-                                        "vertex 0 1 0\nvertex 1 1 0\nendloop\nendfacet\nendsolid s\n",
-                               ["facet 0 has 4 vertices, needs 3; 1 of 1 facet is malformed"]),
-    "obj_nan_vertex": ("nan.obj", TETRA_V.replace("v 0 0 1", "v nan nan nan") + TETRA_F,
-                       ["line 4: vertex 4 coordinate = nan", "1 of 4 vertices"]),
-    "obj_unused_inf_vertex": ("inf.obj", TETRA_V + "v inf 0 0\n" + TETRA_F,
-                              ["line 5: vertex 5 coordinate = inf", "1 of 5 vertices"]),
-    "obj_word_vertex": ("w.obj", TETRA_V.replace("v 1 0 0", "v 1 zero 0") + TETRA_F,
-                        ["line 2: vertex coordinate = 'zero'", "must be a number"]),
+    "stl_hostile_count": (
+        "x.stl",
+        b"\0" * 80 + struct.pack("<I", 2**31) + b"\0" * 100,
+        ["binary STL header declares 2147483648 triangles", "the file has 184"],
+    ),
+    "stl_binary_truncated_solid_header": (
+        "t.stl",
+        b"solid exported" + b"\0" * 66 + struct.pack("<I", 10) + b"\0" * 100,
+        ["binary STL header declares 10 triangles = 584 bytes", "the file has 184"],
+    ),
+    "stl_ascii_inf": (
+        "a.stl",
+        "solid s\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex inf 0 0\nvertex 0 1 0\nendloop\nendfacet\nendsolid s\n",
+        ["triangle 0 coordinate = inf", "1 of 1 triangle"],
+    ),
+    "stl_ascii_four_corners": (
+        "q.stl",
+        "solid s\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex 1 0 0\n"
+        "vertex 0 1 0\nvertex 1 1 0\nendloop\nendfacet\nendsolid s\n",
+        ["facet 0 has 4 vertices, needs 3; 1 of 1 facet is malformed"],
+    ),
+    "obj_nan_vertex": (
+        "nan.obj",
+        TETRA_V.replace("v 0 0 1", "v nan nan nan") + TETRA_F,
+        ["line 4: vertex 4 coordinate = nan", "1 of 4 vertices"],
+    ),
+    "obj_unused_inf_vertex": (
+        "inf.obj",
+        TETRA_V + "v inf 0 0\n" + TETRA_F,
+        ["line 5: vertex 5 coordinate = inf", "1 of 5 vertices"],
+    ),
+    "obj_word_vertex": (
+        "w.obj",
+        TETRA_V.replace("v 1 0 0", "v 1 zero 0") + TETRA_F,
+        ["line 2: vertex coordinate = 'zero'", "must be a number"],
+    ),
     "obj_short_vertex": ("s.obj", TETRA_V.replace("v 1 0 0", "v 1 0") + TETRA_F, ["line 2: vertex 2 has 2 coordinates"]),
-    "obj_face_far_negative": ("neg.obj", TETRA_V + "f -1000 1 2\n" + TETRA_F,
-                              ["line 5: face vertex index = -1000", "1 of 5 faces"]),
+    "obj_face_far_negative": (
+        "neg.obj",
+        TETRA_V + "f -1000 1 2\n" + TETRA_F,
+        ["line 5: face vertex index = -1000", "1 of 5 faces"],
+    ),
     "obj_face_past_end": ("big.obj", TETRA_V + TETRA_F + "f 1 2 9\n", ["face vertex index = 9", "must be in 1..4"]),
-    "obj_zero_based": ("zero.obj", TETRA_V + "f 0 2 1\nf 0 1 3\nf 1 2 3\nf 2 0 3\n",
-                       ["line 5: face vertex index = 0", "3 of 4 faces", "0-based"]),
+    "obj_zero_based": (
+        "zero.obj",
+        TETRA_V + "f 0 2 1\nf 0 1 3\nf 1 2 3\nf 2 0 3\n",
+        ["line 5: face vertex index = 0", "3 of 4 faces", "0-based"],
+    ),
     "obj_two_corner_face": ("two.obj", TETRA_V + TETRA_F + "f 1 2\n", ["line 9: face has 2 corners, needs at least 3"]),
-    "off_index_past_end": ("o.off", "OFF\n4 2 0\n0 0 0\n1 0 0\n0 1 0\n0 0 1\n3 0 1 9\n3 0 2 3\n",
-                           ["line 7: face 0 vertex index = 9", "0..3", "1 of 2 faces"]),
-    "off_negative_index": ("n.off", "OFF\n4 2 0\n0 0 0\n1 0 0\n0 1 0\n0 0 1\n3 0 1 2\n3 0 -2 3\n",
-                           ["line 8: face 1 vertex index = -2", "1 of 2 faces"]),
-    "off_counts_past_file": ("c.off", "OFF\n2000000000 2000000000 0\n0 0 0\n",
-                             ["header declares 2000000000 vertices and 2000000000 faces", "the file has 1"]),
+    "off_index_past_end": (
+        "o.off",
+        "OFF\n4 2 0\n0 0 0\n1 0 0\n0 1 0\n0 0 1\n3 0 1 9\n3 0 2 3\n",
+        ["line 7: face 0 vertex index = 9", "0..3", "1 of 2 faces"],
+    ),
+    "off_negative_index": (
+        "n.off",
+        "OFF\n4 2 0\n0 0 0\n1 0 0\n0 1 0\n0 0 1\n3 0 1 2\n3 0 -2 3\n",
+        ["line 8: face 1 vertex index = -2", "1 of 2 faces"],
+    ),
+    "off_counts_past_file": (
+        "c.off",
+        "OFF\n2000000000 2000000000 0\n0 0 0\n",
+        ["header declares 2000000000 vertices and 2000000000 faces", "the file has 1"],
+    ),
     "off_bad_header": ("h.off", "OFF\nfour two zero\n", ["header counts = 'four two zero'"]),
-    "off_nan_vertex": ("v.off", "OFF\n4 4 0\n0 0 0\n1 0 0\nnan 1 0\n0 0 1\n3 0 2 1\n3 0 1 3\n3 1 2 3\n3 2 0 3\n",
-                       ["line 5: vertex 2 coordinate = nan", "1 of 4 vertices"]),
-    "off_short_face": ("f.off", "OFF\n4 1 0\n0 0 0\n1 0 0\n0 1 0\n0 0 1\n4 0 1 2\n",
-                       ["face 0 declares 4 corners but has 3 indices"]),
-    "ply_count_not_a_number": ("abc.ply", "ply\nformat ascii 1.0\nelement vertex abc\nproperty float x\nend_header\n",
-                               ["header line 3: element 'vertex' count = 'abc'", "non-negative integer"]),
-    "ply_count_past_file": ("huge.ply", "ply\nformat binary_little_endian 1.0\nelement vertex 4000000000\n"
-                                        "property float x\nproperty float y\nproperty float z\nend_header\n" + "\0" * 60,
-                            ["element 'vertex' declares 4000000000 records", "only 60 remain"]),
+    "off_nan_vertex": (
+        "v.off",
+        "OFF\n4 4 0\n0 0 0\n1 0 0\nnan 1 0\n0 0 1\n3 0 2 1\n3 0 1 3\n3 1 2 3\n3 2 0 3\n",
+        ["line 5: vertex 2 coordinate = nan", "1 of 4 vertices"],
+    ),
+    "off_short_face": (
+        "f.off",
+        "OFF\n4 1 0\n0 0 0\n1 0 0\n0 1 0\n0 0 1\n4 0 1 2\n",
+        ["face 0 declares 4 corners but has 3 indices"],
+    ),
+    "ply_count_not_a_number": (
+        "abc.ply",
+        "ply\nformat ascii 1.0\nelement vertex abc\nproperty float x\nend_header\n",
+        ["header line 3: element 'vertex' count = 'abc'", "non-negative integer"],
+    ),
+    "ply_count_past_file": (
+        "huge.ply",
+        "ply\nformat binary_little_endian 1.0\nelement vertex 4000000000\n"
+        "property float x\nproperty float y\nproperty float z\nend_header\n" + "\0" * 60,
+        ["element 'vertex' declares 4000000000 records", "only 60 remain"],
+    ),
     "ply_truncated_binary": ("cut.ply", _binary_ply_cut, ["element 'face' record", "runs past the end of the file"]),
-    "ply_nan_vertex": ("nan.ply", PLY_HEAD.format(n=3, m=1) + "0 0 0\nnan 0 0\n0 1 0\n3 0 1 2\n",
-                       ["vertex 1 coordinate = nan", "1 of 3 vertices"]),
-    "ply_index_past_end": ("i.ply", PLY_HEAD.format(n=3, m=2) + "0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n3 0 1 7\n",
-                           ["face 1 vertex index = 7", "0..2", "1 of 2 faces"]),
-    "ply_index_too_big": ("o.ply", PLY_HEAD.format(n=3, m=1) + "0 0 0\n1 0 0\n0 1 0\n3 0 1 99999999999999999999\n",
-                          ["element 'face': a value is too large for its PLY type"]),
-    "ply_list_past_end": ("l.ply", PLY_HEAD.format(n=3, m=1) + "0 0 0\n1 0 0\n0 1 0\n200 0 1 2\n",
-                          ["list length = 200"]),
-    "huge_coordinates": ("far.obj", "v 1e300 0 0\nv 0 1e300 0\nv 0 0 1e300\nv -1e300 -1e300 -1e300\n" + TETRA_F,
-                         ["bounding-box diagonal = ", "overflow", "Rescale"]),
-    "tiny_coordinates": ("near.off", "OFF\n4 4 0\n0 0 0\n1e-300 0 0\n0 1e-300 0\n0 0 1e-300\n"
-                                     "3 0 2 1\n3 0 1 3\n3 1 2 3\n3 2 0 3\n", ["bounding-box diagonal = ", "underflow"]),
+    "ply_nan_vertex": (
+        "nan.ply",
+        PLY_HEAD.format(n=3, m=1) + "0 0 0\nnan 0 0\n0 1 0\n3 0 1 2\n",
+        ["vertex 1 coordinate = nan", "1 of 3 vertices"],
+    ),
+    "ply_index_past_end": (
+        "i.ply",
+        PLY_HEAD.format(n=3, m=2) + "0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n3 0 1 7\n",
+        ["face 1 vertex index = 7", "0..2", "1 of 2 faces"],
+    ),
+    "ply_index_too_big": (
+        "o.ply",
+        PLY_HEAD.format(n=3, m=1) + "0 0 0\n1 0 0\n0 1 0\n3 0 1 99999999999999999999\n",
+        ["element 'face': a value is too large for its PLY type"],
+    ),
+    "ply_list_past_end": ("l.ply", PLY_HEAD.format(n=3, m=1) + "0 0 0\n1 0 0\n0 1 0\n200 0 1 2\n", ["list length = 200"]),
+    "huge_coordinates": (
+        "far.obj",
+        "v 1e300 0 0\nv 0 1e300 0\nv 0 0 1e300\nv -1e300 -1e300 -1e300\n" + TETRA_F,
+        ["bounding-box diagonal = ", "overflow", "Rescale"],
+    ),
+    "tiny_coordinates": (
+        "near.off",
+        "OFF\n4 4 0\n0 0 0\n1e-300 0 0\n0 1e-300 0\n0 0 1e-300\n3 0 2 1\n3 0 1 3\n3 1 2 3\n3 2 0 3\n",
+        ["bounding-box diagonal = ", "underflow"],
+    ),
 }
 
 
@@ -179,8 +243,10 @@ def test_native_reader_crash_is_a_one_line_error(tmp_path, capsys):
     _assert_rejected(path, ["junk.vmi: cannot read: the MeshLab reader crashed (signal SIG"], capsys, tmp_path)
 
 
-CUBE = ("v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nv 0 0 1\nv 1 0 1\nv 1 1 1\nv 0 1 1\n"
-        "f 1 4 3 2\nf 5 6 7 8\nf 1 2 6 5\nf 2 3 7 6\nf 3 4 8 7\nf 4 1 5 8\n")
+CUBE = (
+    "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nv 0 0 1\nv 1 0 1\nv 1 1 1\nv 0 1 1\n"
+    "f 1 4 3 2\nf 5 6 7 8\nf 1 2 6 5\nf 2 3 7 6\nf 3 4 8 7\nf 4 1 5 8\n"
+)
 
 
 @needs_pymeshlab
@@ -248,8 +314,7 @@ def _wait(predicate, seconds: float) -> bool:
 
 def _start_parent(time_limit: float) -> tuple[subprocess.Popen, int]:
     """A Python process that waits on an isolated ``time.sleep(120)``; returns it and its reader child's pid."""
-    code = ("import sys; from toolkit.native import run_isolated; "
-            f"run_isolated('time:sleep', 120, time_limit={time_limit})")
+    code = f"import sys; from toolkit.native import run_isolated; run_isolated('time:sleep', 120, time_limit={time_limit})"
     root = Path(__file__).resolve().parents[2]
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(root), os.environ.get("PYTHONPATH", "")])}
     parent = subprocess.Popen([sys.executable, "-c", code], env=env)
@@ -288,12 +353,12 @@ def test_isolated_child_stops_itself_when_its_parent_cannot():
 # ------------------------------------------------------------------ good input stays as it was
 GOOD = {
     "crlf_tabs_comments.obj": "# a comment\r\nv 0 0 0\r\nv\t1 0 0 # mid-line comment\r\nv 0 1 0\r\nv 0 0 1\r\n"
-                              "vt 0 0\r\nvn 0 0 1\r\nf 1/1/1 3/1/1 2/1/1\r\nf 1//1 2//1 4//1\r\nf 2 3 4\r\nf 3 1 4\r\n",
+    "vt 0 0\r\nvn 0 0 1\r\nf 1/1/1 3/1/1 2/1/1\r\nf 1//1 2//1 4//1\r\nf 2 3 4\r\nf 3 1 4\r\n",
     "relative_and_forward.obj": "v 0 0 0\nv 1 0 0\nv 0 1 0\nf -3 -1 -2\nv 0 0 1\nf -4 -3 -1\nf 2 3 4\nf 3 1 4\n",
     "one_line_header.off": "OFF 4 4 0\n# comment\n0 0 0\n1 0 0\n0 1 0\n0 0 1\n3 0 2 1\n3 0 1 3\n3 1 2 3\n3 2 0 3\n",
     "quads.obj": CUBE,
     "colors.off": "COFF\n4 4 0\n0 0 0 255 0 0 255\n1 0 0 0 255 0 255\n0 1 0 0 0 255 255\n0 0 1 9 9 9 255\n"
-                  "3 0 2 1\n3 0 1 3\n3 1 2 3\n3 2 0 3\n",
+    "3 0 2 1\n3 0 1 3\n3 1 2 3\n3 2 0 3\n",
 }
 
 
@@ -346,8 +411,9 @@ def test_a_vertex_in_no_face_is_a_clear_error_and_repair_removes_it(tmp_path, ca
     write_mesh(Mesh(np.vstack([m.vertices, [[0.0, 0.0, 0.0]]]), m.faces), str(path))
     assert main(["param", str(path), "-o", str(tmp_path / "s.ply")]) == 1
     err = capsys.readouterr().err.strip()
-    assert err.endswith("1 of 163 vertices belong to no face (first 162); they have no place on the sphere. "
-                        "symsphere repair removes them")
+    assert err.endswith(
+        "1 of 163 vertices belong to no face (first 162); they have no place on the sphere. symsphere repair removes them"
+    )
     assert not (tmp_path / "s.ply").exists()
     assert main(["repair", str(path), "-o", str(tmp_path / "r.ply")]) == 0
     assert main(["param", str(tmp_path / "r.ply"), "-o", str(tmp_path / "s.ply")]) == 0

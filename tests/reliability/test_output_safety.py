@@ -24,8 +24,10 @@ from toolkit.io import read_mesh, write_mesh
 from toolkit.shapes import ellipsoid
 
 REPO = Path(__file__).resolve().parents[2]
-GRAPH = ('schema = 1\n[[node]]\nid = "scan"\ntype = "read"\nparams = {{ path = "{src}" }}\n'
-         '[[node]]\nid = "save"\ntype = "write"\ninputs = ["scan"]\nparams = {{ path = "{dst}" }}\n')
+GRAPH = (
+    'schema = 1\n[[node]]\nid = "scan"\ntype = "read"\nparams = {{ path = "{src}" }}\n'
+    '[[node]]\nid = "save"\ntype = "write"\ninputs = ["scan"]\nparams = {{ path = "{dst}" }}\n'
+)
 
 
 @pytest.fixture()
@@ -44,8 +46,11 @@ def _snapshot(folder):
     for p in sorted(Path(folder).rglob("*")):
         st = p.lstat()
         kind = stat.S_IFMT(st.st_mode)
-        out[str(p.relative_to(folder))] = (kind, p.read_bytes() if stat.S_ISREG(st.st_mode) else None,
-                                           st.st_mtime_ns if stat.S_ISREG(st.st_mode) else None)
+        out[str(p.relative_to(folder))] = (
+            kind,
+            p.read_bytes() if stat.S_ISREG(st.st_mode) else None,
+            st.st_mtime_ns if stat.S_ISREG(st.st_mode) else None,
+        )
     return out
 
 
@@ -83,8 +88,11 @@ def test_a_fifo_device_socket_or_folder_at_an_output_is_refused_whatever_force_s
     try:
         for name in names:
             before = _snapshot(work)
-            argv = ["param", "a.ply", "-o", "x.ply", "--report", name, "--force"] if flag == "--report" else \
-                ["param", "a.ply", "-o", name, "--force"]
+            argv = (
+                ["param", "a.ply", "-o", "x.ply", "--report", name, "--force"]
+                if flag == "--report"
+                else ["param", "a.ply", "-o", name, "--force"]
+            )
             _fails(argv, capsys, "symsphere replaces only regular files")
             assert _snapshot(work) == before, name
             assert not (work / "x.ply").exists()
@@ -137,8 +145,7 @@ def test_report_force_never_deletes_an_input_link_or_the_users_files(work, capsy
     before = _snapshot(work)
     _fails(["report", vict / "link.ply", "-o", vict, "--force"], capsys, "holds the input")
     assert _snapshot(work) == before
-    _fails(["report", "a.ply", "--sphere", "s.ply", "-o", vict, "--force"], capsys,
-           "holds files symsphere did not write")
+    _fails(["report", "a.ply", "--sphere", "s.ply", "-o", vict, "--force"], capsys, "holds files symsphere did not write")
     assert _snapshot(work) == before
     os.symlink(vict, work / "alias")
     _fails(["report", "a.ply", "--sphere", "s.ply", "-o", "alias", "--force"], capsys, "is a symlink")
@@ -161,8 +168,7 @@ def _fill(folder):
 def _tmpfs(mnt, size):
     """A small tmpfs at ``mnt`` (skipped where mounting is not allowed)."""
     mnt.mkdir()
-    if subprocess.run(["mount", "-t", "tmpfs", "-o", f"size={size}", "tmpfs", str(mnt)],
-                      capture_output=True).returncode:
+    if subprocess.run(["mount", "-t", "tmpfs", "-o", f"size={size}", "tmpfs", str(mnt)], capture_output=True).returncode:
         mnt.rmdir()
         pytest.skip("cannot mount a small tmpfs here")
     try:
@@ -201,11 +207,17 @@ def test_docs_build_on_a_full_disk_changes_no_page(work, capsys):
 def test_a_bad_preview_extension_fails_before_the_work(work, capsys):
     before = _snapshot(work)
     t0 = time.perf_counter()
-    _fails(["gim", "a.ply", "--sphere", "s.ply", "--size", "9", "-o", "x.exr", "--preview", "g.txt"], capsys,
-           "--preview g.txt: cannot write format '.txt'")
+    _fails(
+        ["gim", "a.ply", "--sphere", "s.ply", "--size", "9", "-o", "x.exr", "--preview", "g.txt"],
+        capsys,
+        "--preview g.txt: cannot write format '.txt'",
+    )
     _fails(["param", "a.ply", "-o", "x.xyz"], capsys, "-o x.xyz: cannot write format '.xyz'")
-    _fails(["remesh", "a.ply", "--sphere", "s.ply", "--level", "1", "--uv-atlas", "-o", "x.off"], capsys,
-           "--uv-atlas needs a format that stores per-corner UVs")
+    _fails(
+        ["remesh", "a.ply", "--sphere", "s.ply", "--level", "1", "--uv-atlas", "-o", "x.off"],
+        capsys,
+        "--uv-atlas needs a format that stores per-corner UVs",
+    )
     assert _snapshot(work) == before
     assert time.perf_counter() - t0 < 60  # refused before any parameterization ran
 
@@ -220,8 +232,11 @@ def test_a_failing_writer_removes_what_the_run_wrote_before(work, capsys, monkey
 
     monkeypatch.setattr(jf.os, "fsync", full)
     before = _snapshot(work)
-    _fails(["remesh", "a.ply", "--sphere", "s.ply", "--level", "1", "-o", "r.ply", "--report", "r.json"], capsys,
-           "No space left on device; nothing written")
+    _fails(
+        ["remesh", "a.ply", "--sphere", "s.ply", "--level", "1", "-o", "r.ply", "--report", "r.json"],
+        capsys,
+        "No space left on device; nothing written",
+    )
     assert _snapshot(work) == before
 
 
@@ -309,8 +324,12 @@ def test_a_killed_batch_parent_leaves_nothing_that_the_summary_and_a_rerun_disag
     for k in range(5):
         write_mesh(ellipsoid((1.0, 0.8 - 0.05 * k, 0.5), 4).replace(vertex_attrs={}), ins / f"e{k}.ply")
     out = work / "o"
-    proc = subprocess.Popen([sys.executable, "-m", "toolkit.app.cli", "batch", str(graph), str(ins), "-o", str(out),
-                             "--workers", "1", "-q"], env=_env(), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "toolkit.app.cli", "batch", str(graph), str(ins), "-o", str(out), "--workers", "1", "-q"],
+        env=_env(),
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+    )
     deadline = time.monotonic() + 120
     while not list(out.glob(f"*/{SIDECAR}")) and proc.poll() is None and time.monotonic() < deadline:
         time.sleep(0.005)
@@ -344,8 +363,7 @@ REPORT = ["report", "a.ply", "--sphere", "s.ply", "--level", "1", "--width", "64
 
 def test_two_reports_to_one_folder_the_first_wins(work):
     cli = [sys.executable, "-m", "toolkit.app.cli"]
-    first = subprocess.Popen(cli + REPORT + ["-o", "same"], cwd=work, env=_env(), stdout=subprocess.PIPE,
-                             stderr=subprocess.PIPE)
+    first = subprocess.Popen(cli + REPORT + ["-o", "same"], cwd=work, env=_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     _wait_for_lock(work, first)
     time.sleep(0.3)
     second = subprocess.run(cli + REPORT + ["-o", "same"], cwd=work, env=_env(), capture_output=True, text=True)
@@ -355,17 +373,16 @@ def test_two_reports_to_one_folder_the_first_wins(work):
     assert second.returncode == 1 and len(lines) == 1 and "another symsphere run" in lines[0], second.stderr
     assert (work / "same" / "report.html").exists()
     # With --force the second waits for the first and then replaces its folder whole; nothing interleaves.
-    first = subprocess.Popen(cli + REPORT + ["-o", "same", "--force"], cwd=work, env=_env(), stdout=subprocess.PIPE,
-                             stderr=subprocess.PIPE)
+    first = subprocess.Popen(
+        cli + REPORT + ["-o", "same", "--force"], cwd=work, env=_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE
+    )
     _wait_for_lock(work, first)
-    second = subprocess.run(cli + REPORT + ["-o", "same", "--force"], cwd=work, env=_env(), capture_output=True,
-                            text=True)
+    second = subprocess.run(cli + REPORT + ["-o", "same", "--force"], cwd=work, env=_env(), capture_output=True, text=True)
     first.communicate(timeout=300)
     assert first.returncode == 0 and second.returncode == 0, second.stderr
     assert not [p for p in work.iterdir() if p.name.startswith(".")]  # no temporary folder, no lock left
     names = set(os.listdir(work / "same"))
-    assert json.loads((work / "same" / ".symsphere-files.json").read_text())["files"] == sorted(names - {
-        ".symsphere-files.json"})
+    assert json.loads((work / "same" / ".symsphere-files.json").read_text())["files"] == sorted(names - {".symsphere-files.json"})
 
 
 def test_an_output_another_run_holds_is_refused_or_with_force_waited_for(work, capsys):
@@ -378,8 +395,13 @@ def test_an_output_another_run_holds_is_refused_or_with_force_waited_for(work, c
         err = _fails(["param", "a.ply", "-o", "p.ply", "--report", "r.json", "-q"], capsys, "another symsphere run")
         assert f"(pid {os.getpid()})" in err
         assert _snapshot(work) == before
-        waiter = subprocess.Popen([sys.executable, "-m", "toolkit.app.cli", "param", "a.ply", "-o", "p.ply", "-q",
-                                   "--force"], cwd=work, env=_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+        waiter = subprocess.Popen(
+            [sys.executable, "-m", "toolkit.app.cli", "param", "a.ply", "-o", "p.ply", "-q", "--force"],
+            cwd=work,
+            env=_env(),
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+        )
         time.sleep(3)
         assert waiter.poll() is None and not (work / "p.ply").exists()  # waiting, nothing written
         (work / "p.ply").write_bytes((work / "s.ply").read_bytes())  # what the first run wrote
@@ -396,8 +418,27 @@ def test_a_long_legal_output_name_works_and_a_too_long_sidecar_is_refused_up_fro
     assert len(long) == 246
     assert main(["param", "a.ply", "-o", long, "--report", "r" * 241 + ".json", "-q"]) == 0
     assert read_mesh(long).n_vertices == read_mesh("a.ply").n_vertices
-    assert main(["report", "a.ply", "--sphere", "s.ply", "--level", "0", "--no-geometry-image", "--width", "32",
-                 "--height", "32", "-q", "-o", "d" * 250]) == 0
+    assert (
+        main(
+            [
+                "report",
+                "a.ply",
+                "--sphere",
+                "s.ply",
+                "--level",
+                "0",
+                "--no-geometry-image",
+                "--width",
+                "32",
+                "--height",
+                "32",
+                "-q",
+                "-o",
+                "d" * 250,
+            ]
+        )
+        == 0
+    )
     capsys.readouterr()
     (work / "long.toml").write_text(GRAPH.format(src="a.ply", dst=long.replace("n", "m")))
     before = _snapshot(work)
@@ -421,8 +462,15 @@ def test_report_links_are_url_encoded(work):
     name = "a#b%20c?"
     (work / f"{name}.ply").write_bytes((work / "a.ply").read_bytes())
     out = work / "rep"
-    make_report(str(work / f"{name}.ply"), str(out), sphere_path=str(work / "s.ply"), width=32, height=32,
-                remesh_level=0, geometry_image=False)
+    make_report(
+        str(work / f"{name}.ply"),
+        str(out),
+        sphere_path=str(work / "s.ply"),
+        width=32,
+        height=32,
+        remesh_level=0,
+        geometry_image=False,
+    )
     p = _Links()
     p.feed((out / "report.html").read_text(encoding="utf-8"))
     hrefs = [u for u in p.urls if u.endswith(".ply")]
@@ -442,7 +490,8 @@ def test_a_graph_that_fails_after_a_write_leaves_nothing(work, capsys):
         'schema = 1\n[[node]]\nid = "scan"\ntype = "read"\nparams = { path = "t.ply" }\n'
         '[[node]]\nid = "raw"\ntype = "write"\ninputs = ["scan"]\nparams = { path = "raw.ply" }\n'
         '[[node]]\nid = "check"\ntype = "mesh_check"\ninputs = ["raw"]\n'
-        '[[node]]\nid = "save"\ntype = "write"\ninputs = ["check"]\nparams = { path = "checked.ply" }\n')
+        '[[node]]\nid = "save"\ntype = "write"\ninputs = ["check"]\nparams = { path = "checked.ply" }\n'
+    )
     before = _snapshot(work)
     _fails(["run", "two.toml", "-q", "--report", "r.json"], capsys, "genus 1")
     assert _snapshot(work) == before  # raw.ply was written first, and is gone with the rest
@@ -464,8 +513,22 @@ def test_a_second_batch_into_one_folder_is_refused(work, capsys):
 
 
 def test_a_report_folder_with_a_file_added_by_the_user_is_not_replaced(work, capsys):
-    args = ["report", "a.ply", "--sphere", "s.ply", "--level", "0", "--no-geometry-image", "--width", "32",
-            "--height", "32", "-q", "-o", "rep"]
+    args = [
+        "report",
+        "a.ply",
+        "--sphere",
+        "s.ply",
+        "--level",
+        "0",
+        "--no-geometry-image",
+        "--width",
+        "32",
+        "--height",
+        "32",
+        "-q",
+        "-o",
+        "rep",
+    ]
     assert main(args) == 0
     assert main(args + ["--force"]) == 0  # all of it symsphere's: replaced
     (work / "rep" / "mine.txt").write_text("the user's")

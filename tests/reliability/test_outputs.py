@@ -28,7 +28,8 @@ def work(tmp_path):
     write_mesh(m, str(tmp_path / "s.ply"))  # carries its exact parameterization
     (tmp_path / "g.toml").write_text(
         'schema = 1\n[[node]]\nid = "scan"\ntype = "read"\nparams = { path = "a.ply" }\n'
-        '[[node]]\nid = "save"\ntype = "write"\ninputs = ["scan"]\nparams = { path = "out.ply" }\n')
+        '[[node]]\nid = "save"\ntype = "write"\ninputs = ["scan"]\nparams = { path = "out.ply" }\n'
+    )
     return tmp_path
 
 
@@ -48,18 +49,21 @@ def _fails(argv, capsys, match):
     return err
 
 
-@pytest.mark.parametrize("case", [
-    ("param", "a.ply", "-o", "out.ply", "--report", "a.ply", "--force"),
-    ("param", "a.ply", "-o", "a.ply", "--force"),
-    ("param", "a.ply", "-o", "sub/../a.ply", "--force"),
-    ("param", "a.ply", "-o", "link.ply", "--force"),
-    ("remesh", "a.ply", "--sphere", "s.ply", "--level", "1", "-o", "s.ply", "--force"),
-    ("gim", "a.ply", "--sphere", "s.ply", "--size", "9", "-o", "x.exr", "--report", "s.ply", "--force"),
-    ("render", "a.ply", "--sphere", "s.ply", "--kind", "area", "-o", "link.png", "--force"),
-    ("repair", "a.ply", "-o", "link.ply", "--force"),
-    ("report", "a.ply", "-o", ".", "--force"),
-    ("run", "g.toml", "--report", "g.toml", "--force"),
-])
+@pytest.mark.parametrize(
+    "case",
+    [
+        ("param", "a.ply", "-o", "out.ply", "--report", "a.ply", "--force"),
+        ("param", "a.ply", "-o", "a.ply", "--force"),
+        ("param", "a.ply", "-o", "sub/../a.ply", "--force"),
+        ("param", "a.ply", "-o", "link.ply", "--force"),
+        ("remesh", "a.ply", "--sphere", "s.ply", "--level", "1", "-o", "s.ply", "--force"),
+        ("gim", "a.ply", "--sphere", "s.ply", "--size", "9", "-o", "x.exr", "--report", "s.ply", "--force"),
+        ("render", "a.ply", "--sphere", "s.ply", "--kind", "area", "-o", "link.png", "--force"),
+        ("repair", "a.ply", "-o", "link.ply", "--force"),
+        ("report", "a.ply", "-o", ".", "--force"),
+        ("run", "g.toml", "--report", "g.toml", "--force"),
+    ],
+)
 def test_an_output_that_is_an_input_is_refused_whatever_force_says(work, capsys, monkeypatch, case):
     monkeypatch.chdir(work)
     os.makedirs("sub")
@@ -84,8 +88,7 @@ def test_outputs_that_collide_or_cannot_be_written(work, capsys, monkeypatch):
 def test_a_graph_file_cannot_grant_itself_force(work, capsys, monkeypatch):
     monkeypatch.chdir(work)
     (work / "out.ply").write_text("keep me")
-    text = (work / "g.toml").read_text().replace('params = { path = "out.ply" }',
-                                                 'params = { path = "out.ply", force = true }')
+    text = (work / "g.toml").read_text().replace('params = { path = "out.ply" }', 'params = { path = "out.ply", force = true }')
     (work / "f.toml").write_text(text)
     _fails(["run", "f.toml"], capsys, "cannot allow itself to replace files")
     assert (work / "out.ply").read_text() == "keep me"
@@ -97,8 +100,13 @@ def test_a_graph_file_cannot_grant_itself_force(work, capsys, monkeypatch):
 
 def test_sigterm_removes_the_temporary_report_folder(work):
     env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(REPO), os.environ.get("PYTHONPATH", "")]))
-    proc = subprocess.Popen([sys.executable, "-m", "toolkit.app.cli", "report", "a.ply", "-o", "rep", "--level", "3"],
-                            cwd=work, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "toolkit.app.cli", "report", "a.ply", "-o", "rep", "--level", "3"],
+        cwd=work,
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+    )
     deadline = time.time() + 120
     while time.time() < deadline and not any(p.name.startswith(".rep.tmp.") for p in work.iterdir()):
         time.sleep(0.02)
@@ -115,7 +123,8 @@ def test_meshlab_nodes_that_write_files_are_refused(work, capsys, monkeypatch):
     (work / "n.toml").write_text(
         'schema = 1\n[[node]]\nid = "scan"\ntype = "read"\nparams = { path = "a.ply" }\n'
         '[[node]]\nid = "nxs"\ntype = "meshlab.nxs_build"\ninputs = ["scan"]\n'
-        'params = { output_file = "a.ply" }\n')
+        'params = { output_file = "a.ply" }\n'
+    )
     before = _snapshot(work)
     _fails(["run", "n.toml", "--force"], capsys, "writes files itself (its parameter output_file)")
     assert _snapshot(work) == before
@@ -124,8 +133,11 @@ def test_meshlab_nodes_that_write_files_are_refused(work, capsys, monkeypatch):
 def test_a_bound_no_size_meets_fails_naming_the_best_error(work, capsys, monkeypatch):
     monkeypatch.chdir(work)
     before = _snapshot(work)
-    err = _fails(["gim", "a.ply", "--sphere", "s.ply", "--error", "1e-7", "--max-size", "17", "-o", "x.exr"],
-                 capsys, "no size up to max_size = 17 meets the bound")
+    err = _fails(
+        ["gim", "a.ply", "--sphere", "s.ply", "--error", "1e-7", "--max-size", "17", "-o", "x.exr"],
+        capsys,
+        "no size up to max_size = 17 meets the bound",
+    )
     assert "best error reached" in err and "17x17" in err
     assert _snapshot(work) == before
 
@@ -133,8 +145,11 @@ def test_a_bound_no_size_meets_fails_naming_the_best_error(work, capsys, monkeyp
 def test_adaptive_remesh_stops_at_its_face_budget(work, capsys, monkeypatch):
     monkeypatch.chdir(work)
     before = _snapshot(work)
-    err = _fails(["remesh", "a.ply", "--error", "1e-9", "--max-faces", "2000", "-o", "r.ply"],
-                 capsys, "needs more than max_faces = 2000 faces; best error reached")
+    err = _fails(
+        ["remesh", "a.ply", "--error", "1e-9", "--max-faces", "2000", "-o", "r.ply"],
+        capsys,
+        "needs more than max_faces = 2000 faces; best error reached",
+    )
     faces = int(err.split(" faces; raise")[0].rsplit(" ", 1)[1])
     assert 320 <= faces <= 2000
     assert _snapshot(work) == before

@@ -12,8 +12,7 @@ from toolkit.errors import GraphError
 @pytest.fixture()
 def broken_plugin(monkeypatch):
     eps = dict(registry._discover())
-    eps["broken_plugin"] = EntryPoint(name="broken_plugin", value="no_such_package.mod:FILTER",
-                                      group=registry.ENTRY_POINT_GROUP)
+    eps["broken_plugin"] = EntryPoint(name="broken_plugin", value="no_such_package.mod:FILTER", group=registry.ENTRY_POINT_GROUP)
     monkeypatch.setattr(registry, "_entry_points", eps)
 
 

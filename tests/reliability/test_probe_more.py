@@ -13,8 +13,10 @@ from toolkit.app.cli import main
 from toolkit.io import write_mesh
 
 READ = 'schema = 1\n[[node]]\nid = "scan"\ntype = "read"\nparams = { path = "a.ply" }\n'
-GRAPH = READ + ('[[node]]\nid = "split"\ntype = "symmetry_split"\ninputs = ["scan"]\n'
-                '[[node]]\nid = "save"\ntype = "write"\ninputs = ["split"]\nparams = { path = "out.ply" }\n')
+GRAPH = READ + (
+    '[[node]]\nid = "split"\ntype = "symmetry_split"\ninputs = ["scan"]\n'
+    '[[node]]\nid = "save"\ntype = "write"\ninputs = ["split"]\nparams = { path = "out.ply" }\n'
+)
 KEY = "ab" + "0" * 62
 
 
@@ -29,17 +31,23 @@ def work(tmp_path, monkeypatch):
     return tmp_path
 
 
-@pytest.mark.parametrize("args, phrase", [
-    (["report", "a.ply", "--sphere", "s.ply", "-o", "r", "--cache", "r", "--no-geometry-image"],
-     "--cache r: is the output"),
-    (["report", "a.ply", "--sphere", "s.ply", "-o", "r", "--cache", "r/c", "--no-geometry-image"],
-     "--cache r/c: is the output"),
-    (["report", "a.ply", "--sphere", "s.ply", "-o", "r", "--cache", "note.txt", "--no-geometry-image"],
-     "note.txt: is a file, not a folder"),
-    (["run", "g.toml", "--cache", "g.toml"], "g.toml: is a file, not a folder"),
-    (["run", "g.toml", "--cache", "out.ply"], "--cache out.ply: is the output"),
-    (["run", "g.toml", "--cache", "r.json", "--report", "r.json"], "--cache r.json: is the output"),
-])
+@pytest.mark.parametrize(
+    "args, phrase",
+    [
+        (["report", "a.ply", "--sphere", "s.ply", "-o", "r", "--cache", "r", "--no-geometry-image"], "--cache r: is the output"),
+        (
+            ["report", "a.ply", "--sphere", "s.ply", "-o", "r", "--cache", "r/c", "--no-geometry-image"],
+            "--cache r/c: is the output",
+        ),
+        (
+            ["report", "a.ply", "--sphere", "s.ply", "-o", "r", "--cache", "note.txt", "--no-geometry-image"],
+            "note.txt: is a file, not a folder",
+        ),
+        (["run", "g.toml", "--cache", "g.toml"], "g.toml: is a file, not a folder"),
+        (["run", "g.toml", "--cache", "out.ply"], "--cache out.ply: is the output"),
+        (["run", "g.toml", "--cache", "r.json", "--report", "r.json"], "--cache r.json: is the output"),
+    ],
+)
 def test_a_cache_folder_that_is_a_file_or_lies_in_an_output_is_refused_before_the_work(work, capsys, args, phrase):
     before = snapshot(work)
     assert main(args + ["-q"]) == 1
@@ -132,12 +140,19 @@ def _interrupting_finder(name):
     return Finder
 
 
-@pytest.mark.parametrize("module, load", [
-    ("open3d", lambda: __import__("toolkit.open3d_support", fromlist=["o3d"]).o3d()),
-    ("pymeshlab", lambda: __import__("toolkit.io.meshlab", fromlist=["_pymeshlab"])._pymeshlab()),
-    ("xatlas", lambda: __import__("remesh.output", fromlist=["wedge_uv_atlas"]).wedge_uv_atlas(
-        shapes.icosphere(0).vertices, shapes.icosphere(0).faces)),
-])
+@pytest.mark.parametrize(
+    "module, load",
+    [
+        ("open3d", lambda: __import__("toolkit.open3d_support", fromlist=["o3d"]).o3d()),
+        ("pymeshlab", lambda: __import__("toolkit.io.meshlab", fromlist=["_pymeshlab"])._pymeshlab()),
+        (
+            "xatlas",
+            lambda: __import__("remesh.output", fromlist=["wedge_uv_atlas"]).wedge_uv_atlas(
+                shapes.icosphere(0).vertices, shapes.icosphere(0).faces
+            ),
+        ),
+    ],
+)
 def test_an_interrupt_during_a_native_import_is_an_interrupt_not_a_missing_dependency(monkeypatch, module, load):
     from toolkit.open3d_support import o3d
 
@@ -206,10 +221,13 @@ def test_python_arrays_that_would_be_silently_cast_or_allocate_past_the_budget_a
         symsphere.mesh_from_image(huge)
 
 
-@pytest.mark.parametrize("args", [
-    ["param", "a.ply", "-o", "b.ply", "--report", ".b.ply.symsphere-lock", "--force"],
-    ["report", "a.ply", "--sphere", "s.ply", "-o", "r.symsphere-lock", "--no-geometry-image"],
-])
+@pytest.mark.parametrize(
+    "args",
+    [
+        ["param", "a.ply", "-o", "b.ply", "--report", ".b.ply.symsphere-lock", "--force"],
+        ["report", "a.ply", "--sphere", "s.ply", "-o", "r.symsphere-lock", "--no-geometry-image"],
+    ],
+)
 def test_an_output_named_like_a_lock_is_refused_since_releasing_the_lock_would_delete_it(work, capsys, args):
     before = snapshot(work)
     assert main(args + ["-q"]) == 1

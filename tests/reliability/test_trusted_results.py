@@ -46,7 +46,7 @@ def _pole_up(level=3):
     axis = np.cross(a, z)
     s, c = np.linalg.norm(axis), float(a @ z)
     k = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
-    rot = np.eye(3) + k + k @ k * ((1 - c) / s ** 2)
+    rot = np.eye(3) + k + k @ k * ((1 - c) / s**2)
     return Mesh(v @ rot.T, m.faces)
 
 
@@ -70,12 +70,15 @@ def double_cover(tmp_path):
     return tmp_path
 
 
-@pytest.mark.parametrize("argv", [
-    ["remesh", "ball.ply", "--sphere", "twice.ply", "--level", "2", "-o", "r.ply"],
-    ["gim", "ball.ply", "--sphere", "twice.ply", "--size", "17", "-o", "g.exr"],
-    ["render", "ball.ply", "--sphere", "twice.ply", "--kind", "area", "-o", "p.png"],
-    ["report", "ball.ply", "--sphere", "twice.ply", "-o", "rep"],
-])
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["remesh", "ball.ply", "--sphere", "twice.ply", "--level", "2", "-o", "r.ply"],
+        ["gim", "ball.ply", "--sphere", "twice.ply", "--size", "17", "-o", "g.exr"],
+        ["render", "ball.ply", "--sphere", "twice.ply", "--kind", "area", "-o", "p.png"],
+        ["report", "ball.ply", "--sphere", "twice.ply", "-o", "rep"],
+    ],
+)
 def test_a_sphere_that_covers_twice_is_refused(double_cover, capsys, monkeypatch, argv):
     monkeypatch.chdir(double_cover)
     before = _snapshot(double_cover)
@@ -100,8 +103,10 @@ def _tetra_plus(extra):
 AGREE = {
     # name: (mesh, phrase both commands name)
     "vertex_in_no_face": (lambda: _tetra_plus([[5.0, 5.0, 5.0]]), "1 of 5 vertices belong to no face (first 4)"),
-    "scale_beyond_float64": (lambda: Mesh(shapes.icosphere(2).vertices * 1e60, shapes.icosphere(2).faces),
-                             "bounding-box diagonal = 3.46e+60: must be within"),
+    "scale_beyond_float64": (
+        lambda: Mesh(shapes.icosphere(2).vertices * 1e60, shapes.icosphere(2).faces),
+        "bounding-box diagonal = 3.46e+60: must be within",
+    ),
     "inward": (lambda: Mesh(shapes.icosphere(1).vertices, shapes.icosphere(1).faces[:, ::-1]), "faces point inward"),
 }
 
@@ -130,15 +135,21 @@ def _meshlab_session(mesh, steps):
     return np.asarray(m.vertex_matrix()), np.asarray(m.face_matrix())
 
 
-@pytest.mark.parametrize("steps", [
-    [("compute_selection_by_condition_per_face", {"condselect": "(x0 > 0) && (x1 > 0) && (x2 > 0)"}),
-     ("meshing_remove_selected_faces", {})],
-    [("compute_selection_by_condition_per_vertex", {"condselect": "z > 0.5"}),
-     ("meshing_remove_selected_vertices", {})],
-    [("compute_selection_by_condition_per_face", {"condselect": "y0 > 0.3"}),
-     ("compute_selection_by_condition_per_vertex", {"condselect": "x > 0"}),
-     ("meshing_remove_selected_vertices", {})],
-])
+@pytest.mark.parametrize(
+    "steps",
+    [
+        [
+            ("compute_selection_by_condition_per_face", {"condselect": "(x0 > 0) && (x1 > 0) && (x2 > 0)"}),
+            ("meshing_remove_selected_faces", {}),
+        ],
+        [("compute_selection_by_condition_per_vertex", {"condselect": "z > 0.5"}), ("meshing_remove_selected_vertices", {})],
+        [
+            ("compute_selection_by_condition_per_face", {"condselect": "y0 > 0.3"}),
+            ("compute_selection_by_condition_per_vertex", {"condselect": "x > 0"}),
+            ("meshing_remove_selected_vertices", {}),
+        ],
+    ],
+)
 def test_a_meshlab_selection_reaches_the_next_meshlab_node(tmp_path, steps):
     pytest.importorskip("pymeshlab")
     from toolkit.graph import Graph
@@ -156,9 +167,11 @@ def test_a_meshlab_selection_reaches_the_next_meshlab_node(tmp_path, steps):
 
 
 # ------------------------------------------------------------- cache entries
-PARAM_GRAPH = ('schema = 1\n[[node]]\nid = "scan"\ntype = "read"\nparams = { path = "e.ply" }\n'
-               '[[node]]\nid = "param"\ntype = "spherical_parameterize"\ninputs = ["scan"]\n'
-               '[[node]]\nid = "save"\ntype = "write"\ninputs = ["param"]\nparams = { path = "s.ply" }\n')
+PARAM_GRAPH = (
+    'schema = 1\n[[node]]\nid = "scan"\ntype = "read"\nparams = { path = "e.ply" }\n'
+    '[[node]]\nid = "param"\ntype = "spherical_parameterize"\ninputs = ["scan"]\n'
+    '[[node]]\nid = "save"\ntype = "write"\ninputs = ["param"]\nparams = { path = "s.ply" }\n'
+)
 
 
 @pytest.fixture()
@@ -291,8 +304,7 @@ def test_an_intact_entry_is_used_without_a_warning(cached):
     work, good = cached
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        assert main(["run", str(work / "g.toml"), "--cache", str(work / "cache"), "-q",
-                     "--report", str(work / "r.json")]) == 0
+        assert main(["run", str(work / "g.toml"), "--cache", str(work / "cache"), "-q", "--report", str(work / "r.json")]) == 0
     import json
 
     assert json.loads((work / "r.json").read_text())["nodes"]["param"]["cached"] is True
@@ -350,8 +362,7 @@ def test_an_npy_header_declaring_more_than_its_member_holds_is_refused(cached):
         for name, arr in arrays.items():
             member = io.BytesIO()
             if name == "a0":  # a header of 24 GB before 8 bytes of data: numpy would allocate the header's shape
-                np.lib.format.write_array_header_1_0(
-                    member, {"descr": "<f8", "fortran_order": False, "shape": (10 ** 9, 3)})
+                np.lib.format.write_array_header_1_0(member, {"descr": "<f8", "fortran_order": False, "shape": (10**9, 3)})
                 member.write(b"\0" * 8)
             else:
                 np.lib.format.write_array(member, arr)
@@ -362,9 +373,11 @@ def test_an_npy_header_declaring_more_than_its_member_holds_is_refused(cached):
         assert main(["run", str(work / "g.toml"), "--cache", str(work / "cache"), "-q"]) == 0
 
 
-REMESH_GRAPH = ('schema = 1\n[[node]]\nid = "scan"\ntype = "read"\nparams = { path = "e.ply" }\n'
-                '[[node]]\nid = "remeshed"\ntype = "remesh_uniform"\ninputs = ["scan"]\nparams = { level = 2 }\n'
-                '[[node]]\nid = "save"\ntype = "write"\ninputs = ["remeshed"]\nparams = { path = "r.ply" }\n')
+REMESH_GRAPH = (
+    'schema = 1\n[[node]]\nid = "scan"\ntype = "read"\nparams = { path = "e.ply" }\n'
+    '[[node]]\nid = "remeshed"\ntype = "remesh_uniform"\ninputs = ["scan"]\nparams = { level = 2 }\n'
+    '[[node]]\nid = "save"\ntype = "write"\ninputs = ["remeshed"]\nparams = { path = "r.ply" }\n'
+)
 
 
 def _dropped_face(arrays, names):
@@ -376,10 +389,13 @@ def _sphere_of_a_rotated_copy(arrays, names):
     arrays[names["sphere"]] = s[:, [1, 2, 0]] * [1.0, 1.0, -1.0]  # a reflection: every face flips
 
 
-@pytest.mark.parametrize("change, why", [
-    (_dropped_face, "solid angles add up to 0.996"),
-    (_sphere_of_a_rotated_copy, "320 of 320 faces flipped on the sphere"),
-])
+@pytest.mark.parametrize(
+    "change, why",
+    [
+        (_dropped_face, "solid angles add up to 0.996"),
+        (_sphere_of_a_rotated_copy, "320 of 320 faces flipped on the sphere"),
+    ],
+)
 def test_a_forged_remesh_entry_is_ignored(tmp_path, change, why):
     import warnings
 
@@ -420,8 +436,23 @@ def test_the_adaptive_remesh_reports_an_error_no_dense_measurement_exceeds(tmp_p
 
     spot = Path(__file__).resolve().parents[2] / "examples" / "spot.obj"
     assert main(["param", str(spot), "-o", str(tmp_path / "s.ply")]) == 0
-    assert main(["remesh", str(spot), "--sphere", str(tmp_path / "s.ply"), "--error", pct,
-                 "-o", str(tmp_path / "r.ply"), "--report", str(tmp_path / "r.json")]) == 0
+    assert (
+        main(
+            [
+                "remesh",
+                str(spot),
+                "--sphere",
+                str(tmp_path / "s.ply"),
+                "--error",
+                pct,
+                "-o",
+                str(tmp_path / "r.ply"),
+                "--report",
+                str(tmp_path / "r.json"),
+            ]
+        )
+        == 0
+    )
     rep = json.loads((tmp_path / "r.json").read_text())["remesh"]
     src, out = read_mesh(spot), read_mesh(tmp_path / "r.ply")
     dense = max(_dense_max(src, out, 6), _dense_max(out, src, 6))
@@ -439,7 +470,8 @@ def test_a_forged_repair_entry_is_ignored(tmp_path):
     (tmp_path / "g.toml").write_text(
         'schema = 1\n[[node]]\nid = "scan"\ntype = "read"\nparams = { path = "e.ply" }\n'
         '[[node]]\nid = "fixed"\ntype = "mesh_repair"\ninputs = ["scan"]\n'
-        '[[node]]\nid = "save"\ntype = "write"\ninputs = ["fixed"]\nparams = { path = "r.ply" }\n')
+        '[[node]]\nid = "save"\ntype = "write"\ninputs = ["fixed"]\nparams = { path = "r.ply" }\n'
+    )
     argv = ["run", str(tmp_path / "g.toml"), "--cache", str(tmp_path / "cache"), "-q", "--force"]
     assert main(argv) == 0
     good = read_mesh(tmp_path / "r.ply")
@@ -455,8 +487,23 @@ def test_the_geometry_image_size_is_chosen_by_an_error_no_dense_measurement_exce
 
     spot = Path(__file__).resolve().parents[2] / "examples" / "spot.obj"
     assert main(["param", str(spot), "-o", str(tmp_path / "s.ply")]) == 0
-    assert main(["gim", str(spot), "--sphere", str(tmp_path / "s.ply"), "--error", "0.5%",
-                 "-o", str(tmp_path / "g.exr"), "--report", str(tmp_path / "g.json")]) == 0
+    assert (
+        main(
+            [
+                "gim",
+                str(spot),
+                "--sphere",
+                str(tmp_path / "s.ply"),
+                "--error",
+                "0.5%",
+                "-o",
+                str(tmp_path / "g.exr"),
+                "--report",
+                str(tmp_path / "g.json"),
+            ]
+        )
+        == 0
+    )
     assert main(["gim-mesh", str(tmp_path / "g.exr"), "-o", str(tmp_path / "m.ply")]) == 0
     rep = json.loads((tmp_path / "g.json").read_text())["geometry_image"]
     src, rebuilt = read_mesh(spot), read_mesh(tmp_path / "m.ply")
@@ -472,8 +519,10 @@ def test_inputs_that_differ_only_in_metadata_do_not_share_a_cache_entry(tmp_path
 
     spec = registry.get("symmetry_split")
     e = shapes.ellipsoid((1.0, 0.7, 0.5), 3).replace(vertex_attrs={})
-    planes = [e.with_attrs(meta={"symmetry_plane": {"point": [0.0, 0.0, 0.0], "normal": n, "asymmetry": 0.0}})
-              for n in ([1.0, 0.0, 0.0], [0.0, 0.0, 1.0])]
+    planes = [
+        e.with_attrs(meta={"symmetry_plane": {"point": [0.0, 0.0, 0.0], "normal": n, "asymmetry": 0.0}})
+        for n in ([1.0, 0.0, 0.0], [0.0, 0.0, 1.0])
+    ]
     fresh = [run_filter(spec, [m], {})[0] for m in planes]
     assert not np.array_equal(fresh[0].vertex_attrs["seam"], fresh[1].vertex_attrs["seam"])  # the premise
     for folder in (None, str(tmp_path / "cache")):
@@ -488,10 +537,17 @@ def test_a_remesh_entry_claiming_a_smaller_error_is_ignored(tmp_path):
     from toolkit.cache import CacheWarning
 
     write_mesh(shapes.ellipsoid((1.0, 0.7, 0.5), 2), str(tmp_path / "e.ply"))
-    (tmp_path / "g.toml").write_text(REMESH_GRAPH.replace("params = { level = 2 }",
-                                                          "params = { level = 2, measure = true }"))
-    argv = ["run", str(tmp_path / "g.toml"), "--cache", str(tmp_path / "cache"), "-q", "--force",
-            "--report", str(tmp_path / "r.json")]
+    (tmp_path / "g.toml").write_text(REMESH_GRAPH.replace("params = { level = 2 }", "params = { level = 2, measure = true }"))
+    argv = [
+        "run",
+        str(tmp_path / "g.toml"),
+        "--cache",
+        str(tmp_path / "cache"),
+        "-q",
+        "--force",
+        "--report",
+        str(tmp_path / "r.json"),
+    ]
     assert main(argv) == 0
     import json
 
@@ -510,10 +566,21 @@ def test_an_intact_adaptive_remesh_entry_passes_its_checks(tmp_path):
     import warnings
 
     write_mesh(shapes.ellipsoid((1.0, 0.7, 0.5), 3), str(tmp_path / "e.ply"))
-    (tmp_path / "g.toml").write_text(REMESH_GRAPH.replace('type = "remesh_uniform"', 'type = "remesh_adaptive"')
-                                     .replace("params = { level = 2 }", 'params = { error = "0.5%" }'))
-    argv = ["run", str(tmp_path / "g.toml"), "--cache", str(tmp_path / "cache"), "-q", "--force",
-            "--report", str(tmp_path / "r.json")]
+    (tmp_path / "g.toml").write_text(
+        REMESH_GRAPH.replace('type = "remesh_uniform"', 'type = "remesh_adaptive"').replace(
+            "params = { level = 2 }", 'params = { error = "0.5%" }'
+        )
+    )
+    argv = [
+        "run",
+        str(tmp_path / "g.toml"),
+        "--cache",
+        str(tmp_path / "cache"),
+        "-q",
+        "--force",
+        "--report",
+        str(tmp_path / "r.json"),
+    ]
     assert main(argv) == 0
     with warnings.catch_warnings():
         warnings.simplefilter("error")

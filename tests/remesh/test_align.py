@@ -14,7 +14,7 @@ def star_shape(level=3):
     s = shapes.icosphere(level)
     S = s.vertices / np.linalg.norm(s.vertices, axis=1, keepdims=True)
     x, y, z = S.T
-    r = 1.0 + 0.35 * x + 0.2 * y ** 2 - 0.15 * z ** 3 + 0.1 * x * y
+    r = 1.0 + 0.35 * x + 0.2 * y**2 - 0.15 * z**3 + 0.1 * x * y
     return S * r[:, None], s.faces, S
 
 

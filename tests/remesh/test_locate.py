@@ -86,8 +86,9 @@ def test_transfer_of_vector_and_scalar_attributes(ell):
     b = np.array([[1.0, 0, 0], [0.2, 0.3, 0.5], [0, 0, 1.0]])
     vals = np.arange(ell.n_vertices, dtype=float)
     got = transfer(vals, F, fi, b)
-    np.testing.assert_allclose(got, [vals[F[0, 0]], 0.2 * vals[F[1, 0]] + 0.3 * vals[F[1, 1]] + 0.5 * vals[F[1, 2]],
-                                     vals[F[2, 2]]])
+    np.testing.assert_allclose(
+        got, [vals[F[0, 0]], 0.2 * vals[F[1, 0]] + 0.3 * vals[F[1, 1]] + 0.5 * vals[F[1, 2]], vals[F[2, 2]]]
+    )
     assert transfer(ell.vertices, F, fi, b).shape == (3, 3)
 
 
@@ -109,7 +110,7 @@ def test_a_hint_gives_the_ray_cast_answer(ell):
     rng = np.random.default_rng(3)
     p = _unit(rng, 5000)
     fi, b = loc.locate(p)
-    moved = p + 1e-3 * rng.normal(size=p.shape)            # the hint is where they were
+    moved = p + 1e-3 * rng.normal(size=p.shape)  # the hint is where they were
     want = loc.locate(moved)
     got = loc.locate(moved, hint=fi)
     np.testing.assert_array_equal(got[0], want[0])

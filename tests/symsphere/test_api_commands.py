@@ -92,7 +92,7 @@ def test_gim_and_gim_mesh_match_the_cli(work, spot_map, cli_sphere):
     cli("gim-mesh", work / "cli.exr", "-o", work / "gim_mesh.ply")
     rebuilt = read_mesh(str(work / "gim_mesh.ply"))
     same_mesh(symsphere.mesh_from_image(work / "cli.exr"), rebuilt)
-    assert rebuilt.n_vertices == 64 ** 2 + 2 and symsphere.check(rebuilt)["ok"]
+    assert rebuilt.n_vertices == 64**2 + 2 and symsphere.check(rebuilt)["ok"]
     V, F = symsphere.mesh_from_image(g.image, kind="arrays")  # a bare array: P and N channels first
     assert np.array_equal(V, rebuilt.vertices) and np.array_equal(F, rebuilt.faces)
 
@@ -133,8 +133,9 @@ def test_repair_welds_a_soup_as_the_cli_does(tmp_path):
 def test_render_draws_the_cli_picture(work, spot_map, cli_sphere):
     args = ("--kind", "chessboard", "--width", 96, "--height", 72, "--backend", "software")
     cli("render", SPOT, "--sphere", cli_sphere, "-o", work / "cli_chess.png", *args)
-    info = symsphere.render(SPOT, work / "api_chess.png", sphere=cli_sphere, kind="chessboard", width=96, height=72,
-                            backend="software")
+    info = symsphere.render(
+        SPOT, work / "api_chess.png", sphere=cli_sphere, kind="chessboard", width=96, height=72, backend="software"
+    )
     assert info["width"] == 96
     assert np.array_equal(read_png(str(work / "cli_chess.png")), read_png(str(work / "api_chess.png")))
     symsphere.render(spot_map, work / "map_chess.png", kind="chessboard", width=96, height=72, backend="software")
@@ -165,8 +166,9 @@ def test_report_matches_the_cli(small, tmp_path):
     for name in ("ell_sphere.ply", "ell_remesh2.ply"):
         assert (tmp_path / "cli" / name).read_bytes() == (tmp_path / "api" / name).read_bytes()
     m = read_mesh(str(small))
-    memory = symsphere.report((m.vertices, m.faces), tmp_path / "mem", name="ell", remesh_level=2,
-                              geometry_image=False, width=64, height=48)
+    memory = symsphere.report(
+        (m.vertices, m.faces), tmp_path / "mem", name="ell", remesh_level=2, geometry_image=False, width=64, height=48
+    )
     same_mesh(read_mesh(os.path.join(memory["folder"], "ell_remesh2.ply")), read_mesh(str(tmp_path / "cli" / "ell_remesh2.ply")))
     s = symsphere.parameterize(small, balance=0.6)
     mapped = symsphere.report(s, tmp_path / "map", remesh_level=1, geometry_image=False, width=64, height=48)
@@ -231,12 +233,10 @@ def test_docs_match_the_cli(tmp_path):
 def test_view_screenshot_matches_the_cli(small, tmp_path):
     m = read_mesh(str(small))
     sphere = tmp_path / "s.ply"
-    write_mesh(m.with_attrs(vertex={"sphere": np.asarray(m.vertices) / np.linalg.norm(m.vertices, axis=1)[:, None]}),
-               str(sphere))
+    write_mesh(m.with_attrs(vertex={"sphere": np.asarray(m.vertices) / np.linalg.norm(m.vertices, axis=1)[:, None]}), str(sphere))
     args = ("--width", 480, "--height", 160, "--backend", "pictures", "--show", "area")
     cli("view", small, "--sphere", sphere, "--screenshot", tmp_path / "cli.png", *args)
-    info = symsphere.view(small, sphere, screenshot=tmp_path / "api.png", width=480, height=160, backend="pictures",
-                          show="area")
+    info = symsphere.view(small, sphere, screenshot=tmp_path / "api.png", width=480, height=160, backend="pictures", show="area")
     assert info["structures"] == ["model", "sphere"]
     assert np.array_equal(read_png(str(tmp_path / "cli.png")), read_png(str(tmp_path / "api.png")))
     with pytest.raises(MeshValidationError, match=r"^mesh: input 'mesh': not genus 0"):
@@ -245,13 +245,18 @@ def test_view_screenshot_matches_the_cli(small, tmp_path):
     assert not (tmp_path / "t.png").exists()
 
 
-@pytest.mark.parametrize("argv, call", [
-    (["gim", "{m}", "--error", "0.01%", "--max-size", "9", "-q"],
-     lambda m: symsphere.geometry_image(m, error="0.01%", max_size=9)),  # the retry at balance 0.6 too
-    (["remesh", "{m}", "--error", "0.01%", "--max-level", "2"], lambda m: symsphere.remesh(m, error="0.01%", max_level=2)),
-    (["param", "{m}", "--balance", "1.5"], lambda m: symsphere.parameterize(m, balance=1.5)),
-    (["remesh", "{m}", "--level", "99"], lambda m: symsphere.remesh(m, level=99)),
-])
+@pytest.mark.parametrize(
+    "argv, call",
+    [
+        (
+            ["gim", "{m}", "--error", "0.01%", "--max-size", "9", "-q"],
+            lambda m: symsphere.geometry_image(m, error="0.01%", max_size=9),
+        ),  # the retry at balance 0.6 too
+        (["remesh", "{m}", "--error", "0.01%", "--max-level", "2"], lambda m: symsphere.remesh(m, error="0.01%", max_level=2)),
+        (["param", "{m}", "--balance", "1.5"], lambda m: symsphere.parameterize(m, balance=1.5)),
+        (["remesh", "{m}", "--level", "99"], lambda m: symsphere.remesh(m, level=99)),
+    ],
+)
 def test_failures_raise_the_cli_line(small, tmp_path, capsys, argv, call):
     out = tmp_path / ("o.exr" if argv[0] == "gim" else "o.ply")
     assert main([a.format(m=small) for a in argv] + ["-o", str(out)]) in (1, 2)

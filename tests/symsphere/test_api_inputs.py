@@ -79,8 +79,14 @@ def _faces_of(result, kind):
     return m.vertex_matrix(), m.face_matrix()
 
 
-KINDS = {"arrays": "tuple", "trimesh": "Trimesh", "open3d": "TriangleMesh", "open3d.t": "TriangleMesh",
-         "pymeshlab": "Mesh", "pymeshlab.MeshSet": "MeshSet"}
+KINDS = {
+    "arrays": "tuple",
+    "trimesh": "Trimesh",
+    "open3d": "TriangleMesh",
+    "open3d.t": "TriangleMesh",
+    "pymeshlab": "Mesh",
+    "pymeshlab.MeshSet": "MeshSet",
+}
 
 
 @pytest.mark.parametrize("kind", list(KINDS))
@@ -101,9 +107,11 @@ def test_every_kind_maps_in_its_vertex_order_without_flips(kind, spot, reference
 
 def test_the_issue_one_liner_prints_trimesh_5120_0():
     pytest.importorskip("trimesh")
-    code = ("import symsphere, trimesh; m = trimesh.load('examples/spot.obj', process=False, maintain_order=True); "
-            "s = symsphere.parameterize(m); r = s.remesh(level=4); "
-            "print(type(r).__name__, r.faces.shape, s.measures['flips'])")
+    code = (
+        "import symsphere, trimesh; m = trimesh.load('examples/spot.obj', process=False, maintain_order=True); "
+        "s = symsphere.parameterize(m); r = s.remesh(level=4); "
+        "print(type(r).__name__, r.faces.shape, s.measures['flips'])"
+    )
     env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(REPO), os.environ.get("PYTHONPATH", "")]))
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=REPO, env=env, timeout=300)
     assert proc.returncode == 0, proc.stderr

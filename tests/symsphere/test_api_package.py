@@ -16,13 +16,16 @@ REPO = Path(__file__).resolve().parents[2]
 
 def _python(code, cwd=REPO, *args):
     env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(REPO), os.environ.get("PYTHONPATH", "")]))
-    return subprocess.run([sys.executable, *(["-c", code] if code else []), *args], capture_output=True, text=True,
-                          cwd=cwd, env=env, timeout=300)
+    return subprocess.run(
+        [sys.executable, *(["-c", code] if code else []), *args], capture_output=True, text=True, cwd=cwd, env=env, timeout=300
+    )
 
 
 def test_import_loads_no_numpy_and_no_toolkit():
-    proc = _python("import sys, symsphere; print(sorted(m for m in sys.modules if m.split('.')[0] in "
-                   "('numpy', 'toolkit', 'filters', 'remesh', 'geometryimage', 'open3d', 'pymeshlab', 'trimesh')))")
+    proc = _python(
+        "import sys, symsphere; print(sorted(m for m in sys.modules if m.split('.')[0] in "
+        "('numpy', 'toolkit', 'filters', 'remesh', 'geometryimage', 'open3d', 'pymeshlab', 'trimesh')))"
+    )
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.strip() == "[]"
 
@@ -34,8 +37,21 @@ def test_public_names_resolve_and_unknown_ones_fail():
     assert symsphere.MeshValidationError.__module__ == "toolkit.errors"
     with pytest.raises(AttributeError, match="no attribute 'parametrize'"):
         symsphere.parametrize  # noqa: B018
-    for name in ("parameterize", "remesh", "geometry_image", "check", "repair", "render", "compare", "report",
-                 "view", "run", "batch", "filters", "mesh_from_image"):
+    for name in (
+        "parameterize",
+        "remesh",
+        "geometry_image",
+        "check",
+        "repair",
+        "render",
+        "compare",
+        "report",
+        "view",
+        "run",
+        "batch",
+        "filters",
+        "mesh_from_image",
+    ):
         doc = getattr(symsphere, name).__doc__
         assert "Examples" in doc and "Returns" in doc, name
 
@@ -58,5 +74,4 @@ def test_quickstart_runs(tmp_path):
     assert "0 flips" in proc.stdout and "remesh: " in proc.stdout and "with 5120 faces" in proc.stdout
     sphere = read_mesh(str(out / "spot_sphere.ply"))
     assert np.allclose(np.linalg.norm(sphere.vertices, axis=1), 1.0)
-    assert sorted(p.name for p in out.iterdir()) == ["chess.png", "spot_gim.exr", "spot_normals.png",
-                                                      "spot_sphere.ply"]
+    assert sorted(p.name for p in out.iterdir()) == ["chess.png", "spot_gim.exr", "spot_normals.png", "spot_sphere.ply"]

@@ -24,20 +24,32 @@ def _mesh() -> Mesh:
     image = np.arange(2 * 2 * 3, dtype=np.float32).reshape(2, 2, 3)
     image.setflags(write=False)
     return Mesh(
-        s.vertices, s.faces,
-        vertex_attrs={"sphere": s.vertices / np.linalg.norm(s.vertices, axis=1, keepdims=True),
-                      "seam": np.arange(n) % 3 == 0, "half": (np.arange(n) % 2).astype(np.int8)},
+        s.vertices,
+        s.faces,
+        vertex_attrs={
+            "sphere": s.vertices / np.linalg.norm(s.vertices, axis=1, keepdims=True),
+            "seam": np.arange(n) % 3 == 0,
+            "half": (np.arange(n) % 2).astype(np.int8),
+        },
         face_attrs={"half": (np.arange(m) % 2).astype(np.int8)},
-        meta={"source": "ball.ply", "seam_loop": [0, 5, 7], "symmetry_plane": {"normal": (0.0, 0.0, 1.0)},
-              "geometry_image": {"array": image, "channels": ["x", "y", "z"], "scale": np.float32(0.5)},
-              "odd_keys": {1: "int key", "__cache__": "a key that looks like a tag"}},
+        meta={
+            "source": "ball.ply",
+            "seam_loop": [0, 5, 7],
+            "symmetry_plane": {"normal": (0.0, 0.0, 1.0)},
+            "geometry_image": {"array": image, "channels": ["x", "y", "z"], "scale": np.float32(0.5)},
+            "odd_keys": {1: "int key", "__cache__": "a key that looks like a tag"},
+        },
     )
 
 
-
 def _value():
-    report = {"seconds": 0.25, "params": {"step": Pct(0.2), "iterations": 20}, "resolved": {"step": 0.0041},
-              "energy": [np.float64(1.5), float("nan"), -0.0], "flags": np.array([True, False])}
+    report = {
+        "seconds": 0.25,
+        "params": {"step": Pct(0.2), "iterations": 20},
+        "resolved": {"step": 0.0041},
+        "energy": [np.float64(1.5), float("nan"), -0.0],
+        "flags": np.array([True, False]),
+    }
     return _mesh(), report
 
 
@@ -219,14 +231,18 @@ def test_cli_run_hits_cache_on_second_run(tmp_path, capsys):
     write_mesh(shapes.icosphere(2), tmp_path / "ball.ply")
     (tmp_path / "g.toml").write_text(
         '[[node]]\nid = "scan"\ntype = "read"\nparams = { path = "ball.ply" }\n'
-        '[[node]]\nid = "fixed"\ntype = "mesh_repair"\ninputs = ["scan"]\nparams = { max_hole_edges = 5 }\n')
+        '[[node]]\nid = "fixed"\ntype = "mesh_repair"\ninputs = ["scan"]\nparams = { max_hole_edges = 5 }\n'
+    )
     runs = []
     for name in ("r1.json", "r2.json"):
-        assert main(["run", str(tmp_path / "g.toml"), "--cache", str(tmp_path / "cache"), "-q",
-                     "--report", str(tmp_path / name)]) == 0
+        assert (
+            main(["run", str(tmp_path / "g.toml"), "--cache", str(tmp_path / "cache"), "-q", "--report", str(tmp_path / name)])
+            == 0
+        )
         runs.append(json.loads((tmp_path / name).read_text())["nodes"]["fixed"])
     first, second = runs
     assert not first.get("cached") and second["cached"] is True
-    assert {k: v for k, v in first.items() if k not in ("cached", "seconds")} == \
-        {k: v for k, v in second.items() if k not in ("cached", "seconds")}
+    assert {k: v for k, v in first.items() if k not in ("cached", "seconds")} == {
+        k: v for k, v in second.items() if k not in ("cached", "seconds")
+    }
     assert len(list((tmp_path / "cache").rglob("entry.json"))) == 1

@@ -68,9 +68,12 @@ def test_central_projection_is_checked_not_assumed():
 
 @pytest.mark.parametrize("name", ["tetrahedron", "icosphere", "c_prism", "stacked"])
 def test_convex_realization_is_convex_with_the_same_faces(name):
-    V, F = {"tetrahedron": lambda: (TET, TET_F), "icosphere": lambda: (shapes.icosphere(2).vertices,
-                                                                          shapes.icosphere(2).faces),
-            "c_prism": c_prism, "stacked": lambda: stacked(np.random.default_rng(3), 40)}[name]()
+    V, F = {
+        "tetrahedron": lambda: (TET, TET_F),
+        "icosphere": lambda: (shapes.icosphere(2).vertices, shapes.icosphere(2).faces),
+        "c_prism": c_prism,
+        "stacked": lambda: stacked(np.random.default_rng(3), 40),
+    }[name]()
     P = convex_realization(F, len(V))
     assert P.shape == (len(V), 3)
     # convex, faces outward: every vertex lies on or behind every face's plane

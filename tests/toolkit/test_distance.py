@@ -49,7 +49,7 @@ def test_sample_surface_counts_and_barycentrics():
     np.testing.assert_allclose(p, np.einsum("kc,kcd->kd", b, m.vertices[m.faces[fi]]))
     np.testing.assert_allclose(p[: m.n_vertices], m.vertices, atol=1e-15)  # every vertex, in order
     mids = 0.5 * (m.vertices[m.edges[:, 0]] + m.vertices[m.edges[:, 1]])
-    got = p[m.n_vertices: m.n_vertices + len(m.edges)]
+    got = p[m.n_vertices : m.n_vertices + len(m.edges)]
     np.testing.assert_allclose(got[np.lexsort(got.T)], mids[np.lexsort(mids.T)], atol=1e-15)
 
 

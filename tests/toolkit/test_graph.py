@@ -75,7 +75,7 @@ def test_unknown_type_and_key(tmp_path):
     with pytest.raises(GraphError, match="unknown top-level key 'nodes'"):
         Graph.loads('[[nodes]]\nid = "a"\n', "g.toml")
     with pytest.raises(GraphError, match="invalid TOML"):
-        Graph.loads('[[node]\n', "g.toml")
+        Graph.loads("[[node]\n", "g.toml")
 
 
 def test_type_and_range_errors(sphere_file):
@@ -120,8 +120,9 @@ def test_python_builder_round_trips_through_toml(tmp_path, sphere_file):
     g2 = Graph.loads(text)
     assert g2.to_toml() == text
     # force is the command line's to give: it is not written to, nor read from, a graph file
-    assert [n.params for n in g2.nodes.values()] == [{k: v for k, v in n.params.items() if k != "force"}
-                                                      for n in g.nodes.values()]
+    assert [n.params for n in g2.nodes.values()] == [
+        {k: v for k, v in n.params.items() if k != "force"} for n in g.nodes.values()
+    ]
     head, sep, tail = text.rpartition("[node.params]\n")
     with pytest.raises(GraphError, match="node #3 'save': force = true: a graph file cannot"):
         Graph.loads(head + sep + "force = true\n" + tail)
@@ -185,9 +186,11 @@ def test_cache_reuses_unchanged_nodes_and_misses_on_change(tmp_path, sphere_file
 def test_declared_validity_rules_fail_in_validate(sphere_file):
     # a size that is not 2^k + 1, a level past the deepest one: rejected before anything runs,
     # naming the node, the filter and the parameter
-    for node_type, param, value, rule in (("geometry_image", "size", 12, "2\\^k \\+ 1"),
-                                          ("geometry_image", "max_size", 100, "2\\^k \\+ 1"),
-                                          ("remesh_uniform", "level", 9, "<= 8")):
+    for node_type, param, value, rule in (
+        ("geometry_image", "size", 12, "2\\^k \\+ 1"),
+        ("geometry_image", "max_size", 100, "2\\^k \\+ 1"),
+        ("remesh_uniform", "level", 9, "<= 8"),
+    ):
         g = Graph()
         g.add("scan", "read", path=str(sphere_file))
         g.add("out", node_type, ["scan"], **{param: value})
@@ -204,8 +207,13 @@ def test_the_engine_keeps_a_filters_own_report_keys():
     from toolkit.filterspec import FilterSpec
     from toolkit.params import Float, Int
 
-    spec = FilterSpec(id="own_params", version=1, category="other", summary="reports its own settings",
-                      params=(Float("weight", default=0.5, min=0.0, max=1.0), Int("rounds", default=2)))
+    spec = FilterSpec(
+        id="own_params",
+        version=1,
+        category="other",
+        summary="reports its own settings",
+        params=(Float("weight", default=0.5, min=0.0, max=1.0), Int("rounds", default=2)),
+    )
 
     @spec.apply
     def _apply(mesh, p, progress):

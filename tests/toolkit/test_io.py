@@ -22,10 +22,15 @@ def test_ply_round_trip_keeps_attributes(tmp_path, binary):
     m = _scrambled()
     n = m.n_vertices
     m = m.with_attrs(
-        vertex={"sphere": m.vertices / np.linalg.norm(m.vertices, axis=1, keepdims=True),
-                "disk_uv": np.random.default_rng(1).random((n, 2)), "seam": np.arange(n) % 3 == 0,
-                "half": (np.arange(n) % 2).astype(np.int8), "color": np.random.default_rng(2).random((n, 3))},
-        face={"half": (np.arange(m.n_faces) % 2).astype(np.int8)})
+        vertex={
+            "sphere": m.vertices / np.linalg.norm(m.vertices, axis=1, keepdims=True),
+            "disk_uv": np.random.default_rng(1).random((n, 2)),
+            "seam": np.arange(n) % 3 == 0,
+            "half": (np.arange(n) % 2).astype(np.int8),
+            "color": np.random.default_rng(2).random((n, 3)),
+        },
+        face={"half": (np.arange(m.n_faces) % 2).astype(np.int8)},
+    )
     path = tmp_path / "m.ply"
     write_mesh(m, path, binary=binary)
     back = read_mesh(path)

@@ -102,7 +102,8 @@ def test_sampling_estimate_is_one_for_the_round_sphere_and_similarity_free():
     R = _rotation()
     moved = 3.7 * s.vertices @ R.T + 1.0
     assert sampling_estimate(moved, s.faces, s.vertices) == pytest.approx(
-        sampling_estimate(s.vertices, s.faces, s.vertices), rel=1e-9)
+        sampling_estimate(s.vertices, s.faces, s.vertices), rel=1e-9
+    )
 
 
 def test_sampling_estimate_grows_when_a_boost_crowds_the_samples():
@@ -112,8 +113,7 @@ def test_sampling_estimate_grows_when_a_boost_crowds_the_samples():
 
     s = icosphere(4)
     base = sampling_estimate(s.vertices, s.faces, s.vertices)
-    boosted = [sampling_estimate(s.vertices, s.faces, mobius_boost(s.vertices, np.array([0.0, 0.0, a])))
-               for a in (0.2, 0.4)]
+    boosted = [sampling_estimate(s.vertices, s.faces, mobius_boost(s.vertices, np.array([0.0, 0.0, a]))) for a in (0.2, 0.4)]
     assert base < boosted[0] < boosted[1]
 
 
@@ -121,6 +121,7 @@ def test_sampling_estimate_matches_an_independent_recomputation():
     e = ellipsoid((2.0, 1.0, 0.5), level=2)
     V, F, S = e.vertices, e.faces, e.vertex_attrs["sphere"]
     from toolkit.triangles import vertex_normals
+
     N = vertex_normals(V, F)
     sq_x, sq_n, area, chord = [], [], [], []
     for f in F:
@@ -131,8 +132,8 @@ def test_sampling_estimate_matches_an_independent_recomputation():
         D = np.array([[(p[1] - p[0]) @ e1, (p[2] - p[0]) @ e1], [(p[1] - p[0]) @ e2, (p[2] - p[0]) @ e2]])
         Jx = np.column_stack([V[f[1]] - V[f[0]], V[f[2]] - V[f[0]]]) @ np.linalg.inv(D)
         Jn = np.column_stack([N[f[1]] - N[f[0]], N[f[2]] - N[f[0]]]) @ np.linalg.inv(D)
-        sq_x.append((Jx ** 2).sum() / 2)
-        sq_n.append((Jn ** 2).sum() / 2)
+        sq_x.append((Jx**2).sum() / 2)
+        sq_n.append((Jn**2).sum() / 2)
         area.append(np.linalg.norm(np.cross(V[f[1]] - V[f[0]], V[f[2]] - V[f[0]])) / 2)
         chord.append(np.linalg.norm(nrm) / 2)
     sq_x, sq_n, area, chord = map(np.array, (sq_x, sq_n, area, chord))

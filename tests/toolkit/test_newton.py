@@ -15,8 +15,10 @@ def test_the_closed_form_derivatives_match_finite_differences():
         for k in range(4):
             d = np.zeros((6, 4))
             d[:, k] = 1e-6
-            fd = (face_energy((M.reshape(-1, 4) + d).reshape(-1, 2, 2), ws, wa, p)
-                  - face_energy((M.reshape(-1, 4) - d).reshape(-1, 2, 2), ws, wa, p)) / 2e-6
+            fd = (
+                face_energy((M.reshape(-1, 4) + d).reshape(-1, 2, 2), ws, wa, p)
+                - face_energy((M.reshape(-1, 4) - d).reshape(-1, 2, 2), ws, wa, p)
+            ) / 2e-6
             assert np.allclose(fd, g[:, k], rtol=1e-5, atol=1e-7)
 
 
@@ -34,8 +36,10 @@ def test_the_closed_form_projected_hessian_is_the_clamped_eigendecomposition():
         for k in range(4):
             d = np.zeros((40, 4))
             d[:, k] = 1e-6
-            fd[:, :, k] = (grad_hess((M.reshape(-1, 4) + d).reshape(-1, 2, 2), ws, wa, p)[0]
-                           - grad_hess((M.reshape(-1, 4) - d).reshape(-1, 2, 2), ws, wa, p)[0]) / 2e-6
+            fd[:, :, k] = (
+                grad_hess((M.reshape(-1, 4) + d).reshape(-1, 2, 2), ws, wa, p)[0]
+                - grad_hess((M.reshape(-1, 4) - d).reshape(-1, 2, 2), ws, wa, p)[0]
+            ) / 2e-6
         lam, Q = np.linalg.eigh(0.5 * (fd + fd.transpose(0, 2, 1)))
         ref = (Q * np.maximum(lam, 0.0)[:, None, :]) @ Q.transpose(0, 2, 1)
         scale = np.abs(ref).max(axis=(1, 2))[:, None, None]

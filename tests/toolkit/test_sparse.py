@@ -73,6 +73,7 @@ def _spy_factor_dtypes(monkeypatch):
     def spy(A, permc_spec=None):
         seen.append(A.dtype)
         return ordered_lu(A, permc_spec)
+
     monkeypatch.setattr(tsparse, "ordered_lu", spy)
     return seen
 

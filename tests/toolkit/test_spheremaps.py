@@ -82,8 +82,7 @@ def test_normal_alignment_recovers_a_known_rotation():
 
 def test_most_regular_face_picks_the_equilateral_one():
     h = np.sqrt(3) / 2
-    V = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [3, 0, 0], [4, 0, 0], [3.5, h, 0],
-                  [6, 0, 0], [9, 0, 0], [7, 0.05, 0]], float)
+    V = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [3, 0, 0], [4, 0, 0], [3.5, h, 0], [6, 0, 0], [9, 0, 0], [7, 0.05, 0]], float)
     F = np.array([[0, 1, 2], [3, 4, 5], [6, 7, 8]])
     assert most_regular_face(V, F) == 1
     assert 0 <= most_regular_face(icosphere(0).vertices, icosphere(0).faces) < 20

@@ -67,7 +67,7 @@ def test_adjacency_incidence_and_rings_of_an_icosahedron():
     indptr, corners = vertex_corner_csr(s.faces, s.n_vertices)
     assert (np.diff(indptr) == 5).all()
     for v in range(s.n_vertices):
-        at = corners[indptr[v]:indptr[v + 1]]
+        at = corners[indptr[v] : indptr[v + 1]]
         assert (s.faces.ravel()[at] == v).all() and (np.diff(at) > 0).all()
     seeds = np.zeros(s.n_vertices, bool)
     seeds[0] = True

@@ -72,7 +72,7 @@ def test_normals_of_a_sphere_point_outward():
 def test_unit_keeps_zero_vectors_zero():
     x = np.array([[3.0, 4.0, 0.0], [0.0, 0.0, 0.0]])
     np.testing.assert_array_equal(unit(x), [[0.6, 0.8, 0.0], [0.0, 0.0, 0.0]])
-    np.testing.assert_allclose(unit(np.array([[1.0, 1.0]]), axis=1), [[2 ** -0.5, 2 ** -0.5]])
+    np.testing.assert_allclose(unit(np.array([[1.0, 1.0]]), axis=1), [[2**-0.5, 2**-0.5]])
 
 
 def test_log_area_min_is_zero_for_a_similar_map():

@@ -79,8 +79,11 @@ def test_require_closed_genus0_raises_one_line():
         require_closed_genus0(shapes.torus(), "n")
 
 
-@pytest.mark.parametrize("mesh", [shapes.icosphere(2), shapes.torus(), shapes.open_disc(), shapes.two_tetrahedra()],
-                         ids=["sphere", "torus", "disc", "tetras"])
+@pytest.mark.parametrize(
+    "mesh",
+    [shapes.icosphere(2), shapes.torus(), shapes.open_disc(), shapes.two_tetrahedra()],
+    ids=["sphere", "torus", "disc", "tetras"],
+)
 def test_agrees_with_open3d(mesh):
     o = open3d_topology(mesh)
     t = topology(mesh)

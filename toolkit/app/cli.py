@@ -34,15 +34,19 @@ __all__ = ["main", "build_parser", "command_modules"]
 
 def command_modules() -> dict[str, ModuleType]:
     """The subcommand modules by command name (``gim-mesh`` for ``gim_mesh.py``)."""
-    mods = (importlib.import_module(f"toolkit.app.commands.{m.name}")
-            for m in sorted(pkgutil.iter_modules(commands.__path__), key=lambda m: m.name))
+    mods = (
+        importlib.import_module(f"toolkit.app.commands.{m.name}")
+        for m in sorted(pkgutil.iter_modules(commands.__path__), key=lambda m: m.name)
+    )
     return {mod.NAME: mod for mod in mods}
 
 
 def build_parser(selected: str | None = None) -> tuple[argparse.ArgumentParser, dict[str, ModuleType]]:
     """The parser, with full options for the ``selected`` command only (all when None)."""
-    ap = argparse.ArgumentParser(prog="symsphere", description=(
-        "Spherical parameterization by symmetry analysis, icosahedral remeshing and geometry images."))
+    ap = argparse.ArgumentParser(
+        prog="symsphere",
+        description=("Spherical parameterization by symmetry analysis, icosahedral remeshing and geometry images."),
+    )
     ap.add_argument("--version", action="version", version=f"symsphere {__version__}")
     sub = ap.add_subparsers(dest="command", required=True, metavar="COMMAND")
     mods = command_modules()
@@ -85,8 +89,7 @@ def main(argv: list[str] | None = None) -> int:
             signal.signal(signal.SIGTERM, previous)
 
 
-def _warning_line(message: Warning | str, category: type[Warning], filename: str, lineno: int,
-                  line: str | None = None) -> str:
+def _warning_line(message: Warning | str, category: type[Warning], filename: str, lineno: int, line: str | None = None) -> str:
     """A warning as one line ``warning: <Category>: <message>`` (no source file, no code line)."""
     text = "; ".join(part.strip() for part in str(message).splitlines() if part.strip())
     return f"warning: {category.__name__}: {text}\n"
@@ -126,9 +129,10 @@ def _main(argv: list[str]) -> int:
     except UnicodeError as exc:
         if os.environ.get("SYMSPHERE_DEBUG") or "surrogates" not in str(exc):
             return _internal(exc)
-        raw = os.fsencode(exc.object[exc.start:exc.end]) if isinstance(exc, UnicodeEncodeError) else b""
-        _say(f"error: a file name holds bytes that are not UTF-8 ({raw!r}), which this step cannot write "
-             "as text; rename the file")
+        raw = os.fsencode(exc.object[exc.start : exc.end]) if isinstance(exc, UnicodeEncodeError) else b""
+        _say(
+            f"error: a file name holds bytes that are not UTF-8 ({raw!r}), which this step cannot write as text; rename the file"
+        )
         return 1
     except SystemExit as exc:  # argparse: --help (0) and bad usage (2)
         return int(exc.code or 0) if isinstance(exc.code, int) or exc.code is None else 2

@@ -79,8 +79,10 @@ def resolve_methods(methods: str | Sequence[str]) -> list[tuple[str, str]]:
             except GraphError:
                 from toolkit.errors import did_you_mean
 
-                raise GraphError(f"compare: unknown method '{name}'{did_you_mean(name, METHODS) or '.'} "
-                                 f"Known: {', '.join(METHODS)} (or a filter id producing 'sphere')") from None
+                raise GraphError(
+                    f"compare: unknown method '{name}'{did_you_mean(name, METHODS) or '.'} "
+                    f"Known: {', '.join(METHODS)} (or a filter id producing 'sphere')"
+                ) from None
             if "sphere" not in spec.produces:
                 raise GraphError(f"compare: filter '{fid}' does not produce a 'sphere'; it is no method")
         out.append((name, fid))
@@ -175,41 +177,91 @@ def compare(
     rows: list[dict[str, Any]] = []
     spheres: dict[str, np.ndarray] = {}
     for name, fid in chosen:
-        row: dict[str, Any] = {"method": name, "filter": fid, "angle": None, "area": None, "stretch_l2": None,
-                               "flips": None, "seconds": None, "error": None, "file": None, "note": "", "report": None}
+        row: dict[str, Any] = {
+            "method": name,
+            "filter": fid,
+            "angle": None,
+            "area": None,
+            "stretch_l2": None,
+            "flips": None,
+            "seconds": None,
+            "error": None,
+            "file": None,
+            "note": "",
+            "report": None,
+        }
         t0 = time.perf_counter()
         given = dict(params.get(name, {}))
         if allow_flips and "allow_flips" in registry.get(fid).param_names:
             given.setdefault("allow_flips", True)  # the method returns its folded map; the row counts the flips
         try:
-            out, rep = run_filter(registry.get(fid), [surface], given,
-                                  where=f"compare: method '{name}' ({fid})")
+            out, rep = run_filter(registry.get(fid), [surface], given, where=f"compare: method '{name}' ({fid})")
             S = np.asarray(out.vertex_attrs["sphere"], np.float64)
             m = _row_measures(surface, S)
-            row.update(angle=m["angle"], area=m["area"], stretch_l2=m["stretch_l2"], flips=m["flips"],
-                       seconds=float(rep.get("seconds", time.perf_counter() - t0)), report=rep, measures=m)
+            row.update(
+                angle=m["angle"],
+                area=m["area"],
+                stretch_l2=m["stretch_l2"],
+                flips=m["flips"],
+                seconds=float(rep.get("seconds", time.perf_counter() - t0)),
+                report=rep,
+                measures=m,
+            )
             spheres[name] = S
         except SymsphereError as exc:
             row.update(error=_one_line(f"{type(exc).__name__}: {exc}"), seconds=time.perf_counter() - t0)
         except Exception as exc:  # a bug in one method must not stop the others; still reported
-            row.update(error=_one_line(f"internal error: {type(exc).__name__}: {exc}"),
-                       seconds=time.perf_counter() - t0)
+            row.update(error=_one_line(f"internal error: {type(exc).__name__}: {exc}"), seconds=time.perf_counter() - t0)
         rows.append(row)
-        say(f"{name}: " + (row["error"] or f"angle {row['angle']:.3f}, area {row['area']:.3f}, "
-                                          f"{row['flips']} flips, {row['seconds']:.1f} s"))
+        say(
+            f"{name}: "
+            + (row["error"] or f"angle {row['angle']:.3f}, area {row['area']:.3f}, {row['flips']} flips, {row['seconds']:.1f} s")
+        )
 
-    result: dict[str, Any] = {"rows": rows, "n_vertices": mesh.n_vertices, "n_faces": mesh.n_faces,
-                              "folder": None, "html": None, "input": label}
+    result: dict[str, Any] = {
+        "rows": rows,
+        "n_vertices": mesh.n_vertices,
+        "n_faces": mesh.n_faces,
+        "folder": None,
+        "html": None,
+        "input": label,
+    }
     if out_dir is None:
         return result
-    result.update(_write_outputs(surface, label, rows, spheres, out_dir, force=force, allow_flips=allow_flips,
-                                 pictures=pictures, width=width, height=height, backend=backend, say=say))
+    result.update(
+        _write_outputs(
+            surface,
+            label,
+            rows,
+            spheres,
+            out_dir,
+            force=force,
+            allow_flips=allow_flips,
+            pictures=pictures,
+            width=width,
+            height=height,
+            backend=backend,
+            say=say,
+        )
+    )
     return result
 
 
-def _write_outputs(surface: Mesh, label: str, rows: list[dict[str, Any]], spheres: dict[str, np.ndarray],
-                   out_dir: str, *, force: bool, allow_flips: bool, pictures: bool, width: int, height: int,
-                   backend: str, say: Callable[[str], None]) -> dict[str, Any]:
+def _write_outputs(
+    surface: Mesh,
+    label: str,
+    rows: list[dict[str, Any]],
+    spheres: dict[str, np.ndarray],
+    out_dir: str,
+    *,
+    force: bool,
+    allow_flips: bool,
+    pictures: bool,
+    width: int,
+    height: int,
+    backend: str,
+    say: Callable[[str], None],
+) -> dict[str, Any]:
     from toolkit import pictures as R
     from toolkit.io import write_mesh
 
@@ -233,21 +285,35 @@ def _write_outputs(surface: Mesh, label: str, rows: list[dict[str, Any]], sphere
             if renderer is not None:
                 images[name] = []
                 for kind, caption in PICTURES:
-                    img = R.render_scene(R.scene_for(kind, mesh.vertices, mesh.faces, vertex_attrs={"sphere": S},
-                                                     on_sphere=False),
-                                         view="front", width=width, height=height, renderer=renderer)
+                    img = R.render_scene(
+                        R.scene_for(kind, mesh.vertices, mesh.faces, vertex_attrs={"sphere": S}, on_sphere=False),
+                        view="front",
+                        width=width,
+                        height=height,
+                        renderer=renderer,
+                    )
                     fname = f"{name}_{kind}.png"
                     R.write_png(os.path.join(tmp, fname), img)
                     images[name].append((caption, fname))
                 say(f"{name}: pictures")
-        page = build_compare_html(title=f"symsphere compare: {stem}", label=label, n_vertices=surface.n_vertices,
-                                  n_faces=surface.n_faces, rows=rows, images=images)
+        page = build_compare_html(
+            title=f"symsphere compare: {stem}",
+            label=label,
+            n_vertices=surface.n_vertices,
+            n_faces=surface.n_faces,
+            rows=rows,
+            images=images,
+        )
         with open(os.path.join(tmp, "compare.html"), "w", encoding="utf-8", errors="surrogateescape") as fh:
             fh.write(page)
         table = [{k: v for k, v in row.items() if k not in ("report", "measures")} for row in rows]
         with open(os.path.join(tmp, "compare.json"), "w", encoding="utf-8") as fh:
-            json.dump({"input": label, "n_vertices": surface.n_vertices, "n_faces": surface.n_faces, "rows": table},
-                      fh, indent=2, default=str)
+            json.dump(
+                {"input": label, "n_vertices": surface.n_vertices, "n_faces": surface.n_faces, "rows": table},
+                fh,
+                indent=2,
+                default=str,
+            )
     return {"folder": out_dir, "html": os.path.join(out_dir, "compare.html")}
 
 
@@ -269,15 +335,27 @@ def format_table(rows: Sequence[Mapping[str, Any]]) -> str:
     return "\n".join(lines)
 
 
-def build_compare_html(*, title: str, label: str, n_vertices: int, n_faces: int, rows: Sequence[Mapping[str, Any]],
-                       images: Mapping[str, Sequence[tuple[str, str]]]) -> str:
+def build_compare_html(
+    *,
+    title: str,
+    label: str,
+    n_vertices: int,
+    n_faces: int,
+    rows: Sequence[Mapping[str, Any]],
+    images: Mapping[str, Sequence[tuple[str, str]]],
+) -> str:
     """The one-page comparison: the table, then per method its pictures side by side (pure function)."""
     e = html.escape
-    out = ["<!DOCTYPE html>", '<html lang="en"><head><meta charset="utf-8">', f"<title>{e(title)}</title>",
-           f"<style>{PAGE_CSS}</style></head><body>", f"<h1>{e(title)}</h1>",
-           f"<p>{e(label)}: {n_vertices} vertices, {n_faces} faces. Angle: mean |θ − θ*| (radians); "
-           "area: Σ|A/ΣA − A*/ΣA*|; L2 stretch normalised (1 ideal); seconds of the method's run.</p>",
-           "<table><tr>" + "".join(f"<th>{e(h)}</th>" for _, h, _ in COLUMNS) + "<th>filter</th><th>note</th></tr>"]
+    out = [
+        "<!DOCTYPE html>",
+        '<html lang="en"><head><meta charset="utf-8">',
+        f"<title>{e(title)}</title>",
+        f"<style>{PAGE_CSS}</style></head><body>",
+        f"<h1>{e(title)}</h1>",
+        f"<p>{e(label)}: {n_vertices} vertices, {n_faces} faces. Angle: mean |θ − θ*| (radians); "
+        "area: Σ|A/ΣA − A*/ΣA*|; L2 stretch normalised (1 ideal); seconds of the method's run.</p>",
+        "<table><tr>" + "".join(f"<th>{e(h)}</th>" for _, h, _ in COLUMNS) + "<th>filter</th><th>note</th></tr>",
+    ]
     for row in rows:
         cells = [f"<td>{e(row['method'])}</td>"]
         for key, _, fmt in COLUMNS[1:]:
@@ -288,15 +366,19 @@ def build_compare_html(*, title: str, label: str, n_vertices: int, n_faces: int,
         out.append("<tr>" + "".join(cells) + "</tr>")
     out.append("</table>")
     if images:
-        out.append("<h2>Pictures</h2><table><tr><th>method</th>"
-                   + "".join(f"<th>{e(c)}</th>" for _, c in PICTURES) + "</tr>")
+        out.append("<h2>Pictures</h2><table><tr><th>method</th>" + "".join(f"<th>{e(c)}</th>" for _, c in PICTURES) + "</tr>")
         for row in rows:
             shots = images.get(row["method"])
             if not shots:
                 continue
-            out.append(f"<tr><td>{e(row['method'])}</td>" + "".join(
-                f'<td><img src="{e(file_url(f), quote=True)}" alt="{e(c, quote=True)}" style="max-width:100%"></td>'
-                for c, f in shots) + "</tr>")
+            out.append(
+                f"<tr><td>{e(row['method'])}</td>"
+                + "".join(
+                    f'<td><img src="{e(file_url(f), quote=True)}" alt="{e(c, quote=True)}" style="max-width:100%"></td>'
+                    for c, f in shots
+                )
+                + "</tr>"
+            )
         out.append("</table>")
     params = {row["method"]: shown_params(row["report"]) if row.get("report") else None for row in rows}
     out.append("<h2>Parameters</h2><table><tr><th>method</th><th>parameters</th></tr>")
@@ -304,4 +386,3 @@ def build_compare_html(*, title: str, label: str, n_vertices: int, n_faces: int,
         out.append(f"<tr><td>{e(name)}</td><td><code>{e(json.dumps(value, default=str, sort_keys=True))}</code></td></tr>")
     out.append("</table></body></html>")
     return "\n".join(out)
-

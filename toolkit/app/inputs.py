@@ -19,8 +19,7 @@ PARAMETERIZE = "spherical_parameterize"
 Progress = Callable[[float, str], None]
 
 
-def parameterize_file(path: str, progress: Progress | None = None, **params: Any
-                      ) -> tuple[Mesh, dict[str, Any], float]:
+def parameterize_file(path: str, progress: Progress | None = None, **params: Any) -> tuple[Mesh, dict[str, Any], float]:
     """Read, validate and parameterize ``path``; return ``(mesh with 'sphere', report, read seconds)``.
 
     ``progress(fraction, stage)`` is the filter's progress callback (e.g. a
@@ -30,13 +29,13 @@ def parameterize_file(path: str, progress: Progress | None = None, **params: Any
     mesh = read_mesh(path)
     read_seconds = time.perf_counter() - t
     params = {k: v for k, v in params.items() if v is not None}
-    out, report = run_filter(registry.get(PARAMETERIZE), [mesh], params, where=os.path.basename(path),
-                             progress=progress)
+    out, report = run_filter(registry.get(PARAMETERIZE), [mesh], params, where=os.path.basename(path), progress=progress)
     return out, report, read_seconds
 
 
-def mesh_with_sphere(mesh_path: str, sphere_path: str | None, progress: Progress | None = None,
-                     **params: Any) -> tuple[Mesh, dict[str, Any] | None]:
+def mesh_with_sphere(
+    mesh_path: str, sphere_path: str | None, progress: Progress | None = None, **params: Any
+) -> tuple[Mesh, dict[str, Any] | None]:
     """The mesh of ``mesh_path`` carrying ``sphere``: from ``sphere_path`` (a ``param`` output) or computed.
 
     Returns ``(mesh, param_report or None)``.

@@ -25,9 +25,16 @@ def flag_for(name: str) -> str:
     return "--" + name.replace("_", "-")
 
 
-def add_filter_options(parser: argparse.ArgumentParser | Any, filter_id: str, names: Iterable[str], *,
-                       flags: Mapping[str, str] | None = None, prefix: str = "",
-                       required: Iterable[str] = (), defaults: Mapping[str, Any] | None = None) -> None:
+def add_filter_options(
+    parser: argparse.ArgumentParser | Any,
+    filter_id: str,
+    names: Iterable[str],
+    *,
+    flags: Mapping[str, str] | None = None,
+    prefix: str = "",
+    required: Iterable[str] = (),
+    defaults: Mapping[str, Any] | None = None,
+) -> None:
     """Add one option per declared parameter of ``filter_id`` in ``names`` to ``parser``.
 
     ``flags`` renames a flag (``{"octahedral_map": "--map"}``); ``prefix`` starts each help text
@@ -62,9 +69,8 @@ def filter_params(args: argparse.Namespace, filter_id: str, *, where: str = "") 
     head = f"{_DEST}{filter_id}__"
     for key, value in vars(args).items():
         if key.startswith(head) and value is not None:
-            name = key[len(head):]
-            given[name] = parse_cli_value(value) if isinstance(value, str) and not isinstance(
-                spec.param(name), Choice) else value
+            name = key[len(head) :]
+            given[name] = parse_cli_value(value) if isinstance(value, str) and not isinstance(spec.param(name), Choice) else value
     spec.check_params(dict(given), where or filter_id)
     return given
 
@@ -75,6 +81,8 @@ def refuse_unused(command: str, given: Iterable[str], why: str) -> None:
 
     flags = [flag_for(name) for name in given]
     if flags:
-        print(f"symsphere {command}: error: {' '.join(flags)} {'applies' if len(flags) == 1 else 'apply'} "
-              f"only {why}", file=sys.stderr)
+        print(
+            f"symsphere {command}: error: {' '.join(flags)} {'applies' if len(flags) == 1 else 'apply'} only {why}",
+            file=sys.stderr,
+        )
         raise SystemExit(2)

@@ -66,8 +66,13 @@ class StageProgress:
             if self._bar is None:
                 from tqdm import tqdm
 
-                self._bar = tqdm(total=100, desc=self.label, file=self.stream, leave=False,
-                                 bar_format="{desc}: {percentage:3.0f}%|{bar}| [{elapsed}]{postfix}")
+                self._bar = tqdm(
+                    total=100,
+                    desc=self.label,
+                    file=self.stream,
+                    leave=False,
+                    bar_format="{desc}: {percentage:3.0f}%|{bar}| [{elapsed}]{postfix}",
+                )
             self._bar.update(pct - self._bar.n)
             self._bar.set_postfix_str(message, refresh=True)
         elif self.mode == "lines" and message != self._last:
@@ -118,8 +123,9 @@ class BatchProgress:
                 self._bar = tqdm(total=n, desc="batch", unit="input", file=self.stream)
             if status == "failed":
                 self._bar.write(f"failed {name}{tail}", file=self.stream)
-            self._bar.set_postfix(done=self.counts["done"], skipped=self.counts["skipped"],
-                                  failed=self.counts["failed"], refresh=False)
+            self._bar.set_postfix(
+                done=self.counts["done"], skipped=self.counts["skipped"], failed=self.counts["failed"], refresh=False
+            )
             self._bar.update(1)
             if k >= n:
                 self.close()

@@ -125,10 +125,18 @@ def build_html(
         Inline image files as base64 data URIs.
     """
     e = html.escape
-    out = ["<!DOCTYPE html>", '<html lang="en"><head><meta charset="utf-8">',
-           f"<title>{e(title)}</title>", f"<style>{PAGE_CSS}</style></head><body>", f"<h1>{e(title)}</h1>"]
-    out.append("<table>" + "".join(f"<tr><th>{e(str(k))}</th><td>{e(format_value(v))}</td></tr>"
-                                   for k, v in summary.items()) + "</table>")
+    out = [
+        "<!DOCTYPE html>",
+        '<html lang="en"><head><meta charset="utf-8">',
+        f"<title>{e(title)}</title>",
+        f"<style>{PAGE_CSS}</style></head><body>",
+        f"<h1>{e(title)}</h1>",
+    ]
+    out.append(
+        "<table>"
+        + "".join(f"<tr><th>{e(str(k))}</th><td>{e(format_value(v))}</td></tr>" for k, v in summary.items())
+        + "</table>"
+    )
     for n in notes:
         out.append(f'<p class="note">{e(n)}</p>')
     out.append("<h2>Measures</h2>")
@@ -136,8 +144,9 @@ def build_html(
         out.append("<table><tr><th>measure</th><th>value</th><th>ideal</th></tr>")
         for key, label, fmt, ideal in MEASURE_ROWS:
             if key in measures:
-                out.append(f'<tr><td>{e(label)}</td><td class="num">{e(format_value(measures[key], fmt))}</td>'
-                           f"<td>{e(ideal)}</td></tr>")
+                out.append(
+                    f'<tr><td>{e(label)}</td><td class="num">{e(format_value(measures[key], fmt))}</td><td>{e(ideal)}</td></tr>'
+                )
         out.append("</table>")
     else:
         out.append("<p>No parameterization, so no distortion measures.</p>")
@@ -148,8 +157,10 @@ def build_html(
     out.append(f'<tr><th>total</th><th class="num">{total:.3f}</th></tr></table>')
     out.append('<h2>Pictures</h2><div class="grid">')
     for caption, image in images:
-        out.append(f'<figure><img src="{_src(image, folder, embed)}" alt="{e(caption, quote=True)}">'
-                   f"<figcaption>{e(caption)}</figcaption></figure>")
+        out.append(
+            f'<figure><img src="{_src(image, folder, embed)}" alt="{e(caption, quote=True)}">'
+            f"<figcaption>{e(caption)}</figcaption></figure>"
+        )
     out.append("</div>")
     if files:
         out.append("<h2>Files</h2><ul>")
@@ -184,36 +195,56 @@ def _histograms(mesh: Any, width: int) -> list[tuple[str, str, np.ndarray]]:
     w, h = max(320, width * 2 // 3), max(200, width * 3 // 8)
     area = face_log_area_ratio(v, f, s)
     angle = np.degrees(corner_angles(s, f) - corner_angles(v, f)).ravel()
-    return [("area_histogram.png", "histogram of the per-face log2 area ratio sphere/model (0: area kept)",
-             histogram(area, xlabel="log2 area ratio", title="faces", width=w, height=h, marker=0.0)),
-            ("angle_histogram.png", "histogram of the per-corner angle error θ* − θ in degrees (0: angle kept)",
-             histogram(angle, xlabel="angle error (degrees)", title="corners", width=w, height=h, marker=0.0))]
+    return [
+        (
+            "area_histogram.png",
+            "histogram of the per-face log2 area ratio sphere/model (0: area kept)",
+            histogram(area, xlabel="log2 area ratio", title="faces", width=w, height=h, marker=0.0),
+        ),
+        (
+            "angle_histogram.png",
+            "histogram of the per-corner angle error θ* − θ in degrees (0: angle kept)",
+            histogram(angle, xlabel="angle error (degrees)", title="corners", width=w, height=h, marker=0.0),
+        ),
+    ]
 
 
-def _sweep_chart(rows: Sequence[Mapping[str, Any]], this: Mapping[str, Any], this_balance: float | None,
-                 width: int) -> np.ndarray:
+def _sweep_chart(
+    rows: Sequence[Mapping[str, Any]], this: Mapping[str, Any], this_balance: float | None, width: int
+) -> np.ndarray:
     from toolkit.pictures import scatter
 
     pts = [(r["angle_deg"], r["area"]) for r in rows]
     labels = [f"balance {r['balance']:g}" for r in rows]
-    mine = next((k for k, r in enumerate(rows) if this_balance is not None
-                 and abs(r["balance"] - this_balance) < 1e-12), None)
+    mine = next((k for k, r in enumerate(rows) if this_balance is not None and abs(r["balance"] - this_balance) < 1e-12), None)
     if mine is None:
         pts.append((float(this["angle_deg"]), float(this["area"])))
         labels.append("this map")
         mine = len(pts) - 1
     else:
         labels[mine] += " (this map)"
-    return scatter(pts, labels, highlight=mine, xlabel="angle distortion, mean |corner angle error| (degrees)",
-                   ylabel="area distortion", title="balance sweep", width=max(360, width * 2 // 3),
-                   height=max(240, width // 2))
+    return scatter(
+        pts,
+        labels,
+        highlight=mine,
+        xlabel="angle distortion, mean |corner angle error| (degrees)",
+        ylabel="area distortion",
+        title="balance sweep",
+        width=max(360, width * 2 // 3),
+        height=max(240, width // 2),
+    )
 
 
 # ------------------------------------------------------------------ the report's graph
 #: (file, render kind, view, on_sphere, caption) of the pictures of the mapped mesh, one render node each.
 SHOTS = (
-    ("chessboard_all.png", "chessboard", "all", False,
-     "chessboard in (θ, φ) of the sphere on the model: front, right, back, top"),
+    (
+        "chessboard_all.png",
+        "chessboard",
+        "all",
+        False,
+        "chessboard in (θ, φ) of the sphere on the model: front, right, back, top",
+    ),
     ("chessboard_sphere.png", "chessboard", "iso", True, "the same checker on the sphere"),
     ("normals_sphere.png", "normals", "front", True, "model normals as colours, drawn on the sphere"),
     ("area.png", "area", "front", False, "per-face log2 area ratio sphere/model"),
@@ -229,8 +260,20 @@ def _picture_node(fname: str) -> str:
     return "picture_" + os.path.splitext(fname)[0]
 
 
-def report_graph(folder: str, mesh_path: str, source: str, *, name: str, remesh_level: int, geometry_image: bool,
-                 width: int, height: int, backend: str, seam: bool, sweep: Sequence[float] = ()) -> Graph:
+def report_graph(
+    folder: str,
+    mesh_path: str,
+    source: str,
+    *,
+    name: str,
+    remesh_level: int,
+    geometry_image: bool,
+    width: int,
+    height: int,
+    backend: str,
+    seam: bool,
+    sweep: Sequence[float] = (),
+) -> Graph:
     """The report's graph: the nodes of ``examples/spot.toml`` plus render nodes, writing into ``folder``.
 
     ``source`` says where the sphere comes from: ``"compute"`` (``spherical_parameterize`` on
@@ -276,6 +319,7 @@ def _relocate_provenance(tmp: str, out_dir: str) -> list[str]:
         path = os.path.join(tmp, fname)
         with open(path, encoding="utf-8") as fh:
             record = json.load(fh)
+
         def moved(value: Any) -> Any:
             if isinstance(value, str) and os.path.dirname(value) == tmp:
                 return os.path.join(out_dir, os.path.basename(value))
@@ -361,23 +405,39 @@ def make_report(
             notes.append(f"Parameterization read from {os.path.basename(sphere_path)}.")
             source = "stored"
             timed("write sphere PLY", lambda: write_mesh(mesh, os.path.join(tmp, sphere_file), force=True))
-            write_json(os.path.join(tmp, sphere_file + PROVENANCE_SUFFIX), {
-                "output": os.path.join(out_dir, sphere_file), "made_by": "symsphere report --sphere",
-                "symsphere": __version__, "inputs": [os.path.abspath(mesh_path), os.path.abspath(sphere_path)],
-                "input_fingerprints": [mesh.fingerprint, given.fingerprint]}, force=True)
+            write_json(
+                os.path.join(tmp, sphere_file + PROVENANCE_SUFFIX),
+                {
+                    "output": os.path.join(out_dir, sphere_file),
+                    "made_by": "symsphere report --sphere",
+                    "symsphere": __version__,
+                    "inputs": [os.path.abspath(mesh_path), os.path.abspath(sphere_path)],
+                    "input_fingerprints": [mesh.fingerprint, given.fingerprint],
+                },
+                force=True,
+            )
         elif "sphere" in mesh.vertex_attrs:
             notes.append("The input already carries a 'sphere' attribute; it is used as the parameterization.")
             source = "carried"
         else:
             source = "compute"
-        this_balance = (registry.get(PARAMETERIZE).check_params({}, PARAMETERIZE)["balance"]
-                        if source == "compute" else None)
+        this_balance = registry.get(PARAMETERIZE).check_params({}, PARAMETERIZE)["balance"] if source == "compute" else None
         others = [b for b in sweep or () if this_balance is None or abs(b - this_balance) >= 1e-12]
         va, fa = mesh.vertex_attrs, mesh.face_attrs
         seam = source == "compute" or "seam" in va or "half" in va or "half" in fa
-        graph = report_graph(tmp, mesh_path, source, name=name, remesh_level=remesh_level,
-                             geometry_image=geometry_image, width=width, height=height, backend=backend,
-                             seam=seam, sweep=others)
+        graph = report_graph(
+            tmp,
+            mesh_path,
+            source,
+            name=name,
+            remesh_level=remesh_level,
+            geometry_image=geometry_image,
+            width=width,
+            height=height,
+            backend=backend,
+            seam=seam,
+            sweep=others,
+        )
         renderer = R.get_renderer(backend)
         frames0, secs0 = renderer.frames, renderer.seconds
         with output_run(own=True):  # the graph's files land in the temporary folder, which moves as one
@@ -397,8 +457,7 @@ def make_report(
             node_stage("sphere", PARAMETERIZE)
             params[PARAMETERIZE] = shown_params(prep)
             if not prep.get("cached"):
-                stages.extend((f"  {PARAMETERIZE} / {key}", sec) for key, sec in prep["stage_seconds"].items()
-                              if key != "total")
+                stages.extend((f"  {PARAMETERIZE} / {key}", sec) for key, sec in prep["stage_seconds"].items() if key != "total")
             measures = {**prep["final"], "angle_deg": math.degrees(prep["final"]["angle"])}
         else:
             measures = timed("measures", lambda: _measures(mesh))
@@ -410,8 +469,9 @@ def make_report(
         node_stage("remeshed", f"remesh_uniform (level {remesh_level})")
         node_stage("save_remesh", "write remesh PLY")
         params["remesh_uniform"] = shown_params(reports["remeshed"])
-        files.append((f"uniform icosahedral remesh, level {remesh_level} ({remesh.n_faces} faces)",
-                      f"{name}_remesh{remesh_level}.ply"))
+        files.append(
+            (f"uniform icosahedral remesh, level {remesh_level} ({remesh.n_faces} faces)", f"{name}_remesh{remesh_level}.ply")
+        )
         if not geometry_image:
             notes.append("Geometry image not requested.")
         else:
@@ -448,15 +508,18 @@ def make_report(
                 else:
                     m = reports[next(swept)]["final"]
                     m = {**m, "angle_deg": math.degrees(m["angle"])}
-                sweep_rows.append({"balance": float(b), "angle_deg": float(m["angle_deg"]), "area": float(m["area"]),
-                                   "flips": int(m["flips"])})
+                sweep_rows.append(
+                    {"balance": float(b), "angle_deg": float(m["angle_deg"]), "area": float(m["area"]), "flips": int(m["flips"])}
+                )
                 say(f"  balance {b:g}: angle {m['angle_deg']:.3f}°, area {m['area']:.4f}")
-            stages.append((f"balance sweep ({', '.join(f'{b:g}' for b in sweep)})",
-                           sum(reports[f"sweep_{k}"]["seconds"] for k in range(len(others)))))
-            R.write_png(os.path.join(tmp, "balance_sweep.png"), _sweep_chart(sweep_rows, measures, this_balance,
-                                                                             width))
-            images.append(("angle and area distortion of this map (red) and of the other balance values",
-                           "balance_sweep.png"))
+            stages.append(
+                (
+                    f"balance sweep ({', '.join(f'{b:g}' for b in sweep)})",
+                    sum(reports[f"sweep_{k}"]["seconds"] for k in range(len(others))),
+                )
+            )
+            R.write_png(os.path.join(tmp, "balance_sweep.png"), _sweep_chart(sweep_rows, measures, this_balance, width))
+            images.append(("angle and area distortion of this map (red) and of the other balance values", "balance_sweep.png"))
             params["balance sweep"] = sweep_rows
         frames = renderer.frames - frames0
         per_frame = (renderer.seconds - secs0) / frames if frames else 0.0
@@ -466,19 +529,43 @@ def make_report(
             fh.write("# The graph `symsphere report` ran; output paths are relative to this file.\n" + graph.to_toml())
         files.append(("the graph this report ran (symsphere run)", GRAPH_FILE))
         summary = {
-            "input": os.path.basename(mesh_path), "vertices": mesh.n_vertices, "faces": mesh.n_faces,
+            "input": os.path.basename(mesh_path),
+            "vertices": mesh.n_vertices,
+            "faces": mesh.n_faces,
             "renderer": f"{renderer.name} ({frames} frames, {per_frame:.3f} s per frame)",
         }
         if cached:
             summary["cache"] = f"{len(cached)} node(s) reused: {', '.join(cached)}"
         if "gim_size" in measures:
-            summary["geometry image"] = (f"{measures['gim_size']}² pixels, Hausdorff "
-                                         f"{format_value(measures.get('gim_error_pct'), '{:.3f}')}% of the bbox diagonal")
-        page = build_html(title=f"symsphere report: {name}", summary=summary, measures=measures, stages=stages,
-                          images=images, params=params, notes=notes, files=files, folder=tmp, embed=embed)
+            summary["geometry image"] = (
+                f"{measures['gim_size']}² pixels, Hausdorff "
+                f"{format_value(measures.get('gim_error_pct'), '{:.3f}')}% of the bbox diagonal"
+            )
+        page = build_html(
+            title=f"symsphere report: {name}",
+            summary=summary,
+            measures=measures,
+            stages=stages,
+            images=images,
+            params=params,
+            notes=notes,
+            files=files,
+            folder=tmp,
+            embed=embed,
+        )
         with open(os.path.join(tmp, "report.html"), "w", encoding="utf-8", errors="surrogateescape") as fh:
             fh.write(page)
-    return {"folder": out_dir, "html": os.path.join(out_dir, "report.html"),
-            "files": [f for _, f in files] + [f for _, f in images], "stages": stages, "measures": measures,
-            "notes": notes, "renderer": renderer.name, "frames": frames, "seconds_per_frame": per_frame,
-            "sweep": sweep_rows, "provenance": provenance, "cached": cached}
+    return {
+        "folder": out_dir,
+        "html": os.path.join(out_dir, "report.html"),
+        "files": [f for _, f in files] + [f for _, f in images],
+        "stages": stages,
+        "measures": measures,
+        "notes": notes,
+        "renderer": renderer.name,
+        "frames": frames,
+        "seconds_per_frame": per_frame,
+        "sweep": sweep_rows,
+        "provenance": provenance,
+        "cached": cached,
+    }

@@ -24,8 +24,7 @@ from numpy.typing import NDArray
 from toolkit.errors import MissingDependencyError, ParamError, SymsphereError
 from toolkit.mesh import Mesh
 
-__all__ = ["view", "load_view_meshes", "corner_sphere_coords", "distortion_quantities", "SHOW", "layout_offsets",
-           "front_camera"]
+__all__ = ["view", "load_view_meshes", "corner_sphere_coords", "distortion_quantities", "SHOW", "layout_offsets", "front_camera"]
 
 #: Quantities shown on the model and the sphere; the first one is enabled by default.
 SHOW = ("checker", "area", "angle", "halves")
@@ -38,8 +37,7 @@ def _polyscope() -> Any:
     try:
         import polyscope
     except ImportError:
-        raise MissingDependencyError('view needs polyscope, which is not installed; '
-                                     'pip install "symsphere[view]"') from None
+        raise MissingDependencyError('view needs polyscope, which is not installed; pip install "symsphere[view]"') from None
     return polyscope
 
 
@@ -60,15 +58,13 @@ def _quiet_failed_polyscope() -> None:
     previous = sys.unraisablehook
 
     def hook(unraisable: Any) -> None:
-        if not (isinstance(unraisable.exc_value, RuntimeError)
-                and "has not been initialized" in str(unraisable.exc_value)):
+        if not (isinstance(unraisable.exc_value, RuntimeError) and "has not been initialized" in str(unraisable.exc_value)):
             previous(unraisable)
 
     sys.unraisablehook = hook
 
 
-def corner_sphere_coords(sphere: NDArray[np.float64], faces: NDArray[np.int64], count: int
-                         ) -> NDArray[np.float64]:
+def corner_sphere_coords(sphere: NDArray[np.float64], faces: NDArray[np.int64], count: int) -> NDArray[np.float64]:
     """Per-corner (φ, θ) in checker cells, for polyscope's ``checker`` parameterization.
 
     θ (``count`` rows) and φ (``2·count`` columns) are those of :func:`toolkit.pictures.sphere_angles`,
@@ -106,8 +102,9 @@ def _read(mesh: Mesh | str) -> Mesh:
     return mesh if isinstance(mesh, Mesh) else read_mesh(os.fspath(mesh))
 
 
-def load_view_meshes(mesh: Mesh | str, sphere: Mesh | str | None = None, *, remesh: Mesh | str | None = None,
-                     gim: str | None = None) -> dict[str, Mesh]:
+def load_view_meshes(
+    mesh: Mesh | str, sphere: Mesh | str | None = None, *, remesh: Mesh | str | None = None, gim: str | None = None
+) -> dict[str, Mesh]:
     """The meshes :func:`view` shows: ``model`` (with ``sphere``), and ``remesh`` / ``gim`` when given.
 
     The model must be closed genus 0 and the sphere must come from it (the one-line
@@ -155,8 +152,7 @@ def _seam_lines(m: Mesh, on_sphere: bool) -> NDArray[np.float64] | None:
     seam = m.vertex_attrs["seam"] if "seam" in m.vertex_attrs else None
     if half is None and seam is None:
         return None
-    return seam_scene(m.vertices, m.faces, m.vertex_attrs["sphere"], seam=seam, half_faces=half,
-                      on_sphere=on_sphere).lines
+    return seam_scene(m.vertices, m.faces, m.vertex_attrs["sphere"], seam=seam, half_faces=half, on_sphere=on_sphere).lines
 
 
 def _placed(meshes: dict[str, Mesh]) -> list[tuple[str, Mesh, NDArray[np.float64], Any]]:
@@ -170,11 +166,16 @@ def _placed(meshes: dict[str, Mesh]) -> list[tuple[str, Mesh, NDArray[np.float64
     v = np.asarray(model.vertices, np.float64)
     lo, hi = v.min(axis=0), v.max(axis=0)
     center, size = (lo + hi) / 2, float((hi - lo).max()) or 1.0
-    raw = [("model", model, v, lambda p: p),
-           ("sphere", model, np.asarray(model.vertex_attrs["sphere"], np.float64),
-            lambda p: np.asarray(p, np.float64) * (size / 2) + center)]
-    raw += [(k, meshes[k], np.asarray(meshes[k].vertices, np.float64), lambda p: p)
-            for k in ("remesh", "gim") if k in meshes]
+    raw = [
+        ("model", model, v, lambda p: p),
+        (
+            "sphere",
+            model,
+            np.asarray(model.vertex_attrs["sphere"], np.float64),
+            lambda p: np.asarray(p, np.float64) * (size / 2) + center,
+        ),
+    ]
+    raw += [(k, meshes[k], np.asarray(meshes[k].vertices, np.float64), lambda p: p) for k in ("remesh", "gim") if k in meshes]
     scaled = [(name, m, f(p), f) for name, m, p, f in raw]
     offsets = layout_offsets([p.max(axis=0) - p.min(axis=0) for _, _, p, _ in scaled], 0.25 * size)
     out = []
@@ -236,32 +237,42 @@ def _show_polyscope(ps: Any, meshes: dict[str, Mesh], show: str, checker_count: 
         if name not in ("model", "sphere"):
             sm.set_edge_width(1.0)
             if "color" in m.vertex_attrs:
-                sm.add_color_quantity("color", np.clip(np.asarray(m.vertex_attrs["color"], np.float64), 0, 1),
-                                      enabled=True)
+                sm.add_color_quantity("color", np.clip(np.asarray(m.vertex_attrs["color"], np.float64), 0, 1), enabled=True)
             continue
-        sm.add_parameterization_quantity("checker (θ, φ)", uv, defined_on="corners", coords_type="world",
-                                         viz_style="checker", checker_size=1.0, enabled=show == "checker")
-        sm.add_scalar_quantity("log2 area ratio", q["area"], defined_on="vertices", cmap="coolwarm",
-                               vminmax=(-amax, amax), enabled=show == "area")
-        sm.add_scalar_quantity("angle distortion (degrees)", q["angle"], defined_on="vertices", cmap="viridis",
-                               enabled=show == "angle")
-        sm.add_scalar_quantity("angle distortion per corner (degrees)", q["angle_corners"], defined_on="corners",
-                               cmap="viridis", enabled=False)
+        sm.add_parameterization_quantity(
+            "checker (θ, φ)",
+            uv,
+            defined_on="corners",
+            coords_type="world",
+            viz_style="checker",
+            checker_size=1.0,
+            enabled=show == "checker",
+        )
+        sm.add_scalar_quantity(
+            "log2 area ratio", q["area"], defined_on="vertices", cmap="coolwarm", vminmax=(-amax, amax), enabled=show == "area"
+        )
+        sm.add_scalar_quantity(
+            "angle distortion (degrees)", q["angle"], defined_on="vertices", cmap="viridis", enabled=show == "angle"
+        )
+        sm.add_scalar_quantity(
+            "angle distortion per corner (degrees)", q["angle_corners"], defined_on="corners", cmap="viridis", enabled=False
+        )
         if half is not None:
-            sm.add_scalar_quantity("half", half, defined_on="faces", datatype="categorical",
-                                   enabled=show == "halves")
+            sm.add_scalar_quantity("half", half, defined_on="faces", datatype="categorical", enabled=show == "halves")
         lines = _seam_lines(model, on_sphere=name == "sphere")
         if lines is not None and len(lines):
             seg = place(lines.reshape(-1, 3))
-            ps.register_curve_network(f"seam ({name})", seg, np.arange(len(seg)).reshape(-1, 2),
-                                      radius=0.003, color=(0.85, 0.1, 0.1))
+            ps.register_curve_network(
+                f"seam ({name})", seg, np.arange(len(seg)).reshape(-1, 2), radius=0.003, color=(0.85, 0.1, 0.1)
+            )
     allp = np.concatenate([pts for _, _, pts, _ in placed])
     eye, target = front_camera(allp.min(axis=0), allp.max(axis=0), aspect)
     ps.look_at(tuple(eye), tuple(target))
 
 
-def front_camera(lo: NDArray[np.float64], hi: NDArray[np.float64], aspect: float, fov_deg: float = 45.0
-                 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+def front_camera(
+    lo: NDArray[np.float64], hi: NDArray[np.float64], aspect: float, fov_deg: float = 45.0
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Eye and target of a camera on +z that frames the box ``lo``..``hi`` (polyscope's vertical field of view).
 
     polyscope's home view fits the scene's length scale, which crops a wide row of meshes;
@@ -275,8 +286,9 @@ def front_camera(lo: NDArray[np.float64], hi: NDArray[np.float64], aspect: float
     return center + np.array([0.0, 0.0, dist]), center
 
 
-def _fallback_frame(meshes: dict[str, Mesh], show: str, width: int, height: int, checker_count: int,
-                    backend: str) -> NDArray[np.uint8]:
+def _fallback_frame(
+    meshes: dict[str, Mesh], show: str, width: int, height: int, checker_count: int, backend: str
+) -> NDArray[np.uint8]:
     """The same row drawn by :mod:`toolkit.pictures`: one tile per item, side by side."""
     from toolkit import pictures as R
 
@@ -293,10 +305,18 @@ def _fallback_frame(meshes: dict[str, Mesh], show: str, width: int, height: int,
         if on_sphere is None:
             scene = R.scene_for("wireframe", m.vertices, m.faces)
         else:
-            scene = R.scene_for(kind, m.vertices, m.faces, vertex_attrs=m.vertex_attrs, face_attrs=m.face_attrs,
-                                on_sphere=on_sphere, checker_count=checker_count)
-        tiles.append(R.render_scene(scene, view="front", width=tile_w, height=height, renderer=renderer,
-                                    colorbar=on_sphere is True))
+            scene = R.scene_for(
+                kind,
+                m.vertices,
+                m.faces,
+                vertex_attrs=m.vertex_attrs,
+                face_attrs=m.face_attrs,
+                on_sphere=on_sphere,
+                checker_count=checker_count,
+            )
+        tiles.append(
+            R.render_scene(scene, view="front", width=tile_w, height=height, renderer=renderer, colorbar=on_sphere is True)
+        )
     return np.concatenate(tiles, axis=1)
 
 
@@ -363,28 +383,30 @@ def view(
         from toolkit.pictures.renderer import check_frame
 
         pictures = backend == "pictures"  # polyscope draws one pixel per pixel, the fallback supersamples
-        check_frame(width, height, supersample=2 if pictures else 1, backend="open3d" if pictures else "polyscope",
-                    what="view")
+        check_frame(width, height, supersample=2 if pictures else 1, backend="open3d" if pictures else "polyscope", what="view")
     ps = _polyscope() if backend != "pictures" else None
     meshes = load_view_meshes(mesh, sphere, remesh=remesh, gim=gim)
     names = [name for name, *_ in _placed(meshes)]
     note = ""
     if screenshot is None:
         if _PS_BACKEND == "openGL3_egl":
-            raise SymsphereError("view: this process already drew a screenshot without a window (EGL); "
-                                 "polyscope cannot open a window after that")
+            raise SymsphereError(
+                "view: this process already drew a screenshot without a window (EGL); polyscope cannot open a window after that"
+            )
         if sys.platform.startswith("linux") and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
             # Checked first: a failed polyscope init also prints its own errors at exit.
-            raise SymsphereError("view: no display to open a window on (DISPLAY is not set); "
-                                 "pass --screenshot OUT.png to draw without one")
+            raise SymsphereError(
+                "view: no display to open a window on (DISPLAY is not set); pass --screenshot OUT.png to draw without one"
+            )
         try:
             _init(ps, headless=False)
         except Exception as exc:  # no display: polyscope raises a plain RuntimeError
             _quiet_failed_polyscope()
             why = " ".join(str(exc).replace("[polyscope]", "").replace("[EXCEPTION]", "").split()).split(".")[0]
             where = os.environ.get("WAYLAND_DISPLAY") or os.environ.get("DISPLAY") or ""
-            raise SymsphereError(f"view: cannot open a window on display {where!r} ({why}); "
-                                 "pass --screenshot OUT.png to draw without one") from None
+            raise SymsphereError(
+                f"view: cannot open a window on display {where!r} ({why}); pass --screenshot OUT.png to draw without one"
+            ) from None
         _show_polyscope(ps, meshes, show, checker_count, 2.0)
         ps.show()
         return {"backend": "polyscope", "structures": names, "screenshot": None, "note": note}

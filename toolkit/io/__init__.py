@@ -27,8 +27,7 @@ from toolkit.io.ply import read_ply, write_ply
 from toolkit.io.text import nonfinite_rows
 from toolkit.mesh import Mesh
 
-__all__ = ["read_mesh", "write_mesh", "readable_extensions", "writable_extensions", "UV_EXTENSIONS",
-           "regular_file"]
+__all__ = ["read_mesh", "write_mesh", "readable_extensions", "writable_extensions", "UV_EXTENSIONS", "regular_file"]
 
 #: Formats that keep per-corner UVs (the face attribute ``wedge_uv`` of a UV atlas).
 UV_EXTENSIONS = (".ply", ".obj")
@@ -123,8 +122,10 @@ def _check_finite(vertices: np.ndarray, path: str) -> None:
     found = nonfinite_rows(vertices)
     if found:
         (bad, value), i = found, int(found[0][0])
-        raise MeshIOError(f"{path}: vertex {i} coordinate = {value}: coordinates must be finite; {len(bad)} of "
-                          f"{len(vertices)} vertices {'is' if len(bad) == 1 else 'are'} non-finite")
+        raise MeshIOError(
+            f"{path}: vertex {i} coordinate = {value}: coordinates must be finite; {len(bad)} of "
+            f"{len(vertices)} vertices {'is' if len(bad) == 1 else 'are'} non-finite"
+        )
 
 
 def write_mesh(mesh: Mesh, path: str | os.PathLike, *, force: bool = False, binary: bool = True) -> str:

@@ -28,8 +28,20 @@ from typing import Any
 from toolkit.errors import MeshIOError
 from toolkit.io.locks import LOCK_SUFFIX, NAME_MAX, OutputLock, short_name
 
-__all__ = ["atomic_path", "atomic_folder", "check_output_path", "make_folders", "remove_folders", "output_run",
-           "current_run", "staged_path", "special_kind", "FOLDER_MANIFEST", "written_folder", "all_or_nothing"]
+__all__ = [
+    "atomic_path",
+    "atomic_folder",
+    "check_output_path",
+    "make_folders",
+    "remove_folders",
+    "output_run",
+    "current_run",
+    "staged_path",
+    "special_kind",
+    "FOLDER_MANIFEST",
+    "written_folder",
+    "all_or_nothing",
+]
 
 #: The list of files symsphere wrote into an output folder (``report``, ``compare``): with
 #: ``--force`` only a folder holding nothing else is replaced.
@@ -48,9 +60,13 @@ def special_kind(path: str) -> str | None:
     mode = st.st_mode
     if stat.S_ISREG(mode):
         return None
-    for test, name in ((stat.S_ISDIR, "a folder"), (stat.S_ISFIFO, "a FIFO (named pipe)"),
-                       (stat.S_ISSOCK, "a socket"), (stat.S_ISCHR, "a character device"),
-                       (stat.S_ISBLK, "a block device")):
+    for test, name in (
+        (stat.S_ISDIR, "a folder"),
+        (stat.S_ISFIFO, "a FIFO (named pipe)"),
+        (stat.S_ISSOCK, "a socket"),
+        (stat.S_ISCHR, "a character device"),
+        (stat.S_ISBLK, "a block device"),
+    ):
         if test(mode):
             return name
     return "not a regular file"
@@ -135,13 +151,11 @@ class OutputRun:
         if key in self.locks:
             return False
         if os.path.basename(key).endswith(LOCK_SUFFIX):  # releasing a lock of this name would delete the output
-            raise MeshIOError(f"{label} {path}: names ending in {LOCK_SUFFIX} are symsphere's output locks; "
-                              "choose another name")
+            raise MeshIOError(f"{label} {path}: names ending in {LOCK_SUFFIX} are symsphere's output locks; choose another name")
         try:
             self.created.append(make_folders(os.path.dirname(key)))
         except OSError as exc:
-            raise MeshIOError(f"{label} {path}: cannot make the folder {os.path.dirname(key)}: "
-                              f"{exc.strerror or exc}") from None
+            raise MeshIOError(f"{label} {path}: cannot make the folder {os.path.dirname(key)}: {exc.strerror or exc}") from None
         lock = OutputLock(key, label)
         lock.acquire(wait=force)
         self.locks[key], self.labels[key], self.replace[key] = lock, label, force or owned
@@ -159,8 +173,9 @@ class OutputRun:
         for key in order:  # everything is checked again before the first rename
             refuse_special(key, self.labels[key])
             if os.path.lexists(key) and not self.replace[key]:
-                raise MeshIOError(f"{self.labels[key]} {key}: appeared while this run worked; pass --force to "
-                                  "replace it (nothing written)")
+                raise MeshIOError(
+                    f"{self.labels[key]} {key}: appeared while this run worked; pass --force to replace it (nothing written)"
+                )
         made: list[str] = []
         try:
             for key in order:
@@ -174,12 +189,16 @@ class OutputRun:
                     try:
                         os.link(tmp, key, follow_symlinks=False)
                     except FileExistsError:
-                        raise MeshIOError(f"{self.labels[key]} {key}: appeared while this run worked; pass "
-                                          "--force to replace it (nothing written)") from None
+                        raise MeshIOError(
+                            f"{self.labels[key]} {key}: appeared while this run worked; pass "
+                            "--force to replace it (nothing written)"
+                        ) from None
                     except OSError:  # a file system without hard links
                         if os.path.lexists(key):
-                            raise MeshIOError(f"{self.labels[key]} {key}: appeared while this run worked; pass "
-                                              "--force to replace it (nothing written)") from None
+                            raise MeshIOError(
+                                f"{self.labels[key]} {key}: appeared while this run worked; pass "
+                                "--force to replace it (nothing written)"
+                            ) from None
                         os.replace(tmp, key)
                     made.append(key)
                     _unlink(tmp)
@@ -350,8 +369,10 @@ def check_output_folder_state(folder: str, force: bool, label: str = "") -> None
     if os.listdir(folder) and written_folder(folder) is None:  # an empty folder holds nothing to lose
         foreign = _foreign(folder, _listed(folder))
         first = f" ({foreign[0]!r} first)" if foreign else ""
-        raise MeshIOError(f"{where}: holds files symsphere did not write{first}; --force replaces only "
-                          "a folder symsphere wrote: remove them or choose another folder")
+        raise MeshIOError(
+            f"{where}: holds files symsphere did not write{first}; --force replaces only "
+            "a folder symsphere wrote: remove them or choose another folder"
+        )
 
 
 def _remove_written(old: str, listed: list[str]) -> None:

@@ -67,19 +67,20 @@ class OutputLock:
             try:
                 fd = os.open(self.lock_path, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW | os.O_CLOEXEC, 0o644)
             except OSError as exc:
-                raise MeshIOError(f"{self._where()}: cannot write in {os.path.dirname(self.lock_path)}: "
-                                  f"{exc.strerror or exc}") from None
+                raise MeshIOError(
+                    f"{self._where()}: cannot write in {os.path.dirname(self.lock_path)}: {exc.strerror or exc}"
+                ) from None
             try:
                 st = os.fstat(fd)
                 if not stat.S_ISREG(st.st_mode) or (st.st_size and not os.pread(fd, len(_HEADER), 0) == _HEADER):
-                    raise MeshIOError(f"{self._where()}: {self.lock_path} is in the way and is not a symsphere "
-                                      "lock; remove it")
+                    raise MeshIOError(f"{self._where()}: {self.lock_path} is in the way and is not a symsphere lock; remove it")
                 try:
                     fcntl.flock(fd, fcntl.LOCK_EX | (0 if wait else fcntl.LOCK_NB))
                 except BlockingIOError:
-                    raise MeshIOError(f"{self._where()}: another symsphere run{_holder(fd)} is writing it; "
-                                      "wait for it to finish (with --force this run waits and then replaces it)"
-                                      ) from None
+                    raise MeshIOError(
+                        f"{self._where()}: another symsphere run{_holder(fd)} is writing it; "
+                        "wait for it to finish (with --force this run waits and then replaces it)"
+                    ) from None
                 try:
                     now = os.stat(self.lock_path, follow_symlinks=False)
                 except FileNotFoundError:

@@ -27,11 +27,30 @@ from toolkit.native import native_path
 if TYPE_CHECKING:
     from toolkit.io.text import Scan
 
-__all__ = ["read_meshlab", "write_meshlab", "vertex_colors", "read_time_limit", "READ_EXTENSIONS",
-           "WRITE_EXTENSIONS"]
+__all__ = ["read_meshlab", "write_meshlab", "vertex_colors", "read_time_limit", "READ_EXTENSIONS", "WRITE_EXTENSIONS"]
 
-READ_EXTENSIONS = (".obj", ".off", ".stl", ".3ds", ".dae", ".ctm", ".gltf", ".glb", ".wrl", ".x3d", ".x3dv",
-                   ".vmi", ".ptx", ".tri", ".apts", ".asc", ".bre", ".fbx", ".pdb", ".qobj")
+READ_EXTENSIONS = (
+    ".obj",
+    ".off",
+    ".stl",
+    ".3ds",
+    ".dae",
+    ".ctm",
+    ".gltf",
+    ".glb",
+    ".wrl",
+    ".x3d",
+    ".x3dv",
+    ".vmi",
+    ".ptx",
+    ".tri",
+    ".apts",
+    ".asc",
+    ".bre",
+    ".fbx",
+    ".pdb",
+    ".qobj",
+)
 WRITE_EXTENSIONS = (".obj", ".off", ".stl", ".3ds", ".dae", ".ctm", ".wrl", ".x3d", ".vmi", ".gltf", ".glb", ".dxf")
 
 TIME_LIMIT_ENV = "SYMSPHERE_READ_TIME_LIMIT"
@@ -112,25 +131,34 @@ def read_meshlab(path: str, expect: Scan | None = None) -> Mesh:
             result = run_isolated("toolkit.io.meshlab:_load", name, time_limit=limit, memory_limit=memory_budget()[0])
     except ChildError as exc:
         if exc.kind == "timeout":
-            raise MeshIOError(f"{path}: cannot read: the MeshLab reader {exc} (the limit grows with the file "
-                              f"size; {TIME_LIMIT_ENV}=SECONDS changes it)") from None
+            raise MeshIOError(
+                f"{path}: cannot read: the MeshLab reader {exc} (the limit grows with the file "
+                f"size; {TIME_LIMIT_ENV}=SECONDS changes it)"
+            ) from None
         if exc.kind == "crashed":
-            raise MeshIOError(f"{path}: cannot read: the MeshLab reader {exc}; the file is malformed or uses "
-                              "features MeshLab cannot read") from None
+            raise MeshIOError(
+                f"{path}: cannot read: the MeshLab reader {exc}; the file is malformed or uses features MeshLab cannot read"
+            ) from None
         raise MeshIOError(f"{path}: cannot read: {_one_line(str(exc))}") from None
     vertices, faces = result["vertices"], result["faces"]
     if expect is not None:
         if len(vertices) != len(expect.vertices):
-            raise MeshIOError(f"{path}: the MeshLab reader returned {len(vertices)} vertices, the file has "
-                              f"{len(expect.vertices)}; refusing to change the vertex count (vertex order is kept)")
+            raise MeshIOError(
+                f"{path}: the MeshLab reader returned {len(vertices)} vertices, the file has "
+                f"{len(expect.vertices)}; refusing to change the vertex count (vertex order is kept)"
+            )
         if len(faces) != expect.n_triangles:
-            raise MeshIOError(f"{path}: the MeshLab reader returned {len(faces)} triangles, the file's faces make "
-                              f"{expect.n_triangles}; it dropped some (MeshLab skips faces it finds invalid: a repeated vertex, "
-                              "a bad texture index, ...)")
+            raise MeshIOError(
+                f"{path}: the MeshLab reader returned {len(faces)} triangles, the file's faces make "
+                f"{expect.n_triangles}; it dropped some (MeshLab skips faces it finds invalid: a repeated vertex, "
+                "a bad texture index, ...)"
+            )
     bad = (faces < 0) | (faces >= len(vertices))
     if bad.any():
-        raise MeshIOError(f"{path}: the MeshLab reader returned {int(bad.any(axis=1).sum())} of {len(faces)} "
-                          f"triangles with vertex indices outside 0..{len(vertices) - 1}; the file is malformed")
+        raise MeshIOError(
+            f"{path}: the MeshLab reader returned {int(bad.any(axis=1).sum())} of {len(faces)} "
+            f"triangles with vertex indices outside 0..{len(vertices) - 1}; the file is malformed"
+        )
     vertex_attrs = {"color": result["color"]} if "color" in result else {}
     return Mesh(vertices, faces, vertex_attrs=vertex_attrs)
 

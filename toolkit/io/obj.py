@@ -61,9 +61,11 @@ def _vertices(tok: Tokens, work, is_v, path: str) -> tuple[np.ndarray, bool]:
     short = np.flatnonzero(counts < 3)
     if len(short):
         i = int(short[0])
-        raise MeshIOError(f"{path}: line {int(tok.record_line[rec[i]]) + 1}: vertex {i + 1} has "
-                          f"{plural(int(counts[i]), 'coordinate')}, needs 3 (x y z); {len(short)} of "
-                          f"{plural(len(rec), 'vertex', 'vertices')} {verb(len(short))} short")
+        raise MeshIOError(
+            f"{path}: line {int(tok.record_line[rec[i]]) + 1}: vertex {i + 1} has "
+            f"{plural(int(counts[i]), 'coordinate')}, needs 3 (x y z); {len(short)} of "
+            f"{plural(len(rec), 'vertex', 'vertices')} {verb(len(short))} short"
+        )
     values = parse_spans(work, *record_spans(tok, rec))
     if values is None or len(values) != counts.sum():
         raise_bad_number(tok, _numeric_tokens(tok, rec), integer=False, where=path, what="vertex coordinate")
@@ -72,9 +74,11 @@ def _vertices(tok: Tokens, work, is_v, path: str) -> tuple[np.ndarray, bool]:
     found = nonfinite_rows(vertices)
     if found:
         (bad, value), i = found, int(found[0][0])
-        raise MeshIOError(f"{path}: line {int(tok.record_line[rec[i]]) + 1}: vertex {i + 1} coordinate = {value}: "
-                          f"coordinates must be finite; {len(bad)} of {plural(len(rec), 'vertex', 'vertices')} "
-                          f"{verb(len(bad))} non-finite")
+        raise MeshIOError(
+            f"{path}: line {int(tok.record_line[rec[i]]) + 1}: vertex {i + 1} coordinate = {value}: "
+            f"coordinates must be finite; {len(bad)} of {plural(len(rec), 'vertex', 'vertices')} "
+            f"{verb(len(bad))} non-finite"
+        )
     return vertices, bool((counts == 3).all())
 
 
@@ -86,15 +90,19 @@ def _faces(tok: Tokens, is_v, is_f, n_vertices: int, path: str) -> tuple[int, np
     short = np.flatnonzero(corners < 3)
     if len(short):
         i = int(short[0])
-        raise MeshIOError(f"{path}: line {int(tok.record_line[rec[i]]) + 1}: face has "
-                          f"{plural(int(corners[i]), 'corner')}, needs at least 3; {len(short)} of "
-                          f"{plural(len(rec), 'face')} {verb(len(short))} short")
+        raise MeshIOError(
+            f"{path}: line {int(tok.record_line[rec[i]]) + 1}: face has "
+            f"{plural(int(corners[i]), 'corner')}, needs at least 3; {len(short)} of "
+            f"{plural(len(rec), 'face')} {verb(len(short))} short"
+        )
     corner = _numeric_tokens(tok, rec)
     index, ok = leading_integers(tok.buf, tok.starts[corner], tok.ends[corner], stop=ord("/"))
     if not ok.all():
         k = int(np.flatnonzero(~ok)[0])
-        raise MeshIOError(f"{path}: line {int(tok.line[corner[k]]) + 1}: face corner = '{tok.text(corner[k])[:40]}': "
-                          "must start with an integer vertex index (v, v/vt, v//vn or v/vt/vn)")
+        raise MeshIOError(
+            f"{path}: line {int(tok.line[corner[k]]) + 1}: face corner = '{tok.text(corner[k])[:40]}': "
+            "must start with an integer vertex index (v, v/vt, v//vn or v/vt/vn)"
+        )
     # A negative index counts back from the last vertex defined above the face's line.
     face_of_corner = np.repeat(np.arange(len(rec)), corners)
     defined_before = (np.cumsum(is_v) - is_v)[rec][face_of_corner]
@@ -106,9 +114,11 @@ def _faces(tok: Tokens, is_v, is_f, n_vertices: int, path: str) -> tuple[int, np
         back = int(defined_before[k])
         rule = f"must be in 1..{n_vertices}" + (f" or -1..-{back} (counting back)" if back else "")
         hint = ". The file looks 0-based; OBJ indices start at 1" if (index == 0).any() else ""
-        raise MeshIOError(f"{path}: line {int(tok.line[corner[k]]) + 1}: face vertex index = {int(index[k])}: "
-                          f"{rule}; {len(bad_faces)} of {plural(len(rec), 'face')} {verb(len(bad_faces), 'has', 'have')} "
-                          f"bad indices{hint}")
+        raise MeshIOError(
+            f"{path}: line {int(tok.line[corner[k]]) + 1}: face vertex index = {int(index[k])}: "
+            f"{rule}; {len(bad_faces)} of {plural(len(rec), 'face')} {verb(len(bad_faces), 'has', 'have')} "
+            f"bad indices{hint}"
+        )
     n_triangles = int((corners - 2).sum())
     faces = resolved.reshape(-1, 3) if (corners == 3).all() else None
     return n_triangles, faces

@@ -30,17 +30,21 @@ def scan_off(raw: bytes, path: str) -> Scan | None:
     keyword = tok.text(0)
     match = _KEYWORD.fullmatch(keyword)
     if not match:
-        raise MeshIOError(f"{path}: line {int(tok.record_line[0]) + 1}: first word = '{keyword[:40]}': must be OFF "
-                          "(or COFF, NOFF, STOFF, ...); not an OFF file")
+        raise MeshIOError(
+            f"{path}: line {int(tok.record_line[0]) + 1}: first word = '{keyword[:40]}': must be OFF "
+            "(or COFF, NOFF, STOFF, ...); not an OFF file"
+        )
     if match.group(2) or match.group(3) or (len(tok) > 1 and tok.text(1).upper() == "BINARY"):
         return None
     n_v, n_f, body = _header(tok, path)
     first, length = tok.record_first, tok.record_len
     n_records = len(first) - body
     if n_records < n_v + n_f:
-        raise MeshIOError(f"{path}: header declares {plural(n_v, 'vertex', 'vertices')} and "
-                          f"{plural(n_f, 'face')} = {n_v + n_f} records, the file has {n_records} after the header; "
-                          "it is truncated or the counts are wrong")
+        raise MeshIOError(
+            f"{path}: header declares {plural(n_v, 'vertex', 'vertices')} and "
+            f"{plural(n_f, 'face')} = {n_v + n_f} records, the file has {n_records} after the header; "
+            "it is truncated or the counts are wrong"
+        )
     vrec = np.arange(body, body + n_v)
     frec = np.arange(body + n_v, body + n_v + n_f)
     plain = {"OFF": 3, "NOFF": 6}.get(keyword, 0)  # values per vertex when there are only positions (and normals)
@@ -64,8 +68,10 @@ def _header(tok: Tokens, path: str) -> tuple[int, int, int]:
             raise ValueError
     except ValueError:
         line = int(tok.record_line[min(body - 1, len(first) - 1)]) + 1
-        raise MeshIOError(f"{path}: line {line}: header counts = '{' '.join(words)[:60]}': must be "
-                          "'n_vertices n_faces n_edges' (non-negative integers)") from None
+        raise MeshIOError(
+            f"{path}: line {line}: header counts = '{' '.join(words)[:60]}': must be "
+            "'n_vertices n_faces n_edges' (non-negative integers)"
+        ) from None
     return counts[0], counts[1], body
 
 
@@ -89,18 +95,22 @@ def _vertices(tok, first, length, rec, plain: int, path: str) -> tuple[np.ndarra
     short = np.flatnonzero(counts < 3)
     if len(short):
         i = int(short[0])
-        raise MeshIOError(f"{path}: line {_line(tok, first, rec[i])}: vertex {i} has "
-                          f"{plural(int(counts[i]), 'value')}, needs at least 3 (x y z); {len(short)} of "
-                          f"{plural(len(rec), 'vertex', 'vertices')} {verb(len(short))} short")
+        raise MeshIOError(
+            f"{path}: line {_line(tok, first, rec[i])}: vertex {i} has "
+            f"{plural(int(counts[i]), 'value')}, needs at least 3 (x y z); {len(short)} of "
+            f"{plural(len(rec), 'vertex', 'vertices')} {verb(len(short))} short"
+        )
     values = _values(tok, rec, path, "vertex value")
     offset = np.cumsum(counts) - counts
     vertices = values[offset[:, None] + np.arange(3)]
     found = nonfinite_rows(vertices)
     if found:
         (bad, value), i = found, int(found[0][0])
-        raise MeshIOError(f"{path}: line {_line(tok, first, rec[i])}: vertex {i} coordinate = {value}: coordinates "
-                          f"must be finite; {len(bad)} of {plural(len(rec), 'vertex', 'vertices')} "
-                          f"{verb(len(bad))} non-finite")
+        raise MeshIOError(
+            f"{path}: line {_line(tok, first, rec[i])}: vertex {i} coordinate = {value}: coordinates "
+            f"must be finite; {len(bad)} of {plural(len(rec), 'vertex', 'vertices')} "
+            f"{verb(len(bad))} non-finite"
+        )
     return vertices, plain > 0 and bool((counts == plain).all())
 
 
@@ -116,11 +126,16 @@ def _faces(tok, first, length, rec, n_vertices: int, path: str) -> tuple[int, np
     if bad_k.any():
         bad = np.flatnonzero(bad_k)
         i = int(bad[0])
-        what = (f"corner count = {k[i]:g}: must be an integer >= 3" if not whole[i]
-                else f"declares {int(k[i])} corners but has {plural(int(counts[i]) - 1, 'index', 'indices')}")
-        raise MeshIOError(f"{path}: line {_line(tok, first, rec[i])}: face {i} {what}; {len(bad)} of "
-                          f"{plural(len(rec), 'face')} {verb(len(bad))} malformed "
-                          "(a face record is 'k i1 .. ik' on one line)")
+        what = (
+            f"corner count = {k[i]:g}: must be an integer >= 3"
+            if not whole[i]
+            else f"declares {int(k[i])} corners but has {plural(int(counts[i]) - 1, 'index', 'indices')}"
+        )
+        raise MeshIOError(
+            f"{path}: line {_line(tok, first, rec[i])}: face {i} {what}; {len(bad)} of "
+            f"{plural(len(rec), 'face')} {verb(len(bad))} malformed "
+            "(a face record is 'k i1 .. ik' on one line)"
+        )
     k = k.astype(np.int64)
     total = int(k.sum())
     start = np.repeat(offset + 1 - (np.cumsum(k) - k), k)
@@ -131,9 +146,11 @@ def _faces(tok, first, length, rec, n_vertices: int, path: str) -> tuple[int, np
         c = int(np.flatnonzero(bad_corner)[0])
         i = int(face_of_corner[c])
         n_bad = len(np.unique(face_of_corner[bad_corner]))
-        raise MeshIOError(f"{path}: line {_line(tok, first, rec[i])}: face {i} vertex index = {index[c]:g}: must be "
-                          f"an integer in 0..{n_vertices - 1}; {n_bad} of {plural(len(rec), 'face')} "
-                          f"{verb(n_bad, 'has', 'have')} bad indices")
+        raise MeshIOError(
+            f"{path}: line {_line(tok, first, rec[i])}: face {i} vertex index = {index[c]:g}: must be "
+            f"an integer in 0..{n_vertices - 1}; {n_bad} of {plural(len(rec), 'face')} "
+            f"{verb(n_bad, 'has', 'have')} bad indices"
+        )
     index = index.astype(np.int64)
     n_triangles = int((k - 2).sum())
     triangles = bool((k == 3).all())

@@ -66,16 +66,21 @@ def check_name_length(label: str, path: str) -> None:
         name_max, path_max = 255, 4096
     name = os.fsencode(os.path.basename(path))
     if len(name) > name_max:
-        raise MeshIOError(f"{label} {path}: file name too long ({len(name)} bytes; this file system allows "
-                          f"{name_max})")
+        raise MeshIOError(f"{label} {path}: file name too long ({len(name)} bytes; this file system allows {name_max})")
     full = os.fsencode(os.path.abspath(path))
     if len(full) >= path_max:
         raise MeshIOError(f"{label} {path}: path too long ({len(full)} bytes; at most {path_max - 1})")
 
 
-def check_outputs(outputs: Mapping[str, str | None], inputs: Iterable[str | None], *, force: bool,
-                  extensions: Mapping[str, Iterable[str]] | None = None,
-                  owned: Callable[[str], bool] | None = None, claim: bool = True) -> None:
+def check_outputs(
+    outputs: Mapping[str, str | None],
+    inputs: Iterable[str | None],
+    *,
+    force: bool,
+    extensions: Mapping[str, Iterable[str]] | None = None,
+    owned: Callable[[str], bool] | None = None,
+    claim: bool = True,
+) -> None:
     """Refuse outputs that would destroy an input, collide, or cannot be written; lock them for the run.
 
     Parameters
@@ -107,8 +112,9 @@ def check_outputs(outputs: Mapping[str, str | None], inputs: Iterable[str | None
         keys = [_real(path), _named(path)] + ([_inode(path)] if _inode(path) else [])
         src = next((sources[k] for k in keys if k in sources), None)
         if src is not None:
-            raise MeshIOError(f"{label} {path}: is the input {src}; refusing to write over an input "
-                              "(--force does not change that)")
+            raise MeshIOError(
+                f"{label} {path}: is the input {src}; refusing to write over an input (--force does not change that)"
+            )
         other = next((seen[k] for k in keys if k in seen), None)
         if other is not None:
             raise MeshIOError(f"{label} {path}: the same file as {other[0]} {other[1]}")
@@ -116,8 +122,9 @@ def check_outputs(outputs: Mapping[str, str | None], inputs: Iterable[str | None
             seen[k] = (label, path)
         allowed = tuple((extensions or {}).get(label, ()))
         if allowed and os.path.splitext(path)[1].lower() not in allowed:
-            raise MeshIOError(f"{label} {path}: cannot write format '{os.path.splitext(path)[1]}' here; "
-                              f"give one of {', '.join(allowed)}")
+            raise MeshIOError(
+                f"{label} {path}: cannot write format '{os.path.splitext(path)[1]}' here; give one of {', '.join(allowed)}"
+            )
         check_name_length(label, path)
         refuse_special(path, label)
         parent = _existing_parent(path)
@@ -143,8 +150,9 @@ def check_output_folder(label: str, folder: str, inputs: Iterable[str | None], *
         for inside in (_real(src), _named(src)):
             for top in (real, named):
                 if os.path.commonpath([top, inside]) == top:
-                    raise MeshIOError(f"{label} {folder}: holds the input {src}; refusing to replace it "
-                                      "(--force does not change that)")
+                    raise MeshIOError(
+                        f"{label} {folder}: holds the input {src}; refusing to replace it (--force does not change that)"
+                    )
     check_name_length(label, folder)
     run = current_run()
     if run is not None:
@@ -162,5 +170,6 @@ def check_cache_folder(label: str, folder: str, outputs: Iterable[str | None]) -
     for out in (os.fspath(p) for p in outputs if p):
         for top in (_real(out), _named(out)):
             if any(os.path.commonpath([top, c]) == top for c in inside):
-                raise MeshIOError(f"{label} {folder}: is the output {out} or inside it; give a cache folder "
-                                  "outside what the run writes")
+                raise MeshIOError(
+                    f"{label} {folder}: is the output {out} or inside it; give a cache folder outside what the run writes"
+                )

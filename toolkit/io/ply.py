@@ -21,12 +21,24 @@ from toolkit.mesh import Mesh
 __all__ = ["read_ply", "write_ply"]
 
 _TYPES = {
-    "char": "i1", "int8": "i1", "uchar": "u1", "uint8": "u1", "short": "i2", "int16": "i2",
-    "ushort": "u2", "uint16": "u2", "int": "i4", "int32": "i4", "uint": "u4", "uint32": "u4",
-    "float": "f4", "float32": "f4", "double": "f8", "float64": "f8",
+    "char": "i1",
+    "int8": "i1",
+    "uchar": "u1",
+    "uint8": "u1",
+    "short": "i2",
+    "int16": "i2",
+    "ushort": "u2",
+    "uint16": "u2",
+    "int": "i4",
+    "int32": "i4",
+    "uint": "u4",
+    "uint32": "u4",
+    "float": "f4",
+    "float32": "f4",
+    "double": "f8",
+    "float64": "f8",
 }
-_NAMES = {"i1": "char", "u1": "uchar", "i2": "short", "u2": "ushort", "i4": "int", "u4": "uint",
-          "f4": "float", "f8": "double"}
+_NAMES = {"i1": "char", "u1": "uchar", "i2": "short", "u2": "ushort", "i4": "int", "u4": "uint", "f4": "float", "f8": "double"}
 
 
 def _parse_header(raw: bytes, path: str):
@@ -49,8 +61,7 @@ def _parse_header(raw: bytes, path: str):
             if len(words) != 3:
                 raise MeshIOError(f"{where}: '{line.strip()[:60]}': must be 'element NAME COUNT'")
             if not words[2].isdigit():
-                raise MeshIOError(f"{where}: element '{words[1]}' count = '{words[2][:40]}': must be a "
-                                  "non-negative integer")
+                raise MeshIOError(f"{where}: element '{words[1]}' count = '{words[2][:40]}': must be a non-negative integer")
             elements.append({"name": words[1], "count": int(words[2]), "props": []})
         elif words[0] == "property":
             if not elements:
@@ -64,21 +75,26 @@ def _parse_header(raw: bytes, path: str):
                     raise MeshIOError(f"{where}: unknown PLY type '{words[1][:40]}'")
                 elements[-1]["props"].append((words[2], "scalar", _TYPES[words[1]], None))
             else:
-                raise MeshIOError(f"{where}: '{line.strip()[:60]}': must be 'property TYPE NAME' or "
-                                  "'property list COUNT_TYPE INDEX_TYPE NAME'")
+                raise MeshIOError(
+                    f"{where}: '{line.strip()[:60]}': must be 'property TYPE NAME' or 'property list COUNT_TYPE INDEX_TYPE NAME'"
+                )
     if fmt not in ("ascii", "binary_little_endian", "binary_big_endian"):
         raise MeshIOError(f"{path}: unsupported PLY format '{fmt}'")
     return fmt, elements, body_start
 
 
 def _truncated(path: str, element: dict, need: int, have: int, unit: str) -> MeshIOError:
-    return MeshIOError(f"{path}: element '{element['name']}' declares {element['count']} records = at least {need} "
-                       f"{unit}, only {have} remain; the file is truncated or the count is wrong")
+    return MeshIOError(
+        f"{path}: element '{element['name']}' declares {element['count']} records = at least {need} "
+        f"{unit}, only {have} remain; the file is truncated or the count is wrong"
+    )
 
 
 def _ends_early(path: str, element: dict, record: int) -> MeshIOError:
-    return MeshIOError(f"{path}: element '{element['name']}' record {record} of {element['count']} runs past the end "
-                       "of the file; it is truncated or a list length is wrong")
+    return MeshIOError(
+        f"{path}: element '{element['name']}' record {record} of {element['count']} runs past the end "
+        "of the file; it is truncated or a list length is wrong"
+    )
 
 
 def _read_binary(data: memoryview, offset: int, element: dict, endian: str, path: str):
@@ -110,8 +126,7 @@ def _read_binary(data: memoryview, offset: int, element: dict, endian: str, path
             for i in range(count):
                 n = int(np.frombuffer(data, cdt, 1, offset)[0])
                 if n < 0:
-                    raise MeshIOError(f"{path}: element '{element['name']}' record {i}: list length = {n}: "
-                                      "must be >= 0")
+                    raise MeshIOError(f"{path}: element '{element['name']}' record {i}: list length = {n}: must be >= 0")
                 offset += cdt.itemsize
                 out.append(np.frombuffer(data, idt, n, offset).astype(np.int64))
                 offset += idt.itemsize * n
@@ -131,15 +146,13 @@ def _read_binary(data: memoryview, offset: int, element: dict, endian: str, path
                     cdt, idt = np.dtype(endian + t), np.dtype(endian + it)
                     n = int(np.frombuffer(data, cdt, 1, offset)[0])
                     if n < 0:
-                        raise MeshIOError(f"{path}: element '{element['name']}' record {i}: list length = {n}: "
-                                          "must be >= 0")
+                        raise MeshIOError(f"{path}: element '{element['name']}' record {i}: list length = {n}: must be >= 0")
                     offset += cdt.itemsize
                     columns[name].append(np.frombuffer(data, idt, n, offset).astype(np.int64))
                     offset += idt.itemsize * n
     except ValueError:
         raise _ends_early(path, element, i) from None
-    return {k: (np.array(v) if props[i][1] == "scalar" else v)
-            for i, (k, v) in enumerate(columns.items())}, offset
+    return {k: (np.array(v) if props[i][1] == "scalar" else v) for i, (k, v) in enumerate(columns.items())}, offset
 
 
 def _read_ascii(tokens: list[bytes], pos: int, element: dict, path: str):
@@ -149,7 +162,7 @@ def _read_ascii(tokens: list[bytes], pos: int, element: dict, path: str):
         raise _truncated(path, element, count * len(props), len(tokens) - pos, "values")
     if all(kind == "scalar" for _, kind, _, _ in props):
         k = len(props)
-        chunk = tokens[pos:pos + k * count]
+        chunk = tokens[pos : pos + k * count]
         arr = np.array(chunk, dtype=np.float64).reshape(count, k) if count else np.zeros((0, k))
         return {name: arr[:, i].astype(t) for i, (name, _, t, _) in enumerate(props)}, pos + k * count
     columns: dict[str, list] = {name: [] for name, _, _, _ in props}
@@ -161,12 +174,13 @@ def _read_ascii(tokens: list[bytes], pos: int, element: dict, path: str):
             else:
                 n = int(tokens[pos])
                 if n < 0 or pos + 1 + n > len(tokens):
-                    raise MeshIOError(f"{path}: element '{element['name']}': list length = {n}: must be >= 0 and "
-                                      f"fit the {len(tokens) - pos - 1} values left; the file is truncated or malformed")
-                columns[name].append(np.array(tokens[pos + 1:pos + 1 + n], dtype=np.int64))
+                    raise MeshIOError(
+                        f"{path}: element '{element['name']}': list length = {n}: must be >= 0 and "
+                        f"fit the {len(tokens) - pos - 1} values left; the file is truncated or malformed"
+                    )
+                columns[name].append(np.array(tokens[pos + 1 : pos + 1 + n], dtype=np.int64))
                 pos += 1 + n
-    return {k: (np.array(v) if props[i][1] == "scalar" else v)
-            for i, (k, v) in enumerate(columns.items())}, pos
+    return {k: (np.array(v) if props[i][1] == "scalar" else v) for i, (k, v) in enumerate(columns.items())}, pos
 
 
 def _triangulate(lists) -> np.ndarray:
@@ -241,15 +255,19 @@ def _check_faces(lists, n_vertices: int, path: str) -> None:
     short = np.flatnonzero(sizes < 3)
     if len(short):
         i = int(short[0])
-        raise MeshIOError(f"{path}: face {i} has {int(sizes[i])} vertex indices, needs at least 3; {len(short)} of "
-                          f"{n} faces {'is' if len(short) == 1 else 'are'} short")
+        raise MeshIOError(
+            f"{path}: face {i} has {int(sizes[i])} vertex indices, needs at least 3; {len(short)} of "
+            f"{n} faces {'is' if len(short) == 1 else 'are'} short"
+        )
     bad = (flat < 0) | (flat >= n_vertices)
     if bad.any():
         face = np.repeat(np.arange(n), sizes)[bad]
         c = int(np.flatnonzero(bad)[0])
         n_bad = len(np.unique(face))
-        raise MeshIOError(f"{path}: face {int(face[0])} vertex index = {int(flat[c])}: must be in 0..{n_vertices - 1}; "
-                          f"{n_bad} of {n} faces {'has' if n_bad == 1 else 'have'} bad indices")
+        raise MeshIOError(
+            f"{path}: face {int(face[0])} vertex index = {int(flat[c])}: must be in 0..{n_vertices - 1}; "
+            f"{n_bad} of {n} faces {'has' if n_bad == 1 else 'have'} bad indices"
+        )
 
 
 def _group(columns: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
@@ -337,8 +355,10 @@ def write_ply(mesh: Mesh, path: str, *, binary: bool = True, comments: tuple[str
             fh.write(farr.tobytes())
         else:
             vt = np.column_stack([c.astype(np.float64) for _, c in vcols]) if mesh.n_vertices else np.zeros((0, len(vcols)))
-            lines = [" ".join(repr(float(x)) if vcols[i][1].dtype.kind == "f" else str(int(x))
-                              for i, x in enumerate(row)) for row in vt]
+            lines = [
+                " ".join(repr(float(x)) if vcols[i][1].dtype.kind == "f" else str(int(x)) for i, x in enumerate(row))
+                for row in vt
+            ]
             fh.write(("\n".join(lines) + ("\n" if lines else "")).encode("ascii"))
             flines = []
             for j, tri in enumerate(mesh.faces):

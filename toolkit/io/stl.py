@@ -30,11 +30,14 @@ def read_stl(raw: bytes, path: str) -> Mesh:
     if head.lstrip()[:5].lower() == b"solid" and b"\0" not in head:  # binary headers may start with "solid" too
         return _ascii(raw, path)
     if declared is None:
-        raise MeshIOError(f"{path}: {len(raw)} bytes: too short for a binary STL (84-byte header) "
-                          "and not an ASCII STL (no 'solid')")
+        raise MeshIOError(
+            f"{path}: {len(raw)} bytes: too short for a binary STL (84-byte header) and not an ASCII STL (no 'solid')"
+        )
     need = _HEADER + _RECORD.itemsize * declared
-    raise MeshIOError(f"{path}: binary STL header declares {plural(declared, 'triangle')} = {need} bytes, "
-                      f"the file has {len(raw)}; it is truncated or not an STL file")
+    raise MeshIOError(
+        f"{path}: binary STL header declares {plural(declared, 'triangle')} = {need} bytes, "
+        f"the file has {len(raw)}; it is truncated or not an STL file"
+    )
 
 
 def _binary(raw: bytes, n: int, path: str) -> Mesh:
@@ -52,16 +55,18 @@ def _ascii(raw: bytes, path: str) -> Mesh:
     if len(vertex) == 0 and len(facets) == 0:
         raise MeshIOError(f"{path}: ASCII STL without any 'facet' / 'vertex' record; empty or not an STL file")
     if len(vertex) and vertex[-1] + 3 >= len(tok):
-        raise MeshIOError(f"{path}: line {int(tok.line[vertex[-1]]) + 1}: 'vertex' needs 3 coordinates; "
-                          "the file is truncated")
+        raise MeshIOError(f"{path}: line {int(tok.line[vertex[-1]]) + 1}: 'vertex' needs 3 coordinates; the file is truncated")
     # Every facet holds exactly three vertices: count the vertex keywords between facet keywords.
     per_facet = np.diff(np.searchsorted(vertex, np.append(facets, len(tok))))
     lead = int(np.searchsorted(vertex, facets[0])) if len(facets) else len(vertex)
     wrong = np.flatnonzero(per_facet != 3)
     if lead or len(wrong):
         at = int(tok.line[vertex[0]]) + 1 if lead else int(tok.line[facets[wrong[0]]]) + 1
-        what = (f"{plural(lead, 'vertex', 'vertices')} before the first facet" if lead
-                else f"facet {int(wrong[0])} has {plural(int(per_facet[wrong[0]]), 'vertex', 'vertices')}, needs 3")
+        what = (
+            f"{plural(lead, 'vertex', 'vertices')} before the first facet"
+            if lead
+            else f"facet {int(wrong[0])} has {plural(int(per_facet[wrong[0]]), 'vertex', 'vertices')}, needs 3"
+        )
         n_bad = len(wrong) + bool(lead)
         raise MeshIOError(f"{path}: line {at}: {what}; {n_bad} of {plural(len(facets), 'facet')} {verb(n_bad)} malformed")
     values = parse_spans(tok.buf, tok.starts[vertex + 1], tok.ends[vertex + 3])
@@ -80,5 +85,7 @@ def _check_finite(vertices: np.ndarray, path: str) -> None:
     if found:
         (bad, value), t = found, int(found[0][0])
         n = len(vertices) // 3
-        raise MeshIOError(f"{path}: triangle {t} coordinate = {value}: coordinates must be finite; {len(bad)} of "
-                          f"{plural(n, 'triangle')} {verb(len(bad), 'has', 'have')} non-finite corners")
+        raise MeshIOError(
+            f"{path}: triangle {t} coordinate = {value}: coordinates must be finite; {len(bad)} of "
+            f"{plural(n, 'triangle')} {verb(len(bad), 'has', 'have')} non-finite corners"
+        )

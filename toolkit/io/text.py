@@ -19,8 +19,7 @@ from numpy.typing import NDArray
 
 from toolkit.errors import MeshIOError
 
-__all__ = ["Scan", "Tokens", "tokenize", "parse_spans", "record_spans", "leading_integers", "raise_bad_number",
-           "plural", "verb"]
+__all__ = ["Scan", "Tokens", "tokenize", "parse_spans", "record_spans", "leading_integers", "raise_bad_number", "plural", "verb"]
 
 # Above this many byte ranges, parse_spans masks the buffer instead of joining slices.
 _JOIN_LIMIT = 64
@@ -71,7 +70,7 @@ class Tokens:
         return np.repeat(self.record_line, self.record_len)
 
     def text(self, i: int) -> str:
-        return bytes(self.buf[self.starts[i]:self.ends[i]]).decode("utf-8", "replace")
+        return bytes(self.buf[self.starts[i] : self.ends[i]]).decode("utf-8", "replace")
 
     def equals(self, index: NDArray[np.int64], word: bytes, *, fold_case: bool = False) -> NDArray[np.bool_]:
         """For tokens ``index``: whether each token is exactly ``word``."""
@@ -93,8 +92,7 @@ def nonfinite_rows(values: NDArray[np.floating]) -> tuple[NDArray[np.int64], flo
     return bad, float(row[~np.isfinite(row)][0])
 
 
-def _blank_comments(raw: bytes, buf: NDArray[np.uint8], newlines: NDArray[np.int64], comment: int
-                    ) -> NDArray[np.uint8]:
+def _blank_comments(raw: bytes, buf: NDArray[np.uint8], newlines: NDArray[np.int64], comment: int) -> NDArray[np.uint8]:
     """``buf``, or a copy with every byte from ``comment`` to the end of its line set to a space."""
     if raw.find(bytes([comment])) < 0:
         return buf
@@ -141,13 +139,12 @@ def record_spans(tok: Tokens, records: NDArray[np.int64]) -> tuple[NDArray[np.in
     return lo, hi
 
 
-def parse_spans(buf: NDArray[np.uint8], lo: NDArray[np.int64], hi: NDArray[np.int64], dtype: type = np.float64
-                ) -> NDArray | None:
+def parse_spans(buf: NDArray[np.uint8], lo: NDArray[np.int64], hi: NDArray[np.int64], dtype: type = np.float64) -> NDArray | None:
     """All numbers in the (sorted, disjoint) byte ranges ``[lo, hi)`` of ``buf``, or None if one is not a number."""
     if len(lo) == 0:
         return np.zeros(0, dtype)
     if len(lo) == 1:
-        text = buf[lo[0]:hi[0]].tobytes()
+        text = buf[lo[0] : hi[0]].tobytes()
     elif len(lo) <= _JOIN_LIMIT:
         text = b" ".join(buf[a:b].tobytes() for a, b in zip(lo.tolist(), hi.tolist()))
     else:
@@ -163,8 +160,9 @@ def parse_spans(buf: NDArray[np.uint8], lo: NDArray[np.int64], hi: NDArray[np.in
             return None
 
 
-def leading_integers(buf: NDArray[np.uint8], starts: NDArray[np.int64], ends: NDArray[np.int64], stop: int
-                     ) -> tuple[NDArray[np.int64], NDArray[np.bool_]]:
+def leading_integers(
+    buf: NDArray[np.uint8], starts: NDArray[np.int64], ends: NDArray[np.int64], stop: int
+) -> tuple[NDArray[np.int64], NDArray[np.bool_]]:
     """The integer each token ``[starts, ends)`` begins with, up to its end or the first ``stop`` byte.
 
     Digits are accumulated column by column over all tokens at once (an OBJ corner ``7/3/2``
@@ -197,7 +195,7 @@ def raise_bad_number(tok: Tokens, index: NDArray[np.int64], *, integer: bool, wh
     """Raise the error for the first of tokens ``index`` that is not a number (an error path: a loop is fine)."""
     conv = int if integer else float
     for i in np.asarray(index).tolist():
-        word = bytes(tok.buf[tok.starts[i]:tok.ends[i]])
+        word = bytes(tok.buf[tok.starts[i] : tok.ends[i]])
         try:
             conv(word)
         except ValueError:

@@ -60,9 +60,15 @@ def bounding_sphere(points: NDArray[np.float64]) -> tuple[NDArray[np.float64], f
     return center, float(np.linalg.norm(p - center, axis=1).max()) or 1.0
 
 
-def fit_camera(points: NDArray[np.float64] | None, view: str = "front", *, aspect: float = 4 / 3,
-               fov: float = 30.0, margin: float = 1.06,
-               bounds: tuple[NDArray[np.float64], float] | None = None) -> Camera:
+def fit_camera(
+    points: NDArray[np.float64] | None,
+    view: str = "front",
+    *,
+    aspect: float = 4 / 3,
+    fov: float = 30.0,
+    margin: float = 1.06,
+    bounds: tuple[NDArray[np.float64], float] | None = None,
+) -> Camera:
     """A camera from ``view`` (see :data:`VIEWS`) whose frustum holds the bounding sphere of ``points``.
 
     Parameters
@@ -90,8 +96,9 @@ def fit_camera(points: NDArray[np.float64] | None, view: str = "front", *, aspec
     return Camera(tuple(eye.tolist()), tuple(center.tolist()), up, fov)
 
 
-def shade(colors: NDArray[np.float64], normals: NDArray[np.float64], camera: Camera,
-          ambient: float = 0.35) -> NDArray[np.float64]:
+def shade(
+    colors: NDArray[np.float64], normals: NDArray[np.float64], camera: Camera, ambient: float = 0.35
+) -> NDArray[np.float64]:
     """Bake a two-sided Lambert head light (slightly above-left of the eye) into ``colors``."""
     r, u, f = camera.basis()
     light = unit(-f + 0.35 * u - 0.25 * r)

@@ -45,9 +45,9 @@ def draw_colorbar(img: NDArray[np.uint8], bar: ColorBar, x0: int, width: int) ->
     bx = x0 + max(2, width // 10)
     t = np.linspace(1.0, 0.0, bottom - top)
     colors = apply_colormap(bar.vmin + t * (bar.vmax - bar.vmin), bar.cmap, bar.vmin, bar.vmax)
-    img[top:bottom, bx:bx + bw] = np.rint(colors[:, None, :] * 255).astype(np.uint8)
-    img[top - 1:bottom + 1, [bx - 1, bx + bw]] = 0
-    img[[top - 1, bottom], bx - 1:bx + bw + 1] = 0
+    img[top:bottom, bx : bx + bw] = np.rint(colors[:, None, :] * 255).astype(np.uint8)
+    img[top - 1 : bottom + 1, [bx - 1, bx + bw]] = 0
+    img[[top - 1, bottom], bx - 1 : bx + bw + 1] = 0
     font = _font(max(10, h // 40))
     if font is None:
         return img

@@ -5,8 +5,17 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["BACKGROUND", "CHECKER_COLORS", "SURFACE_GREY", "NORTH_SOUTH", "SEAM_RED", "NAN_COLOR",
-           "diverging", "sequential", "apply_colormap"]
+__all__ = [
+    "BACKGROUND",
+    "CHECKER_COLORS",
+    "SURFACE_GREY",
+    "NORTH_SOUTH",
+    "SEAM_RED",
+    "NAN_COLOR",
+    "diverging",
+    "sequential",
+    "apply_colormap",
+]
 
 BACKGROUND = (1.0, 1.0, 1.0)
 CHECKER_COLORS = ((0.96, 0.62, 0.16), (0.14, 0.24, 0.52))
@@ -17,12 +26,24 @@ SEAM_RED = (0.85, 0.08, 0.08)
 NAN_COLOR = (0.45, 0.45, 0.45)
 
 # control points (t, r, g, b); the diverging centre is a light grey, distinct from the white background
-_DIVERGING = np.array([
-    [-1.0, 0.02, 0.19, 0.38], [-0.5, 0.26, 0.58, 0.77], [0.0, 0.88, 0.88, 0.88],
-    [0.5, 0.96, 0.55, 0.40], [1.0, 0.40, 0.00, 0.12]])
-_SEQUENTIAL = np.array([  # viridis, sampled
-    [0.00, 0.267, 0.005, 0.329], [0.25, 0.229, 0.322, 0.546], [0.50, 0.128, 0.567, 0.551],
-    [0.75, 0.369, 0.789, 0.383], [1.00, 0.993, 0.906, 0.144]])
+_DIVERGING = np.array(
+    [
+        [-1.0, 0.02, 0.19, 0.38],
+        [-0.5, 0.26, 0.58, 0.77],
+        [0.0, 0.88, 0.88, 0.88],
+        [0.5, 0.96, 0.55, 0.40],
+        [1.0, 0.40, 0.00, 0.12],
+    ]
+)
+_SEQUENTIAL = np.array(
+    [  # viridis, sampled
+        [0.00, 0.267, 0.005, 0.329],
+        [0.25, 0.229, 0.322, 0.546],
+        [0.50, 0.128, 0.567, 0.551],
+        [0.75, 0.369, 0.789, 0.383],
+        [1.00, 0.993, 0.906, 0.144],
+    ]
+)
 
 
 def _interp_table(t: NDArray[np.float64], table: NDArray[np.float64]) -> NDArray[np.float64]:

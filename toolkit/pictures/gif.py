@@ -25,13 +25,19 @@ def encode_gif(frames: Sequence[NDArray[np.uint8]], *, seconds_per_frame: float 
         raise ValueError(f"frames of {len(shapes)} different sizes; a GIF needs one size")
     images = [Image.fromarray(np.ascontiguousarray(f, np.uint8), "RGB") for f in frames]
     buf = io.BytesIO()
-    images[0].save(buf, format="GIF", save_all=True, append_images=images[1:],
-                   duration=max(20, int(round(1000 * seconds_per_frame))), loop=0 if loop else 1, disposal=1)
+    images[0].save(
+        buf,
+        format="GIF",
+        save_all=True,
+        append_images=images[1:],
+        duration=max(20, int(round(1000 * seconds_per_frame))),
+        loop=0 if loop else 1,
+        disposal=1,
+    )
     return buf.getvalue()
 
 
-def write_gif(path: str, frames: Sequence[NDArray[np.uint8]], *, seconds_per_frame: float = 0.1,
-              force: bool = True) -> str:
+def write_gif(path: str, frames: Sequence[NDArray[np.uint8]], *, seconds_per_frame: float = 0.1, force: bool = True) -> str:
     """Write :func:`encode_gif` of ``frames`` atomically (:func:`toolkit.io.atomic.atomic_path`)."""
     data = encode_gif(frames, seconds_per_frame=seconds_per_frame)
     with atomic_path(path, force) as tmp:

@@ -46,13 +46,23 @@ class Open3DBackend:
             self._renderer, self._size = r, (width, height)
         return self._renderer
 
-    def draw(self, scene: Scene, colors: NDArray[np.float64], camera: Camera, width: int, height: int,
-             ss: int, lines: NDArray[np.float64] | None) -> NDArray[np.uint8]:
+    def draw(
+        self,
+        scene: Scene,
+        colors: NDArray[np.float64],
+        camera: Camera,
+        width: int,
+        height: int,
+        ss: int,
+        lines: NDArray[np.float64] | None,
+    ) -> NDArray[np.uint8]:
         o3d = self.o3d
         r = self._get(width, height)
         r.scene.clear_geometry()
-        tm = o3d.geometry.TriangleMesh(o3d.utility.Vector3dVector(np.array(scene.points, np.float64)),
-                                       o3d.utility.Vector3iVector(np.array(scene.triangles, np.int32)))
+        tm = o3d.geometry.TriangleMesh(
+            o3d.utility.Vector3dVector(np.array(scene.points, np.float64)),
+            o3d.utility.Vector3iVector(np.array(scene.triangles, np.int32)),
+        )
         tm.vertex_colors = o3d.utility.Vector3dVector(np.array(colors, np.float64))
         mat = self.rendering.MaterialRecord()
         mat.shader = "defaultUnlit"
@@ -60,12 +70,17 @@ class Open3DBackend:
         if lines is not None and len(lines):
             ls = o3d.geometry.LineSet(
                 o3d.utility.Vector3dVector(np.array(lines.reshape(-1, 3), np.float64)),
-                o3d.utility.Vector2iVector(np.arange(2 * len(lines), dtype=np.int32).reshape(-1, 2)))
+                o3d.utility.Vector2iVector(np.arange(2 * len(lines), dtype=np.int32).reshape(-1, 2)),
+            )
             ls.paint_uniform_color(list(scene.line_color))
             lm = self.rendering.MaterialRecord()
             lm.shader = "unlitLine"
             lm.line_width = float(scene.line_width * ss)
             r.scene.add_geometry("lines", ls, lm)
-        r.setup_camera(float(camera.fov), np.asarray(camera.center, np.float32), np.asarray(camera.eye, np.float32),
-                       np.asarray(camera.up, np.float32))
+        r.setup_camera(
+            float(camera.fov),
+            np.asarray(camera.center, np.float32),
+            np.asarray(camera.eye, np.float32),
+            np.asarray(camera.up, np.float32),
+        )
         return np.asarray(r.render_to_image())[..., :3]  # uint8: the renderer box-filters it in integers

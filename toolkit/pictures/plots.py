@@ -54,8 +54,10 @@ class _Canvas:
 
     def px(self, x: float, y: float) -> tuple[float, float]:
         l, t, r, b = self.box
-        return (l + (x - self.xr[0]) / (self.xr[1] - self.xr[0]) * (r - l),
-                b - (y - self.yr[0]) / (self.yr[1] - self.yr[0]) * (b - t))
+        return (
+            l + (x - self.xr[0]) / (self.xr[1] - self.xr[0]) * (r - l),
+            b - (y - self.yr[0]) / (self.yr[1] - self.yr[0]) * (b - t),
+        )
 
     def axes(self, xlabel: str, ylabel: str, title: str) -> None:
         l, t, r, b = self.box
@@ -75,8 +77,9 @@ class _Canvas:
         return np.asarray(self.img, dtype=np.uint8).copy()
 
 
-def _place_label(c: _Canvas, x: float, y: float, text: str, color: tuple[int, int, int],
-                 taken: list[tuple[float, float, float, float]]) -> tuple[float, float, float, float]:
+def _place_label(
+    c: _Canvas, x: float, y: float, text: str, color: tuple[int, int, int], taken: list[tuple[float, float, float, float]]
+) -> tuple[float, float, float, float]:
     """Draw ``text`` beside point (x, y): right of it unless it would leave the image, moved down
     past labels already drawn (``taken`` boxes, towards the plot's middle), so clustered points stay readable."""
     l, t, r, b = c.draw.textbbox((0, 0), text, font=c.font)
@@ -90,9 +93,17 @@ def _place_label(c: _Canvas, x: float, y: float, text: str, color: tuple[int, in
     return (tx, ty, tx + w, ty + h)
 
 
-def histogram(values: NDArray[np.float64], *, bins: int = 40, value_range: tuple[float, float] | None = None,
-              xlabel: str = "", title: str = "", width: int = 420, height: int = 240,
-              marker: float | None = None) -> NDArray[np.uint8]:
+def histogram(
+    values: NDArray[np.float64],
+    *,
+    bins: int = 40,
+    value_range: tuple[float, float] | None = None,
+    xlabel: str = "",
+    title: str = "",
+    width: int = 420,
+    height: int = 240,
+    marker: float | None = None,
+) -> NDArray[np.uint8]:
     """A bar chart of the counts of finite ``values`` in ``bins`` equal bins.
 
     ``value_range`` defaults to the 0.5 and 99.5 percentiles (outliers fall into the end
@@ -120,9 +131,18 @@ def histogram(values: NDArray[np.float64], *, bins: int = 40, value_range: tuple
     return c.array()
 
 
-def scatter(points: Sequence[tuple[float, float]], labels: Sequence[str], *, highlight: int | None = None,
-            xlabel: str = "", ylabel: str = "", title: str = "", width: int = 420, height: int = 300,
-            connect: bool = True) -> NDArray[np.uint8]:
+def scatter(
+    points: Sequence[tuple[float, float]],
+    labels: Sequence[str],
+    *,
+    highlight: int | None = None,
+    xlabel: str = "",
+    ylabel: str = "",
+    title: str = "",
+    width: int = 420,
+    height: int = 300,
+    connect: bool = True,
+) -> NDArray[np.uint8]:
     """Labelled points (x, y), joined in the given order with ``connect``; point ``highlight`` in red."""
     p = np.asarray(points, np.float64).reshape(-1, 2)
     ok = np.isfinite(p).all(axis=1)

@@ -35,8 +35,7 @@ MAX_SIDE = 16384
 PIXEL_BYTES = {"open3d": 32, "software": 96, "polyscope": 96}
 
 
-def check_frame(width: int, height: int, *, supersample: int = 2, backend: str = "software",
-                what: str = "render") -> None:
+def check_frame(width: int, height: int, *, supersample: int = 2, backend: str = "software", what: str = "render") -> None:
     """Refuse a frame the renderer cannot draw (a side past :data:`MAX_SIDE`) or whose memory passes the
     budget, before any native call: one line naming the size (exit 1)."""
     from toolkit.budget import check_memory
@@ -45,10 +44,8 @@ def check_frame(width: int, height: int, *, supersample: int = 2, backend: str =
     w, h = int(width) * ss, int(height) * ss
     size = f"{what}: image {width}x{height}" + (f" (drawn at {w}x{h})" if ss > 1 else "")
     if w > MAX_SIDE or h > MAX_SIDE:
-        raise PreconditionError(f"{size}: the renderer draws at most {MAX_SIDE} pixels a side; "
-                                "choose a smaller width or height")
-    check_memory(size, w * h * PIXEL_BYTES.get(backend, max(PIXEL_BYTES.values())),
-                 "choose a smaller width or height")
+        raise PreconditionError(f"{size}: the renderer draws at most {MAX_SIDE} pixels a side; choose a smaller width or height")
+    check_memory(size, w * h * PIXEL_BYTES.get(backend, max(PIXEL_BYTES.values())), "choose a smaller width or height")
 
 
 def _downsample(img: NDArray[np.float64], ss: int) -> NDArray[np.float64]:
@@ -73,9 +70,9 @@ def _to_uint8(img: NDArray, ss: int) -> NDArray[np.uint8]:
     if ss != 2:
         return _to_uint8(img[..., :3].astype(np.float64) / 255.0, ss)
     h, w = img.shape[0] // 2, img.shape[1] // 2
-    blocks = [np.ascontiguousarray(img[r: 2 * h: 2, c: 2 * w: 2, :3]).reshape(-1) for r in (0, 1) for c in (0, 1)]
+    blocks = [np.ascontiguousarray(img[r : 2 * h : 2, c : 2 * w : 2, :3]).reshape(-1) for r in (0, 1) for c in (0, 1)]
     total = blocks[0].astype(np.uint16) + blocks[1] + blocks[2] + blocks[3]
-    out = ((total + 2) >> 2).astype(np.uint8)   # round half up; the ties are redone below
+    out = ((total + 2) >> 2).astype(np.uint8)  # round half up; the ties are redone below
     tie = np.flatnonzero((total & 3) == 2)
     if len(tie):
         a, b, c, d = (np.take(blk, tie).astype(np.float64) / 255.0 for blk in blocks)
@@ -104,10 +101,14 @@ class Renderer:
                 self._backend = b
             except Exception as exc:  # MissingDependencyError, or EGL/Filament failing to start
                 if backend == "open3d":
-                    raise MissingDependencyError(f"render: Open3D offscreen rendering is unavailable "
-                                                 f"({type(exc).__name__}: {exc})") from None
-                warnings.warn(f"Open3D offscreen rendering unavailable ({type(exc).__name__}: {exc}); "
-                              "using the numpy software rasterizer", RuntimeWarning, stacklevel=2)
+                    raise MissingDependencyError(
+                        f"render: Open3D offscreen rendering is unavailable ({type(exc).__name__}: {exc})"
+                    ) from None
+                warnings.warn(
+                    f"Open3D offscreen rendering unavailable ({type(exc).__name__}: {exc}); using the numpy software rasterizer",
+                    RuntimeWarning,
+                    stacklevel=2,
+                )
         if self._backend is None:
             self._backend = SoftwareBackend()
         self.frames = 0
@@ -117,8 +118,9 @@ class Renderer:
     def name(self) -> str:
         return self._backend.name
 
-    def draw(self, scene: Scene, camera: Camera, width: int, height: int, *, supersample: int = 2,
-             shading: bool = True) -> NDArray[np.uint8]:
+    def draw(
+        self, scene: Scene, camera: Camera, width: int, height: int, *, supersample: int = 2, shading: bool = True
+    ) -> NDArray[np.uint8]:
         """One frame: (height, width, 3) uint8, supersampled ``supersample``² times and box-filtered."""
         t0 = time.perf_counter()
         ss = max(1, int(supersample))
@@ -149,9 +151,17 @@ def get_renderer(backend: str = "auto") -> Renderer:
     return _RENDERERS[backend]
 
 
-def render_scene(scene: Scene, *, view: str = "front", width: int = 800, height: int = 600,
-                 renderer: Renderer | None = None, shading: bool = True, supersample: int = 2,
-                 colorbar: bool = True) -> NDArray[np.uint8]:
+def render_scene(
+    scene: Scene,
+    *,
+    view: str = "front",
+    width: int = 800,
+    height: int = 600,
+    renderer: Renderer | None = None,
+    shading: bool = True,
+    supersample: int = 2,
+    colorbar: bool = True,
+) -> NDArray[np.uint8]:
     """Render one view (or ``"all"``: :data:`ALL_VIEWS` tiled 2 × 2) into (height, width, 3) uint8.
 
     With a colour bar the object is fitted into the middle ``width - 2·bar`` columns and the bar
@@ -164,8 +174,7 @@ def render_scene(scene: Scene, *, view: str = "front", width: int = 800, height:
     bar_w = max(40, width // 7)
     # the bar and its margin take two bar widths per tile row (four for the 2 x 2 views); a picture
     # too narrow to keep a quarter of its width for the object is drawn without one
-    has_bar = (colorbar and scene.colorbar is not None
-               and width - (4 if view == "all" else 2) * bar_w >= width / 4)
+    has_bar = colorbar and scene.colorbar is not None and width - (4 if view == "all" else 2) * bar_w >= width / 4
     bar_w = bar_w if has_bar else 0
     if view == "all":
         tw, th = width // 2, height // 2
@@ -178,7 +187,7 @@ def render_scene(scene: Scene, *, view: str = "front", width: int = 800, height:
             frame = renderer.draw(scene, cam, width, height, supersample=supersample, shading=shading)
             tile = frame[: th * 2, : tw * 2].reshape(th, 2, tw, 2, 3).mean(axis=(1, 3))
             r, c = divmod(k, 2)
-            out[r * th:(r + 1) * th, c * tw:(c + 1) * tw] = np.rint(tile).astype(np.uint8)
+            out[r * th : (r + 1) * th, c * tw : (c + 1) * tw] = np.rint(tile).astype(np.uint8)
     else:
         cam = fit_camera(scene.points, view, aspect=(width - 2 * bar_w) / height)
         out = renderer.draw(scene, cam, width, height, supersample=supersample, shading=shading)

@@ -19,9 +19,23 @@ from toolkit.pictures.colorbar import ColorBar
 from toolkit.pictures.colormaps import CHECKER_COLORS, NORTH_SOUTH, SEAM_RED, SURFACE_GREY, apply_colormap
 from toolkit.pictures.vectors import unit
 
-__all__ = ["KINDS", "NEEDS_SPHERE", "Scene", "sphere_angles", "checker_parity", "face_log_area_ratio",
-           "face_angle_distortion", "subdivision_template", "chessboard_scene", "normals_scene", "area_scene",
-           "angle_scene", "wireframe_scene", "seam_scene", "scene_for"]
+__all__ = [
+    "KINDS",
+    "NEEDS_SPHERE",
+    "Scene",
+    "sphere_angles",
+    "checker_parity",
+    "face_log_area_ratio",
+    "face_angle_distortion",
+    "subdivision_template",
+    "chessboard_scene",
+    "normals_scene",
+    "area_scene",
+    "angle_scene",
+    "wireframe_scene",
+    "seam_scene",
+    "scene_for",
+]
 
 KINDS = ("chessboard", "normals", "area", "angle", "wireframe", "seam")
 NEEDS_SPHERE = frozenset({"chessboard", "area", "angle"})
@@ -59,8 +73,9 @@ def checker_parity(sphere: NDArray[np.float64], count: int) -> NDArray[np.int64]
     return (row + col) % 2
 
 
-def face_log_area_ratio(vertices: NDArray[np.float64], faces: NDArray[np.int64],
-                        sphere: NDArray[np.float64]) -> NDArray[np.float64]:
+def face_log_area_ratio(
+    vertices: NDArray[np.float64], faces: NDArray[np.int64], sphere: NDArray[np.float64]
+) -> NDArray[np.float64]:
     """Per-face ``log2((A*/ΣA*) / (A/ΣA))``: A model areas, A* chord-triangle areas on the sphere.
 
     The ratio is :func:`toolkit.measures.face_area_ratio`, whose natural log gives the
@@ -75,15 +90,15 @@ def face_log_area_ratio(vertices: NDArray[np.float64], faces: NDArray[np.int64],
         return np.log2(face_area_ratio(vertices, faces, sphere))
 
 
-def face_angle_distortion(vertices: NDArray[np.float64], faces: NDArray[np.int64],
-                          sphere: NDArray[np.float64]) -> NDArray[np.float64]:
+def face_angle_distortion(
+    vertices: NDArray[np.float64], faces: NDArray[np.int64], sphere: NDArray[np.float64]
+) -> NDArray[np.float64]:
     """Per-face mean ``|θ - θ*|`` over the three corners, in degrees (model vs sphere chord triangle).
 
     The corner angles are :func:`toolkit.measures.corner_angles`, as in the ``angle`` of
     :func:`toolkit.measures.distortion` (the mean of these over every corner, in radians).
     """
-    d = np.abs(corner_angles(np.asarray(vertices, np.float64), faces)
-               - corner_angles(np.asarray(sphere, np.float64), faces))
+    d = np.abs(corner_angles(np.asarray(vertices, np.float64), faces) - corner_angles(np.asarray(sphere, np.float64), faces))
     return np.degrees(d.mean(axis=1))
 
 
@@ -157,8 +172,10 @@ def _vertex_normals(vertices: NDArray[np.float64], faces: NDArray[np.int64]) -> 
 
 def _check_sphere(sphere: Any, n_vertices: int, kind: str) -> NDArray[np.float64]:
     if sphere is None:
-        raise PreconditionError(f"render: kind '{kind}' needs a parameterization (vertex attribute 'sphere'); "
-                                "run spherical_parameterize first or pass --sphere")
+        raise PreconditionError(
+            f"render: kind '{kind}' needs a parameterization (vertex attribute 'sphere'); "
+            "run spherical_parameterize first or pass --sphere"
+        )
     s = np.asarray(sphere, np.float64)
     if s.shape != (n_vertices, 3) or not np.isfinite(s).all():
         raise PreconditionError(f"render: 'sphere' must be finite ({n_vertices}, 3), got shape {s.shape}")
@@ -183,8 +200,7 @@ def _auto_subdivision(n_faces: int, target: int = 200_000) -> int:
     return int(np.clip(round(math.sqrt(target / max(n_faces, 1))), 1, 16))
 
 
-def chessboard_scene(vertices, faces, sphere, *, count: int = 8, on_sphere: bool = False,
-                     subdivision: int = 0) -> Scene:
+def chessboard_scene(vertices, faces, sphere, *, count: int = 8, on_sphere: bool = False, subdivision: int = 0) -> Scene:
     """Checker of ``count`` × ``2·count`` cells in (θ, φ) of ``sphere``, drawn on the model or the sphere.
 
     Parameters
@@ -233,10 +249,13 @@ def area_scene(vertices, faces, sphere, *, on_sphere: bool = False, vmax: float 
         vmax = max(float(np.quantile(np.abs(x[finite]), 0.98)) if finite.any() else 0.0, 0.5)
     colors = apply_colormap(np.where(np.isnan(x), np.nan, np.clip(x, -vmax, vmax)), "diverging", -vmax, vmax)
     sc = _per_face(vertices, faces, sphere, colors, on_sphere)
-    sc.colorbar = ColorBar("diverging", -vmax, vmax, "log2 area ratio (sphere / model)",
-                           (f"{-vmax:+.2g}", "0", f"{vmax:+.2g}"))
-    sc.info = {"vmin": -vmax, "vmax": vmax, "min": float(np.nanmin(x)) if finite.any() else float("nan"),
-               "max": float(np.nanmax(x)) if finite.any() else float("nan")}
+    sc.colorbar = ColorBar("diverging", -vmax, vmax, "log2 area ratio (sphere / model)", (f"{-vmax:+.2g}", "0", f"{vmax:+.2g}"))
+    sc.info = {
+        "vmin": -vmax,
+        "vmax": vmax,
+        "min": float(np.nanmin(x)) if finite.any() else float("nan"),
+        "max": float(np.nanmax(x)) if finite.any() else float("nan"),
+    }
     return sc
 
 
@@ -249,8 +268,7 @@ def angle_scene(vertices, faces, sphere, *, on_sphere: bool = False, vmax: float
         vmax = max(float(np.quantile(x[finite], 0.98)) if finite.any() else 0.0, 1.0)
     colors = apply_colormap(x, "sequential", 0.0, vmax)
     sc = _per_face(vertices, faces, sphere, colors, on_sphere)
-    sc.colorbar = ColorBar("sequential", 0.0, vmax, "angle distortion (degrees)",
-                           ("0", f"{vmax / 2:.3g}", f"{vmax:.3g}"))
+    sc.colorbar = ColorBar("sequential", 0.0, vmax, "angle distortion (degrees)", ("0", f"{vmax / 2:.3g}", f"{vmax:.3g}"))
     sc.info = {"vmin": 0.0, "vmax": vmax, "max": float(np.nanmax(x)) if finite.any() else float("nan")}
     return sc
 
@@ -269,8 +287,7 @@ def wireframe_scene(vertices, faces, sphere=None, *, on_sphere: bool = False) ->
     return Scene(pts, faces, colors, nrm, lines=pts[e], line_width=1.0, info={"edges": len(e)})
 
 
-def seam_scene(vertices, faces, sphere=None, *, seam=None, half_faces=None, half_vertices=None,
-               on_sphere: bool = False) -> Scene:
+def seam_scene(vertices, faces, sphere=None, *, seam=None, half_faces=None, half_vertices=None, on_sphere: bool = False) -> Scene:
     """Faces coloured by hemisphere (``half``: 0 north blue, 1 south orange), the cut in red.
 
     Cut edges are the edges between faces of different halves when a face ``half`` is known
@@ -280,8 +297,9 @@ def seam_scene(vertices, faces, sphere=None, *, seam=None, half_faces=None, half
         hv = np.asarray(half_vertices).astype(np.int64)
         half_faces = (hv[faces].sum(axis=1) >= 2).astype(np.int64)
     if half_faces is None and seam is None:
-        raise PreconditionError("render: kind 'seam' needs the vertex attribute 'seam' or the attribute 'half'; "
-                                "run symmetry_split first")
+        raise PreconditionError(
+            "render: kind 'seam' needs the vertex attribute 'seam' or the attribute 'half'; run symmetry_split first"
+        )
     pts, nrm = _geometry(vertices, faces, sphere, on_sphere, _Soup(faces, 1))
     if half_faces is not None:
         hf = np.clip(np.asarray(half_faces).astype(np.int64), 0, 1)
@@ -305,14 +323,30 @@ def seam_scene(vertices, faces, sphere=None, *, seam=None, half_faces=None, half
         sv = np.asarray(seam).astype(bool)
         uniq = np.unique(key, axis=0)
         cut = uniq[sv[uniq[:, 0]] & sv[uniq[:, 1]]]
-    sc = Scene(pts, np.arange(3 * len(faces), dtype=np.int64).reshape(-1, 3), np.repeat(fc, 3, axis=0), nrm,
-               lines=draw[cut] if len(cut) else None, line_color=SEAM_RED, line_width=3.0,
-               info={"cut_edges": int(len(cut))})
+    sc = Scene(
+        pts,
+        np.arange(3 * len(faces), dtype=np.int64).reshape(-1, 3),
+        np.repeat(fc, 3, axis=0),
+        nrm,
+        lines=draw[cut] if len(cut) else None,
+        line_color=SEAM_RED,
+        line_width=3.0,
+        info={"cut_edges": int(len(cut))},
+    )
     return sc
 
 
-def scene_for(kind: str, vertices, faces, *, sphere=None, vertex_attrs=None, face_attrs=None,
-              on_sphere: bool | None = None, checker_count: int = 8) -> Scene:
+def scene_for(
+    kind: str,
+    vertices,
+    faces,
+    *,
+    sphere=None,
+    vertex_attrs=None,
+    face_attrs=None,
+    on_sphere: bool | None = None,
+    checker_count: int = 8,
+) -> Scene:
     """Build the :class:`Scene` of one kind (see :data:`KINDS`) from arrays and attribute dicts.
 
     ``on_sphere=None`` picks the kind's default (the sphere for ``normals``, the model otherwise).
@@ -339,5 +373,6 @@ def scene_for(kind: str, vertices, faces, *, sphere=None, vertex_attrs=None, fac
         return angle_scene(vertices, faces, sphere, on_sphere=on_sphere)
     if kind == "wireframe":
         return wireframe_scene(vertices, faces, sphere, on_sphere=on_sphere)
-    return seam_scene(vertices, faces, sphere, seam=va.get("seam"), half_faces=fa.get("half"),
-                      half_vertices=va.get("half"), on_sphere=on_sphere)
+    return seam_scene(
+        vertices, faces, sphere, seam=va.get("seam"), half_faces=fa.get("half"), half_vertices=va.get("half"), on_sphere=on_sphere
+    )

@@ -25,8 +25,16 @@ class SoftwareBackend:
     name = "software"
     chunk = 3_000_000
 
-    def draw(self, scene: Scene, colors: NDArray[np.float64], camera: Camera, width: int, height: int,
-             ss: int, lines: NDArray[np.float64] | None) -> NDArray[np.float64]:
+    def draw(
+        self,
+        scene: Scene,
+        colors: NDArray[np.float64],
+        camera: Camera,
+        width: int,
+        height: int,
+        ss: int,
+        lines: NDArray[np.float64] | None,
+    ) -> NDArray[np.float64]:
         img = np.empty((height, width, 3), np.float64)
         img[:] = BACKGROUND
         zbuf = np.full(height * width, np.inf)

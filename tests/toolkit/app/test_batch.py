@@ -268,18 +268,37 @@ def dask_scheduler(tmp_path):
     if not exe.exists():
         pytest.skip("no dask command beside the Python executable")
     address = f"tcp://127.0.0.1:{_free_port()}"
-    env = {**os.environ, "PYTHONPATH": os.pathsep.join(p for p in (str(REPO), os.environ.get("PYTHONPATH")) if p),
-           "DASK_DISTRIBUTED__WORKER__DAEMON": "False"}  # the MeshLab reader runs in a child of the worker
+    env = {
+        **os.environ,
+        "PYTHONPATH": os.pathsep.join(p for p in (str(REPO), os.environ.get("PYTHONPATH")) if p),
+        "DASK_DISTRIBUTED__WORKER__DAEMON": "False",
+    }  # the MeshLab reader runs in a child of the worker
     logs = [tmp_path / "scheduler.log", tmp_path / "worker0.log", tmp_path / "worker1.log"]
     cmds = [[str(exe), "scheduler", "--host", "127.0.0.1", "--port", address.rsplit(":", 1)[1], "--no-dashboard"]]
-    cmds += [[str(exe), "worker", address, "--host", "127.0.0.1", "--nworkers", "1", "--nthreads", "1",
-              "--no-dashboard", "--name", f"w{k}"] for k in range(2)]
+    cmds += [
+        [
+            str(exe),
+            "worker",
+            address,
+            "--host",
+            "127.0.0.1",
+            "--nworkers",
+            "1",
+            "--nthreads",
+            "1",
+            "--no-dashboard",
+            "--name",
+            f"w{k}",
+        ]
+        for k in range(2)
+    ]
     procs = []
     try:
         for cmd, log in zip(cmds, logs):
             with open(log, "wb") as fh:
-                procs.append(subprocess.Popen(cmd, stdout=fh, stderr=subprocess.STDOUT, env=env,
-                                              start_new_session=True, cwd=tmp_path))
+                procs.append(
+                    subprocess.Popen(cmd, stdout=fh, stderr=subprocess.STDOUT, env=env, start_new_session=True, cwd=tmp_path)
+                )
         with Client(address, timeout="30s") as client:
             client.wait_for_workers(2, timeout=90)
         yield address, logs
@@ -293,14 +312,20 @@ def test_dask_scheduler_address(meshes, local_run, dask_scheduler, tmp_path):
 
     address, logs = dask_scheduler
     out = tmp_path / "out"
-    proc = subprocess.run([sys.executable, "-m", "toolkit.app.cli", "batch", str(REPAIR_GRAPH), str(meshes), "-o",
-                           str(out), "--dask", address], capture_output=True, text=True, timeout=300, cwd=REPO)
+    proc = subprocess.run(
+        [sys.executable, "-m", "toolkit.app.cli", "batch", str(REPAIR_GRAPH), str(meshes), "-o", str(out), "--dask", address],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        cwd=REPO,
+    )
     assert proc.returncode == 1, proc.stderr  # cut.ply and torus.ply fail, as on the pool
     summary = json.loads((out / "batch_summary.json").read_text())
     assert summary["backend"] == "dask" and summary["workers"] == 2
     local, _ = local_run
-    assert {r["name"]: (r["status"], r["measures"]) for r in summary["inputs"]} == \
-        {r["name"]: (r["status"], r["measures"]) for r in local.records}
+    assert {r["name"]: (r["status"], r["measures"]) for r in summary["inputs"]} == {
+        r["name"]: (r["status"], r["measures"]) for r in local.records
+    }
     with Client(address, timeout="10s") as client:  # every worker got the preload plugin
         assert set(client.run(lambda dask_worker: "symsphere-preload" in dask_worker.plugins).values()) == {True}
     text = proc.stderr + "".join(log.read_text(errors="replace") for log in logs)
@@ -311,9 +336,24 @@ def test_dask_unreachable_scheduler_fails_fast_and_writes_nothing(meshes, tmp_pa
     pytest.importorskip("distributed")
     out = tmp_path / "out"
     t0 = time.monotonic()
-    proc = subprocess.run([sys.executable, "-m", "toolkit.app.cli", "batch", str(REPAIR_GRAPH), str(meshes), "-o",
-                           str(out), "--dask", f"tcp://127.0.0.1:{_free_port()}"], capture_output=True, text=True,
-                          timeout=60, cwd=REPO)
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "toolkit.app.cli",
+            "batch",
+            str(REPAIR_GRAPH),
+            str(meshes),
+            "-o",
+            str(out),
+            "--dask",
+            f"tcp://127.0.0.1:{_free_port()}",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        cwd=REPO,
+    )
     assert time.monotonic() - t0 < 10
     err = proc.stderr.strip().splitlines()
     assert proc.returncode == 1 and len(err) == 1 and "cannot reach the scheduler" in err[0], proc.stderr
@@ -327,8 +367,14 @@ def test_dask_client_reused_across_batches_largest_first(meshes, tmp_path):
     order = []
     with dask_client("local", 1) as client:
         for k in range(2):
-            s = run_batch(REPAIR_GRAPH, [meshes], tmp_path / f"out{k}", workers=1, dask=client,
-                          progress=lambda r, i, n: order.append(r["name"]))
+            s = run_batch(
+                REPAIR_GRAPH,
+                [meshes],
+                tmp_path / f"out{k}",
+                workers=1,
+                dask=client,
+                progress=lambda r, i, n: order.append(r["name"]),
+            )
             assert s.backend == "dask" and s.counts["done"] == 3
         assert client.status == "running"  # not closed by run_batch
     sizes = {os.path.splitext(p.name)[0]: p.stat().st_size for p in meshes.iterdir() if p.suffix != ".txt"}

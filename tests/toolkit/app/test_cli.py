@@ -46,7 +46,8 @@ def test_run_with_set_override(tmp_path, capsys):
     write_mesh(shapes.icosphere(1), tmp_path / "ball.ply")
     (tmp_path / "g.toml").write_text(
         '[[node]]\nid = "scan"\ntype = "read"\nparams = { path = "ball.ply" }\n'
-        '[[node]]\nid = "save"\ntype = "write"\ninputs = ["scan"]\nparams = { path = "o.ply" }\n')
+        '[[node]]\nid = "save"\ntype = "write"\ninputs = ["scan"]\nparams = { path = "o.ply" }\n'
+    )
     assert main(["run", str(tmp_path / "g.toml"), "--set", "save.path=o2.ply", "-q"]) == 0
     assert (tmp_path / "o2.ply").exists() and not (tmp_path / "o.ply").exists()
     assert main(["run", str(tmp_path / "g.toml"), "--set", "save.pth=o3.ply", "-q"]) == 1
@@ -65,8 +66,12 @@ def test_filters_list_and_show(capsys):
 
 def test_cli_errors_have_no_traceback(tmp_path):
     (tmp_path / "bad.ply").write_bytes(b"garbage")
-    proc = subprocess.run([sys.executable, "-m", "toolkit.app.cli", "check", str(tmp_path / "bad.ply")],
-                          capture_output=True, text=True, env={**os.environ, "SYMSPHERE_DEBUG": ""})
+    proc = subprocess.run(
+        [sys.executable, "-m", "toolkit.app.cli", "check", str(tmp_path / "bad.ply")],
+        capture_output=True,
+        text=True,
+        env={**os.environ, "SYMSPHERE_DEBUG": ""},
+    )
     assert proc.returncode == 1
     assert "Traceback" not in proc.stderr
     assert len(proc.stderr.strip().splitlines()) == 1

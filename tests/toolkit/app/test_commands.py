@@ -53,12 +53,40 @@ def test_param_refuses_a_torus_in_one_line(tmp_path, capsys):
 
 
 def test_remesh_uniform_and_adaptive_reuse_the_sphere(files, tmp_path):
-    assert main(["remesh", str(files / "ell.off"), "--sphere", str(files / "ell_sphere.ply"), "--level", "2",
-                 "-o", str(tmp_path / "u.ply")]) == 0
+    assert (
+        main(
+            [
+                "remesh",
+                str(files / "ell.off"),
+                "--sphere",
+                str(files / "ell_sphere.ply"),
+                "--level",
+                "2",
+                "-o",
+                str(tmp_path / "u.ply"),
+            ]
+        )
+        == 0
+    )
     u = read_mesh(tmp_path / "u.ply")
     assert (u.n_faces, u.n_vertices) == (320, 162) and topology(u).is_closed_genus0
-    assert main(["remesh", str(files / "ell.off"), "--sphere", str(files / "ell_sphere.ply"), "--error", "2%",
-                 "-o", str(tmp_path / "a.ply"), "--report", str(tmp_path / "a.json")]) == 0
+    assert (
+        main(
+            [
+                "remesh",
+                str(files / "ell.off"),
+                "--sphere",
+                str(files / "ell_sphere.ply"),
+                "--error",
+                "2%",
+                "-o",
+                str(tmp_path / "a.ply"),
+                "--report",
+                str(tmp_path / "a.json"),
+            ]
+        )
+        == 0
+    )
     rep = json.loads((tmp_path / "a.json").read_text())["remesh"]
     assert rep["error_met"] and rep["hausdorff"] <= rep["resolved_params"]["error"]
     assert topology(read_mesh(tmp_path / "a.ply")).is_closed_genus0
@@ -66,19 +94,47 @@ def test_remesh_uniform_and_adaptive_reuse_the_sphere(files, tmp_path):
 
 def test_remesh_rejects_a_sphere_of_another_mesh(files, tmp_path, capsys):
     write_mesh(shapes.icosphere(2), tmp_path / "other.ply")
-    assert main(["remesh", str(files / "ell.off"), "--sphere", str(tmp_path / "other.ply"), "--level", "1",
-                 "-o", str(tmp_path / "x.ply")]) == 1
+    assert (
+        main(
+            [
+                "remesh",
+                str(files / "ell.off"),
+                "--sphere",
+                str(tmp_path / "other.ply"),
+                "--level",
+                "1",
+                "-o",
+                str(tmp_path / "x.ply"),
+            ]
+        )
+        == 1
+    )
     assert "the sphere must come from this mesh" in capsys.readouterr().err
 
 
 def test_gim_and_back(files, tmp_path):
     exr = tmp_path / "g.exr"
-    assert main(["gim", str(files / "ell.off"), "--sphere", str(files / "ell_sphere.ply"), "--size", "33",
-                 "-o", str(exr), "--preview", str(tmp_path / "n.png")]) == 0
+    assert (
+        main(
+            [
+                "gim",
+                str(files / "ell.off"),
+                "--sphere",
+                str(files / "ell_sphere.ply"),
+                "--size",
+                "33",
+                "-o",
+                str(exr),
+                "--preview",
+                str(tmp_path / "n.png"),
+            ]
+        )
+        == 0
+    )
     assert exr.exists() and (tmp_path / "n.png").exists()
     assert main(["gim-mesh", str(exr), "-o", str(tmp_path / "back.ply")]) == 0
     back = read_mesh(tmp_path / "back.ply")
-    assert back.n_vertices == 32 ** 2 + 2 and topology(back).is_closed_genus0
+    assert back.n_vertices == 32**2 + 2 and topology(back).is_closed_genus0
 
 
 def test_gim_equalize_and_compression_options(files, tmp_path, capsys):
@@ -86,8 +142,25 @@ def test_gim_equalize_and_compression_options(files, tmp_path, capsys):
 
     exr = tmp_path / "w.exr"
     # a fixed size must still meet the default bound (0.5 %): 33² does for this ellipsoid's map, 17² does not
-    assert main(["gim", str(files / "ell.off"), "--sphere", str(files / "ell_sphere.ply"), "--size", "33",
-                 "--equalize", "on", "--compression", "zstd", "-o", str(exr)]) == 0
+    assert (
+        main(
+            [
+                "gim",
+                str(files / "ell.off"),
+                "--sphere",
+                str(files / "ell_sphere.ply"),
+                "--size",
+                "33",
+                "--equalize",
+                "on",
+                "--compression",
+                "zstd",
+                "-o",
+                str(exr),
+            ]
+        )
+        == 0
+    )
     assert "sample grid equalized" in capsys.readouterr().out
     _, _, meta = read_exr(exr)
     assert meta["compression"].startswith("zstd") and meta["equalize"]["used"] is True

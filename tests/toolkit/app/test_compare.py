@@ -24,8 +24,23 @@ def ell(tmp_path_factory):
 
 def test_cli_table_and_rows_recomputed_from_the_written_spheres(ell, capsys):
     out = ell / "out"
-    code = main(["compare", str(ell / "ell.off"), "--methods", "symmetry,zayer,saba,choi", "-o", str(out), "-q",
-                 "--saba-iterations", "30", "--width", "160", "--height", "120"])
+    code = main(
+        [
+            "compare",
+            str(ell / "ell.off"),
+            "--methods",
+            "symmetry,zayer,saba,choi",
+            "-o",
+            str(out),
+            "-q",
+            "--saba-iterations",
+            "30",
+            "--width",
+            "160",
+            "--height",
+            "120",
+        ]
+    )
     assert code == 0
     text = capsys.readouterr().out
     for name in ("symmetry", "zayer", "saba", "choi"):
@@ -42,7 +57,7 @@ def test_cli_table_and_rows_recomputed_from_the_written_spheres(ell, capsys):
         assert r["flips"] == m["flips"] == 0 and r["seconds"] > 0
     page = (out / "compare.html").read_text()
     for r in rows:
-        assert f'{r["method"]}_chessboard.png' in page and (out / f'{r["method"]}_area.png').exists()
+        assert f"{r['method']}_chessboard.png" in page and (out / f"{r['method']}_area.png").exists()
 
 
 def test_a_failing_method_does_not_stop_the_others(ell, monkeypatch):
@@ -102,6 +117,7 @@ def test_flipped_map_is_not_written_without_allow_flips(ell, monkeypatch):
     result = compare_mod.compare(str(ell / "ell.off"), "choi", out_dir=str(ell / "flipped"), pictures=False)
     row = result["rows"][0]
     assert row["flips"] > 0 and row["file"] is None and "allow" in row["note"]
-    result = compare_mod.compare(str(ell / "ell.off"), "choi", out_dir=str(ell / "flipped"), force=True,
-                                 pictures=False, allow_flips=True)
+    result = compare_mod.compare(
+        str(ell / "ell.off"), "choi", out_dir=str(ell / "flipped"), force=True, pictures=False, allow_flips=True
+    )
     assert result["rows"][0]["file"] is not None

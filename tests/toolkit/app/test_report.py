@@ -50,8 +50,15 @@ def meshes(tmp_path_factory):
 @pytest.fixture(scope="module")
 def report_dir(meshes, tmp_path_factory):
     out = tmp_path_factory.mktemp("out") / "rep"
-    result = make_report(str(meshes / "ell.ply"), str(out), sphere_path=str(meshes / "ell_sphere.ply"),
-                         width=160, height=120, remesh_level=1, sweep=(0.0, 1.0))
+    result = make_report(
+        str(meshes / "ell.ply"),
+        str(out),
+        sphere_path=str(meshes / "ell_sphere.ply"),
+        width=160,
+        height=120,
+        remesh_level=1,
+        sweep=(0.0, 1.0),
+    )
     return out, result
 
 
@@ -121,8 +128,7 @@ def test_existing_folder_needs_force_and_only_a_written_one_is_replaced_whole(me
     out = tmp_path / "rep"
     out.mkdir()
     (out / "old.txt").write_text("x")
-    args = dict(sphere_path=str(meshes / "ell_sphere.ply"), width=64, height=48, remesh_level=0,
-                geometry_image=False)
+    args = dict(sphere_path=str(meshes / "ell_sphere.ply"), width=64, height=48, remesh_level=0, geometry_image=False)
     with pytest.raises(MeshIOError, match="exists"):
         make_report(str(meshes / "ell.ply"), str(out), **args)
     with pytest.raises(MeshIOError, match="holds files symsphere did not write"):
@@ -149,8 +155,14 @@ def test_failed_run_leaves_nothing(meshes, tmp_path):
 
 
 def test_build_html_escapes_and_embeds():
-    page = build_html(title="a <b>", summary={"k": "<x>"}, measures=None, stages=[("s", 0.5)],
-                      images=[("cap", b"\x89PNG...")], params={"p": {"x": 1}})
+    page = build_html(
+        title="a <b>",
+        summary={"k": "<x>"},
+        measures=None,
+        stages=[("s", 0.5)],
+        images=[("cap", b"\x89PNG...")],
+        params={"p": {"x": 1}},
+    )
     assert "&lt;b&gt;" in page and "<x>" not in page
     p = Images()
     p.feed(page)
@@ -159,21 +171,50 @@ def test_build_html_escapes_and_embeds():
 
 def test_cli_render_and_errors(meshes, tmp_path, capsys):
     out = tmp_path / "a.png"
-    rc = main(["render", str(meshes / "ell.ply"), "--sphere", str(meshes / "ell_sphere.ply"), "--kind", "seam",
-               "-o", str(out), "--width", "96", "--height", "64"])
+    rc = main(
+        [
+            "render",
+            str(meshes / "ell.ply"),
+            "--sphere",
+            str(meshes / "ell_sphere.ply"),
+            "--kind",
+            "seam",
+            "-o",
+            str(out),
+            "--width",
+            "96",
+            "--height",
+            "64",
+        ]
+    )
     assert rc == 0 and read_png(str(out)).shape == (64, 96, 3)
     bad = tmp_path / "ico.ply"
     write_mesh(icosphere(1), str(bad))
-    rc = main(["render", str(meshes / "ell.ply"), "--sphere", str(bad), "--kind", "area", "-o",
-               str(tmp_path / "b.png")])
+    rc = main(["render", str(meshes / "ell.ply"), "--sphere", str(bad), "--kind", "area", "-o", str(tmp_path / "b.png")])
     err = capsys.readouterr().err.strip().splitlines()
     assert rc == 1 and len(err) == 1 and err[0].startswith("MeshValidationError") and "42 vertices" in err[0]
     assert not (tmp_path / "b.png").exists()
 
 
 def test_cli_report(meshes, tmp_path):
-    rc = main(["report", str(meshes / "ell.ply"), "--sphere", str(meshes / "ell_sphere.ply"), "-o",
-               str(tmp_path / "r"), "--level", "0", "--no-geometry-image", "--width", "64", "--height", "48", "-q"])
+    rc = main(
+        [
+            "report",
+            str(meshes / "ell.ply"),
+            "--sphere",
+            str(meshes / "ell_sphere.ply"),
+            "-o",
+            str(tmp_path / "r"),
+            "--level",
+            "0",
+            "--no-geometry-image",
+            "--width",
+            "64",
+            "--height",
+            "48",
+            "-q",
+        ]
+    )
     assert rc == 0 and (tmp_path / "r" / "report.html").exists()
 
 
@@ -199,9 +240,21 @@ class Chromium:
             os.dup2(b, 4)
 
         self.proc = subprocess.Popen(
-            [exe, "--headless", "--no-sandbox", "--disable-gpu", "--no-first-run", "--remote-debugging-pipe",
-             f"--window-size={width},{height}", "about:blank"],
-            preexec_fn=child_fds, pass_fds=(3, 4), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+            [
+                exe,
+                "--headless",
+                "--no-sandbox",
+                "--disable-gpu",
+                "--no-first-run",
+                "--remote-debugging-pipe",
+                f"--window-size={width},{height}",
+                "about:blank",
+            ],
+            preexec_fn=child_fds,
+            pass_fds=(3, 4),
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+        )
         os.close(r_in)
         os.close(w_out)
         self.timeout, self.events, self._buf, self._n = timeout, [], b"", 0
@@ -240,10 +293,13 @@ class Chromium:
         self.events.clear()
         self.send("Page.navigate", {"url": url}, session=self.session)
         self._wait(lambda m: m.get("method") == "Page.loadEventFired")
-        js = ("JSON.stringify([...document.images].map(i => [i.getAttribute('src').slice(0, 60), i.complete, "
-              "i.naturalWidth, i.naturalHeight]))")
-        images = json.loads(self.send("Runtime.evaluate", {"expression": js, "returnByValue": True},
-                                      session=self.session)["result"]["value"])
+        js = (
+            "JSON.stringify([...document.images].map(i => [i.getAttribute('src').slice(0, 60), i.complete, "
+            "i.naturalWidth, i.naturalHeight]))"
+        )
+        images = json.loads(
+            self.send("Runtime.evaluate", {"expression": js, "returnByValue": True}, session=self.session)["result"]["value"]
+        )
         errors = []
         for e in self.events:
             p = e["params"]
@@ -256,8 +312,7 @@ class Chromium:
         return images, errors
 
     def screenshot(self, path):
-        shot = self.send("Page.captureScreenshot", {"format": "png", "captureBeyondViewport": True},
-                         session=self.session)
+        shot = self.send("Page.captureScreenshot", {"format": "png", "captureBeyondViewport": True}, session=self.session)
         path.write_bytes(base64.b64decode(shot["data"]))
 
     def close(self):
@@ -300,8 +355,11 @@ def test_report_in_a_real_browser(report_dir, chromium, tmp_path):
 def test_the_browser_check_sees_broken_pages(report_dir, chromium, tmp_path):
     # The check above would fail on a missing picture or a console error.
     out, _ = report_dir
-    page = (out / "report.html").read_text(encoding="utf-8").replace(
-        "</body>", '<img src="missing.png"><script>console.error("boom")</script></body>')
+    page = (
+        (out / "report.html")
+        .read_text(encoding="utf-8")
+        .replace("</body>", '<img src="missing.png"><script>console.error("boom")</script></body>')
+    )
     broken = out.parent / "broken.html"
     broken.write_text(page, encoding="utf-8")
     try:
@@ -314,8 +372,9 @@ def test_the_browser_check_sees_broken_pages(report_dir, chromium, tmp_path):
 
 def test_report_times_the_parameterization_stages(meshes, tmp_path):
     # The parameterization run by the report lists its own stages (indented) under its total.
-    result = make_report(str(meshes / "ell.ply"), str(tmp_path / "rep"), width=64, height=48, remesh_level=0,
-                         geometry_image=False)
+    result = make_report(
+        str(meshes / "ell.ply"), str(tmp_path / "rep"), width=64, height=48, remesh_level=0, geometry_image=False
+    )
     stages = dict(result["stages"])
     subs = {k.split(" / ")[1]: v for k, v in stages.items() if k.startswith("  spherical_parameterize / ")}
     assert {"symmetry_plane", "hemisphere_map"} <= set(subs)
@@ -328,8 +387,15 @@ def test_report_times_the_parameterization_stages(meshes, tmp_path):
 
 def _outputs(folder):
     """The files of a report folder that a graph node or the report wrote (all but the page, charts and graph)."""
-    own = {"report.html", "report.toml", ".symsphere-files.json", "area_histogram.png", "angle_histogram.png",
-           "balance_sweep.png", "gim_normals.png"}
+    own = {
+        "report.html",
+        "report.toml",
+        ".symsphere-files.json",
+        "area_histogram.png",
+        "angle_histogram.png",
+        "balance_sweep.png",
+        "gim_normals.png",
+    }
     return sorted(n for n in os.listdir(folder) if n not in own and not n.endswith(".provenance.json"))
 
 
@@ -348,8 +414,8 @@ def test_a_provenance_file_beside_every_output(report_dir, computed):
 
 def test_report_html_shows_the_composites_own_parameters(computed):
     page = (computed[0] / "report.html").read_text(encoding="utf-8")
-    params = page[page.index("<h2>Parameters"):]
-    row = params[params.index("<td>spherical_parameterize</td>"):].split("</tr>")[0]
+    params = page[page.index("<h2>Parameters") :]
+    row = params[params.index("<td>spherical_parameterize</td>") :].split("</tr>")[0]
     shown = json.loads(html.unescape(row.split("<code>")[1].split("</code>")[0]))
     from filters.spherical_parameterize import relax_weight
 
@@ -366,6 +432,22 @@ def test_a_second_report_with_the_cache_reuses_the_parameterization(computed, me
     assert (tmp_path / "first" / "ell_sphere.ply").read_bytes() == sphere
     assert (tmp_path / "second" / "ell_sphere.ply").read_bytes() == sphere
     assert "spherical_parameterize (cached)" in dict(second["stages"])
-    rc = main(["report", str(meshes / "ell.ply"), "-o", str(tmp_path / "cli"), "--level", "1", "--no-geometry-image",
-               "--width", "64", "--height", "48", "-q", "--cache", cache])
+    rc = main(
+        [
+            "report",
+            str(meshes / "ell.ply"),
+            "-o",
+            str(tmp_path / "cli"),
+            "--level",
+            "1",
+            "--no-geometry-image",
+            "--width",
+            "64",
+            "--height",
+            "48",
+            "-q",
+            "--cache",
+            cache,
+        ]
+    )
     assert rc == 0 and (tmp_path / "cli" / "ell_sphere.ply").read_bytes() == sphere

@@ -46,10 +46,30 @@ def test_screenshot_cli_draws_the_model_and_sphere(meshes, tmp_path):
     out = work / "shot.png"
     env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(REPO), os.environ.get("PYTHONPATH", "")]))
     # Its own process: polyscope initialises once per process.
-    proc = subprocess.run([sys.executable, "-m", "toolkit.app.cli", "view", str(meshes / "ell.ply"), "--sphere",
-                           str(meshes / "ell_sphere.ply"), "--remesh", str(meshes / "remesh.ply"),
-                           "--screenshot", str(out), "--width", "320", "--height", "160"],
-                          capture_output=True, text=True, timeout=120, cwd=work, env=env)
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "toolkit.app.cli",
+            "view",
+            str(meshes / "ell.ply"),
+            "--sphere",
+            str(meshes / "ell_sphere.ply"),
+            "--remesh",
+            str(meshes / "remesh.ply"),
+            "--screenshot",
+            str(out),
+            "--width",
+            "320",
+            "--height",
+            "160",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        cwd=work,
+        env=env,
+    )
     assert proc.returncode == 0, proc.stderr
     assert [p.name for p in work.iterdir()] == ["shot.png"]  # no imgui.ini / .polyscope.ini left behind
     img = read_png(str(out))
@@ -60,22 +80,38 @@ def test_screenshot_cli_draws_the_model_and_sphere(meshes, tmp_path):
 
 def test_screenshot_with_the_pictures_fallback(meshes, tmp_path):
     out = tmp_path / "p.png"
-    info = view(str(meshes / "ell.ply"), str(meshes / "ell_sphere.ply"), screenshot=str(out), backend="pictures",
-                show="halves", width=200, height=100)
+    info = view(
+        str(meshes / "ell.ply"),
+        str(meshes / "ell_sphere.ply"),
+        screenshot=str(out),
+        backend="pictures",
+        show="halves",
+        width=200,
+        height=100,
+    )
     assert info["backend"] == "toolkit.pictures" and info["structures"] == ["model", "sphere"]
     assert read_png(str(out)).shape == (100, 200, 3) and _drawn_fraction(out) > 0.05
 
 
-@pytest.mark.parametrize("args, needle", [
-    (["torus.ply"], "MeshValidationError: torus.ply: input 'mesh': not genus 0"),  # param's words
-    (["torus.ply", "--sphere", "ico.ply"], "MeshValidationError: torus.ply: not genus 0"),  # remesh's
-    (["ell.ply", "--sphere", "ico.ply"], "MeshValidationError: ico.ply: 42 vertices and 80 faces"),
-    (["ell.ply", "--sphere", "reordered_sphere.ply"], "MeshValidationError: reordered_sphere.ply: 320 faces differ"),
-])
+@pytest.mark.parametrize(
+    "args, needle",
+    [
+        (["torus.ply"], "MeshValidationError: torus.ply: input 'mesh': not genus 0"),  # param's words
+        (["torus.ply", "--sphere", "ico.ply"], "MeshValidationError: torus.ply: not genus 0"),  # remesh's
+        (["ell.ply", "--sphere", "ico.ply"], "MeshValidationError: ico.ply: 42 vertices and 80 faces"),
+        (["ell.ply", "--sphere", "reordered_sphere.ply"], "MeshValidationError: reordered_sphere.ply: 320 faces differ"),
+    ],
+)
 def test_bad_inputs_are_one_line_exit_1(meshes, tmp_path, capsys, args, needle):
     out = tmp_path / "x.png"
-    argv = ["view", *[str(meshes / a) if a.endswith(".ply") else a for a in args], "--screenshot", str(out),
-            "--backend", "pictures"]
+    argv = [
+        "view",
+        *[str(meshes / a) if a.endswith(".ply") else a for a in args],
+        "--screenshot",
+        str(out),
+        "--backend",
+        "pictures",
+    ]
     assert main(argv) == 1
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith(needle), err
@@ -152,14 +188,22 @@ def test_distortion_is_per_vertex_and_recomputes_face_by_face():
 
 def test_screenshots_of_area_and_angle_draw_with_polyscope(meshes, tmp_path):
     pytest.importorskip("polyscope")
-    code = ("import sys; from toolkit.app.view import view\n"
-            "for show in ('area', 'angle'):\n"
-            "    info = view(sys.argv[1], sys.argv[2], screenshot=f'{sys.argv[3]}/{show}.png', show=show, width=320,\n"
-            "                height=160, backend='polyscope')\n"
-            "    print(show, info['backend'])\n")
+    code = (
+        "import sys; from toolkit.app.view import view\n"
+        "for show in ('area', 'angle'):\n"
+        "    info = view(sys.argv[1], sys.argv[2], screenshot=f'{sys.argv[3]}/{show}.png', show=show, width=320,\n"
+        "                height=160, backend='polyscope')\n"
+        "    print(show, info['backend'])\n"
+    )
     env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(REPO), os.environ.get("PYTHONPATH", "")]))
-    proc = subprocess.run([sys.executable, "-c", code, str(meshes / "ell.ply"), str(meshes / "ell_sphere.ply"),
-                           str(tmp_path)], capture_output=True, text=True, timeout=120, cwd=tmp_path, env=env)
+    proc = subprocess.run(
+        [sys.executable, "-c", code, str(meshes / "ell.ply"), str(meshes / "ell_sphere.ply"), str(tmp_path)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        cwd=tmp_path,
+        env=env,
+    )
     assert proc.returncode == 0, proc.stderr
     ours = [line for line in proc.stdout.splitlines() if not line.startswith("[polyscope]")]
     assert ours == ["area polyscope (openGL3_egl)", "angle polyscope (openGL3_egl)"]

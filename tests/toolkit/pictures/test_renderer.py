@@ -31,7 +31,7 @@ def perfect(level=3):
 
 
 def object_mask(img):
-    return (np.abs(img.astype(int) - BG).sum(axis=2) > 6)
+    return np.abs(img.astype(int) - BG).sum(axis=2) > 6
 
 
 def interior(mask):
@@ -89,7 +89,7 @@ def test_area_map_of_an_ellipsoid_is_not_uniform(renderer, ell):
 def test_colorbar_is_drawn(renderer, ell):
     sc = R.scene_for("angle", ell.vertices, ell.faces, vertex_attrs=ell.vertex_attrs)
     img = R.render_scene(sc, view="front", width=320, height=240, renderer=renderer)
-    strip = img[:, -(320 // 7):].astype(int)
+    strip = img[:, -(320 // 7) :].astype(int)
     top = np.rint(R.sequential(np.array([1.0]))[0] * 255)
     bottom = np.rint(R.sequential(np.array([0.0]))[0] * 255)
     for c in (top, bottom):
@@ -103,7 +103,7 @@ def test_a_picture_too_narrow_for_its_colour_bar_is_drawn_without_it(renderer, e
     assert img.shape == (64, width, 3)
     top = np.rint(R.sequential(np.array([1.0]))[0] * 255)
     # no bar: the right-most columns hold no run of the colour map's top colour
-    strip = img[:, -max(4, width // 7):].astype(int)
+    strip = img[:, -max(4, width // 7) :].astype(int)
     assert (np.abs(strip - top).max(axis=2) <= 8).sum() < 10
     assert object_mask(img).sum() > 0.05 * img.shape[0] * img.shape[1]
 
@@ -112,7 +112,7 @@ def test_normals_on_sphere_front_centre_is_plus_z(renderer):
     m = perfect(3)
     sc = R.scene_for("normals", m.vertices, m.faces, vertex_attrs=m.vertex_attrs, on_sphere=True)
     img = R.render_scene(sc, view="front", width=W, height=H, renderer=renderer, shading=False)
-    centre = img[H // 2 - 1:H // 2 + 1, W // 2 - 1:W // 2 + 1].reshape(-1, 3).mean(axis=0)
+    centre = img[H // 2 - 1 : H // 2 + 1, W // 2 - 1 : W // 2 + 1].reshape(-1, 3).mean(axis=0)
     assert np.abs(centre - [127.5, 127.5, 255]).max() < 8
 
 
@@ -136,7 +136,7 @@ def test_view_all_tiles_four_views(renderer, ell):
     assert img.shape == (H, W, 3)
     for r in range(2):
         for c in range(2):
-            tile = img[r * (H // 2):(r + 1) * (H // 2), c * (W // 2):(c + 1) * (W // 2)]
+            tile = img[r * (H // 2) : (r + 1) * (H // 2), c * (W // 2) : (c + 1) * (W // 2)]
             assert 0.03 < object_mask(tile).mean() < 0.95
 
 

@@ -53,7 +53,7 @@ def test_face_measures_of_identity_and_ellipsoid(ell):
     x = S.face_log_area_ratio(ell.vertices, ell.faces, ell.vertex_attrs["sphere"])
     # normalised ratios: the area-weighted mean of 2^x over the model is exactly 1
     a = ell.face_areas / ell.face_areas.sum()
-    assert np.isclose((a * 2.0 ** x).sum(), 1.0)
+    assert np.isclose((a * 2.0**x).sum(), 1.0)
     assert x.std() > 0.05
 
 

@@ -21,9 +21,13 @@ def _dask_config(workers: int) -> dict[str, Any]:
     # Workers are not daemonic: the MeshLab reader runs in a child process of the worker.
     # Dask's statistical profiler (a thread sampling every stack for the dashboard) is off:
     # it competes with the one task a worker runs and nobody reads it here.
-    return {"distributed.scheduler.allowed-failures": 1, "distributed.scheduler.worker-saturation": 1.0,
-            "distributed.worker.daemon": False, "distributed.worker.profile.enabled": False,
-            "distributed.nanny.pre-spawn-environ": {v: _threads_per_worker(workers) for v in _THREAD_VARS}}
+    return {
+        "distributed.scheduler.allowed-failures": 1,
+        "distributed.scheduler.worker-saturation": 1.0,
+        "distributed.worker.daemon": False,
+        "distributed.worker.profile.enabled": False,
+        "distributed.nanny.pre-spawn-environ": {v: _threads_per_worker(workers) for v in _THREAD_VARS},
+    }
 
 
 #: Seconds to reach a remote scheduler before ``--dask ADDRESS`` fails.
@@ -47,14 +51,21 @@ def dask_client(address: str, workers: int):
     except ImportError as exc:
         from toolkit.errors import MissingDependencyError
 
-        raise MissingDependencyError(f"--dask needs dask.distributed ({exc.name} is missing); "
-                                     "pip install 'symsphere[dask]'") from None
+        raise MissingDependencyError(
+            f"--dask needs dask.distributed ({exc.name} is missing); pip install 'symsphere[dask]'"
+        ) from None
     import logging
 
     with dask.config.set(_dask_config(workers)):
         if address == "local":
-            with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
-                              dashboard_address=None, silence_logs=logging.CRITICAL) as cluster:
+            with LocalCluster(
+                n_workers=workers,
+                threads_per_worker=1,
+                processes=True,
+                host="127.0.0.1",
+                dashboard_address=None,
+                silence_logs=logging.CRITICAL,
+            ) as cluster:
                 with Client(cluster) as client:
                     yield client
             return
@@ -116,8 +127,15 @@ def _register_preload(client, filter_ids: Sequence[str], workers: int) -> None:
         client.register_worker_plugin(plugin)
 
 
-def _run_dask(tasks: list[BatchTask], client, fn, emit: Callable[[dict[str, Any]], None],
-              timeout: float | None = None, filter_ids: Sequence[str] = (), workers: int = 1) -> int:
+def _run_dask(
+    tasks: list[BatchTask],
+    client,
+    fn,
+    emit: Callable[[dict[str, Any]], None],
+    timeout: float | None = None,
+    filter_ids: Sequence[str] = (),
+    workers: int = 1,
+) -> int:
     """Run on the Dask ``client``; return its number of workers.
 
     Workers get the :class:`~toolkit.app.dask_worker.SymspherePreload` plugin first, and the
@@ -137,9 +155,12 @@ def _run_dask(tasks: list[BatchTask], client, fn, emit: Callable[[dict[str, Any]
             return 0
 
     order = sorted(tasks, key=lambda t: (-size(t), t.index))
-    futures = {client.submit(fn, task, key=f"symsphere-batch-{task.batch_id[:8]}-{task.index}-{task.name}",
-                             pure=False, priority=len(order) - rank): task
-               for rank, task in enumerate(order)}
+    futures = {
+        client.submit(
+            fn, task, key=f"symsphere-batch-{task.batch_id[:8]}-{task.index}-{task.name}", pure=False, priority=len(order) - rank
+        ): task
+        for rank, task in enumerate(order)
+    }
     remaining = set(futures)
     while remaining:
         try:

@@ -30,8 +30,11 @@ def expand_inputs(items: str | os.PathLike | Iterable[str | os.PathLike]) -> lis
 
     def from_folder(folder: str) -> list[str]:
         names = sorted(os.listdir(folder))
-        return [os.path.join(folder, n) for n in names
-                if os.path.splitext(n)[1].lower() in exts and os.path.isfile(os.path.join(folder, n))]
+        return [
+            os.path.join(folder, n)
+            for n in names
+            if os.path.splitext(n)[1].lower() in exts and os.path.isfile(os.path.join(folder, n))
+        ]
 
     for item in items:
         item = os.fspath(item)
@@ -68,11 +71,11 @@ def _names(inputs: Sequence[str]) -> list[str]:
     reserved = {f"{SUMMARY_NAME}.csv", f"{SUMMARY_NAME}.json"}
     for path, name in zip(inputs, names):
         if name in reserved or name.endswith(LOCK_SUFFIX):
-            raise SymsphereError(f"batch: input {path} would write to folder '{name}', which is the batch summary's "
-                                 "name; rename it")
+            raise SymsphereError(
+                f"batch: input {path} would write to folder '{name}', which is the batch summary's name; rename it"
+            )
         if name in seen:
-            raise SymsphereError(f"batch: inputs {seen[name]} and {path} would both write to folder '{name}'; "
-                                 "rename one")
+            raise SymsphereError(f"batch: inputs {seen[name]} and {path} would both write to folder '{name}'; rename one")
         seen[name] = path
     return names
 
@@ -84,8 +87,7 @@ def input_node_id(graph, input_node: str | None = None) -> str:
         if input_node not in graph.nodes:
             from toolkit.errors import did_you_mean
 
-            raise GraphError(f"{where}--input-node names unknown node '{input_node}'"
-                             f"{did_you_mean(input_node, graph.nodes)}")
+            raise GraphError(f"{where}--input-node names unknown node '{input_node}'{did_you_mean(input_node, graph.nodes)}")
         from toolkit import registry
 
         spec = registry.get(graph.nodes[input_node].type)
@@ -95,8 +97,9 @@ def input_node_id(graph, input_node: str | None = None) -> str:
     reads = [n.id for n in graph.nodes.values() if n.type == "read"]
     if len(reads) != 1:
         found = f"{len(reads)} ({', '.join(reads)})" if reads else "none"
-        raise GraphError(f"{where}batch needs exactly one node of type 'read' to bind inputs to, found {found}; "
-                         "name one with --input-node ID")
+        raise GraphError(
+            f"{where}batch needs exactly one node of type 'read' to bind inputs to, found {found}; name one with --input-node ID"
+        )
     return reads[0]
 
 
@@ -118,8 +121,10 @@ def _written_params(graph) -> list[tuple[str, str, str]]:
                 continue
             base = os.path.basename(os.fspath(value))
             if base in seen:
-                raise GraphError(f"{where}nodes '{seen[base]}' and '{node.id}' both write '{base}'; "
-                                 "batch names outputs by basename, so give them different file names")
+                raise GraphError(
+                    f"{where}nodes '{seen[base]}' and '{node.id}' both write '{base}'; "
+                    "batch names outputs by basename, so give them different file names"
+                )
             seen[base] = node.id
             found.append((node.id, pname, base))
     return found

@@ -73,8 +73,9 @@ def _run_isolated(fn, task: BatchTask, ctx, threads: int) -> dict[str, Any]:
         proc.join()
         parent.close()
     if record is None:
-        record = _crash_record(task, f"WorkerCrashed: the worker process died ({_exit_text(proc.exitcode)})",
-                               time.perf_counter() - t0)
+        record = _crash_record(
+            task, f"WorkerCrashed: the worker process died ({_exit_text(proc.exitcode)})", time.perf_counter() - t0
+        )
     return record
 
 
@@ -111,8 +112,9 @@ def _stopped_on_interrupt(pool):
         raise
 
 
-def _run_pool(tasks: list[BatchTask], workers: int, fn, emit: Callable[[dict[str, Any]], None],
-              timeout: float | None = None) -> None:
+def _run_pool(
+    tasks: list[BatchTask], workers: int, fn, emit: Callable[[dict[str, Any]], None], timeout: float | None = None
+) -> None:
     """Run on a ProcessPoolExecutor with at most ``workers`` inputs in flight.
 
     An input still running ``timeout`` seconds after it started fails; its pool is stopped
@@ -126,8 +128,10 @@ def _run_pool(tasks: list[BatchTask], workers: int, fn, emit: Callable[[dict[str
     pending = deque(tasks)
     while pending:
         suspects: list[BatchTask] = []
-        with ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_limit_threads,
-                                 initargs=(threads,)) as pool, _stopped_on_interrupt(pool):
+        with (
+            ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_limit_threads, initargs=(threads,)) as pool,
+            _stopped_on_interrupt(pool),
+        ):
             inflight: dict[Any, BatchTask] = {}
             started: dict[Any, float] = {}
             while (pending or inflight) and not suspects:

@@ -50,8 +50,9 @@ def _read_json(path: str) -> Any:
         return None
 
 
-def is_up_to_date(folder: str, *, input_sha256: str, graph_text: str, bound_text: str,
-                  outputs: dict[str, str]) -> dict[str, Any] | None:
+def is_up_to_date(
+    folder: str, *, input_sha256: str, graph_text: str, bound_text: str, outputs: dict[str, str]
+) -> dict[str, Any] | None:
     """The sidecar record of a finished input when everything still matches, else ``None``.
 
     Matches means: the sidecar says done, with the same input sha256, graph text, symsphere
@@ -63,9 +64,14 @@ def is_up_to_date(folder: str, *, input_sha256: str, graph_text: str, bound_text
     side = _read_json(os.path.join(folder, SIDECAR))
     if not isinstance(side, dict):
         return None
-    if (side.get("schema") != BATCH_SCHEMA or side.get("status") != "done" or side.get("input_sha256") != input_sha256
-            or side.get("graph") != graph_text or side.get("symsphere") != __version__
-            or side.get("outputs") != outputs):
+    if (
+        side.get("schema") != BATCH_SCHEMA
+        or side.get("status") != "done"
+        or side.get("input_sha256") != input_sha256
+        or side.get("graph") != graph_text
+        or side.get("symsphere") != __version__
+        or side.get("outputs") != outputs
+    ):
         return None
     for path in outputs.values():
         prov = _read_json(f"{path}.provenance.json")
@@ -130,8 +136,10 @@ def check_tasks(graph, tasks: Sequence[Any], outdir: str, force: bool) -> None:
     from toolkit.io.paths import check_outputs
 
     inputs = [t.input for t in tasks] + ([graph.path] if graph.path else [])
-    outputs: dict[str, str] = {"summary": os.path.join(outdir, f"{SUMMARY_NAME}.json"),
-                               "summary CSV": os.path.join(outdir, f"{SUMMARY_NAME}.csv")}
+    outputs: dict[str, str] = {
+        "summary": os.path.join(outdir, f"{SUMMARY_NAME}.json"),
+        "summary CSV": os.path.join(outdir, f"{SUMMARY_NAME}.csv"),
+    }
     for t in tasks:
         if os.path.lexists(t.folder) and not os.path.isdir(t.folder):
             raise SymsphereError(f"batch: {t.folder} (the folder of input {t.input}) exists and is not a folder")

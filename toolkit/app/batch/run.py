@@ -29,9 +29,19 @@ DEFAULT_TIMEOUT = 3600.0
 Progress = Callable[[dict[str, Any], int, int], None]
 
 
-def run_batch(graph, inputs, outdir, *, workers: int | None = None, dask: Any = None, force: bool = False,
-              input_node: str | None = None, progress: bool | Progress = False, timeout: float | None = DEFAULT_TIMEOUT,
-              _task_fn: Callable[[BatchTask], dict[str, Any]] | None = None) -> BatchSummary:
+def run_batch(
+    graph,
+    inputs,
+    outdir,
+    *,
+    workers: int | None = None,
+    dask: Any = None,
+    force: bool = False,
+    input_node: str | None = None,
+    progress: bool | Progress = False,
+    timeout: float | None = DEFAULT_TIMEOUT,
+    _task_fn: Callable[[BatchTask], dict[str, Any]] | None = None,
+) -> BatchSummary:
     """Run ``graph`` once per input mesh; return the :class:`BatchSummary` (also written to ``outdir``).
 
     Parameters
@@ -86,16 +96,17 @@ def run_batch(graph, inputs, outdir, *, workers: int | None = None, dask: Any = 
         return _run(graph, files, outdir, n_workers, client, force, input_node, progress, timeout, _task_fn, t0)
 
 
-def _run(graph, files, outdir, n_workers, client, force, input_node, progress, timeout, task_fn, t0
-         ) -> BatchSummary:
+def _run(graph, files, outdir, n_workers, client, force, input_node, progress, timeout, task_fn, t0) -> BatchSummary:
     """:func:`run_batch` once its inputs are known and its Dask client (if any) connected."""
     from toolkit.io.atomic import make_folders, remove_folders
 
     text = graph.to_toml()
     gpath = os.path.abspath(graph.path) if graph.path else None
     batch_id = uuid.uuid4().hex
-    tasks = [BatchTask(i, path, name, os.path.join(outdir, name), text, gpath, input_node, force, batch_id)
-             for i, (path, name) in enumerate(zip(files, _names(files)))]
+    tasks = [
+        BatchTask(i, path, name, os.path.join(outdir, name), text, gpath, input_node, force, batch_id)
+        for i, (path, name) in enumerate(zip(files, _names(files)))
+    ]
     try:
         created = make_folders(outdir)
     except OSError as exc:
@@ -120,12 +131,15 @@ def _run(graph, files, outdir, n_workers, client, force, input_node, progress, t
 def _finished_meanwhile(task: BatchTask) -> dict[str, Any] | None:
     """The record of an input whose worker finished it (its sidecar from this very batch) before its result arrived."""
     side = _read_json(os.path.join(task.folder, SIDECAR))
-    if not (isinstance(side, dict) and task.batch_id and side.get("batch_id") == task.batch_id
-            and side.get("status") == "done"):
+    if not (isinstance(side, dict) and task.batch_id and side.get("batch_id") == task.batch_id and side.get("status") == "done"):
         return None
     record = _crash_record(task, "", side.get("seconds", 0.0))
-    record.update(status="done", outputs=side.get("outputs", {}), measures=side.get("measures", {}),
-                  input_sha256=side.get("input_sha256", ""))
+    record.update(
+        status="done",
+        outputs=side.get("outputs", {}),
+        measures=side.get("measures", {}),
+        input_sha256=side.get("input_sha256", ""),
+    )
     return record
 
 
@@ -152,11 +166,17 @@ def _run_locked(graph, tasks, outdir, n_workers, client, progress, timeout, task
     finally:
         for t in tasks:
             if t.index not in records:
-                records[t.index] = (_finished_meanwhile(t)
-                                    or _crash_record(t, "Interrupted: the batch stopped before this input finished"))
+                records[t.index] = _finished_meanwhile(t) or _crash_record(
+                    t, "Interrupted: the batch stopped before this input finished"
+                )
             if records[t.index]["status"] == "failed":
                 _tidy(t.folder)
-        summary = BatchSummary([records[t.index] for t in tasks], outdir, time.perf_counter() - t0,
-                               "dask" if client is not None else "local", n_workers)
+        summary = BatchSummary(
+            [records[t.index] for t in tasks],
+            outdir,
+            time.perf_counter() - t0,
+            "dask" if client is not None else "local",
+            n_workers,
+        )
         summary.write()
     return summary

@@ -47,8 +47,16 @@ class BatchSummary:
     def as_dict(self) -> dict[str, Any]:
         from toolkit import __version__
 
-        return {"schema": BATCH_SCHEMA, "symsphere": __version__, "outdir": self.outdir, "backend": self.backend,
-                "workers": self.workers, "seconds": self.seconds, "counts": self.counts, "inputs": self.records}
+        return {
+            "schema": BATCH_SCHEMA,
+            "symsphere": __version__,
+            "outdir": self.outdir,
+            "backend": self.backend,
+            "workers": self.workers,
+            "seconds": self.seconds,
+            "counts": self.counts,
+            "inputs": self.records,
+        }
 
     def write(self) -> dict[str, str]:
         """Write ``batch_summary.json`` and ``batch_summary.csv`` into the output folder (atomically)."""
@@ -62,8 +70,17 @@ class BatchSummary:
         w = csv.writer(buf)
         w.writerow(["input", "name", "status", "message", "seconds", *keys, "outputs"])
         for r in self.records:
-            w.writerow([r["input"], r["name"], r["status"], r["message"], f"{r['seconds']:.3f}",
-                        *[r["measures"].get(k, "") for k in keys], ";".join(r["outputs"].values())])
+            w.writerow(
+                [
+                    r["input"],
+                    r["name"],
+                    r["status"],
+                    r["message"],
+                    f"{r['seconds']:.3f}",
+                    *[r["measures"].get(k, "") for k in keys],
+                    ";".join(r["outputs"].values()),
+                ]
+            )
         with atomic_path(csv_path, force=True) as tmp:
             with open(tmp, "w", encoding="utf-8", errors="surrogateescape", newline="") as fh:
                 fh.write(buf.getvalue())

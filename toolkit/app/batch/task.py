@@ -87,9 +87,19 @@ def run_one(task: BatchTask) -> dict[str, Any]:
     import socket
 
     t0 = time.perf_counter()
-    record: dict[str, Any] = {"index": task.index, "input": task.input, "name": task.name, "status": "failed",
-                              "message": "", "seconds": 0.0, "outputs": {}, "measures": {}, "input_sha256": "",
-                              "pid": os.getpid(), "host": socket.gethostname()}
+    record: dict[str, Any] = {
+        "index": task.index,
+        "input": task.input,
+        "name": task.name,
+        "status": "failed",
+        "message": "",
+        "seconds": 0.0,
+        "outputs": {},
+        "measures": {},
+        "input_sha256": "",
+        "pid": os.getpid(),
+        "host": socket.gethostname(),
+    }
     try:
         from toolkit import __version__
 
@@ -98,16 +108,19 @@ def run_one(task: BatchTask) -> dict[str, Any]:
         digest = sha256_file(task.input)
         record["input_sha256"] = digest
         bound_text = bound.to_toml()
-        side = is_up_to_date(task.folder, input_sha256=digest, graph_text=task.graph_text,
-                             bound_text=bound_text, outputs=outputs)
+        side = is_up_to_date(task.folder, input_sha256=digest, graph_text=task.graph_text, bound_text=bound_text, outputs=outputs)
         if side is not None and task.batch_id and side.get("batch_id") == task.batch_id:
             # This very batch finished it already (a retried task whose first result was lost with its worker).
-            record.update(status="done", seconds=side.get("seconds", 0.0), outputs=outputs,
-                          measures=side.get("measures", {}))
+            record.update(status="done", seconds=side.get("seconds", 0.0), outputs=outputs, measures=side.get("measures", {}))
             return record
         if side is not None and not task.force:
-            record.update(status="skipped", message="up to date", seconds=time.perf_counter() - t0, outputs=outputs,
-                          measures=side.get("measures", {}))
+            record.update(
+                status="skipped",
+                message="up to date",
+                seconds=time.perf_counter() - t0,
+                outputs=outputs,
+                measures=side.get("measures", {}),
+            )
             return record
         sidecar = os.path.join(task.folder, SIDECAR)
         if os.path.isdir(task.folder):
@@ -117,20 +130,42 @@ def run_one(task: BatchTask) -> dict[str, Any]:
         result = bound.run(force=True)  # the driver checked up front that what exists is symsphere's or --force
         record["measures"] = measures(result.reports)
         record.update(status="done", outputs=outputs, seconds=time.perf_counter() - t0)
-        write_json(sidecar, {
-            "schema": BATCH_SCHEMA, "status": "done", "input": task.input, "input_sha256": digest,
-            "graph": task.graph_text, "graph_file": task.graph_path, "symsphere": __version__,
-            "outputs": outputs, "measures": record["measures"], "seconds": record["seconds"], "batch_id": task.batch_id,
-            "finished": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
-        })
+        write_json(
+            sidecar,
+            {
+                "schema": BATCH_SCHEMA,
+                "status": "done",
+                "input": task.input,
+                "input_sha256": digest,
+                "graph": task.graph_text,
+                "graph_file": task.graph_path,
+                "symsphere": __version__,
+                "outputs": outputs,
+                "measures": record["measures"],
+                "seconds": record["seconds"],
+                "batch_id": task.batch_id,
+                "finished": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+            },
+        )
     except Exception as exc:  # one input's failure is its record, never the batch's
         record.update(status="failed", message=_one_line(exc), seconds=time.perf_counter() - t0)
     return record
 
 
 def _crash_record(task: BatchTask, message: str, seconds: float = 0.0) -> dict[str, Any]:
-    return {"index": task.index, "input": task.input, "name": task.name, "status": "failed", "message": message,
-            "seconds": seconds, "outputs": {}, "measures": {}, "input_sha256": "", "pid": None, "host": None}
+    return {
+        "index": task.index,
+        "input": task.input,
+        "name": task.name,
+        "status": "failed",
+        "message": message,
+        "seconds": seconds,
+        "outputs": {},
+        "measures": {},
+        "input_sha256": "",
+        "pid": None,
+        "host": None,
+    }
 
 
 def _timeout_record(task: BatchTask, timeout: float) -> dict[str, Any]:

@@ -41,18 +41,31 @@ def run(args: argparse.Namespace) -> int:
     spec = registry.get(FILTER)
     params = filter_params(args, FILTER, where=NAME)
     spec.check_params(dict(params), NAME)
-    check_outputs({"-o": args.output, "--report": args.report},
-                  [args.mesh_a, args.mesh_b, args.sphere_a, args.sphere_b], force=args.force,
-                  extensions={"-o": writable_extensions()})
+    check_outputs(
+        {"-o": args.output, "--report": args.report},
+        [args.mesh_a, args.mesh_b, args.sphere_a, args.sphere_b],
+        force=args.force,
+        extensions={"-o": writable_extensions()},
+    )
     a, _ = mesh_with_sphere(args.mesh_a, args.sphere_a)
     b, _ = mesh_with_sphere(args.mesh_b, args.sphere_b)
     where = f"{os.path.basename(args.mesh_b)}: align"
     out, report = run_filter(spec, [a, b], params, where=where)
     write_mesh(sphere_mesh(out), args.output, force=args.force)
     if args.report:
-        write_json(args.report, {"a": os.path.abspath(args.mesh_a), "b": os.path.abspath(args.mesh_b),
-                                 "output": os.path.abspath(args.output), "align": report}, force=args.force)
-    print(f"{os.path.basename(args.mesh_b)} onto {os.path.basename(args.mesh_a)}: rotation of "
-          f"{report['angle_degrees']:.2f} deg, score {report['score']:.4g} (coarse {report['coarse_score']:.4g}), "
-          f"{report['seconds']:.2f} s -> {args.output}")
+        write_json(
+            args.report,
+            {
+                "a": os.path.abspath(args.mesh_a),
+                "b": os.path.abspath(args.mesh_b),
+                "output": os.path.abspath(args.output),
+                "align": report,
+            },
+            force=args.force,
+        )
+    print(
+        f"{os.path.basename(args.mesh_b)} onto {os.path.basename(args.mesh_a)}: rotation of "
+        f"{report['angle_degrees']:.2f} deg, score {report['score']:.4g} (coarse {report['coarse_score']:.4g}), "
+        f"{report['seconds']:.2f} s -> {args.output}"
+    )
     return 0

@@ -41,8 +41,12 @@ def run(args: argparse.Namespace) -> int:
             failed += 1
             continue
         t, found = mesh_problems(mesh)  # what every filter's precondition tests
-        record: dict[str, Any] = {"file": path, "ok": not found, "problems": found,
-                                  "topology": None if t is None else t.as_dict()}
+        record: dict[str, Any] = {
+            "file": path,
+            "ok": not found,
+            "problems": found,
+            "topology": None if t is None else t.as_dict(),
+        }
         if args.open3d:
             record["open3d"] = open3d_topology(mesh)
         results.append(record)

@@ -24,21 +24,33 @@ def configure(p: argparse.ArgumentParser) -> None:
     from toolkit.app.options import add_filter_options
 
     p.add_argument("mesh", metavar="MESH")
-    p.add_argument("--methods", default=",".join(DEFAULT_METHODS),
-                   help="comma-separated methods (" + ", ".join(f"{k} = {v}" for k, v in METHODS.items())
-                   + ", or any filter id producing 'sphere'); default %(default)s")
+    p.add_argument(
+        "--methods",
+        default=",".join(DEFAULT_METHODS),
+        help="comma-separated methods ("
+        + ", ".join(f"{k} = {v}" for k, v in METHODS.items())
+        + ", or any filter id producing 'sphere'); default %(default)s",
+    )
     p.add_argument("-o", "--output", metavar="DIR", help="write the spheres (PLY), compare.json and compare.html here")
     p.add_argument("--force", action="store_true", help="replace DIR if it exists and holds only what symsphere wrote there")
     p.add_argument("--allow-flips", action="store_true", help="also write spheres that have flipped faces")
     p.add_argument("--no-pictures", action="store_true", help="skip the pictures of compare.html")
-    add_filter_options(p, "saba_embedding", ("max_seconds", "iterations"),
-                       flags={"max_seconds": "--saba-max-seconds", "iterations": "--saba-iterations"}, prefix="saba: ")
-    add_filter_options(p, "zayer_curvilinear", ("poles", "north", "south"),
-                       flags={"poles": "--zayer-poles", "north": "--zayer-north", "south": "--zayer-south"},
-                       prefix="zayer: ")
+    add_filter_options(
+        p,
+        "saba_embedding",
+        ("max_seconds", "iterations"),
+        flags={"max_seconds": "--saba-max-seconds", "iterations": "--saba-iterations"},
+        prefix="saba: ",
+    )
+    add_filter_options(
+        p,
+        "zayer_curvilinear",
+        ("poles", "north", "south"),
+        flags={"poles": "--zayer-poles", "north": "--zayer-north", "south": "--zayer-south"},
+        prefix="zayer: ",
+    )
     add_filter_options(p, "spherical_parameterize", ("balance",), prefix="symmetry: ")
-    add_filter_options(p, "render", ("width", "height", "backend"), prefix="pictures: ",
-                       defaults={"width": 480, "height": 360})
+    add_filter_options(p, "render", ("width", "height", "backend"), prefix="pictures: ", defaults={"width": 480, "height": 360})
     p.add_argument("-q", "--quiet", action="store_true")
 
 
@@ -58,9 +70,19 @@ def run(args: argparse.Namespace) -> int:
     if args.output:
         check_output_folder("-o", args.output, [args.mesh], force=args.force)
     log = None if args.quiet else (lambda msg: print(f"  {msg}", file=sys.stderr))
-    result = compare(args.mesh, list(chosen), params=params, out_dir=args.output, force=args.force,
-                     allow_flips=args.allow_flips, pictures=not args.no_pictures, width=pictures["width"],
-                     height=pictures["height"], backend=pictures.get("backend", "auto"), log=log)
+    result = compare(
+        args.mesh,
+        list(chosen),
+        params=params,
+        out_dir=args.output,
+        force=args.force,
+        allow_flips=args.allow_flips,
+        pictures=not args.no_pictures,
+        width=pictures["width"],
+        height=pictures["height"],
+        backend=pictures.get("backend", "auto"),
+        log=log,
+    )
     print(f"{result['input']}: {result['n_faces']} faces")
     print(format_table(result["rows"]))
     if result["html"]:

@@ -27,8 +27,7 @@ def run(args: argparse.Namespace) -> int:
     if args.check:
         old = docs.stale(args.folder)
         if old:
-            raise SymsphereError(f"{len(old)} generated doc page(s) are stale (first {old[0]}); "
-                                 "run: symsphere docs build")
+            raise SymsphereError(f"{len(old)} generated doc page(s) are stale (first {old[0]}); run: symsphere docs build")
         print(f"{args.folder}: filter reference is up to date")
         return 0
     written = docs.build(args.folder, force=args.force)

@@ -33,9 +33,13 @@ def configure(p: argparse.ArgumentParser) -> None:
     add_filter_options(how, FILTER, ("size", "error"))
     add_filter_options(p, FILTER, ("max_size",))
     p.add_argument("--sphere", metavar="SPHERE.ply", help="reuse a parameterization written by symsphere param")
-    add_filter_options(p, PARAMETERIZE, ("balance",),
-                       prefix=f"parameterization run without --sphere (retried once at {RETRY_BALANCE} when "
-                              "no size meets the bound unless given): ")
+    add_filter_options(
+        p,
+        PARAMETERIZE,
+        ("balance",),
+        prefix=f"parameterization run without --sphere (retried once at {RETRY_BALANCE} when "
+        "no size meets the bound unless given): ",
+    )
     add_filter_options(p, FILTER, ("octahedral_map", "equalize", "compression"), flags={"octahedral_map": "--map"})
     pixel = p.add_mutually_exclusive_group()  # --half --pixel-type float is a contradiction: a usage error
     add_filter_options(pixel, FILTER, ("pixel_type",))
@@ -46,9 +50,10 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("-q", "--quiet", action="store_true", help="no progress on stderr")
 
 
-def keep_better(first: tuple[Any, dict[str, Any], dict[str, Any] | None],
-                again: Callable[[], tuple[Any, dict[str, Any], dict[str, Any] | None]]
-                ) -> tuple[Any, dict[str, Any], dict[str, Any] | None]:
+def keep_better(
+    first: tuple[Any, dict[str, Any], dict[str, Any] | None],
+    again: Callable[[], tuple[Any, dict[str, Any], dict[str, Any] | None]],
+) -> tuple[Any, dict[str, Any], dict[str, Any] | None]:
     """The retry of an image that missed its bound: ``again()`` at :data:`RETRY_BALANCE`, the better one kept.
 
     ``first`` and ``again()`` are ``(image mesh, geometry_image report, parameterization report)``;
@@ -76,7 +81,8 @@ def no_size_meets(where: str, report: dict[str, Any], diagonal: float) -> Except
         f"{where}: no size up to max_size = {report['resolved_params']['max_size']} meets the bound "
         f"{report['error_bound']:.6g} ({100 * report['error_bound'] / diagonal:.3f}% of diagonal); "
         f"best error reached {report['error']:.6g} ({report['error_pct']:.3f}%) at {report['size']}x{report['size']}"
-        "; raise --max-size or the bound (nothing written)")
+        "; raise --max-size or the bound (nothing written)"
+    )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -97,8 +103,12 @@ def run(args: argparse.Namespace) -> int:
         params["pixel_type"] = "half"
     if balance is not None and args.sphere:
         raise ParamError("--balance applies to the parameterization gim runs itself; not with --sphere")
-    check_outputs({"-o": args.output, "--preview": args.preview, "--report": args.report},
-                  [args.mesh, args.sphere], force=args.force, extensions={"-o": (".exr",), "--preview": (".png",)})
+    check_outputs(
+        {"-o": args.output, "--preview": args.preview, "--report": args.report},
+        [args.mesh, args.sphere],
+        force=args.force,
+        extensions={"-o": (".exr",), "--preview": (".png",)},
+    )
     where = f"{os.path.basename(args.mesh)}: gim"
     spec = registry.get(FILTER)
     if params.get("size"):  # refuse a size past the memory budget before parameterizing
@@ -111,6 +121,7 @@ def run(args: argparse.Namespace) -> int:
     with StageProgress(f"{name}: gim", quiet=args.quiet) as progress:
         out, report = run_filter(spec, [mesh], params, where=where, progress=progress)
     if report.get("error_met") is False and not (args.sphere or "size" in params or balance is not None):
+
         def again() -> tuple[Any, dict[str, Any], dict[str, Any] | None]:
             with StageProgress(f"{name}: param (balance {RETRY_BALANCE})", quiet=args.quiet) as progress:
                 mesh2, param_report2 = mesh_with_sphere(args.mesh, None, progress, balance=RETRY_BALANCE)
@@ -128,16 +139,27 @@ def run(args: argparse.Namespace) -> int:
 
         write_normal_preview(out.meta["geometry_image"], args.preview)
     if args.report:
-        write_json(args.report, {"input": os.path.abspath(args.mesh), "output": os.path.abspath(args.output),
-                                 "geometry_image": report, "parameterization": param_report}, force=args.force)
+        write_json(
+            args.report,
+            {
+                "input": os.path.abspath(args.mesh),
+                "output": os.path.abspath(args.output),
+                "geometry_image": report,
+                "parameterization": param_report,
+            },
+            force=args.force,
+        )
     n = report.get("size")
     if "retry" in report:
         f = report["retry"]["first_attempt"]
-        print(f"{os.path.basename(args.mesh)}: {f['size']}x{f['size']} missed the bound ({f['error_pct']:.3f}%); "
-              f"parameterized again at balance {RETRY_BALANCE}, kept the {report['retry']['kept']} image")
+        print(
+            f"{os.path.basename(args.mesh)}: {f['size']}x{f['size']} missed the bound ({f['error_pct']:.3f}%); "
+            f"parameterized again at balance {RETRY_BALANCE}, kept the {report['retry']['kept']} image"
+        )
     warped = " (sample grid equalized)" if report.get("equalize", {}).get("used") else ""
-    print(f"{os.path.basename(args.mesh)}: {n}x{n} geometry image{warped}, error {report.get('error', float('nan')):.4g} "
-          f"({report.get('error_pct', float('nan')):.3f}% of diagonal), PSNR {report.get('psnr', float('nan')):.1f} dB "
-          f"-> {args.output}")
+    print(
+        f"{os.path.basename(args.mesh)}: {n}x{n} geometry image{warped}, error {report.get('error', float('nan')):.4g} "
+        f"({report.get('error_pct', float('nan')):.3f}% of diagonal), PSNR {report.get('psnr', float('nan')):.1f} dB "
+        f"-> {args.output}"
+    )
     return 0
-

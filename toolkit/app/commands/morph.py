@@ -34,8 +34,9 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("--frames", type=int, default=10, metavar="N", help="meshes written, A and B included (default 10)")
     add_filter_options(p, REMESH, ("level",))
     add_filter_options(p, "render", ("width", "height", "backend"), prefix="pictures: ")
-    p.add_argument("--keep-scale", action="store_true",
-                   help="blend B as it is, not moved and scaled to A's centroid and RMS radius")
+    p.add_argument(
+        "--keep-scale", action="store_true", help="blend B as it is, not moved and scaled to A's centroid and RMS radius"
+    )
     p.add_argument("--force", action="store_true", help="replace DIR if symsphere wrote it")
 
 
@@ -85,8 +86,9 @@ def run(args: argparse.Namespace) -> int:
     with atomic_folder(args.output, args.force) as tmp:
         pictures_out = []
         for k, t in enumerate(frame_times(args.frames)):
-            frame, _ = run_filter(blend_spec, [ra, rb], {"t": float(t), "match_scale": not args.keep_scale},
-                                  where=f"{NAME}: frame {k}")
+            frame, _ = run_filter(
+                blend_spec, [ra, rb], {"t": float(t), "match_scale": not args.keep_scale}, where=f"{NAME}: frame {k}"
+            )
             write_mesh(frame, os.path.join(tmp, f"frame_{k:03d}.ply"), force=True)
             scene = scene_for("chessboard", frame.vertices, ra.faces, sphere=sphere)
             pictures_out.append(render_scene(scene, width=width, height=height, renderer=renderer))
@@ -94,7 +96,9 @@ def run(args: argparse.Namespace) -> int:
         shown = np.unique(np.rint(np.linspace(0, args.frames - 1, min(args.frames, 10))).astype(int))
         write_png(os.path.join(tmp, "strip.png"), strip([pictures_out[k] for k in shown]))
     t = frame_times(args.frames)
-    print(f"{os.path.basename(args.mesh_a)} -> {os.path.basename(args.mesh_b)}: {args.frames} frames "
-          f"(t = {t[0]:g}..{t[-1]:g}) of {ra.n_faces} faces, closed genus 0, + morph.gif, strip.png, "
-          f"{time.perf_counter() - t0:.2f} s -> {args.output}")
+    print(
+        f"{os.path.basename(args.mesh_a)} -> {os.path.basename(args.mesh_b)}: {args.frames} frames "
+        f"(t = {t[0]:g}..{t[-1]:g}) of {ra.n_faces} faces, closed genus 0, + morph.gif, strip.png, "
+        f"{time.perf_counter() - t0:.2f} s -> {args.output}"
+    )
     return 0

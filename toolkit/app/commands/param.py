@@ -40,27 +40,42 @@ def run(args: argparse.Namespace) -> int:
     params = filter_params(args, FILTER, where=NAME)
     from toolkit.io import writable_extensions
 
-    check_outputs({"-o": args.output, "--report": args.report}, [args.mesh], force=args.force,
-                  extensions={"-o": writable_extensions()})
+    check_outputs(
+        {"-o": args.output, "--report": args.report}, [args.mesh], force=args.force, extensions={"-o": writable_extensions()}
+    )
     with StageProgress(f"{os.path.basename(args.mesh)}: param", quiet=args.quiet) as progress:
         out, report, read_seconds = parameterize_file(args.mesh, progress, **params)
     write_mesh(sphere_mesh(out), args.output, force=args.force)
     final = report["final"]
     stages = report.get("stage_seconds", {})
     if args.report:
-        write_json(args.report, {
-            "input": os.path.abspath(args.mesh), "output": os.path.abspath(args.output),
-            "n_vertices": out.n_vertices, "n_faces": out.n_faces, "path": report.get("path"),
-            "params": shown_params(report), "resolved": report["resolved_params"],
-            "measures": {"final": final, **{f"stage:{k}": v for k, v in report.get("stages", {}).items()}},
-            "stages": report.get("stages", {}), "final": final,
-            "seconds": {**stages, "read": read_seconds, "total": stages.get("total", report["seconds"])},
-            "notes": report.get("notes", []), "split": report.get("split"), "plane": report.get("plane"),
-            "refine": report.get("refine"), "conformal": report.get("conformal"),
-        }, force=args.force)
-    print(f"{os.path.basename(args.mesh)}: {out.n_faces} faces on the sphere, {final['flips']} flips, "
-          f"angle {final['angle']:.3f}, area {final['area']:.3f}, "
-          f"{stages.get('total', report['seconds']):.2f} s -> {args.output}")
+        write_json(
+            args.report,
+            {
+                "input": os.path.abspath(args.mesh),
+                "output": os.path.abspath(args.output),
+                "n_vertices": out.n_vertices,
+                "n_faces": out.n_faces,
+                "path": report.get("path"),
+                "params": shown_params(report),
+                "resolved": report["resolved_params"],
+                "measures": {"final": final, **{f"stage:{k}": v for k, v in report.get("stages", {}).items()}},
+                "stages": report.get("stages", {}),
+                "final": final,
+                "seconds": {**stages, "read": read_seconds, "total": stages.get("total", report["seconds"])},
+                "notes": report.get("notes", []),
+                "split": report.get("split"),
+                "plane": report.get("plane"),
+                "refine": report.get("refine"),
+                "conformal": report.get("conformal"),
+            },
+            force=args.force,
+        )
+    print(
+        f"{os.path.basename(args.mesh)}: {out.n_faces} faces on the sphere, {final['flips']} flips, "
+        f"angle {final['angle']:.3f}, area {final['area']:.3f}, "
+        f"{stages.get('total', report['seconds']):.2f} s -> {args.output}"
+    )
     for note in report.get("notes", []):
         print(f"note: {note}", file=sys.stderr)
     return 0

@@ -34,7 +34,8 @@ def unmet_bound(where: str, report: dict[str, Any]) -> Exception:
         f"{where}: measured Hausdorff {report['hausdorff']:.6g} ({report['hausdorff_pct']:.3f}% of diagonal) "
         f"exceeds the bound {report['resolved_params']['error']:.6g} with refinement up to level "
         f"{report['resolved_params']['max_level']}; the parameterization compresses parts of this surface too much "
-        "for that depth (nothing written)")
+        "for that depth (nothing written)"
+    )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -60,10 +61,13 @@ def run(args: argparse.Namespace) -> int:
     from toolkit.io import UV_EXTENSIONS, writable_extensions
 
     if params.get("uv_atlas") and os.path.splitext(args.output)[1].lower() not in UV_EXTENSIONS:
-        raise ParamError(f"-o {args.output}: --uv-atlas needs a format that stores per-corner UVs: "
-                         f"{' or '.join(UV_EXTENSIONS)}")
-    check_outputs({"-o": args.output, "--report": args.report}, [args.mesh, args.sphere], force=args.force,
-                  extensions={"-o": writable_extensions()})
+        raise ParamError(f"-o {args.output}: --uv-atlas needs a format that stores per-corner UVs: {' or '.join(UV_EXTENSIONS)}")
+    check_outputs(
+        {"-o": args.output, "--report": args.report},
+        [args.mesh, args.sphere],
+        force=args.force,
+        extensions={"-o": writable_extensions()},
+    )
     where = f"{os.path.basename(args.mesh)}: remesh"
     mesh, param_report = mesh_with_sphere(args.mesh, args.sphere)
     out, report = run_filter(spec, [mesh], params, where=where)
@@ -71,10 +75,17 @@ def run(args: argparse.Namespace) -> int:
         raise unmet_bound(where, report)
     write_mesh(out, args.output, force=args.force)
     if args.report:
-        write_json(args.report, {"input": os.path.abspath(args.mesh), "output": os.path.abspath(args.output),
-                                 "remesh": report, "parameterization": param_report}, force=args.force)
+        write_json(
+            args.report,
+            {
+                "input": os.path.abspath(args.mesh),
+                "output": os.path.abspath(args.output),
+                "remesh": report,
+                "parameterization": param_report,
+            },
+            force=args.force,
+        )
     h = report.get("hausdorff")
     hs = f", Hausdorff {h:.4g} ({report.get('hausdorff_pct', 0):.3f}% of diagonal)" if h is not None else ""
-    print(f"{os.path.basename(args.mesh)}: {out.n_faces} faces, {out.n_vertices} vertices{hs}, "
-          f"closed genus 0 -> {args.output}")
+    print(f"{os.path.basename(args.mesh)}: {out.n_faces} faces, {out.n_vertices} vertices{hs}, closed genus 0 -> {args.output}")
     return 0

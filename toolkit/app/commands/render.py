@@ -7,8 +7,10 @@ import os
 
 NAME = "render"
 HELP = "render a picture (chessboard, normals, distortion, wireframe, seam) to PNG"
-DESCRIPTION = ("Render a headless PNG of a mesh or of its spherical parameterization. Kinds chessboard, area and "
-               "angle need a parameterization: from --sphere, from a 'sphere' attribute of MESH, or computed here.")
+DESCRIPTION = (
+    "Render a headless PNG of a mesh or of its spherical parameterization. Kinds chessboard, area and "
+    "angle need a parameterization: from --sphere, from a 'sphere' attribute of MESH, or computed here."
+)
 FILTER = "render"
 
 
@@ -16,15 +18,19 @@ def configure(p: argparse.ArgumentParser) -> None:
     from toolkit.app.options import add_filter_options
 
     p.add_argument("mesh", metavar="MESH")
-    p.add_argument("--sphere", metavar="S.ply",
-                   help="parameterization of MESH: a PLY with a 'sphere' vertex attribute, or whose vertex "
-                        "positions are the sphere positions (same vertex and face counts)")
+    p.add_argument(
+        "--sphere",
+        metavar="S.ply",
+        help="parameterization of MESH: a PLY with a 'sphere' vertex attribute, or whose vertex "
+        "positions are the sphere positions (same vertex and face counts)",
+    )
     add_filter_options(p, FILTER, ("kind",), required=("kind",))
     p.add_argument("-o", "--output", required=True, metavar="OUT.png")
     add_filter_options(p, FILTER, ("view", "width", "height"))
     g = p.add_mutually_exclusive_group()
-    g.add_argument("--on-sphere", dest="on_sphere", action="store_true", default=None,
-                   help="draw on the sphere (default for --kind normals)")
+    g.add_argument(
+        "--on-sphere", dest="on_sphere", action="store_true", default=None, help="draw on the sphere (default for --kind normals)"
+    )
     g.add_argument("--on-model", dest="on_sphere", action="store_false", help="draw on the model")
     add_filter_options(p, FILTER, ("checker_count", "shading", "backend"))
     p.add_argument("--force", action="store_true", help="replace OUT.png if it exists")
@@ -56,9 +62,10 @@ def run(args: argparse.Namespace) -> int:
     elif "sphere" not in mesh.vertex_attrs and (kind in NEEDS_SPHERE or on_sphere):
         mesh, _ = registry.get(PARAMETERIZE).run(mesh)
         note = ", parameterized here"
-    _, info = registry.get(FILTER).run(mesh, **params, on_sphere=on_sphere, path=os.path.abspath(args.output),
-                                       force=args.force)
+    _, info = registry.get(FILTER).run(mesh, **params, on_sphere=on_sphere, path=os.path.abspath(args.output), force=args.force)
     view, width, height = info["view"], info["width"], info["height"]
-    print(f"{os.path.basename(args.mesh)}: {kind} ({view}{', on the sphere' if on_sphere else ''}{note}) "
-          f"{width}x{height} in {info['seconds']:.2f} s with {info['backend']} -> {args.output}")
+    print(
+        f"{os.path.basename(args.mesh)}: {kind} ({view}{', on the sphere' if on_sphere else ''}{note}) "
+        f"{width}x{height} in {info['seconds']:.2f} s with {info['backend']} -> {args.output}"
+    )
     return 0

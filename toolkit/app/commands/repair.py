@@ -33,6 +33,8 @@ def run(args: argparse.Namespace) -> int:
     out, report = registry.get(FILTER).run(mesh, **params)
     write_mesh(out, args.output, force=args.force)
     changed = ", ".join(f"{k.replace('_', ' ')} {v}" for k, v in report["changes"].items() if v) or "nothing to change"
-    print(f"{os.path.basename(args.mesh)}: repaired: {changed}; now {out.n_vertices} vertices, {out.n_faces} faces, "
-          f"closed genus 0 -> {args.output}")
+    print(
+        f"{os.path.basename(args.mesh)}: repaired: {changed}; now {out.n_vertices} vertices, {out.n_faces} faces, "
+        f"closed genus 0 -> {args.output}"
+    )
     return 0

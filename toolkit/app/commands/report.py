@@ -8,8 +8,10 @@ import sys
 
 NAME = "report"
 HELP = "parameterize, remesh, geometry image, pictures and DIR/report.html"
-DESCRIPTION = ("Run the spherical parameterization, remesh_uniform and geometry_image on MESH and write the "
-               "outputs, PNG pictures and a self-contained report.html into DIR (all or nothing).")
+DESCRIPTION = (
+    "Run the spherical parameterization, remesh_uniform and geometry_image on MESH and write the "
+    "outputs, PNG pictures and a self-contained report.html into DIR (all or nothing)."
+)
 
 
 def configure(p: argparse.ArgumentParser) -> None:
@@ -21,12 +23,16 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("--sphere", metavar="S.ply", help="use this parameterization instead of computing one")
     add_filter_options(p, "remesh_uniform", ("level",), prefix="remesh: ", defaults={"level": 4})
     p.add_argument("--no-geometry-image", action="store_true", help="skip the geometry image")
-    add_filter_options(p, "render", ("width", "height", "backend"), prefix="pictures: ",
-                       defaults={"width": 640, "height": 480})
+    add_filter_options(p, "render", ("width", "height", "backend"), prefix="pictures: ", defaults={"width": 640, "height": 480})
     p.add_argument("--embed", action="store_true", help="embed the pictures in report.html as data URIs")
-    p.add_argument("--sweep", nargs="?", const="0,0.3,0.6,1", metavar="B,B,...",
-                   help="also parameterize at these balance values (default 0,0.3,0.6,1) and chart this map's "
-                        "angle/area distortion among theirs")
+    p.add_argument(
+        "--sweep",
+        nargs="?",
+        const="0,0.3,0.6,1",
+        metavar="B,B,...",
+        help="also parameterize at these balance values (default 0,0.3,0.6,1) and chart this map's "
+        "angle/area distortion among theirs",
+    )
     p.add_argument("--cache", metavar="DIR", help="reuse unchanged node results (the parameterization) stored in DIR")
     p.add_argument("-q", "--quiet", action="store_true")
 
@@ -53,16 +59,28 @@ def run(args: argparse.Namespace) -> int:
     pictures = filter_params(args, "render", where=NAME)
     sweep = _balances(args.sweep) if args.sweep else None
     log = None if args.quiet else (lambda msg: print(f"  {msg}", file=sys.stderr))
-    result = make_report(args.mesh, args.output, force=args.force, sphere_path=args.sphere,
-                         width=pictures["width"], height=pictures["height"],
-                         remesh_level=remesh["level"], geometry_image=not args.no_geometry_image,
-                         embed=args.embed, backend=pictures.get("backend", "auto"), sweep=sweep,
-                         cache=args.cache, log=log)
+    result = make_report(
+        args.mesh,
+        args.output,
+        force=args.force,
+        sphere_path=args.sphere,
+        width=pictures["width"],
+        height=pictures["height"],
+        remesh_level=remesh["level"],
+        geometry_image=not args.no_geometry_image,
+        embed=args.embed,
+        backend=pictures.get("backend", "auto"),
+        sweep=sweep,
+        cache=args.cache,
+        log=log,
+    )
     total = sum(s for name, s in result["stages"] if not name.startswith(" "))
     for note in result["notes"]:
         print(f"note: {note}", file=sys.stderr)
-    print(f"{os.path.basename(args.mesh)}: report in {total:.1f} s ({len(result['files'])} files, "
-          f"{result['frames']} frames at {result['seconds_per_frame']:.2f} s with {result['renderer']}"
-          f"{', cached: ' + ', '.join(result['cached']) if result['cached'] else ''}) "
-          f"-> {result['html']}")
+    print(
+        f"{os.path.basename(args.mesh)}: report in {total:.1f} s ({len(result['files'])} files, "
+        f"{result['frames']} frames at {result['seconds_per_frame']:.2f} s with {result['renderer']}"
+        f"{', cached: ' + ', '.join(result['cached']) if result['cached'] else ''}) "
+        f"-> {result['html']}"
+    )
     return 0

@@ -32,9 +32,11 @@ def run(args: argparse.Namespace) -> int:
     from toolkit.graph import provenance_path
 
     written = [p for *_, p in writes]
-    check_outputs({"--report": args.report},
-                  [args.graph] + [p for *_, p in reads] + written + [provenance_path(p) for p in written],
-                  force=args.force)
+    check_outputs(
+        {"--report": args.report},
+        [args.graph] + [p for *_, p in reads] + written + [provenance_path(p) for p in written],
+        force=args.force,
+    )
     if args.cache:
         check_cache_folder("--cache", args.cache, [args.report, *written])
     cache = Cache(args.cache) if args.cache else None

@@ -20,8 +20,11 @@ def configure(p: argparse.ArgumentParser) -> None:
     from toolkit.app.view import SHOW
 
     p.add_argument("mesh", metavar="MESH")
-    p.add_argument("--sphere", metavar="S.ply", help="parameterization of MESH written by symsphere param "
-                                                      "(default: a 'sphere' attribute of MESH, or computed)")
+    p.add_argument(
+        "--sphere",
+        metavar="S.ply",
+        help="parameterization of MESH written by symsphere param (default: a 'sphere' attribute of MESH, or computed)",
+    )
     p.add_argument("--remesh", metavar="R.ply", help="also show this remesh")
     p.add_argument("--gim", metavar="G.exr", help="also show the mesh rebuilt from this geometry image")
     p.add_argument("--screenshot", metavar="OUT.png", help="write one frame to OUT.png instead of a window")
@@ -29,8 +32,12 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("--width", type=int, default=1280, help="screenshot width in pixels")
     p.add_argument("--height", type=int, default=640, help="screenshot height in pixels")
     p.add_argument("--checker-count", type=int, default=8, metavar="N", help="checker rows in θ (2N columns in φ)")
-    p.add_argument("--backend", choices=("auto", "polyscope", "pictures"), default="auto",
-                   help="screenshot drawer: polyscope on EGL, toolkit.pictures, or auto (EGL, else pictures)")
+    p.add_argument(
+        "--backend",
+        choices=("auto", "polyscope", "pictures"),
+        default="auto",
+        help="screenshot drawer: polyscope on EGL, toolkit.pictures, or auto (EGL, else pictures)",
+    )
     p.add_argument("--force", action="store_true", help="replace OUT.png if it exists")
 
 
@@ -45,14 +52,25 @@ def run(args: argparse.Namespace) -> int:
         raise ParamError(f"--width/--height {args.width}x{args.height}: must be at least 16x16")
     if args.checker_count < 1:
         raise ParamError(f"--checker-count {args.checker_count}: must be at least 1")
-    check_outputs({"--screenshot": args.screenshot}, [args.mesh, args.sphere, args.remesh, args.gim],
-                  force=args.force)
-    info = view(args.mesh, args.sphere, remesh=args.remesh, gim=args.gim, screenshot=args.screenshot,
-                show=args.show, width=args.width, height=args.height, checker_count=args.checker_count,
-                backend=args.backend, force=args.force)
+    check_outputs({"--screenshot": args.screenshot}, [args.mesh, args.sphere, args.remesh, args.gim], force=args.force)
+    info = view(
+        args.mesh,
+        args.sphere,
+        remesh=args.remesh,
+        gim=args.gim,
+        screenshot=args.screenshot,
+        show=args.show,
+        width=args.width,
+        height=args.height,
+        checker_count=args.checker_count,
+        backend=args.backend,
+        force=args.force,
+    )
     if info["note"]:
         print(f"note: {info['note']}", file=sys.stderr)
     if info["screenshot"]:
-        print(f"{os.path.basename(args.mesh)}: {', '.join(info['structures'])} ({args.show}) "
-              f"{args.width}x{args.height} with {info['backend']} -> {info['screenshot']}")
+        print(
+            f"{os.path.basename(args.mesh)}: {', '.join(info['structures'])} ({args.show}) "
+            f"{args.width}x{args.height} with {info['backend']} -> {info['screenshot']}"
+        )
     return 0
