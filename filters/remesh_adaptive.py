@@ -16,7 +16,10 @@ over every face between them, so it can only over-estimate) and reported as
 ``hausdorff`` (mesh units) and ``hausdorff_pct`` (percent of the input's bbox
 diagonal), with ``error_met`` telling whether it is <= ``error``. While the measurement
 exceeds ``error`` (and ``verify_rounds`` remain), the leaves holding the offending
-samples are split once more and the result is measured again. Where ``max_level`` stops
+samples are split once more and the result is measured again. The deviation estimate splits
+leaves only above twice ``error`` (it over-estimates the distance), so the faces the bound needs
+beyond that come from the measured distance. The remesh vertices are placed by a weighted
+least-squares fit, so the flat triangles straddle the surface instead of lying under it. Where ``max_level`` stops
 refinement the bound may not be met: the report says so, it never claims a bound it did
 not measure.
 
@@ -112,7 +115,7 @@ def remesh_adaptive(
 
 FILTER = FilterSpec(
     id="remesh_adaptive",
-    version=1,
+    version=2,
     category="remeshing",
     summary="Adaptive crack-free icosahedral remesh within an error bound, with the measured Hausdorff distance.",
     params=(

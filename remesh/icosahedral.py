@@ -26,9 +26,18 @@ plus a fixed grid of samples on the triangle (edge points included, which approx
 the crossings of input edges with the triangle's edges). All of it is vectorised per
 refinement round (all pending leaves at once), never per triangle.
 
-The deviation is an estimate; the filters (``filters/remesh_adaptive.py``) measure the
-two-sided Hausdorff distance of the result and, with ``verify``, refine the leaves that
-hold samples farther than ``error`` and measure again.
+The deviation is an estimate that over-estimates the distance to the surface (it compares
+points at the same sphere point, not the closest ones), so it splits leaves only above
+``deviation_factor`` times the bound; the two-sided Hausdorff distance of the result is then
+bounded from above (:func:`toolkit.distance.hausdorff`) and the verify rounds split the leaves
+that hold samples farther than ``error`` and measure again, so the faces go where the measured
+distance needs them.
+
+The remesh vertices are not left on the surface: a flat triangle over a curved patch lies on
+one side of it, so each vertex is placed by a weighted least-squares fit
+(:func:`_fit_positions`) that makes the triangles straddle the surface they cover, which lowers
+the distance reached with a given number of faces. The sphere positions, the faces and the
+source locations (the surface point at each sphere point, for attribute transfer) stay as made.
 """
 
 from __future__ import annotations
@@ -39,6 +48,8 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy import sparse
+from scipy.sparse.linalg import splu
 
 from remesh.locate import SphereLocator, projective_bary, transfer
 from toolkit.budget import format_bytes, memory_budget
@@ -69,6 +80,14 @@ DEVIATION_CHUNK = 1 << 18
 # Peak bytes per leaf of a refinement and of its measurement (green closure included), with a
 # margin: the memory budget caps the leaves at budget / LEAF_BYTES, checked before each split.
 LEAF_BYTES = 2400
+# Least-squares placement: solves, the later ones weighting each row by 1 + FIT_WEIGHT·(r / r_max)²
+# of its residual r in the previous solve, so the largest distances (what the Hausdorff bound sees)
+# count more than in a plain least-squares fit.
+FIT_ROUNDS = 2
+FIT_WEIGHT = 4.0
+# The deviation estimate (same sphere point) over-estimates the distance to the surface; leaves
+# are split by it above DEVIATION_FACTOR times the bound, the verify rounds split the rest.
+DEVIATION_FACTOR = 2.0
 
 
 def uniform_counts(level: int) -> tuple[int, int]:
@@ -162,9 +181,10 @@ class AdaptiveResult:
     faces : (m, 3) int64
         Conforming triangles (red leaves plus green halves), counter-clockwise outward.
     positions : (n, 3) float64
-        Surface positions ``X(sphere)`` evaluated on the input.
+        Remesh positions: fitted by least squares near ``X(sphere)`` (with ``fit``), else
+        the surface positions ``X(sphere)`` evaluated on the input.
     source_face, source_bary : (n,) int64, (n, 3) float64
-        Location of every remesh vertex in the input (for attribute transfer).
+        Location of every remesh vertex's sphere point in the input (for attribute transfer).
     face_level : (m,) int64
         Refinement level of the red leaf each face comes from.
     face_leaf : (m,) int64
@@ -279,6 +299,7 @@ class _Refiner:
 
     # ------------------------------------------------------------------ leaves
     max_leaves: int | None = None
+    fit: bool = False
 
     def check_budget(self, parents: NDArray[np.int64]) -> None:
         """Raise :class:`_OverBudget` before a split that would pass ``max_leaves`` leaves."""
@@ -413,6 +434,8 @@ def adaptive_icosahedral(
     seed: int = 0,
     locator: SphereLocator | None = None,
     max_faces: int | None = None,
+    deviation_factor: float = DEVIATION_FACTOR,
+    fit: bool = True,
 ) -> AdaptiveResult:
     """Adaptive crack-free icosahedral remesh of a parameterized surface, with a measured error.
 
@@ -451,6 +474,13 @@ def adaptive_icosahedral(
     max_faces : int, optional
         Budget: refinement that would need more leaves than this stops with
         :class:`FaceBudgetError` (carrying the best measured error). None: no budget.
+    deviation_factor : float, optional
+        Leaves are split by the deviation estimate while it exceeds ``deviation_factor · error``;
+        above 1 the estimate refines less and the verify rounds (the measured distance) refine
+        where it is needed. Default ``DEVIATION_FACTOR`` (2).
+    fit : bool, optional
+        Place the remesh vertices by weighted least squares (:func:`_fit_positions`) instead of
+        on the surface, so each flat triangle straddles the patch it covers. Default True.
 
     Returns
     -------
@@ -469,14 +499,17 @@ def adaptive_icosahedral(
     loc = locator if locator is not None else SphereLocator(sphere, f0)
     U = loc.sphere
     R = _Refiner(loc, v, samples)
+    R.fit = bool(fit)
+    dev_error = float(deviation_factor) * error
     budget, source = memory_budget()
     memory_leaves = max(budget // LEAF_BYTES, 20)
     by_memory = max_faces is None or max_faces > memory_leaves
     R.max_leaves = memory_leaves if by_memory else max_faces
     try:
-        _refine_by_deviation(R, np.arange(len(R.F)), error, min(max_level, DEVIATION_LEVEL), min_level)
+        _refine_by_deviation(R, np.arange(len(R.F)), dev_error, min(max_level, DEVIATION_LEVEL), min_level)
         res = _result(R)
-        return _verify(R, res, v, f0, U, error, max_level, min_level, verify_rounds, hausdorff_samples, seed)
+        return _verify(R, res, v, f0, U, error, max_level, min_level, verify_rounds, hausdorff_samples, seed,
+                       dev_error)
     except _OverBudget:
         res = _result(R)
         h = hausdorff(v, f0, res.positions, res.faces, samples=hausdorff_samples, seed=seed)
@@ -484,7 +517,8 @@ def adaptive_icosahedral(
         raise FaceBudgetError(R.max_leaves, len(res.faces), h["hausdorff"], memory) from None
 
 
-def _verify(R, res, v, f0, U, error, max_level, min_level, verify_rounds, hausdorff_samples, seed) -> AdaptiveResult:
+def _verify(R, res, v, f0, U, error, max_level, min_level, verify_rounds, hausdorff_samples, seed,
+            dev_error) -> AdaptiveResult:
     """Measure; while the Hausdorff bound exceeds ``error``, split the leaves at fault and measure again.
 
     At fault are the leaves holding a sample farther than ``error`` from the other surface or
@@ -511,7 +545,7 @@ def _verify(R, res, v, f0, U, error, max_level, min_level, verify_rounds, hausdo
         R.check_budget(leaves)
         children = R.split(leaves)
         forced = R.balance()
-        _refine_by_deviation(R, np.unique(np.concatenate([children, forced])), error, max_level, min_level)
+        _refine_by_deviation(R, np.unique(np.concatenate([children, forced])), dev_error, max_level, min_level)
         res = _result(R)
     res.hausdorff = h
     res.verify_rounds = rounds
@@ -540,10 +574,46 @@ def _result(R: _Refiner) -> AdaptiveResult:
         R.err[unknown] = R.deviation(unknown)
     out_faces, face_leaf = R.close()
     n = R.n
+    positions = _fit_positions(R, out_faces) if R.fit else R.X[:n].copy()
     return AdaptiveResult(
-        sphere=R.S[:n].copy(), faces=out_faces, positions=R.X[:n].copy(),
+        sphere=R.S[:n].copy(), faces=out_faces, positions=positions,
         source_face=R.src_f[:n].copy(), source_bary=R.src_b[:n].copy(),
         face_level=R.lev[face_leaf], face_leaf=face_leaf, leaf_faces=R.F.copy(),
         deviation=float(R.err.max()) if len(R.err) else 0.0, rounds=R.rounds,
         stats={"n_leaves": int(len(R.F)), "n_green": int(len(out_faces) - len(R.F))},
     )
+
+
+def _fit_positions(R: _Refiner, faces: NDArray[np.int64], pattern: int = 6, anchor: float = 1e-4) -> NDArray[np.float64]:
+    """Least-squares vertex positions: the flat triangles closest to the surface at the same sphere points.
+
+    Each output triangle contributes a grid of sample points and each input vertex one row
+    (at its projective barycentric coordinates in the output face over it); the positions
+    minimise the summed squared distances between the interpolant and the surface there, with a
+    weak pull (``anchor``, relative) towards the surface points so every vertex is determined.
+    """
+    n = R.n
+    S, X = R.S[:n], R.X[:n]
+    B = np.vstack([np.eye(3), sample_pattern(pattern)])
+    m, p = len(faces), len(B)
+    pts = unit(np.einsum("pc,kcd->kpd", B, S[faces])).reshape(-1, 3)
+    target = [transfer(R.V, R.F0, *R.loc.locate(pts))]
+    rows = [np.repeat(np.arange(m * p), 3)]
+    cols = [np.broadcast_to(faces[:, None, :], (m, p, 3)).reshape(-1)]
+    vals = [np.broadcast_to(B[None], (m, p, 3)).reshape(-1)]
+    of, ob = SphereLocator(S, faces).locate(R.U)
+    rows.append(m * p + np.repeat(np.arange(len(R.U)), 3))
+    cols.append(faces[of].reshape(-1))
+    vals.append(ob.reshape(-1))
+    target.append(R.V)
+    A = sparse.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+                          shape=(m * p + len(R.U), n))
+    T = np.vstack(target)
+    mu = anchor * A.shape[0] / n
+    w = np.ones(A.shape[0])
+    for _ in range(FIT_ROUNDS):
+        M = (A.T @ sparse.diags(w) @ A + mu * sparse.identity(n)).tocsc()
+        P = splu(M).solve(A.T @ (w[:, None] * T) + mu * X)
+        r = np.linalg.norm(A @ P - T, axis=1)
+        w = 1.0 + FIT_WEIGHT * (r / max(r.max(), 1e-300)) ** 2
+    return P

@@ -13,6 +13,7 @@ from remesh.icosahedral import (
     uniform_counts,
     uniform_sphere,
 )
+from remesh.locate import transfer
 from remesh.output import remesh_validation
 from toolkit import shapes
 from toolkit.distance import hausdorff
@@ -106,9 +107,25 @@ def test_adaptive_hausdorff_within_bound_and_closed(axes, pct):
     assert not flipped_faces(r.sphere, r.faces).any()
     assert _no_t_junctions(r.sphere, r.faces)
     assert r.stats["n_green"] > 0 or len(np.unique(r.face_level)) == 1
-    # Output vertices lie on the input's chord triangles: inside the analytic ellipsoid.
+    # The fitted vertices straddle the surface: some leave the input's chord triangles (which lie
+    # inside the analytic ellipsoid), none goes far from it.
     q = np.sqrt(((r.positions / np.asarray(axes)) ** 2).sum(axis=1))
-    assert (q <= 1 + 1e-9).all() and (q > 0.95).all()
+    assert (q > 1 + 1e-6).any() and (q > 0.95).all() and (q < 1.05).all()
+
+
+def test_adaptive_fitted_positions_are_closer_than_the_surface_points_on_the_same_faces():
+    axes = np.array([2.0, 1.0, 0.5])
+    m = shapes.ellipsoid(tuple(axes), 4)
+    eps = 0.01 * m.bbox_diagonal
+    r = adaptive_icosahedral(m.vertices, m.faces, m.vertex_attrs["sphere"], error=eps, max_level=8, hausdorff_samples=HS)
+    on_surface = transfer(m.vertices, m.faces, r.source_face, r.source_bary)
+    q = np.sqrt(((on_surface / axes) ** 2).sum(axis=1))
+    assert (q <= 1 + 1e-9).all()  # the surface points lie on the chord triangles, inside the ellipsoid
+    # Independent recomputation of both distances, on the same faces.
+    fitted = hausdorff(m.vertices, m.faces, r.positions, r.faces, samples=HS, seed=3)["hausdorff"]
+    plain = hausdorff(m.vertices, m.faces, on_surface, r.faces, samples=HS, seed=3)["hausdorff"]
+    assert fitted <= eps
+    assert fitted < 0.8 * plain
 
 
 def test_adaptive_goes_deeper_than_any_uniform_level_where_the_parameterization_squeezes():
