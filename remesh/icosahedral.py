@@ -53,7 +53,7 @@ from scipy.sparse.linalg import splu
 
 from remesh.locate import SphereLocator, projective_bary, transfer
 from toolkit.budget import format_bytes, memory_budget
-from toolkit.distance import hausdorff
+from toolkit.distance import ClosestPoints, hausdorff
 from toolkit.shapes import icosahedron, subdivide_sphere
 from toolkit.triangles import unit
 
@@ -88,6 +88,10 @@ FIT_WEIGHT = 4.0
 # The deviation estimate (same sphere point) over-estimates the distance to the surface; leaves
 # are split by it above DEVIATION_FACTOR times the bound, the verify rounds split the rest.
 DEVIATION_FACTOR = 2.0
+# Closest-point rounds of the placement: each sample's target becomes the projection of its
+# current position onto the plane of the nearest input face (point-to-plane, as in ICP), so the fit
+# minimises the distance the Hausdorff measure sees rather than the one at the same sphere point.
+CLOSEST_ROUNDS = 4
 
 
 def uniform_counts(level: int) -> tuple[int, int]:
@@ -585,12 +589,14 @@ def _result(R: _Refiner) -> AdaptiveResult:
 
 
 def _fit_positions(R: _Refiner, faces: NDArray[np.int64], pattern: int = 6, anchor: float = 1e-4) -> NDArray[np.float64]:
-    """Least-squares vertex positions: the flat triangles closest to the surface at the same sphere points.
+    """Weighted least-squares vertex positions: flat triangles that straddle the surface they cover.
 
     Each output triangle contributes a grid of sample points and each input vertex one row
     (at its projective barycentric coordinates in the output face over it); the positions
-    minimise the summed squared distances between the interpolant and the surface there, with a
-    weak pull (``anchor``, relative) towards the surface points so every vertex is determined.
+    minimise the weighted squared distances between the interpolant and the surface point at
+    the same sphere point (``FIT_ROUNDS`` reweighted solves), then between each sample and its
+    projection on the nearest input face's plane (``CLOSEST_ROUNDS``), with a weak pull
+    (``anchor``, relative) towards the surface points so every vertex is determined.
     """
     n = R.n
     S, X = R.S[:n], R.X[:n]
@@ -616,4 +622,17 @@ def _fit_positions(R: _Refiner, faces: NDArray[np.int64], pattern: int = 6, anch
         P = splu(M).solve(A.T @ (w[:, None] * T) + mu * X)
         r = np.linalg.norm(A @ P - T, axis=1)
         w = 1.0 + FIT_WEIGHT * (r / max(r.max(), 1e-300)) ** 2
+    if CLOSEST_ROUNDS:
+        closest = ClosestPoints(R.V, R.F0)
+        k = m * p
+        fn = np.cross(R.V[R.F0[:, 1]] - R.V[R.F0[:, 0]], R.V[R.F0[:, 2]] - R.V[R.F0[:, 0]])
+        fn /= np.maximum(np.linalg.norm(fn, axis=1, keepdims=True), 1e-300)
+        solve = splu((A.T @ sparse.diags(w) @ A + mu * sparse.identity(n)).tocsc()).solve
+        T = T.copy()
+        for _ in range(CLOSEST_ROUNDS):
+            q = A[:k] @ P
+            _, prim = closest.query(q)
+            nn = fn[prim]
+            T[:k] = q - np.einsum("ij,ij->i", q - R.V[R.F0[prim, 0]], nn)[:, None] * nn
+            P = solve(A.T @ (w[:, None] * T) + mu * X)
     return P
