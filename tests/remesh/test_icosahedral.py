@@ -171,3 +171,37 @@ def test_adaptive_bad_arguments():
         adaptive_icosahedral(m.vertices, m.faces, m.vertex_attrs["sphere"], error=0.0)
     with pytest.raises(ValueError, match="max_level"):
         adaptive_icosahedral(m.vertices, m.faces, m.vertex_attrs["sphere"], error=0.1, max_level=21)
+
+
+@pytest.fixture(scope="module")
+def spot_param():
+    from conftest import REPO
+
+    from filters.spherical_parameterize import spherical_parameterize
+    from toolkit.io import read_mesh
+
+    m = read_mesh(str(REPO / "examples" / "spot.obj"))
+    S, _ = spherical_parameterize(m.vertices, m.faces)
+    return Mesh(m.vertices, m.faces, vertex_attrs={"sphere": S})
+
+
+@pytest.mark.parametrize("pct,rounds", [(1.0, 3), (0.5, 0)])
+def test_adaptive_on_spot_is_closed_conforming_flip_free_and_claims_only_what_it_measured(spot_param, pct, rounds):
+    from filters.remesh_adaptive import FILTER
+
+    m = spot_param
+    eps = pct / 100 * m.bbox_diagonal
+    out, rep = FILTER.run(m, error=eps, verify_rounds=rounds)
+    t = topology(out)
+    assert t.is_closed_genus0 and t.outward
+    assert _no_t_junctions(out.vertex_attrs["sphere"], out.faces)
+    assert not flipped_faces(out.vertex_attrs["sphere"], out.faces).any()
+    # The report is a real bound: the same measurement recomputed agrees, and when it says the
+    # bound is met a second bound with other samples agrees too.
+    same = hausdorff(m.vertices, m.faces, out.vertices, out.faces, samples=100_000, seed=0)["hausdorff"]
+    assert same == pytest.approx(rep["hausdorff"], rel=1e-12)
+    assert rep["error_met"] == (rep["hausdorff"] <= eps)
+    if rep["error_met"]:
+        assert hausdorff(m.vertices, m.faces, out.vertices, out.faces, samples=200_000, seed=5)["hausdorff"] <= eps
+    if rounds:
+        assert rep["error_met"]
