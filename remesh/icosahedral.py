@@ -92,6 +92,9 @@ DEVIATION_FACTOR = 2.0
 # current position onto the plane of the nearest input face (point-to-plane, as in ICP), so the fit
 # minimises the distance the Hausdorff measure sees rather than the one at the same sphere point.
 CLOSEST_ROUNDS = 4
+# Each closest-point round reweights the rows as the first solves do, with this (stronger) weight:
+# the fit leans towards the largest distances. Much stronger weights make it oscillate.
+CLOSEST_WEIGHT = 16.0
 
 
 def uniform_counts(level: int) -> tuple[int, int]:
@@ -595,7 +598,8 @@ def _fit_positions(R: _Refiner, faces: NDArray[np.int64], pattern: int = 6, anch
     (at its projective barycentric coordinates in the output face over it); the positions
     minimise the weighted squared distances between the interpolant and the surface point at
     the same sphere point (``FIT_ROUNDS`` reweighted solves), then between each sample and its
-    projection on the nearest input face's plane (``CLOSEST_ROUNDS``), with a weak pull
+    projection on the nearest input face's plane (``CLOSEST_ROUNDS``, reweighted by
+    ``CLOSEST_WEIGHT``), with a weak pull
     (``anchor``, relative) towards the surface points so every vertex is determined.
     """
     n = R.n
@@ -627,12 +631,14 @@ def _fit_positions(R: _Refiner, faces: NDArray[np.int64], pattern: int = 6, anch
         k = m * p
         fn = np.cross(R.V[R.F0[:, 1]] - R.V[R.F0[:, 0]], R.V[R.F0[:, 2]] - R.V[R.F0[:, 0]])
         fn /= np.maximum(np.linalg.norm(fn, axis=1, keepdims=True), 1e-300)
-        solve = splu((A.T @ sparse.diags(w) @ A + mu * sparse.identity(n)).tocsc()).solve
         T = T.copy()
         for _ in range(CLOSEST_ROUNDS):
             q = A[:k] @ P
             _, prim = closest.query(q)
             nn = fn[prim]
             T[:k] = q - np.einsum("ij,ij->i", q - R.V[R.F0[prim, 0]], nn)[:, None] * nn
-            P = solve(A.T @ (w[:, None] * T) + mu * X)
+            M = (A.T @ sparse.diags(w) @ A + mu * sparse.identity(n)).tocsc()
+            P = splu(M).solve(A.T @ (w[:, None] * T) + mu * X)
+            r = np.linalg.norm(A @ P - T, axis=1)
+            w = 1.0 + CLOSEST_WEIGHT * (r / max(r.max(), 1e-300)) ** 2
     return P

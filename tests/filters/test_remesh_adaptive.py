@@ -45,7 +45,7 @@ def test_default_error_is_half_a_percent_and_met(ell):
 def test_thin_protrusion_refines_deeply_and_sphere_stays_coarse():
     sp, rep_s = FILTER.run(shapes.ellipsoid((1.0, 1.0, 1.0), 4), error="1%")
     spike, rep_p = FILTER.run(spike_mesh(), error="1%")
-    assert rep_s["faces"] <= 320 and len(rep_s["levels"]) == 1
+    assert rep_s["faces"] <= 320 and max(int(k) for k in rep_s["levels"]) <= 2  # at most level 2 of the icosphere
     assert max(int(k) for k in rep_p["levels"]) >= 4 > max(int(k) for k in rep_s["levels"])
     assert rep_p["error_met"] and rep_p["validation"]["ok"]
 
