@@ -80,6 +80,9 @@ DEVIATION_CHUNK = 1 << 18
 # Peak bytes per leaf of a refinement and of its measurement (green closure included), with a
 # margin: the memory budget caps the leaves at budget / LEAF_BYTES, checked before each split.
 LEAF_BYTES = 2400
+# Peak bytes per leaf of the least-squares placement, with a margin: above budget / FIT_BYTES
+# leaves the vertices stay on the surface (the placement lowers the error; it is not needed for it).
+FIT_BYTES = 12000
 # Least-squares placement: solves, the later ones weighting each row by 1 + FIT_WEIGHT·(r / r_max)²
 # of its residual r in the previous solve, so the largest distances (what the Hausdorff bound sees)
 # count more than in a plain least-squares fit.
@@ -307,6 +310,8 @@ class _Refiner:
     # ------------------------------------------------------------------ leaves
     max_leaves: int | None = None
     fit: bool = False
+    closest: ClosestPoints | None = None
+    fit_leaves: int = 0
 
     def check_budget(self, parents: NDArray[np.int64]) -> None:
         """Raise :class:`_OverBudget` before a split that would pass ``max_leaves`` leaves."""
@@ -487,7 +492,8 @@ def adaptive_icosahedral(
         where it is needed. Default ``DEVIATION_FACTOR`` (2).
     fit : bool, optional
         Place the remesh vertices by weighted least squares (:func:`_fit_positions`) instead of
-        on the surface, so each flat triangle straddles the patch it covers. Default True.
+        on the surface, so each flat triangle straddles the patch it covers (when the memory
+        budget holds it: ``budget / FIT_BYTES`` leaves; ``stats["fitted"]`` says). Default True.
 
     Returns
     -------
@@ -510,6 +516,7 @@ def adaptive_icosahedral(
     dev_error = float(deviation_factor) * error
     budget, source = memory_budget()
     memory_leaves = max(budget // LEAF_BYTES, 20)
+    R.fit_leaves = budget // FIT_BYTES
     by_memory = max_faces is None or max_faces > memory_leaves
     R.max_leaves = memory_leaves if by_memory else max_faces
     try:
@@ -581,13 +588,14 @@ def _result(R: _Refiner) -> AdaptiveResult:
         R.err[unknown] = R.deviation(unknown)
     out_faces, face_leaf = R.close()
     n = R.n
-    positions = _fit_positions(R, out_faces) if R.fit else R.X[:n].copy()
+    fitted = R.fit and len(R.F) <= R.fit_leaves
+    positions = _fit_positions(R, out_faces) if fitted else R.X[:n].copy()
     return AdaptiveResult(
         sphere=R.S[:n].copy(), faces=out_faces, positions=positions,
         source_face=R.src_f[:n].copy(), source_bary=R.src_b[:n].copy(),
         face_level=R.lev[face_leaf], face_leaf=face_leaf, leaf_faces=R.F.copy(),
         deviation=float(R.err.max()) if len(R.err) else 0.0, rounds=R.rounds,
-        stats={"n_leaves": int(len(R.F)), "n_green": int(len(out_faces) - len(R.F))},
+        stats={"n_leaves": int(len(R.F)), "n_green": int(len(out_faces) - len(R.F)), "fitted": bool(fitted)},
     )
 
 
@@ -607,18 +615,15 @@ def _fit_positions(R: _Refiner, faces: NDArray[np.int64], pattern: int = 6, anch
     B = np.vstack([np.eye(3), sample_pattern(pattern)])
     m, p = len(faces), len(B)
     pts = unit(np.einsum("pc,kcd->kpd", B, S[faces])).reshape(-1, 3)
-    target = [transfer(R.V, R.F0, *R.loc.locate(pts))]
-    rows = [np.repeat(np.arange(m * p), 3)]
-    cols = [np.broadcast_to(faces[:, None, :], (m, p, 3)).reshape(-1)]
-    vals = [np.broadcast_to(B[None], (m, p, 3)).reshape(-1)]
+    T = np.vstack([transfer(R.V, R.F0, *R.loc.locate(pts[lo:lo + DEVIATION_CHUNK]))
+                   for lo in range(0, m * p, DEVIATION_CHUNK)] + [R.V])  # chunks: bounded ray casting
+    del pts
     of, ob = SphereLocator(S, faces).locate(R.U)
-    rows.append(m * p + np.repeat(np.arange(len(R.U)), 3))
-    cols.append(faces[of].reshape(-1))
-    vals.append(ob.reshape(-1))
-    target.append(R.V)
-    A = sparse.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
-                          shape=(m * p + len(R.U), n))
-    T = np.vstack(target)
+    cols = np.concatenate([np.broadcast_to(faces[:, None, :], (m, p, 3)).reshape(-1), faces[of].reshape(-1)])
+    vals = np.concatenate([np.broadcast_to(B[None], (m, p, 3)).reshape(-1), ob.reshape(-1)])
+    rows = m * p + len(R.U)
+    A = sparse.csr_matrix((vals, cols, 3 * np.arange(rows + 1)), shape=(rows, n))  # three corners a row
+    del cols, vals
     mu = anchor * A.shape[0] / n
     w = np.ones(A.shape[0])
     for _ in range(FIT_ROUNDS):
@@ -627,14 +632,17 @@ def _fit_positions(R: _Refiner, faces: NDArray[np.int64], pattern: int = 6, anch
         r = np.linalg.norm(A @ P - T, axis=1)
         w = 1.0 + FIT_WEIGHT * (r / max(r.max(), 1e-300)) ** 2
     if CLOSEST_ROUNDS:
-        closest = ClosestPoints(R.V, R.F0)
+        if R.closest is None:  # one BVH of the input for every fit of this refinement
+            R.closest = ClosestPoints(R.V, R.F0)
+        closest = R.closest
         k = m * p
         fn = np.cross(R.V[R.F0[:, 1]] - R.V[R.F0[:, 0]], R.V[R.F0[:, 2]] - R.V[R.F0[:, 0]])
         fn /= np.maximum(np.linalg.norm(fn, axis=1, keepdims=True), 1e-300)
         T = T.copy()
         for _ in range(CLOSEST_ROUNDS):
             q = A[:k] @ P
-            _, prim = closest.query(q)
+            prim = np.concatenate([closest.query(q[lo:lo + DEVIATION_CHUNK])[1]
+                                   for lo in range(0, k, DEVIATION_CHUNK)])  # chunks: bounded temporaries
             nn = fn[prim]
             T[:k] = q - np.einsum("ij,ij->i", q - R.V[R.F0[prim, 0]], nn)[:, None] * nn
             M = (A.T @ sparse.diags(w) @ A + mu * sparse.identity(n)).tocsc()
