@@ -118,6 +118,7 @@ def test_adaptive_fitted_positions_are_closer_than_the_surface_points_on_the_sam
     m = shapes.ellipsoid(tuple(axes), 4)
     eps = 0.01 * m.bbox_diagonal
     r = adaptive_icosahedral(m.vertices, m.faces, m.vertex_attrs["sphere"], error=eps, max_level=8, hausdorff_samples=HS)
+    assert r.stats["fitted"]
     on_surface = transfer(m.vertices, m.faces, r.source_face, r.source_bary)
     q = np.sqrt(((on_surface / axes) ** 2).sum(axis=1))
     assert (q <= 1 + 1e-9).all()  # the surface points lie on the chord triangles, inside the ellipsoid
@@ -205,3 +206,16 @@ def test_adaptive_on_spot_is_closed_conforming_flip_free_and_claims_only_what_it
         assert hausdorff(m.vertices, m.faces, out.vertices, out.faces, samples=200_000, seed=5)["hausdorff"] <= eps
     if rounds:
         assert rep["error_met"]
+
+
+def test_adaptive_keeps_the_surface_points_when_the_budget_cannot_hold_the_placement(monkeypatch):
+    import remesh.icosahedral as ic
+
+    m = shapes.ellipsoid((2.0, 1.0, 0.5), 4)
+    eps = 0.01 * m.bbox_diagonal
+    monkeypatch.setattr(ic, "FIT_BYTES", 1 << 60)
+    r = adaptive_icosahedral(m.vertices, m.faces, m.vertex_attrs["sphere"], error=eps, max_level=8, hausdorff_samples=HS)
+    assert not r.stats["fitted"]
+    assert np.allclose(r.positions, transfer(m.vertices, m.faces, r.source_face, r.source_bary), atol=1e-12)
+    assert r.hausdorff["hausdorff"] <= eps
+    assert hausdorff(m.vertices, m.faces, r.positions, r.faces, samples=HS, seed=2)["hausdorff"] <= eps
