@@ -54,7 +54,7 @@ def remesh_adaptive(
     sphere: NDArray[np.float64],
     error: float,
     max_level: int = ADAPTIVE_DEFAULT_LEVEL,
-    verify_rounds: int = 3,
+    verify_rounds: int = 5,
     samples: int = 4,
     hausdorff_samples: int = 100_000,
     seed: int = 0,
@@ -77,7 +77,7 @@ def remesh_adaptive(
         Deepest refinement level (0..20). Default 16; refinement is local, so a deep level
         costs faces only where the error needs them.
     verify_rounds : int, optional
-        Measure-and-refine rounds after the deviation-driven refinement. Default 3.
+        Measure-and-refine rounds after the deviation-driven refinement. Default 5.
     samples : int, optional
         Intervals per edge of the per-triangle sample grid. Default 4.
     hausdorff_samples : int, optional
@@ -124,7 +124,7 @@ FILTER = FilterSpec(
         Int("max_level", default=ADAPTIVE_DEFAULT_LEVEL, min=0, max=ADAPTIVE_MAX_LEVEL,
             doc="Deepest refinement level (a level-k face is one of the 20·4^k icosphere faces); refinement is "
                 "local, so deep levels appear only where the error needs them."),
-        Int("verify_rounds", default=3, min=0, max=10,
+        Int("verify_rounds", default=5, min=0, max=10,
             doc="Measure-and-refine rounds: while the measured Hausdorff exceeds ε, split the leaves at fault."),
         Int("max_faces", default=2_000_000, min=20, max=100_000_000,
             doc="Budget: stop with an error naming the best error reached when the bound needs more leaf faces."),

@@ -441,7 +441,7 @@ def adaptive_icosahedral(
     max_level: int = ADAPTIVE_DEFAULT_LEVEL,
     min_level: int = 0,
     samples: int = 4,
-    verify_rounds: int = 3,
+    verify_rounds: int = 5,
     hausdorff_samples: int = 100_000,
     seed: int = 0,
     locator: SphereLocator | None = None,
@@ -476,7 +476,8 @@ def adaptive_icosahedral(
         above (:func:`toolkit.distance.hausdorff`); while the bound exceeds ``error`` and
         rounds remain, the leaves holding the offending samples and bound cells (located
         through the sphere) are split once more, refined by deviation again and measured again.
-        0 measures once and refines nothing. Default 3.
+        0 measures once and refines nothing. Default 5 (the deviation estimate splits only above
+        ``deviation_factor`` times the bound, so the measured rounds do more of the refinement).
     hausdorff_samples : int, optional
         Area-uniform samples per side of each measurement (plus vertices and edge midpoints).
     seed : int, optional
