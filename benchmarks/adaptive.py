@@ -80,8 +80,11 @@ def main(argv=None) -> int:
             met = r["hausdorff"]["hausdorff"] <= bound * diag / 100.0
             q, qh = quadric_faces_at(V, F, h, hi=max(2 * len(r["faces"]), 100))
             ratio = len(r["faces"]) / q
-            print(f"| {name} | {bound:g} | {len(r['faces'])} | {h:.3f} | {met} | {q} (at {qh:.3f}) | {ratio:.2f} | "
-                  f"{'met' if ratio <= args.target else 'not met'} | {seconds:.1f} |", flush=True)
+            print(
+                f"| {name} | {bound:g} | {len(r['faces'])} | {h:.3f} | {met} | {q} (at {qh:.3f}) | {ratio:.2f} | "
+                f"{'met' if ratio <= args.target else 'not met'} | {seconds:.1f} |",
+                flush=True,
+            )
     return 0
 
 

@@ -103,13 +103,30 @@ def remesh_adaptive(
     """
     V = as_vertices(vertices)
     F = as_faces(faces, len(V))
-    r = adaptive_icosahedral(V, F, sphere, error=error, max_level=max_level, samples=samples,
-                             verify_rounds=verify_rounds, hausdorff_samples=hausdorff_samples, seed=seed,
-                             locator=locator, max_faces=max_faces)
+    r = adaptive_icosahedral(
+        V,
+        F,
+        sphere,
+        error=error,
+        max_level=max_level,
+        samples=samples,
+        verify_rounds=verify_rounds,
+        hausdorff_samples=hausdorff_samples,
+        seed=seed,
+        locator=locator,
+        max_faces=max_faces,
+    )
     return {
-        "vertices": r.positions, "faces": r.faces, "sphere": r.sphere, "face_level": r.face_level,
-        "source_face": r.source_face, "source_bary": r.source_bary, "deviation": r.deviation,
-        "hausdorff": r.hausdorff, "verify_rounds": r.verify_rounds, "rounds": r.rounds,
+        "vertices": r.positions,
+        "faces": r.faces,
+        "sphere": r.sphere,
+        "face_level": r.face_level,
+        "source_face": r.source_face,
+        "source_bary": r.source_bary,
+        "deviation": r.deviation,
+        "hausdorff": r.hausdorff,
+        "verify_rounds": r.verify_rounds,
+        "rounds": r.rounds,
     }
 
 
@@ -119,22 +136,59 @@ FILTER = FilterSpec(
     category="remeshing",
     summary="Adaptive crack-free icosahedral remesh within an error bound, with the measured Hausdorff distance.",
     params=(
-        Length("error", default=Pct(0.5), min=0, max=Pct(50), relative_to="bbox_diagonal",
-               doc="Error bound ε (> 0): mesh units, or percent of the input bounding-box diagonal."),
-        Int("max_level", default=ADAPTIVE_DEFAULT_LEVEL, min=0, max=ADAPTIVE_MAX_LEVEL,
+        Length(
+            "error",
+            default=Pct(0.5),
+            min=0,
+            max=Pct(50),
+            relative_to="bbox_diagonal",
+            doc="Error bound ε (> 0): mesh units, or percent of the input bounding-box diagonal.",
+        ),
+        Int(
+            "max_level",
+            default=ADAPTIVE_DEFAULT_LEVEL,
+            min=0,
+            max=ADAPTIVE_MAX_LEVEL,
             doc="Deepest refinement level (a level-k face is one of the 20·4^k icosphere faces); refinement is "
-                "local, so deep levels appear only where the error needs them."),
-        Int("verify_rounds", default=5, min=0, max=10,
-            doc="Measure-and-refine rounds: while the measured Hausdorff exceeds ε, split the leaves at fault."),
-        Int("max_faces", default=2_000_000, min=20, max=100_000_000,
-            doc="Budget: stop with an error naming the best error reached when the bound needs more leaf faces."),
-        Bool("uv_atlas", default=False,
-             doc="Also compute an xatlas UV atlas of the remesh (face attribute wedge_uv, (n_faces, 3, 2))."),
+            "local, so deep levels appear only where the error needs them.",
+        ),
+        Int(
+            "verify_rounds",
+            default=5,
+            min=0,
+            max=10,
+            doc="Measure-and-refine rounds: while the measured Hausdorff exceeds ε, split the leaves at fault.",
+        ),
+        Int(
+            "max_faces",
+            default=2_000_000,
+            min=20,
+            max=100_000_000,
+            doc="Budget: stop with an error naming the best error reached when the bound needs more leaf faces.",
+        ),
+        Bool(
+            "uv_atlas",
+            default=False,
+            doc="Also compute an xatlas UV atlas of the remesh (face attribute wedge_uv, (n_faces, 3, 2)).",
+        ),
     ),
     requires=("sphere",),
     produces=("sphere",),
-    report=("faces", "vertices", "levels", "error", "error_pct", "hausdorff", "hausdorff_pct", "error_met",
-            "hausdorff_detail", "deviation", "verify_rounds", "validation", "uv_atlas"),
+    report=(
+        "faces",
+        "vertices",
+        "levels",
+        "error",
+        "error_pct",
+        "hausdorff",
+        "hausdorff_pct",
+        "error_met",
+        "hausdorff_detail",
+        "deviation",
+        "verify_rounds",
+        "validation",
+        "uv_atlas",
+    ),
     references=(
         "E. Praun, H. Hoppe: Spherical parametrization and remeshing. SIGGRAPH 2003. doi:10.1145/882262.882276",
         "R. E. Bank, A. H. Sherman, A. Weiser: Refinement algorithms and data structures for regular local "
@@ -145,7 +199,7 @@ FILTER = FilterSpec(
     carries_attributes=False,
     description=__doc__,
     example='[[node]]\nid = "adaptive"\ntype = "remesh_adaptive"\ninputs = ["param"]\n'
-            'params = { error = "0.5%", max_level = 16 }\n',
+    'params = { error = "0.5%", max_level = 16 }\n',
 )
 
 
@@ -155,26 +209,42 @@ def _apply(mesh, p, progress):
         raise ParamError(f"remesh_adaptive: error = {p.written.get('error')!r}: must be > 0")
     sphere = check_parameterization(mesh, "remesh_adaptive")
     try:
-        r = remesh_adaptive(mesh.vertices, mesh.faces, sphere=sphere, error=p.error, max_level=p.max_level,
-                            verify_rounds=p.verify_rounds, max_faces=p.max_faces)
+        r = remesh_adaptive(
+            mesh.vertices,
+            mesh.faces,
+            sphere=sphere,
+            error=p.error,
+            max_level=p.max_level,
+            verify_rounds=p.verify_rounds,
+            max_faces=p.max_faces,
+        )
     except FaceBudgetError as exc:
         diag = mesh.bbox_diagonal
-        limit, fix = ((f"the {exc.max_faces} leaf faces the memory budget {exc.memory} allows", "the memory budget")
-                      if exc.memory else (f"max_faces = {p.max_faces} faces", "max_faces"))
+        limit, fix = (
+            (f"the {exc.max_faces} leaf faces the memory budget {exc.memory} allows", "the memory budget")
+            if exc.memory
+            else (f"max_faces = {p.max_faces} faces", "max_faces")
+        )
         raise FilterRuntimeError(
             f"remesh_adaptive: error = {p.error:.6g} ({100 * p.error / diag:.4g}% of diagonal) needs more than "
             f"{limit}; best error reached {exc.hausdorff:.6g} "
-            f"({100 * exc.hausdorff / diag:.4g}%) with {exc.faces} faces; raise {fix} or the bound") from None
+            f"({100 * exc.hausdorff / diag:.4g}%) with {exc.faces} faces; raise {fix} or the bound"
+        ) from None
     progress(0.8, "remeshed and measured")
     diag = mesh.bbox_diagonal
     h = r["hausdorff"]
     counts = np.bincount(r["face_level"], minlength=1)
     report: dict[str, Any] = {
-        "faces": int(len(r["faces"])), "vertices": int(len(r["vertices"])),
+        "faces": int(len(r["faces"])),
+        "vertices": int(len(r["vertices"])),
         "levels": {str(k): int(c) for k, c in enumerate(counts) if c},
-        "error": float(p.error), "error_pct": 100.0 * p.error / diag,
-        "hausdorff": h["hausdorff"], "hausdorff_pct": 100.0 * h["hausdorff"] / diag,
-        "error_met": bool(h["hausdorff"] <= p.error), "hausdorff_detail": h,
-        "deviation": r["deviation"], "verify_rounds": r["verify_rounds"],
+        "error": float(p.error),
+        "error_pct": 100.0 * p.error / diag,
+        "hausdorff": h["hausdorff"],
+        "hausdorff_pct": 100.0 * h["hausdorff"] / diag,
+        "error_met": bool(h["hausdorff"] <= p.error),
+        "hausdorff_detail": h,
+        "deviation": r["deviation"],
+        "verify_rounds": r["verify_rounds"],
     }
     return remesh_output(mesh, r, {"level": r["face_level"].astype(np.int8)}, report, p.uv_atlas)

@@ -57,8 +57,16 @@ from toolkit.distance import ClosestPoints, hausdorff
 from toolkit.shapes import icosahedron, subdivide_sphere
 from toolkit.triangles import unit
 
-__all__ = ["uniform_sphere", "uniform_counts", "adaptive_icosahedral", "ADAPTIVE_MAX_LEVEL", "ADAPTIVE_DEFAULT_LEVEL",
-           "AdaptiveResult", "FaceBudgetError", "sample_pattern"]
+__all__ = [
+    "uniform_sphere",
+    "uniform_counts",
+    "adaptive_icosahedral",
+    "ADAPTIVE_MAX_LEVEL",
+    "ADAPTIVE_DEFAULT_LEVEL",
+    "AdaptiveResult",
+    "FaceBudgetError",
+    "sample_pattern",
+]
 
 MAX_LEVEL = 10
 # Adaptive refinement is local: a level-k leaf exists only where the error asks for it, so it
@@ -237,8 +245,7 @@ class FaceBudgetError(ValueError):
     def __init__(self, max_faces: int | None, faces: int, hausdorff: float, memory: str = "") -> None:
         self.max_faces, self.faces, self.hausdorff, self.memory = max_faces, faces, hausdorff, memory
         limit = f"the {max_faces} leaves the memory budget {memory} allows" if memory else f"max_faces = {max_faces}"
-        super().__init__(f"the bound needs more than {limit} faces; best measured error "
-                         f"{hausdorff:.6g} with {faces} faces")
+        super().__init__(f"the bound needs more than {limit} faces; best measured error {hausdorff:.6g} with {faces} faces")
 
 
 class _Refiner:
@@ -327,7 +334,7 @@ class _Refiner:
         tri = self.F[parents]
         a, b, c = tri[:, 0], tri[:, 1], tri[:, 2]
         mids = self.midpoints(np.concatenate([a, b, c]), np.concatenate([b, c, a]))
-        ab, bc, ca = mids[:p], mids[p:2 * p], mids[2 * p:]
+        ab, bc, ca = mids[:p], mids[p : 2 * p], mids[2 * p :]
         corner = np.concatenate([np.stack([a, ab, ca], 1), np.stack([b, bc, ab], 1), np.stack([c, ca, bc], 1)])
         centre = np.stack([ab, bc, ca], 1)
         first_new = len(self.F)
@@ -365,13 +372,13 @@ class _Refiner:
         B = self.pattern
         step = max(1, DEVIATION_CHUNK // max(len(B), 1))  # leaves per chunk: memory bounded whatever k is
         for lo in range(0, k if len(B) else 0, step):
-            tri = self.F[leaves[lo:lo + step]]
+            tri = self.F[leaves[lo : lo + step]]
             sc = self.S[tri]  # (chunk, 3, 3)
             pts = unit(np.einsum("pc,kcd->kpd", B, sc)).reshape(-1, 3)
             fi, b = self.loc.locate(pts)
             truth = transfer(self.V, self.F0, fi, b).reshape(len(tri), len(B), 3)
             interp = np.einsum("pc,kcd->kpd", B, self.X[tri])
-            out[lo:lo + step] = np.linalg.norm(interp - truth, axis=2).max(axis=1)
+            out[lo : lo + step] = np.linalg.norm(interp - truth, axis=2).max(axis=1)
         pos = np.full(len(self.F), -1, np.int64)
         pos[leaves] = np.arange(k)
         mine = np.flatnonzero(pos[self.owner] >= 0)
@@ -523,8 +530,7 @@ def adaptive_icosahedral(
     try:
         _refine_by_deviation(R, np.arange(len(R.F)), dev_error, min(max_level, DEVIATION_LEVEL), min_level)
         res = _result(R)
-        return _verify(R, res, v, f0, U, error, max_level, min_level, verify_rounds, hausdorff_samples, seed,
-                       dev_error)
+        return _verify(R, res, v, f0, U, error, max_level, min_level, verify_rounds, hausdorff_samples, seed, dev_error)
     except _OverBudget:
         res = _result(R)
         h = hausdorff(v, f0, res.positions, res.faces, samples=hausdorff_samples, seed=seed)
@@ -532,8 +538,7 @@ def adaptive_icosahedral(
         raise FaceBudgetError(R.max_leaves, len(res.faces), h["hausdorff"], memory) from None
 
 
-def _verify(R, res, v, f0, U, error, max_level, min_level, verify_rounds, hausdorff_samples, seed,
-            dev_error) -> AdaptiveResult:
+def _verify(R, res, v, f0, U, error, max_level, min_level, verify_rounds, hausdorff_samples, seed, dev_error) -> AdaptiveResult:
     """Measure; while the Hausdorff bound exceeds ``error``, split the leaves at fault and measure again.
 
     At fault are the leaves holding a sample farther than ``error`` from the other surface or
@@ -542,8 +547,9 @@ def _verify(R, res, v, f0, U, error, max_level, min_level, verify_rounds, hausdo
     """
     rounds = 0
     while True:
-        h, det = hausdorff(v, f0, res.positions, res.faces, samples=hausdorff_samples, seed=seed,
-                           return_samples=True, cells_above=error)
+        h, det = hausdorff(
+            v, f0, res.positions, res.faces, samples=hausdorff_samples, seed=seed, return_samples=True, cells_above=error
+        )
         if h["hausdorff"] <= error or rounds >= verify_rounds:
             break
         fa, ba, da = (np.concatenate(x) for x in zip(det["a"], det["cells_a"]))
@@ -567,8 +573,7 @@ def _verify(R, res, v, f0, U, error, max_level, min_level, verify_rounds, hausdo
     return res
 
 
-def _refine_by_deviation(R: _Refiner, pending: NDArray[np.int64], error: float, max_level: int,
-                         min_level: int) -> None:
+def _refine_by_deviation(R: _Refiner, pending: NDArray[np.int64], error: float, max_level: int, min_level: int) -> None:
     """Evaluate pending leaves, split those deviating more than ``error``, rebalance; repeat."""
     while len(pending):
         R.rounds += 1
@@ -592,10 +597,16 @@ def _result(R: _Refiner) -> AdaptiveResult:
     fitted = R.fit and len(R.F) <= R.fit_leaves
     positions = _fit_positions(R, out_faces) if fitted else R.X[:n].copy()
     return AdaptiveResult(
-        sphere=R.S[:n].copy(), faces=out_faces, positions=positions,
-        source_face=R.src_f[:n].copy(), source_bary=R.src_b[:n].copy(),
-        face_level=R.lev[face_leaf], face_leaf=face_leaf, leaf_faces=R.F.copy(),
-        deviation=float(R.err.max()) if len(R.err) else 0.0, rounds=R.rounds,
+        sphere=R.S[:n].copy(),
+        faces=out_faces,
+        positions=positions,
+        source_face=R.src_f[:n].copy(),
+        source_bary=R.src_b[:n].copy(),
+        face_level=R.lev[face_leaf],
+        face_leaf=face_leaf,
+        leaf_faces=R.F.copy(),
+        deviation=float(R.err.max()) if len(R.err) else 0.0,
+        rounds=R.rounds,
         stats={"n_leaves": int(len(R.F)), "n_green": int(len(out_faces) - len(R.F)), "fitted": bool(fitted)},
     )
 
@@ -616,8 +627,9 @@ def _fit_positions(R: _Refiner, faces: NDArray[np.int64], pattern: int = 6, anch
     B = np.vstack([np.eye(3), sample_pattern(pattern)])
     m, p = len(faces), len(B)
     pts = unit(np.einsum("pc,kcd->kpd", B, S[faces])).reshape(-1, 3)
-    T = np.vstack([transfer(R.V, R.F0, *R.loc.locate(pts[lo:lo + DEVIATION_CHUNK]))
-                   for lo in range(0, m * p, DEVIATION_CHUNK)] + [R.V])  # chunks: bounded ray casting
+    T = np.vstack(
+        [transfer(R.V, R.F0, *R.loc.locate(pts[lo : lo + DEVIATION_CHUNK])) for lo in range(0, m * p, DEVIATION_CHUNK)] + [R.V]
+    )  # chunks: bounded ray casting
     del pts
     of, ob = SphereLocator(S, faces).locate(R.U)
     cols = np.concatenate([np.broadcast_to(faces[:, None, :], (m, p, 3)).reshape(-1), faces[of].reshape(-1)])
@@ -642,8 +654,9 @@ def _fit_positions(R: _Refiner, faces: NDArray[np.int64], pattern: int = 6, anch
         T = T.copy()
         for _ in range(CLOSEST_ROUNDS):
             q = A[:k] @ P
-            prim = np.concatenate([closest.query(q[lo:lo + DEVIATION_CHUNK])[1]
-                                   for lo in range(0, k, DEVIATION_CHUNK)])  # chunks: bounded temporaries
+            prim = np.concatenate(
+                [closest.query(q[lo : lo + DEVIATION_CHUNK])[1] for lo in range(0, k, DEVIATION_CHUNK)]
+            )  # chunks: bounded temporaries
             nn = fn[prim]
             T[:k] = q - np.einsum("ij,ij->i", q - R.V[R.F0[prim, 0]], nn)[:, None] * nn
             M = (A.T @ sparse.diags(w) @ A + mu * sparse.identity(n)).tocsc()

@@ -18,7 +18,7 @@ def spike_mesh(level=4, height=3.0, cap=0.15):
     """Icosphere with a long radial spike at the north pole; sphere = the icosphere (valid)."""
     s = shapes.icosphere(level)
     w = np.clip((s.vertices[:, 2] - (1 - cap)) / cap, 0, 1)
-    return Mesh(s.vertices * (1 + height * w ** 2)[:, None], s.faces, vertex_attrs={"sphere": s.vertices})
+    return Mesh(s.vertices * (1 + height * w**2)[:, None], s.faces, vertex_attrs={"sphere": s.vertices})
 
 
 @pytest.fixture(scope="module")
@@ -77,8 +77,9 @@ def test_missing_sphere_is_a_precondition_error():
         FILTER.run(shapes.icosphere(2))
 
 
-@pytest.mark.parametrize("params", [{"error": "0%"}, {"error": -1.0}, {"error": "abc"}, {"max_level": 21},
-                                    {"max_level": -1}, {"error": "60%"}])
+@pytest.mark.parametrize(
+    "params", [{"error": "0%"}, {"error": -1.0}, {"error": "abc"}, {"max_level": 21}, {"max_level": -1}, {"error": "60%"}]
+)
 def test_bad_params_are_param_errors(ell, params):
     with pytest.raises(ParamError):
         FILTER.run(ell, **params)

@@ -31,7 +31,7 @@ def spike_mesh(level=4, height=3.0, cap=0.15):
     """
     s = shapes.icosphere(level)
     w = np.clip((s.vertices[:, 2] - (1 - cap)) / cap, 0, 1)
-    return Mesh(s.vertices * (1 + height * w ** 2)[:, None], s.faces, vertex_attrs={"sphere": s.vertices})
+    return Mesh(s.vertices * (1 + height * w**2)[:, None], s.faces, vertex_attrs={"sphere": s.vertices})
 
 
 def _no_t_junctions(sphere, faces):
@@ -47,7 +47,7 @@ def _no_t_junctions(sphere, faces):
 @pytest.mark.parametrize("k", range(5))
 def test_uniform_counts_and_topology(k):
     s, f = uniform_sphere(k)
-    assert (len(s), len(f)) == uniform_counts(k) == (10 * 4 ** k + 2, 20 * 4 ** k)
+    assert (len(s), len(f)) == uniform_counts(k) == (10 * 4**k + 2, 20 * 4**k)
     np.testing.assert_allclose(np.linalg.norm(s, axis=1), 1.0)
     t = topology(Mesh(s, f))
     assert t.is_closed_genus0 and t.outward and t.genus == 0
@@ -74,7 +74,7 @@ def test_adaptive_stays_coarse_on_a_sphere():
     # Isotropic surface: one uniform level, the first whose chord error is below eps.
     assert len(np.unique(r.face_level)) == 1
     k = int(r.face_level[0])
-    assert len(r.faces) == 20 * 4 ** k <= 1280
+    assert len(r.faces) == 20 * 4**k <= 1280
     s, f = uniform_sphere(k - 1)
     coarser = hausdorff(m.vertices, m.faces, s, f, samples=20_000)["hausdorff"]
     assert coarser > eps  # one level less would not do
@@ -138,11 +138,11 @@ def test_adaptive_goes_deeper_than_any_uniform_level_where_the_parameterization_
     assert r.hausdorff["hausdorff"] <= eps
     theta = np.arccos(np.clip(r.positions[r.faces].mean(axis=1)[:, 2], -1, 1))  # unit sphere: ~polar angle
     # log2(1024) = 10 levels more where squeezed; the untouched far side stays coarse.
-    assert r.face_level.max() > 10                      # beyond the largest uniform level
+    assert r.face_level.max() > 10  # beyond the largest uniform level
     assert r.face_level[theta < 0.3].min() >= 11
-    assert theta[r.face_level > 10].max() < 0.6          # deep leaves only at the squeezed cap
+    assert theta[r.face_level > 10].max() < 0.6  # deep leaves only at the squeezed cap
     assert r.face_level[theta > 1.5].max() <= 4
-    assert len(r.faces) < 60_000                        # a uniform level 11 has 84M faces
+    assert len(r.faces) < 60_000  # a uniform level 11 has 84M faces
     assert remesh_validation(r.positions, r.faces)["ok"]
     assert not flipped_faces(r.sphere, r.faces).any()
     capped = adaptive_icosahedral(m.vertices, m.faces, S, error=eps, max_level=10, hausdorff_samples=HS)
