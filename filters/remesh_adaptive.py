@@ -16,7 +16,10 @@ over every face between them, so it can only over-estimate) and reported as
 ``hausdorff`` (mesh units) and ``hausdorff_pct`` (percent of the input's bbox
 diagonal), with ``error_met`` telling whether it is <= ``error``. While the measurement
 exceeds ``error`` (and ``verify_rounds`` remain), the leaves holding the offending
-samples are split once more and the result is measured again. Where ``max_level`` stops
+samples are split once more and the result is measured again. The deviation estimate splits
+leaves only above twice ``error`` (it over-estimates the distance), so the faces the bound needs
+beyond that come from the measured distance. The remesh vertices are placed by a weighted
+least-squares fit, so the flat triangles straddle the surface instead of lying under it. Where ``max_level`` stops
 refinement the bound may not be met: the report says so, it never claims a bound it did
 not measure.
 
@@ -54,7 +57,7 @@ def remesh_adaptive(
     sphere: NDArray[np.float64],
     error: float,
     max_level: int = ADAPTIVE_DEFAULT_LEVEL,
-    verify_rounds: int = 3,
+    verify_rounds: int = 5,
     samples: int = 4,
     hausdorff_samples: int = 100_000,
     seed: int = 0,
@@ -77,7 +80,7 @@ def remesh_adaptive(
         Deepest refinement level (0..20). Default 16; refinement is local, so a deep level
         costs faces only where the error needs them.
     verify_rounds : int, optional
-        Measure-and-refine rounds after the deviation-driven refinement. Default 3.
+        Measure-and-refine rounds after the deviation-driven refinement. Default 5.
     samples : int, optional
         Intervals per edge of the per-triangle sample grid. Default 4.
     hausdorff_samples : int, optional
@@ -135,7 +138,7 @@ def remesh_adaptive(
 
 FILTER = FilterSpec(
     id="remesh_adaptive",
-    version=1,
+    version=2,
     category="remeshing",
     summary="Adaptive crack-free icosahedral remesh within an error bound, with the measured Hausdorff distance.",
     params=(
@@ -157,7 +160,7 @@ FILTER = FilterSpec(
         ),
         Int(
             "verify_rounds",
-            default=3,
+            default=5,
             min=0,
             max=10,
             doc="Measure-and-refine rounds: while the measured Hausdorff exceeds ε, split the leaves at fault.",

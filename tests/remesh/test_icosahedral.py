@@ -13,6 +13,7 @@ from remesh.icosahedral import (
     uniform_counts,
     uniform_sphere,
 )
+from remesh.locate import transfer
 from remesh.output import remesh_validation
 from toolkit import shapes
 from toolkit.distance import hausdorff
@@ -106,9 +107,26 @@ def test_adaptive_hausdorff_within_bound_and_closed(axes, pct):
     assert not flipped_faces(r.sphere, r.faces).any()
     assert _no_t_junctions(r.sphere, r.faces)
     assert r.stats["n_green"] > 0 or len(np.unique(r.face_level)) == 1
-    # Output vertices lie on the input's chord triangles: inside the analytic ellipsoid.
+    # The fitted vertices straddle the surface: some leave the input's chord triangles (which lie
+    # inside the analytic ellipsoid), none goes far from it.
     q = np.sqrt(((r.positions / np.asarray(axes)) ** 2).sum(axis=1))
-    assert (q <= 1 + 1e-9).all() and (q > 0.95).all()
+    assert (q > 1 + 1e-6).any() and (q > 0.95).all() and (q < 1.05).all()
+
+
+def test_adaptive_fitted_positions_are_closer_than_the_surface_points_on_the_same_faces():
+    axes = np.array([2.0, 1.0, 0.5])
+    m = shapes.ellipsoid(tuple(axes), 4)
+    eps = 0.01 * m.bbox_diagonal
+    r = adaptive_icosahedral(m.vertices, m.faces, m.vertex_attrs["sphere"], error=eps, max_level=8, hausdorff_samples=HS)
+    assert r.stats["fitted"]
+    on_surface = transfer(m.vertices, m.faces, r.source_face, r.source_bary)
+    q = np.sqrt(((on_surface / axes) ** 2).sum(axis=1))
+    assert (q <= 1 + 1e-9).all()  # the surface points lie on the chord triangles, inside the ellipsoid
+    # Independent recomputation of both distances, on the same faces.
+    fitted = hausdorff(m.vertices, m.faces, r.positions, r.faces, samples=HS, seed=3)["hausdorff"]
+    plain = hausdorff(m.vertices, m.faces, on_surface, r.faces, samples=HS, seed=3)["hausdorff"]
+    assert fitted <= eps
+    assert fitted < 0.8 * plain
 
 
 def test_adaptive_goes_deeper_than_any_uniform_level_where_the_parameterization_squeezes():
@@ -154,3 +172,50 @@ def test_adaptive_bad_arguments():
         adaptive_icosahedral(m.vertices, m.faces, m.vertex_attrs["sphere"], error=0.0)
     with pytest.raises(ValueError, match="max_level"):
         adaptive_icosahedral(m.vertices, m.faces, m.vertex_attrs["sphere"], error=0.1, max_level=21)
+
+
+@pytest.fixture(scope="module")
+def spot_param():
+    from conftest import REPO
+
+    from filters.spherical_parameterize import spherical_parameterize
+    from toolkit.io import read_mesh
+
+    m = read_mesh(str(REPO / "examples" / "spot.obj"))
+    S, _ = spherical_parameterize(m.vertices, m.faces)
+    return Mesh(m.vertices, m.faces, vertex_attrs={"sphere": S})
+
+
+@pytest.mark.parametrize("pct,rounds", [(1.0, 3), (0.5, 0)])
+def test_adaptive_on_spot_is_closed_conforming_flip_free_and_claims_only_what_it_measured(spot_param, pct, rounds):
+    from filters.remesh_adaptive import FILTER
+
+    m = spot_param
+    eps = pct / 100 * m.bbox_diagonal
+    out, rep = FILTER.run(m, error=eps, verify_rounds=rounds)
+    t = topology(out)
+    assert t.is_closed_genus0 and t.outward
+    assert _no_t_junctions(out.vertex_attrs["sphere"], out.faces)
+    assert not flipped_faces(out.vertex_attrs["sphere"], out.faces).any()
+    # The report is a real bound: the same measurement recomputed agrees, and when it says the
+    # bound is met a second bound with other samples agrees too.
+    same = hausdorff(m.vertices, m.faces, out.vertices, out.faces, samples=100_000, seed=0)["hausdorff"]
+    assert same == pytest.approx(rep["hausdorff"], rel=1e-12)
+    assert rep["error_met"] == (rep["hausdorff"] <= eps)
+    if rep["error_met"]:
+        assert hausdorff(m.vertices, m.faces, out.vertices, out.faces, samples=200_000, seed=5)["hausdorff"] <= eps
+    if rounds:
+        assert rep["error_met"]
+
+
+def test_adaptive_keeps_the_surface_points_when_the_budget_cannot_hold_the_placement(monkeypatch):
+    import remesh.icosahedral as ic
+
+    m = shapes.ellipsoid((2.0, 1.0, 0.5), 4)
+    eps = 0.01 * m.bbox_diagonal
+    monkeypatch.setattr(ic, "FIT_BYTES", 1 << 60)
+    r = adaptive_icosahedral(m.vertices, m.faces, m.vertex_attrs["sphere"], error=eps, max_level=8, hausdorff_samples=HS)
+    assert not r.stats["fitted"]
+    assert np.allclose(r.positions, transfer(m.vertices, m.faces, r.source_face, r.source_bary), atol=1e-12)
+    assert r.hausdorff["hausdorff"] <= eps
+    assert hausdorff(m.vertices, m.faces, r.positions, r.faces, samples=HS, seed=2)["hausdorff"] <= eps
