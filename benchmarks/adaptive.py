@@ -61,7 +61,7 @@ def quadric_faces_at(V, F, hausdorff_pct: float, hi: int) -> tuple[int, float]:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--meshes", default="bunny,spot")
-    ap.add_argument("--bounds", default="0.5,1,0.25", help="error bounds, % of the bbox diagonal")
+    ap.add_argument("--bounds", default="0.5,1,0.25", help="error bounds, %% of the bbox diagonal")
     ap.add_argument("--cache", default=None, help="folder for the maps (<mesh>.npy), reused when present")
     ap.add_argument("--target", type=float, default=2.0, help="largest ratio ours / quadric that counts as met")
     args = ap.parse_args(argv)
