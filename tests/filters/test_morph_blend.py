@@ -3,16 +3,11 @@
 import numpy as np
 import pytest
 
-import filters.morph_blend
 from toolkit import registry
 from toolkit.errors import PreconditionError
 from toolkit.mesh import Mesh
 from toolkit.shapes import ellipsoid, icosphere
 from toolkit.validate import problems, topology
-
-# A source checkout installed before the filter existed lacks its entry point.
-if "morph_blend" not in registry.ids():
-    registry.register(filters.morph_blend.FILTER)
 
 
 def test_blend_is_linear_and_keeps_faces_and_sphere():

@@ -6,8 +6,6 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-import filters.morph_blend
-import filters.sphere_align
 import symsphere
 from toolkit import registry
 from toolkit.app.cli import main
@@ -17,12 +15,6 @@ from toolkit.validate import attach_sphere, problems, topology
 
 REPO = Path(__file__).resolve().parents[2]
 SPOT = str(REPO / "examples" / "spot.obj")
-# An installed package finds the filter by its entry point; a source checkout installed before the
-# filter existed does not, so the test registers the declaration itself.
-if "sphere_align" not in registry.ids():
-    registry.register(filters.sphere_align.FILTER)
-if "morph_blend" not in registry.ids():
-    registry.register(filters.morph_blend.FILTER)
 
 
 def angles(a, b):
