@@ -413,32 +413,19 @@ def test_an_output_another_run_holds_is_refused_or_with_force_waited_for(work, c
     assert not [p for p in work.iterdir() if p.name.startswith(".")]
 
 
+def _small_report(out):
+    """The cheapest report of the ellipsoid with its own sphere, into folder ``out``."""
+    return ["report", "a.ply", "--sphere", "s.ply", "--level", "0", "--no-geometry-image"] + [
+        "--width", "32", "--height", "32", "-q", "-o", out,
+    ]  # fmt: skip
+
+
 def test_a_long_legal_output_name_works_and_a_too_long_sidecar_is_refused_up_front(work, capsys):
     long = "n" * 242 + ".ply"
     assert len(long) == 246
     assert main(["param", "a.ply", "-o", long, "--report", "r" * 241 + ".json", "-q"]) == 0
     assert read_mesh(long).n_vertices == read_mesh("a.ply").n_vertices
-    assert (
-        main(
-            [
-                "report",
-                "a.ply",
-                "--sphere",
-                "s.ply",
-                "--level",
-                "0",
-                "--no-geometry-image",
-                "--width",
-                "32",
-                "--height",
-                "32",
-                "-q",
-                "-o",
-                "d" * 250,
-            ]
-        )
-        == 0
-    )
+    assert main(_small_report("d" * 250)) == 0
     capsys.readouterr()
     (work / "long.toml").write_text(GRAPH.format(src="a.ply", dst=long.replace("n", "m")))
     before = _snapshot(work)
@@ -513,22 +500,7 @@ def test_a_second_batch_into_one_folder_is_refused(work, capsys):
 
 
 def test_a_report_folder_with_a_file_added_by_the_user_is_not_replaced(work, capsys):
-    args = [
-        "report",
-        "a.ply",
-        "--sphere",
-        "s.ply",
-        "--level",
-        "0",
-        "--no-geometry-image",
-        "--width",
-        "32",
-        "--height",
-        "32",
-        "-q",
-        "-o",
-        "rep",
-    ]
+    args = _small_report("rep")
     assert main(args) == 0
     assert main(args + ["--force"]) == 0  # all of it symsphere's: replaced
     (work / "rep" / "mine.txt").write_text("the user's")
