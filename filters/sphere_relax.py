@@ -239,6 +239,7 @@ def sphere_relax(
     max_step: float = 0.5,
     reweight: int = DEFAULTS["reweight"],
     workspace: RelaxWorkspace | None = None,
+    fixed: NDArray[np.bool_] | None = None,
 ) -> tuple[NDArray[np.float64], dict]:
     """Minimise the blended stretch energy over the sphere map by flip-free projected Newton.
 
@@ -274,6 +275,8 @@ def sphere_relax(
     workspace : RelaxWorkspace, optional
         Reused by calls on the same triangulation (a continuation over several area
         weights): the sparsity pattern and symbolic factorization are then built once.
+    fixed : (n_vertices,) bool, optional
+        Vertices held where ``sphere`` puts them (pinned landmarks); the others are relaxed.
 
     Returns
     -------
@@ -312,6 +315,10 @@ def sphere_relax(
     if not max_step > 0:
         raise ParamError(f"sphere_relax: `max_step` must be > 0, got {max_step!r}")
     S0 = _check_sphere(np.asarray(sphere, np.float64), F, n)
+    if fixed is not None:
+        fixed = np.asarray(fixed)
+        if fixed.shape != (n,) or fixed.dtype != np.bool_:
+            raise ParamError(f"sphere_relax: `fixed` must be a ({n},) bool mask, got {fixed.dtype} {fixed.shape}")
     Dinv, Ws, Wa, pw = _weights(V, F, S0, energy=energy, area_weight=area_weight, rest_floor=rest_floor)
     if workspace is None:
         workspace = RelaxWorkspace(F, n)
@@ -319,7 +326,7 @@ def sphere_relax(
         workspace.check(F, n)
     newton = ProjectedNewton(F, n, Dinv, pw, max_step, workspace)
     deadline = t0 + time_budget if time_budget else None
-    S, rnd = newton.minimise(S0, Ws, Wa, int(iterations), tol, deadline)
+    S, rnd = newton.minimise(S0, Ws, Wa, int(iterations), tol, deadline, fixed)
     notes, rounds = list(rnd["notes"]), [rnd]
     E0, E = rnd["energy_before"], rnd["energy_after"]
     if rnd["iterations_done"] == 0 or E0 - E <= tol * (E0 - rnd["energy_floor"]) + FLOOR_TOL * rnd["energy_floor"]:
@@ -332,7 +339,7 @@ def sphere_relax(
                 notes.append(f"time budget ({time_budget:g} s) spent before reweighting round {len(rounds)}")
                 break
             Ws, Wa = _reweighted(newton, S, Ws, Wa)
-            S, rnd = newton.minimise(S, Ws, Wa, int(iterations), tol, deadline)
+            S, rnd = newton.minimise(S, Ws, Wa, int(iterations), tol, deadline, fixed)
             notes.extend(f"reweighting round {len(rounds)}: {m}" for m in rnd["notes"])
             rounds.append(rnd)
     last = rounds[-1]

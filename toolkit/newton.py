@@ -314,9 +314,26 @@ class ProjectedNewton:
         g = np.bincount(pattern.dof.ravel(), gf.ravel(), minlength=2 * n)
         return g, pattern.assemble(Hf), float(np.trace(Hf, axis1=1, axis2=2).sum() / (2 * n))
 
-    def minimise(self, S, Ws, Wa, iterations: int, tol: float, deadline: float | None):
-        """Newton iterations from ``S``; returns the new map and the round's report."""
+    def pinned(self, g, H, base: float, fixed: NDArray[np.bool_]):
+        """The system with the tangent coordinates of the ``fixed`` vertices held: their gradient
+        zero, their rows and columns of the matrix an identity (scaled by ``base``), so the
+        Newton direction there is zero and elsewhere that of the free vertices alone."""
+        pattern = self.pattern
+        dof = np.repeat(fixed, 2)
+        cols = np.repeat(np.arange(pattern.N), np.diff(pattern.indptr))
+        held = dof[pattern.indices] | dof[cols]
+        H = np.where(held, 0.0, H)
+        H[pattern.diag[dof]] = base
+        return np.where(dof, 0.0, g), H
+
+    def minimise(self, S, Ws, Wa, iterations: int, tol: float, deadline: float | None, fixed: NDArray[np.bool_] | None = None):
+        """Newton iterations from ``S``; returns the new map and the round's report.
+
+        ``fixed`` (n,) bool marks vertices that do not move; with any, the rotation is no gauge
+        freedom and is kept in the step."""
         F, n, pattern, pw, max_step = self.F, self.n, self.pattern, self.p, self.max_step
+        if fixed is not None and not fixed.any():
+            fixed = None
         Ws, Wa = np.ascontiguousarray(Ws, np.float64), np.ascontiguousarray(Wa, np.float64)
 
         def total(X):
@@ -338,6 +355,8 @@ class ProjectedNewton:
                 break
             T = vertex_frames(S)
             g, H, base = self.system(S, T, Ws, Wa)  # once per iteration: the damping retries only shift its diagonal
+            if fixed is not None:
+                g, H = self.pinned(g, H, base, fixed)
             ws = self.workspace
             if ws.factor is None:
                 ws.factor = SymmetricFactor(pattern.matrix(H, 0.0), block=2)  # 2 tangent coordinates per vertex
@@ -349,7 +368,8 @@ class ProjectedNewton:
                 d = newton_direction(ws.factor, pattern, H, g, lam * base)
                 if d is None:
                     break
-                step = without_rotation(S, np.einsum("nij,nj->ni", T, d.reshape(n, 2)))
+                step = np.einsum("nij,nj->ni", T, d.reshape(n, 2))
+                step = without_rotation(S, step) if fixed is None else step
                 d = np.einsum("nji,nj->ni", T, step).ravel()
                 slope = float(g @ d)
                 if not slope < 0:
