@@ -1,0 +1,282 @@
+"""Landmark-matched sphere maps: B's map deformed, flip-free, until chosen vertices sit on given points.
+
+After two spheres are aligned by a rotation (:mod:`remesh.align`), a few vertex pairs known to
+correspond (landmarks: vertex ``a_i`` of A, vertex ``b_i`` of B) pin the correspondence down:
+B's sphere point of ``b_i`` must become A's sphere point of ``a_i``, exactly, and the map must
+stay a bijection (every face positively oriented) throughout. :func:`match_landmarks` does it by
+a homotopy. Each round moves every landmark along the great circle to its target, as far as
+keeps every face's orientation determinant ``((b−a)×(c−a))·(a+b+c)`` positive and above a share
+of its value before, dragging its neighbourhood with it: the vertices within a radius turn about
+the same axis by an angle that falls smoothly from the landmark's to zero at the radius (the
+radius stays short of every other landmark, which keeps them in place). Then the map is relaxed
+with the landmarks pinned (a caller-given flip-free relaxation, e.g. ``sphere_relax`` with its
+``fixed`` mask), which evens out the distortion the drag left, and the next round continues. A
+landmark that gets no closer in a round makes the call fail with a message naming its pair.
+
+:func:`read_pairs` and :func:`check_pairs` read and check the pairs (``a, b`` per line, an
+optional header line) with one-line errors naming the line or the count.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from toolkit.errors import FilterRuntimeError, ParamError
+from toolkit.triangles import sphere_dets, unit
+
+__all__ = ["read_pairs", "parse_pairs", "check_pairs", "pair_names", "match_landmarks", "MAX_PAIRS"]
+
+# the most pairs a landmark file may hold, and its largest size in bytes (a landmark is a hand- or
+# sample-picked point: thousands of them are a different problem, and a huge file a mistake)
+MAX_PAIRS = 1000
+MAX_BYTES = 1 << 20
+# a drag step is accepted when every face keeps at least this share of its determinant
+KEEP = 0.25
+# the drag radius: at most this many times the landmark's remaining arc, at most a quarter
+# circle, and at most this share of the arc to the nearest other landmark
+RADIUS_ARCS = 3.0
+RADIUS_MAX = 0.5 * np.pi
+RADIUS_SHARE = 0.9
+# a landmark whose drag step stays below this share of its remaining arc is blocked in a round
+T_MIN = 1e-3
+
+_SPLIT = re.compile(r"[,;\s]+")
+
+
+def parse_pairs(text: str, where: str = "landmarks") -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    """Landmark pairs (k, 2) int64 (A's vertex, B's vertex) from CSV text, and their line numbers (k,).
+
+    One pair a line, the two indices separated by a comma, semicolon or white space; blank lines
+    and lines starting with ``#`` are skipped; the first other line may be a header (it then
+    holds no digit-only field). Any other line that is not two non-negative integers is an error
+    naming its line number.
+    """
+    pairs: list[tuple[int, int]] = []
+    lines: list[int] = []
+    seen_data = False
+    for number, raw in enumerate(text.splitlines(), start=1):
+        line = raw.strip()
+        if not line or line.startswith("#"):
+            continue
+        fields = [f for f in _SPLIT.split(line) if f]
+        if len(fields) == 2 and all(f.isdigit() for f in fields):
+            pairs.append((int(fields[0]), int(fields[1])))
+            lines.append(number)
+            seen_data = True
+            continue
+        if not seen_data and not pairs and not any(f.lstrip("+-").isdigit() for f in fields):
+            seen_data = True  # the header: only the first line that is not blank or a comment
+            continue
+        shown = line if len(line) <= 40 else line[:37] + "..."
+        raise ParamError(f"{where}: line {number}: {shown!r} is not two vertex indices (A's, then B's)")
+    if not pairs:
+        raise ParamError(f"{where}: no landmark pairs (one 'A vertex, B vertex' pair a line)")
+    if len(pairs) > MAX_PAIRS:
+        raise ParamError(f"{where}: {len(pairs)} landmark pairs; at most {MAX_PAIRS}")
+    return np.array(pairs, np.int64), np.array(lines, np.int64)
+
+
+def read_pairs(path: str | os.PathLike, where: str | None = None) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    """:func:`parse_pairs` of a UTF-8 text file (at most ``MAX_BYTES``)."""
+    where = where or os.path.basename(os.fspath(path))
+    try:
+        size = os.path.getsize(path)
+        if size > MAX_BYTES:
+            raise ParamError(f"{where}: the landmark file is {size} bytes; at most {MAX_BYTES}")
+        with open(path, "rb") as fh:
+            data = fh.read(MAX_BYTES + 1)
+    except FileNotFoundError:
+        raise ParamError(f"{where}: landmark file not found ({os.fspath(path)})") from None
+    except IsADirectoryError:
+        raise ParamError(f"{where}: the landmark file is a directory ({os.fspath(path)})") from None
+    try:
+        text = data.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        raise ParamError(f"{where}: the landmark file is not UTF-8 text (byte {exc.start})") from None
+    return parse_pairs(text, where)
+
+
+def pair_names(pairs: NDArray[np.int64], lines: NDArray[np.int64] | None = None) -> list[str]:
+    """How messages name each pair: its line of the file (or its place in the list) and its vertices."""
+    at = [f"line {n}" for n in lines.tolist()] if lines is not None else [f"pair {i + 1}" for i in range(len(pairs))]
+    return [f"{w} (A vertex {a}, B vertex {b})" for w, (a, b) in zip(at, pairs.tolist())]
+
+
+def check_pairs(
+    pairs: Any, n_a: int, n_b: int, where: str = "landmarks", lines: NDArray[np.int64] | None = None
+) -> NDArray[np.int64]:
+    """``pairs`` as (k, 2) int64 after checking every index is a vertex and no vertex is used twice.
+
+    Two pairs on one vertex of B would ask one point to be in two places, two on one vertex of A
+    two points of B to meet: neither has a bijective solution. ``lines`` (the pairs' line numbers
+    in their file) name the offending pair in the messages.
+    """
+    P = np.asarray(pairs)
+    if P.ndim != 2 or P.shape[1] != 2 or len(P) == 0 or not (np.issubdtype(P.dtype, np.integer) or P.dtype == object):
+        raise ParamError(f"{where}: landmark pairs must be a (k, 2) integer array, got {P.dtype} {P.shape}")
+    P = P.astype(np.int64)
+    names = pair_names(P, lines)
+    bad = (P[:, 0] < 0) | (P[:, 0] >= n_a) | (P[:, 1] < 0) | (P[:, 1] >= n_b)
+    if bad.any():
+        raise ParamError(
+            f"{where}: {int(bad.sum())} of {len(P)} landmark pairs have a vertex index out of range "
+            f"(A has {n_a} vertices, B {n_b}); first: {names[int(np.flatnonzero(bad)[0])]}"
+        )
+    for col, name in ((1, "B"), (0, "A")):
+        _, first, counts = np.unique(P[:, col], return_index=True, return_counts=True)
+        if (counts > 1).any():
+            v = int(P[first[counts > 1][0], col])
+            at = np.flatnonzero(P[:, col] == v)
+            what = "the same pair twice" if (P[at] == P[at[0]]).all() else "two landmarks on one vertex"
+            where_at = " and ".join(n.split(" (")[0] for n in (names[at[0]], names[at[1]]))
+            more = int((counts > 1).sum())
+            also = f"; {more} of {name}'s vertices are in more than one pair" if more > 1 else ""
+            raise ParamError(f"{where}: {name} vertex {v} is in {len(at)} pairs ({what}): {where_at}{also}")
+    return P
+
+
+def _bump(s: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``(1 − s²)²`` on ``[0, 1)``, 0 beyond: 1 at the landmark, smooth to zero at the radius."""
+    return np.where(s < 1.0, (1.0 - np.minimum(s, 1.0) ** 2) ** 2, 0.0)
+
+
+def _turned(X: NDArray[np.float64], axis: NDArray[np.float64], angle: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Each row of ``X`` turned about the unit ``axis`` by its ``angle`` (Rodrigues)."""
+    c, s = np.cos(angle)[:, None], np.sin(angle)[:, None]
+    return X * c + np.cross(axis, X) * s + axis * (X @ axis)[:, None] * (1.0 - c)
+
+
+def _angle(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Angles between unit rows (stable near 0 and π)."""
+    return np.arctan2(np.linalg.norm(np.cross(a, b), axis=-1), np.einsum("...i,...i->...", a, b))
+
+
+def _drag(S, F, dets, i, vertices, targets, arc_left):
+    """Move landmark ``i`` toward its target, with its neighbourhood, as far as keeps every face
+    above ``KEEP`` of its determinant; returns the new map and determinants, or None when that is
+    less than ``T_MIN`` of the way."""
+    p, q, theta = S[vertices[i]], targets[i], arc_left
+    axis = np.cross(p, q)
+    norm = np.linalg.norm(axis)
+    if norm < 1e-12:  # target opposite (or on top): any great circle through both
+        axis = np.cross(p, np.eye(3)[np.argmin(np.abs(p))])
+        norm = np.linalg.norm(axis)
+    axis = axis / norm
+    others = np.delete(vertices, i)
+    nearest = float(_angle(S[others], p[None]).min()) if len(others) else np.pi
+    radius = min(RADIUS_ARCS * theta, RADIUS_MAX, RADIUS_SHARE * nearest)
+    d = _angle(S, p[None])
+    near = np.flatnonzero(d < radius)
+    w = _bump(d[near] / radius)
+    t = min(1.0, radius / theta)
+    while t >= T_MIN:
+        X = S.copy()
+        X[near] = unit(_turned(S[near], axis, t * theta * w))
+        if t == 1.0:
+            X[vertices[i]] = q
+        new = sphere_dets(X, F)
+        if (new >= KEEP * dets).all() and (new > 0).all():
+            return X, new
+        t *= 0.5
+    return None
+
+
+def match_landmarks(
+    sphere: Any,
+    faces: Any,
+    vertices: Any,
+    targets: Any,
+    relax: Callable[[NDArray[np.float64], NDArray[np.bool_]], NDArray[np.float64]],
+    *,
+    rounds: int = 100,
+    names: list[str] | None = None,
+) -> tuple[NDArray[np.float64], dict[str, Any]]:
+    """B's sphere map deformed, flip-free at every step, until ``vertices[i]`` sits on ``targets[i]``.
+
+    Parameters
+    ----------
+    sphere : (n_vertices, 3) float64
+        A flip-free unit sphere map (B's, already rotated onto A's).
+    faces : (n_faces, 3) int64
+        Counter-clockwise seen from outside.
+    vertices : (k,) int64
+        The landmark vertices of B, distinct.
+    targets : (k, 3) float64
+        Their unit target points (A's sphere points of the partner vertices), distinct.
+    relax : callable
+        ``relax(sphere, fixed) -> sphere``: a flip-free relaxation that keeps the vertices of the
+        (n_vertices,) bool mask ``fixed`` where they are (``sphere_relax(..., fixed=fixed)``).
+    rounds : int, optional
+        Most drag-and-relax rounds. Default 100.
+    names : list of str, optional
+        How the error messages name pair ``i`` (default ``"pair i+1"``).
+
+    Returns
+    -------
+    sphere : (n_vertices, 3) float64
+        Flip-free, with ``sphere[vertices] == targets`` (rows of unit length within rounding).
+    report : dict
+        ``rounds``, ``residual`` (largest distance of a landmark from its target),
+        ``arc_degrees`` (the largest landmark arc at the start), ``flipped`` (0).
+
+    Raises
+    ------
+    FilterRuntimeError
+        When a landmark cannot come closer without flipping a face (the message names its pair),
+        or is not on its target after ``rounds`` rounds.
+    """
+    S = unit(np.array(sphere, np.float64))
+    F = np.asarray(faces, np.int64)
+    L = np.asarray(vertices, np.int64)
+    Q = unit(np.array(targets, np.float64))
+    names = names or [f"pair {i + 1}" for i in range(len(L))]
+    fixed = np.zeros(len(S), bool)
+    fixed[L] = True
+    dets = sphere_dets(S, F)
+    if not (dets > 0).all():
+        raise FilterRuntimeError(f"landmarks: {int((dets <= 0).sum())} faces of the start map are flipped")
+    start = _angle(S[L], Q)
+    done = 0
+    for done in range(1, int(rounds) + 1):
+        left = _angle(S[L], Q)
+        todo = np.flatnonzero(~(S[L] == Q).all(axis=1))
+        if not todo.size:
+            done -= 1
+            break
+        blocked = []
+        for i in todo[np.argsort(-left[todo])]:
+            moved = _drag(S, F, dets, i, L, Q, float(_angle(S[L[i]], Q[i])))
+            if moved is None:
+                blocked.append(i)
+                continue
+            S, dets = moved
+        if len(blocked) == len(todo):
+            i = blocked[0]
+            raise FilterRuntimeError(
+                f"landmarks: {names[i]} cannot come closer to its target without flipping a face "
+                f"({np.degrees(left[i]):.3g} deg left after {done - 1} rounds)"
+            )
+        held = S[L]
+        S = np.array(relax(S, fixed), np.float64)
+        S[L] = held  # exactly where the drag put them (the relaxation may renormalise them by an ulp)
+        dets = sphere_dets(S, F)
+        if not (dets > 0).all():  # the relaxation is flip-free by contract; never return a folded map
+            raise FilterRuntimeError(f"landmarks: the relaxation flipped {int((dets <= 0).sum())} faces")
+    left = _angle(S[L], Q)
+    if not (S[L] == Q).all():
+        i = int(np.argmax(left))
+        raise FilterRuntimeError(
+            f"landmarks: {names[i]} is still {np.degrees(left[i]):.3g} deg from its target after {rounds} rounds"
+        )
+    return S, {
+        "rounds": done,
+        "residual": float(np.linalg.norm(S[L] - Q, axis=1).max()),
+        "arc_degrees": float(np.degrees(start.max())),
+        "flipped": int((sphere_dets(S, F) <= 0).sum()),
+    }
