@@ -1,6 +1,6 @@
 """Benchmark of correspondence through aligned spheres, against known answers.
 
-Run: ``python benchmarks/correspondence.py [--cache /tmp/corr] [--seeds 3] [--quick] [--deformed]``
+Run: ``python benchmarks/correspondence.py [--cache /tmp/corr] [--seeds 3] [--quick] [--deformed [MESH ...]] [--landmarks K]``
 
 1. Rotation recovery: for every shared closed genus-0 mesh (``../shared/meshes/genus0``), its
    sphere (``symsphere param``, cached as ``CACHE/<name>.sphere.ply``) is rotated by random
@@ -8,7 +8,7 @@ Run: ``python benchmarks/correspondence.py [--cache /tmp/corr] [--seeds 3] [--qu
    vertex order). Printed per mesh: the median and 95th-percentile angle between the aligned
    sphere point of vertex i and the original sphere point of vertex i (worst over the seeds),
    the final score, and the seconds of one alignment. Target: median <= 2 degrees.
-2. ``--deformed``: spot against a copy re-triangulated by pymeshlab's isotropic remeshing (1 %
+2. ``--deformed``: spot (or the meshes named) against a copy re-triangulated by pymeshlab's isotropic remeshing (1 %
    target length) and deformed smoothly: beyond the bounding box's middle plane across its
    longest axis, points are scaled (up to 1.2) and bent (up to 30 degrees) about an axis in
    that plane, both ramping linearly from 0 at the plane to full at the far end. The true
@@ -17,7 +17,12 @@ Run: ``python benchmarks/correspondence.py [--cache /tmp/corr] [--seeds 3] [--qu
    95th-percentile distance between the two, in % of spot's bounding-box diagonal, for the
    copy only re-triangulated and also deformed, with each signal, next to the floor of any
    rotation (the rotation fitted to the true sphere points): what is left there comes from
-   the two parameterizations differing, not from the alignment.
+   the two parameterizations differing, not from the alignment. With ``--landmarks K``, also
+   after :func:`remesh.landmarks.match_landmarks` on the position alignment: K farthest-point
+   vertices of the original, each paired with the copy's vertex whose true partner is closest
+   to it, whose target is A's sphere point of that true partner; printed with the largest
+   landmark residual, the flipped faces, the drag-and-relax rounds and the seconds of the
+   landmark step.
 """
 
 from __future__ import annotations
@@ -37,6 +42,7 @@ sys.path[:] = [REPO] + [p for p in sys.path if os.path.abspath(p or ".") != _HER
 from scipy.spatial.transform import Rotation  # noqa: E402
 
 from remesh.align import align_spheres  # noqa: E402
+from remesh.landmarks import match_landmarks  # noqa: E402
 from remesh.locate import SphereLocator, transfer  # noqa: E402
 from toolkit.io import read_mesh  # noqa: E402
 from toolkit.validate import attach_sphere  # noqa: E402
@@ -90,7 +96,17 @@ def deform(V: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
     return mid + Rotation.from_rotvec(turn).apply(d)
 
 
-def deformed_table(spot_path: str, cache: str, rotations: int) -> None:
+def farthest_points(V: np.ndarray, k: int) -> np.ndarray:
+    """``k`` farthest-point samples of the points ``V`` (Euclidean), from the one farthest from their centroid."""
+    picked = [int(np.argmax(np.linalg.norm(V - V.mean(axis=0), axis=1)))]
+    d = np.linalg.norm(V - V[picked[0]], axis=1)
+    for _ in range(k - 1):
+        picked.append(int(np.argmax(d)))
+        d = np.minimum(d, np.linalg.norm(V - V[picked[-1]], axis=1))
+    return np.array(picked)
+
+
+def deformed_table(spot_path: str, cache: str, rotations: int, landmarks: int = 0, rest: str = "map") -> None:
     import pymeshlab
 
     from toolkit import registry
@@ -124,8 +140,13 @@ def deformed_table(spot_path: str, cache: str, rotations: int) -> None:
         err = 100.0 * np.linalg.norm(transfer(a.vertices, a.faces, fi, bary) - truth, axis=1) / diag
         return float(err.mean()), float(np.percentile(err, 95))
 
-    print(f"spot re-triangulated by isotropic remeshing at 1 %: {len(Vr)} vertices; error in % of the diagonal")
+    name = os.path.splitext(os.path.basename(spot_path))[0]
+    print(f"{name} re-triangulated by isotropic remeshing at 1 %: {len(Vr)} vertices; error in % of the diagonal")
     print(f"{'copy':16s} {'rotation from':26s} {'mean %':>7s} {'p95 %':>7s} {'score':>7s} {'seconds':>8s}")
+    if landmarks:
+        # the copy's landmark vertices: those whose true partners are nearest A's farthest-point samples
+        pick = farthest_points(a.vertices, landmarks)
+        lm_b = np.array([int(np.argmin(np.linalg.norm(truth - a.vertices[i], axis=1))) for i in pick])
     for label, V in (("re-triangulated", Vr), ("+ deformed", deform(Vr, lo, hi))):
         b, _ = registry.get("spherical_parameterize").run(Mesh(V, Fr))
         SB = b.vertex_attrs["sphere"]
@@ -135,6 +156,23 @@ def deformed_table(spot_path: str, cache: str, rotations: int) -> None:
             seconds = time.perf_counter() - t
             mean, p95 = error(SB @ al.rotation.T)
             print(f"{label:16s} {'align, ' + signal:26s} {mean:7.2f} {p95:7.2f} {al.score:7.3f} {seconds:8.2f}")
+            if landmarks and signal == "position":
+                relax = None
+                if rest == "surface":
+                    from filters.sphere_relax import sphere_relax
+
+                    def relax(X, fixed, V=V):
+                        return sphere_relax(V, Fr, X, fixed=fixed)[0]
+
+                t = time.perf_counter()
+                S, rep = match_landmarks(SB @ al.rotation.T, Fr, lm_b, truth_sphere[lm_b], relax)
+                seconds = time.perf_counter() - t
+                mean, p95 = error(S)
+                what = f"+ {landmarks} landmarks ({rest})"
+                print(
+                    f"{label:16s} {what:26s} {mean:7.2f} {p95:7.2f} {'':>7s} {seconds:8.2f}"
+                    f"   residual {rep['residual']:.1e}, {rep['flipped']} flips, {rep['rounds']} rounds"
+                )
         best, _ = Rotation.align_vectors(truth_sphere, SB)
         mean, p95 = error(SB @ best.as_matrix().T)
         print(f"{label:16s} {'best rotation (truth)':26s} {mean:7.2f} {p95:7.2f} {'':>7s} {'':>8s}", flush=True)
@@ -147,14 +185,26 @@ def main() -> None:
     ap.add_argument("--seeds", type=int, default=3)
     ap.add_argument("--rotations", type=int, default=4096)
     ap.add_argument("--quick", action="store_true", help="spot only, one seed")
-    ap.add_argument("--deformed", action="store_true", help="also the re-triangulated, deformed spot")
+    ap.add_argument(
+        "--deformed", nargs="*", metavar="MESH", help="also the re-triangulated, deformed copies of these meshes (default spot)"
+    )
+    ap.add_argument("--landmarks", type=int, default=0, metavar="K", help="also with K farthest-point landmarks")
+    ap.add_argument(
+        "--landmark-rest",
+        choices=("map", "surface"),
+        default="map",
+        help="what the pinned relaxation keeps: the copy's map (default) or its surface (sphere_relax)",
+    )
+    ap.add_argument("--no-rotations", action="store_true", help="skip the rotation-recovery table")
     args = ap.parse_args()
     os.makedirs(args.cache, exist_ok=True)
     spot = os.path.join(REPO, "examples", "spot.obj")
     paths = [spot] if args.quick else (args.meshes or sorted(os.path.join(SHARED, f) for f in os.listdir(SHARED)))
-    rotation_table(paths, args.cache, 1 if args.quick else args.seeds, args.rotations)
-    if args.deformed:
-        deformed_table(spot, args.cache, args.rotations)
+    if not args.no_rotations:
+        rotation_table(paths, args.cache, 1 if args.quick else args.seeds, args.rotations)
+    if args.deformed is not None:
+        for path in args.deformed or [spot]:
+            deformed_table(path, args.cache, args.rotations, args.landmarks, args.landmark_rest)
 
 
 if __name__ == "__main__":

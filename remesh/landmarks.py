@@ -3,15 +3,17 @@
 After two spheres are aligned by a rotation (:mod:`remesh.align`), a few vertex pairs known to
 correspond (landmarks: vertex ``a_i`` of A, vertex ``b_i`` of B) pin the correspondence down:
 B's sphere point of ``b_i`` must become A's sphere point of ``a_i``, exactly, and the map must
-stay a bijection (every face positively oriented) throughout. :func:`match_landmarks` does it by
-a homotopy. Each round moves every landmark along the great circle to its target, as far as
-keeps every face's orientation determinant ``((b−a)×(c−a))·(a+b+c)`` positive and above a share
-of its value before, dragging its neighbourhood with it: the vertices within a radius turn about
-the same axis by an angle that falls smoothly from the landmark's to zero at the radius (the
-radius stays short of every other landmark, which keeps them in place). Then the map is relaxed
-with the landmarks pinned (a caller-given flip-free relaxation, e.g. ``sphere_relax`` with its
-``fixed`` mask), which evens out the distortion the drag left, and the next round continues. A
-landmark that gets no closer in a round makes the call fail with a message naming its pair.
+stay a bijection (every face's orientation determinant ``((b−a)×(c−a))·(a+b+c)`` positive)
+throughout. :func:`match_landmarks` first moves the whole map by a smooth field through the
+landmarks' displacements (:func:`smooth_field`; a rotation of them all is reproduced exactly),
+as far along it as keeps every face above a share of its determinant. What is left is a
+homotopy: each round moves every landmark along the great circle to its target, as far as
+stays flip-free, dragging its neighbourhood with it (the vertices within a radius turn about
+the same axis by an angle that falls smoothly to zero at the radius, which stays short of
+every other landmark), then relaxes the map with the landmarks pinned (by default
+:func:`map_relaxation`: ``sphere_relax``'s energy against the map itself, so it changes only
+what the landmarks demand). A landmark that gets no closer in a round makes the call fail with
+a message naming its pair.
 
 :func:`read_pairs` and :func:`check_pairs` read and check the pairs (``a, b`` per line, an
 optional header line) with one-line errors naming the line or the count.
@@ -28,9 +30,19 @@ import numpy as np
 from numpy.typing import NDArray
 
 from toolkit.errors import FilterRuntimeError, ParamError
+from toolkit.newton import ProjectedNewton, RelaxWorkspace, face_frames
 from toolkit.triangles import sphere_dets, unit
 
-__all__ = ["read_pairs", "parse_pairs", "check_pairs", "pair_names", "match_landmarks", "MAX_PAIRS"]
+__all__ = [
+    "read_pairs",
+    "parse_pairs",
+    "check_pairs",
+    "pair_names",
+    "smooth_field",
+    "map_relaxation",
+    "match_landmarks",
+    "MAX_PAIRS",
+]
 
 # the most pairs a landmark file may hold, and its largest size in bytes (a landmark is a hand- or
 # sample-picked point: thousands of them are a different problem, and a huge file a mistake)
@@ -187,14 +199,89 @@ def _drag(S, F, dets, i, vertices, targets, arc_left):
     return None
 
 
+def smooth_field(points: NDArray[np.float64], moves: NDArray[np.float64], at: NDArray[np.float64]) -> NDArray[np.float64]:
+    """A smooth field (n, 3) at ``at`` (n, 3) through the displacements ``moves`` (k, 3) at ``points`` (k, 3).
+
+    The radial-basis interpolant ``Σ c_i |x − p_i|`` plus an affine part (the biharmonic spline of
+    space, restricted to the sphere; a least-squares solve of the augmented system, so fewer
+    than four points, or four on one circle, still interpolate): the correction a few landmarks
+    ask for spreads over the whole sphere instead of piling up around the pins, and more
+    landmarks refine it without the overshoot of smoother kernels.
+    """
+    k = len(points)
+    A = np.zeros((k + 4, k + 4))
+    A[:k, :k] = np.linalg.norm(points[:, None] - points[None], axis=2)
+    A[:k, k] = A[k, :k] = 1.0
+    A[:k, k + 1 :] = points
+    A[k + 1 :, :k] = points.T
+    rhs = np.zeros((k + 4, 3))
+    rhs[:k] = moves
+    coef = np.linalg.lstsq(A, rhs, rcond=None)[0]
+    out = np.empty((len(at), 3))
+    for lo in range(0, len(at), 4096):  # the (n, k) distances a block at a time
+        x = at[lo : lo + 4096]
+        out[lo : lo + 4096] = np.linalg.norm(x[:, None] - points[None], axis=2) @ coef[:k] + coef[k] + x @ coef[k + 1 :]
+    return out
+
+
+def _smooth_step(S, F, dets, L, Q):
+    """The map moved by a fraction of :func:`smooth_field` (landmarks along their great circles),
+    the largest of 1, 1/2, 1/4... that keeps every face above ``KEEP`` of its determinant; None below ``T_MIN``."""
+    field = smooth_field(S[L], Q - S[L], S)
+    t = 1.0
+    while t >= T_MIN:
+        X = unit(S + t * field)
+        if t == 1.0:
+            X[L] = Q
+        new = sphere_dets(X, F)
+        if (new >= KEEP * dets).all() and (new > 0).all():
+            return X, new
+        t *= 0.5
+    return None
+
+
+def map_relaxation(
+    sphere: Any,
+    faces: Any,
+    *,
+    area_weight: float = 1.5,
+    iterations: int = 50,
+    tol: float = 3e-3,
+    max_step: float = 0.5,
+) -> Callable[[NDArray[np.float64], NDArray[np.bool_]], NDArray[np.float64]]:
+    """``relax(S, fixed)``: flip-free projected Newton on the distortion of ``S`` against the map ``sphere``.
+
+    The energy is ``sphere_relax``'s conformal one (MIPS ``|M|²/J`` with uniform weights plus
+    ``area_weight`` · ``J + 1/J`` by area share, infinite where a face flips), with the rest
+    triangles taken from ``sphere`` itself (its tangent-plane triangles, the energy's own notion
+    of a sphere triangle): unpinned, its minimiser is ``sphere``, so pinned landmarks deform
+    the map only as much as they must, and the parameterization's other choices are kept.
+    """
+    S0 = unit(np.array(sphere, np.float64))
+    F = np.asarray(faces, np.int64)
+    _, P0 = face_frames(S0, F)
+    area = P0[:, 0, 0] * P0[:, 1, 1] - P0[:, 0, 1] * P0[:, 1, 0]
+    if not (area > 0).all():
+        raise FilterRuntimeError(f"landmarks: {int((area <= 0).sum())} faces of the start map are flipped")
+    Ws = np.full(len(F), 1.0 / len(F))
+    Wa = float(area_weight) * area / area.sum()
+    newton = ProjectedNewton(F, len(S0), np.linalg.inv(P0), 1.0, max_step, RelaxWorkspace(F, len(S0)))
+
+    def relax(S: NDArray[np.float64], fixed: NDArray[np.bool_]) -> NDArray[np.float64]:
+        return newton.minimise(S, Ws, Wa, int(iterations), tol, None, fixed)[0]
+
+    return relax
+
+
 def match_landmarks(
     sphere: Any,
     faces: Any,
     vertices: Any,
     targets: Any,
-    relax: Callable[[NDArray[np.float64], NDArray[np.bool_]], NDArray[np.float64]],
+    relax: Callable[[NDArray[np.float64], NDArray[np.bool_]], NDArray[np.float64]] | None = None,
     *,
     rounds: int = 100,
+    smooth: bool = True,
     names: list[str] | None = None,
 ) -> tuple[NDArray[np.float64], dict[str, Any]]:
     """B's sphere map deformed, flip-free at every step, until ``vertices[i]`` sits on ``targets[i]``.
@@ -209,11 +296,17 @@ def match_landmarks(
         The landmark vertices of B, distinct.
     targets : (k, 3) float64
         Their unit target points (A's sphere points of the partner vertices), distinct.
-    relax : callable
+    relax : callable, optional
         ``relax(sphere, fixed) -> sphere``: a flip-free relaxation that keeps the vertices of the
-        (n_vertices,) bool mask ``fixed`` where they are (``sphere_relax(..., fixed=fixed)``).
+        (n_vertices,) bool mask ``fixed`` where they are. Default: :func:`map_relaxation` of
+        the map after the smooth step (its least change); ``sphere_relax(V, F, S, fixed=fixed)``
+        relaxes against the surface instead.
     rounds : int, optional
         Most drag-and-relax rounds. Default 100.
+    smooth : bool, optional
+        First move the whole map by the smoothest field through the landmarks' displacements
+        (:func:`smooth_field`), as far along it as stays flip-free; the drag-and-relax rounds
+        then finish what is left (none when the whole way was flip-free). Default True.
     names : list of str, optional
         How the error messages name pair ``i`` (default ``"pair i+1"``).
 
@@ -242,6 +335,11 @@ def match_landmarks(
     if not (dets > 0).all():
         raise FilterRuntimeError(f"landmarks: {int((dets <= 0).sum())} faces of the start map are flipped")
     start = _angle(S[L], Q)
+    if smooth and len(L) and not (S[L] == Q).all():
+        moved = _smooth_step(S, F, dets, L, Q)
+        if moved is not None:
+            S, dets = moved
+    relax = relax or map_relaxation(S, F)
     done = 0
     for done in range(1, int(rounds) + 1):
         left = _angle(S[L], Q)

@@ -5,7 +5,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from filters.sphere_relax import sphere_relax
-from remesh.landmarks import check_pairs, match_landmarks, pair_names, parse_pairs, read_pairs
+from remesh.landmarks import check_pairs, map_relaxation, match_landmarks, pair_names, parse_pairs, read_pairs, smooth_field
 from toolkit.errors import FilterRuntimeError, ParamError
 from toolkit.shapes import ellipsoid, icosphere
 from toolkit.triangles import flipped_faces, unit
@@ -62,23 +62,47 @@ def test_no_pins_is_the_unpinned_relaxation():
 
 
 @pytest.mark.parametrize("level", [2, 3])
-def test_landmarks_consistent_with_a_rotation_recover_the_rotated_map(level):
+@pytest.mark.parametrize("smooth", [True, False])
+def test_landmarks_consistent_with_a_rotation_recover_the_rotated_map(level, smooth):
+    """The smooth field reproduces a rotation at once; the drag-and-relax rounds reach it too."""
     S, F = sphere_map(level)
     R = rotation(25.0, [1.0, 2.0, -0.5])
-    out, rep = match_landmarks(S, F, LANDMARKS, S[LANDMARKS] @ R.T, relax_on(S, F))
+    out, rep = match_landmarks(S, F, LANDMARKS, S[LANDMARKS] @ R.T, relax_on(S, F), smooth=smooth)
     assert np.linalg.norm(out[LANDMARKS] - S[LANDMARKS] @ R.T, axis=1).max() <= 1e-9
     assert rep["residual"] <= 1e-9 and rep["flipped"] == 0 and not flipped_faces(out, F).any()
-    assert rep["rounds"] >= 2 and rep["arc_degrees"] > 20.0
-    assert angles_deg(out, S @ R.T).max() < 0.01
+    assert rep["arc_degrees"] > 20.0 and (rep["rounds"] == 0 if smooth else rep["rounds"] >= 2)
+    assert angles_deg(out, S @ R.T).max() < (1e-9 if smooth else 0.01)
 
 
-def test_landmarks_moved_independently_land_exactly_without_flips():
+def test_the_smooth_field_interpolates_and_reproduces_affine_fields():
+    rng = np.random.default_rng(1)
+    P, X = unit(rng.normal(size=(7, 3))), unit(rng.normal(size=(500, 3)))
+    moves = rng.normal(size=(7, 3))
+    assert np.allclose(smooth_field(P, moves, P), moves, atol=1e-10)
+    A, b = rng.normal(size=(3, 3)), rng.normal(size=3)
+    assert np.allclose(smooth_field(P, P @ A.T + b, X), X @ A.T + b, atol=1e-9)
+    # two points: still through both
+    assert np.allclose(smooth_field(P[:2], moves[:2], P[:2]), moves[:2], atol=1e-10)
+
+
+def test_the_default_relaxation_keeps_the_map_it_starts_from():
+    """Against the map itself, an unpinned relaxation has nothing to do: the start is its minimiser."""
+    e = ellipsoid((1.6, 1.0, 0.7), level=2)
+    S0 = unit(e.vertices)
+    relax = map_relaxation(S0, e.faces)
+    assert np.abs(relax(S0, np.zeros(len(S0), bool)) - S0).max() < 1e-12
+
+
+@pytest.mark.parametrize("smooth, surface", [(True, False), (False, False), (False, True)])
+def test_landmarks_moved_independently_land_exactly_without_flips(smooth, surface):
     e = ellipsoid((1.6, 1.0, 0.7), level=3)
     S0, _ = sphere_relax(e.vertices, e.faces, unit(e.vertices))
     rng = np.random.default_rng(3)
     axes = unit(np.cross(S0[LANDMARKS], rng.normal(size=(len(LANDMARKS), 3))))
     targets = Rotation.from_rotvec(np.radians(20.0) * axes).apply(S0[LANDMARKS])
-    out, rep = match_landmarks(S0, e.faces, LANDMARKS, targets, relax_on(e.vertices, e.faces))
+    relax = relax_on(e.vertices, e.faces) if surface else None
+    out, rep = match_landmarks(S0, e.faces, LANDMARKS, targets, relax, smooth=smooth)
+    assert smooth or rep["rounds"] >= 1
     assert np.linalg.norm(out[LANDMARKS] - targets, axis=1).max() <= 1e-9
     assert not flipped_faces(out, e.faces).any()
     assert np.allclose(np.linalg.norm(out, axis=1), 1.0)
