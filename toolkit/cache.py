@@ -68,19 +68,32 @@ def cacheable(spec: Any) -> bool:
 
 def cache_key(spec: Any, resolved: dict[str, Any], inputs: list[Mesh]) -> str:
     """The key of a node's result: its filter, versions, resolved params and every input's arrays
-    *and* metadata (filters read metadata too: a symmetry plane, a seam loop)."""
-    payload = json.dumps(
-        {
-            "filter": spec.id,
-            "version": spec.version,
-            "symsphere": __version__,
-            "params": resolved,
-            "inputs": [[m.fingerprint, m.meta] for m in inputs],
-        },
-        sort_keys=True,
-        default=json_value,
-    )
+    *and* metadata (filters read metadata too: a symmetry plane, a seam loop), and the contents
+    of the files its existing-file parameters name (a landmark list edited in place is a new input)."""
+    fields = {
+        "filter": spec.id,
+        "version": spec.version,
+        "symsphere": __version__,
+        "params": resolved,
+        "inputs": [[m.fingerprint, m.meta] for m in inputs],
+    }
+    read = [q.name for q in spec.params if getattr(q, "must_exist", False) and resolved.get(q.name)]
+    if read:
+        fields["files"] = {name: _file_digest(resolved[name]) for name in read}
+    payload = json.dumps(fields, sort_keys=True, default=json_value)
     return hashlib.sha256(payload.encode()).hexdigest()
+
+
+def _file_digest(path: str) -> str:
+    """sha256 of a file's bytes ("" if it cannot be read: the filter then reports why)."""
+    digest = hashlib.sha256()
+    try:
+        with open(path, "rb") as fh:
+            for block in iter(lambda: fh.read(1 << 20), b""):
+                digest.update(block)
+    except OSError:
+        return ""
+    return digest.hexdigest()
 
 
 class _Unstorable(Exception):

@@ -246,3 +246,28 @@ def test_cli_run_hits_cache_on_second_run(tmp_path, capsys):
         k: v for k, v in second.items() if k not in ("cached", "seconds")
     }
     assert len(list((tmp_path / "cache").rglob("entry.json"))) == 1
+
+
+def test_a_file_a_parameter_reads_is_part_of_the_key(tmp_path):
+    """Editing a landmark list in place is a new input: the node's key changes with the file's bytes."""
+    from toolkit import registry
+    from toolkit.cache import cache_key
+
+    spec = registry.get("sphere_align")
+    mesh = shapes.icosphere(1)
+    pairs = tmp_path / "pairs.csv"
+    pairs.write_text("0,0\n")
+    params = {"signal": "position", "rotations": 64, "sample_level": 1, "landmarks": str(pairs)}
+    first = cache_key(spec, params, [mesh, mesh])
+    assert cache_key(spec, params, [mesh, mesh]) == first
+    pairs.write_text("0,1\n")
+    assert cache_key(spec, params, [mesh, mesh]) != first
+    # without a file the key is what it was before files counted
+    plain = dict(params, landmarks="")
+    expect = {"filter": spec.id, "version": spec.version, "params": plain, "inputs": [[mesh.fingerprint, mesh.meta]] * 2}
+    from toolkit import __version__
+    from toolkit.io.jsonfile import json_value
+
+    expect["symsphere"] = __version__
+    text = json.dumps(expect, sort_keys=True, default=json_value)
+    assert cache_key(spec, plain, [mesh, mesh]) == hashlib.sha256(text.encode()).hexdigest()
