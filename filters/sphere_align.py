@@ -8,15 +8,28 @@ keeps every face's orientation); the point ``s`` of A's sphere then corresponds 
 point ``s`` of B's, so uniform icosahedral remeshes of both at one level match vertex for
 vertex. The report holds the rotation, its angle and the RMS signal difference (``score``,
 in units of the shapes' RMS radius).
+
+With ``landmarks`` (a CSV file of vertex pairs: A's vertex, B's vertex, one pair a line, an
+optional header line), B's rotated map is then deformed until each landmark vertex of B sits
+exactly on A's sphere point of its partner (:func:`remesh.landmarks.match_landmarks`): the map
+first moves by a smooth field through the landmarks' displacements, as far as stays flip-free;
+whatever is left, each landmark is dragged along its great circle as far as keeps every face
+positively oriented and the map relaxed with the landmarks pinned (``sphere_relax``'s energy,
+measured against B's map itself, so it changes only what the landmarks demand), until all are
+there. Every step is flip-free. A landmark that cannot get closer without flipping a face is
+an error naming its pair and line.
 """
 
 from __future__ import annotations
+
+import os
 
 import numpy as np
 from scipy.spatial.transform import Rotation
 
 from remesh.align import SIGNALS, align_spheres
-from toolkit.params import Choice, Int
+from remesh.landmarks import check_pairs, match_landmarks, pair_names, read_pairs
+from toolkit.params import Choice, Int, Path
 from toolkit.registry import FilterSpec, Port
 from toolkit.validate import check_parameterization
 
@@ -46,10 +59,29 @@ FILTER = FilterSpec(
             max=5,
             doc="Icosphere level of the points where the signals are compared (10·4^level + 2 points).",
         ),
+        Path(
+            "landmarks",
+            default="",
+            allow_empty=True,
+            must_exist=True,
+            extensions=(".csv", ".txt"),
+            doc='CSV of vertex pairs "A vertex, B vertex" (one a line, optional header): after the rotation, '
+            "B's map is deformed flip-free until each B vertex sits on its partner's point of A's sphere; \"\" = none.",
+        ),
     ),
     requires=("sphere",),
     produces=("sphere",),
-    report=("rotation", "angle_degrees", "score", "coarse_score", "candidates"),
+    report=(
+        "rotation",
+        "angle_degrees",
+        "score",
+        "coarse_score",
+        "candidates",
+        "landmarks",
+        "landmark_rounds",
+        "landmark_residual",
+        "landmark_arc_degrees",
+    ),
     references=(
         "E. Praun, H. Hoppe: Spherical parametrization and remeshing. SIGGRAPH 2003. doi:10.1145/882262.882276",
         "M. Alexa: Super-Fibonacci spirals: fast, low-discrepancy sampling of SO(3). CVPR 2022.",
@@ -66,12 +98,23 @@ FILTER = FilterSpec(
 def _apply(a, b, p, progress):
     sa = check_parameterization(a, "sphere_align: input 'a'")
     sb = check_parameterization(b, "sphere_align: input 'b'")
+    pairs = None
+    if p.landmarks:
+        where = f"sphere_align: landmarks {os.path.basename(p.landmarks)}"
+        pairs, lines = read_pairs(p.landmarks, where)
+        pairs = check_pairs(pairs, a.n_vertices, b.n_vertices, where, lines)
     r = align_spheres(
         a.vertices, a.faces, sa, b.vertices, b.faces, sb, signal=p.signal, rotations=p.rotations, sample_level=p.sample_level
     )
     progress(1.0, "aligned")
     rotated = sb @ r.rotation.T
     rotated /= np.linalg.norm(rotated, axis=1, keepdims=True)
+    matched = {"landmarks": 0, "rounds": 0, "residual": 0.0, "arc_degrees": 0.0}
+    if pairs is not None:
+        names = pair_names(pairs, lines)
+        rotated, matched = match_landmarks(rotated, b.faces, pairs[:, 1], sa[pairs[:, 0]], names=names)
+        matched["landmarks"] = len(pairs)
+        progress(1.0, "landmarks matched")
     out = b.with_attrs(vertex={"sphere": rotated})
     report = {
         "rotation": r.rotation.tolist(),
@@ -79,5 +122,9 @@ def _apply(a, b, p, progress):
         "score": r.score,
         "coarse_score": r.coarse_score,
         "candidates": r.candidates,
+        "landmarks": matched["landmarks"],
+        "landmark_rounds": matched["rounds"],
+        "landmark_residual": matched["residual"],
+        "landmark_arc_degrees": matched["arc_degrees"],
     }
     return out, report

@@ -6,6 +6,7 @@ by id through :mod:`toolkit.registry`), with the same checks and one-line errors
 
 from __future__ import annotations
 
+import os
 from typing import Any
 
 from symsphere._pipeline import SphereMap, _with_sphere
@@ -26,6 +27,7 @@ def align(
     signal: str | None = None,
     rotations: int | None = None,
     sample_level: int | None = None,
+    landmarks: str | os.PathLike | None = None,
 ) -> SphereMap:
     """B's parameterization rotated so that the point ``s`` of A's sphere corresponds to ``s`` of B's.
 
@@ -38,19 +40,27 @@ def align(
         The shapes' parameterizations (as ``symsphere param`` writes them).
     signal, rotations, sample_level
         The ``sphere_align`` filter's parameters (its defaults when None).
+    landmarks : path, optional
+        A CSV file of vertex pairs (A's vertex, B's vertex, one pair a line, an optional
+        header line): B's rotated map is then deformed, flip-free, until each landmark vertex
+        of B sits exactly on A's sphere point of its partner.
 
     Returns
     -------
     SphereMap
         B's map with the rotated sphere, in B's vertex order; ``report`` holds ``rotation``
-        (3 × 3), ``angle_degrees`` and ``score`` (RMS signal difference, in shape radii).
+        (3 × 3), ``angle_degrees`` and ``score`` (RMS signal difference, in shape radii); with
+        landmarks also ``landmarks`` (their count), ``landmark_rounds`` and ``landmark_residual``.
 
     Examples
     --------
     >>> s = symsphere.align("examples/spot.obj", "bunny.obj")   # doctest: +SKIP
     >>> s.report["score"], s.sphere.shape                        # doctest: +SKIP
     """
-    params = {k: v for k, v in {"signal": signal, "rotations": rotations, "sample_level": sample_level}.items() if v is not None}
+    given = {"signal": signal, "rotations": rotations, "sample_level": sample_level}
+    if landmarks is not None:
+        given["landmarks"] = os.path.abspath(os.fspath(landmarks))
+    params = {k: v for k, v in given.items() if v is not None}
     spec = registry.get(FILTER)
     spec.check_params(dict(params), "align")
     ma, _, _ = _with_sphere(a, sphere_a)

@@ -11,6 +11,7 @@ from toolkit import registry
 from toolkit.app.cli import main
 from toolkit.app.inputs import sphere_mesh
 from toolkit.io import read_mesh, write_mesh
+from toolkit.triangles import flipped_faces
 from toolkit.validate import attach_sphere, problems, topology
 
 REPO = Path(__file__).resolve().parents[2]
@@ -224,3 +225,107 @@ def test_graph_of_align_remesh_and_blend(tmp_path):
     assert np.array_equal(a.faces, half.faces)
     diag = np.linalg.norm(a.vertices.max(axis=0) - a.vertices.min(axis=0))
     assert np.abs(half.vertices - a.vertices).max() < 1e-4 * diag
+
+
+def farthest_points(V, k):
+    picked = [0]
+    d = np.linalg.norm(V - V[0], axis=1)
+    for _ in range(k - 1):
+        picked.append(int(np.argmax(d)))
+        d = np.minimum(d, np.linalg.norm(V - V[picked[-1]], axis=1))
+    return np.array(picked)
+
+
+@pytest.fixture(scope="module")
+def six(spot):
+    """Six farthest-point vertices of spot, paired with themselves, as a CSV file with a header."""
+    folder, mesh, _ = spot
+    L = farthest_points(mesh.vertices, 6)
+    path = folder / "six.csv"
+    path.write_text("a_vertex,b_vertex\n" + "".join(f"{i},{i}\n" for i in L))
+    return path, L
+
+
+def test_no_landmarks_give_exactly_the_rotated_map(spot):
+    _, mesh, rotated = spot
+    out, report = registry.get("sphere_align").run(mesh, rotated, rotations=512)
+    R = np.asarray(report["rotation"])
+    expect = rotated.vertex_attrs["sphere"] @ R.T
+    expect /= np.linalg.norm(expect, axis=1, keepdims=True)
+    assert np.abs(out.vertex_attrs["sphere"] - expect).max() < 1e-14  # the rotation alone, nothing moved after it
+    assert report["landmarks"] == 0 and report["landmark_rounds"] == 0
+    empty, _ = registry.get("sphere_align").run(mesh, rotated, rotations=512, landmarks="")
+    assert np.array_equal(empty.vertex_attrs["sphere"], out.vertex_attrs["sphere"])
+
+
+def test_landmarks_on_a_rotated_copy_recover_the_map(spot, six):
+    """B = A with its sphere rotated, landmarks i <-> i: A's map at the landmarks, and everywhere else."""
+    _, mesh, rotated = spot
+    path, L = six
+    out, report = registry.get("sphere_align").run(mesh, rotated, rotations=512, landmarks=str(path))
+    S, SA = out.vertex_attrs["sphere"], mesh.vertex_attrs["sphere"]
+    assert np.linalg.norm(S[L] - SA[L], axis=1).max() <= 1e-9
+    assert report["landmarks"] == 6 and report["landmark_residual"] <= 1e-9
+    assert angles(S, SA).max() < 0.01
+    attach_sphere(out, out)  # flip-free, unit, covers the sphere once
+
+
+def test_landmarks_undo_part_of_a_smooth_warp(spot, six):
+    """B's sphere twisted about an axis, then rotated: the landmarks land on A's points, nothing
+    flips, and the map as a whole comes closer to A's than the best rotation alone brings it."""
+    _, mesh, _ = spot
+    path, L = six
+    SA = mesh.vertex_attrs["sphere"]
+    twisted = Rotation.from_rotvec(np.outer(0.3 * SA[:, 2], [0.0, 0.0, 1.0])).apply(np.array(SA))
+    R0 = Rotation.random(random_state=4).as_matrix()
+    b = mesh.with_attrs(vertex={"sphere": twisted @ R0.T})
+    plain, _ = registry.get("sphere_align").run(mesh, b, rotations=512)
+    out, report = registry.get("sphere_align").run(mesh, b, rotations=512, landmarks=str(path))
+    S = out.vertex_attrs["sphere"]
+    assert np.linalg.norm(S[L] - SA[L], axis=1).max() <= 1e-9
+    assert not flipped_faces(S, mesh.faces).any()
+    assert np.median(angles(S, SA)) < 0.9 * np.median(angles(plain.vertex_attrs["sphere"], SA))
+    assert report["landmark_arc_degrees"] > 1.0
+
+
+def test_cli_and_python_align_with_landmarks(spot, six, tmp_path):
+    folder, mesh, _ = spot
+    path, L = six
+    out = tmp_path / "aligned.ply"
+    args = ["align", SPOT, SPOT, "--sphere-a", str(folder / "sa.ply"), "--sphere-b", str(folder / "sb.ply")]
+    assert main(args + ["-o", str(out), "--rotations", "512", "--landmarks", str(path)]) == 0
+    S = attach_sphere(mesh, read_mesh(str(out))).vertex_attrs["sphere"]
+    assert np.linalg.norm(S[L] - mesh.vertex_attrs["sphere"][L], axis=1).max() <= 1e-9
+    m = symsphere.align(
+        SPOT, SPOT, sphere_a=str(folder / "sa.ply"), sphere_b=str(folder / "sb.ply"), rotations=512, landmarks=path
+    )
+    assert np.linalg.norm(m.sphere[L] - mesh.vertex_attrs["sphere"][L], axis=1).max() <= 1e-9
+    assert m.report["landmarks"] == 6
+
+
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        (
+            "a,b\n0,0\n5000,3\n",
+            "1 of 2 landmark pairs have a vertex index out of range (A has 2930 vertices, B 2930); first: line 3",
+        ),
+        ("0,0\n1.5,2\n", "line 2: '1.5,2' is not two vertex indices"),
+        ("0,1\n3,1\n", "B vertex 1 is in 2 pairs (two landmarks on one vertex): line 1 and line 2"),
+        ("0,1\n0,2\n", "A vertex 0 is in 2 pairs (two landmarks on one vertex)"),
+        ("0,1\n0,1\n", "(the same pair twice)"),
+    ],
+)
+def test_cli_align_refuses_bad_landmarks_and_writes_nothing(spot, tmp_path, capsys, text, message):
+    folder, _, _ = spot
+    pairs = tmp_path / "pairs.csv"
+    pairs.write_text(text)
+    out = tmp_path / "never.ply"
+    args = ["align", SPOT, SPOT, "--sphere-a", str(folder / "sa.ply"), "--sphere-b", str(folder / "sb.ply")]
+    assert main(args + ["-o", str(out), "--rotations", "64", "--landmarks", str(pairs)]) == 1
+    err = capsys.readouterr().err
+    assert message in err and len(err.strip().splitlines()) == 1
+    assert not out.exists() and pairs.read_text() == text
+    # the landmark file is an input: never written over
+    assert main(args + ["-o", str(pairs), "--rotations", "64", "--landmarks", str(pairs), "--force"]) == 1
+    assert pairs.read_text() == text

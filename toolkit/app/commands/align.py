@@ -3,7 +3,9 @@
 OUT is B's parameterization (as ``symsphere param`` writes it: B's vertices in B's order on the
 unit sphere, B's faces, B's positions as ``surface``) rotated so that the point ``s`` of A's
 sphere corresponds to the point ``s`` of B's (the ``sphere_align`` filter). A missing
-``--sphere-a`` / ``--sphere-b`` is computed here.
+``--sphere-a`` / ``--sphere-b`` is computed here. ``--landmarks pairs.csv`` (A's vertex, B's
+vertex, one pair a line, an optional header line) then deforms B's map, flip-free, until each
+landmark vertex of B sits exactly on A's sphere point of its partner.
 """
 
 from __future__ import annotations
@@ -24,7 +26,7 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("--sphere-a", metavar="SA.ply", help="A's parameterization written by symsphere param")
     p.add_argument("--sphere-b", metavar="SB.ply", help="B's parameterization written by symsphere param")
     p.add_argument("-o", "--output", required=True, metavar="OUT", help="B's rotated sphere mesh (.ply keeps attributes)")
-    add_filter_options(p, FILTER, ("signal", "rotations", "sample_level"))
+    add_filter_options(p, FILTER, ("signal", "rotations", "sample_level", "landmarks"))
     p.add_argument("--report", metavar="R.json", help="the rotation, its angle and score")
     p.add_argument("--force", action="store_true", help="replace existing outputs")
 
@@ -43,7 +45,7 @@ def run(args: argparse.Namespace) -> int:
     spec.check_params(dict(params), NAME)
     check_outputs(
         {"-o": args.output, "--report": args.report},
-        [args.mesh_a, args.mesh_b, args.sphere_a, args.sphere_b],
+        [args.mesh_a, args.mesh_b, args.sphere_a, args.sphere_b, params.get("landmarks") or None],
         force=args.force,
         extensions={"-o": writable_extensions()},
     )
@@ -63,9 +65,15 @@ def run(args: argparse.Namespace) -> int:
             },
             force=args.force,
         )
+    matched = (
+        f", {report['landmarks']} landmarks matched in {report['landmark_rounds']} rounds "
+        f"(residual {report['landmark_residual']:.2g})"
+        if report["landmarks"]
+        else ""
+    )
     print(
         f"{os.path.basename(args.mesh_b)} onto {os.path.basename(args.mesh_a)}: rotation of "
-        f"{report['angle_degrees']:.2f} deg, score {report['score']:.4g} (coarse {report['coarse_score']:.4g}), "
-        f"{report['seconds']:.2f} s -> {args.output}"
+        f"{report['angle_degrees']:.2f} deg, score {report['score']:.4g} (coarse {report['coarse_score']:.4g})"
+        f"{matched}, {report['seconds']:.2f} s -> {args.output}"
     )
     return 0
