@@ -22,7 +22,8 @@ Run: ``python benchmarks/correspondence.py [--cache /tmp/corr] [--seeds 3] [--qu
    vertices of the original, each paired with the copy's vertex whose true partner is closest
    to it, whose target is A's sphere point of that true partner; printed with the largest
    landmark residual, the flipped faces, the drag-and-relax rounds and the seconds of the
-   landmark step.
+   landmark step (``--no-smooth``: the rounds alone; ``--landmark-rest surface``: relaxing
+   against the copy's surface instead of its map).
 """
 
 from __future__ import annotations
@@ -106,7 +107,9 @@ def farthest_points(V: np.ndarray, k: int) -> np.ndarray:
     return np.array(picked)
 
 
-def deformed_table(spot_path: str, cache: str, rotations: int, landmarks: int = 0, rest: str = "map") -> None:
+def deformed_table(
+    spot_path: str, cache: str, rotations: int, landmarks: int = 0, rest: str = "map", smooth: bool = True
+) -> None:
     import pymeshlab
 
     from toolkit import registry
@@ -165,7 +168,7 @@ def deformed_table(spot_path: str, cache: str, rotations: int, landmarks: int = 
                         return sphere_relax(V, Fr, X, fixed=fixed)[0]
 
                 t = time.perf_counter()
-                S, rep = match_landmarks(SB @ al.rotation.T, Fr, lm_b, truth_sphere[lm_b], relax)
+                S, rep = match_landmarks(SB @ al.rotation.T, Fr, lm_b, truth_sphere[lm_b], relax, smooth=smooth)
                 seconds = time.perf_counter() - t
                 mean, p95 = error(S)
                 what = f"+ {landmarks} landmarks ({rest})"
@@ -195,6 +198,7 @@ def main() -> None:
         default="map",
         help="what the pinned relaxation keeps: the copy's map (default) or its surface (sphere_relax)",
     )
+    ap.add_argument("--no-smooth", action="store_true", help="landmarks by the drag-and-relax rounds alone (no smooth field)")
     ap.add_argument("--no-rotations", action="store_true", help="skip the rotation-recovery table")
     args = ap.parse_args()
     os.makedirs(args.cache, exist_ok=True)
@@ -204,7 +208,7 @@ def main() -> None:
         rotation_table(paths, args.cache, 1 if args.quick else args.seeds, args.rotations)
     if args.deformed is not None:
         for path in args.deformed or [spot]:
-            deformed_table(path, args.cache, args.rotations, args.landmarks, args.landmark_rest)
+            deformed_table(path, args.cache, args.rotations, args.landmarks, args.landmark_rest, not args.no_smooth)
 
 
 if __name__ == "__main__":
