@@ -112,7 +112,7 @@ def _apply(a, b, p, progress):
     matched = {"landmarks": 0, "rounds": 0, "residual": 0.0, "arc_degrees": 0.0}
     if pairs is not None:
         names = pair_names(pairs, lines)
-        rotated, matched = match_landmarks(rotated, b.faces, pairs[:, 1], sa[pairs[:, 0]], names=names)
+        rotated, matched = match_landmarks(rotated, b.faces, pairs[:, 1], sa[pairs[:, 0]], names=names, where=where)
         matched["landmarks"] = len(pairs)
         progress(1.0, "landmarks matched")
     out = b.with_attrs(vertex={"sphere": rotated})

@@ -283,6 +283,7 @@ def match_landmarks(
     rounds: int = 100,
     smooth: bool = True,
     names: list[str] | None = None,
+    where: str = "landmarks",
 ) -> tuple[NDArray[np.float64], dict[str, Any]]:
     """B's sphere map deformed, flip-free at every step, until ``vertices[i]`` sits on ``targets[i]``.
 
@@ -309,6 +310,8 @@ def match_landmarks(
         then finish what is left (none when the whole way was flip-free). Default True.
     names : list of str, optional
         How the error messages name pair ``i`` (default ``"pair i+1"``).
+    where : str, optional
+        What the error messages start with (the landmark file, say).
 
     Returns
     -------
@@ -320,20 +323,31 @@ def match_landmarks(
 
     Raises
     ------
+    ParamError
+        For landmark vertices out of range or repeated, or targets missing, repeated or not finite.
     FilterRuntimeError
         When a landmark cannot come closer without flipping a face (the message names its pair),
         or is not on its target after ``rounds`` rounds.
     """
     S = unit(np.array(sphere, np.float64))
     F = np.asarray(faces, np.int64)
-    L = np.asarray(vertices, np.int64)
-    Q = unit(np.array(targets, np.float64))
+    L = np.asarray(vertices, np.int64).reshape(-1)
+    Q = np.array(targets, np.float64).reshape(-1, 3) if np.size(targets) else np.zeros((0, 3))
+    if len(Q) != len(L) or not np.isfinite(Q).all() or not (np.linalg.norm(Q, axis=1) > 0).all():
+        raise ParamError(f"{where}: {len(L)} vertices need as many finite, non-zero targets, got {np.shape(targets)}")
+    if ((L < 0) | (L >= len(S))).any() or len(np.unique(L)) != len(L):
+        raise ParamError(f"{where}: the landmark vertices must be distinct vertices of the {len(S)}-vertex map")
+    Q = unit(Q)
+    if len(np.unique(Q, axis=0)) != len(Q):
+        raise ParamError(f"{where}: two landmarks have the same target point; no bijective map puts them there")
+    if not len(L):
+        return S, {"rounds": 0, "residual": 0.0, "arc_degrees": 0.0, "flipped": int((sphere_dets(S, F) <= 0).sum())}
     names = names or [f"pair {i + 1}" for i in range(len(L))]
     fixed = np.zeros(len(S), bool)
     fixed[L] = True
     dets = sphere_dets(S, F)
     if not (dets > 0).all():
-        raise FilterRuntimeError(f"landmarks: {int((dets <= 0).sum())} faces of the start map are flipped")
+        raise FilterRuntimeError(f"{where}: {int((dets <= 0).sum())} faces of the start map are flipped")
     start = _angle(S[L], Q)
     if smooth and len(L) and not (S[L] == Q).all():
         moved = _smooth_step(S, F, dets, L, Q)
@@ -357,7 +371,7 @@ def match_landmarks(
         if len(blocked) == len(todo):
             i = blocked[0]
             raise FilterRuntimeError(
-                f"landmarks: {names[i]} cannot come closer to its target without flipping a face "
+                f"{where}: {names[i]} cannot come closer to its target without flipping a face "
                 f"({np.degrees(left[i]):.3g} deg left after {done - 1} rounds)"
             )
         held = S[L]
@@ -365,12 +379,12 @@ def match_landmarks(
         S[L] = held  # exactly where the drag put them (the relaxation may renormalise them by an ulp)
         dets = sphere_dets(S, F)
         if not (dets > 0).all():  # the relaxation is flip-free by contract; never return a folded map
-            raise FilterRuntimeError(f"landmarks: the relaxation flipped {int((dets <= 0).sum())} faces")
+            raise FilterRuntimeError(f"{where}: the relaxation flipped {int((dets <= 0).sum())} faces")
     left = _angle(S[L], Q)
     if not (S[L] == Q).all():
         i = int(np.argmax(left))
         raise FilterRuntimeError(
-            f"landmarks: {names[i]} is still {np.degrees(left[i]):.3g} deg from its target after {rounds} rounds"
+            f"{where}: {names[i]} is still {np.degrees(left[i]):.3g} deg from its target after {rounds} rounds"
         )
     return S, {
         "rounds": done,

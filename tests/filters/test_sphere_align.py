@@ -329,3 +329,18 @@ def test_cli_align_refuses_bad_landmarks_and_writes_nothing(spot, tmp_path, caps
     # the landmark file is an input: never written over
     assert main(args + ["-o", str(pairs), "--rotations", "64", "--landmarks", str(pairs), "--force"]) == 1
     assert pairs.read_text() == text
+
+
+def test_cli_align_names_the_pair_that_cannot_reach_its_target(spot, tmp_path, capsys):
+    """Two neighbours of B asked to trade places: no flip-free map of this triangulation does it."""
+    folder, mesh, _ = spot
+    u, v = (int(i) for i in mesh.faces[0, :2])
+    pairs = tmp_path / "swap.csv"
+    pairs.write_text(f"{v},{u}\n{u},{v}\n")
+    out = tmp_path / "never.ply"
+    args = ["align", SPOT, SPOT, "--sphere-a", str(folder / "sa.ply"), "--sphere-b", str(folder / "sb.ply")]
+    assert main(args + ["-o", str(out), "--rotations", "256", "--landmarks", str(pairs)]) == 1
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "cannot come closer to its target without flipping a face" in err
+    assert f"(A vertex {v}, B vertex {u})" in err or f"(A vertex {u}, B vertex {v})" in err
+    assert not out.exists()

@@ -168,3 +168,17 @@ def test_pairs_out_of_range_or_on_one_vertex_are_errors_with_the_count(pairs, me
     P = np.array(pairs)
     with pytest.raises(ParamError, match=message):
         check_pairs(P, 6, 10, "pairs.csv", np.arange(1, len(P) + 1))
+
+
+def test_bad_landmark_arrays_are_refused():
+    S, F = sphere_map(1)
+    with pytest.raises(ParamError, match="distinct vertices"):
+        match_landmarks(S, F, [0, 0], S[[1, 2]])
+    with pytest.raises(ParamError, match="distinct vertices"):
+        match_landmarks(S, F, [0, len(S)], S[[1, 2]])
+    with pytest.raises(ParamError, match="same target"):
+        match_landmarks(S, F, [0, 1], S[[2, 2]])
+    with pytest.raises(ParamError, match="as many"):
+        match_landmarks(S, F, [0, 1], S[[2]])
+    out, rep = match_landmarks(S, F, [], [])
+    assert np.array_equal(out, S) and rep["rounds"] == 0
