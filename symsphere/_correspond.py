@@ -11,6 +11,7 @@ from typing import Any
 
 from symsphere._pipeline import SphereMap, _with_sphere
 from toolkit import registry
+from toolkit.errors import ParamError
 from toolkit.execute import run_filter
 
 __all__ = ["align"]
@@ -59,6 +60,8 @@ def align(
     """
     given = {"signal": signal, "rotations": rotations, "sample_level": sample_level}
     if landmarks is not None:
+        if not isinstance(landmarks, (str, os.PathLike)):
+            raise ParamError(f"align: `landmarks` must be the path of a CSV file of vertex pairs, got {type(landmarks).__name__}")
         given["landmarks"] = os.path.abspath(os.fspath(landmarks))
     params = {k: v for k, v in given.items() if v is not None}
     spec = registry.get(FILTER)

@@ -301,6 +301,8 @@ def test_cli_and_python_align_with_landmarks(spot, six, tmp_path):
     )
     assert np.linalg.norm(m.sphere[L] - mesh.vertex_attrs["sphere"][L], axis=1).max() <= 1e-9
     assert m.report["landmarks"] == 6
+    with pytest.raises(symsphere.SymsphereError, match="path of a CSV file"):
+        symsphere.align(SPOT, SPOT, sphere_a=str(folder / "sa.ply"), sphere_b=str(folder / "sb.ply"), landmarks=[(0, 0)])
 
 
 @pytest.mark.parametrize(
