@@ -1,9 +1,11 @@
 """Downstream accuracy: geometry images and icosahedral remeshes against Praun-Hoppe's at equal sample count.
 
 Run: ``python benchmarks/downstream.py [--meshes spot,bunny] [--sizes 65,129,257] [--levels 5,6,7]
-[--cache DIR] [--map ours|ph] [--orient sampling|normals|none] [--diagonal shorter|fixed] [--repeat 3]``
+[--cache DIR] [--map ours|ph] [--purpose sampling|distortion] [--orient sampling|normals|none]
+[--diagonal shorter|fixed] [--repeat 3]``
 
-For each mesh the default spherical parameterization (cached as ``<cache>/<mesh>.npy`` when
+For each mesh our spherical parameterization for ``--purpose`` (default ``sampling``, the map
+``gim`` and ``remesh`` make; cached as ``<cache>/<mesh>.npy`` when
 ``--cache`` is given, before its final rotation, which is applied after) is sampled into octahedral geometry
 images (``filters.geometry_image`` at a fixed size, the mesh rebuilt with ``--diagonal``) and
 uniform icosahedral remeshes; each output is measured against the input with one error tool for
@@ -95,8 +97,8 @@ def measured(V, F, R, G, ph: tuple[float, float], repeat: int) -> tuple[float, f
     return tuple(float(np.median([r[k] for r in runs])) for k in range(2))
 
 
-def our_map(name: str, V, F, cache: str | None, orient: str) -> tuple[np.ndarray, float]:
-    """The default map with the final rotation ``orient``, and its seconds (0 when cached).
+def our_map(name: str, V, F, cache: str | None, orient: str, purpose: str = "sampling") -> tuple[np.ndarray, float]:
+    """Our map for ``purpose`` with the final rotation ``orient``, and its seconds (0 when cached).
 
     The map as made (``orient='none'``) is cached as ``<cache>/<mesh>.npy``; the final
     rotation is then applied here by the function ``spherical_parameterize`` ends with, so the
@@ -107,7 +109,7 @@ def our_map(name: str, V, F, cache: str | None, orient: str) -> tuple[np.ndarray
         S, seconds = np.load(path), 0.0
     else:
         t = time.perf_counter()
-        S, _ = spherical_parameterize(V, F, orient="none", measure_stages=False)
+        S, _ = spherical_parameterize(V, F, orient="none", purpose=purpose, measure_stages=False)
         seconds = time.perf_counter() - t
         if path:
             os.makedirs(cache, exist_ok=True)
@@ -137,6 +139,7 @@ def main(argv=None) -> int:
     ap.add_argument("--levels", default="5,6,7")
     ap.add_argument("--cache", default=None, help="folder for our maps (<mesh>.npy), reused when present")
     ap.add_argument("--map", choices=("ours", "ph"), default="ours")
+    ap.add_argument("--purpose", choices=("sampling", "distortion"), default="sampling")
     ap.add_argument(
         "--orient",
         choices=("sampling", "normals", "none"),
@@ -164,7 +167,7 @@ def main(argv=None) -> int:
         if args.map == "ph":
             S, t_map = ph_map(name), 0.0
         else:
-            S, t_map = our_map(name, V, F, args.cache, args.orient)
+            S, t_map = our_map(name, V, F, args.cache, args.orient, args.purpose)
         d = distortion(V, F, S)
         est = sampling_estimate(V, F, S)
         S_ph = ph_map(name)
@@ -225,7 +228,8 @@ def main(argv=None) -> int:
             )
         rem_rows.append((name, cells))
 
-    print(f"\nmap: {args.map}{'' if args.map == 'ph' else ', orient ' + args.orient}, image diagonal: {args.diagonal}")
+    ours = "" if args.map == "ph" else f", purpose {args.purpose}, orient {args.orient}"
+    print(f"\nmap: {args.map}{ours}, image diagonal: {args.diagonal}")
     print("\nGeometry images, RMS % and Hausdorff % of the bbox diagonal (PH / ours):\n")
     print("| mesh | " + " | ".join(f"{n}² RMS | {n}² Hausdorff" for n in sizes) + " |")
     print("|---|" + "---|---|" * len(sizes))

@@ -44,6 +44,12 @@ lowers their sum: docs/concepts/balance.md).
 A map the stage cannot improve (the energy goes down by less than ``tol``) is returned
 unchanged, with a note.
 
+Signal metric (``signal = λ > 0``): the rest triangles are measured in ``I + λ S²`` instead of
+the surface's own metric (``S``: the face's shape operator, from its vertex normals;
+Sander et al. 2002's signal-specialized metric with the normals as the signal), so faces
+where the surface bends ask for more sphere, across the bend; the map then samples the
+surface better (its geometry images and remeshes are closer to it).
+
 Coarse to fine (:func:`multilevel_relax`, Praun–Hoppe's order): a progressive mesh of the
 surface (:mod:`toolkit.hierarchy`) is mapped at its coarsest level, then its collapses are
 undone level by level, each re-inserted vertex placed strictly inside the kernel of its
@@ -74,7 +80,7 @@ from toolkit.newton import (
 )
 from toolkit.params import Choice, Float, Int
 from toolkit.registry import FilterSpec
-from toolkit.triangles import sphere_dets, triangle_areas, unit
+from toolkit.triangles import sphere_dets, triangle_areas, unit, vertex_normals
 from toolkit.validate import as_faces, as_vertices
 
 __all__ = ["sphere_relax", "multilevel_relax", "relax_energy", "RelaxWorkspace", "PARAMS", "DEFAULTS", "FILTER"]
@@ -118,6 +124,15 @@ PARAMS = (
         doc="Reweighting rounds after the first minimisation: each divides every face's weights by its "
         "current distortion and minimises again, toward the paper's mean absolute measures.",
     ),
+    Float(
+        "signal",
+        default=0.0,
+        min=0.0,
+        max=1.0,
+        doc="Weight λ of the normals' variation in the rest metric I + λ S² (S: the shape operator of the "
+        "surface scaled to the sphere's area): 0 = the surface's own metric; larger = more sphere, "
+        "stretched across the bend, where the surface curves (the map samples the surface better).",
+    ),
 )
 DEFAULTS = {p.name: p.default for p in PARAMS}
 # added to the per-face errors that divide the weights in a reweighting round (no infinite weights)
@@ -125,6 +140,9 @@ REWEIGHT_EPS = 0.05
 # rest triangles below this fraction of the mean rest area are raised to it: the barrier of the
 # tiniest slivers otherwise cuts the first Newton steps to a few thousandths
 REST_FLOOR = 0.02
+# the signal metric's largest eigenvalue: a crease between two faces, whose vertex normals turn by
+# a right angle over one edge, must not take the whole sphere
+SIGNAL_CAP = 1e3
 # multilevel_relax: the coarsest level's size, Newton iterations per intermediate level, and the
 # growth of the face count between two intermediate relaxations
 MULTILEVEL_COARSE_FACES = 200
@@ -165,6 +183,7 @@ def relax_energy(
     energy: str = DEFAULTS["energy"],
     area_weight: float = DEFAULTS["area_weight"],
     rest_floor: float = REST_FLOOR,
+    signal: float = DEFAULTS["signal"],
 ) -> float:
     """The energy :func:`sphere_relax` minimises (inf if a face flips), the surface scaled to ``sphere``'s chord area.
 
@@ -174,7 +193,7 @@ def relax_energy(
     faces : (n_faces, 3) int64
     sphere : (n_vertices, 3) float64
         Unit vectors.
-    energy, area_weight, rest_floor
+    energy, area_weight, rest_floor, signal
         As in :func:`sphere_relax`.
 
     Returns
@@ -185,28 +204,58 @@ def relax_energy(
     V = as_vertices(vertices)
     F = as_faces(faces, len(V))
     S = np.asarray(sphere, np.float64)
-    Dinv, Ws, Wa, p = _weights(V, F, S, energy=energy, area_weight=area_weight, rest_floor=rest_floor)
+    Dinv, Ws, Wa, p = _weights(V, F, S, energy=energy, area_weight=area_weight, rest_floor=rest_floor, signal=signal)
     _, P = face_frames(S, F)
     return float(face_energy(P @ Dinv, Ws, Wa, p).sum())
 
 
-def _weights(V, F, S, *, energy: str, area_weight: float, rest_floor: float):
+def _weights(V, F, S, *, energy: str, area_weight: float, rest_floor: float, signal: float = 0.0):
     """``D⁻¹``, the per-face weights of the shape and area terms and the exponent ``p`` of ``energy``."""
     if energy not in ENERGIES:
         raise ParamError(f"sphere_relax: `energy` must be one of {ENERGIES}, got {energy!r}")
-    Dinv, A = _rest_setup(V, F, S, rest_floor)
+    Dinv, A = _rest_setup(V, F, S, rest_floor, signal)
     share = A / A.sum()
     if energy == "conformal":
         return Dinv, np.full(len(F), 1.0 / len(F)), float(area_weight) * share, 1.0
     return Dinv, share, float(area_weight) * share, 2.0
 
 
-def _rest_setup(V, F, S, rest_floor: float):
-    """Rest frames of the surface scaled to the start's total chord area."""
+def _rest_setup(V, F, S, rest_floor: float, signal: float = 0.0):
+    """Rest frames of the surface scaled to the start's total chord area, in the signal metric if ``signal``."""
     scale = np.sqrt(triangle_areas(S, F).sum() / max(triangle_areas(V, F).sum(), 1e-300))
     Vs = V * scale
     mean = triangle_areas(Vs, F).mean()
-    return _rest_frames(Vs, F, rest_floor * mean)
+    Dinv, A = _rest_frames(Vs, F, rest_floor * mean)
+    if signal > 0.0:
+        Dinv, A = _signal_frames(Vs, F, Dinv, A, signal)
+    return Dinv, A
+
+
+def _signal_frames(Vs, F, Dinv, A, signal: float):
+    """Rest frames and areas in the metric ``I + λ S²`` (Sander et al. 2002's signal-specialized
+    metric with the normals as the signal), rescaled to the surface's total area.
+
+    ``S`` is each face's shape operator in its rest frame: the derivative of the linearly
+    interpolated vertex normals, symmetrised. A piecewise-linear rebuild from samples misses
+    the surface by its curvature times the sample spacing squared, so where the normals turn
+    fast the map should spread the samples; the metric does that across the bend only (a
+    cylinder's samples tighten around it, not along it).
+    """
+    N = vertex_normals(Vs, F)
+    a, b, c = (np.take(Vs, F[:, k], axis=0) for k in range(3))
+    u1 = unit(b - a)
+    e2 = c - a
+    u2 = unit(e2 - np.einsum("ij,ij->i", e2, u1)[:, None] * u1)
+    dN = np.stack([N[F[:, 1]] - N[F[:, 0]], N[F[:, 2]] - N[F[:, 0]]], axis=2) @ Dinv  # (f, 3, 2)
+    Sh = np.stack([u1, u2], axis=1) @ dN  # (f, 2, 2) in the rest frame's axes
+    k, Q = np.linalg.eigh(0.5 * (Sh + Sh.transpose(0, 2, 1)))
+    g = np.minimum(1.0 + signal * k * k, SIGNAL_CAP)
+    g[~np.isfinite(g)] = 1.0
+    Ag = A * np.sqrt(g[:, 0] * g[:, 1])
+    s = np.sqrt(Ag.sum() / A.sum())
+    # rest coordinates y = G^½ x: D⁻¹ becomes D⁻¹ G^-½ (G^-½ = Q diag(g^-½) Qᵀ), then rescaled
+    Gmh = np.einsum("fij,fkj,fj->fik", Q, Q, 1.0 / np.sqrt(g))
+    return (Dinv @ Gmh) * s, Ag / (s * s)
 
 
 def _check_sphere(S: NDArray[np.float64], F: NDArray[np.int64], n: int) -> NDArray[np.float64]:
@@ -238,6 +287,7 @@ def sphere_relax(
     rest_floor: float = REST_FLOOR,
     max_step: float = 0.5,
     reweight: int = DEFAULTS["reweight"],
+    signal: float = DEFAULTS["signal"],
     workspace: RelaxWorkspace | None = None,
 ) -> tuple[NDArray[np.float64], dict]:
     """Minimise the blended stretch energy over the sphere map by flip-free projected Newton.
@@ -271,6 +321,10 @@ def sphere_relax(
     reweight : int, optional
         Reweighting rounds after the first minimisation (iteratively reweighted least
         squares, :func:`_reweighted`); each starts from the last map. Default 0.
+    signal : float, optional
+        λ >= 0 of the rest metric ``I + λ S²`` (:func:`_signal_frames`): 0 (default) is the
+        surface's own metric; larger values give the map more room where the surface bends,
+        across the bend, so its samples rebuild the surface more closely.
     workspace : RelaxWorkspace, optional
         Reused by calls on the same triangulation (a continuation over several area
         weights): the sparsity pattern and symbolic factorization are then built once.
@@ -306,13 +360,14 @@ def sphere_relax(
         ("tol", tol, 0.0),
         ("rest_floor", rest_floor, 0.0),
         ("reweight", reweight, 0),
+        ("signal", signal, 0.0),
     ):
         if not np.isfinite(val) or val < lo:
             raise ParamError(f"sphere_relax: `{name}` must be a finite number >= {lo}, got {val!r}")
     if not max_step > 0:
         raise ParamError(f"sphere_relax: `max_step` must be > 0, got {max_step!r}")
     S0 = _check_sphere(np.asarray(sphere, np.float64), F, n)
-    Dinv, Ws, Wa, pw = _weights(V, F, S0, energy=energy, area_weight=area_weight, rest_floor=rest_floor)
+    Dinv, Ws, Wa, pw = _weights(V, F, S0, energy=energy, area_weight=area_weight, rest_floor=rest_floor, signal=signal)
     if workspace is None:
         workspace = RelaxWorkspace(F, n)
     else:
@@ -585,6 +640,7 @@ FILTER = FilterSpec(
         "E. Praun, H. Hoppe: Spherical parametrization and remeshing. SIGGRAPH 2003. doi:10.1145/882262.882276",
         "P. V. Sander, J. Snyder, S. J. Gortler, H. Hoppe: Texture mapping progressive meshes. SIGGRAPH 2001. "
         "doi:10.1145/383259.383307",
+        "P. V. Sander, S. J. Gortler, J. Snyder, H. Hoppe: Signal-specialized parametrization. EGWR 2002.",
         "J. Teran, E. Sifakis, G. Irving, R. Fedkiw: Robust quasistatic finite elements and flesh simulation. "
         "SCA 2005 (projected Newton). doi:10.1145/1073368.1073394",
         "B. Smith, F. De Goes, T. Kim: Analytic eigensystems for isotropic distortion energies. ACM TOG 38(1), 2019. "

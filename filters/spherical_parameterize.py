@@ -26,6 +26,16 @@ Stages (method §1-5, each its own filter as well):
    it decides where the sampling domains' corners and cut edges land. The report's
    ``orientation`` records the rotation and its scores.
 
+``purpose = "sampling"`` (what ``gim``, ``remesh`` and ``report`` ask for) adds one stage
+before the rotation: ``sphere_relax`` again from the finished map, in the signal metric
+``I + λ S²`` (``signal = SAMPLING_SIGNAL``, Sander et al. 2002's signal-specialized
+metric, the normals as the signal), at the same area weight. Geometry images and remeshes
+rebuild the surface piecewise linearly from samples spaced evenly on the sphere, and miss
+it by its curvature times the spacing squared: that map gives the bends more sphere,
+across the bend, at the price of higher angle and area distortion than the default
+(``purpose = "distortion"``), which keeps the paper's two measures low. The report's
+``sampling`` holds the default map's measures beside the returned map's.
+
 ``method = "paper"`` runs the paper's pipeline (stages 1-5, no stretch limiting, no
 Möbius, no relaxation; ``balance`` is ignored) with the reading of its refinement that
 reproduces its Table 1: 3 re-solves of the current disk maps' mean value weights scaled by
@@ -582,6 +592,9 @@ def _keep_reweighting(
 
 
 ORIENTS = ("sampling", "normals", "none")
+PURPOSES = ("distortion", "sampling")
+# λ of the sampling map's metric I + λ S² (docs/benchmarks.md, "The sampling map")
+SAMPLING_SIGNAL = 0.003
 # the orientation search: random rotations tried besides the map as made and its normal
 # alignment, and the coarse outputs whose measured error scores each candidate
 ORIENT_CANDIDATES = 10
@@ -800,6 +813,7 @@ def spherical_parameterize(
     relax_multilevel: int = RELAX_MULTILEVEL_FACES,
     measure_stages: bool = True,
     orient: str = "sampling",
+    purpose: str = "distortion",
     progress: Callable[[float, str], None] | None = None,
 ) -> tuple[NDArray[np.float64], dict]:
     """Bijective map of a closed genus-0 surface onto the unit sphere.
@@ -842,6 +856,10 @@ def spherical_parameterize(
         candidate whose coarse remesh and geometry image are closest to the surface
         (:func:`orient_for_sampling`), 'normals' the alignment of sphere points with vertex
         normals (:func:`orient_to_normals`), 'none' the map as made.
+    purpose : {'distortion', 'sampling'}, optional
+        'distortion' (default): the map that keeps angle and area distortion low;
+        'sampling': that map relaxed once more in the signal metric (:func:`_sampling_stage`),
+        whose geometry images and remeshes are closer to the surface.
     progress : callable, optional
         ``progress(fraction, stage)`` as each stage starts (fraction: stages started / planned).
 
@@ -860,6 +878,8 @@ def spherical_parameterize(
         rotation and its scores, :func:`orient_to_normals`; None when not oriented),
         ``estimate`` (the returned map's reconstruction-error estimate,
         :func:`toolkit.measures.sampling_estimate`; L2 and L∞ stretch are in ``final``),
+        ``sampling`` (``purpose = 'sampling'``: λ, the relaxation's record and the default
+        map's measures; None otherwise),
         ``halves`` (arrays ``seam``, ``face_half``, ``seam_loop``).
 
     Notes
@@ -920,6 +940,12 @@ def spherical_parameterize(
         S, report = _seamless_map(V, F, why=why, params=params, mobius=mobius, measure_stages=measure_stages, t_all=t_all)
     if orient not in ORIENTS:
         raise ValueError(f"`orient` must be one of {ORIENTS}, got {orient!r}")
+    if purpose not in PURPOSES:
+        raise ValueError(f"`purpose` must be one of {PURPOSES}, got {purpose!r}")
+    report["sampling"] = None
+    report["params"]["purpose"] = purpose
+    if purpose == "sampling":
+        S = _sampling_stage(V, F, S, report, balance, options)
     report["orientation"] = None
     if orient != "none" and method != "paper":
         t = time.perf_counter()
@@ -930,6 +956,57 @@ def spherical_parameterize(
     report["estimate"] = sampling_estimate(V, F, S)
     report["seconds"]["total"] = time.perf_counter() - t_all
     return S, report
+
+
+def _sampling_stage(
+    V: NDArray[np.float64], F: NDArray[np.int64], S: NDArray[np.float64], report: dict, balance: float, options: PathOptions
+) -> NDArray[np.float64]:
+    """The sampling map: ``sphere_relax`` from the finished map in the metric ``I + λ S²`` (``λ = SAMPLING_SIGNAL``).
+
+    Same area weight as ``balance``'s relaxation (0 at balance 0), no reweighting (the
+    paper's absolute measures are not its aim). Where no relaxation runs (``method =
+    'paper'``, the seamless fallback, ``relax_iterations = 0`` or more faces than
+    ``relax_max_faces``) the map is returned as it is and ``notes`` say so.
+    """
+    why = (
+        "method 'paper' has no relaxation"
+        if options.method == "paper"
+        else f"the {report['path']} fallback has no relaxation"
+        if report["path"] != "symmetry"
+        else "the relaxation is off (relax_iterations 0)"
+        if options.relax_iterations <= 0
+        else f"{len(F)} faces > relax_max_faces {options.relax_max_faces}"
+        if not options.can_relax(len(F))
+        else None
+    )
+    if why is not None:
+        report["notes"].append(f"purpose 'sampling': {why}; the default map is returned")
+        return S
+    t = time.perf_counter()
+    T, r = sphere_relax(
+        V,
+        F,
+        S,
+        area_weight=relax_weight(balance) if balance > 0.0 else 0.0,
+        signal=SAMPLING_SIGNAL,
+        iterations=options.relax_iterations,
+        time_budget=options.relax_seconds,
+    )
+    report["notes"].extend(f"sampling relaxation: {n}" for n in r["notes"])
+    before = report["final"]
+    if r["iterations_done"]:
+        report["final"] = distortion(V, F, T)
+        if options.measure_stages:
+            report["stages"]["sphere_relax_signal"] = report["final"]
+    report["sampling"] = {
+        "signal": SAMPLING_SIGNAL,
+        "iterations_done": r["iterations_done"],
+        "converged": r["converged"],
+        "distortion_map": {k: before[k] for k in ("angle", "area", "flips", "stretch_l2", "stretch_linf")},
+        "estimate_before": sampling_estimate(V, F, S),
+    }
+    report["seconds"]["sphere_relax_signal"] = time.perf_counter() - t
+    return T
 
 
 def _keep_conformal_end(
@@ -1109,14 +1186,23 @@ FILTER = FilterSpec(
             "mapped first, its collapses undone level by level); 0 = only where the relaxation of a mesh of "
             "90,000 faces or more does not converge (kept where it reaches a lower energy).",
         ),
+        Choice(
+            "purpose",
+            default="distortion",
+            choices=PURPOSES,
+            doc="'distortion' = the map with low angle and area distortion; 'sampling' = that map relaxed "
+            "once more in a metric that gives the surface's bends more sphere, so geometry images and "
+            "remeshes made from it are closer to the surface (higher angle and area distortion).",
+        ),
     ),
     produces=("sphere", "half", "seam", "seam_loop", "symmetry_plane"),
-    report=("path", "final", "stages", "seconds", "params", "notes", "orientation", "estimate"),
+    report=("path", "final", "stages", "seconds", "params", "notes", "orientation", "estimate", "sampling"),
     preconditions=("closed_genus0",),
     references=(
         "'A spherical parameterization approach based on symmetry analysis of triangular meshes'.",
         "M. S. Floater: Mean value coordinates. CAGD 20 (2003).",
         "E. Praun, H. Hoppe: Spherical parametrization and remeshing. SIGGRAPH 2003. doi:10.1145/882262.882276",
+        "P. V. Sander, S. J. Gortler, J. Snyder, H. Hoppe: Signal-specialized parametrization. EGWR 2002.",
         "J. Teran, E. Sifakis, G. Irving, R. Fedkiw: Robust quasistatic finite elements and flesh simulation. "
         "SCA 2005 (projected Newton). doi:10.1145/1073368.1073394",
     ),

@@ -20,7 +20,7 @@ from toolkit import registry
 from toolkit.app.commands.gim import FILTER as GIM
 from toolkit.app.commands.gim import RETRY_BALANCE, keep_better, no_size_meets
 from toolkit.app.commands.remesh import ADAPTIVE, UNIFORM, unmet_bound
-from toolkit.app.inputs import PARAMETERIZE
+from toolkit.app.inputs import PARAMETERIZE, SAMPLED_PURPOSE
 from toolkit.errors import MeshValidationError, ParamError
 from toolkit.execute import run_filter
 from toolkit.io.atomic import all_or_nothing
@@ -442,7 +442,8 @@ def remesh(
     Parameters
     ----------
     mesh_or_map : SphereMap, or a mesh (path, (V, F) arrays, any supported mesh object)
-        A mesh is parameterized first (unless ``sphere`` is given or it is a Mesh carrying ``sphere``).
+        A mesh is parameterized first (unless ``sphere`` is given or it is a Mesh carrying ``sphere``),
+        with ``purpose='sampling'``: the map whose remeshes are closest to the surface.
     level : int, optional
         Uniform: the icosahedron subdivided ``level`` times, ``20·4^level`` faces. The default
         when ``error`` is not given either is the filter's default level.
@@ -485,7 +486,7 @@ def remesh(
         spec = registry.get(ADAPTIVE)
         params = _given(error=error, max_level=max_level, max_faces=max_faces, uv_atlas=uv_atlas)
         spec.check_params(dict(params), "remesh")
-    surface, source, _ = _with_sphere(mesh_or_map, sphere)
+    surface, source, _ = _with_sphere(mesh_or_map, sphere, purpose=SAMPLED_PURPOSE)
     where = f"{source.where}: remesh"
     out, report = run_filter(spec, [surface], params, where=where)
     if report.get("error_met") is False:
@@ -513,7 +514,8 @@ def geometry_image(
     Parameters
     ----------
     mesh_or_map : SphereMap, or a mesh (path, (V, F) arrays, any supported mesh object)
-        A mesh is parameterized here; when no size up to ``max_size`` meets ``error`` it is
+        A mesh is parameterized here (``purpose='sampling'``: the map whose images are closest
+        to the surface); when no size up to ``max_size`` meets ``error`` it is
         parameterized once more at an area-leaning balance and the better image is kept, as the
         CLI does.
     size : int, optional
@@ -572,7 +574,9 @@ def geometry_image(
         else "mesh"
     )
     with _progress(progress if not mapped else None, f"{label}: param") as callback:
-        surface, source, param_report = _with_sphere(mesh_or_map, sphere, progress=callback, balance=balance)
+        surface, source, param_report = _with_sphere(
+            mesh_or_map, sphere, progress=callback, balance=balance, purpose=SAMPLED_PURPOSE
+        )
     computed = param_report is not None and not isinstance(mesh_or_map, SphereMap)
     where = f"{source.where}: gim"
     with _progress(progress, f"{source.where}: gim") as callback:
@@ -581,7 +585,9 @@ def geometry_image(
 
         def again() -> tuple[Mesh, dict[str, Any], dict[str, Any] | None]:
             with _progress(progress, f"{source.where}: param (balance {RETRY_BALANCE})") as callback:
-                surface2, _, param_report2 = _with_sphere(mesh_or_map, progress=callback, balance=RETRY_BALANCE)
+                surface2, _, param_report2 = _with_sphere(
+                    mesh_or_map, progress=callback, balance=RETRY_BALANCE, purpose=SAMPLED_PURPOSE
+                )
             with _progress(progress, f"{source.where}: gim (balance {RETRY_BALANCE})") as callback:
                 out2, report2 = run_filter(spec, [surface2], params, where=where, progress=callback)
             return out2, report2, param_report2

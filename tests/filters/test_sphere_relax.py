@@ -261,3 +261,66 @@ def test_the_multilevel_time_budget_counts_across_the_levels():
     # the budget was spent before any level's first Newton iteration
     assert all(lv["iterations"] in (None, 0) for lv in rep["levels"])
     assert any("time budget" in n for n in rep["notes"])
+
+
+def _metric_stretch(V, F, S, signal):
+    """Per face, the singular values (largest first) of the signal metric relative to the surface's
+    own metric, and the surface direction (unit, 3D) of the largest."""
+    from filters.sphere_relax import REST_FLOOR, _rest_setup
+
+    D0 = np.linalg.inv(_rest_setup(V, F, S, REST_FLOOR)[0])
+    D1 = np.linalg.inv(_rest_setup(V, F, S, REST_FLOOR, signal)[0])
+    U, sigma, Wt = np.linalg.svd(D1 @ np.linalg.inv(D0))  # rest vector x -> metric coordinates
+    a, b, c = (V[F[:, k]] for k in range(3))
+    u1 = unit(b - a)
+    u2 = np.cross(unit(np.cross(b - a, c - a)), u1)
+    top = Wt[:, 0, 0, None] * u1 + Wt[:, 0, 1, None] * u2
+    return sigma, top
+
+
+def _areas(P, F):
+    return 0.5 * np.linalg.norm(np.cross(P[F[:, 1]] - P[F[:, 0]], P[F[:, 2]] - P[F[:, 0]]), axis=1)
+
+
+def test_the_signal_metric_of_a_round_sphere_is_its_own_metric():
+    # every normal turns at the same rate on a round sphere: I + λ S² is a uniform scaling, which
+    # the rescaling to the surface's area removes, so the identity map stays the minimiser
+    m = icosphere(level=3, radius=2.5)
+    V, F = m.vertices, m.faces
+    sigma, _ = _metric_stretch(V, F, unit(V), 0.5)
+    assert np.allclose(sigma, 1.0, atol=0.05) and np.median(sigma) == pytest.approx(1.0, abs=0.01)
+    S, rep = sphere_relax(V, F, unit(V), signal=0.5)
+    assert np.abs(S - unit(V)).max() < 0.01  # what the faces' ±4 % discretisation moves
+
+
+def test_the_signal_metric_stretches_a_cylinder_across_its_axis_only():
+    # on a long ellipsoid's middle the normals turn around the axis (curvature 1/b) and not along
+    # it: the metric stretches across the axis by sqrt(1 + λ/b²) relative to along it
+    a, b = 4.0, 0.5
+    e = ellipsoid((a, b, b), level=4)
+    V, F = e.vertices, e.faces
+    S = unit(V)
+    scale = np.sqrt(_areas(S, F).sum() / _areas(V, F).sum())  # the surface is measured at the sphere's area
+    lam = 0.5
+    mid = np.abs(V[F].mean(axis=1)[:, 0]) < 0.25 * a
+    sigma, top = _metric_stretch(V, F, S, lam)
+    expected = np.sqrt(1.0 + lam / (b * scale) ** 2)
+    assert expected > 1.5
+    assert np.median(sigma[mid, 0] / sigma[mid, 1]) == pytest.approx(expected, rel=0.1)
+    assert np.median(np.abs(top[mid, 0])) < 0.1  # the stretched direction is across the axis
+
+
+def test_the_signal_relaxation_gives_the_bends_more_sphere_and_keeps_every_face():
+    # a long ellipsoid's tips bend fastest: in the signal metric the map gives them a larger share
+    V, F, S0 = _radial_ellipsoid(level=3, axes=(3.0, 1.0, 0.7))
+    plain = sphere_relax(V, F, S0)[0]
+    signal, rep = sphere_relax(V, F, S0, signal=0.05)
+    assert not flipped_faces(signal, F).any() and rep["iterations_done"] >= 1
+    tips = np.abs(V[F].mean(axis=1)[:, 0]) > 2.5
+
+    def share(S):
+        A = _areas(S, F)
+        return A[tips].sum() / A.sum()
+
+    assert share(signal) > 1.2 * share(plain)
+    assert relax_energy(V, F, signal, signal=0.05) < relax_energy(V, F, plain, signal=0.05)

@@ -264,3 +264,54 @@ def test_a_relaxation_that_does_not_converge_is_retried_coarse_to_fine(monkeypat
     assert retried["relax"]["rounds"][0]["energy_after"] < one["relax"]["rounds"][0]["energy_after"]
     _, zero = spherical_parameterize(V, F, balance=0.0, relax_iterations=3, measure_stages=False)
     assert not any("coarse-to-fine" in n for n in zero["notes"])
+
+
+def _two_sided_rms(V, F, R, G, n=20_000):
+    """RMS distance of area samples of each mesh to the other, the larger side."""
+    from toolkit.distance import point_mesh_distance, sample_surface
+
+    out = []
+    for (A, FA), (B, FB) in (((V, F), (R, G)), ((R, G), (V, F))):
+        face, bary = sample_surface(A, FA, n, seed=1, include_vertices=False, include_edges=False)[1:]
+        points = np.einsum("fk,fkj->fj", bary, A[FA[face]])
+        out.append(float(np.sqrt(np.mean(point_mesh_distance(points, B, FB)[0] ** 2))))
+    return max(out)
+
+
+def test_the_sampling_map_samples_the_surface_more_closely():
+    # the same map as the default up to its last stage, then relaxed in the signal metric: its
+    # geometry image and remesh, at the same sample count, are closer to the surface
+    from filters.geometry_image import geometry_image
+    from filters.remesh_uniform import remesh_uniform
+
+    m = read_mesh("examples/spot.obj")
+    V, F = m.vertices, m.faces
+    S_d, rep_d = spherical_parameterize(V, F, orient="none")
+    S_s, rep_s = spherical_parameterize(V, F, orient="none", purpose="sampling")
+    assert rep_d["sampling"] is None and rep_d["params"]["purpose"] == "distortion"
+    info = rep_s["sampling"]
+    assert info["iterations_done"] >= 1 and rep_s["params"]["purpose"] == "sampling"
+    assert info["distortion_map"] == {k: rep_d["final"][k] for k in info["distortion_map"]}
+    assert rep_s["final"] == distortion(V, F, S_s) and rep_s["final"]["flips"] == 0
+    assert rep_s["estimate"] < info["estimate_before"] == pytest.approx(rep_d["estimate"])
+    assert not flipped_faces(S_s, F).any()
+    errors = {}
+    for key, S_map in (("distortion", S_d), ("sampling", S_s)):
+        image = geometry_image(V, F, S_map, size=65, samples=1000)
+        mesh = remesh_uniform(V, F, sphere=S_map, level=4)
+        errors[key] = (
+            _two_sided_rms(V, F, image.vertices, image.faces),
+            _two_sided_rms(V, F, mesh["vertices"], mesh["faces"]),
+        )
+    assert errors["sampling"][0] < 0.95 * errors["distortion"][0]
+    assert errors["sampling"][1] < 0.95 * errors["distortion"][1]
+
+
+def test_the_sampling_purpose_leaves_the_paper_method_and_bad_values_alone():
+    e = ellipsoid((1.6, 1.0, 0.7), level=3)
+    S0, r0 = spherical_parameterize(e.vertices, e.faces, method="paper")
+    S1, r1 = spherical_parameterize(e.vertices, e.faces, method="paper", purpose="sampling")
+    assert np.array_equal(S0, S1) and r1["sampling"] is None
+    assert any("purpose 'sampling': method 'paper'" in n for n in r1["notes"])
+    with pytest.raises(ValueError, match="purpose"):
+        spherical_parameterize(e.vertices, e.faces, purpose="pretty")

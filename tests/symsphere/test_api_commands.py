@@ -67,7 +67,11 @@ def test_param_writes_the_same_sphere_bit_for_bit(work, spot_map, cli_sphere):
 def test_remesh_uniform_and_adaptive_match_the_cli(work, spot_map, cli_sphere):
     cli("remesh", SPOT, "--level", 4, "-o", work / "r4.ply")
     same_mesh(symsphere.remesh(SPOT, level=4), read_mesh(str(work / "r4.ply")))
-    same_mesh(spot_map.remesh(level=4), read_mesh(str(work / "r4.ply")))  # the map, reused
+    # the command's map is the sampling map, not parameterize's default: reused, it remeshes the same
+    sampled = symsphere.parameterize(SPOT, purpose="sampling")
+    assert sampled.report["sampling"]["distortion_map"]["angle"] == spot_map.measures["angle"]
+    same_mesh(sampled.remesh(level=4), read_mesh(str(work / "r4.ply")))
+    assert not np.array_equal(spot_map.remesh(level=4).vertices, sampled.remesh(level=4).vertices)
     cli("remesh", SPOT, "--sphere", cli_sphere, "--error", "2%", "-o", work / "ra.ply")
     adaptive, rep = symsphere.remesh(SPOT, sphere=cli_sphere, error="2%", return_report=True)
     same_mesh(adaptive, read_mesh(str(work / "ra.ply")))

@@ -13,9 +13,12 @@ from toolkit.io import read_mesh
 from toolkit.mesh import Mesh
 from toolkit.validate import attach_sphere, require_closed_genus0
 
-__all__ = ["parameterize_file", "mesh_with_sphere", "sphere_mesh", "PARAMETERIZE"]
+__all__ = ["parameterize_file", "mesh_with_sphere", "sphere_mesh", "PARAMETERIZE", "SAMPLED_PURPOSE"]
 
 PARAMETERIZE = "spherical_parameterize"
+# the `purpose` of the maps that commands sample (gim, remesh, report): the one whose
+# geometry images and remeshes are closest to the surface
+SAMPLED_PURPOSE = "sampling"
 Progress = Callable[[float, str], None]
 
 

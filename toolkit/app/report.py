@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 
 from toolkit import __version__, registry
-from toolkit.app.inputs import PARAMETERIZE
+from toolkit.app.inputs import PARAMETERIZE, SAMPLED_PURPOSE
 from toolkit.execute import shown_params
 from toolkit.graph import PROVENANCE_SUFFIX, Graph
 from toolkit.io.atomic import atomic_folder, output_run
@@ -294,7 +294,7 @@ def report_graph(
         g.add("scan", "read", path=os.path.abspath(mesh_path))
         mapped = model = "scan"
         if source == "compute":
-            g.add("sphere", PARAMETERIZE, ["scan"])
+            g.add("sphere", PARAMETERIZE, ["scan"], purpose=SAMPLED_PURPOSE)
             mapped = "sphere"
         g.add("save_sphere", "write", [mapped], path=sphere_file)
     g.add("remeshed", "remesh_uniform", [mapped], level=remesh_level)
@@ -459,6 +459,14 @@ def make_report(
             if not prep.get("cached"):
                 stages.extend((f"  {PARAMETERIZE} / {key}", sec) for key, sec in prep["stage_seconds"].items() if key != "total")
             measures = {**prep["final"], "angle_deg": math.degrees(prep["final"]["angle"])}
+            if prep.get("sampling"):
+                default_map = prep["sampling"]["distortion_map"]
+                notes.append(
+                    f"The map is made for sampling (purpose '{SAMPLED_PURPOSE}': a last relaxation in a metric that "
+                    "gives the surface's bends more sphere), so the remesh and the geometry image are closer to the "
+                    f"surface; the default map (`symsphere param`) has angle {math.degrees(default_map['angle']):.3f}° "
+                    f"and area {default_map['area']:.4f}."
+                )
         else:
             measures = timed("measures", lambda: _measures(mesh))
         if "save_sphere" in reports:
@@ -504,7 +512,8 @@ def make_report(
             swept = iter(f"sweep_{k}" for k in range(len(others)))
             for b in sweep:
                 if this_balance is not None and abs(b - this_balance) < 1e-12:
-                    m = measures
+                    m = reports["sphere"].get("sampling") or {}
+                    m = measures if not m else {**m["distortion_map"], "angle_deg": math.degrees(m["distortion_map"]["angle"])}
                 else:
                     m = reports[next(swept)]["final"]
                     m = {**m, "angle_deg": math.degrees(m["angle"])}

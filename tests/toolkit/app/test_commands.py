@@ -92,6 +92,32 @@ def test_remesh_uniform_and_adaptive_reuse_the_sphere(files, tmp_path):
     assert topology(read_mesh(tmp_path / "a.ply")).is_closed_genus0
 
 
+def test_remesh_and_gim_make_the_sampling_map_and_say_so(files, tmp_path):
+    # without --sphere both commands parameterize with purpose 'sampling' (their report says so,
+    # with the default map's measures beside it); --purpose distortion gives param's own map
+    from filters.remesh_uniform import remesh_uniform
+    from filters.spherical_parameterize import spherical_parameterize
+
+    mesh = read_mesh(files / "ell.off")
+    sampled, _ = spherical_parameterize(mesh.vertices, mesh.faces, purpose="sampling")
+    for purpose in ([], ["--purpose", "distortion"]):
+        out, rep = tmp_path / f"r{len(purpose)}.ply", tmp_path / f"r{len(purpose)}.json"
+        args = ["remesh", str(files / "ell.off"), "--level", "2", "-o", str(out), "--report", str(rep)]
+        assert main(args + purpose) == 0
+        param = json.loads(rep.read_text())["parameterization"]
+        assert param["params"]["purpose"] == ("distortion" if purpose else "sampling")
+        assert (param["sampling"] is None) == bool(purpose)
+    exr, rep = tmp_path / "g.exr", tmp_path / "g.json"
+    assert main(["gim", str(files / "ell.off"), "--size", "33", "-o", str(exr), "--report", str(rep)]) == 0
+    param = json.loads(rep.read_text())["parameterization"]
+    assert param["params"]["purpose"] == "sampling"
+    assert param["sampling"]["distortion_map"]["angle"] < param["final"]["angle"]
+    # the remesh written is the one of the sampling map
+    written = read_mesh(tmp_path / "r0.ply")
+    expected = remesh_uniform(mesh.vertices, mesh.faces, sphere=sampled, level=2)["vertices"]
+    assert topology(written).is_closed_genus0 and np.allclose(written.vertices, expected, atol=1e-5)
+
+
 def test_remesh_rejects_a_sphere_of_another_mesh(files, tmp_path, capsys):
     write_mesh(shapes.icosphere(2), tmp_path / "other.ply")
     assert (

@@ -24,7 +24,7 @@ RETRY_BALANCE = 0.6
 
 
 def configure(p: argparse.ArgumentParser) -> None:
-    from toolkit.app.inputs import PARAMETERIZE
+    from toolkit.app.inputs import PARAMETERIZE, SAMPLED_PURPOSE
     from toolkit.app.options import add_filter_options
 
     p.add_argument("mesh", metavar="MESH")
@@ -39,6 +39,9 @@ def configure(p: argparse.ArgumentParser) -> None:
         ("balance",),
         prefix=f"parameterization run without --sphere (retried once at {RETRY_BALANCE} when "
         "no size meets the bound unless given): ",
+    )
+    add_filter_options(
+        p, PARAMETERIZE, ("purpose",), prefix="parameterization run without --sphere: ", defaults={"purpose": SAMPLED_PURPOSE}
     )
     add_filter_options(p, FILTER, ("octahedral_map", "equalize", "compression"), flags={"octahedral_map": "--map"})
     pixel = p.add_mutually_exclusive_group()  # --half --pixel-type float is a contradiction: a usage error
@@ -98,7 +101,8 @@ def run(args: argparse.Namespace) -> int:
     params = filter_params(args, FILTER, where=NAME)
     if "size" in params:
         refuse_unused(NAME, [k for k in ("max_size",) if k in params], "when --error picks the size")
-    balance = filter_params(args, PARAMETERIZE, where=NAME).get("balance")
+    mapping = filter_params(args, PARAMETERIZE, where=NAME)
+    balance, purpose = mapping.get("balance"), mapping["purpose"]
     if args.half:
         params["pixel_type"] = "half"
     if balance is not None and args.sphere:
@@ -117,14 +121,14 @@ def run(args: argparse.Namespace) -> int:
         check_image_memory(int(params["size"]), spec.param("samples").default)
     name = os.path.basename(args.mesh)
     with StageProgress(f"{name}: param", quiet=args.quiet) as progress:
-        mesh, param_report = mesh_with_sphere(args.mesh, args.sphere, progress, balance=balance)
+        mesh, param_report = mesh_with_sphere(args.mesh, args.sphere, progress, balance=balance, purpose=purpose)
     with StageProgress(f"{name}: gim", quiet=args.quiet) as progress:
         out, report = run_filter(spec, [mesh], params, where=where, progress=progress)
     if report.get("error_met") is False and not (args.sphere or "size" in params or balance is not None):
 
         def again() -> tuple[Any, dict[str, Any], dict[str, Any] | None]:
             with StageProgress(f"{name}: param (balance {RETRY_BALANCE})", quiet=args.quiet) as progress:
-                mesh2, param_report2 = mesh_with_sphere(args.mesh, None, progress, balance=RETRY_BALANCE)
+                mesh2, param_report2 = mesh_with_sphere(args.mesh, None, progress, balance=RETRY_BALANCE, purpose=purpose)
             with StageProgress(f"{name}: gim (balance {RETRY_BALANCE})", quiet=args.quiet) as progress:
                 out2, report2 = run_filter(spec, [mesh2], params, where=where, progress=progress)
             return out2, report2, param_report2

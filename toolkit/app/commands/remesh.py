@@ -12,6 +12,7 @@ UNIFORM, ADAPTIVE = "remesh_uniform", "remesh_adaptive"
 
 
 def configure(p: argparse.ArgumentParser) -> None:
+    from toolkit.app.inputs import PARAMETERIZE, SAMPLED_PURPOSE
     from toolkit.app.options import add_filter_options
 
     p.add_argument("mesh", metavar="MESH")
@@ -22,6 +23,9 @@ def configure(p: argparse.ArgumentParser) -> None:
     add_filter_options(p, ADAPTIVE, ("max_level", "max_faces"), prefix="adaptive: ")
     add_filter_options(p, UNIFORM, ("uv_atlas",))
     p.add_argument("--sphere", metavar="SPHERE.ply", help="reuse a parameterization written by symsphere param")
+    add_filter_options(
+        p, PARAMETERIZE, ("purpose",), prefix="parameterization run without --sphere: ", defaults={"purpose": SAMPLED_PURPOSE}
+    )
     p.add_argument("--report", metavar="R.json")
     p.add_argument("--force", action="store_true")
 
@@ -40,7 +44,7 @@ def unmet_bound(where: str, report: dict[str, Any]) -> Exception:
 
 def run(args: argparse.Namespace) -> int:
     from toolkit import registry
-    from toolkit.app.inputs import mesh_with_sphere
+    from toolkit.app.inputs import PARAMETERIZE, mesh_with_sphere
     from toolkit.app.options import filter_params, refuse_unused
     from toolkit.execute import run_filter
     from toolkit.io import write_mesh
@@ -69,7 +73,8 @@ def run(args: argparse.Namespace) -> int:
         extensions={"-o": writable_extensions()},
     )
     where = f"{os.path.basename(args.mesh)}: remesh"
-    mesh, param_report = mesh_with_sphere(args.mesh, args.sphere)
+    purpose = filter_params(args, PARAMETERIZE, where=NAME)["purpose"]
+    mesh, param_report = mesh_with_sphere(args.mesh, args.sphere, purpose=purpose)
     out, report = run_filter(spec, [mesh], params, where=where)
     if report.get("error_met") is False:
         raise unmet_bound(where, report)
