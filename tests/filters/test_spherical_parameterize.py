@@ -315,3 +315,16 @@ def test_the_sampling_purpose_leaves_the_paper_method_and_bad_values_alone():
     assert any("purpose 'sampling': method 'paper'" in n for n in r1["notes"])
     with pytest.raises(ValueError, match="purpose"):
         spherical_parameterize(e.vertices, e.faces, purpose="pretty")
+
+
+def test_balance_keeps_its_meaning_for_the_sampling_map():
+    # the sampling stage relaxes at the balance's own area weight: more balance, less area
+    # distortion and more angle distortion, as for the default map
+    e = ellipsoid((2.0, 1.0, 0.5), level=3)
+    d = [
+        spherical_parameterize(e.vertices, e.faces, balance=b, purpose="sampling", orient="none")[1]["final"]
+        for b in (0.1, 0.3, 0.8)
+    ]
+    assert all(x["flips"] == 0 for x in d)
+    assert d[0]["angle"] < d[1]["angle"] < d[2]["angle"]
+    assert d[0]["area"] > d[1]["area"] > d[2]["area"]
