@@ -3,8 +3,8 @@
 Run: ``python benchmarks/adaptive.py [--meshes bunny,spot] [--bounds 0.5,1,0.25] [--cache DIR]
 [--target 2]``
 
-For each mesh and bound (% of the bbox diagonal) the default spherical parameterization
-(cached as ``<cache>/<mesh>.npy`` when ``--cache`` is given, as in ``benchmarks/downstream.py``)
+For each mesh and bound (% of the bbox diagonal) the map ``symsphere remesh`` makes (purpose
+``sampling``; cached as ``<cache>/<mesh>.npy`` when ``--cache`` is given, as in ``benchmarks/downstream.py``)
 is remeshed by ``filters.remesh_adaptive``; its Hausdorff distance to the input is measured with
 the downstream benchmark's tool (pymeshlab ``get_hausdorff_distance`` both ways, 500k face samples
 per direction, Hausdorff = the largest distance over vertices and samples, % of the diagonal).

@@ -215,14 +215,9 @@ def _apply(mesh, p, progress):
         raise ParamError(f"remesh_adaptive: error = {p.written.get('error')!r}: must be > 0")
     sphere = check_parameterization(mesh, "remesh_adaptive")
     try:
+        # every declared parameter but the atlas (remesh_output's) is the core function's
         r = remesh_adaptive(
-            mesh.vertices,
-            mesh.faces,
-            sphere=sphere,
-            error=p.error,
-            max_level=p.max_level,
-            verify_rounds=p.verify_rounds,
-            max_faces=p.max_faces,
+            mesh.vertices, mesh.faces, sphere=sphere, **{k: p.values[k] for k in FILTER.param_names if k != "uv_atlas"}
         )
     except FaceBudgetError as exc:
         diag = mesh.bbox_diagonal

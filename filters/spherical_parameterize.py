@@ -1225,5 +1225,4 @@ def _apply(mesh, p, progress):
         face={"half": halves["face_half"]},
         meta={"seam_loop": [int(x) for x in halves["seam_loop"]], "symmetry_plane": rep["plane"]},
     )
-    rep["stage_seconds"] = rep.pop("seconds")  # the run's own "seconds" is the whole filter's
     return out, rep

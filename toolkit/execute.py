@@ -17,8 +17,9 @@ from toolkit.validate import require_closed_genus0
 
 __all__ = ["run_filter", "Progress", "ENGINE_KEYS", "shown_params"]
 
-#: The keys the engine adds to a filter's report (a filter's own keys are kept as it returned them).
-ENGINE_KEYS = ("written_params", "resolved_params", "seconds", "cached")
+#: The keys the engine adds to a filter's report; a filter's own keys are kept as it returned them
+#: (a filter reporting one of these names is a bug of that filter).
+ENGINE_KEYS = ("written_params", "resolved_params", "run_seconds", "cached")
 
 Progress = Callable[[float, str], None]
 
@@ -49,7 +50,7 @@ def run_filter(
     ``outputs`` is a :class:`Mesh` for a one-port filter, else ``{port: Mesh}``. The report is
     the filter's own (its keys untouched, ``params`` included) plus the engine's keys
     :data:`ENGINE_KEYS`: ``written_params`` (the run's parameters as written), ``resolved_params``
-    (their absolute values) and ``seconds`` (the whole run).
+    (their absolute values) and ``run_seconds`` (the whole run); ``cached`` when the cache answered.
     """
     where = where or f"filter '{spec.id}'"
     if len(inputs) != len(spec.inputs):
@@ -72,7 +73,7 @@ def run_filter(
             hit = cache.get(key, verify=lambda value: check_result(spec, inputs, value))
             if hit is not None:
                 out, report = hit
-                return out, {**report, "cached": True, "seconds": 0.0}
+                return out, {**report, "cached": True, "run_seconds": 0.0}
     if "closed_genus0" in spec.preconditions:
         for port, mesh in zip(spec.inputs, inputs):
             require_closed_genus0(mesh, f"{where}: input '{port.name}'")
@@ -103,7 +104,10 @@ def run_filter(
         absent = [name for name in spec.produces if not mesh.has(name)]
         if absent:
             raise FilterRuntimeError(f"{where}: declares it produces {', '.join(absent)} but did not")
-    report["seconds"] = seconds
+    taken = [k for k in ENGINE_KEYS if k in report]
+    if taken:
+        raise FilterRuntimeError(f"{where}: the filter's report uses the engine's key(s) {', '.join(taken)}")
+    report["run_seconds"] = seconds
     report["written_params"] = dict(p.written)
     report["resolved_params"] = dict(p.values)
     out: Any = outs[spec.outputs[0].name] if len(spec.outputs) == 1 else outs

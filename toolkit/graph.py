@@ -309,7 +309,7 @@ class Graph:
                     print(" failed", file=sys.stderr, flush=True)
                 raise
             if progress is True:
-                print(" cached" if report.get("cached") else f" {report['seconds']:.2f} s", file=sys.stderr, flush=True)
+                print(" cached" if report.get("cached") else f" {report['run_seconds']:.2f} s", file=sys.stderr, flush=True)
             outputs[nid] = out if isinstance(out, dict) else {spec.outputs[0].name: out}
             report["type"] = f"{spec.id}@{spec.version}"
             report["input_fingerprints"] = [m.fingerprint for m in inputs]

@@ -242,8 +242,8 @@ def test_cli_run_hits_cache_on_second_run(tmp_path, capsys):
         runs.append(json.loads((tmp_path / name).read_text())["nodes"]["fixed"])
     first, second = runs
     assert not first.get("cached") and second["cached"] is True
-    assert {k: v for k, v in first.items() if k not in ("cached", "seconds")} == {
-        k: v for k, v in second.items() if k not in ("cached", "seconds")
+    assert {k: v for k, v in first.items() if k not in ("cached", "run_seconds")} == {
+        k: v for k, v in second.items() if k not in ("cached", "run_seconds")
     }
     assert len(list((tmp_path / "cache").rglob("entry.json"))) == 1
 

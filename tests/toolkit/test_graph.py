@@ -52,7 +52,7 @@ def test_runs_and_writes_provenance(tmp_path, sphere_file):
     assert prov["resolved"]["path"] == str(tmp_path / "out.ply")
     assert prov["input_fingerprints"] == [out.fingerprint]
     assert Graph.loads(prov["graph"]).to_toml() == Graph.load(str(gpath)).to_toml()
-    assert all(r["seconds"] >= 0 for r in result.reports.values())
+    assert all(r["run_seconds"] >= 0 for r in result.reports.values())
 
 
 def test_misspelt_parameter_rejected_before_anything_runs(tmp_path, sphere_file):
@@ -222,5 +222,5 @@ def test_the_engine_keeps_a_filters_own_report_keys():
     _, rep = run_filter(spec, [shapes.icosphere(1)], {"weight": 0.25})
     assert rep["params"] == {"weight": 0.25, "preset": {"gamma": 1.0, "clamp": 10}}  # the filter's, untouched
     assert rep["written_params"] == {"weight": 0.25, "rounds": 2} == rep["resolved_params"]
-    assert rep["rounds_done"] == 2 and rep["seconds"] >= 0
+    assert rep["rounds_done"] == 2 and rep["run_seconds"] >= 0
     assert shown_params(rep) == {"weight": 0.25, "rounds": 2, "preset": {"gamma": 1.0, "clamp": 10}}

@@ -203,7 +203,7 @@ def compare(
                 area=m["area"],
                 stretch_l2=m["stretch_l2"],
                 flips=m["flips"],
-                seconds=float(rep.get("seconds", time.perf_counter() - t0)),
+                seconds=float(rep.get("run_seconds", time.perf_counter() - t0)),
                 report=rep,
                 measures=m,
             )

@@ -449,7 +449,7 @@ def make_report(
 
         def node_stage(nid: str, label: str) -> None:
             rep = reports[nid]
-            stages.append((f"{label} (cached)" if rep.get("cached") else label, rep["seconds"]))
+            stages.append((f"{label} (cached)" if rep.get("cached") else label, rep["run_seconds"]))
 
         node_stage("scan", "read back sphere PLY" if source == "stored" else "read (graph)")
         if source == "compute":
@@ -457,7 +457,7 @@ def make_report(
             node_stage("sphere", PARAMETERIZE)
             params[PARAMETERIZE] = shown_params(prep)
             if not prep.get("cached"):
-                stages.extend((f"  {PARAMETERIZE} / {key}", sec) for key, sec in prep["stage_seconds"].items() if key != "total")
+                stages.extend((f"  {PARAMETERIZE} / {key}", sec) for key, sec in prep["seconds"].items() if key != "total")
             measures = {**prep["final"], "angle_deg": math.degrees(prep["final"]["angle"])}
             if prep.get("sampling"):
                 default_map = prep["sampling"]["distortion_map"]
@@ -505,7 +505,7 @@ def make_report(
         for fname, caption, img in _histograms(mesh, width):
             R.write_png(os.path.join(tmp, fname), img)
             images.append((caption, fname))
-        rendered = sum(reports[nid]["seconds"] for nid in result.order if reports[nid]["type"].startswith("render@"))
+        rendered = sum(reports[nid]["run_seconds"] for nid in result.order if reports[nid]["type"].startswith("render@"))
         stages.append(("pictures", rendered + time.perf_counter() - t0))
         sweep_rows: list[dict[str, Any]] = []
         if sweep:
@@ -524,7 +524,7 @@ def make_report(
             stages.append(
                 (
                     f"balance sweep ({', '.join(f'{b:g}' for b in sweep)})",
-                    sum(reports[f"sweep_{k}"]["seconds"] for k in range(len(others))),
+                    sum(reports[f"sweep_{k}"]["run_seconds"] for k in range(len(others))),
                 )
             )
             R.write_png(os.path.join(tmp, "balance_sweep.png"), _sweep_chart(sweep_rows, measures, this_balance, width))

@@ -18,7 +18,7 @@ __all__ = ["BatchTask", "measures", "run_one", "preload"]
 
 
 # Report entries that are bookkeeping, not measures.
-_NOT_MEASURES = {"seconds", "params", "written_params", "resolved_params", "type", "input_fingerprints", "path"}
+_NOT_MEASURES = {"seconds", "run_seconds", "params", "written_params", "resolved_params", "type", "input_fingerprints", "path"}
 
 
 @dataclass(frozen=True)

@@ -47,7 +47,7 @@ def run(args: argparse.Namespace) -> int:
         out, report, read_seconds = parameterize_file(args.mesh, progress, **params)
     write_mesh(sphere_mesh(out), args.output, force=args.force)
     final = report["final"]
-    stages = report.get("stage_seconds", {})
+    stages = report.get("seconds", {})
     if args.report:
         write_json(
             args.report,
@@ -62,7 +62,7 @@ def run(args: argparse.Namespace) -> int:
                 "measures": {"final": final, **{f"stage:{k}": v for k, v in report.get("stages", {}).items()}},
                 "stages": report.get("stages", {}),
                 "final": final,
-                "seconds": {**stages, "read": read_seconds, "total": stages.get("total", report["seconds"])},
+                "seconds": {**stages, "read": read_seconds, "total": stages.get("total", report["run_seconds"])},
                 "notes": report.get("notes", []),
                 "split": report.get("split"),
                 "plane": report.get("plane"),
@@ -74,7 +74,7 @@ def run(args: argparse.Namespace) -> int:
     print(
         f"{os.path.basename(args.mesh)}: {out.n_faces} faces on the sphere, {final['flips']} flips, "
         f"angle {final['angle']:.3f}, area {final['area']:.3f}, "
-        f"{stages.get('total', report['seconds']):.2f} s -> {args.output}"
+        f"{stages.get('total', report['run_seconds']):.2f} s -> {args.output}"
     )
     for note in report.get("notes", []):
         print(f"note: {note}", file=sys.stderr)

@@ -41,7 +41,7 @@ def run(args: argparse.Namespace) -> int:
         check_cache_folder("--cache", args.cache, [args.report, *written])
     cache = Cache(args.cache) if args.cache else None
     result = graph.run(args.target or None, progress=not args.quiet, force=args.force, cache=cache)
-    total = sum(r["seconds"] for r in result.reports.values())
+    total = sum(r["run_seconds"] for r in result.reports.values())
     print(f"{os.path.basename(args.graph)}: ran {len(result.order)} nodes in {total:.2f} s")
     if args.report:
         write_json(args.report, {"graph": os.path.abspath(args.graph), "nodes": result.reports}, force=args.force)
