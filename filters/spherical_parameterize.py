@@ -76,6 +76,7 @@ from filters.seam_stitch import seam_stitch
 from filters.sphere_relax import multilevel_relax, sphere_relax
 from filters.symmetry_plane import symmetry_plane
 from filters.symmetry_split import NoDiskSplitError, symmetry_split
+from toolkit.budget import check_memory, parameterization_bytes
 from toolkit.central_projection import central_projection, convex_realization, star_center
 from toolkit.errors import FilterRuntimeError, PreconditionError
 from toolkit.measures import distortion, sampling_estimate
@@ -903,6 +904,9 @@ def spherical_parameterize(
         relax_multilevel=relax_multilevel,
         measure_stages=measure_stages,
     )
+    relax = options.can_relax(len(F))
+    hint = "decimate the mesh" + (", or set relax_max_faces below the face count (no global relaxation)" if relax else "")
+    check_memory(f"spherical_parameterize: {len(F)} faces", parameterization_bytes(len(F), relax), hint)
     try:
         S, report = _symmetry_path(V, F, balance, options, progress)
         report = {"path": "symmetry", **report}

@@ -21,11 +21,26 @@ import resource
 
 from toolkit.errors import ParamError, ResourceLimitError
 
-__all__ = ["BUDGET_ENV", "memory_budget", "check_memory", "format_bytes", "parse_bytes", "vm_size"]
+__all__ = [
+    "BUDGET_ENV",
+    "memory_budget",
+    "check_memory",
+    "format_bytes",
+    "parse_bytes",
+    "vm_size",
+    "parameterization_bytes",
+]
 
 BUDGET_ENV = "SYMSPHERE_MEMORY_BUDGET"
 # Without SYMSPHERE_MEMORY_BUDGET one step may plan at most this share of the physical memory.
 DEFAULT_SHARE = 0.5
+# The spherical parameterization's peak growth: a fixed part (compiled kernels, thread pools)
+# plus bytes per face, with the global relaxation (its Newton matrix and Cholesky factor
+# dominate) and without it; fitted with a margin above the peak resident memory measured on the
+# Bunny and its subdivisions (docs/benchmarks.md).
+PARAM_BASE_BYTES = 160 * 2**20
+PARAM_RELAX_FACE_BYTES = 3500
+PARAM_FACE_BYTES = 1200
 _UNITS = {"": 1, "k": 2**10, "m": 2**20, "g": 2**30, "t": 2**40}
 
 
@@ -121,3 +136,9 @@ def check_memory(what: str, need: float, hint: str = "") -> None:
             f"{what} needs an estimated {format_bytes(need)}, over the memory budget "
             f"{format_bytes(budget)} ({source}){more} (nothing written)"
         )
+
+
+def parameterization_bytes(n_faces: int, relax: bool) -> float:
+    """Estimated peak memory growth of a spherical parameterization of ``n_faces`` faces, with or
+    without the global relaxation: checked before the first stage allocates."""
+    return PARAM_BASE_BYTES + (PARAM_RELAX_FACE_BYTES if relax else PARAM_FACE_BYTES) * float(n_faces)
