@@ -9,7 +9,9 @@ speed (default <= 1 s and <= 3x that LU, balance 0 <= 0.9 s), the scale targets 
 at the default <= 6x LU, within 0.005 of the single-level relaxation where the coarse-to-fine
 one ran; the scorpion's area <= 0.8, L2 stretch <= 3, 0 flips) and, with ``--big``, the
 million-face row's (<= 30 s and <= 4x LU, <= 4 GB, 0 flips, angle / area / L2 within 0.01 of
-the 69,666-face Bunny's) and the growth (the largest us/face within 1.5x of the smallest).
+the 69,666-face Bunny's) and the growth (the largest us/face within 1.5x of the smallest); with
+``--huge``, the 4,458,624-face Bunny's (mapped within 16 GB, or refused by the memory budget in
+one line before its first stage).
 
 Usage::
 
@@ -18,6 +20,7 @@ Usage::
     python benchmarks/param.py --balance 0,0.5,1     # several trade-off settings
     python benchmarks/param.py --big                 # + growth from 10k to 1.1M faces (time, peak memory)
     python benchmarks/param.py --multilevel 1        # relax coarse to fine from this many faces on (0 never)
+    python benchmarks/param.py --meshes none --huge  # only the 4.46M-face Bunny (within 16 GB, or the budget's refusal)
 """
 
 from __future__ import annotations
@@ -79,6 +82,8 @@ BIG_TARGET_FACES, BIG_TARGET_SECONDS, BIG_TARGET_MB = 1_000_000, 30.0, 4096.0
 # within GROWTH_SPREAD of the smallest; the scorpion's area and L2 stretch at the default
 SCALE_XLU, SINGLE_TOL, BIG_TOL, BIG_TARGET_XLU, GROWTH_SPREAD = 6.0, 0.005, 0.01, 4.0, 1.5
 LIMB_MESH, LIMB_AREA, LIMB_L2 = "odedstein__scorpion", 0.8, 3.0
+# the largest row (--huge): the million-face Bunny subdivided once more, and its memory target
+HUGE_TARGET_FACES, HUGE_TARGET_MB = 4_000_000, 16384.0
 
 
 def cpu_ticks() -> tuple[int, int] | None:
@@ -172,6 +177,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--balance", default=str(DEFAULT_BALANCE), help="comma-separated balance values")
     ap.add_argument("--big", action="store_true", help="also print the growth over the Bunny from ~10k to ~1.1M faces")
     ap.add_argument("--stages", action="store_true", help="print the seconds of every stage")
+    ap.add_argument(
+        "--huge", action="store_true", help="also map the 4.46M-face Bunny (peak memory; set SYMSPHERE_MEMORY_BUDGET)"
+    )
     ap.add_argument("--multilevel", type=int, default=None, help="spherical_parameterize's relax_multilevel (default: its own)")
     ap.add_argument(
         "--relax-max-faces", type=int, default=None, help="spherical_parameterize's relax_max_faces (default: its own)"
@@ -243,6 +251,8 @@ def main(argv: list[str] | None = None) -> int:
     print(f"CPU time taken by the hypervisor (steal) during the table: {steal_share(ticks)}")
     if args.big:
         growth(balances[0], args.stages, args.multilevel, args.relax_max_faces)
+    if args.huge:
+        huge(balances[0], args.stages, args.multilevel, args.relax_max_faces)
     return 0
 
 
@@ -351,6 +361,39 @@ def growth(balance: float, stages: bool, multilevel: int | None = None, max_face
                 + ", ".join(f"{k} {last[k]:.3f} ({gaps[k]:+.3f})" for k in gaps)
                 + f" (each within {BIG_TOL:g}: {verdict(all(g <= BIG_TOL for g in gaps.values()))})"
             )
+
+
+def huge(balance: float, stages: bool, multilevel: int | None = None, max_faces: int | None = None) -> None:
+    """The Bunny subdivided past ``HUGE_TARGET_FACES``: mapped within ``HUGE_TARGET_MB`` of peak
+    memory, or refused by the memory budget before its first stage (the refusal printed)."""
+    from toolkit.errors import ResourceLimitError
+
+    mesh = read_mesh(CORPUS / "matthew__bunny.off")
+    V, F = np.asarray(mesh.vertices), np.asarray(mesh.faces)
+    while len(F) < HUGE_TARGET_FACES:
+        V, F = subdivide_sphere(V, F, project=False)
+    print(f"\nhuge row at balance {balance:g}: {len(F)} faces")
+    ticks = cpu_ticks()
+    t = time.perf_counter()
+    try:
+        r = run("bunny subdivided", V, F, balance, multilevel, max_faces)
+    except ResourceLimitError as exc:
+        print(f"huge target, {len(F)} faces: refused before its first stage (met): {exc}")
+        return
+    sec = time.perf_counter() - t
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    print(
+        f"angle {r['angle']:.3f} area {r['area']:.3f} L2 {r['l2']:.3f} flips {r['flips']} {sec:.1f} s "
+        f"{1e6 * sec / len(F):.1f} us/face (steal {steal_share(ticks)})"
+    )
+    if stages:
+        print("    " + ", ".join(f"{k} {v:.2f}" for k, v in r["stage_seconds"].items()))
+    if r["notes"]:
+        print("    notes: " + "; ".join(r["notes"]))
+    print(
+        f"huge target, {len(F)} faces: mapped, peak RSS {peak:.0f} MB (<= {HUGE_TARGET_MB / 1024:g} GB: "
+        f"{verdict(peak <= HUGE_TARGET_MB)}), flips {r['flips']} ({verdict(r['flips'] == 0)})"
+    )
 
 
 if __name__ == "__main__":
