@@ -40,7 +40,7 @@ DEFAULT_SHARE = 0.5
 # Bunny and its subdivisions (docs/benchmarks.md).
 PARAM_BASE_BYTES = 160 * 2**20
 PARAM_RELAX_FACE_BYTES = 3500
-PARAM_FACE_BYTES = 1200
+PARAM_FACE_BYTES = 1300
 _UNITS = {"": 1, "k": 2**10, "m": 2**20, "g": 2**30, "t": 2**40}
 
 
