@@ -897,6 +897,9 @@ def spherical_parameterize(
 
     Raises
     ------
+    ResourceLimitError
+        Before the first stage, when the estimated memory of the run
+        (:func:`toolkit.budget.parameterization_bytes`) is over the memory budget.
     FilterRuntimeError
         If the final map has a flipped face (never observed on the shared corpus), or a tiny
         mesh the symmetry path fails on has no seamless map either (its faces are not a
