@@ -249,13 +249,5 @@ FILTER = FilterSpec(
 
 @FILTER.apply
 def _apply(mesh, p, progress):
-    S, rep = choi_conformal(
-        mesh.vertices,
-        mesh.faces,
-        south_step=p.south_step,
-        mobius=p.mobius,
-        repair=p.repair,
-        mobius_evaluations=p.mobius_evaluations,
-        allow_flips=p.allow_flips,
-    )
+    S, rep = choi_conformal(mesh.vertices, mesh.faces, **p.kwargs())
     return mesh.with_attrs(vertex={"sphere": S}), rep

@@ -211,8 +211,6 @@ FILTER = FilterSpec(
 
 @FILTER.apply
 def _apply(mesh, p, progress):
-    r = conformal_refine(
-        mesh.vertices, mesh.faces, sphere=mesh.vertex_attrs["sphere"], iterations=p.iterations, overlap=p.overlap, tol=p.tol
-    )
+    r = conformal_refine(mesh.vertices, mesh.faces, sphere=mesh.vertex_attrs["sphere"], **p.kwargs())
     out = mesh.with_attrs(vertex={"sphere": r["sphere"]})
     return out, {k: r[k] for k in FILTER.report}

@@ -165,15 +165,7 @@ FILTER = FilterSpec(
 
 @FILTER.apply
 def _apply(mesh, p, progress):
-    V, F, old_to_new, changes = mesh_repair(
-        mesh.vertices,
-        mesh.faces,
-        merge_vertices=p.merge_vertices,
-        drop_degenerate=p.drop_degenerate,
-        drop_duplicates=p.drop_duplicates,
-        reorient=p.reorient,
-        max_hole_edges=p.max_hole_edges,
-    )
+    V, F, old_to_new, changes = mesh_repair(mesh.vertices, mesh.faces, **p.kwargs("strict"))
     out = Mesh(V, F, meta=mesh.meta)
     found = mesh_problems(out)[1]
     if found and p.strict:

@@ -392,7 +392,7 @@ def _apply(mesh, p, progress):
         disk_uv=mesh.vertex_attrs["disk_uv"],
         face_half=mesh.face_attrs["half"],
         seam=mesh.vertex_attrs["seam"],
-        **{name: p.values[name] for name in DEFAULTS},
+        **p.kwargs(),
     )
     out = mesh.with_attrs(vertex={"disk_uv": r["disk_uv"], "sphere": r["sphere"]})
     return out, {k: r[k] for k in FILTER.report}

@@ -215,10 +215,7 @@ def _apply(mesh, p, progress):
         raise ParamError(f"remesh_adaptive: error = {p.written.get('error')!r}: must be > 0")
     sphere = check_parameterization(mesh, "remesh_adaptive")
     try:
-        # every declared parameter but the atlas (remesh_output's) is the core function's
-        r = remesh_adaptive(
-            mesh.vertices, mesh.faces, sphere=sphere, **{k: p.values[k] for k in FILTER.param_names if k != "uv_atlas"}
-        )
+        r = remesh_adaptive(mesh.vertices, mesh.faces, sphere=sphere, **p.kwargs("uv_atlas"))  # the atlas: remesh_output's
     except FaceBudgetError as exc:
         diag = mesh.bbox_diagonal
         limit, fix = (

@@ -183,16 +183,9 @@ def _apply(mesh, p, progress):
     image, info = render(
         mesh.vertices,
         mesh.faces,
-        kind=p.kind,
         vertex_attrs=mesh.vertex_attrs,
         face_attrs=mesh.face_attrs,
-        view=p.view,
-        width=p.width,
-        height=p.height,
-        on_sphere=p.on_sphere,
-        checker_count=p.checker_count,
-        shading=p.shading,
-        backend=p.backend,
+        **p.kwargs("path", "force"),
     )
     path = pictures.write_png(p.path, image, force=p.force)
     return mesh, {"path": path, "kind": p.kind, "view": p.view, "width": p.width, "height": p.height, **info}

@@ -239,13 +239,5 @@ FILTER = FilterSpec(
 
 @FILTER.apply
 def _apply(mesh, p, progress):
-    S, rep = saba_embedding(
-        mesh.vertices,
-        mesh.faces,
-        weights=p.weights,
-        iterations=p.iterations,
-        max_seconds=p.max_seconds,
-        relaxation=p.relaxation,
-        tol=p.tol,
-    )
+    S, rep = saba_embedding(mesh.vertices, mesh.faces, **p.kwargs())
     return mesh.with_attrs(vertex={"sphere": S}), rep

@@ -107,8 +107,7 @@ def _apply(mesh, p, progress):
         mesh.faces,
         sphere=mesh.vertex_attrs["sphere"],
         seam=mesh.vertex_attrs["seam"],
-        rings=p.rings,
-        sweeps=p.sweeps,
+        **p.kwargs(),
     )
     out = mesh.with_attrs(vertex={"sphere": r["sphere"]})
     return out, {"band_vertices": int(r["band"].sum()), "moved": r["moved"], "flips": r["flips"]}

@@ -661,6 +661,6 @@ FILTER = FilterSpec(
 @FILTER.apply
 def _apply(mesh, p, progress):
     # the engine has checked `requires`: the input carries a sphere
-    S, rep = sphere_relax(mesh.vertices, mesh.faces, mesh.vertex_attrs["sphere"], **{name: p.values[name] for name in DEFAULTS})
+    S, rep = sphere_relax(mesh.vertices, mesh.faces, mesh.vertex_attrs["sphere"], **p.kwargs())
     out = mesh.with_attrs(vertex={"sphere": S})
     return out, {k: rep[k] for k in FILTER.report}

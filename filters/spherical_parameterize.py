@@ -1220,9 +1220,7 @@ FILTER = FilterSpec(
 
 @FILTER.apply
 def _apply(mesh, p, progress):
-    S, rep = spherical_parameterize(
-        mesh.vertices, mesh.faces, progress=progress, **{name: p.values[name] for name in FILTER.param_names}
-    )
+    S, rep = spherical_parameterize(mesh.vertices, mesh.faces, progress=progress, **p.kwargs())
     halves = rep.pop("halves")
     vh = np.zeros(mesh.n_vertices, np.int8)
     vh[mesh.faces[halves["face_half"] == 1].ravel()] = 1

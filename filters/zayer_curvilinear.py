@@ -472,16 +472,5 @@ FILTER = FilterSpec(
 @FILTER.apply
 def _apply(mesh, p, progress):
     plane = mesh.meta.get("symmetry_plane")
-    S, rep = zayer_curvilinear(
-        mesh.vertices,
-        mesh.faces,
-        poles=p.poles,
-        north=p.north,
-        south=p.south,
-        iterations=p.iterations,
-        gamma=p.gamma,
-        clamp=p.clamp,
-        plane=plane,
-        allow_flips=p.allow_flips,
-    )
+    S, rep = zayer_curvilinear(mesh.vertices, mesh.faces, plane=plane, **p.kwargs())
     return mesh.with_attrs(vertex={"sphere": S}), rep

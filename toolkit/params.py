@@ -313,6 +313,11 @@ class Resolved:
         except KeyError:
             raise AttributeError(f"no parameter '{name}'") from None
 
+    def kwargs(self, *exclude: str) -> dict[str, Any]:
+        """The resolved values as keyword arguments of a filter's core function, less ``exclude``
+        (the parameters its wrapper handles itself): a parameter is then spelled once, in its declaration."""
+        return {name: value for name, value in self.values.items() if name not in exclude}
+
     def __repr__(self) -> str:
         return f"Resolved({self.values})"
 

@@ -75,3 +75,24 @@ def test_optional_path():
     assert p.check("") == "" and p.resolve("", {"base_dir": "/x"}) == ""
     with pytest.raises(ParamError, match="non-empty"):
         Path("path", default="a", doc="d").check("")
+
+
+def test_resolved_values_become_the_core_functions_keywords():
+    # every filter wrapper passes its declared parameters through kwargs(): resolved values (a
+    # percentage already in mesh units), less the ones the wrapper handles itself
+    from toolkit.filterspec import FilterSpec
+
+    spec = FilterSpec(
+        id="kw_probe",
+        version=1,
+        category="test",
+        summary="probe",
+        params=(
+            Length("step", default=Pct(10), relative_to="bbox_diagonal"),
+            Int("rounds", default=3),
+            Bool("force", default=False),
+        ),
+    )
+    p = spec.resolve_params(spec.check_params({"rounds": 5}, "probe"), {"bbox_diagonal": 2.0, "where": "probe"})
+    assert p.kwargs() == {"step": pytest.approx(0.2), "rounds": 5, "force": False}
+    assert p.kwargs("force") == {"step": pytest.approx(0.2), "rounds": 5}
