@@ -74,6 +74,6 @@ def run(args: argparse.Namespace) -> int:
     print(
         f"{os.path.basename(args.mesh_b)} onto {os.path.basename(args.mesh_a)}: rotation of "
         f"{report['angle_degrees']:.2f} deg, score {report['score']:.4g} (coarse {report['coarse_score']:.4g})"
-        f"{matched}, {report['seconds']:.2f} s -> {args.output}"
+        f"{matched}, {report['run_seconds']:.2f} s -> {args.output}"
     )
     return 0
