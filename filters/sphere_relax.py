@@ -238,8 +238,8 @@ def _signal_frames(Vs, F, Dinv, A, signal: float):
     ``S`` is each face's shape operator in its rest frame: the derivative of the linearly
     interpolated vertex normals, symmetrised. A piecewise-linear rebuild from samples misses
     the surface by its curvature times the sample spacing squared, so where the normals turn
-    fast the map should spread the samples; the metric does that across the bend only (a
-    cylinder's samples tighten around it, not along it).
+    fast the map should give the surface more sphere (denser samples); the metric does that
+    across the bend only (a cylinder's samples tighten around it, not along it).
     """
     N = vertex_normals(Vs, F)
     a, b, c = (np.take(Vs, F[:, k], axis=0) for k in range(3))

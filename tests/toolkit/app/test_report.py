@@ -92,6 +92,14 @@ def test_report_html_references_every_picture(report_dir):
     assert result["frames"] >= 6 and result["seconds_per_frame"] > 0
 
 
+def test_a_computed_report_samples_the_map_made_for_sampling_and_says_so(computed):
+    out, _ = computed
+    text = (out / "report.html").read_text(encoding="utf-8")
+    assert "made for sampling" in text and "the default map (`symsphere param`) has angle" in text
+    graph = (out / "report.toml").read_text(encoding="utf-8")
+    assert 'purpose = "sampling"' in graph
+
+
 def test_report_histograms_and_balance_sweep(report_dir):
     out, result = report_dir
     page = (out / "report.html").read_text(encoding="utf-8")
