@@ -112,6 +112,11 @@ def test_remesh_and_gim_make_the_sampling_map_and_say_so(files, tmp_path):
     param = json.loads(rep.read_text())["parameterization"]
     assert param["params"]["purpose"] == "sampling"
     assert param["sampling"]["distortion_map"]["angle"] < param["final"]["angle"]
+    # param writes the same map when asked for it, and its report says so
+    out, rep = tmp_path / "s.ply", tmp_path / "s.json"
+    assert main(["param", str(files / "ell.off"), "-o", str(out), "--report", str(rep), "--purpose", "sampling"]) == 0
+    assert json.loads(rep.read_text())["sampling"]["signal"] > 0
+    assert np.allclose(read_mesh(out).vertices, sampled, atol=1e-6)
     # the remesh written is the one of the sampling map
     written = read_mesh(tmp_path / "r0.ply")
     expected = remesh_uniform(mesh.vertices, mesh.faces, sphere=sampled, level=2)["vertices"]

@@ -23,7 +23,7 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("mesh", metavar="MESH")
     p.add_argument("-o", "--output", required=True, metavar="OUT", help="sphere mesh (.ply keeps attributes)")
     p.add_argument("--report", metavar="REPORT.json", help="measures per stage, parameters and seconds")
-    add_filter_options(p, FILTER, ("balance", "split_mode", "method", "relax_iterations", "relax_seconds"))
+    add_filter_options(p, FILTER, ("balance", "split_mode", "method", "relax_iterations", "relax_seconds", "purpose"))
     p.add_argument("--force", action="store_true", help="replace existing outputs")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress on stderr")
 
@@ -68,6 +68,9 @@ def run(args: argparse.Namespace) -> int:
                 "plane": report.get("plane"),
                 "refine": report.get("refine"),
                 "conformal": report.get("conformal"),
+                "orientation": report.get("orientation"),
+                "estimate": report.get("estimate"),
+                "sampling": report.get("sampling"),
             },
             force=args.force,
         )
