@@ -596,6 +596,8 @@ ORIENTS = ("sampling", "normals", "none")
 PURPOSES = ("distortion", "sampling")
 # λ of the sampling map's metric I + λ S² (docs/benchmarks.md, "The sampling map")
 SAMPLING_SIGNAL = 0.003
+# progress fractions of the two stages after the symmetry path's planned ones
+SAMPLING_PROGRESS, ORIENT_PROGRESS = 0.9, 0.95
 # the orientation search: random rotations tried besides the map as made and its normal
 # alignment, and the coarse outputs whose measured error scores each candidate
 ORIENT_CANDIDATES = 10
@@ -906,6 +908,10 @@ def spherical_parameterize(
         simplicial sphere).
     """
 
+    if orient not in ORIENTS:  # before any work
+        raise ValueError(f"`orient` must be one of {ORIENTS}, got {orient!r}")
+    if purpose not in PURPOSES:
+        raise ValueError(f"`purpose` must be one of {PURPOSES}, got {purpose!r}")
     V = as_vertices(vertices)
     F = as_faces(faces, len(V))
     unused = np.flatnonzero(np.bincount(F.ravel(), minlength=len(V)) == 0)
@@ -945,16 +951,16 @@ def spherical_parameterize(
         )
         params = {"balance": float(balance), "split_mode": split_mode, "stitch": stitch, "mobius": mobius, "refine": None}
         S, report = _seamless_map(V, F, why=why, params=params, mobius=mobius, measure_stages=measure_stages, t_all=t_all)
-    if orient not in ORIENTS:
-        raise ValueError(f"`orient` must be one of {ORIENTS}, got {orient!r}")
-    if purpose not in PURPOSES:
-        raise ValueError(f"`purpose` must be one of {PURPOSES}, got {purpose!r}")
     report["sampling"] = None
     report["params"]["purpose"] = purpose
     if purpose == "sampling":
+        if progress is not None:
+            progress(SAMPLING_PROGRESS, "sphere_relax (signal metric)")
         S = _sampling_stage(V, F, S, report, balance, options)
     report["orientation"] = None
     if orient != "none" and method != "paper":
+        if progress is not None:
+            progress(ORIENT_PROGRESS, f"orientation ({orient})")
         t = time.perf_counter()
         S, report["orientation"] = (orient_for_sampling if orient == "sampling" else orient_to_normals)(V, F, S)
         if report["orientation"]["applied"]:  # the same measures up to rounding: those of the returned map
