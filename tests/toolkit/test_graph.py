@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from toolkit import shapes
-from toolkit.errors import GraphError, MeshIOError, MeshValidationError, ParamError
+from toolkit.errors import FilterRuntimeError, GraphError, MeshIOError, MeshValidationError, ParamError
 from toolkit.graph import Graph
 from toolkit.io import read_mesh, write_mesh
 
@@ -224,3 +224,9 @@ def test_the_engine_keeps_a_filters_own_report_keys():
     assert rep["written_params"] == {"weight": 0.25, "rounds": 2} == rep["resolved_params"]
     assert rep["rounds_done"] == 2 and rep["run_seconds"] >= 0
     assert shown_params(rep) == {"weight": 0.25, "rounds": 2, "preset": {"gamma": 1.0, "clamp": 10}}
+    # a filter's own "seconds" (per stage, say) survives; one that reports an engine key is a bug, said at once
+    spec.fn = lambda mesh, p, progress: (mesh, {"seconds": {"stage": 0.1}})
+    assert run_filter(spec, [shapes.icosphere(1)], {})[1]["seconds"] == {"stage": 0.1}
+    spec.fn = lambda mesh, p, progress: (mesh, {"run_seconds": 1.0})
+    with pytest.raises(FilterRuntimeError, match="engine's key"):
+        run_filter(spec, [shapes.icosphere(1)], {})
