@@ -23,7 +23,7 @@ import numpy as np
 
 from toolkit import registry
 from toolkit.app.inputs import sphere_mesh
-from toolkit.app.report import PAGE_CSS, file_url, format_value
+from toolkit.app.report import file_url, format_value, page_start
 from toolkit.errors import GraphError, MeshIOError, SymsphereError
 from toolkit.execute import run_filter, shown_params
 from toolkit.io.atomic import atomic_folder
@@ -346,12 +346,7 @@ def build_compare_html(
 ) -> str:
     """The one-page comparison: the table, then per method its pictures side by side (pure function)."""
     e = html.escape
-    out = [
-        "<!DOCTYPE html>",
-        '<html lang="en"><head><meta charset="utf-8">',
-        f"<title>{e(title)}</title>",
-        f"<style>{PAGE_CSS}</style></head><body>",
-        f"<h1>{e(title)}</h1>",
+    out = page_start(title) + [
         f"<p>{e(label)}: {n_vertices} vertices, {n_faces} faces. Angle: mean |θ − θ*| (radians); "
         "area: Σ|A/ΣA − A*/ΣA*|; L2 stretch normalised (1 ideal); seconds of the method's run.</p>",
         "<table><tr>" + "".join(f"<th>{e(h)}</th>" for _, h, _ in COLUMNS) + "<th>filter</th><th>note</th></tr>",

@@ -88,6 +88,18 @@ def file_url(name: str) -> str:
     return urllib.parse.quote(os.fsencode(name), safe="/")
 
 
+def page_start(title: str) -> list[str]:
+    """The opening lines of a self-contained page (doctype, head with :data:`PAGE_CSS`, the title as heading)."""
+    e = html.escape
+    return [
+        "<!DOCTYPE html>",
+        '<html lang="en"><head><meta charset="utf-8">',
+        f"<title>{e(title)}</title>",
+        f"<style>{PAGE_CSS}</style></head><body>",
+        f"<h1>{e(title)}</h1>",
+    ]
+
+
 def build_html(
     *,
     title: str,
@@ -125,13 +137,7 @@ def build_html(
         Inline image files as base64 data URIs.
     """
     e = html.escape
-    out = [
-        "<!DOCTYPE html>",
-        '<html lang="en"><head><meta charset="utf-8">',
-        f"<title>{e(title)}</title>",
-        f"<style>{PAGE_CSS}</style></head><body>",
-        f"<h1>{e(title)}</h1>",
-    ]
+    out = page_start(title)
     out.append(
         "<table>"
         + "".join(f"<tr><th>{e(str(k))}</th><td>{e(format_value(v))}</td></tr>" for k, v in summary.items())
