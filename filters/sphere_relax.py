@@ -80,6 +80,7 @@ from toolkit.newton import (
 )
 from toolkit.params import Choice, Float, Int
 from toolkit.registry import FilterSpec
+from toolkit.topology import independent_sets, vertex_adjacency
 from toolkit.triangles import sphere_dets, triangle_areas, unit, vertex_normals
 from toolkit.validate import as_faces, as_vertices
 
@@ -152,6 +153,10 @@ MULTILEVEL_GROWTH = 1.6
 MULTILEVEL_FULL_FACES = 20_000
 # Newton steps of the re-inserted vertices alone after each level's insertion
 MULTILEVEL_LOCAL_SWEEPS = 4
+# before each relaxation of a level, faces whose energy per weight passes HOT_FACTOR times the
+# median get HOT_ROUNDS sweeps of local steps of their vertices and HOT_RINGS rings around them,
+# in up to HOT_PASSES passes (_hot_repair)
+HOT_FACTOR, HOT_ROUNDS, HOT_RINGS, HOT_PASSES = 100.0, 12, 1, 3
 
 
 def _rest_frames(V: NDArray[np.float64], F: NDArray[np.int64], floor: float):
@@ -422,6 +427,7 @@ def _local_newton(
     area_weight: float = DEFAULTS["area_weight"],
     rest_floor: float = REST_FLOOR,
     max_step: float = 0.5,
+    weights: tuple | None = None,
     **_,
 ):
     """Newton steps of the vertices ``movers`` alone (no two share a face), the others fixed.
@@ -429,10 +435,13 @@ def _local_newton(
     With the others fixed the energy splits into one term per mover (its star), so each mover
     takes its own 2×2 Newton step (its block of the projected Hessian), halved until its
     star's energy decreases, which keeps every face of the star positive (the energy is
-    infinite on a flipped face). ``S`` is the level's map, updated in place.
+    infinite on a flipped face). ``S`` is the level's map, updated in place. ``weights``:
+    :func:`_weights` of ``F`` computed before (a part of a mesh keeps the whole mesh's scale).
     """
     n = len(V)
-    Dinv, Ws, Wa, pw = _weights(V, F, S, energy=energy, area_weight=area_weight, rest_floor=rest_floor)
+    if weights is None:
+        weights = _weights(V, F, S, energy=energy, area_weight=area_weight, rest_floor=rest_floor)
+    Dinv, Ws, Wa, pw = weights
     faces, corner, counts = KernelMover(F, n).pairs(movers)
     owner = np.repeat(np.arange(len(movers)), counts)
     starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
@@ -480,6 +489,59 @@ def _local_newton(
             alpha[todo] *= 0.5
         S[movers[done]] = X[movers[done]]
     return S
+
+
+def _hot_repair(
+    V,
+    F,
+    S,
+    *,
+    energy: str = DEFAULTS["energy"],
+    area_weight: float = DEFAULTS["area_weight"],
+    rest_floor: float = REST_FLOOR,
+    max_step: float = 0.5,
+    **_,
+) -> int:
+    """Local Newton sweeps around the faces whose energy density passes ``HOT_FACTOR`` times the median.
+
+    A vertex re-inserted next to a degenerate surface triangle can land where its kernel is a
+    sliver: a few faces then hold as much energy as the rest of the mesh, and their barrier
+    cuts every global Newton step to a few thousandths. The vertices of those faces and their
+    rings take ``HOT_ROUNDS`` Gauss-Seidel sweeps of their own steps, one independent set at a
+    time (on the part of the mesh they touch, in the whole mesh's scale), over up to
+    ``HOT_PASSES`` passes that find the hot faces again. ``S`` is updated in place. Returns the
+    most hot faces a pass found.
+    """
+    weights = _weights(V, F, S, energy=energy, area_weight=area_weight, rest_floor=rest_floor)
+    Dinv, Ws, Wa, pw = weights
+    found = 0
+    _, P = face_frames(S, F)
+    density = face_energy(P @ Dinv, Ws, Wa, pw) / (Ws + Wa)
+    limit = HOT_FACTOR * np.median(density)
+    for _ in range(HOT_PASSES):
+        hot = density > limit
+        if not hot.any():
+            break
+        found = max(found, int(hot.sum()))
+        near = np.zeros(len(V), bool)
+        near[F[hot]] = True
+        for _ in range(HOT_RINGS):
+            near[F[near[F].any(axis=1)]] = True
+        part = np.flatnonzero(near[F].any(axis=1))
+        ids = np.unique(F[part])
+        local = np.full(len(V), -1, np.int64)
+        local[ids] = np.arange(len(ids))
+        Fp = local[F[part]]
+        Sp = S[ids]
+        sets = independent_sets(vertex_adjacency(Fp, len(ids)), near[ids])
+        sub = tuple(w[part] for w in weights[:3]) + (pw,)
+        for _ in range(HOT_ROUNDS):  # Gauss-Seidel sweeps, one independent set at a time
+            for movers in sets:
+                Sp = _local_newton(V[ids], Fp, Sp, movers, sweeps=1, max_step=max_step, weights=sub)
+        S[ids] = Sp
+        _, P = face_frames(Sp, Fp)  # only the part's faces changed
+        density[part] = face_energy(P @ sub[0], sub[1], sub[2], pw) / (sub[1] + sub[2])
+    return found
 
 
 def multilevel_relax(
@@ -594,7 +656,9 @@ def multilevel_relax(
             t = time.perf_counter()
             Fl, ids = compact(fine, alive)
             its = relax.get("iterations", 50) if len(fine) <= full_faces else level_iterations
-            Sl, r = sphere_relax(V[ids], Fl, S[ids], iterations=its, time_budget=left(), **level_relax)
+            Sl = S[ids]
+            _hot_repair(V[ids], Fl, Sl, **level_relax)
+            Sl, r = sphere_relax(V[ids], Fl, Sl, iterations=its, time_budget=left(), **level_relax)
             S[ids] = Sl
             relaxed_at = len(fine)
             levels.append(
@@ -607,6 +671,7 @@ def multilevel_relax(
                 }
             )
     t = time.perf_counter()
+    _hot_repair(V, F, S, **level_relax)
     S, rep = sphere_relax(V, F, S, **(relax | {"time_budget": left()}))
     levels.append({"faces": len(F), "iterations": rep["iterations_done"], "seconds": time.perf_counter() - t})
     if start is not None:

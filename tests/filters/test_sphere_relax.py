@@ -4,7 +4,15 @@ import numpy as np
 import pytest
 
 import toolkit.newton as newton_module
-from filters.sphere_relax import FILTER, RelaxWorkspace, _local_newton, multilevel_relax, relax_energy, sphere_relax
+from filters.sphere_relax import (
+    FILTER,
+    RelaxWorkspace,
+    _hot_repair,
+    _local_newton,
+    multilevel_relax,
+    relax_energy,
+    sphere_relax,
+)
 from toolkit.errors import FilterRuntimeError, ParamError, PreconditionError
 from toolkit.measures import distortion
 from toolkit.mesh import Mesh
@@ -252,6 +260,36 @@ def test_local_newton_steps_lower_each_star_and_flip_nothing():
     others = np.setdiff1d(np.arange(len(V)), movers)
     assert np.array_equal(S[others], S0[others]) and not np.array_equal(S[movers], S0[movers])
     assert relax_energy(V, F, S, area_weight=1.0) < e0 and not flipped_faces(S, F).any()
+
+
+def test_the_hot_spot_repair_opens_a_squashed_star_and_moves_only_its_neighbourhood():
+    """A vertex pushed next to a neighbour (its star's faces needles) is moved back out locally.
+
+    Only the vertices of the hot faces and one ring around them move; a map with no hot face is
+    left exactly as it is."""
+    from toolkit.topology import vertex_adjacency
+
+    V, F, S0 = _radial_ellipsoid(level=4)
+    base = S0.copy()
+    assert _hot_repair(V, F, base, area_weight=1.0) == 0 and np.array_equal(base, S0)
+    A = vertex_adjacency(F, len(V))
+    u = 7
+    v = int(A[u].indices[0])
+    S = S0.copy()
+    S[u] = unit(S0[v] + 1e-4 * (S0[u] - S0[v]))  # inside the kernel of u's ring, next to v
+    assert not flipped_faces(S, F).any()
+    e0, e_squashed = relax_energy(V, F, S0, area_weight=1.0), relax_energy(V, F, S, area_weight=1.0)
+    assert e_squashed > e0 + 1.0  # the needles hold more energy than the whole map's excess
+    squashed = S.copy()
+    assert _hot_repair(V, F, S, area_weight=1.0) > 0
+    assert not flipped_faces(S, F).any()
+    assert relax_energy(V, F, S, area_weight=1.0) < e0 + 0.05 * (e_squashed - e0)
+    hot_faces = np.flatnonzero((F == u).any(axis=1))
+    near = np.zeros(len(V), bool)
+    near[F[hot_faces]] = True
+    for _ in range(3):  # the hot faces' vertices, one ring, and the passes' growth of the hot set
+        near[F[near[F].any(axis=1)]] = True
+    assert np.array_equal(S[~near], squashed[~near])
 
 
 def test_the_multilevel_time_budget_counts_across_the_levels():
