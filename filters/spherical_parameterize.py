@@ -16,8 +16,9 @@ Stages (method §1-5, each its own filter as well):
    area weight grows with ``balance`` (:func:`relax_weight`), and the last weight gets one
    reweighting round toward the paper's mean absolute measures (kept only where it lowers
    the sum of the two measures). It is kept only when it lowers its energy (else the report's ``notes``
-   say so). Where it does not converge on a large mesh (squeezed limbs), it is run again coarse
-   to fine (``sphere_relax.multilevel_relax``) and the lower energy kept.
+   say so). On meshes of ``RELAX_MULTILEVEL_FACES`` faces or more it runs coarse to fine
+   (``sphere_relax.multilevel_relax``); where it does not converge on a smaller large mesh
+   (squeezed limbs), it is run again coarse to fine and the lower energy kept.
 8. Orientation (``orient``): the finished map is turned once by the rotation under which
    its coarse icosahedral remesh and geometry image are closest to the surface
    (:func:`orient_for_sampling`; candidates: the map as made, its alignment of sphere points
@@ -55,8 +56,8 @@ e^-2 of their area share), the seam stitching and the Möbius normalisation, and
 with b, so the minimiser moves monotonically toward area preservation. A weight above the
 default's is reached by continuation (first the default weight, then the target from that
 minimiser; past ``RELAX_WAYPOINT`` through that balance's exact map, which is kept when the
-last step raised the area). Without the relaxation (``relax_iterations = 0``, or more faces
-than ``relax_max_faces``) b sets the refinement instead: round(10 b)
+last step raised the area). Without the relaxation (``relax_iterations = 0``, more faces than
+``relax_max_faces``, or a relaxation past the memory budget) b sets the refinement instead: round(10 b)
 cumulative corrections and, past 0.5, seam angles that follow the area
 (seam_gamma = b - ½).
 A balance below ``SMALL_BALANCE`` is also compared with the conformal end: when its relaxed map
@@ -86,7 +87,7 @@ from filters.seam_stitch import seam_stitch
 from filters.sphere_relax import multilevel_relax, sphere_relax
 from filters.symmetry_plane import symmetry_plane
 from filters.symmetry_split import NoDiskSplitError, symmetry_split
-from toolkit.budget import check_memory, parameterization_bytes
+from toolkit.budget import check_memory, format_bytes, memory_budget, parameterization_bytes
 from toolkit.central_projection import central_projection, convex_realization, star_center
 from toolkit.errors import FilterRuntimeError, PreconditionError
 from toolkit.measures import distortion, sampling_estimate
@@ -148,13 +149,15 @@ RELAX_K = 7.5
 RELAX_REWEIGHT = 1
 # balances above this one relax through its map (continuation waypoint)
 RELAX_WAYPOINT = 0.6
-RELAX_MAX_FACES = 300_000
+# 0: the relaxation runs at every size (the memory budget may still skip it, with a note)
+RELAX_MAX_FACES = 0
 # balances below this one are compared with the conformal end (balance 0), whose map is kept
 # when the relaxation's has more area distortion: the front stays monotone at its low end
 SMALL_BALANCE = 0.05
-# from this many faces on, the first relaxation runs coarse to fine (sphere_relax.multilevel_relax);
-# 0: only as the retry below
-RELAX_MULTILEVEL_FACES = 0
+# from this many faces on, the first relaxation runs coarse to fine (sphere_relax.multilevel_relax):
+# on large scans the single-level one can settle with a region of faces given many times their
+# share of the sphere; 0: only as the retry below
+RELAX_MULTILEVEL_FACES = 300_000
 # from this many faces on, a first relaxation (balance > 0) that did not converge is run again
 # coarse to fine, and the lower energy kept
 MULTILEVEL_RETRY_FACES = 90_000
@@ -200,10 +203,18 @@ class PathOptions:
     relax_max_faces: int
     relax_multilevel: int
     measure_stages: bool
+    # why the relaxation is skipped although asked for (the memory budget), or ""
+    relax_memory: str = ""
 
     def can_relax(self, n_faces: int) -> bool:
         """Whether the relaxation runs on a mesh of ``n_faces`` faces."""
-        return self.relax_iterations > 0 and n_faces <= self.relax_max_faces
+        return self.relax_iterations > 0 and not self.relax_skipped(n_faces)
+
+    def relax_skipped(self, n_faces: int) -> str:
+        """Why an asked-for relaxation does not run on ``n_faces`` faces (the size cap or the memory budget), or ""."""
+        if 0 < self.relax_max_faces < n_faces:
+            return f"{n_faces} faces > relax_max_faces {self.relax_max_faces}"
+        return self.relax_memory
 
 
 @dataclass
@@ -291,10 +302,7 @@ def _symmetry_path(
     S, mob_info = _mobius_stage(run, S) if mobius else (unit(S), None)
     relax = d_S = None  # d_S: the distortion of S, where the relaxation's guards measured it
     if not paper and balance > 0.0 and options.relax_iterations > 0 and not relaxing:
-        run.notes.append(
-            f"sphere_relax: skipped ({len(F)} faces > relax_max_faces {options.relax_max_faces}); "
-            "the refinement followed `balance` instead"
-        )
+        run.notes.append(f"sphere_relax: skipped ({options.relax_skipped(len(F))}); the refinement followed `balance` instead")
     elif relaxing:
         S, relax, d_S = _relax_stage(run, S, balance, options)
     final = run.stages[list(run.stages)[-1]] if run.stages else d_S if d_S is not None else distortion(V, F, S)
@@ -781,7 +789,7 @@ def _coarse_to_fine(
         method="symsphere",
         relax_iterations=relax_options["iterations"],
         relax_seconds=0.0,
-        relax_max_faces=RELAX_MAX_FACES,
+        relax_max_faces=0,
         relax_multilevel=0,
         measure_stages=False,
     )
@@ -795,6 +803,19 @@ Only meshes of a few faces leave the symmetry path without two disks (the tetrah
 has none); on a larger mesh a failure is a defect to report, not one to paper over with
 a map that ignores the shape's symmetry.
 """
+
+
+def _within_memory(options: PathOptions, n_faces: int) -> PathOptions:
+    """The options with the relaxation skipped where its estimated memory passes the budget but the
+    stages before it fit: a large scan gets the paper stages' map, with a note, instead of a refusal."""
+    if not options.can_relax(n_faces):
+        return options
+    budget, source = memory_budget()
+    need = parameterization_bytes(n_faces, True)
+    if need <= budget or parameterization_bytes(n_faces, False) > budget:
+        return options
+    why = f"it needs an estimated {format_bytes(need)}, over the memory budget {format_bytes(budget)} ({source})"
+    return replace(options, relax_memory=why)
 
 
 class _FlippedMap(FilterRuntimeError):
@@ -844,14 +865,17 @@ def spherical_parameterize(
     relax_seconds : float, optional
         Time budget of the relaxation in seconds (0: none): the trade of quality for time.
     relax_max_faces : int, optional
-        Skip the relaxation (with a note) on meshes with more faces: each Newton iteration
-        factors a 2n×2n sparse matrix, whose fill grows faster than the mesh.
+        Skip the relaxation (with a note) on meshes with more faces: a budget of time (each
+        Newton iteration factors a 2n×2n sparse matrix). Default 0: no limit; the relaxation is
+        then skipped, with a note, only where its memory estimate
+        (:func:`toolkit.budget.parameterization_bytes`) passes the budget and the stages before
+        it fit (a larger mesh is refused in one line before any stage).
     relax_multilevel : int, optional
         Relax meshes of at least this many faces coarse to fine
         (:func:`filters.sphere_relax.multilevel_relax`; the coarsest level mapped by this
-        pipeline). Default ``RELAX_MULTILEVEL_FACES`` (0): only as a retry, on meshes of at
-        least ``MULTILEVEL_RETRY_FACES`` faces whose relaxation (balance > 0) did not
-        converge, kept where it reaches a lower energy.
+        pipeline). Default ``RELAX_MULTILEVEL_FACES``; below it (and everywhere with 0) only
+        as a retry, on meshes of at least ``MULTILEVEL_RETRY_FACES`` faces whose relaxation
+        (balance > 0) did not converge, kept where it reaches a lower energy.
     measure_stages : bool, optional
         Measure the distortion after every stage (else only at the end).
     orient : {'sampling', 'normals', 'none'}, optional
@@ -933,9 +957,10 @@ def spherical_parameterize(
         relax_multilevel=relax_multilevel,
         measure_stages=measure_stages,
     )
-    relax = options.can_relax(len(F))
-    hint = "decimate the mesh" + (", or set relax_max_faces below the face count (no global relaxation)" if relax else "")
-    check_memory(f"spherical_parameterize: {len(F)} faces", parameterization_bytes(len(F), relax), hint)
+    options = _within_memory(options, len(F))
+    check_memory(
+        f"spherical_parameterize: {len(F)} faces", parameterization_bytes(len(F), options.can_relax(len(F))), "decimate the mesh"
+    )
     try:
         S, report = _symmetry_path(V, F, balance, options, progress)
         report = {"path": "symmetry", **report}
@@ -988,7 +1013,7 @@ def _sampling_stage(
         if report["path"] != "symmetry"
         else "the relaxation is off (relax_iterations 0)"
         if options.relax_iterations <= 0
-        else f"{len(F)} faces > relax_max_faces {options.relax_max_faces}"
+        else options.relax_skipped(len(F))
         if not options.can_relax(len(F))
         else None
     )
@@ -1179,7 +1204,8 @@ FILTER = FilterSpec(
             default=RELAX_MAX_FACES,
             min=0,
             max=100_000_000,
-            doc="Skip the global relaxation (with a note) on meshes with more faces than this.",
+            doc="Skip the global relaxation (with a note) on meshes with more faces than this; 0 = no limit "
+            "(the relaxation is skipped, with a note, only where its estimated memory passes the budget).",
         ),
         Choice(
             "orient",
@@ -1196,8 +1222,8 @@ FILTER = FilterSpec(
             min=0,
             max=100_000_000,
             doc="Relax meshes of at least this many faces coarse to fine (a progressive mesh's coarsest level "
-            "mapped first, its collapses undone level by level); 0 = only where the relaxation of a mesh of "
-            "90,000 faces or more does not converge (kept where it reaches a lower energy).",
+            "mapped first, its collapses undone level by level); smaller ones only where the relaxation of a "
+            "mesh of 90,000 faces or more does not converge (kept where it reaches a lower energy); 0 = only so.",
         ),
         Choice(
             "purpose",

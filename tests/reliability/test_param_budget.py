@@ -18,7 +18,26 @@ def test_a_parameterization_past_the_budget_is_refused_in_one_line(work):
         ["spherical_parameterize:", "faces needs an estimated", "over the memory budget", "SYMSPHERE_MEMORY_BUDGET"],
         budget="1M",
     )
-    assert "relax_max_faces" in line  # the relaxation runs at this size: the message says how to skip it
+    assert "decimate" in line  # even without the relaxation it would not fit: the message says what helps
+
+
+def test_a_relaxation_past_the_budget_is_skipped_with_a_note(monkeypatch):
+    """Between the two estimates the map is made without the relaxation: the paper stages' map, and a note naming the memory."""
+    from filters.spherical_parameterize import spherical_parameterize
+    from toolkit.shapes import ellipsoid
+
+    m = ellipsoid((1.0, 0.7, 0.5), 2)
+    n = len(m.faces)
+    plain, relaxed = parameterization_bytes(n, False), parameterization_bytes(n, True)
+    assert plain < relaxed
+    S0, rep0 = spherical_parameterize(m.vertices, m.faces, relax_iterations=0)
+    monkeypatch.setenv("SYMSPHERE_MEMORY_BUDGET", str(int(plain + relaxed) // 2))
+    S, rep = spherical_parameterize(m.vertices, m.faces)
+    assert rep["relax"] is None and rep0["relax"] is None
+    notes = [note for note in rep["notes"] if note.startswith("sphere_relax: skipped")]
+    assert len(notes) == 1 and "over the memory budget" in notes[0] and "SYMSPHERE_MEMORY_BUDGET" in notes[0]
+    np.testing.assert_array_equal(S, S0)  # the same map as with the relaxation switched off
+    assert rep["final"]["flips"] == 0
 
 
 def test_the_check_runs_before_any_stage(monkeypatch):
