@@ -23,7 +23,11 @@ Run: ``python benchmarks/correspondence.py [--cache /tmp/corr] [--seeds 3] [--qu
    to it, whose target is A's sphere point of that true partner; printed with the largest
    landmark residual, the flipped faces, the drag-and-relax rounds and the seconds of the
    landmark step (``--no-smooth``: the rounds alone; ``--landmark-rest surface``: relaxing
-   against the copy's surface instead of its map).
+   against the copy's surface instead of its map). Unless ``--no-register``, also after
+   :func:`remesh.registration.register_map` of the position alignment (and of the landmark map,
+   the landmarks pinned): the copy's map moved, flip-free, until the copy → sphere → spot map is
+   as rigid as it can be; printed with the flipped faces, the Newton iterations, the largest
+   landmark residual (distance of a landmark's sphere point from its target) and the seconds.
 """
 
 from __future__ import annotations
@@ -45,6 +49,7 @@ from scipy.spatial.transform import Rotation  # noqa: E402
 from remesh.align import align_spheres  # noqa: E402
 from remesh.landmarks import match_landmarks  # noqa: E402
 from remesh.locate import SphereLocator, transfer  # noqa: E402
+from remesh.registration import register_map  # noqa: E402
 from toolkit.io import read_mesh  # noqa: E402
 from toolkit.validate import attach_sphere  # noqa: E402
 
@@ -108,7 +113,14 @@ def farthest_points(V: np.ndarray, k: int) -> np.ndarray:
 
 
 def deformed_table(
-    spot_path: str, cache: str, rotations: int, landmarks: int = 0, rest: str = "map", smooth: bool = True
+    spot_path: str,
+    cache: str,
+    rotations: int,
+    landmarks: int = 0,
+    rest: str = "map",
+    smooth: bool = True,
+    register: bool = True,
+    scale_weight: float = 1.0,
 ) -> None:
     import pymeshlab
 
@@ -143,6 +155,21 @@ def deformed_table(
         err = 100.0 * np.linalg.norm(transfer(a.vertices, a.faces, fi, bary) - truth, axis=1) / diag
         return float(err.mean()), float(np.percentile(err, 95))
 
+    def registered(label, what, V, start, pins=None):
+        t = time.perf_counter()
+        fixed = None
+        if pins is not None:
+            fixed = np.zeros(len(V), bool)
+            fixed[pins] = True
+        S, rep = register_map(a.vertices, a.faces, SA, V, Fr, start, fixed=fixed, scale_weight=scale_weight, locator=loc)
+        seconds = time.perf_counter() - t
+        mean, p95 = error(S)
+        residual = f"residual {np.linalg.norm(S[pins] - truth_sphere[pins], axis=1).max():.1e}, " if pins is not None else ""
+        print(
+            f"{label:16s} {what:26s} {mean:7.2f} {p95:7.2f} {'':>7s} {seconds:8.2f}"
+            f"   {residual}{rep['flipped']} flips, {rep['iterations']} iterations"
+        )
+
     name = os.path.splitext(os.path.basename(spot_path))[0]
     print(f"{name} re-triangulated by isotropic remeshing at 1 %: {len(Vr)} vertices; error in % of the diagonal")
     print(f"{'copy':16s} {'rotation from':26s} {'mean %':>7s} {'p95 %':>7s} {'score':>7s} {'seconds':>8s}")
@@ -159,6 +186,8 @@ def deformed_table(
             seconds = time.perf_counter() - t
             mean, p95 = error(SB @ al.rotation.T)
             print(f"{label:16s} {'align, ' + signal:26s} {mean:7.2f} {p95:7.2f} {al.score:7.3f} {seconds:8.2f}")
+            if register and signal == "position":
+                registered(label, "+ registered", V, SB @ al.rotation.T)
             if landmarks and signal == "position":
                 relax = None
                 if rest == "surface":
@@ -176,6 +205,8 @@ def deformed_table(
                     f"{label:16s} {what:26s} {mean:7.2f} {p95:7.2f} {'':>7s} {seconds:8.2f}"
                     f"   residual {rep['residual']:.1e}, {rep['flipped']} flips, {rep['rounds']} rounds"
                 )
+                if register:
+                    registered(label, f"+ {landmarks} landmarks + registered", V, S, lm_b)
         best, _ = Rotation.align_vectors(truth_sphere, SB)
         mean, p95 = error(SB @ best.as_matrix().T)
         print(f"{label:16s} {'best rotation (truth)':26s} {mean:7.2f} {p95:7.2f} {'':>7s} {'':>8s}", flush=True)
@@ -200,6 +231,8 @@ def main() -> None:
     )
     ap.add_argument("--no-smooth", action="store_true", help="landmarks by the drag-and-relax rounds alone (no smooth field)")
     ap.add_argument("--no-rotations", action="store_true", help="skip the rotation-recovery table")
+    ap.add_argument("--no-register", action="store_true", help="skip the non-rigid registration rows")
+    ap.add_argument("--scale-weight", type=float, default=1.0, help="the registration's price of a face's uniform scale")
     args = ap.parse_args()
     os.makedirs(args.cache, exist_ok=True)
     spot = os.path.join(REPO, "examples", "spot.obj")
@@ -208,7 +241,16 @@ def main() -> None:
         rotation_table(paths, args.cache, 1 if args.quick else args.seeds, args.rotations)
     if args.deformed is not None:
         for path in args.deformed or [spot]:
-            deformed_table(path, args.cache, args.rotations, args.landmarks, args.landmark_rest, not args.no_smooth)
+            deformed_table(
+                path,
+                args.cache,
+                args.rotations,
+                args.landmarks,
+                args.landmark_rest,
+                not args.no_smooth,
+                not args.no_register,
+                args.scale_weight,
+            )
 
 
 if __name__ == "__main__":

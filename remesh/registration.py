@@ -346,7 +346,7 @@ def register_map(
     scale_weight: float = 1.0,
     barrier: float = 1e-3,
     smoothing: tuple[int, ...] = (),
-    iterations: int = 30,
+    iterations: int = 100,
     tol: float = 1e-3,
     max_step: float = 0.1,
     time_budget: float = 0.0,
@@ -368,7 +368,7 @@ def register_map(
         Coarse to fine: the rounds of Laplacian smoothing of both surfaces for each level before
         the surfaces themselves (e.g. ``(40, 10)``). Default none.
     iterations : int, optional
-        Most Newton iterations per level. Default 30.
+        Most Newton iterations per level. Default 100.
     tol : float, optional
         A level stops after three iterations in a row lower the energy by less than this
         fraction of itself. Default 1e-3.
