@@ -49,7 +49,7 @@ from scipy.spatial.transform import Rotation  # noqa: E402
 from remesh.align import align_spheres  # noqa: E402
 from remesh.landmarks import match_landmarks  # noqa: E402
 from remesh.locate import SphereLocator, transfer  # noqa: E402
-from remesh.registration import register_map  # noqa: E402
+from remesh.registration import SCALE_WEIGHT, register_map  # noqa: E402
 from toolkit.io import read_mesh  # noqa: E402
 from toolkit.validate import attach_sphere  # noqa: E402
 
@@ -120,7 +120,7 @@ def deformed_table(
     rest: str = "map",
     smooth: bool = True,
     register: bool = True,
-    scale_weight: float = 1.0,
+    scale_weight: float = SCALE_WEIGHT,
 ) -> None:
     import pymeshlab
 
@@ -232,7 +232,9 @@ def main() -> None:
     ap.add_argument("--no-smooth", action="store_true", help="landmarks by the drag-and-relax rounds alone (no smooth field)")
     ap.add_argument("--no-rotations", action="store_true", help="skip the rotation-recovery table")
     ap.add_argument("--no-register", action="store_true", help="skip the non-rigid registration rows")
-    ap.add_argument("--scale-weight", type=float, default=1.0, help="the registration's price of a face's uniform scale")
+    ap.add_argument(
+        "--scale-weight", type=float, default=SCALE_WEIGHT, help="the registration's price of a face's uniform scale (1: ARAP)"
+    )
     args = ap.parse_args()
     os.makedirs(args.cache, exist_ok=True)
     spot = os.path.join(REPO, "examples", "spot.obj")

@@ -7,16 +7,17 @@ coordinates, A's vertex positions). A rotation only matches the spheres up to wh
 parameterizations differ; :func:`register_map` moves B's sphere points so that the composed map
 B → A is as close to an isometry as the two surfaces allow, after Schmidt et al.'s surface maps
 (2019, 2023) without the overlay: each face of B with sphere corners ``s_a, s_b, s_c`` is sent to
-the triangle ``T = (φ_A(s_a), φ_A(s_b), φ_A(s_c))`` of R³, and its energy is the as-rigid-as-
-possible distortion of the linear map ``M`` (3×2) from B's rest triangle onto ``T``, with a
-scale allowance (an as-similar-as-possible part: a face that grew uniformly is cheap),
+the triangle ``T = (φ_A(s_a), φ_A(s_b), φ_A(s_c))`` of R³, and its energy is a distortion of
+the linear map ``M`` (3×2) from B's rest triangle onto ``T``, through its signed singular values
+(``σ2 < 0`` where ``T`` is mirrored against A's outward normal),
 
-    E_f = w_f · min_{R, s} ( |M − s R|² + 2 μ (s − 1)² ),
+    E_f = w_f · ( ½ (σ1 − σ2)² + ½ β (σ1 + σ2 − 2)² ),
 
-``R`` a 3×2 matrix with orthonormal columns, ``w_f`` the face's share of B's area, B scaled to
-A's surface area. ``μ = scale_weight``: large is ARAP (lengths kept), 0 is ASAP (angles kept;
-on a closed surface that leaves the map free to slide conformally, so keep μ > 0). The optimal
-``s`` is ``(σ1 + σ2 + 2μ) / (2 + 2μ)`` over the singular values of ``M``.
+``w_f`` the face's share of B's area, B scaled to A's surface area: a shear term (zero for a
+similarity) and ``β = scale_weight`` times a scale term. ``β = 1`` is the as-rigid-as-possible
+energy ``Σ (σ_i − 1)²``; below 1 a face that grew or shrank uniformly costs less than one
+that was sheared (between ARAP and the as-similar-as-possible energy, ``β = 0``, which on a
+closed surface leaves the map free to slide conformally, so keep ``β > 0``).
 
 Within one of A's sphere triangles ``φ_A`` is a smooth (projective) function of ``s``, so its
 derivative on the tangent plane is known in closed form (:func:`surface_lookup`). The energy of
@@ -52,7 +53,7 @@ from toolkit.newton import ProjectedNewton, RelaxWorkspace, face_frames, newton_
 from toolkit.sparse import SymmetricFactor
 from toolkit.triangles import sphere_dets, triangle_areas, unit, vertex_normals
 
-__all__ = ["register_map", "registration_energy", "surface_lookup", "smoothed"]
+__all__ = ["register_map", "registration_energy", "surface_lookup", "smoothed", "SCALE_WEIGHT"]
 
 # the Levenberg-Marquardt shift λ · (mean diagonal): its range, its growth after a cut step
 # (below STEP_SMALL of the Newton step) and its shrinking after a full one
@@ -61,6 +62,8 @@ DAMPING_MIN, DAMPING_MAX, STEP_SMALL = 1e-6, 1e3, 0.1
 PATIENCE = 3
 # rest triangles below this fraction of B's mean face area are raised to it (slivers keep a finite energy)
 REST_FLOOR = 0.02
+# the default β: a face's uniform growth costs half as much as a shear of the same size
+SCALE_WEIGHT = 0.5
 # the barrier's area term, relative to its shape term (sphere_relax's default balance)
 BARRIER_AREA = 1.5
 
@@ -120,20 +123,21 @@ def _rest(V: NDArray[np.float64], F: NDArray[np.int64], scale: float):
 class _Problem:
     """The registration energy of one pair of surfaces (possibly smoothed) over B's sphere map."""
 
-    def __init__(self, locator, Xa, Fa, Vb, Fb, mu, scale):
-        self.locator, self.Xa, self.F, self.mu = locator, Xa, Fb, float(mu)
+    def __init__(self, locator, Xa, Fa, Vb, Fb, beta, scale):
+        self.locator, self.Xa, self.F, self.beta = locator, Xa, Fb, float(beta)
         self.Na = vertex_normals(Xa, Fa)
         self.C, area = _rest(Vb, Fb, scale)
         self.w = area / area.sum()
         self.hint = None
 
     def evaluate(self, S):
-        """Energy, per-face residuals ``M − s E R`` (m, 3, 2) and the lookup (positions, derivatives, faces).
+        """Energy, half its gradient in ``M`` per face (m, 3, 2) and the lookup (positions, derivatives, faces).
 
-        ``E`` (3×2) is an orthonormal frame of A's tangent plane at the face's image (the
-        interpolated vertex normals of A at its corners), oriented by A's outward normal, and
-        ``R`` a proper 2×2 rotation: a face whose image is mirrored costs as much as it is far
-        from every rotation, instead of nothing.
+        ``M`` is written in an orthonormal frame ``E`` (3×2) of its image triangle's plane, oriented
+        by A's outward normal there (A's vertex normals interpolated at the corners), and its
+        signed singular values are those of the 2×2 ``EᵀM`` with rotations on both sides: a face
+        whose image is mirrored has ``σ2 < 0`` and costs as much as it is far from every
+        rotation, instead of nothing.
         """
         p, D, fi, bary = surface_lookup(self.locator, self.Xa, S, self.hint)
         normal = np.einsum("ki,kij->kj", bary, self.Na[self.locator.faces[fi]])
@@ -145,43 +149,35 @@ class _Problem:
         e1 = M[:, :, 0] - np.einsum("mi,mi->m", M[:, :, 0], nf)[:, None] * nf
         e1 = unit(e1 + (np.linalg.norm(e1, axis=1) < 1e-300)[:, None] * np.cross(nf, np.eye(3)[np.argmin(np.abs(nf), axis=1)]))
         E = np.stack([e1, np.cross(nf, e1)], axis=2)  # (m, 3, 2)
-        M2 = np.einsum("mia,mij->maj", E, M)
-        angle = np.arctan2(M2[:, 1, 0] - M2[:, 0, 1], M2[:, 0, 0] + M2[:, 1, 1])
-        c, si = np.cos(angle), np.sin(angle)
-        R = np.stack([np.stack([c, -si], axis=1), np.stack([si, c], axis=1)], axis=1)
-        trace = np.einsum("maj,maj->m", R, M2)
-        s = (trace + 2.0 * self.mu) / (2.0 + 2.0 * self.mu)
-        r = M - s[:, None, None] * (E @ R)
-        e = self.w * (np.einsum("mij,mij->m", r, r) + 2.0 * self.mu * (s - 1.0) ** 2)
-        self.frames = (E, M2, nf)
-        return float(e.sum()), r, (p, D, fi)
-
-    def hessians(self):
-        """Per-face projected Hessians (m, 6, 6) of the energy in ``vec(M)`` at the last :meth:`evaluate`.
-
-        The energy of a face is a function of the signed singular values of ``M`` alone
-        (``Ψ = Σ (σ_i − s)² + 2μ (s − 1)²``, ``s`` optimal), so its Hessian's eigenvectors are
-        known (Smith, De Goes, Kim 2019): the two scalings ``u_i v_iᵀ`` (a 2×2 block, eigenvalues
-        2 and 2 − 2/(1+μ)), the flip ``(u2 v1ᵀ + u1 v2ᵀ)/√2`` (2), the twist
-        ``(u2 v1ᵀ − u1 v2ᵀ)/√2`` (``(Ψ_1 + Ψ_2)/(σ1 + σ2)``) and the tilts out of the plane
-        ``n v_iᵀ`` (``Ψ_i / σ_i``), each clamped at zero. Holding the rotation fixed instead
-        (Gauss–Newton) gives the twist the eigenvalue 2: faces then resist turning, and a bend
-        converges like the local-global iteration, slowly.
-        """
-        E, M2, nf = self.frames
-        U, sig, Vt = np.linalg.svd(M2)
+        U, sig, Vt = np.linalg.svd(np.einsum("mia,mij->maj", E, M))
         du, dv = np.sign(np.linalg.det(U)), np.sign(np.linalg.det(Vt))
         U[:, :, 1] *= du[:, None]
         Vt[:, 1, :] *= dv[:, None]
         sig[:, 1] *= du * dv  # signed: U, V rotations
-        mu = self.mu
+        shear, grow = sig[:, 0] - sig[:, 1], sig.sum(axis=1) - 2.0
+        psi = np.stack([shear + self.beta * grow, -shear + self.beta * grow], axis=1)  # ∂Ψ/∂σ_i
+        u = E @ U  # (m, 3, 2): the left singular vectors in space
+        half = 0.5 * (u * psi[:, None, :]) @ Vt
+        e = 0.5 * self.w * (shear**2 + self.beta * grow**2)
+        self.frames = (u, sig, Vt.transpose(0, 2, 1), nf, psi)
+        return float(e.sum()), half, (p, D, fi)
+
+    def hessians(self):
+        """Per-face projected Hessians (m, 6, 6) of the energy in ``vec(M)`` at the last :meth:`evaluate`.
+
+        ``Ψ = ½ (σ1 − σ2)² + ½ β (σ1 + σ2 − 2)²`` is a function of the signed singular values, so
+        its Hessian's eigenvectors are known (Smith, De Goes, Kim 2019): the two scalings
+        ``(u1 v1ᵀ ± u2 v2ᵀ)/√2`` (eigenvalues 2β and 2), the flip ``(u2 v1ᵀ + u1 v2ᵀ)/√2`` (2),
+        the twist ``(u2 v1ᵀ − u1 v2ᵀ)/√2`` (``(Ψ_1 + Ψ_2)/(σ1 + σ2)``) and the tilts out of the
+        plane ``n v_iᵀ`` (``Ψ_i / σ_i``), each clamped at zero. Holding the rotation fixed instead
+        (Gauss–Newton) gives the twist the eigenvalue 2: faces then resist turning, and a bend
+        converges like the local-global iteration, slowly.
+        """
+        u, sig, v, nf, psi = self.frames
         t = sig.sum(axis=1)
-        s = (t + 2.0 * mu) / (2.0 + 2.0 * mu)
-        u = E @ U  # (m, 3, 2) in space
-        v = Vt.transpose(0, 2, 1)
         with np.errstate(divide="ignore", invalid="ignore"):
-            twist = np.where(np.abs(t) > 1e-12, 2.0 * (t - 2.0 * s) / t, 0.0)
-            tilt = np.where(np.abs(sig) > 1e-12, 2.0 * (sig - s[:, None]) / sig, 0.0)
+            twist = np.where(np.abs(t) > 1e-12, psi.sum(axis=1) / t, 0.0)
+            tilt = np.where(np.abs(sig) > 1e-12, psi / sig, 0.0)
 
         def vec(a, b):
             return (a[:, :, None] * b[:, None, :]).reshape(-1, 6)
@@ -192,10 +188,8 @@ class _Problem:
         modes = np.stack(
             [(d1 + d2) * r, (d1 - d2) * r, (a21 - a12) * r, (a21 + a12) * r, vec(nf, v[:, :, 0]), vec(nf, v[:, :, 1])], axis=1
         )
-        lam = np.stack(
-            [np.full(len(t), 2.0 - 2.0 / (1.0 + mu)), np.full(len(t), 2.0), twist, np.full(len(t), 2.0), tilt[:, 0], tilt[:, 1]],
-            axis=1,
-        )
+        two = np.full(len(t), 2.0)
+        lam = np.stack([2.0 * self.beta * np.ones(len(t)), two, twist, two, tilt[:, 0], tilt[:, 1]], axis=1)
         lam = np.maximum(lam, 0.0) * self.w[:, None]
         return (modes.transpose(0, 2, 1) * lam[:, None, :]) @ modes
 
@@ -208,7 +202,7 @@ def registration_energy(
     faces_b: Any,
     sphere_b: Any,
     *,
-    scale_weight: float = 1.0,
+    scale_weight: float = SCALE_WEIGHT,
     locator: SphereLocator | None = None,
 ) -> float:
     """The energy :func:`register_map` minimises, for B's map ``sphere_b`` (0 for an isometry B → A).
@@ -343,7 +337,7 @@ def register_map(
     sphere_b: Any,
     *,
     fixed: NDArray[np.bool_] | None = None,
-    scale_weight: float = 1.0,
+    scale_weight: float = SCALE_WEIGHT,
     barrier: float = 1e-3,
     smoothing: tuple[int, ...] = (),
     iterations: int = 100,
@@ -363,7 +357,8 @@ def register_map(
     fixed : (n_b,) bool, optional
         B's vertices that keep their sphere points (landmarks).
     scale_weight : float, optional
-        ``μ`` >= 0: the price of a face's uniform scale (large: ARAP; 0: ASAP). Default 1.
+        ``β`` >= 0: the price of a face's uniform scale relative to its shear (1: ARAP; 0: ASAP).
+        Default ``SCALE_WEIGHT``.
     smoothing : tuple of int, optional
         Coarse to fine: the rounds of Laplacian smoothing of both surfaces for each level before
         the surfaces themselves (e.g. ``(40, 10)``). Default none.
