@@ -18,6 +18,12 @@ positively oriented and the map relaxed with the landmarks pinned (``sphere_rela
 measured against B's map itself, so it changes only what the landmarks demand), until all are
 there. Every step is flip-free. A landmark that cannot get closer without flipping a face is
 an error naming its pair and line.
+
+With ``register``, B's map is finally moved, flip-free, until the composed map B → sphere → A
+is as rigid as it can be (:func:`remesh.registration.register_map`: a distortion of each of
+B's faces against the triangle of A's surface over its sphere corners, minimised by projected
+Newton, the landmarks pinned): the rotation only matches the two parameterizations up to where
+they differ, the registration matches the surfaces.
 """
 
 from __future__ import annotations
@@ -29,7 +35,8 @@ from scipy.spatial.transform import Rotation
 
 from remesh.align import SIGNALS, align_spheres
 from remesh.landmarks import check_pairs, match_landmarks, pair_names, read_pairs
-from toolkit.params import Choice, Int, Path
+from remesh.registration import register_map
+from toolkit.params import Bool, Choice, Int, Path
 from toolkit.registry import FilterSpec, Port
 from toolkit.validate import check_parameterization
 
@@ -68,6 +75,12 @@ FILTER = FilterSpec(
             doc='CSV of vertex pairs "A vertex, B vertex" (one a line, optional header): after the rotation, '
             "B's map is deformed flip-free until each B vertex sits on its partner's point of A's sphere; \"\" = none.",
         ),
+        Bool(
+            "register",
+            default=False,
+            doc="Finally move B's map, flip-free (landmarks pinned), until B -> sphere -> A is as rigid as it can be "
+            "(a non-rigid registration of the surfaces).",
+        ),
     ),
     requires=("sphere",),
     produces=("sphere",),
@@ -81,10 +94,17 @@ FILTER = FilterSpec(
         "landmark_rounds",
         "landmark_residual",
         "landmark_arc_degrees",
+        "registration_iterations",
+        "registration_energy_before",
+        "registration_energy_after",
     ),
     references=(
         "E. Praun, H. Hoppe: Spherical parametrization and remeshing. SIGGRAPH 2003. doi:10.1145/882262.882276",
         "M. Alexa: Super-Fibonacci spirals: fast, low-discrepancy sampling of SO(3). CVPR 2022.",
+        "P. Schmidt, J. Born, M. Campen, L. Kobbelt: Distortion-minimizing injective maps between surfaces. "
+        "ACM TOG 38(6), 2019. doi:10.1145/3355089.3356519",
+        "P. Schmidt, D. Pieper, L. Kobbelt: Surface maps via adaptive triangulations. Computer Graphics Forum 42(2), 2023. "
+        "doi:10.1111/cgf.14747",
     ),
     preconditions=("closed_genus0",),
     description=__doc__,
@@ -115,6 +135,14 @@ def _apply(a, b, p, progress):
         rotated, matched = match_landmarks(rotated, b.faces, pairs[:, 1], sa[pairs[:, 0]], names=names, where=where)
         matched["landmarks"] = len(pairs)
         progress(1.0, "landmarks matched")
+    registered = {"iterations": 0, "energy_before": 0.0, "energy_after": 0.0}
+    if p.register:
+        fixed = None
+        if pairs is not None:
+            fixed = np.zeros(b.n_vertices, bool)
+            fixed[pairs[:, 1]] = True
+        rotated, registered = register_map(a.vertices, a.faces, sa, b.vertices, b.faces, rotated, fixed=fixed)
+        progress(1.0, "registered")
     out = b.with_attrs(vertex={"sphere": rotated})
     report = {
         "rotation": r.rotation.tolist(),
@@ -126,5 +154,8 @@ def _apply(a, b, p, progress):
         "landmark_rounds": matched["rounds"],
         "landmark_residual": matched["residual"],
         "landmark_arc_degrees": matched["arc_degrees"],
+        "registration_iterations": registered["iterations"],
+        "registration_energy_before": registered["energy_before"],
+        "registration_energy_after": registered["energy_after"],
     }
     return out, report

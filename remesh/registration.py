@@ -412,7 +412,10 @@ def register_map(
         S, rep = _minimise(problem, S, fixed, guard, workspace, iterations, tol, max_step, deadline)
         levels.append({"smoothing": rounds} | {k: rep[k] for k in ("energy_before", "energy_after", "iterations", "history")})
         notes.extend(f"level {len(levels)}: {m}" for m in rep["notes"])
-    moved = float(np.abs(S[fixed] - Sb[fixed]).max()) if fixed is not None else 0.0
+    moved = 0.0
+    if fixed is not None:
+        moved = float(np.abs(S[fixed] - Sb[fixed]).max())
+        S[fixed] = np.asarray(sphere_b, np.float64)[fixed]  # bit for bit as given (no renormalisation)
     return S, {
         "energy_before": E_start,
         "energy_after": final.evaluate(S)[0],

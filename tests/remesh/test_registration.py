@@ -141,3 +141,26 @@ def test_bad_input_is_refused():
         register_map(V, F, S, V, F, S, scale_weight=-1.0)
     with pytest.raises(ParamError, match="B needs"):
         register_map(V, F, S, V[:, :2], F, S)
+
+
+def test_sphere_align_register_option_on_spot(tmp_path):
+    """The filter's ``register``: spot against a moved copy whose map was twisted; vertex i is the truth."""
+    from pathlib import Path
+
+    import symsphere
+    from toolkit import registry
+
+    spot = symsphere.parameterize(str(Path(__file__).resolve().parents[2] / "examples" / "spot.obj")).mesh
+    S = spot.vertex_attrs["sphere"]
+    start = twisted(S, 0.2)
+    assert not flipped_faces(start, spot.faces).any()
+    copy = spot.replace(vertices=copy_of(spot.vertices, deg=0.0, scale=1.1)).with_attrs(vertex={"sphere": start})
+    align = registry.get("sphere_align")
+    rigid, _ = align.run(spot, copy, rotations=1024)
+    out, report = align.run(spot, copy, rotations=1024, register=True)
+    err = surface_error(spot.vertices, spot.faces, S, out.vertex_attrs["sphere"])
+    err_rigid = surface_error(spot.vertices, spot.faces, S, rigid.vertex_attrs["sphere"])
+    assert err.mean() < 0.1 * err_rigid.mean()
+    assert report["registration_iterations"] > 0 and report["registration_energy_after"] < report["registration_energy_before"]
+    assert not flipped_faces(out.vertex_attrs["sphere"], spot.faces).any()
+    assert np.array_equal(out.vertices, copy.vertices)

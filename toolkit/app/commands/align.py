@@ -5,7 +5,8 @@ unit sphere, B's faces, B's positions as ``surface``) rotated so that the point 
 sphere corresponds to the point ``s`` of B's (the ``sphere_align`` filter). A missing
 ``--sphere-a`` / ``--sphere-b`` is computed here. ``--landmarks pairs.csv`` (A's vertex, B's
 vertex, one pair a line, an optional header line) then deforms B's map, flip-free, until each
-landmark vertex of B sits exactly on A's sphere point of its partner.
+landmark vertex of B sits exactly on A's sphere point of its partner. ``--register`` finally
+moves B's map, flip-free (landmarks pinned), until B → sphere → A is as rigid as it can be.
 """
 
 from __future__ import annotations
@@ -26,7 +27,7 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("--sphere-a", metavar="SA.ply", help="A's parameterization written by symsphere param")
     p.add_argument("--sphere-b", metavar="SB.ply", help="B's parameterization written by symsphere param")
     p.add_argument("-o", "--output", required=True, metavar="OUT", help="B's rotated sphere mesh (.ply keeps attributes)")
-    add_filter_options(p, FILTER, ("signal", "rotations", "sample_level", "landmarks"))
+    add_filter_options(p, FILTER, ("signal", "rotations", "sample_level", "landmarks", "register"))
     p.add_argument("--report", metavar="R.json", help="the rotation, its angle and score")
     p.add_argument("--force", action="store_true", help="replace existing outputs")
 
@@ -71,6 +72,8 @@ def run(args: argparse.Namespace) -> int:
         if report["landmarks"]
         else ""
     )
+    if report["registration_iterations"]:
+        matched += f", registered in {report['registration_iterations']} iterations"
     print(
         f"{os.path.basename(args.mesh_b)} onto {os.path.basename(args.mesh_a)}: rotation of "
         f"{report['angle_degrees']:.2f} deg, score {report['score']:.4g} (coarse {report['coarse_score']:.4g})"
