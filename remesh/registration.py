@@ -51,6 +51,7 @@ from remesh.locate import SphereLocator
 from toolkit.errors import ParamError, PreconditionError
 from toolkit.newton import ProjectedNewton, RelaxWorkspace, face_frames, newton_direction, vertex_frames
 from toolkit.sparse import SymmetricFactor
+from toolkit.topology import vertex_adjacency
 from toolkit.triangles import sphere_dets, triangle_areas, unit, vertex_normals
 
 __all__ = ["register_map", "registration_energy", "surface_lookup", "smoothed", "SCALE_WEIGHT"]
@@ -94,11 +95,7 @@ def smoothed(vertices: NDArray[np.float64], faces: NDArray[np.int64], rounds: in
     V = np.array(vertices, np.float64)
     if rounds <= 0:
         return V
-    n = len(V)
-    i = faces.ravel()
-    j = np.roll(faces, -1, axis=1).ravel()
-    A = sp.csr_matrix((np.ones(2 * len(i)), (np.concatenate([i, j]), np.concatenate([j, i]))), shape=(n, n))
-    A.data[:] = 1.0  # every edge once, whichever faces hold it
+    A = vertex_adjacency(np.asarray(faces, np.int64), len(V)).astype(np.float64)
     W = sp.diags(1.0 / np.asarray(A.sum(axis=1)).ravel()) @ A
     for _ in range(int(rounds)):
         V = (1.0 - step) * V + step * (W @ V)
