@@ -314,11 +314,11 @@ def _minimise(problem: _Problem, S, fixed, barrier: _Barrier, workspace, iterati
         if not accepted:
             notes.append(f"line search found no decrease after {done} iterations; stopped")
             break
-        S, Eprev, E, Et, r, (_, D, fi) = X, Et, E1, Et1, r1, look1
+        S, Eprev, Etprev, E, Et, r, (_, D, fi) = X, E, Et, E1, Et1, r1, look1
         done += 1
         history.append((E, alpha, lam))
         lam = max(DAMPING_MIN, 0.1 * lam) if alpha >= 0.5 else min(DAMPING_MAX, 10.0 * lam) if alpha < STEP_SMALL else lam
-        small = small + 1 if Eprev - Et <= tol * Eprev else 0
+        small = small + 1 if Etprev - Et <= tol * Eprev else 0  # measured on the registration energy, not the barrier's
         if small >= PATIENCE:
             break
     problem.hint = None
