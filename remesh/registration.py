@@ -356,6 +356,10 @@ def register_map(
     scale_weight : float, optional
         ``β`` >= 0: the price of a face's uniform scale relative to its shear (1: ARAP; 0: ASAP).
         Default ``SCALE_WEIGHT``.
+    barrier : float, optional
+        Weight of the start map's conformal distortion (infinite where a face of B's sphere
+        flips): keeps the Newton steps away from collapsing faces; 0 leaves that to the line
+        search alone. Default 1e-3.
     smoothing : tuple of int, optional
         Coarse to fine: the rounds of Laplacian smoothing of both surfaces for each level before
         the surfaces themselves (e.g. ``(40, 10)``). Default none.
@@ -377,7 +381,8 @@ def register_map(
         B's new map: unit rows, every face's orientation determinant positive, ``fixed`` rows unchanged.
     report : dict
         ``energy_before``, ``energy_after`` (of the unsmoothed surfaces), ``iterations``
-        (total), ``levels`` (per level: smoothing rounds, energies, iterations), ``flipped`` (0),
+        (total), ``levels`` (per level: smoothing rounds, energies, iterations and ``history``, the
+        energy, step size and damping of every iteration), ``flipped`` (0),
         ``fixed_moved`` (largest move of a fixed vertex: 0), ``seconds``, ``notes``.
     """
     t0 = time.perf_counter()
