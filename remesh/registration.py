@@ -35,7 +35,7 @@ flip, it makes the Newton step itself steer around collapsing faces instead of t
 cutting every step short. Vertices of ``fixed`` (landmarks) do not move.
 
 Coarse to fine (``smoothing``): the energy can first be minimised against A's and B's surfaces
-smoothed by rounds of Laplacian smoothing, then against the surfaces themselves.
+smoothed by the heat flow (:func:`smoothed`), then against the surfaces themselves.
 """
 
 from __future__ import annotations
@@ -50,11 +50,11 @@ from numpy.typing import NDArray
 from remesh.locate import SphereLocator
 from toolkit.errors import ParamError, PreconditionError
 from toolkit.newton import ProjectedNewton, RelaxWorkspace, face_frames, newton_direction, vertex_frames
-from toolkit.sparse import SymmetricFactor
-from toolkit.topology import vertex_adjacency
+from toolkit.operators import cotan_laplacian
+from toolkit.sparse import SymmetricFactor, lu_solve
 from toolkit.triangles import sphere_dets, triangle_areas, unit, vertex_normals
 
-__all__ = ["register_map", "registration_energy", "surface_lookup", "smoothed", "SCALE_WEIGHT"]
+__all__ = ["register_map", "registration_energy", "surface_lookup", "smoothed", "SCALE_WEIGHT", "SMOOTHING"]
 
 # the Levenberg-Marquardt shift λ · (mean diagonal): its range, its growth after a cut step
 # (below STEP_SMALL of the Newton step) and its shrinking after a full one
@@ -65,6 +65,10 @@ PATIENCE = 3
 REST_FLOOR = 0.02
 # the default β: a face's uniform growth costs half as much as a shear of the same size
 SCALE_WEIGHT = 0.5
+# the default coarse-to-fine schedule: heat-flow times (relative to the area) of the levels before
+# the surfaces themselves; the smoothed surfaces' energy has fewer minima (a limb caught on the
+# wrong side of another is freed while both are blobs)
+SMOOTHING = (0.01, 0.001)
 # the barrier's area term, relative to its shape term (sphere_relax's default balance)
 BARRIER_AREA = 1.5
 
@@ -90,16 +94,21 @@ def surface_lookup(locator: SphereLocator, positions: NDArray[np.float64], point
     return p, D, fi, bary
 
 
-def smoothed(vertices: NDArray[np.float64], faces: NDArray[np.int64], rounds: int, step: float = 0.5) -> NDArray[np.float64]:
-    """``vertices`` after ``rounds`` of uniform Laplacian smoothing (each vertex ``step`` of the way to its neighbours' mean)."""
+def smoothed(vertices: NDArray[np.float64], faces: NDArray[np.int64], time: float) -> NDArray[np.float64]:
+    """``vertices`` after one implicit step of the heat flow, ``(M + t L) X' = M X``, ``t = time ·`` the surface's area.
+
+    The cotangent Laplacian ``L`` and the barycentric mass matrix ``M`` make the result depend on
+    the surface, not on its triangulation, and ``t`` relative to the area on its size: two
+    triangulations of one shape (or a shape and its scaled copy) are smoothed alike.
+    """
     V = np.array(vertices, np.float64)
-    if rounds <= 0:
+    if not time > 0:
         return V
-    A = vertex_adjacency(np.asarray(faces, np.int64), len(V)).astype(np.float64)
-    W = sp.diags(1.0 / np.asarray(A.sum(axis=1)).ravel()) @ A
-    for _ in range(int(rounds)):
-        V = (1.0 - step) * V + step * (W @ V)
-    return V
+    F = np.asarray(faces, np.int64)
+    area = triangle_areas(V, F)
+    mass = np.bincount(F.ravel(), np.repeat(area / 3.0, 3), minlength=len(V))
+    A = sp.diags(mass) + (float(time) * area.sum()) * cotan_laplacian(V, F)
+    return lu_solve(sp.csc_matrix(A), mass[:, None] * V)
 
 
 def _rest(V: NDArray[np.float64], F: NDArray[np.int64], scale: float):
@@ -336,7 +345,7 @@ def register_map(
     fixed: NDArray[np.bool_] | None = None,
     scale_weight: float = SCALE_WEIGHT,
     barrier: float = 1e-3,
-    smoothing: tuple[int, ...] = (),
+    smoothing: tuple[float, ...] = SMOOTHING,
     iterations: int = 100,
     tol: float = 1e-3,
     max_step: float = 0.1,
@@ -361,8 +370,9 @@ def register_map(
         flips): keeps the Newton steps away from collapsing faces; 0 leaves that to the line
         search alone. Default 1e-3.
     smoothing : tuple of int, optional
-        Coarse to fine: the rounds of Laplacian smoothing of both surfaces for each level before
-        the surfaces themselves (e.g. ``(40, 10)``). Default none.
+        Coarse to fine: the heat-flow times (relative to the area, :func:`smoothed`) of both
+        surfaces for each level before the surfaces themselves; ``()``: the surfaces alone.
+        Default ``SMOOTHING``.
     iterations : int, optional
         Most Newton iterations per level. Default 100.
     tol : float, optional
@@ -381,7 +391,7 @@ def register_map(
         B's new map: unit rows, every face's orientation determinant positive, ``fixed`` rows unchanged.
     report : dict
         ``energy_before``, ``energy_after`` (of the unsmoothed surfaces), ``iterations``
-        (total), ``levels`` (per level: smoothing rounds, energies, iterations and ``history``, the
+        (total), ``levels`` (per level: smoothing time, energies, iterations and ``history``, the
         energy, step size and damping of every iteration), ``flipped`` (0),
         ``fixed_moved`` (largest move of a fixed vertex: 0), ``seconds``, ``notes``.
     """
@@ -390,8 +400,8 @@ def register_map(
     for name, val in (("scale_weight", scale_weight), ("barrier", barrier), ("tol", tol), ("time_budget", time_budget)):
         if not np.isfinite(val) or val < 0:
             raise ParamError(f"registration: `{name}` must be a finite number >= 0, got {val!r}")
-    if not max_step > 0 or int(iterations) < 0 or any(int(k) < 0 for k in smoothing):
-        raise ParamError("registration: `max_step` must be > 0, `iterations` and `smoothing` rounds >= 0")
+    if not max_step > 0 or int(iterations) < 0 or not all(np.isfinite(k) and k >= 0 for k in smoothing):
+        raise ParamError("registration: `max_step` must be > 0, `iterations` and the `smoothing` times >= 0")
     if fixed is not None:
         fixed = np.asarray(fixed)
         if fixed.shape != (len(Vb),) or fixed.dtype != np.bool_:
@@ -407,12 +417,12 @@ def register_map(
     levels, notes = [], []
     final = _Problem(loc, Va, Fa, Vb, Fb, scale_weight, scale)
     E_start = final.evaluate(S)[0]
-    for rounds in [int(k) for k in smoothing] + [0]:
+    for heat in [float(k) for k in smoothing] + [0.0]:
         problem = final
-        if rounds:
-            problem = _Problem(loc, smoothed(Va, Fa, rounds), Fa, smoothed(Vb, Fb, rounds), Fb, scale_weight, scale)
+        if heat:
+            problem = _Problem(loc, smoothed(Va, Fa, heat), Fa, smoothed(Vb, Fb, heat), Fb, scale_weight, scale)
         S, rep = _minimise(problem, S, fixed, guard, workspace, iterations, tol, max_step, deadline)
-        levels.append({"smoothing": rounds} | {k: rep[k] for k in ("energy_before", "energy_after", "iterations", "history")})
+        levels.append({"smoothing": heat} | {k: rep[k] for k in ("energy_before", "energy_after", "iterations", "history")})
         notes.extend(f"level {len(levels)}: {m}" for m in rep["notes"])
     moved = 0.0
     if fixed is not None:

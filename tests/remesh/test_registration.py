@@ -9,7 +9,7 @@ from remesh.registration import register_map, registration_energy, smoothed, sur
 from toolkit.errors import ParamError, PreconditionError
 from toolkit.newton import vertex_frames
 from toolkit.shapes import ellipsoid
-from toolkit.triangles import flipped_faces, unit
+from toolkit.triangles import flipped_faces, triangle_areas, unit
 
 AXES = (1.8, 1.0, 0.6)  # no rotational symmetry: the exact map is the only nearby minimiser
 
@@ -113,20 +113,24 @@ def test_a_different_triangulation_and_coarse_to_fine():
     Vb, Fb, Sb = shape(level=4)  # the level-3 vertices are the first ones, the rest are midpoints on the sphere
     # B's surface: points of A's surface (the exact map of the ellipsoid is the same radial one)
     start = twisted(Sb, 0.3)
-    X, rep = register_map(V, F, S, copy_of(Vb), Fb, start, smoothing=(20,), iterations=40)
+    X, rep = register_map(V, F, S, copy_of(Vb), Fb, start, smoothing=(0.01,), iterations=40)
     p, _, _, _ = surface_lookup(SphereLocator(S, F), V, X)
     p0, _, _, _ = surface_lookup(SphereLocator(S, F), V, start)
     err, err0 = np.linalg.norm(p - Vb, axis=1), np.linalg.norm(p0 - Vb, axis=1)
     assert err.mean() < 0.1 * err0.mean()
-    assert [lv["smoothing"] for lv in rep["levels"]] == [20, 0] and not flipped_faces(X, Fb).any()
+    assert [lv["smoothing"] for lv in rep["levels"]] == [0.01, 0.0] and not flipped_faces(X, Fb).any()
 
 
-def test_smoothing_shrinks_toward_the_centroid_and_keeps_order():
-    V, F, _ = shape()
-    W = smoothed(V, F, 10)
-    assert W.shape == V.shape and np.allclose(W.mean(axis=0), V.mean(axis=0), atol=0.05)
-    assert np.ptp(W, axis=0)[0] < np.ptp(V, axis=0)[0]
-    assert np.array_equal(smoothed(V, F, 0), V)
+def test_smoothing_is_the_heat_flow_of_the_surface_not_of_its_triangulation():
+    V, F, _ = shape(level=3)
+    W = smoothed(V, F, 0.01)
+    area = np.bincount(F.ravel(), np.repeat(triangle_areas(V, F) / 3.0, 3), minlength=len(V))
+    assert np.allclose(area @ W, area @ V, atol=1e-12)  # the implicit step keeps the mass-weighted sum
+    assert np.ptp(W, axis=0)[0] < 0.95 * np.ptp(V, axis=0)[0]  # and shrinks the long axis
+    assert np.allclose(smoothed(2.0 * V, F, 0.01), 2.0 * W)  # the time is relative to the area
+    Vf, Ff, _ = shape(level=4)  # a finer triangulation of the same ellipsoid
+    assert np.allclose(np.ptp(smoothed(Vf, Ff, 0.01), axis=0), np.ptp(W, axis=0), rtol=0.02)
+    assert np.array_equal(smoothed(V, F, 0.0), V)
 
 
 def test_bad_input_is_refused():
