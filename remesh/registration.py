@@ -49,7 +49,7 @@ from numpy.typing import NDArray
 
 from remesh.locate import SphereLocator
 from toolkit.errors import ParamError, PreconditionError
-from toolkit.newton import ProjectedNewton, RelaxWorkspace, face_frames, newton_direction, vertex_frames
+from toolkit.newton import ProjectedNewton, RelaxWorkspace, face_frames, newton_direction, svd2, vertex_frames
 from toolkit.operators import cotan_laplacian
 from toolkit.sparse import SymmetricFactor, lu_solve
 from toolkit.triangles import sphere_dets, triangle_areas, unit, vertex_normals
@@ -90,7 +90,7 @@ def surface_lookup(locator: SphereLocator, positions: NDArray[np.float64], point
     N = n.sum(axis=1)
     p = np.einsum("ki,kij->kj", bary, X)
     sN = np.einsum("kj,kj->k", points, N)
-    D = (np.einsum("kci,kcj->kij", X, n) - p[:, :, None] * N[:, None, :]) / sN[:, None, None]
+    D = (X.transpose(0, 2, 1) @ n - p[:, :, None] * N[:, None, :]) / sN[:, None, None]
     return p, D, fi, bary
 
 
@@ -148,18 +148,16 @@ class _Problem:
         p, D, fi, bary = surface_lookup(self.locator, self.Xa, S, self.hint)
         normal = np.einsum("ki,kij->kj", bary, self.Na[self.locator.faces[fi]])
         P = p[self.F]  # (m, 3 corners, 3)
-        M = np.einsum("mki,mkj->mij", P, self.C)
+        M = P.transpose(0, 2, 1) @ self.C
         nA = normal[self.F].sum(axis=1)
         nT = np.cross(M[:, :, 0], M[:, :, 1])
         nf = unit(np.where((np.einsum("mi,mi->m", nT, nA) < 0)[:, None], -nT, nT) + 1e-300 * nA)
         e1 = M[:, :, 0] - np.einsum("mi,mi->m", M[:, :, 0], nf)[:, None] * nf
         e1 = unit(e1 + (np.linalg.norm(e1, axis=1) < 1e-300)[:, None] * np.cross(nf, np.eye(3)[np.argmin(np.abs(nf), axis=1)]))
         E = np.stack([e1, np.cross(nf, e1)], axis=2)  # (m, 3, 2)
-        U, sig, Vt = np.linalg.svd(np.einsum("mia,mij->maj", E, M))
-        du, dv = np.sign(np.linalg.det(U)), np.sign(np.linalg.det(Vt))
-        U[:, :, 1] *= du[:, None]
-        Vt[:, 1, :] *= dv[:, None]
-        sig[:, 1] *= du * dv  # signed: U, V rotations
+        U, s1, s2, V = svd2((E.transpose(0, 2, 1) @ M).reshape(-1, 4))
+        sig = np.stack([s1, s2], axis=1)  # signed: U, V rotations, σ2 < 0 where the image is mirrored
+        Vt = V.transpose(0, 2, 1)
         shear, grow = sig[:, 0] - sig[:, 1], sig.sum(axis=1) - 2.0
         psi = np.stack([shear + self.beta * grow, -shear + self.beta * grow], axis=1)  # ∂Ψ/∂σ_i
         u = E @ U  # (m, 3, 2): the left singular vectors in space
@@ -284,7 +282,7 @@ def _minimise(problem: _Problem, S, fixed, barrier: _Barrier, workspace, iterati
         # ∂vec(M)[i, j] / ∂δ_k[a] = G_k[i, a] C_k[j]; vec in (i, j) order, δ in (k, a) order
         B = np.einsum("mkia,mkj->mijka", G[F], problem.C).reshape(len(F), 6, 6)
         wB = problem.w[:, None, None] * B
-        g = np.bincount(pattern.dof.ravel(), 2.0 * np.einsum("mrc,mr->mc", wB, r.reshape(-1, 6)).ravel(), minlength=2 * n)
+        g = np.bincount(pattern.dof.ravel(), 2.0 * (r.reshape(-1, 1, 6) @ wB).ravel(), minlength=2 * n)
         H = pattern.assemble(B.transpose(0, 2, 1) @ (problem.hessians() @ B))
         if barrier.weight > 0:
             gb, Hb = barrier.system(S, T)

@@ -33,6 +33,7 @@ __all__ = [
     "face_energy",
     "energy_terms",
     "grad_hess",
+    "svd2",
     "vertex_frames",
     "without_rotation",
     "HessianPattern",
@@ -96,9 +97,9 @@ def _rotations(t: NDArray[np.float64]) -> NDArray[np.float64]:
     return np.stack([np.stack([c, -s], -1), np.stack([s, c], -1)], -2)
 
 
-def _svd2(m: NDArray[np.float64]):
-    """Closed-form SVD ``M = U diag(s1, s2) Vᵀ`` of 2×2 matrices (rows ``m00, m01, m10, m11``) with
-    ``det M > 0``: U, V rotations (n, 2, 2), ``s1 >= s2 > 0``."""
+def svd2(m: NDArray[np.float64]):
+    """Closed-form signed SVD ``M = U diag(s1, s2) Vᵀ`` of 2×2 matrices (rows ``m00, m01, m10, m11``):
+    U, V rotations (n, 2, 2), ``s1 >= |s2|``, ``s2`` of the sign of ``det M``."""
     e, f = 0.5 * (m[:, 0] + m[:, 3]), 0.5 * (m[:, 0] - m[:, 3])
     g, h = 0.5 * (m[:, 2] + m[:, 1]), 0.5 * (m[:, 2] - m[:, 1])
     qq, rr = np.hypot(e, h), np.hypot(f, g)
@@ -122,7 +123,7 @@ def grad_hess(M: NDArray[np.float64], ws: NDArray[np.float64], wa: NDArray[np.fl
     Ji = 1.0 / J
     Jp = ws * J**-p
     grad = 2.0 * Jp[:, None] * m + (-p * q * Jp * Ji + wa * (1.0 - Ji * Ji))[:, None] * g
-    U, s1, s2, V = _svd2(m)
+    U, s1, s2, V = svd2(m)
     pq = p * q * Ji
     flip = Jp * (2.0 + pq) + wa * (Ji * Ji - 1.0)
     twist = Jp * (2.0 - pq) + wa * (1.0 - Ji * Ji)
