@@ -808,7 +808,7 @@ a map that ignores the shape's symmetry.
 def _within_memory(options: PathOptions, n_faces: int) -> PathOptions:
     """The options with the relaxation skipped where its estimated memory passes the budget but the
     stages before it fit: a large scan gets the paper stages' map, with a note, instead of a refusal."""
-    if not options.can_relax(n_faces):
+    if not options.can_relax(n_faces) or options.method == "paper":
         return options
     budget, source = memory_budget()
     need = parameterization_bytes(n_faces, True)
@@ -958,9 +958,8 @@ def spherical_parameterize(
         measure_stages=measure_stages,
     )
     options = _within_memory(options, len(F))
-    check_memory(
-        f"spherical_parameterize: {len(F)} faces", parameterization_bytes(len(F), options.can_relax(len(F))), "decimate the mesh"
-    )
+    relaxes = options.can_relax(len(F)) and method != "paper"  # the paper's method has no relaxation
+    check_memory(f"spherical_parameterize: {len(F)} faces", parameterization_bytes(len(F), relaxes), "decimate the mesh")
     try:
         S, report = _symmetry_path(V, F, balance, options, progress)
         report = {"path": "symmetry", **report}
