@@ -49,7 +49,15 @@ from numpy.typing import NDArray
 
 from remesh.locate import SphereLocator
 from toolkit.errors import ParamError, PreconditionError
-from toolkit.newton import ProjectedNewton, RelaxWorkspace, face_frames, newton_direction, svd2, vertex_frames
+from toolkit.newton import (
+    ProjectedNewton,
+    RelaxWorkspace,
+    face_frames,
+    flip_free_search,
+    newton_direction,
+    svd2,
+    vertex_frames,
+)
 from toolkit.operators import cotan_laplacian
 from toolkit.sparse import SymmetricFactor, lu_solve
 from toolkit.triangles import sphere_dets, triangle_areas, unit, vertex_normals
@@ -303,18 +311,15 @@ def _minimise(problem: _Problem, S, fixed, barrier: _Barrier, workspace, iterati
             slope = float(g @ d)
             step = np.einsum("nij,nj->ni", T, d.reshape(n, 2))
             big = float(np.sqrt((step * step).sum(axis=1)).max())
-            alpha = min(1.0, max_step / big) if big > 0 else 1.0
-            for _ls in range(30):
-                X = S + alpha * step
-                X /= np.linalg.norm(X, axis=1, keepdims=True)
-                if fixed is not None:
-                    X[fixed] = S[fixed]
-                if (sphere_dets(X, F) > 0).all():
-                    E1, Et1, r1, look1 = evaluate(X)
-                    if Et1 <= Et + 1e-4 * alpha * slope:
-                        accepted = True
-                        break
-                alpha *= 0.5
+
+            def armijo(X, a, slope=slope, Et=Et):
+                out = evaluate(X)
+                return out if out[1] <= Et + 1e-4 * a * slope else None
+
+            found = flip_free_search(S, step, min(1.0, max_step / big) if big > 0 else 1.0, F, armijo, fixed)
+            if found is not None:
+                X, alpha, (E1, Et1, r1, look1) = found
+                accepted = True
             if accepted or lam >= DAMPING_MAX:
                 break
             lam = min(DAMPING_MAX, 10.0 * lam)

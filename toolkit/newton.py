@@ -41,6 +41,7 @@ __all__ = [
     "compiled_kernels",
     "RelaxWorkspace",
     "ProjectedNewton",
+    "flip_free_search",
     "COMPILED_MIN_FACES",
     "FLOOR_TOL",
 ]
@@ -257,6 +258,26 @@ class RelaxWorkspace:
             raise ParamError("sphere_relax: `workspace` was made for another triangulation")
 
 
+def flip_free_search(S, step, alpha: float, F, test, fixed=None, halvings: int = 30):
+    """Backtracking along the path ``S + α step`` retracted to the sphere, from ``alpha`` halving.
+
+    Returns ``(X, α, result)`` for the first α whose map keeps every face positive
+    (:func:`toolkit.triangles.sphere_dets`) and for which ``test(X, α)`` returns a result (not
+    None), or None. ``fixed`` vertices keep their place in every candidate.
+    """
+    for _ in range(halvings):
+        X = S + alpha * step
+        X /= np.linalg.norm(X, axis=1, keepdims=True)
+        if fixed is not None:
+            X[fixed] = S[fixed]
+        if (sphere_dets(X, F) > 0).all():
+            result = test(X, alpha)
+            if result is not None:
+                return X, alpha, result
+        alpha *= 0.5
+    return None
+
+
 class ProjectedNewton:
     """Flip-free projected Newton on one mesh; the energy's face weights are given per call."""
 
@@ -379,16 +400,15 @@ class ProjectedNewton:
                     lam = min(DAMPING_MAX, 100.0 * lam)
                     continue
                 big = float(np.sqrt((step * step).sum(axis=1)).max())
-                alpha = min(1.0, max_step / big) if big > 0 else 1.0
-                for _ls in range(30):
-                    X = S + alpha * step
-                    X /= np.linalg.norm(X, axis=1, keepdims=True)
-                    if (sphere_dets(X, F) > 0).all():
-                        E1 = total(X)
-                        if E1 <= E + 1e-4 * alpha * slope:
-                            accepted = True
-                            break
-                    alpha *= 0.5
+
+                def armijo(X, a, slope=slope, E=E):
+                    E1 = total(X)
+                    return E1 if E1 <= E + 1e-4 * a * slope else None
+
+                found = flip_free_search(S, step, min(1.0, max_step / big) if big > 0 else 1.0, F, armijo)
+                if found is not None:
+                    X, alpha, E1 = found
+                    accepted = True
                 if accepted or lam >= DAMPING_MAX:
                     break
                 lam = min(DAMPING_MAX, 100.0 * lam)
