@@ -566,7 +566,9 @@ def multilevel_relax(
     vertex goes strictly inside the kernel of its spherical one-ring
     (:func:`toolkit.hierarchy.insert_vertices`), so each level's map is flip-free by
     construction, and once the mesh has grown ``growth`` times since the last relaxation,
-    ``level_iterations`` Newton iterations of the same energy relax it. A squeezed limb opens
+    ``level_iterations`` Newton iterations of the same energy relax it, after a local repair of
+    its hot spots (:func:`_hot_repair`: faces next to degenerate surface triangles whose barrier
+    would cut every global step). A squeezed limb opens
     on the coarse levels, where few faces span it, instead of crawling open over the fine
     mesh's iterations. The finest level then runs :func:`sphere_relax` with ``relax`` (its
     keyword options: energy, weights, iterations, reweighting, workspace).
