@@ -73,9 +73,11 @@ from toolkit.newton import (
     FLOOR_TOL,
     ProjectedNewton,
     RelaxWorkspace,
+    corner_coefficients,
     face_energy,
     face_frames,
     grad_hess,
+    rest_frames,
     vertex_frames,
 )
 from toolkit.params import Choice, Float, Int
@@ -159,27 +161,6 @@ MULTILEVEL_LOCAL_SWEEPS = 4
 HOT_FACTOR, HOT_ROUNDS, HOT_RINGS, HOT_PASSES = 100.0, 12, 1, 3
 
 
-def _rest_frames(V: NDArray[np.float64], F: NDArray[np.int64], floor: float):
-    """Inverse rest edge matrices ``D⁻¹`` (n_faces, 2, 2) and rest areas (n_faces,), slivers floored.
-
-    Each surface triangle is laid out as ``(0, 0), (l1, 0), (s3, t3)``; a triangle whose area is
-    below ``floor`` (absolute) gets its height raised to reach it, so ``D`` stays invertible.
-    """
-    a, b, c = (np.take(V, F[:, k], axis=0) for k in range(3))
-    e1, e2 = b - a, c - a
-    l1 = np.maximum(np.linalg.norm(e1, axis=1), 1e-300)
-    s3 = np.einsum("ij,ij->i", e2, e1) / l1
-    t3 = np.linalg.norm(np.cross(e1, e2), axis=1) / l1
-    t3 = np.maximum(t3, 2.0 * floor / l1)
-    area = 0.5 * l1 * t3
-    Dinv = np.empty((len(F), 2, 2))
-    Dinv[:, 0, 0] = 1.0 / l1
-    Dinv[:, 0, 1] = -s3 / (l1 * t3)
-    Dinv[:, 1, 0] = 0.0
-    Dinv[:, 1, 1] = 1.0 / t3
-    return Dinv, area
-
-
 def relax_energy(
     vertices: NDArray[np.float64],
     faces: NDArray[np.int64],
@@ -230,7 +211,7 @@ def _rest_setup(V, F, S, rest_floor: float, signal: float = 0.0):
     scale = np.sqrt(triangle_areas(S, F).sum() / max(triangle_areas(V, F).sum(), 1e-300))
     Vs = V * scale
     mean = triangle_areas(Vs, F).mean()
-    Dinv, A = _rest_frames(Vs, F, rest_floor * mean)
+    Dinv, A = rest_frames(Vs, F, rest_floor * mean)
     if signal > 0.0:
         Dinv, A = _signal_frames(Vs, F, Dinv, A, signal)
     return Dinv, A
@@ -447,7 +428,7 @@ def _local_newton(
     starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
     Fs, Ds, ws, wa = F[faces], Dinv[faces], Ws[faces], Wa[faces]
     # ∂vec(M)/∂u_c for the mover's corner c: M = Σ_k u_k C_kᵀ, C = corner coefficients of D⁻¹
-    C = np.stack([-(Ds[:, 0] + Ds[:, 1]), Ds[:, 0], Ds[:, 1]], axis=1)[np.arange(len(faces)), corner]  # (m, 2)
+    C = corner_coefficients(Ds)[np.arange(len(faces)), corner]  # (m, 2)
     Bc = np.zeros((len(faces), 4, 2))
     Bc[:, 0:2, 0], Bc[:, 2:4, 1] = C, C
 

@@ -52,9 +52,11 @@ from toolkit.errors import ParamError, PreconditionError
 from toolkit.newton import (
     ProjectedNewton,
     RelaxWorkspace,
+    corner_coefficients,
     face_frames,
     flip_free_search,
     newton_direction,
+    rest_frames,
     svd2,
     vertex_frames,
 )
@@ -121,17 +123,9 @@ def smoothed(vertices: NDArray[np.float64], faces: NDArray[np.int64], time: floa
 
 def _rest(V: NDArray[np.float64], F: NDArray[np.int64], scale: float):
     """Corner coefficients (m, 3, 2), ``M = Σ_k p_k C_kᵀ``, of B's rest triangles scaled by ``scale``; their areas (m,)."""
-    a, b, c = (np.take(V, F[:, k], axis=0) * scale for k in range(3))
-    e1, e2 = b - a, c - a
-    l1 = np.maximum(np.linalg.norm(e1, axis=1), 1e-300)
-    s3 = np.einsum("ij,ij->i", e2, e1) / l1
-    t3 = np.linalg.norm(np.cross(e1, e2), axis=1) / l1
-    area = 0.5 * l1 * t3
-    floor = REST_FLOOR * area.mean()
-    t3 = np.maximum(t3, 2.0 * floor / l1)
-    D0 = np.stack([1.0 / l1, -s3 / (l1 * t3)], axis=1)  # the rows of D⁻¹, D = [[l1, s3], [0, t3]]
-    D1 = np.stack([np.zeros_like(l1), 1.0 / t3], axis=1)
-    return np.stack([-(D0 + D1), D0, D1], axis=1), 0.5 * l1 * t3
+    Vs = V * scale
+    Dinv, area = rest_frames(Vs, F, REST_FLOOR * triangle_areas(Vs, F).mean())
+    return corner_coefficients(Dinv), area
 
 
 class _Problem:

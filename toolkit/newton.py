@@ -29,6 +29,8 @@ from toolkit.sparse import SymmetricFactor
 from toolkit.triangles import sphere_dets
 
 __all__ = [
+    "rest_frames",
+    "corner_coefficients",
     "face_frames",
     "face_energy",
     "energy_terms",
@@ -58,6 +60,32 @@ COMPILED_MIN_FACES = 20_000
 # decreases below this fraction of the energy's lower bound do not count as progress (the
 # tangent-plane projection keeps even an exact map that far above the bound)
 FLOOR_TOL = 1e-6
+
+
+def rest_frames(V: NDArray[np.float64], F: NDArray[np.int64], floor: float):
+    """Inverse rest edge matrices ``D⁻¹`` (n_faces, 2, 2) and rest areas (n_faces,), slivers floored.
+
+    Each surface triangle is laid out as ``(0, 0), (l1, 0), (s3, t3)``; a triangle whose area is
+    below ``floor`` (absolute) gets its height raised to reach it, so ``D`` stays invertible.
+    """
+    a, b, c = (np.take(V, F[:, k], axis=0) for k in range(3))
+    e1, e2 = b - a, c - a
+    l1 = np.maximum(np.linalg.norm(e1, axis=1), 1e-300)
+    s3 = np.einsum("ij,ij->i", e2, e1) / l1
+    t3 = np.linalg.norm(np.cross(e1, e2), axis=1) / l1
+    t3 = np.maximum(t3, 2.0 * floor / l1)
+    area = 0.5 * l1 * t3
+    Dinv = np.empty((len(F), 2, 2))
+    Dinv[:, 0, 0] = 1.0 / l1
+    Dinv[:, 0, 1] = -s3 / (l1 * t3)
+    Dinv[:, 1, 0] = 0.0
+    Dinv[:, 1, 1] = 1.0 / t3
+    return Dinv, area
+
+
+def corner_coefficients(Dinv: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Corner coefficients (n_faces, 3, 2) of ``D⁻¹``: a face's map is ``M = Σ_k u_k C_kᵀ`` over its corners u_k."""
+    return np.stack([-(Dinv[:, 0] + Dinv[:, 1]), Dinv[:, 0], Dinv[:, 1]], axis=1)
 
 
 def face_frames(S: NDArray[np.float64], F: NDArray[np.int64]):
@@ -292,8 +320,7 @@ class ProjectedNewton:
     @functools.cached_property
     def C(self) -> NDArray[np.float64]:
         """Corner coefficients (n_faces, 3, 2): ``M = P D⁻¹ = Σ_k u_k C_kᵀ`` over the projected corners u_k."""
-        D = self.Dinv
-        return np.ascontiguousarray(np.stack([-(D[:, 0] + D[:, 1]), D[:, 0], D[:, 1]], axis=1))
+        return np.ascontiguousarray(corner_coefficients(self.Dinv))
 
     @functools.cached_property
     def B(self) -> NDArray[np.float64]:
