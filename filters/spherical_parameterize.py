@@ -1002,8 +1002,9 @@ def _sampling_stage(
 
     Same area weight as ``balance``'s relaxation (0 at balance 0), no reweighting (the
     paper's absolute measures are not its aim). Where no relaxation runs (``method =
-    'paper'``, the seamless fallback, ``relax_iterations = 0`` or more faces than
-    ``relax_max_faces``) the map is returned as it is and ``notes`` say so.
+    'paper'``, the seamless fallback, ``relax_iterations = 0``, more faces than
+    ``relax_max_faces`` or a relaxation past the memory budget) the map is returned as it is
+    and ``notes`` say so.
     """
     why = (
         "method 'paper' has no relaxation"
